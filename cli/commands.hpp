@@ -1,0 +1,18 @@
+#pragma once
+/// \file commands.hpp
+/// Each subcommand lives in its own file and registers itself on the app. A subcommand's
+/// callback does the work; errors derived from lipbench::Error propagate to main(), which prints
+/// one line and exits 2.
+#include <CLI/CLI.hpp>
+#include <string>
+
+namespace lipbench::cli {
+
+/// The exit code the running subcommand asks for (0 unless it sets it, e.g. compare → 1).
+extern int g_exit_code;
+/// The command line as typed, for the provenance block of result files.
+extern std::string g_command_line;
+
+void add_inspect(CLI::App& app);
+
+}  // namespace lipbench::cli

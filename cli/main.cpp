@@ -1,0 +1,54 @@
+// lipbench — offline dataset and evaluation toolkit for speech-driven 3D facial animation.
+#include <cstdio>
+#include <exception>
+#include <new>
+#include <string>
+
+#include "cli/commands.hpp"
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/version.hpp"
+
+namespace lipbench::cli {
+int g_exit_code = 0;
+std::string g_command_line;
+}  // namespace lipbench::cli
+
+int main(int argc, char** argv) {
+  using namespace lipbench;
+  for (int i = 0; i < argc; ++i) {
+    if (i) cli::g_command_line += ' ';
+    cli::g_command_line += argv[i];
+  }
+  install_interrupt_handlers();
+  CLI::App app{"lipbench " + std::string(kVersion) +
+               " — datasets and evaluation for speech-driven 3D facial animation"};
+  app.set_version_flag("--version", std::string(kVersion));
+  app.require_subcommand(1);
+  cli::add_inspect(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "lipbench: %s (see --help)\n", e.what());
+    return 2;
+  } catch (const Interrupted&) {
+    std::fprintf(stderr, "lipbench: interrupted; no partial output was left\n");
+    return 130;
+  } catch (const Error& e) {
+    std::fprintf(stderr, "lipbench: %s\n", e.what());
+    return 2;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "lipbench: out of memory\n");
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lipbench: internal error: %s\n", e.what());
+    return 3;
+  }
+  return cli::g_exit_code;
+}

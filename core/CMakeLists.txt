@@ -1,0 +1,12 @@
+add_library(lipbench_core
+  atomic_file.cpp
+  progress.cpp
+  region.cpp
+  sha256.cpp
+  vertex_array.cpp
+)
+add_library(lipbench::core ALIAS lipbench_core)
+configure_file(version.hpp.in ${PROJECT_BINARY_DIR}/generated/core/version.hpp @ONLY)
+target_include_directories(lipbench_core PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
+target_link_libraries(lipbench_core PUBLIC Eigen3::Eigen)
+lipbench_warnings(lipbench_core)

@@ -1,0 +1,44 @@
+#pragma once
+/// \file atomic_file.hpp
+/// Outputs are written to a temporary file beside the destination and renamed into place on
+/// commit (DESIGN.md): a failed or interrupted run leaves no partial result and the original
+/// (if any) intact.
+///
+///   AtomicFile out("results.json");
+///   write_everything(out.temp_path());
+///   out.commit();            // rename; without it the destructor removes the temp file
+#include <string>
+#include <string_view>
+
+namespace lipbench {
+
+class AtomicFile {
+ public:
+  explicit AtomicFile(std::string final_path);
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+  ~AtomicFile();
+  const std::string& temp_path() const noexcept { return temp_; }
+  const std::string& final_path() const noexcept { return final_; }
+  /// fsyncs and renames the temporary file onto the final path. \throw IOError
+  void commit();
+  /// Removes the temporary file (idempotent).
+  void discard() noexcept;
+
+ private:
+  std::string final_;
+  std::string temp_;
+  bool committed_ = false;
+};
+
+/// Writes `content` to `path` atomically. \throw IOError (disk full, read-only folder...)
+void write_file_atomic(const std::string& path, std::string_view content);
+
+/// Installs SIGINT/SIGTERM handlers that set a flag and remove registered temp files.
+void install_interrupt_handlers();
+/// True once SIGINT/SIGTERM arrived.
+bool interrupted() noexcept;
+/// \throw Interrupted when a signal arrived; call it in long loops.
+void check_interrupted();
+
+}  // namespace lipbench

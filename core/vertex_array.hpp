@@ -1,0 +1,42 @@
+#pragma once
+/// \file vertex_array.hpp
+/// A T×V×3 float view (meters), frames outermost, that may own its buffer or point into a
+/// memory map. Frames need not be adjacent: `frame_stride` (in floats) lets a 60 fps array be
+/// read every other frame without copying.
+///
+///   VertexArray a = VertexArray::from_vector(std::move(buf), T, V);
+///   VertexArray half = a.every(2);              // the field's G[::2], no copy
+///   auto f0 = half.frame_matrix(0);             // V×3 row-major Eigen::Map
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+namespace lipbench {
+
+using RowMatrixX3f = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
+using ConstFrameMap = Eigen::Map<const RowMatrixX3f>;
+
+struct VertexArray {
+  std::shared_ptr<const void> owner;  ///< keeps the buffer / mapping alive
+  const float* data = nullptr;        ///< first float of frame 0
+  int64_t frames = 0;                 ///< T
+  int64_t vertices = 0;               ///< V
+  int64_t frame_stride = 0;           ///< floats between frame t and t+1 (>= 3V)
+
+  bool empty() const noexcept { return frames == 0; }
+  const float* frame(int64_t t) const noexcept { return data + t * frame_stride; }
+  /// V×3 row-major view of frame t.
+  ConstFrameMap frame_matrix(int64_t t) const noexcept { return ConstFrameMap(frame(t), vertices, 3); }
+  /// Every `step`-th frame starting at frame 0 (step ≥ 1), as a view.
+  VertexArray every(int64_t step) const;
+  /// The first `n` frames (n ≤ frames), as a view.
+  VertexArray first(int64_t n) const;
+  /// A contiguous copy (frame_stride = 3V).
+  std::vector<float> to_vector() const;
+
+  /// Takes ownership of a contiguous T·V·3 buffer.
+  static VertexArray from_vector(std::vector<float> buf, int64_t T, int64_t V);
+};
+
+}  // namespace lipbench

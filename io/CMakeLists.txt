@@ -1,0 +1,20 @@
+add_library(lipbench_io
+  audio.cpp
+  dataset.cpp
+  h5store.cpp
+  mapped_file.cpp
+  mesh.cpp
+  npy.cpp
+  npz.cpp
+  pickle.cpp
+  regions.cpp
+  safetensors.cpp
+)
+add_library(lipbench::io ALIAS lipbench_io)
+target_include_directories(lipbench_io PUBLIC ${PROJECT_SOURCE_DIR})
+target_include_directories(lipbench_io SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(lipbench_io
+  PUBLIC lipbench::core nlohmann_json::nlohmann_json
+  PRIVATE OpenMeshCore ${HDF5_LIBRARIES} ZLIB::ZLIB PkgConfig::SNDFILE PkgConfig::SAMPLERATE)
+target_compile_definitions(lipbench_io PRIVATE ${HDF5_DEFINITIONS} _USE_MATH_DEFINES)
+lipbench_warnings(lipbench_io)

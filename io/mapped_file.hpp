@@ -1,0 +1,35 @@
+#pragma once
+/// \file mapped_file.hpp
+/// A read-only memory map of a whole file (large arrays are never read whole: DESIGN.md).
+///
+///   auto m = MappedFile::open("data_verts.npy");   // shared_ptr, keeps the map alive
+///   const uint8_t* p = m->data(); size_t n = m->size();
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+namespace lipbench::io {
+
+class MappedFile {
+ public:
+  /// \throw InputError when the file cannot be opened or mapped. Empty files map to size 0.
+  static std::shared_ptr<const MappedFile> open(const std::string& path);
+  ~MappedFile();
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+  const uint8_t* data() const noexcept { return data_; }
+  size_t size() const noexcept { return size_; }
+  const std::string& path() const noexcept { return path_; }
+  /// Tells the kernel the pages in [offset, offset+len) will not be needed again (drops them from
+  /// this process's resident set; they stay in the page cache).
+  void release(size_t offset, size_t len) const noexcept;
+
+ private:
+  MappedFile() = default;
+  const uint8_t* data_ = nullptr;
+  size_t size_ = 0;
+  std::string path_;
+};
+
+}  // namespace lipbench::io

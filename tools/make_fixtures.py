@@ -1,0 +1,43 @@
+#!/usr/bin/env python3
+"""Writes every golden fixture the C++ tests read, with the real producers (numpy, pickle, h5py).
+
+Run by ctest (fixture `make_fixtures`) with Debian's /usr/bin/python3:
+    /usr/bin/python3 tools/make_fixtures.py --out build/fixtures
+Each module in tools/fixtures/ has a `write(outdir)` function that writes its own files.
+"""
+import argparse
+import importlib
+import os
+import sys
+
+MODULES = [
+    "npy_fixtures",
+    "pickle_fixtures",
+    "audio_fixtures",
+    "mesh_fixtures",
+    "h5_fixtures",
+    "safetensors_fixtures",
+    "regions_fixtures",
+    "dataset_fixtures",
+]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "fixtures"))
+    for name in MODULES:
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError as e:
+            if e.name == name:
+                continue  # area without fixtures yet
+            raise
+        mod.write(args.out)
+    print("fixtures written to", args.out)
+
+
+if __name__ == "__main__":
+    main()
