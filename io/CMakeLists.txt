@@ -4,6 +4,7 @@ add_library(lipbench_io
   h5store.cpp
   mapped_file.cpp
   mesh.cpp
+  ndarray.cpp
   npy.cpp
   npz.cpp
   pickle.cpp

@@ -25,3 +25,14 @@ function(lipbench_test name)
 endfunction()
 
 lipbench_test(test_core core/sha256_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp)
+lipbench_test(test_io_npy io/npy_test.cpp io/npz_test.cpp)
+lipbench_test(test_io_pickle io/pickle_test.cpp)
+lipbench_test(test_io_audio_mesh io/audio_test.cpp io/mesh_test.cpp)
+lipbench_test(test_io_store io/h5store_test.cpp io/safetensors_test.cpp)
+lipbench_test(test_metrics
+  metrics/alignment_test.cpp
+  metrics/dtw_test.cpp
+  metrics/lip_distance_test.cpp
+  metrics/dialects_test.cpp
+  metrics/numpy_crosscheck_test.cpp
+)
