@@ -49,7 +49,9 @@ find_package(VTK REQUIRED COMPONENTS CommonCore RenderingCore RenderingOpenGL2 C
 
 add_subdirectory(core)
 add_subdirectory(io)
+add_subdirectory(preprocess)
 add_subdirectory(metrics)
+add_subdirectory(reports)
 add_subdirectory(cli)
 
 if(LIPBENCH_TESTS)

@@ -14,5 +14,7 @@ extern int g_exit_code;
 extern std::string g_command_line;
 
 void add_inspect(CLI::App& app);
+void add_eval(CLI::App& app);
+void add_synth(CLI::App& app);
 
 }  // namespace lipbench::cli

@@ -26,6 +26,8 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string(kVersion));
   app.require_subcommand(1);
   cli::add_inspect(app);
+  cli::add_eval(app);
+  cli::add_synth(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -7,7 +7,7 @@
 
 namespace lipbench {
 
-static bool default_enabled() {
+bool Progress::default_enabled() {
   return isatty(STDERR_FILENO) != 0 && std::getenv("LIPBENCH_NO_PROGRESS") == nullptr;
 }
 

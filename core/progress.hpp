@@ -23,6 +23,8 @@ class Progress {
   void set_status(std::string status);
   void done();
   bool enabled() const noexcept { return enabled_; }
+  /// Whether a bar would be drawn by default (stderr is a terminal, LIPBENCH_NO_PROGRESS unset).
+  static bool default_enabled();
 
  private:
   void draw(bool force);

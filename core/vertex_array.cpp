@@ -27,6 +27,12 @@ std::vector<float> VertexArray::to_vector() const {
   return out;
 }
 
+void VertexArray::release_pages() const noexcept {
+  if (!pages || frames == 0) return;
+  size_t n = static_cast<size_t>(((frames - 1) * frame_stride + vertices * 3)) * sizeof(float);
+  pages->release_range(data, n);
+}
+
 VertexArray VertexArray::from_vector(std::vector<float> buf, int64_t T, int64_t V) {
   if (static_cast<int64_t>(buf.size()) != T * V * 3)
     throw std::invalid_argument("VertexArray::from_vector: buffer size != T*V*3");

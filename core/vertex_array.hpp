@@ -8,6 +8,7 @@
 ///   VertexArray half = a.every(2);              // the field's G[::2], no copy
 ///   auto f0 = half.frame_matrix(0);             // V×3 row-major Eigen::Map
 #include <Eigen/Core>
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -17,12 +18,23 @@ namespace lipbench {
 using RowMatrixX3f = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using ConstFrameMap = Eigen::Map<const RowMatrixX3f>;
 
+/// Something that can drop pages of a memory map from the resident set (io::MappedFile).
+struct PageReleaser {
+  virtual ~PageReleaser() = default;
+  virtual void release_range(const void* p, size_t n) const noexcept = 0;
+};
+
 struct VertexArray {
   std::shared_ptr<const void> owner;  ///< keeps the buffer / mapping alive
   const float* data = nullptr;        ///< first float of frame 0
   int64_t frames = 0;                 ///< T
   int64_t vertices = 0;               ///< V
   int64_t frame_stride = 0;           ///< floats between frame t and t+1 (>= 3V)
+  std::shared_ptr<const PageReleaser> pages;  ///< set when `data` points into a memory map
+
+  /// Drops the mapped pages this view spans from the resident set (no-op for owned buffers);
+  /// the view stays valid (pages are re-read from the page cache on access).
+  void release_pages() const noexcept;
 
   bool empty() const noexcept { return frames == 0; }
   const float* frame(int64_t t) const noexcept { return data + t * frame_stride; }

@@ -8,6 +8,7 @@ add_library(lipbench_io
   npy.cpp
   npz.cpp
   pickle.cpp
+  predictions.cpp
   regions.cpp
   safetensors.cpp
 )

@@ -1,1 +1,443 @@
-// placeholder: being written
+#include "io/dataset.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "io/audio.hpp"
+#include "io/h5store.hpp"
+#include "io/mapped_file.hpp"
+#include "io/mesh.hpp"
+#include "io/npy.hpp"
+#include "io/pickle.hpp"
+#include "io/regions.hpp"
+
+namespace lipbench::io {
+namespace fs = std::filesystem;
+namespace {
+
+bool is_file(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_regular_file(p, ec);
+}
+bool is_dir(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_directory(p, ec);
+}
+
+std::string key_str(const PyValue& k, const std::string& file) {
+  if (k.is_str()) return k.as_str();
+  if (k.is_bytes()) return k.as_bytes();
+  if (k.is_int()) return std::to_string(k.as_int());
+  throw FormatError(file, "unexpected dict key of type " + k.kind_name());
+}
+
+const PyValue::Dict& dict_of(const PyValue& v, const std::string& file, const std::string& what) {
+  if (!v.is_dict()) throw FormatError(file, what + " is a " + v.kind_name() + ", expected a dict");
+  return v.as_dict();
+}
+
+/// Templates from a pickle of subject → (V, 3) array.
+std::map<std::string, Template> read_templates_pkl(const std::string& path) {
+  PyValue v = read_pickle(path);
+  std::map<std::string, Template> out;
+  for (const auto& [k, arr] : dict_of(v, path, "templates")) {
+    std::string subject = key_str(k, path);
+    if (!arr.is_array()) throw FormatError(path, "template of '" + subject + "' is a " + arr.kind_name());
+    const NdArray& a = arr.as_array();
+    int64_t V = 0;
+    if (a.shape.size() == 2 && a.shape[1] == 3) V = a.shape[0];
+    else if (a.shape.size() == 1 && a.shape[0] % 3 == 0) V = a.shape[0] / 3;
+    else throw FormatError(path, "template of '" + subject + "' has shape that is not (V, 3)");
+    Template t;
+    t.subject = subject;
+    t.vertices = V;
+    t.positions = a.to_float();
+    for (float x : t.positions)
+      if (!std::isfinite(x)) throw FormatError(path, "NaN/Inf in the template of '" + subject + "'");
+    out.emplace(subject, std::move(t));
+  }
+  if (out.empty()) throw FormatError(path, "no templates in file");
+  return out;
+}
+
+void pick_up_regions(Dataset& d, const fs::path& dir, int64_t V) {
+  for (const char* name : {"regions.json", "masks.pkl", "FLAME_masks.pkl"}) {
+    fs::path p = dir / name;
+    if (!is_file(p)) continue;
+    RegionSet rs = read_regions(p.string(), V);
+    d.regions = rs.regions;
+    d.lip_pair = rs.lip_pair;
+    d.regions_source = p.string();
+    return;  // the first found wins: regions.json (lipbench's own, with the lip pair) first
+  }
+}
+
+int64_t dataset_vertices(const Dataset& d) {
+  if (!d.templates.empty()) return d.templates.begin()->second.vertices;
+  if (!d.sequences.empty()) return d.sequences.begin()->second.vertices.vertices;
+  return 0;
+}
+
+void check_vertex_counts(const Dataset& d) {
+  for (const auto& [id, s] : d.sequences) {
+    auto t = d.templates.find(s.subject);
+    if (t != d.templates.end() && t->second.vertices != s.vertices.vertices)
+      throw FormatError(s.source, "sequence '" + id + "' has " + std::to_string(s.vertices.vertices) +
+                                      " vertices but the template of '" + s.subject + "' has " +
+                                      std::to_string(t->second.vertices));
+  }
+}
+
+void pick_up_splits(Dataset& d, const fs::path& dir) {
+  fs::path sp = dir / "splits.json";
+  if (is_file(sp)) {
+    apply_splits_file(d, sp.string());
+    return;
+  }
+  // VOCASET's standard split when the subjects are VOCASET's.
+  for (const auto& [split, rule] : vocaset_standard_split()) {
+    for (const auto& [id, s] : d.sequences) {
+      if (std::find(rule.subjects.begin(), rule.subjects.end(), s.subject) == rule.subjects.end()) continue;
+      int n = 0;
+      if (s.sentence.rfind("sentence", 0) == 0) n = std::atoi(s.sentence.c_str() + 8);
+      if (n >= rule.first_sentence && n <= rule.last_sentence) d.splits[split].insert(id);
+    }
+  }
+}
+
+std::string list_some(const fs::path& dir) {
+  std::vector<std::string> names;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  std::string s;
+  for (size_t i = 0; i < names.size() && i < 6; ++i) s += (i ? ", " : "") + names[i];
+  if (names.size() > 6) s += ", ...";
+  return names.empty() ? "an empty folder" : s;
+}
+
+// ---- raw VOCASET ----
+Dataset load_vocaset_raw(const fs::path& dir, const LoadOptions& opt) {
+  Dataset d;
+  d.path = dir.string();
+  d.layout = "vocaset_raw";
+  d.fps = opt.data_fps > 0 ? opt.data_fps : 60.0;
+  const std::string verts_path = (dir / "data_verts.npy").string();
+  const std::string idx_path = (dir / "subj_seq_to_idx.pkl").string();
+  auto mapped = MappedFile::open(verts_path);
+  NdArray verts = parse_npy(mapped->data(), mapped->size(), mapped, verts_path);
+  int64_t N = 0, V = 0;
+  if (verts.shape.size() == 3 && verts.shape[2] == 3) {
+    N = verts.shape[0];
+    V = verts.shape[1];
+  } else if (verts.shape.size() == 2 && verts.shape[1] % 3 == 0) {
+    N = verts.shape[0];
+    V = verts.shape[1] / 3;
+  } else {
+    throw FormatError(verts_path, "expected shape (N, V, 3)");
+  }
+  if (!verts.is_c_float32())
+    throw FormatError(verts_path, "expected little-endian float32 in C order (VOCASET's dtype), got " +
+                                      verts.dtype.descr() + (verts.fortran_order ? " Fortran order" : ""));
+  auto base = reinterpret_cast<const float*>(verts.bytes);
+  if (reinterpret_cast<uintptr_t>(base) % alignof(float) != 0)
+    throw FormatError(verts_path, "array data is not 4-byte aligned in the file");
+
+  if (is_file(dir / "templates.pkl")) d.templates = read_templates_pkl((dir / "templates.pkl").string());
+
+  PyValue idx = read_pickle(idx_path);
+  for (const auto& [sk, sentences] : dict_of(idx, idx_path, "subj_seq_to_idx")) {
+    std::string subject = key_str(sk, idx_path);
+    for (const auto& [qk, frames] : dict_of(sentences, idx_path, "entry of '" + subject + "'")) {
+      std::string sentence = key_str(qk, idx_path);
+      std::vector<std::pair<int64_t, int64_t>> fr;  // (frame, row)
+      for (const auto& [fk, row] : dict_of(frames, idx_path, "entry of '" + subject + "/" + sentence + "'")) {
+        if (!fk.is_int() || !row.is_int())
+          throw FormatError(idx_path, "frame → row entries of '" + subject + "/" + sentence + "' must be ints");
+        fr.emplace_back(fk.as_int(), row.as_int());
+      }
+      if (fr.empty()) continue;
+      std::sort(fr.begin(), fr.end());
+      for (const auto& [f, r] : fr)
+        if (r < 0 || r >= N)
+          throw FormatError(idx_path, subject + "/" + sentence + " frame " + std::to_string(f) + " → row " +
+                                          std::to_string(r) + " outside data_verts (" + std::to_string(N) + " rows)");
+      Sequence s;
+      s.subject = subject;
+      s.sentence = sentence;
+      s.id = subject + "_" + sentence;
+      s.fps = d.fps;
+      s.source = verts_path;
+      const int64_t T = static_cast<int64_t>(fr.size());
+      int64_t step = T > 1 ? fr[1].second - fr[0].second : 1;
+      bool uniform = step >= 1;
+      for (int64_t t = 1; t < T && uniform; ++t) uniform = fr[t].second - fr[t - 1].second == step;
+      if (uniform) {  // the usual case: consecutive rows — a view into the map
+        s.vertices.owner = verts.owner;
+        s.vertices.pages = mapped;
+        s.vertices.data = base + fr[0].second * V * 3;
+        s.vertices.frames = T;
+        s.vertices.vertices = V;
+        s.vertices.frame_stride = step * V * 3;
+      } else {
+        std::vector<float> buf(static_cast<size_t>(T * V * 3));
+        for (int64_t t = 0; t < T; ++t)
+          std::copy_n(base + fr[t].second * V * 3, V * 3, buf.data() + t * V * 3);
+        s.vertices = VertexArray::from_vector(std::move(buf), T, V);
+      }
+      d.sequences.emplace(s.id, std::move(s));
+    }
+  }
+  if (opt.load_audio && is_file(dir / "raw_audio_fixed.pkl")) {
+    const std::string ap = (dir / "raw_audio_fixed.pkl").string();
+    PyValue audio = read_pickle(ap);
+    for (const auto& [sk, sentences] : dict_of(audio, ap, "raw_audio")) {
+      std::string subject = key_str(sk, ap);
+      for (const auto& [qk, entry] : dict_of(sentences, ap, "entry of '" + subject + "'")) {
+        std::string id = subject + "_" + key_str(qk, ap);
+        auto it = d.sequences.find(id);
+        if (it == d.sequences.end()) continue;
+        const PyValue* a = entry.get("audio");
+        const PyValue* sr = entry.get("sample_rate");
+        if (!a || !sr || !a->is_array()) throw FormatError(ap, "entry '" + id + "' lacks 'audio' or 'sample_rate'");
+        const NdArray& arr = a->as_array();
+        std::vector<float> samples = arr.to_float();
+        if (arr.dtype.kind == 'i' && arr.dtype.itemsize == 2)
+          for (float& x : samples) x /= 32768.0f;
+        it->second.audio = std::move(samples);
+        it->second.sample_rate = static_cast<int>(sr->as_int());
+      }
+    }
+  }
+  if (d.sequences.empty()) throw FormatError(idx_path, "no sequences listed");
+  return d;
+}
+
+// ---- FaceFormer layout ----
+Dataset load_faceformer(const fs::path& dir, const LoadOptions& opt) {
+  Dataset d;
+  d.path = dir.string();
+  d.layout = "faceformer";
+  d.fps = opt.data_fps > 0 ? opt.data_fps : 60.0;  // FaceFormer keeps VOCASET's 60 fps on disk
+  if (is_file(dir / "templates.pkl")) d.templates = read_templates_pkl((dir / "templates.pkl").string());
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(dir / "vertices_npy"))
+    if (e.path().extension() == ".npy") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  for (const auto& f : files) {
+    Sequence s;
+    s.id = f.stem().string();
+    std::tie(s.subject, s.sentence) = split_sequence_id(s.id);
+    auto t = d.templates.find(s.subject);
+    s.vertices = load_vertices_npy(f.string(), t != d.templates.end() ? t->second.vertices : 0);
+    s.fps = d.fps;
+    s.source = f.string();
+    if (opt.load_audio) {
+      fs::path wav = dir / "wav" / (s.id + ".wav");
+      if (is_file(wav)) {
+        Audio a = read_audio(wav.string());
+        s.audio = std::move(a.samples);
+        s.sample_rate = a.sample_rate;
+      }
+    }
+    d.sequences.emplace(s.id, std::move(s));
+  }
+  if (d.sequences.empty()) throw InputError((dir / "vertices_npy").string(), "no .npy sequences");
+  return d;
+}
+
+// ---- external sequences ----
+Dataset load_external(const fs::path& dir, const LoadOptions& opt) {
+  if (opt.data_fps <= 0)
+    throw InputError(dir.string(), "external-sequence folder: the frame rate is not in the files; pass --data-fps");
+  Dataset d;
+  d.path = dir.string();
+  d.layout = "external";
+  d.fps = opt.data_fps;
+  std::string subject = opt.subject.empty() ? fs::absolute(dir).lexically_normal().filename().string() : opt.subject;
+  if (subject.empty()) subject = fs::absolute(dir).parent_path().filename().string();
+  fs::path tpl;
+  for (const char* n : {"template.obj", "template.ply", "template.off", "template.stl"})
+    if (is_file(dir / n)) { tpl = dir / n; break; }
+  Mesh m = read_mesh(tpl.string());
+  Template t;
+  t.subject = subject;
+  t.vertices = m.vertices();
+  t.positions = m.positions;
+  d.faces = m.faces;
+  const int64_t V = t.vertices;
+  d.templates.emplace(subject, std::move(t));
+
+  std::vector<fs::path> entries;
+  for (const auto& e : fs::directory_iterator(dir)) entries.push_back(e.path());
+  std::sort(entries.begin(), entries.end());
+  for (const auto& p : entries) {
+    Sequence s;
+    if (is_dir(p)) {
+      std::vector<std::string> frames = list_frame_files(p.string());
+      if (frames.empty()) continue;
+      std::vector<float> buf;
+      buf.reserve(frames.size() * static_cast<size_t>(V) * 3);
+      for (const auto& f : frames) {
+        std::vector<float> pos = read_mesh_positions(f);
+        if (static_cast<int64_t>(pos.size()) != V * 3)
+          throw FormatError(f, "has " + std::to_string(pos.size() / 3) + " vertices, the template has " + std::to_string(V));
+        buf.insert(buf.end(), pos.begin(), pos.end());
+      }
+      s.vertices = VertexArray::from_vector(std::move(buf), static_cast<int64_t>(frames.size()), V);
+      s.source = p.string();
+    } else if (p.extension() == ".npy") {
+      s.vertices = load_vertices_npy(p.string(), V);
+      s.source = p.string();
+    } else {
+      continue;
+    }
+    s.id = p.stem().string();
+    s.subject = subject;
+    s.sentence = s.id;
+    s.fps = d.fps;
+    if (opt.load_audio) {
+      fs::path wav = dir / (s.id + ".wav");
+      if (is_file(wav)) {
+        Audio a = read_audio(wav.string());
+        s.audio = std::move(a.samples);
+        s.sample_rate = a.sample_rate;
+      }
+    }
+    d.sequences.emplace(s.id, std::move(s));
+  }
+  if (d.sequences.empty()) throw InputError(dir.string(), "no sequences (sub-folders of meshes or .npy files) beside the template");
+  return d;
+}
+
+}  // namespace
+
+std::pair<std::string, std::string> split_sequence_id(const std::string& id) {
+  auto pos = id.rfind('_');
+  if (pos == std::string::npos || pos == 0 || pos + 1 == id.size()) return {id, id};
+  return {id.substr(0, pos), id.substr(pos + 1)};
+}
+
+const std::map<std::string, SplitRule>& vocaset_standard_split() {
+  static const std::map<std::string, SplitRule> rules = {
+      {"train",
+       {{"FaceTalk_170728_03272_TA", "FaceTalk_170904_00128_TA", "FaceTalk_170725_00137_TA",
+         "FaceTalk_170915_00223_TA", "FaceTalk_170811_03274_TA", "FaceTalk_170913_03279_TA",
+         "FaceTalk_170904_03276_TA", "FaceTalk_170912_03278_TA"},
+        1,
+        40}},
+      {"val", {{"FaceTalk_170811_03275_TA", "FaceTalk_170908_03277_TA"}, 21, 40}},
+      {"test", {{"FaceTalk_170809_00138_TA", "FaceTalk_170731_00024_TA"}, 21, 40}},
+  };
+  return rules;
+}
+
+void apply_splits_file(Dataset& d, const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, "cannot open splits file");
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const nlohmann::json::exception& e) {
+    throw FormatError(path, std::string("not valid JSON: ") + e.what());
+  }
+  if (!j.is_object()) throw FormatError(path, "splits file must be an object of split name → rule");
+  const nlohmann::json& splits = j.contains("splits") ? j["splits"] : j;
+  for (auto it = splits.begin(); it != splits.end(); ++it) {
+    const std::string split = it.key();
+    const auto& rule = it.value();
+    std::set<std::string>& out = d.splits[split];
+    if (rule.is_array()) {  // explicit ids
+      for (const auto& id : rule) {
+        if (!id.is_string()) throw FormatError(path, "split '" + split + "' must list sequence ids");
+        out.insert(id.get<std::string>());
+      }
+      continue;
+    }
+    if (!rule.is_object() || !rule.contains("subjects"))
+      throw FormatError(path, "split '" + split + "' needs \"subjects\" (and optionally \"sentences\": [first, last])");
+    int first = 1, last = 1 << 30;
+    if (rule.contains("sentences")) {
+      const auto& r = rule["sentences"];
+      if (!r.is_array() || r.size() != 2 || !r[0].is_number_integer() || !r[1].is_number_integer())
+        throw FormatError(path, "split '" + split + "': \"sentences\" must be [first, last]");
+      first = r[0].get<int>();
+      last = r[1].get<int>();
+    }
+    std::set<std::string> subjects;
+    for (const auto& s : rule["subjects"]) {
+      if (!s.is_string()) throw FormatError(path, "split '" + split + "': subjects must be strings");
+      subjects.insert(s.get<std::string>());
+    }
+    for (const auto& [id, s] : d.sequences) {
+      if (!subjects.count(s.subject)) continue;
+      int n = 0;
+      size_t k = s.sentence.find_first_of("0123456789");
+      if (k != std::string::npos) n = std::atoi(s.sentence.c_str() + k);
+      if (n >= first && n <= last) out.insert(id);
+    }
+  }
+}
+
+std::vector<std::string> split_ids(const Dataset& d, const std::string& split) {
+  auto it = d.splits.find(split);
+  if (it == d.splits.end()) {
+    std::string has;
+    for (const auto& [k, v] : d.splits) has += (has.empty() ? "" : ", ") + k;
+    throw InputError(d.path, "no split '" + split + "' (" + (has.empty() ? "the dataset defines no splits" : "has: " + has) + ")");
+  }
+  std::vector<std::string> ids;
+  for (const auto& id : it->second)
+    if (d.sequences.count(id)) ids.push_back(id);
+  return ids;
+}
+
+std::string detect_layout(const std::string& path) {
+  fs::path p(path);
+  if (is_file(p)) {
+    if (is_store(path)) return "h5";
+    throw InputError(path, "not a dataset: expected a folder (raw VOCASET, FaceFormer layout, external sequences) or a lipbench .h5 store");
+  }
+  if (!is_dir(p)) throw InputError(path, "no such file or folder");
+  if (is_file(p / "data_verts.npy") && is_file(p / "subj_seq_to_idx.pkl")) return "vocaset_raw";
+  if (is_dir(p / "vertices_npy")) return "faceformer";
+  for (const char* n : {"template.obj", "template.ply", "template.off", "template.stl"})
+    if (is_file(p / n)) return "external";
+  throw InputError(path, "not a dataset folder: found " + list_some(p) +
+                             "; expected data_verts.npy + subj_seq_to_idx.pkl (raw VOCASET), vertices_npy/ "
+                             "(FaceFormer layout) or template.obj|ply (external sequences)");
+}
+
+Dataset load_dataset(const std::string& path, const LoadOptions& opt) {
+  std::string layout = detect_layout(path);
+  Dataset d;
+  if (layout == "h5") {
+    d = read_store(path);
+    d.path = path;
+    d.layout = "h5";
+    if (opt.data_fps > 0) {
+      d.fps = opt.data_fps;
+      for (auto& [id, s] : d.sequences) s.fps = opt.data_fps;
+    }
+  } else if (layout == "vocaset_raw") {
+    d = load_vocaset_raw(path, opt);
+  } else if (layout == "faceformer") {
+    d = load_faceformer(path, opt);
+  } else {
+    d = load_external(path, opt);
+  }
+  check_vertex_counts(d);
+  if (layout != "h5") {
+    if (opt.load_regions) pick_up_regions(d, path, dataset_vertices(d));
+    if (d.faces.empty() && is_file(fs::path(path) / "template.ply")) d.faces = read_mesh((fs::path(path) / "template.ply").string()).faces;
+    pick_up_splits(d, path);
+  }
+  return d;
+}
+
+}  // namespace lipbench::io

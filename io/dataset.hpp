@@ -1,2 +1,54 @@
 #pragma once
-// placeholder: being written
+/// \file dataset.hpp
+/// Dataset loaders. `--data` takes any of these, detected from the folder's contents:
+///  - "vocaset_raw": data_verts.npy (memory-mapped) + subj_seq_to_idx.pkl + templates.pkl
+///                   (+ raw_audio_fixed.pkl); 60 fps
+///  - "faceformer":  vertices_npy/<subject>_<sentence>.npy (60 fps) + templates.pkl (+ wav/)
+///  - "external":    template.obj|ply + <sequence>/ per-frame meshes or <sequence>.npy
+///                   (+ <sequence>.wav); fps from LoadOptions::data_fps (required)
+///  - "h5":          a lipbench HDF5 store
+/// Regions (regions.json, else masks.pkl / FLAME_masks.pkl beside the data) and splits
+/// (splits.json, else VOCASET's standard split when the subjects are VOCASET's) are picked up.
+///
+///   LoadOptions opt; opt.load_audio = false;
+///   Dataset d = load_dataset("/data/vocaset", opt);
+///   for (auto& [id, seq] : d.sequences) { seq.vertices ... }   // views into memory maps
+#include <string>
+
+#include "core/dataset.hpp"
+
+namespace lipbench::io {
+
+struct LoadOptions {
+  double data_fps = 0;       ///< overrides the layout's frame rate; required for "external"
+  std::string subject;       ///< subject name for "external" (default: the folder's name)
+  bool load_audio = false;   ///< read audio (eval does not need it)
+  bool load_regions = true;  ///< pick up the data folder's own regions file
+};
+
+/// What `path` holds: "vocaset_raw", "faceformer", "external" or "h5".
+/// \throw InputError saying what was found instead.
+std::string detect_layout(const std::string& path);
+
+/// \throw InputError / FormatError naming the offending file.
+Dataset load_dataset(const std::string& path, const LoadOptions& opt = {});
+
+/// Splits "<subject>_<sentence>" at the last '_' (VOCASET subjects contain underscores).
+std::pair<std::string, std::string> split_sequence_id(const std::string& id);
+
+/// VOCASET's standard split (FORMATS.md): split name → subjects, and sentence ranges.
+struct SplitRule {
+  std::vector<std::string> subjects;
+  int first_sentence = 1;
+  int last_sentence = 40;
+};
+const std::map<std::string, SplitRule>& vocaset_standard_split();
+
+/// Reads splits.json: {"train": {"subjects": [...], "sentences": [first, last]}, ...} or
+/// {"train": ["<id>", ...], ...}; assigns the dataset's sequence ids to splits.
+void apply_splits_file(Dataset& d, const std::string& path);
+
+/// Sequence ids of `split` ("train" | "val" | "test" | a custom name). \throw InputError
+std::vector<std::string> split_ids(const Dataset& d, const std::string& split);
+
+}  // namespace lipbench::io

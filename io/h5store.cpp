@@ -1,1 +1,1110 @@
-// placeholder: being written
+#include "io/h5store.hpp"
+
+#include <fcntl.h>
+#include <hdf5.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <map>
+#include <optional>
+#include <set>
+#include <utility>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/version.hpp"
+
+namespace lipbench::io {
+namespace {
+
+constexpr const char* kFormat = "lipbench-store";
+constexpr int kFormatVersion = 1;
+constexpr hsize_t kChunkBytes = 256 * 1024;      // target size of a vertices chunk
+constexpr hsize_t kAudioChunk = 64 * 1024;       // samples per audio chunk
+constexpr int64_t kMaxFaces = 100'000'000;
+constexpr int64_t kMaxStringBytes = 1 << 20;     // one string attribute / split entry
+constexpr int64_t kMaxSplitEntries = 10'000'000;
+// deflate cannot expand data by more than ~1032:1; a dataset claiming far more bytes than the file
+// stores is lying (or was never written) and must fail before we allocate for it.
+constexpr uint64_t kMaxCompressionRatio = 1100;
+
+#if H5_VERSION_GE(1, 12, 0)
+using LinkInfo = H5L_info2_t;
+#else
+using LinkInfo = H5L_info_t;
+#endif
+
+void silence_hdf5() noexcept {
+  static const bool once = [] {
+    H5open();
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+    return true;
+  }();
+  (void)once;
+}
+
+/// The most specific description on HDF5's error stack (where the failure was detected).
+std::string hdf5_message() {
+  std::string out;
+  H5Ewalk2(
+      H5E_DEFAULT, H5E_WALK_UPWARD,
+      [](unsigned n, const H5E_error2_t* e, void* data) -> herr_t {
+        if (n == 0 && e != nullptr && e->desc != nullptr) *static_cast<std::string*>(data) = e->desc;
+        return 0;
+      },
+      &out);
+  H5Eclear2(H5E_DEFAULT);
+  return out;
+}
+
+/// An owned HDF5 identifier, closed with its matching close function.
+class Hid {
+ public:
+  using Closer = herr_t (*)(hid_t);
+  Hid() = default;
+  Hid(hid_t id, Closer c) noexcept : id_(id), close_(c) {}
+  Hid(Hid&& o) noexcept : id_(std::exchange(o.id_, -1)), close_(o.close_) {}
+  Hid& operator=(Hid&& o) noexcept {
+    if (this != &o) {
+      reset();
+      id_ = std::exchange(o.id_, -1);
+      close_ = o.close_;
+    }
+    return *this;
+  }
+  Hid(const Hid&) = delete;
+  Hid& operator=(const Hid&) = delete;
+  ~Hid() { reset(); }
+  hid_t get() const noexcept { return id_; }
+  bool valid() const noexcept { return id_ >= 0; }
+  /// Closes now and reports the result (the file's close flushes everything).
+  herr_t close() noexcept {
+    herr_t r = 0;
+    if (id_ >= 0 && close_ != nullptr) r = close_(id_);
+    id_ = -1;
+    return r;
+  }
+  void reset() noexcept { (void)close(); }
+
+ private:
+  hid_t id_ = -1;
+  Closer close_ = nullptr;
+};
+
+/// Error context: the file, and whether failures are write (IOError) or read (FormatError) errors.
+struct Ctx {
+  std::string path;
+  bool writing = false;
+  uint64_t file_size = 0;  // of the file being read
+
+  /// A failed HDF5 call on `object`.
+  [[noreturn]] void fail(const std::string& object, const std::string& what) const {
+    std::string m = hdf5_message();
+    std::string reason = (object.empty() ? "" : object + ": ") + what + (m.empty() ? "" : " (" + m + ")");
+    if (writing) throw IOError(path, reason);
+    throw FormatError(path, reason);
+  }
+  /// Malformed content of `object` (no HDF5 failure behind it).
+  [[noreturn]] void bad(const std::string& object, const std::string& what) const {
+    throw FormatError(path, (object.empty() ? "" : object + ": ") + what);
+  }
+  Hid id(hid_t h, Hid::Closer c, const std::string& object, const char* what) const {
+    if (h < 0) fail(object, what);
+    return Hid(h, c);
+  }
+  void ok(herr_t r, const std::string& object, const char* what) const {
+    if (r < 0) fail(object, what);
+  }
+};
+
+std::string join(const std::string& parent, const std::string& name) {
+  return parent == "/" ? "/" + name : parent + "/" + name;
+}
+
+std::string shape_string(const std::vector<hsize_t>& dims) {
+  std::string s = "(";
+  for (size_t i = 0; i < dims.size(); ++i) s += (i ? ", " : "") + std::to_string(dims[i]);
+  return s + (dims.size() == 1 ? ",)" : ")");
+}
+
+// ------------------------------------------------------------------------------------------ write
+
+Hid vlen_utf8(const Ctx& c) {
+  Hid t = c.id(H5Tcopy(H5T_C_S1), H5Tclose, "", "cannot create string type");
+  c.ok(H5Tset_size(t.get(), H5T_VARIABLE), "", "cannot create string type");
+  c.ok(H5Tset_cset(t.get(), H5T_CSET_UTF8), "", "cannot create string type");
+  return t;
+}
+
+Hid make_group(const Ctx& c, hid_t loc, const std::string& name, const std::string& obj) {
+  return c.id(H5Gcreate2(loc, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose, obj,
+              "cannot create group");
+}
+
+void write_attr(const Ctx& c, hid_t loc, const char* name, hid_t file_type, hid_t mem_type,
+                const std::vector<hsize_t>& dims, const void* value, const std::string& obj) {
+  std::string what = std::string("cannot write attribute ") + name;
+  Hid space = dims.empty() ? c.id(H5Screate(H5S_SCALAR), H5Sclose, obj, what.c_str())
+                           : c.id(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr),
+                                  H5Sclose, obj, what.c_str());
+  Hid a = c.id(H5Acreate2(loc, name, file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose, obj,
+               what.c_str());
+  c.ok(H5Awrite(a.get(), mem_type, value), obj, what.c_str());
+}
+
+void write_attr_string(const Ctx& c, hid_t loc, const char* name, const std::string& v, const std::string& obj) {
+  Hid t = vlen_utf8(c);
+  const char* p = v.c_str();
+  write_attr(c, loc, name, t.get(), t.get(), {}, &p, obj);
+}
+
+void write_attr_double(const Ctx& c, hid_t loc, const char* name, double v, const std::string& obj) {
+  write_attr(c, loc, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {}, &v, obj);
+}
+
+void write_attr_int(const Ctx& c, hid_t loc, const char* name, int32_t v, const std::string& obj) {
+  write_attr(c, loc, name, H5T_STD_I32LE, H5T_NATIVE_INT32, {}, &v, obj);
+}
+
+struct DatasetSpec {
+  hid_t file_type = -1;
+  hid_t mem_type = -1;
+  std::vector<hsize_t> dims;
+  std::vector<hsize_t> chunk;  // empty: contiguous
+  int level = 0;               // deflate level, 0: no filters
+  hid_t mem_space = H5S_ALL;   // selection in memory (strided vertices)
+};
+
+void write_dataset(const Ctx& c, hid_t loc, const std::string& name, const std::string& obj,
+                   const DatasetSpec& s, const void* data) {
+  Hid space = c.id(H5Screate_simple(static_cast<int>(s.dims.size()), s.dims.data(), nullptr), H5Sclose, obj,
+                   "cannot create dataspace");
+  Hid dcpl = c.id(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, obj, "cannot create property list");
+  hsize_t n = 1;
+  for (hsize_t d : s.dims) n *= d;
+  if (!s.chunk.empty() && n > 0) {
+    c.ok(H5Pset_chunk(dcpl.get(), static_cast<int>(s.chunk.size()), s.chunk.data()), obj, "cannot set chunking");
+    if (s.level > 0) {
+      if (H5Zfilter_avail(H5Z_FILTER_DEFLATE) <= 0) c.fail(obj, "this HDF5 library has no deflate filter");
+      c.ok(H5Pset_shuffle(dcpl.get()), obj, "cannot set the shuffle filter");
+      c.ok(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(s.level)), obj, "cannot set the deflate filter");
+    }
+  }
+  Hid ds = c.id(H5Dcreate2(loc, name.c_str(), s.file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+                H5Dclose, obj, "cannot create dataset");
+  if (n > 0) c.ok(H5Dwrite(ds.get(), s.mem_type, s.mem_space, H5S_ALL, H5P_DEFAULT, data), obj, "cannot write");
+  if (ds.close() < 0) c.fail(obj, "cannot write");
+}
+
+void write_strings(const Ctx& c, hid_t loc, const std::string& name, const std::string& obj,
+                   const std::vector<std::string>& values) {
+  Hid t = vlen_utf8(c);
+  std::vector<const char*> ptrs;
+  ptrs.reserve(values.size());
+  for (const auto& v : values) ptrs.push_back(v.c_str());
+  DatasetSpec s;
+  s.file_type = t.get();
+  s.mem_type = t.get();
+  s.dims = {static_cast<hsize_t>(values.size())};
+  write_dataset(c, loc, name, obj, s, ptrs.data());
+}
+
+bool valid_name(const std::string& n) { return !n.empty() && n != "." && n.find('/') == std::string::npos; }
+
+/// Everything a reader would reject is rejected before a file is created.
+void check_writable(const std::string& path, const Dataset& d, const StoreWriteOptions& opt) {
+  if (opt.compression < 0 || opt.compression > 9)
+    throw InputError(path, "compression level " + std::to_string(opt.compression) + " is not in 0–9");
+  std::set<std::pair<std::string, std::string>> seen;
+  for (const auto& [key, s] : d.sequences) {
+    const std::string what = "sequence '" + key + "'";
+    if (!valid_name(s.subject) || !valid_name(s.sentence))
+      throw InputError(path, what + " needs a subject and a sentence name without '/' to be stored");
+    if (!seen.insert({s.subject, s.sentence}).second)
+      throw InputError(path, what + ": another sequence has subject '" + s.subject + "' and sentence '" +
+                                 s.sentence + "'");
+    const VertexArray& v = s.vertices;
+    if (v.frames < 0 || v.frames > kStoreMaxFrames || v.vertices < 1 || v.vertices > kStoreMaxVertices ||
+        (v.frames > 0 && (v.data == nullptr || v.frame_stride < 3 * v.vertices)))
+      throw InputError(path, what + " has invalid vertex array (" + std::to_string(v.frames) + " frames, " +
+                                 std::to_string(v.vertices) + " vertices)");
+    if (!std::isfinite(s.fps) || s.fps <= 0) throw InputError(path, what + " has no valid fps");
+    if (!s.audio.empty() && (s.sample_rate <= 0 || static_cast<int64_t>(s.audio.size()) > kStoreMaxAudioSamples))
+      throw InputError(path, what + " has audio without a valid sample rate");
+    auto t = d.templates.find(s.subject);
+    if (t != d.templates.end() && t->second.vertices != v.vertices)
+      throw InputError(path, what + " has " + std::to_string(v.vertices) + " vertices but the template of '" +
+                                 s.subject + "' has " + std::to_string(t->second.vertices));
+  }
+  for (const auto& [subject, t] : d.templates) {
+    if (!valid_name(subject)) throw InputError(path, "template subject '" + subject + "' cannot be stored");
+    if (t.vertices < 1 || t.vertices > kStoreMaxVertices ||
+        static_cast<int64_t>(t.positions.size()) != 3 * t.vertices)
+      throw InputError(path, "template '" + subject + "' has " + std::to_string(t.positions.size()) +
+                                 " floats, expected 3 × " + std::to_string(t.vertices));
+  }
+  for (const auto& [name, r] : d.regions)
+    if (!valid_name(name)) throw InputError(path, "region name '" + name + "' cannot be stored");
+  for (const auto& [name, ids] : d.splits)
+    if (!valid_name(name)) throw InputError(path, "split name '" + name + "' cannot be stored");
+}
+
+void write_sequence(const Ctx& c, hid_t subject_group, const Sequence& s, const std::string& subj_obj,
+                    int level) {
+  const std::string obj = join(subj_obj, s.sentence);
+  Hid g = make_group(c, subject_group, s.sentence, obj);
+  write_attr_double(c, g.get(), "fps", s.fps, obj);
+
+  const VertexArray& v = s.vertices;
+  const auto T = static_cast<hsize_t>(v.frames), V = static_cast<hsize_t>(v.vertices);
+  DatasetSpec spec;
+  spec.file_type = H5T_IEEE_F32LE;
+  spec.mem_type = H5T_NATIVE_FLOAT;
+  spec.dims = {T, V, 3};
+  const hsize_t frame_bytes = V * 3 * sizeof(float);
+  spec.chunk = {std::clamp<hsize_t>(kChunkBytes / frame_bytes, 1, std::max<hsize_t>(T, 1)), V, 3};
+  spec.level = level;
+  Hid mem_space;
+  if (T > 0 && v.frame_stride != v.vertices * 3) {
+    // Strided view (e.g. every other frame of a 60 fps map): select the frames in place, no copy.
+    const hsize_t mdims[2] = {T, static_cast<hsize_t>(v.frame_stride)};
+    mem_space = c.id(H5Screate_simple(2, mdims, nullptr), H5Sclose, obj, "cannot create dataspace");
+    const hsize_t start[2] = {0, 0}, count[2] = {T, V * 3};
+    c.ok(H5Sselect_hyperslab(mem_space.get(), H5S_SELECT_SET, start, nullptr, count, nullptr), obj,
+         "cannot select frames");
+    spec.mem_space = mem_space.get();
+  }
+  write_dataset(c, g.get(), "vertices", join(obj, "vertices"), spec, v.data);
+
+  if (!s.audio.empty()) {
+    DatasetSpec a;
+    a.file_type = H5T_IEEE_F32LE;
+    a.mem_type = H5T_NATIVE_FLOAT;
+    a.dims = {static_cast<hsize_t>(s.audio.size())};
+    a.chunk = {std::min<hsize_t>(a.dims[0], kAudioChunk)};
+    a.level = level;
+    write_dataset(c, g.get(), "audio", join(obj, "audio"), a, s.audio.data());
+    write_attr_int(c, g.get(), "sample_rate", s.sample_rate, obj);
+  }
+}
+
+// ------------------------------------------------------------------------------------------- read
+
+struct Member {
+  std::string name;
+  H5L_type_t type = H5L_TYPE_HARD;
+};
+
+const char* link_kind(H5L_type_t t) {
+  switch (t) {
+    case H5L_TYPE_SOFT: return "soft link";
+    case H5L_TYPE_EXTERNAL: return "external link";
+    default: return "user-defined link";
+  }
+}
+
+std::vector<Member> members(const Ctx& c, hid_t group, const std::string& obj) {
+  H5G_info_t info{};
+  c.ok(H5Gget_info(group, &info), obj, "cannot list group");
+  if (info.nlinks > static_cast<hsize_t>(kStoreMaxSequences))
+    c.bad(obj, "group has " + std::to_string(info.nlinks) + " members (limit " +
+                   std::to_string(kStoreMaxSequences) + ")");
+  std::vector<Member> out;
+  out.reserve(info.nlinks);
+  for (hsize_t i = 0; i < info.nlinks; ++i) {
+    ssize_t len = H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, i, nullptr, 0, H5P_DEFAULT);
+    if (len < 0) c.fail(obj, "cannot list group");
+    if (len > kMaxStringBytes) c.bad(obj, "member name is too long");
+    std::string name(static_cast<size_t>(len) + 1, '\0');
+    if (H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, i, name.data(), name.size(), H5P_DEFAULT) < 0)
+      c.fail(obj, "cannot list group");
+    name.resize(static_cast<size_t>(len));
+    LinkInfo li{};
+    c.ok(H5Lget_info(group, name.c_str(), &li, H5P_DEFAULT), join(obj, name), "cannot read link");
+    out.push_back({std::move(name), li.type});
+  }
+  return out;
+}
+
+/// Opens a member that must be a plain group or dataset (`want` = H5I_GROUP / H5I_DATASET).
+Hid open_member(const Ctx& c, hid_t loc, const Member& m, H5I_type_t want, const std::string& obj) {
+  if (m.type != H5L_TYPE_HARD) c.bad(obj, std::string("is a ") + link_kind(m.type) + ", not a stored object");
+  Hid o = c.id(H5Oopen(loc, m.name.c_str(), H5P_DEFAULT), H5Oclose, obj, "cannot open");
+  if (H5Iget_type(o.get()) != want) c.bad(obj, want == H5I_GROUP ? "is not a group" : "is not a dataset");
+  return o;
+}
+
+/// Opens an optional child group / dataset by name: invalid Hid when absent.
+Hid open_optional(const Ctx& c, hid_t loc, const std::string& name, H5I_type_t want, const std::string& obj) {
+  htri_t e = H5Lexists(loc, name.c_str(), H5P_DEFAULT);
+  if (e < 0) c.fail(obj, "cannot look up");
+  if (e == 0) return Hid();
+  LinkInfo li{};
+  c.ok(H5Lget_info(loc, name.c_str(), &li, H5P_DEFAULT), obj, "cannot read link");
+  return open_member(c, loc, Member{name, li.type}, want, obj);
+}
+
+bool has_attr(const Ctx& c, hid_t loc, const char* name, const std::string& obj) {
+  htri_t e = H5Aexists(loc, name);
+  if (e < 0) c.fail(obj, std::string("cannot look up attribute ") + name);
+  return e > 0;
+}
+
+struct AttrInfo {
+  Hid attr, type, space;
+  H5T_class_t cls = H5T_NO_CLASS;
+  hssize_t npoints = 0;
+};
+
+AttrInfo open_attr(const Ctx& c, hid_t loc, const char* name, const std::string& obj) {
+  std::string what = std::string("cannot read attribute ") + name;
+  AttrInfo a;
+  a.attr = c.id(H5Aopen(loc, name, H5P_DEFAULT), H5Aclose, obj, what.c_str());
+  a.type = c.id(H5Aget_type(a.attr.get()), H5Tclose, obj, what.c_str());
+  a.space = c.id(H5Aget_space(a.attr.get()), H5Sclose, obj, what.c_str());
+  a.cls = H5Tget_class(a.type.get());
+  a.npoints = H5Sget_simple_extent_npoints(a.space.get());
+  if (a.npoints < 0) c.fail(obj, what);
+  return a;
+}
+
+/// A scalar (or one-element) string attribute into `out`; false when the attribute is not a string.
+bool read_attr_string(const Ctx& c, hid_t loc, const char* name, const std::string& obj, std::string& out) {
+  AttrInfo a = open_attr(c, loc, name, obj);
+  if (a.cls != H5T_STRING || a.npoints != 1) return false;
+  std::string what = std::string("cannot read attribute ") + name;
+  htri_t var = H5Tis_variable_str(a.type.get());
+  if (var < 0) c.fail(obj, what);
+  if (var > 0) {
+    Hid mt = c.id(H5Tcopy(H5T_C_S1), H5Tclose, obj, what.c_str());
+    c.ok(H5Tset_size(mt.get(), H5T_VARIABLE), obj, what.c_str());
+    c.ok(H5Tset_cset(mt.get(), H5Tget_cset(a.type.get())), obj, what.c_str());
+    char* p = nullptr;
+    c.ok(H5Aread(a.attr.get(), mt.get(), &p), obj, what.c_str());
+    out = p != nullptr ? std::string(p, strnlen(p, static_cast<size_t>(kMaxStringBytes))) : std::string();
+    H5free_memory(p);
+  } else {
+    size_t n = H5Tget_size(a.type.get());
+    if (n == 0 || n > static_cast<size_t>(kMaxStringBytes)) c.bad(obj, "attribute " + std::string(name) + " is too long");
+    std::string buf(n, '\0');
+    c.ok(H5Aread(a.attr.get(), a.type.get(), buf.data()), obj, what.c_str());
+    buf.resize(strnlen(buf.data(), n));
+    if (H5Tget_strpad(a.type.get()) == H5T_STR_SPACEPAD)
+      while (!buf.empty() && buf.back() == ' ') buf.pop_back();
+    out = std::move(buf);
+  }
+  return true;
+}
+
+std::string require_attr_string(const Ctx& c, hid_t loc, const char* name, const std::string& obj) {
+  std::string s;
+  if (!read_attr_string(c, loc, name, obj, s)) c.bad(obj, std::string("attribute ") + name + " is not a string");
+  return s;
+}
+
+/// Numeric attribute with exactly `count` elements, converted to double.
+std::vector<double> read_attr_numbers(const Ctx& c, hid_t loc, const char* name, const std::string& obj,
+                                      hssize_t count, bool integer) {
+  AttrInfo a = open_attr(c, loc, name, obj);
+  bool numeric = a.cls == H5T_INTEGER || (!integer && a.cls == H5T_FLOAT);
+  if (!numeric || a.npoints != count)
+    c.bad(obj, "attribute " + std::string(name) + " must be " + (count == 1 ? "a" : std::to_string(count)) +
+                   (integer ? " integer" : " number") + (count == 1 ? "" : "s"));
+  std::vector<double> v(static_cast<size_t>(count));
+  c.ok(H5Aread(a.attr.get(), H5T_NATIVE_DOUBLE, v.data()), obj, (std::string("cannot read attribute ") + name).c_str());
+  return v;
+}
+
+struct DsInfo {
+  Hid ds, type, space;
+  H5T_class_t cls = H5T_NO_CLASS;
+  std::vector<hsize_t> dims;
+  uint64_t elements() const {
+    uint64_t n = 1;
+    for (hsize_t d : dims) n *= d;  // callers bound each dim first
+    return n;
+  }
+};
+
+DsInfo dataset_info(const Ctx& c, Hid ds, const std::string& obj) {
+  DsInfo d;
+  d.ds = std::move(ds);
+  d.type = c.id(H5Dget_type(d.ds.get()), H5Tclose, obj, "cannot read type");
+  d.space = c.id(H5Dget_space(d.ds.get()), H5Sclose, obj, "cannot read shape");
+  d.cls = H5Tget_class(d.type.get());
+  int rank = H5Sget_simple_extent_ndims(d.space.get());
+  if (rank < 0) c.fail(obj, "cannot read shape");
+  if (rank > H5S_MAX_RANK) c.bad(obj, "invalid rank");
+  d.dims.resize(static_cast<size_t>(rank));
+  if (rank > 0 && H5Sget_simple_extent_dims(d.space.get(), d.dims.data(), nullptr) < 0) c.fail(obj, "cannot read shape");
+  return d;
+}
+
+/// Rejects a dataset that claims far more data than the file holds, before allocating for it.
+void check_plausible(const Ctx& c, const DsInfo& d, uint64_t raw_bytes, const std::string& obj) {
+  if (raw_bytes == 0) return;
+  // libhdf5 1.10 trusts the chunk dimensions while reading: a damaged layout message (chunk larger
+  // than the dataset's maximum extent) makes it copy out of bounds, so check them first.
+  Hid dcpl = c.id(H5Dget_create_plist(d.ds.get()), H5Pclose, obj, "cannot read the layout");
+  const H5D_layout_t layout = H5Pget_layout(dcpl.get());
+  if (layout < 0) c.fail(obj, "cannot read the layout");
+  if (layout == H5D_CHUNKED) {
+    std::vector<hsize_t> chunk(d.dims.size() + 1, 0), maxdims(d.dims.size(), 0);
+    const int r = H5Pget_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data());
+    if (r < 0) c.fail(obj, "cannot read the chunk shape");
+    if (!d.dims.empty() && H5Sget_simple_extent_dims(d.space.get(), nullptr, maxdims.data()) < 0)
+      c.fail(obj, "cannot read the shape");
+    uint64_t chunk_elems = 1;
+    bool ok = static_cast<size_t>(r) == d.dims.size();
+    for (size_t i = 0; ok && i < d.dims.size(); ++i) {
+      ok = chunk[i] >= 1 && (maxdims[i] == H5S_UNLIMITED || chunk[i] <= std::max(maxdims[i], d.dims[i]));
+      chunk_elems *= ok ? chunk[i] : 1;
+      ok = ok && chunk_elems <= (uint64_t{1} << 32);
+    }
+    if (!ok) c.bad(obj, "damaged chunk layout (chunk shape does not fit the dataset)");
+  }
+  hsize_t stored = H5Dget_storage_size(d.ds.get());
+  if (stored > c.file_size)
+    c.bad(obj, "claims " + std::to_string(stored) + " stored bytes but the file has only " +
+                   std::to_string(c.file_size));
+  if (raw_bytes > 4096 && raw_bytes / kMaxCompressionRatio > stored)
+    c.bad(obj, "shape " + shape_string(d.dims) + " needs " + std::to_string(raw_bytes) + " bytes but the file stores only " +
+                   std::to_string(stored) + " (truncated, or never written)");
+}
+
+void read_all(const Ctx& c, const DsInfo& d, hid_t mem_type, void* buf, const std::string& obj) {
+  if (d.elements() == 0) return;
+  c.ok(H5Dread(d.ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf), obj, "cannot read data");
+}
+
+/// The whole dataset as float (callers bound the dims first).
+std::vector<float> read_floats(const Ctx& c, const DsInfo& d, const std::string& obj) {
+  uint64_t n = d.elements();
+  check_plausible(c, d, n * sizeof(float), obj);
+  std::vector<float> buf(static_cast<size_t>(n));
+  read_all(c, d, H5T_NATIVE_FLOAT, buf.data(), obj);
+  return buf;
+}
+
+std::vector<int64_t> read_ints(const Ctx& c, const DsInfo& d, const std::string& obj) {
+  uint64_t n = d.elements();
+  check_plausible(c, d, n * H5Tget_size(d.type.get()), obj);
+  std::vector<int64_t> buf(static_cast<size_t>(n));
+  read_all(c, d, H5T_NATIVE_INT64, buf.data(), obj);
+  return buf;
+}
+
+std::string dims_limit_message(const std::string& what, hsize_t v, int64_t limit) {
+  return what + " " + std::to_string(v) + " exceeds the limit of " + std::to_string(limit);
+}
+
+/// First non-finite value → FormatError naming the frame (`per_frame` floats per frame).
+void check_finite(const Ctx& c, const std::vector<float>& v, uint64_t per_frame, const std::string& obj,
+                  const char* unit) {
+  for (size_t i = 0; i < v.size(); ++i) {
+    if (!std::isfinite(v[i])) {
+      std::string kind = std::isnan(v[i]) ? "NaN" : "Inf";
+      if (per_frame > 1)
+        c.bad(obj, kind + " at frame " + std::to_string(i / per_frame) + " (vertex " +
+                       std::to_string((i % per_frame) / 3) + ")");
+      if (std::string(unit) == "coordinate")
+        c.bad(obj, kind + " at vertex " + std::to_string(i / 3) + " (coordinate " + std::to_string(i % 3) + ")");
+      c.bad(obj, kind + " at " + unit + " " + std::to_string(i));
+    }
+  }
+}
+
+struct Store {
+  Ctx ctx;
+  Hid file;
+};
+
+Store open_hdf5(const std::string& path) {
+  silence_hdf5();
+  std::error_code ec;
+  auto st = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(st)) throw InputError(path, "cannot open: no such file");
+  if (!std::filesystem::is_regular_file(st)) throw InputError(path, "not a regular file");
+  if (::access(path.c_str(), R_OK) != 0) throw InputError(path, std::string("cannot open: ") + std::strerror(errno));
+#if H5_VERSION_GE(1, 12, 0)
+  htri_t h = H5Fis_accessible(path.c_str(), H5P_DEFAULT);
+#else
+  htri_t h = H5Fis_hdf5(path.c_str());
+#endif
+  if (h <= 0) {
+    hdf5_message();  // clear the stack
+    throw InputError(path, "not an HDF5 file");
+  }
+  Store s{Ctx{path, false, static_cast<uint64_t>(std::filesystem::file_size(path, ec))}, Hid()};
+  if (ec) throw InputError(path, "cannot read the file size: " + ec.message());
+  Hid fapl = s.ctx.id(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "", "cannot open HDF5 file");
+  s.ctx.ok(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "", "cannot open HDF5 file");
+  s.file = s.ctx.id(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose, "", "cannot open HDF5 file");
+  return s;
+}
+
+Store open_store(const std::string& path) {
+  Store s = open_hdf5(path);
+  const Ctx& c = s.ctx;
+  hid_t root = s.file.get();
+  if (!has_attr(c, root, "format", "/"))
+    throw InputError(path, "HDF5 file but not a lipbench store (no root attribute 'format')");
+  std::string fmt;
+  if (!read_attr_string(c, root, "format", "/", fmt) || fmt != kFormat)
+    throw InputError(path, "HDF5 file but not a lipbench store (root attribute format is '" + fmt +
+                               "', expected '" + kFormat + "')");
+  if (!has_attr(c, root, "format_version", "/")) c.bad("/", "missing root attribute format_version");
+  double ver = read_attr_numbers(c, root, "format_version", "/", 1, true)[0];
+  if (ver != kFormatVersion)
+    c.bad("/", "format_version " + std::to_string(static_cast<long long>(ver)) + " is not supported (this lipbench reads " +
+                   std::to_string(kFormatVersion) + ")");
+  return s;
+}
+
+double read_fps(const Ctx& c, hid_t loc, const std::string& obj) {
+  double fps = read_attr_numbers(c, loc, "fps", obj, 1, false)[0];
+  if (!std::isfinite(fps) || fps <= 0 || fps > 10000) c.bad(obj, "fps " + std::to_string(fps) + " is not a valid frame rate");
+  return fps;
+}
+
+Template read_template(const Ctx& c, hid_t templates, const Member& m) {
+  const std::string obj = "/templates/" + m.name;
+  DsInfo d = dataset_info(c, open_member(c, templates, m, H5I_DATASET, obj), obj);
+  if (d.cls != H5T_FLOAT) c.bad(obj, "template must be a float array");
+  if (d.dims.size() != 2 || d.dims[1] != 3) c.bad(obj, "template must have shape (V, 3), got " + shape_string(d.dims));
+  if (d.dims[0] < 1 || d.dims[0] > static_cast<hsize_t>(kStoreMaxVertices))
+    c.bad(obj, dims_limit_message("vertex count", d.dims[0], kStoreMaxVertices));
+  Template t;
+  t.subject = m.name;
+  t.vertices = static_cast<int64_t>(d.dims[0]);
+  t.positions = read_floats(c, d, obj);
+  check_finite(c, t.positions, 0, obj, "coordinate");
+  return t;
+}
+
+std::map<std::string, Template> read_templates(const Ctx& c, hid_t root) {
+  std::map<std::string, Template> out;
+  Hid g = open_optional(c, root, "templates", H5I_GROUP, "/templates");
+  if (!g.valid()) return out;
+  for (const Member& m : members(c, g.get(), "/templates")) out.emplace(m.name, read_template(c, g.get(), m));
+  return out;
+}
+
+Sequence read_sequence(const Ctx& c, hid_t subject_group, const std::string& subject, const Member& m,
+                       const Template* tpl, double root_fps) {
+  const std::string obj = "/sequences/" + subject + "/" + m.name;
+  Hid g = open_member(c, subject_group, m, H5I_GROUP, obj);
+  Sequence s;
+  s.subject = subject;
+  s.sentence = m.name;
+  s.id = subject + "_" + m.name;
+  s.source = c.path;
+  if (has_attr(c, g.get(), "fps", obj)) s.fps = read_fps(c, g.get(), obj);
+  else if (root_fps > 0) s.fps = root_fps;
+  else c.bad(obj, "no fps attribute (and no root fps)");
+
+  const std::string vobj = obj + "/vertices";
+  Hid vds = open_optional(c, g.get(), "vertices", H5I_DATASET, vobj);
+  if (!vds.valid()) c.bad(vobj, "missing");
+  DsInfo d = dataset_info(c, std::move(vds), vobj);
+  if (d.cls != H5T_FLOAT) c.bad(vobj, "vertices must be a float array");
+  if (d.dims.size() != 3 || d.dims[2] != 3)
+    c.bad(vobj, "vertices must be 3-D with shape (T, V, 3), got " + shape_string(d.dims));
+  if (d.dims[0] > static_cast<hsize_t>(kStoreMaxFrames)) c.bad(vobj, dims_limit_message("frame count", d.dims[0], kStoreMaxFrames));
+  if (d.dims[1] < 1 || d.dims[1] > static_cast<hsize_t>(kStoreMaxVertices))
+    c.bad(vobj, dims_limit_message("vertex count", d.dims[1], kStoreMaxVertices));
+  const auto T = static_cast<int64_t>(d.dims[0]), V = static_cast<int64_t>(d.dims[1]);
+  if (tpl != nullptr && tpl->vertices != V)
+    c.bad(vobj, std::to_string(V) + " vertices per frame but the template /templates/" + subject + " has " +
+                    std::to_string(tpl->vertices));
+  std::vector<float> buf = read_floats(c, d, vobj);
+  check_finite(c, buf, static_cast<uint64_t>(V) * 3, vobj, "index");
+  s.vertices = VertexArray::from_vector(std::move(buf), T, V);
+
+  const std::string aobj = obj + "/audio";
+  Hid ads = open_optional(c, g.get(), "audio", H5I_DATASET, aobj);
+  if (ads.valid()) {
+    DsInfo a = dataset_info(c, std::move(ads), aobj);
+    if (a.cls != H5T_FLOAT || a.dims.size() != 1) c.bad(aobj, "audio must be a 1-D float array, got " + shape_string(a.dims));
+    if (a.dims[0] > static_cast<hsize_t>(kStoreMaxAudioSamples))
+      c.bad(aobj, dims_limit_message("sample count", a.dims[0], kStoreMaxAudioSamples));
+    if (!has_attr(c, g.get(), "sample_rate", obj)) c.bad(obj, "audio without a sample_rate attribute");
+    double sr = read_attr_numbers(c, g.get(), "sample_rate", obj, 1, true)[0];
+    if (sr < 1 || sr > 10'000'000) c.bad(obj, "sample_rate " + std::to_string(sr) + " is not valid");
+    s.sample_rate = static_cast<int>(sr);
+    s.audio = read_floats(c, a, aobj);
+    check_finite(c, s.audio, 0, aobj, "sample");
+  }
+  return s;
+}
+
+double read_root_fps(const Ctx& c, hid_t root) {
+  return has_attr(c, root, "fps", "/") ? read_fps(c, root, "/") : 0.0;
+}
+
+std::vector<std::string> read_strings(const Ctx& c, const DsInfo& d, const std::string& obj) {
+  if (d.cls != H5T_STRING || d.dims.size() != 1) c.bad(obj, "must be a 1-D array of strings, got " + shape_string(d.dims));
+  if (d.dims[0] > static_cast<hsize_t>(kMaxSplitEntries))
+    c.bad(obj, dims_limit_message("entry count", d.dims[0], kMaxSplitEntries));
+  const size_t n = d.dims[0];
+  std::vector<std::string> out;
+  out.reserve(n);
+  if (n == 0) return out;
+  htri_t var = H5Tis_variable_str(d.type.get());
+  if (var < 0) c.fail(obj, "cannot read type");
+  if (var > 0) {
+    check_plausible(c, d, n * 16, obj);  // a heap reference per entry
+    Hid mt = c.id(H5Tcopy(H5T_C_S1), H5Tclose, obj, "cannot read");
+    c.ok(H5Tset_size(mt.get(), H5T_VARIABLE), obj, "cannot read");
+    c.ok(H5Tset_cset(mt.get(), H5Tget_cset(d.type.get())), obj, "cannot read");
+    std::vector<char*> ptrs(n, nullptr);
+    read_all(c, d, mt.get(), ptrs.data(), obj);
+    for (char* p : ptrs) out.emplace_back(p != nullptr ? std::string(p, strnlen(p, kMaxStringBytes)) : std::string());
+#if H5_VERSION_GE(1, 12, 0)
+    H5Treclaim(mt.get(), d.space.get(), H5P_DEFAULT, ptrs.data());
+#else
+    H5Dvlen_reclaim(mt.get(), d.space.get(), H5P_DEFAULT, ptrs.data());
+#endif
+  } else {
+    size_t w = H5Tget_size(d.type.get());
+    if (w == 0 || w > static_cast<size_t>(kMaxStringBytes)) c.bad(obj, "string width is not valid");
+    check_plausible(c, d, n * w, obj);
+    std::string buf(n * w, '\0');
+    read_all(c, d, d.type.get(), buf.data(), obj);
+    for (size_t i = 0; i < n; ++i) {
+      const char* p = buf.data() + i * w;
+      std::string v(p, strnlen(p, w));
+      if (H5Tget_strpad(d.type.get()) == H5T_STR_SPACEPAD)
+        while (!v.empty() && v.back() == ' ') v.pop_back();
+      out.push_back(std::move(v));
+    }
+  }
+  return out;
+}
+
+/// The subjects' V when all templates agree, else 0 (index checks against V then skipped).
+int64_t common_vertex_count(const std::map<std::string, Template>& templates) {
+  int64_t v = 0;
+  for (const auto& [s, t] : templates) {
+    if (v != 0 && v != t.vertices) return 0;
+    v = t.vertices;
+  }
+  return v;
+}
+
+void read_regions(const Ctx& c, hid_t root, Dataset& out) {
+  Hid g = open_optional(c, root, "regions", H5I_GROUP, "/regions");
+  if (!g.valid()) return;
+  const int64_t V = common_vertex_count(out.templates);
+  if (has_attr(c, g.get(), "source", "/regions")) out.regions_source = require_attr_string(c, g.get(), "source", "/regions");
+  if (has_attr(c, g.get(), "lip_pair", "/regions")) {
+    auto lp = read_attr_numbers(c, g.get(), "lip_pair", "/regions", 2, true);
+    for (double x : lp)
+      if (x < 0 || x > std::numeric_limits<int32_t>::max() || (V > 0 && x >= static_cast<double>(V)))
+        c.bad("/regions", "lip_pair index " + std::to_string(static_cast<long long>(x)) + " is out of range");
+    out.lip_pair = LipPair{static_cast<int32_t>(lp[0]), static_cast<int32_t>(lp[1])};
+  }
+  for (const Member& m : members(c, g.get(), "/regions")) {
+    const std::string obj = "/regions/" + m.name;
+    DsInfo d = dataset_info(c, open_member(c, g.get(), m, H5I_DATASET, obj), obj);
+    if (d.cls != H5T_INTEGER || d.dims.size() != 1) c.bad(obj, "region must be a 1-D integer array, got " + shape_string(d.dims));
+    if (d.dims[0] > static_cast<hsize_t>(kStoreMaxVertices))
+      c.bad(obj, dims_limit_message("index count", d.dims[0], kStoreMaxVertices));
+    std::vector<int64_t> raw = read_ints(c, d, obj);
+    const auto raw_size = static_cast<int64_t>(raw.size());
+    Region r = Region::from_indices(m.name, std::move(raw), c.path);
+    if (V > 0 && !r.indices.empty() && r.indices.back() >= V)
+      c.bad(obj, "index " + std::to_string(r.indices.back()) + " is out of range for " + std::to_string(V) + " vertices");
+    r.original_size = raw_size;
+    if (has_attr(c, d.ds.get(), "original_size", obj)) {
+      double os = read_attr_numbers(c, d.ds.get(), "original_size", obj, 1, true)[0];
+      if (os < static_cast<double>(r.indices.size()) || os > 1e12)
+        c.bad(obj, "original_size " + std::to_string(static_cast<long long>(os)) + " is smaller than the region");
+      r.original_size = static_cast<int64_t>(os);
+    }
+    r.source = out.regions_source.empty() ? c.path : out.regions_source;
+    out.regions.emplace(m.name, std::move(r));
+  }
+}
+
+void read_faces(const Ctx& c, hid_t root, Dataset& out) {
+  Hid g = open_optional(c, root, "mesh", H5I_GROUP, "/mesh");
+  if (!g.valid()) return;
+  Hid f = open_optional(c, g.get(), "faces", H5I_DATASET, "/mesh/faces");
+  if (!f.valid()) return;
+  const std::string obj = "/mesh/faces";
+  DsInfo d = dataset_info(c, std::move(f), obj);
+  if (d.cls != H5T_INTEGER || d.dims.size() != 2 || d.dims[1] != 3)
+    c.bad(obj, "faces must be an integer array of shape (F, 3), got " + shape_string(d.dims));
+  if (d.dims[0] > static_cast<hsize_t>(kMaxFaces)) c.bad(obj, dims_limit_message("face count", d.dims[0], kMaxFaces));
+  std::vector<int64_t> raw = read_ints(c, d, obj);
+  const int64_t V = common_vertex_count(out.templates);
+  out.faces.resize(d.dims[0]);
+  for (size_t i = 0; i < raw.size(); ++i) {
+    if (raw[i] < 0 || raw[i] > std::numeric_limits<int32_t>::max() || (V > 0 && raw[i] >= V))
+      c.bad(obj, "face " + std::to_string(i / 3) + " has vertex index " + std::to_string(raw[i]) + " out of range");
+    out.faces[i / 3][i % 3] = static_cast<int32_t>(raw[i]);
+  }
+}
+
+void read_splits(const Ctx& c, hid_t root, Dataset& out) {
+  Hid g = open_optional(c, root, "splits", H5I_GROUP, "/splits");
+  if (!g.valid()) return;
+  for (const Member& m : members(c, g.get(), "/splits")) {
+    const std::string obj = "/splits/" + m.name;
+    DsInfo d = dataset_info(c, open_member(c, g.get(), m, H5I_DATASET, obj), obj);
+    std::vector<std::string> ids = read_strings(c, d, obj);
+    out.splits[m.name] = std::set<std::string>(ids.begin(), ids.end());
+  }
+}
+
+// --------------------------------------------------------------------------------------- summary
+
+std::string dtype_name(hid_t t) {
+  switch (H5Tget_class(t)) {
+    case H5T_FLOAT: return "float" + std::to_string(8 * H5Tget_size(t));
+    case H5T_INTEGER:
+      return std::string(H5Tget_sign(t) == H5T_SGN_NONE ? "uint" : "int") + std::to_string(8 * H5Tget_size(t));
+    case H5T_STRING: {
+      htri_t var = H5Tis_variable_str(t);
+      return var > 0 ? "string" : "string" + std::to_string(H5Tget_size(t));
+    }
+    case H5T_COMPOUND: return "compound";
+    case H5T_ENUM: return "enum";
+    case H5T_ARRAY: return "array";
+    case H5T_VLEN: return "vlen";
+    case H5T_OPAQUE: return "opaque";
+    case H5T_BITFIELD: return "bitfield";
+    case H5T_REFERENCE: return "reference";
+    case H5T_TIME: return "time";
+    default: return "unknown";
+  }
+}
+
+nlohmann::json space_shape(hid_t space) {
+  nlohmann::json shape = nlohmann::json::array();
+  int rank = H5Sget_simple_extent_ndims(space);
+  if (rank <= 0 || rank > H5S_MAX_RANK) return shape;
+  std::vector<hsize_t> dims(static_cast<size_t>(rank));
+  if (H5Sget_simple_extent_dims(space, dims.data(), nullptr) >= 0)
+    for (hsize_t d : dims) shape.push_back(d);
+  return shape;
+}
+
+nlohmann::json summarize_attributes(const Ctx& c, hid_t obj_id, const std::string& obj) {
+  nlohmann::json attrs = nlohmann::json::object();
+  std::vector<std::string> names;
+  hsize_t idx = 0;
+  herr_t r = H5Aiterate2(
+      obj_id, H5_INDEX_NAME, H5_ITER_INC, &idx,
+      [](hid_t, const char* name, const H5A_info_t*, void* data) -> herr_t {
+        auto* v = static_cast<std::vector<std::string>*>(data);
+        v->emplace_back(name);
+        return v->size() >= 1000 ? 1 : 0;  // enough for a summary
+      },
+      &names);
+  if (r < 0) c.fail(obj, "cannot read attributes");
+  for (const std::string& name : names) {
+    AttrInfo a = open_attr(c, obj_id, name.c_str(), obj);
+    std::string s;
+    if (a.cls == H5T_STRING && a.npoints == 1 && read_attr_string(c, obj_id, name.c_str(), obj, s)) {
+      attrs[name] = s;
+    } else if ((a.cls == H5T_INTEGER || a.cls == H5T_FLOAT) && a.npoints >= 1 && a.npoints <= 16) {
+      std::vector<double> v(static_cast<size_t>(a.npoints));
+      c.ok(H5Aread(a.attr.get(), H5T_NATIVE_DOUBLE, v.data()), obj, "cannot read attribute");
+      nlohmann::json jv = nlohmann::json::array();
+      for (double x : v) {
+        if (a.cls == H5T_INTEGER) jv.push_back(static_cast<int64_t>(x));
+        else if (std::isfinite(x)) jv.push_back(x);
+        else jv.push_back(std::isnan(x) ? "nan" : (x > 0 ? "inf" : "-inf"));
+      }
+      const bool scalar = H5Sget_simple_extent_type(a.space.get()) == H5S_SCALAR;
+      attrs[name] = scalar ? jv[0] : jv;
+    } else {
+      attrs[name] = {{"shape", space_shape(a.space.get())}, {"dtype", dtype_name(a.type.get())}};
+    }
+  }
+  return attrs;
+}
+
+const char* filter_name(H5Z_filter_t f) {
+  switch (f) {
+    case H5Z_FILTER_DEFLATE: return "gzip";
+    case H5Z_FILTER_SHUFFLE: return "shuffle";
+    case H5Z_FILTER_FLETCHER32: return "fletcher32";
+    case H5Z_FILTER_SZIP: return "szip";
+    case H5Z_FILTER_NBIT: return "nbit";
+    case H5Z_FILTER_SCALEOFFSET: return "scaleoffset";
+    case 32000: return "lzf";
+    default: return nullptr;
+  }
+}
+
+struct SummaryBudget {
+  int nodes = 0;
+  bool truncated = false;
+};
+constexpr int kSummaryMaxNodes = 20000;
+constexpr int kSummaryMaxDepth = 32;
+
+nlohmann::json summarize(const Ctx& c, hid_t obj_id, const std::string& obj, int depth, SummaryBudget& b) {
+  nlohmann::json node;
+  H5I_type_t t = H5Iget_type(obj_id);
+  if (t == H5I_DATASET) {
+    node["type"] = "dataset";
+    Hid type = c.id(H5Dget_type(obj_id), H5Tclose, obj, "cannot read type");
+    Hid space = c.id(H5Dget_space(obj_id), H5Sclose, obj, "cannot read shape");
+    node["shape"] = space_shape(space.get());
+    node["dtype"] = dtype_name(type.get());
+    Hid dcpl = c.id(H5Dget_create_plist(obj_id), H5Pclose, obj, "cannot read properties");
+    if (H5Pget_layout(dcpl.get()) == H5D_CHUNKED) {
+      hsize_t chunk[H5S_MAX_RANK];
+      int r = H5Pget_chunk(dcpl.get(), H5S_MAX_RANK, chunk);
+      nlohmann::json ch = nlohmann::json::array();
+      for (int i = 0; i < r; ++i) ch.push_back(chunk[i]);
+      node["chunks"] = ch;
+    }
+    nlohmann::json filters = nlohmann::json::array();
+    int nf = H5Pget_nfilters(dcpl.get());
+    for (int i = 0; i < nf; ++i) {
+      unsigned flags = 0, cfg = 0;
+      size_t ncd = 0;
+      H5Z_filter_t f = H5Pget_filter2(dcpl.get(), static_cast<unsigned>(i), &flags, &ncd, nullptr, 0, nullptr, &cfg);
+      const char* fn = filter_name(f);
+      filters.push_back(fn != nullptr ? std::string(fn) : "filter " + std::to_string(f));
+    }
+    node["filters"] = filters;
+  } else if (t == H5I_GROUP) {
+    node["type"] = "group";
+    nlohmann::json mem = nlohmann::json::object();
+    if (depth >= kSummaryMaxDepth) {
+      b.truncated = true;
+    } else {
+      for (const Member& m : members(c, obj_id, obj)) {
+        if (++b.nodes > kSummaryMaxNodes) {
+          b.truncated = true;
+          break;
+        }
+        const std::string child = join(obj, m.name);
+        if (m.type != H5L_TYPE_HARD) {
+          mem[m.name] = {{"type", link_kind(m.type)}};
+          continue;
+        }
+        Hid o = c.id(H5Oopen(obj_id, m.name.c_str(), H5P_DEFAULT), H5Oclose, child, "cannot open");
+        mem[m.name] = summarize(c, o.get(), child, depth + 1, b);
+      }
+    }
+    node["members"] = mem;
+  } else {
+    node["type"] = t == H5I_DATATYPE ? "datatype" : "other";
+  }
+  node["attributes"] = summarize_attributes(c, obj_id, obj);
+  return node;
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------------------------------ public
+
+void write_store(const std::string& path, const Dataset& d, const StoreWriteOptions& opt) {
+  silence_hdf5();
+  check_writable(path, d, opt);
+  AtomicFile out(path);
+  {
+    // Create the temporary file ourselves first: the OS error (missing folder, read-only folder)
+    // is clearer than HDF5's.
+    int fd = ::open(out.temp_path().c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) throw IOError(path, std::string("cannot create: ") + std::strerror(errno));
+    ::close(fd);
+  }
+  const Ctx c{path, true, 0};
+  {
+    Hid fapl = c.id(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "", "cannot create");
+    c.ok(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "", "cannot create");
+    Hid file = c.id(H5Fcreate(out.temp_path().c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose, "",
+                    "cannot create HDF5 file");
+    hid_t root = file.get();
+    write_attr_string(c, root, "format", kFormat, "/");
+    write_attr_int(c, root, "format_version", kFormatVersion, "/");
+    write_attr_string(c, root, "source", opt.source, "/");
+    write_attr_string(c, root, "creator", std::string("lipbench ") + kVersion, "/");
+    write_attr_string(c, root, "layout", d.layout, "/");
+    if (d.fps > 0 && std::isfinite(d.fps)) write_attr_double(c, root, "fps", d.fps, "/");
+
+    {
+      Hid seqs = make_group(c, root, "sequences", "/sequences");
+      std::map<std::string, std::vector<const Sequence*>> by_subject;
+      for (const auto& [id, s] : d.sequences) by_subject[s.subject].push_back(&s);
+      for (const auto& [subject, list] : by_subject) {
+        const std::string obj = "/sequences/" + subject;
+        Hid sg = make_group(c, seqs.get(), subject, obj);
+        for (const Sequence* s : list) {
+          check_interrupted();
+          write_sequence(c, sg.get(), *s, obj, opt.compression);
+        }
+      }
+    }
+    if (!d.templates.empty()) {
+      Hid g = make_group(c, root, "templates", "/templates");
+      for (const auto& [subject, t] : d.templates) {
+        DatasetSpec s;
+        s.file_type = H5T_IEEE_F32LE;
+        s.mem_type = H5T_NATIVE_FLOAT;
+        s.dims = {static_cast<hsize_t>(t.vertices), 3};
+        write_dataset(c, g.get(), subject, "/templates/" + subject, s, t.positions.data());
+      }
+    }
+    if (!d.regions.empty() || d.lip_pair || !d.regions_source.empty()) {
+      Hid g = make_group(c, root, "regions", "/regions");
+      for (const auto& [name, r] : d.regions) {
+        const std::string obj = "/regions/" + name;
+        DatasetSpec s;
+        s.file_type = H5T_STD_I32LE;
+        s.mem_type = H5T_NATIVE_INT32;
+        s.dims = {static_cast<hsize_t>(r.indices.size())};
+        write_dataset(c, g.get(), name, obj, s, r.indices.data());
+        Hid ds = c.id(H5Dopen2(g.get(), name.c_str(), H5P_DEFAULT), H5Dclose, obj, "cannot reopen");
+        int64_t os = std::max<int64_t>(r.original_size, static_cast<int64_t>(r.indices.size()));
+        write_attr(c, ds.get(), "original_size", H5T_STD_I64LE, H5T_NATIVE_INT64, {}, &os, obj);
+      }
+      if (d.lip_pair) {
+        const int32_t lp[2] = {d.lip_pair->upper, d.lip_pair->lower};
+        write_attr(c, g.get(), "lip_pair", H5T_STD_I32LE, H5T_NATIVE_INT32, {2}, lp, "/regions");
+      }
+      if (!d.regions_source.empty()) write_attr_string(c, g.get(), "source", d.regions_source, "/regions");
+    }
+    if (!d.faces.empty()) {
+      Hid g = make_group(c, root, "mesh", "/mesh");
+      DatasetSpec s;
+      s.file_type = H5T_STD_I32LE;
+      s.mem_type = H5T_NATIVE_INT32;
+      s.dims = {static_cast<hsize_t>(d.faces.size()), 3};
+      static_assert(sizeof(std::array<int32_t, 3>) == 3 * sizeof(int32_t));
+      write_dataset(c, g.get(), "faces", "/mesh/faces", s, d.faces.data());
+    }
+    if (!d.splits.empty()) {
+      Hid g = make_group(c, root, "splits", "/splits");
+      for (const auto& [name, ids] : d.splits)
+        write_strings(c, g.get(), name, "/splits/" + name, std::vector<std::string>(ids.begin(), ids.end()));
+    }
+    if (file.close() < 0) c.fail("", "cannot write");
+  }
+  out.commit();
+}
+
+Dataset read_store(const std::string& path) {
+  Store st = open_store(path);
+  const Ctx& c = st.ctx;
+  hid_t root = st.file.get();
+  Dataset d;
+  d.path = path;
+  d.layout = "h5";
+  d.fps = read_root_fps(c, root);
+  d.templates = read_templates(c, root);
+  read_regions(c, root, d);
+  read_faces(c, root, d);
+  read_splits(c, root, d);
+  Hid seqs = open_optional(c, root, "sequences", H5I_GROUP, "/sequences");
+  if (seqs.valid()) {
+    for (const Member& subj : members(c, seqs.get(), "/sequences")) {
+      const std::string obj = "/sequences/" + subj.name;
+      Hid sg = open_member(c, seqs.get(), subj, H5I_GROUP, obj);
+      auto t = d.templates.find(subj.name);
+      const Template* tpl = t == d.templates.end() ? nullptr : &t->second;
+      for (const Member& sen : members(c, sg.get(), obj)) {
+        Sequence s = read_sequence(c, sg.get(), subj.name, sen, tpl, d.fps);
+        std::string id = s.id;
+        if (!d.sequences.emplace(id, std::move(s)).second)
+          c.bad(obj + "/" + sen.name, "two sequences have the id '" + id + "'");
+      }
+    }
+  }
+  if (d.fps <= 0 && !d.sequences.empty()) d.fps = d.sequences.begin()->second.fps;
+  return d;
+}
+
+bool is_store(const std::string& path) noexcept {
+  try {
+    silence_hdf5();
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) return false;
+#if H5_VERSION_GE(1, 12, 0)
+    if (H5Fis_accessible(path.c_str(), H5P_DEFAULT) <= 0) return false;
+#else
+    if (H5Fis_hdf5(path.c_str()) <= 0) return false;
+#endif
+    Store s = open_hdf5(path);
+    std::string fmt;
+    return has_attr(s.ctx, s.file.get(), "format", "/") &&
+           read_attr_string(s.ctx, s.file.get(), "format", "/", fmt) && fmt == kFormat;
+  } catch (...) {
+    return false;
+  }
+}
+
+std::vector<std::string> store_sequence_ids(const std::string& path) {
+  Store st = open_store(path);
+  const Ctx& c = st.ctx;
+  std::vector<std::string> ids;
+  Hid seqs = open_optional(c, st.file.get(), "sequences", H5I_GROUP, "/sequences");
+  if (!seqs.valid()) return ids;
+  for (const Member& subj : members(c, seqs.get(), "/sequences")) {
+    const std::string obj = "/sequences/" + subj.name;
+    Hid sg = open_member(c, seqs.get(), subj, H5I_GROUP, obj);
+    for (const Member& sen : members(c, sg.get(), obj)) ids.push_back(subj.name + "_" + sen.name);
+  }
+  std::sort(ids.begin(), ids.end());
+  if (auto dup = std::adjacent_find(ids.begin(), ids.end()); dup != ids.end())
+    c.bad("/sequences", "two sequences have the id '" + *dup + "'");
+  return ids;
+}
+
+Sequence read_store_sequence(const std::string& path, const std::string& id) {
+  Store st = open_store(path);
+  const Ctx& c = st.ctx;
+  hid_t root = st.file.get();
+  Hid seqs = open_optional(c, root, "sequences", H5I_GROUP, "/sequences");
+  if (seqs.valid()) {
+    for (const Member& subj : members(c, seqs.get(), "/sequences")) {
+      if (id.size() <= subj.name.size() + 1 || id.compare(0, subj.name.size() + 1, subj.name + "_") != 0) continue;
+      const std::string obj = "/sequences/" + subj.name;
+      Hid sg = open_member(c, seqs.get(), subj, H5I_GROUP, obj);
+      const std::string sentence = id.substr(subj.name.size() + 1);
+      htri_t e = H5Lexists(sg.get(), sentence.c_str(), H5P_DEFAULT);
+      if (e < 0) c.fail(obj, "cannot look up");
+      if (e == 0) continue;
+      LinkInfo li{};
+      c.ok(H5Lget_info(sg.get(), sentence.c_str(), &li, H5P_DEFAULT), obj + "/" + sentence, "cannot read link");
+      std::optional<Template> tpl;
+      Hid tg = open_optional(c, root, "templates", H5I_GROUP, "/templates");
+      if (tg.valid()) {
+        htri_t te = H5Lexists(tg.get(), subj.name.c_str(), H5P_DEFAULT);
+        if (te < 0) c.fail("/templates", "cannot look up");
+        if (te > 0) {
+          LinkInfo tli{};
+          c.ok(H5Lget_info(tg.get(), subj.name.c_str(), &tli, H5P_DEFAULT), "/templates/" + subj.name, "cannot read link");
+          tpl = read_template(c, tg.get(), Member{subj.name, tli.type});
+        }
+      }
+      return read_sequence(c, sg.get(), subj.name, Member{sentence, li.type}, tpl ? &*tpl : nullptr,
+                           read_root_fps(c, root));
+    }
+  }
+  throw InputError(path, "no sequence '" + id + "' in the store");
+}
+
+nlohmann::json h5_summary(const std::string& path) {
+  Store st = open_hdf5(path);
+  SummaryBudget b;
+  Hid root = st.ctx.id(H5Gopen2(st.file.get(), "/", H5P_DEFAULT), H5Gclose, "/", "cannot open");
+  nlohmann::json j = summarize(st.ctx, root.get(), "/", 0, b);
+  if (b.truncated) j["truncated"] = true;
+  return j;
+}
+
+}  // namespace lipbench::io

@@ -54,4 +54,10 @@ void MappedFile::release(size_t offset, size_t len) const noexcept {
   if (end > begin) ::madvise(const_cast<uint8_t*>(data_) + begin, end - begin, MADV_DONTNEED);
 }
 
+void MappedFile::release_range(const void* p, size_t n) const noexcept {
+  auto b = static_cast<const uint8_t*>(p);
+  if (data_ == nullptr || b < data_ || b >= data_ + size_) return;
+  release(static_cast<size_t>(b - data_), n);
+}
+
 }  // namespace lipbench::io

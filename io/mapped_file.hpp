@@ -9,13 +9,15 @@
 #include <memory>
 #include <string>
 
+#include "core/vertex_array.hpp"
+
 namespace lipbench::io {
 
-class MappedFile {
+class MappedFile : public PageReleaser {
  public:
   /// \throw InputError when the file cannot be opened or mapped. Empty files map to size 0.
   static std::shared_ptr<const MappedFile> open(const std::string& path);
-  ~MappedFile();
+  ~MappedFile() override;
   MappedFile(const MappedFile&) = delete;
   MappedFile& operator=(const MappedFile&) = delete;
   const uint8_t* data() const noexcept { return data_; }
@@ -24,6 +26,8 @@ class MappedFile {
   /// Tells the kernel the pages in [offset, offset+len) will not be needed again (drops them from
   /// this process's resident set; they stay in the page cache).
   void release(size_t offset, size_t len) const noexcept;
+  /// PageReleaser: `p` must point into this map.
+  void release_range(const void* p, size_t n) const noexcept override;
 
  private:
   MappedFile() = default;

@@ -3,17 +3,31 @@
 /// numpy .npz archives (zip of .npy, stored or deflated — np.savez / np.savez_compressed).
 ///
 ///   std::map<std::string, NdArray> arrs = read_npz("outputs.npz");   // keys without ".npy"
+///
+/// \note The zip central directory is parsed here (zip64 included: numpy writes zip64 local
+/// headers for every member, and zip64 records for members or archives beyond 4 GiB). Stored
+/// members point into a memory map of the archive (no copy); deflated members are inflated into
+/// owned buffers after their npy header has been checked against the declared size. CRC-32 is
+/// verified for every member. Sizes are bounded by the file size, by deflate's maximum ratio
+/// (1032:1) and by kMaxNpzMemberBytes before anything is allocated.
+#include <cstddef>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "io/ndarray.hpp"
 
 namespace lipbench::io {
 
+/// Largest uncompressed member accepted (16 GiB).
+inline constexpr size_t kMaxNpzMemberBytes = size_t{16} << 30;
+
 /// \throw FormatError(file, ...) for a bad zip, unsupported compression, CRC mismatch, a member that
-/// is not a valid npy, or sizes beyond what the file can hold.
+/// is not a valid npy, or sizes beyond what the file can hold. \throw InputError (cannot open)
+/// Errors about a member name it: "outputs.npz: member 'pred.npy': CRC-32 mismatch ...".
+/// Each array's `source` is "path[member.npy]".
 std::map<std::string, NdArray> read_npz(const std::string& path);
-/// Names of the members (without ".npy") without decompressing.
+/// Names of the members (without ".npy"), in archive order, without decompressing.
 std::vector<std::string> list_npz(const std::string& path);
 
 }  // namespace lipbench::io

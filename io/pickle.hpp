@@ -3,13 +3,34 @@
 /// A restricted unpickler: protocols 0–5 and Python-2 pickles (VOCASET, FLAME_masks.pkl). It
 /// executes nothing: the only globals it accepts are the numpy array reconstruction ones
 /// (numpy.core.multiarray._reconstruct, numpy.ndarray, numpy.dtype, numpy.core.multiarray.scalar,
-/// also under numpy._core.*) and _codecs.encode; any other global is a FormatError naming it.
+/// numpy.core.numeric._frombuffer — protocol 5 — also under numpy._core.*), _codecs.encode and
+/// builtins.bytes called without arguments (how Python 3 writes bytes and b'' in protocols 0–2),
+/// each applied by lipbench's own code to plain data; any other global is a FormatError naming it:
+/// "<path>: pickle refers to global 'os.system', which is not allowed (lipbench only loads plain
+/// data and numpy arrays)". copyreg._reconstructor is not needed: numpy never writes it.
 /// Python-2 byte strings (STRING, BINSTRING, SHORT_BINSTRING) are decoded as latin1, as Python 3
-/// does with pickle.load(f, encoding='latin1').
+/// does with pickle.load(f, encoding='latin1'); as numpy array data they keep their exact bytes.
+///
+/// \note What loads, and as what:
+///  - dict (→ PyValue::Dict, pairs in file order; keys may be any value), list, tuple, str
+///    (UTF-8), bytes (BINBYTES*, BYTEARRAY8, Python 3's `_codecs.encode(s, 'latin1')` and
+///    `bytes()`), int (up to int64; Python-2 `L` longs and LONG1/LONG4 included, larger ones are a
+///    FormatError), float, bool, None.
+///  - numpy arrays: `_reconstruct(ndarray, (0,), b'b')` + BUILD (1, shape, dtype, is_fortran, data)
+///    (protocols 0–4, Python 2 and 3) and `_frombuffer(bytearray, dtype, shape, order)`
+///    (protocol 5 in-band). The dtype and byte order are kept as in the file (a '>f4' array stays
+///    '>f4'; NdArray converts on access). numpy scalars (`scalar(dtype, bytes)`) become int, float
+///    or bool.
+///  - Refused with a FormatError naming the problem: any other global (checked when the global is
+///    named, before anything could use it), sets and frozensets (EMPTY_SET, FROZENSET, and
+///    `builtins.set` in older protocols), class instances (OBJ, INST, NEWOBJ, NEWOBJ_EX), persistent
+///    IDs, the extension registry, out-of-band buffers, object/string/structured dtypes,
+///    recursive containers, and a root that is not a value (a bare dtype or global).
+///  - Bytes after the STOP opcode are ignored, as pickle.load does.
 ///
 ///   PyValue v = read_pickle("templates.pkl");
 ///   for (auto& [k, arr] : v.as_dict()) { NdArray a = arr.as_array(); ... }
-///   write_pickle("masks.pkl", PyValue::dict({{"lips", PyValue(ndarray)}}));  // protocol 2
+///   write_pickle("masks.pkl", PyValue::dict({{PyValue(std::string("lips")), PyValue(lips)}}));  // protocol 2
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -77,8 +98,13 @@ class PyValue {
       v_;
 };
 
+/// Bounds for hostile input. Every length in the file is also checked against the bytes that
+/// remain before anything is allocated, and copies of the pickle's own data (arrays,
+/// _codecs.encode) are capped at about twice the file size.
 struct PickleLimits {
-  size_t max_depth = 1000;  ///< nesting of containers / stack size bound
+  size_t max_depth = 1000;       ///< nesting of containers in the result (also bounds recursion)
+  size_t max_stack = 1u << 24;   ///< entries on the unpickler stack, and open MARKs
+  size_t max_memo = 1u << 24;    ///< memo entries
 };
 
 /// \throw FormatError(file, ...) for truncation, unknown opcodes, refused globals ("global
@@ -86,9 +112,16 @@ struct PickleLimits {
 PyValue read_pickle(const std::string& path, const PickleLimits& limits = {});
 PyValue parse_pickle(const uint8_t* p, size_t n, const std::string& file, const PickleLimits& limits = {});
 
-/// Writes protocol 2 (readable by Python 2 and 3; arrays as numpy's _reconstruct + BUILD, loadable
-/// with pickle.load(f, encoding='latin1')). Supports dict/list/tuple/str/bytes/int/float/bool/None
-/// and NdArray. Atomic. \throw IOError
+/// Writes protocol 2. Arrays are written as numpy under Python 2 writes them (what VOCASET's
+/// pickles hold): `numpy.core.multiarray._reconstruct` GLOBAL, BUILD state (1, shape,
+/// numpy.dtype('f8', 0, 1) with state (3, '<', None, None, None, -1, -1, 0), is_fortran, raw data
+/// as SHORT_BINSTRING/BINSTRING). Python 3 loads them with pickle.load(f, encoding='latin1') (or
+/// encoding='bytes'). str is BINUNICODE; bytes are `_codecs.encode(latin1 text, 'latin1')` as
+/// Python 3 writes them, so they load as bytes in Python 3 whatever the encoding. Supports
+/// dict/list/tuple/str/bytes/int/float/bool/None and NdArray (dtypes DType::parse accepts).
+/// Written to a temporary file and renamed (atomic).
+/// \throw InputError(path, ...) for a value that cannot be written (invalid UTF-8 str, array
+///        data not matching its shape, data over 2 GiB), IOError when writing fails.
 void write_pickle(const std::string& path, const PyValue& v);
 std::string pickle_bytes(const PyValue& v);
 

@@ -1,2 +1,41 @@
 #pragma once
-// placeholder: being written
+/// \file regions.hpp
+/// Vertex regions (METRICS.md "Region sources"):
+///  - FLAME's `FLAME_masks.pkl` (Python-2 pickle, dict name → int64 ndarray) or any pickle of that shape
+///  - lipbench's `regions.json`: {"regions": {name: [indices]}, "lip_pair": {"upper": u, "lower": l}}
+///    (a flat {name: [indices], "lip_pair": [u, l]} object is accepted too)
+///  - index text files (CodeTalker's `lve.txt`: "1, 2, 3"; whitespace- or newline-separated): one
+///    region named after the file stem
+/// Indices are sorted and de-duplicated (Region::from_indices records it).
+///
+///   RegionSet rs = read_regions("FLAME_masks.pkl", 5023);
+///   const Region& lips = rs.at("lips");      // 250 unique of 254
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+
+#include "core/dataset.hpp"
+
+namespace lipbench::io {
+
+struct RegionSet {
+  std::map<std::string, Region> regions;
+  std::optional<LipPair> lip_pair;
+  std::string source;
+  /// \throw InputError(source, "no region 'x' (has: a, b, c)")
+  const Region& at(const std::string& name) const;
+};
+
+/// Reads a region file by its extension (.pkl/.pickle, .json, anything else as an index text
+/// file). `num_vertices` > 0 checks every index (and the lip pair) against [0, V): an error names
+/// the file, the region and the first bad index. \throw InputError / FormatError
+RegionSet read_regions(const std::string& path, int64_t num_vertices = 0);
+/// Checks every region and the lip pair against [0, V). \throw InputError naming the source.
+void check_regions(const RegionSet& rs, int64_t num_vertices);
+/// Writes lipbench's regions.json (atomic).
+void write_regions_json(const std::string& path, const RegionSet& rs);
+/// Union of named regions (e.g. "forehead,eye_region") as a new Region named "a+b".
+Region region_union(const RegionSet& rs, const std::vector<std::string>& names);
+
+}  // namespace lipbench::io

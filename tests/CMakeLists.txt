@@ -11,28 +11,33 @@ set_tests_properties(make_fixtures PROPERTIES FIXTURES_SETUP fixtures)
 add_library(lipbench_test_main STATIC test_main.cpp)
 target_link_libraries(lipbench_test_main PUBLIC Catch2::Catch2)
 
+# lipbench_test(<name> LIBS <libraries...> SOURCES <files...>): one Catch2 executable whose test
+# cases are registered with ctest; every test needs the generated fixtures.
 function(lipbench_test name)
-  add_executable(${name} ${ARGN})
+  cmake_parse_arguments(T "" "" "LIBS;SOURCES" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(${name} PRIVATE lipbench_test_main lipbench::core lipbench::io lipbench::metrics)
+  target_link_libraries(${name} PRIVATE lipbench_test_main lipbench::core ${T_LIBS})
   target_compile_definitions(${name} PRIVATE
     LIPBENCH_FIXTURES="${LIPBENCH_FIXTURES}"
     LIPBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     LIPBENCH_PYTHON="${LIPBENCH_PYTHON}"
-    LIPBENCH_BIN="$<TARGET_FILE:lipbench>")
+    LIPBENCH_BIN="${PROJECT_BINARY_DIR}/bin/lipbench")
   lipbench_warnings(${name})
   catch_discover_tests(${name} PROPERTIES FIXTURES_REQUIRED fixtures)
 endfunction()
 
-lipbench_test(test_core core/sha256_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp)
-lipbench_test(test_io_npy io/npy_test.cpp io/npz_test.cpp)
-lipbench_test(test_io_pickle io/pickle_test.cpp)
-lipbench_test(test_io_audio_mesh io/audio_test.cpp io/mesh_test.cpp)
-lipbench_test(test_io_store io/h5store_test.cpp io/safetensors_test.cpp)
-lipbench_test(test_metrics
+lipbench_test(test_core SOURCES core/sha256_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp)
+lipbench_test(test_io_npy LIBS lipbench::io SOURCES io/npy_test.cpp io/npz_test.cpp)
+lipbench_test(test_io_pickle LIBS lipbench::io SOURCES io/pickle_test.cpp)
+lipbench_test(test_io_audio_mesh LIBS lipbench::io SOURCES io/audio_test.cpp io/mesh_test.cpp)
+lipbench_test(test_io_store LIBS lipbench::io SOURCES io/h5store_test.cpp io/safetensors_test.cpp)
+lipbench_test(test_metrics LIBS lipbench::metrics nlohmann_json::nlohmann_json SOURCES
   metrics/alignment_test.cpp
   metrics/dtw_test.cpp
   metrics/lip_distance_test.cpp
   metrics/dialects_test.cpp
   metrics/numpy_crosscheck_test.cpp
 )
+lipbench_test(test_preprocess LIBS lipbench::preprocess lipbench::io SOURCES preprocess/synth_test.cpp)
+lipbench_test(test_io_data LIBS lipbench::io SOURCES io/regions_test.cpp io/dataset_test.cpp)

@@ -1,0 +1,98 @@
+#pragma once
+/// \file evaluate.hpp
+/// The one-pass scorer behind `lipbench eval`: every requested metric of one aligned sequence in a
+/// single pass over its frames, then aggregation over sequences exactly as each dialect does it.
+///
+///   metrics::ScoreSettings s;
+///   s.metrics = metrics::parse_metric_list("all");
+///   s.lips = &regions.at("lips").indices;              // sorted, unique
+///   s.upper_face = &upper.indices;                     // forehead ∪ eye_region
+///   s.lip_pair = LipPair{3533, 3509};
+///   s.template_positions = tmpl.positions.data();      // V×3, needed by FDD
+///   std::vector<metrics::SequenceScore> scores;
+///   for (auto& [id, seq] : sequences) {
+///     metrics::AlignedPair a = metrics::align_frames(pred, 30, seq.vertices, 60);
+///     scores.push_back(metrics::score_sequence(a.pred, a.gt, s));
+///   }
+///   std::map<std::string, double> table = metrics::aggregate(scores, s.metrics);
+///
+/// Metric names, units and definitions: metric_table() and docs/METRICS.md.
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/dataset.hpp"
+#include "core/vertex_array.hpp"
+#include "metrics/lip_distance.hpp"
+
+namespace lipbench::metrics {
+
+/// What a metric is, for provenance in every result.
+struct MetricInfo {
+  std::string name;         ///< e.g. "lip_max"
+  std::string unit;         ///< "mm", "m", "m^2", "mm/frame"
+  std::string dialect;      ///< "imitator", "codetalker", "facediffuser", "meshtalk", "lipbench"
+  std::string aggregation;  ///< "mean_over_sequences" | "pooled_frames"
+  std::string region;       ///< "lips" | "all_vertices" | "upper_face" | "lip_pair"
+  std::string better;       ///< "lower" | "closer_to_zero"
+  std::string description;  ///< one-line formula
+};
+
+/// All 11 metrics, in report order: lip_sync, lip_max, l2_lip, l2_lip_imitator, l2_face,
+/// lve_codetalker, lve_meshtalk, fdd_codetalker, fdd_abs, mve, velocity_error.
+const std::vector<MetricInfo>& metric_table();
+
+/// \throw InputError("--metrics", "unknown metric 'x' (valid: ...)") for an unknown name
+const MetricInfo& metric_info(const std::string& name);
+
+/// Parses `--metrics`: "all", or a comma-separated list of names (spaces around names ignored,
+/// repeated names kept once, in first-seen order).
+/// \throw InputError("--metrics", ...) for an empty list, an empty item or an unknown name
+std::vector<std::string> parse_metric_list(const std::string& spec);
+
+/// Inputs shared by all sequences of an evaluation. Pointers are borrowed, not owned.
+struct ScoreSettings {
+  std::vector<std::string> metrics;                ///< names from metric_table()
+  const std::vector<int32_t>* lips = nullptr;      ///< L: sorted, unique, in [0, V); lip metrics
+  const std::vector<int32_t>* upper_face = nullptr;  ///< U: sorted, unique, in [0, V); FDD
+  std::optional<LipPair> lip_pair;                 ///< lip_sync / lip distance curves
+  /// (upper, lower) barycentric landmarks; when set they are used instead of `lip_pair`.
+  std::optional<std::pair<Landmark, Landmark>> lip_landmarks;
+  const float* template_positions = nullptr;       ///< V×3, meters, the subject's template; FDD
+  bool keep_curves = false;                        ///< fill the per-frame curves of SequenceScore
+};
+
+/// Scores of one sequence.
+struct SequenceScore {
+  std::map<std::string, double> values;  ///< metric name → per-sequence value (unit of metric_info)
+  double lve_sum = 0;                    ///< Σ_t max_{v∈L} ‖P−G‖², m² (lve_codetalker pooling)
+  int64_t lve_frames = 0;                ///< frames behind lve_sum
+  // Per-frame curves (when keep_curves), T values each, at the aligned frame rate:
+  std::vector<double> lip_distance_gt;    ///< mm; when a lip pair or landmarks are set
+  std::vector<double> lip_distance_pred;  ///< mm; when a lip pair or landmarks are set
+  std::vector<double> lip_max_per_frame;  ///< max_{v∈L} ‖P−G‖·1000, mm; when `lips` is set
+};
+
+/// Scores one aligned sequence in one pass over its frames.
+/// @param pred, gt  T×V×3 aligned vertices (metrics::align_frames), meters, same frame rate
+/// @param s         which metrics, and the regions / lip pair / template they need
+/// \note Each frame is read once; every vertex's ‖P−G‖ is computed once (double precision from
+///       the float data) and feeds every distance metric. No threads, no per-frame allocations:
+///       the result is bit-identical for identical inputs. Values equal the standalone functions
+///       (vertex_errors, lve_codetalker, lve_meshtalk_m, fdd, velocity_error_mm, lip_sync_mm).
+/// \throw InputError if T or V differ, T = 0, a metric is unknown, or a requested metric lacks
+///        its input (lip region, upper-face region, template, lip pair; velocity_error: T ≥ 2),
+///        or a region / lip pair / landmark index is invalid for V
+SequenceScore score_sequence(const VertexArray& pred, const VertexArray& gt, const ScoreSettings& s);
+
+/// Aggregates over sequences: plain mean over sequences (in the given order), except
+/// `lve_codetalker`, pooled over all frames (Σ lve_sum / Σ lve_frames) as CodeTalker does.
+/// \note Imitator's released code averages running means (a bug weighting early sequences
+///       more); lipbench deliberately uses the plain mean (docs/METRICS.md).
+/// \throw InputError if `seqs` is empty, a name is unknown, or a sequence lacks a metric
+std::map<std::string, double> aggregate(const std::vector<SequenceScore>& seqs, const std::vector<std::string>& metrics);
+
+}  // namespace lipbench::metrics

@@ -1,0 +1,30 @@
+#pragma once
+/// \file frame_kernels.hpp
+/// The per-frame loops every metric is built from, written so that the compiler vectorises them.
+/// On x86-64 with GCC each is compiled twice (AVX2 and baseline, chosen at load time); both do
+/// the same double-precision operations in the same order (4 fixed partial sums, no FMA), so the
+/// results are bit-identical whichever the CPU.
+#include <cstddef>
+#include <cstdint>
+
+namespace lipbench::metrics {
+
+/// sq[v] = ‖p_v − g_v‖², in double from float input.
+/// @param p, g  V×3 row-major frames, meters;  @param sq  V outputs, m²
+void squared_distances(const float* p, const float* g, int64_t vertices, double* sq) noexcept;
+
+/// Σ_i sqrt(x[i]) with 4 interleaved partial sums ((s0 + s1) + (s2 + s3)) + tail.
+double sum_sqrt(const double* x, int64_t n) noexcept;
+
+/// Velocity kernel: d_v = p_v − g_v (double); vsq[v] = ‖d_v − prev_v‖²; prev_v ← d_v.
+/// @param prev  V×3 doubles, in/out;  @param vsq  V outputs, m²
+void velocity_squared(const float* p, const float* g, int64_t vertices, double* prev, double* vsq) noexcept;
+
+/// squared_distances and velocity_squared in one pass over the frame (P−G computed once).
+void squared_distances_velocity(const float* p, const float* g, int64_t vertices, double* sq, double* prev,
+                                double* vsq) noexcept;
+
+/// out[k] = ‖x[idx[k]] − tmpl[idx[k]]‖² for k < n (FDD's m_tv), double from float.
+void template_squared_distances(const float* x, const float* tmpl, const int32_t* idx, size_t n, double* out) noexcept;
+
+}  // namespace lipbench::metrics

@@ -1,0 +1,82 @@
+#pragma once
+/// \file evaluation.hpp
+/// Scores a set of (prediction, ground truth) sequence pairs with the metrics library —
+/// parallel over sequences, bit-identical for any thread count — and turns the outcome into
+/// lipbench's result JSON (DESIGN.md "Result JSON"). No file I/O: predictions arrive through a
+/// loader callback so that only a few sequences are resident at a time.
+///
+///   std::vector<EvalItem> items = ...;            // id, gt view, pred loader, template
+///   EvalOutcome out = evaluate(items, settings, {.threads = 2});
+///   nlohmann::json j = result_json(out, provenance);
+#include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/dataset.hpp"
+#include "core/vertex_array.hpp"
+#include "metrics/evaluate.hpp"
+
+namespace lipbench::reports {
+
+struct EvalItem {
+  std::string id;
+  std::string subject;
+  VertexArray gt;                        ///< T_g×V×3, meters, at `gt_fps`
+  std::function<VertexArray()> load_pred;  ///< T_p×V×3, meters, at `pred_fps`; may throw lipbench::Error
+  std::string gt_source;                 ///< file of the ground truth (for error messages)
+  std::string pred_source;               ///< file of the prediction
+  const float* template_positions = nullptr;  ///< V×3 (FDD), may be null
+};
+
+struct EvalOptions {
+  double gt_fps = 60;
+  double pred_fps = 30;
+  int threads = 1;
+  bool keep_curves = false;  ///< keep per-frame curves (plots)
+  bool progress = true;
+};
+
+struct SequenceOutcome {
+  std::string id;
+  std::string subject;
+  int64_t frames = 0;          ///< frames scored (after alignment)
+  int64_t frames_dropped = 0;  ///< frames cut by truncation
+  int64_t gt_frames = 0;       ///< ground-truth frames before alignment
+  int64_t pred_frames = 0;     ///< predicted frames before alignment
+  int64_t gt_stride = 1;
+  std::string pred_source;
+  metrics::SequenceScore score;
+};
+
+struct EvalOutcome {
+  std::vector<SequenceOutcome> sequences;      ///< in the order of the items
+  std::map<std::string, double> summary;       ///< aggregated per metric
+  std::vector<std::string> metrics;            ///< metrics computed
+  std::string alignment_policy;
+  std::vector<std::string> warnings;
+};
+
+/// Scores every item. The ground truth's used frames are checked for NaN/Inf (FormatError naming
+/// the file and the frame). The first failing item in item order is rethrown, whatever the threads.
+EvalOutcome evaluate(const std::vector<EvalItem>& items, const metrics::ScoreSettings& settings,
+                     const EvalOptions& opt);
+
+/// Provenance of a run, for the JSON.
+struct Provenance {
+  std::string command;
+  nlohmann::json data;  ///< {"path", "layout", "fps", "sha256"}
+  nlohmann::json pred;  ///< {"path", "fps", "condition"}
+  nlohmann::json regions;  ///< name → {"name","size","sha256","deduplicated_from","source"} per metric region
+  nlohmann::json lip_source;  ///< {"kind": "vertex_pair", "upper": u, "lower": l, "source": ...} or landmarks
+  std::map<std::string, std::string> metric_region;  ///< metric → key into `regions`
+};
+
+nlohmann::json result_json(const EvalOutcome& out, const Provenance& prov);
+
+/// Region provenance block: {"name", "size", "sha256", "deduplicated_from", "source"}.
+nlohmann::json region_json(const Region& r);
+
+}  // namespace lipbench::reports

@@ -1,0 +1,123 @@
+#include "reports/tables.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <sstream>
+
+#include "metrics/evaluate.hpp"
+
+namespace lipbench::reports {
+
+std::string metric_header(const std::string& metric) {
+  const auto& info = metrics::metric_info(metric);
+  std::string arrow = info.better == "lower" ? " ↓" : info.better == "closer_to_zero" ? " →0" : "";
+  return metric + " (" + info.unit + ")" + arrow;
+}
+
+std::string format_value(double v) {
+  if (!std::isfinite(v)) return "nan";
+  char buf[64];
+  double a = std::fabs(v);
+  if (a != 0.0 && (a < 1e-3 || a >= 1e6)) std::snprintf(buf, sizeof buf, "%.5e", v);
+  else std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+static bool better(const std::string& metric, double a, double b) {
+  const auto& info = metrics::metric_info(metric);
+  if (info.better == "closer_to_zero") return std::fabs(a) < std::fabs(b);
+  return a < b;
+}
+
+std::string summary_markdown(const std::vector<MethodSummary>& methods, const std::vector<std::string>& metrics) {
+  std::ostringstream s;
+  s << "| method |";
+  for (const auto& m : metrics) s << ' ' << metric_header(m) << " |";
+  s << "\n|---|";
+  for (size_t i = 0; i < metrics.size(); ++i) s << "---:|";
+  s << '\n';
+  std::vector<size_t> best(metrics.size(), std::numeric_limits<size_t>::max());
+  if (methods.size() > 1) {
+    for (size_t c = 0; c < metrics.size(); ++c)
+      for (size_t r = 0; r < methods.size(); ++r) {
+        auto it = methods[r].second.find(metrics[c]);
+        if (it == methods[r].second.end() || !std::isfinite(it->second)) continue;
+        if (best[c] == std::numeric_limits<size_t>::max() ||
+            better(metrics[c], it->second, methods[best[c]].second.at(metrics[c])))
+          best[c] = r;
+      }
+  }
+  for (size_t r = 0; r < methods.size(); ++r) {
+    s << "| " << methods[r].first << " |";
+    for (size_t c = 0; c < metrics.size(); ++c) {
+      auto it = methods[r].second.find(metrics[c]);
+      std::string v = it == methods[r].second.end() ? "–" : format_value(it->second);
+      if (best[c] == r) v = "**" + v + "**";
+      s << ' ' << v << " |";
+    }
+    s << '\n';
+  }
+  return s.str();
+}
+
+std::string summary_text(const EvalOutcome& out) {
+  std::ostringstream s;
+  char line[256];
+  std::snprintf(line, sizeof line, "%-16s %14s  %-5s %-11s %s\n", "metric", "value", "unit", "dialect", "aggregation");
+  s << line;
+  for (const auto& m : out.metrics) {
+    const auto& info = metrics::metric_info(m);
+    auto it = out.summary.find(m);
+    std::snprintf(line, sizeof line, "%-16s %14s  %-5s %-11s %s\n", m.c_str(),
+                  it == out.summary.end() ? "–" : format_value(it->second).c_str(), info.unit.c_str(),
+                  info.dialect.c_str(), info.aggregation.c_str());
+    s << line;
+  }
+  return s.str();
+}
+
+static std::string csv_field(const std::string& f) {
+  if (f.find_first_of(",\"\n") == std::string::npos) return f;
+  std::string q = "\"";
+  for (char c : f) {
+    if (c == '"') q += '"';
+    q += c;
+  }
+  return q + "\"";
+}
+
+static std::string csv_number(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+std::string sequences_csv(const EvalOutcome& out) {
+  std::ostringstream s;
+  s << "id,subject,frames,frames_dropped";
+  for (const auto& m : out.metrics) s << ',' << m;
+  s << '\n';
+  for (const auto& q : out.sequences) {
+    s << csv_field(q.id) << ',' << csv_field(q.subject) << ',' << q.frames << ',' << q.frames_dropped;
+    for (const auto& m : out.metrics) {
+      auto it = q.score.values.find(m);
+      s << ',' << (it == q.score.values.end() ? "" : csv_number(it->second));
+    }
+    s << '\n';
+  }
+  int64_t frames = 0, dropped = 0;
+  for (const auto& q : out.sequences) {
+    frames += q.frames;
+    dropped += q.frames_dropped;
+  }
+  s << "summary,," << frames << ',' << dropped;
+  for (const auto& m : out.metrics) {
+    auto it = out.summary.find(m);
+    s << ',' << (it == out.summary.end() ? "" : csv_number(it->second));
+  }
+  s << '\n';
+  return s.str();
+}
+
+}  // namespace lipbench::reports

@@ -1,0 +1,31 @@
+#pragma once
+/// \file tables.hpp
+/// Result tables: Markdown (units and better-direction arrows in the header), CSV (one row per
+/// sequence plus a summary row) and a plain-text table for the terminal.
+///
+///   std::string md = summary_markdown({{"ridge", out.summary}}, out.metrics);
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "reports/evaluation.hpp"
+
+namespace lipbench::reports {
+
+using MethodSummary = std::pair<std::string, std::map<std::string, double>>;  ///< method → metric → value
+
+/// "lip_max (mm) ↓" — the column header of a metric.
+std::string metric_header(const std::string& metric);
+/// Formats a value with 6 significant digits (fixed for mm-range values, scientific for tiny m²).
+std::string format_value(double v);
+
+/// Markdown table, methods as rows, metrics as columns; with several methods the best value per
+/// column is bold.
+std::string summary_markdown(const std::vector<MethodSummary>& methods, const std::vector<std::string>& metrics);
+/// Plain text for the terminal: one metric per line with value, unit, dialect, aggregation.
+std::string summary_text(const EvalOutcome& out);
+/// CSV: header id,subject,frames,frames_dropped,<metric>...; one row per sequence; last row "summary".
+std::string sequences_csv(const EvalOutcome& out);
+
+}  // namespace lipbench::reports
