@@ -22,7 +22,9 @@ endif()
 
 # Per-target warnings (STYLE.md): call lipbench_warnings(target) on every target we own.
 function(lipbench_warnings target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wshadow -Wconversion -Wno-sign-conversion)
+  # -Wno-restrict: GCC 12 reports false positives inside libstdc++'s string concatenation
+  # (GCC bug 105329) at -O3.
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wshadow -Wconversion -Wno-sign-conversion -Wno-restrict)
   if(LIPBENCH_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

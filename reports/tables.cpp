@@ -64,12 +64,12 @@ std::string summary_markdown(const std::vector<MethodSummary>& methods, const st
 std::string summary_text(const EvalOutcome& out) {
   std::ostringstream s;
   char line[256];
-  std::snprintf(line, sizeof line, "%-16s %14s  %-5s %-11s %s\n", "metric", "value", "unit", "dialect", "aggregation");
+  std::snprintf(line, sizeof line, "%-16s %14s  %-9s %-13s %s\n", "metric", "value", "unit", "dialect", "aggregation");
   s << line;
   for (const auto& m : out.metrics) {
     const auto& info = metrics::metric_info(m);
     auto it = out.summary.find(m);
-    std::snprintf(line, sizeof line, "%-16s %14s  %-5s %-11s %s\n", m.c_str(),
+    std::snprintf(line, sizeof line, "%-16s %14s  %-9s %-13s %s\n", m.c_str(),
                   it == out.summary.end() ? "–" : format_value(it->second).c_str(), info.unit.c_str(),
                   info.dialect.c_str(), info.aggregation.c_str());
     s << line;

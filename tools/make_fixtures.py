@@ -19,6 +19,7 @@ MODULES = [
     "safetensors_fixtures",
     "regions_fixtures",
     "dataset_fixtures",
+    "eval_fixtures",
 ]
 
 

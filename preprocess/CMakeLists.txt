@@ -1,0 +1,12 @@
+add_library(lipbench_preprocess
+  synth.cpp
+  synth_face.cpp
+  synth_motion.cpp
+  synth_speech.cpp
+  sentences.cpp
+)
+add_library(lipbench::preprocess ALIAS lipbench_preprocess)
+target_include_directories(lipbench_preprocess PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(lipbench_preprocess PUBLIC lipbench::core lipbench::io
+  PRIVATE PkgConfig::ESPEAK Threads::Threads nlohmann_json::nlohmann_json)
+lipbench_warnings(lipbench_preprocess)
