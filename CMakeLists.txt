@@ -53,6 +53,7 @@ add_subdirectory(core)
 add_subdirectory(io)
 add_subdirectory(preprocess)
 add_subdirectory(metrics)
+add_subdirectory(baselines)
 add_subdirectory(reports)
 add_subdirectory(cli)
 

@@ -1,8 +1,12 @@
 add_executable(lipbench
   main.cpp
+  baseline.cpp
   eval.cpp
   inspect.cpp
+  leaderboard.cpp
+  pack.cpp
+  preprocess.cpp
   synth.cpp
 )
-target_link_libraries(lipbench PRIVATE lipbench::core lipbench::io lipbench::metrics lipbench::reports lipbench::preprocess CLI11::CLI11)
+target_link_libraries(lipbench PRIVATE lipbench::core lipbench::io lipbench::metrics lipbench::reports lipbench::preprocess lipbench::baselines CLI11::CLI11)
 lipbench_warnings(lipbench)

@@ -16,5 +16,9 @@ extern std::string g_command_line;
 void add_inspect(CLI::App& app);
 void add_eval(CLI::App& app);
 void add_synth(CLI::App& app);
+void add_preprocess(CLI::App& app);
+void add_pack(CLI::App& app);
+void add_baseline(CLI::App& app);
+void add_leaderboard(CLI::App& app);
 
 }  // namespace lipbench::cli

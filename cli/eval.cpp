@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "cli/commands.hpp"
+#include "cli/eval.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/sha256.hpp"
@@ -22,14 +23,7 @@
 namespace lipbench::cli {
 namespace {
 
-struct EvalArgs {
-  std::string data, pred, regions, lip_pair, landmarks, mesh, landmark_ids = "45,49";
-  std::string metrics = "all", split, condition, json, csv, markdown, subject;
-  std::string upper_face = "forehead,eye_region", lips_region = "lips";
-  double data_fps = 0, pred_fps = 30;
-  int threads = 0;
-  bool quiet = false;
-};
+
 
 std::vector<std::string> split_list(const std::string& s) {
   std::vector<std::string> out;
@@ -78,7 +72,9 @@ std::string data_manifest_sha256(const Dataset& d, const std::vector<std::string
   return h.hex();
 }
 
-void run_eval(const EvalArgs& a) {
+}  // namespace
+
+EvalRun evaluate_predictions(const EvalArgs& a) {
   io::LoadOptions lo;
   lo.data_fps = a.data_fps;
   lo.subject = a.subject;
@@ -268,9 +264,21 @@ void run_eval(const EvalArgs& a) {
   prov.pred = {{"path", a.pred}, {"fps", a.pred_fps}, {"condition", a.condition.empty() ? nlohmann::json(nullptr) : nlohmann::json(a.condition)},
                {"kind", ps.kind}};
   if (!a.split.empty()) prov.data["split"] = a.split;
-  nlohmann::json j = reports::result_json(out, prov);
-  std::string method = std::filesystem::path(a.pred).filename().string();
-  if (method.empty()) method = std::filesystem::path(a.pred).parent_path().filename().string();
+  EvalRun run;
+  run.json = reports::result_json(out, prov);
+  run.method = std::filesystem::path(a.pred).filename().string();
+  if (run.method.empty()) run.method = std::filesystem::path(a.pred).parent_path().filename().string();
+  run.outcome = std::move(out);
+  return run;
+}
+
+namespace {
+
+void run_eval(const EvalArgs& a) {
+  EvalRun run = evaluate_predictions(a);
+  const reports::EvalOutcome& out = run.outcome;
+  const nlohmann::json& j = run.json;
+  const std::string& method = run.method;
 
   // Everything is computed before anything is written; each file is written atomically.
   if (!a.json.empty()) write_file_atomic(a.json, j.dump(2) + "\n");

@@ -28,6 +28,10 @@ int main(int argc, char** argv) {
   cli::add_inspect(app);
   cli::add_eval(app);
   cli::add_synth(app);
+  cli::add_preprocess(app);
+  cli::add_pack(app);
+  cli::add_baseline(app);
+  cli::add_leaderboard(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
