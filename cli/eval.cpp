@@ -78,6 +78,7 @@ EvalRun evaluate_predictions(const EvalArgs& a) {
   io::LoadOptions lo;
   lo.data_fps = a.data_fps;
   lo.subject = a.subject;
+  lo.verify_finite = false;  // the scorer checks the frames it uses (reports/evaluation.cpp)
   Dataset d = io::load_dataset(a.data, lo);
   const int64_t V = d.sequences.empty() ? 0 : d.sequences.begin()->second.vertices.vertices;
   if (!a.quiet)

@@ -11,6 +11,7 @@
 #include "core/error.hpp"
 #include "io/audio.hpp"
 #include "io/h5store.hpp"
+#include "io/mapped_file.hpp"
 #include "io/mesh.hpp"
 #include "io/npy.hpp"
 #include "io/npz.hpp"
@@ -30,7 +31,7 @@ std::string lower_ext(const std::string& path) {
 json shape_json(const std::vector<int64_t>& shape) { return json(shape); }
 
 /// min/max/mean of an array; streams float32 data in place (no copy), converts other dtypes.
-json array_json(const io::NdArray& a) {
+json array_json(const io::NdArray& a, const io::MappedFile* map = nullptr) {
   json j;
   j["dtype"] = a.dtype.descr();
   j["shape"] = shape_json(a.shape);
@@ -49,8 +50,16 @@ json array_json(const io::NdArray& a) {
     sum += v;
   };
   if (a.is_c_float32() && reinterpret_cast<uintptr_t>(a.bytes) % alignof(float) == 0) {
+    // Streams through the map in 64 MB chunks, dropping each from the resident set once read, so
+    // that a several-GB data_verts.npy is summarised in constant memory.
     auto p = reinterpret_cast<const float*>(a.bytes);
-    for (int64_t i = 0; i < a.size(); ++i) feed(p[i]);
+    constexpr int64_t kChunk = int64_t(1) << 24;  // floats
+    for (int64_t c = 0; c < a.size(); c += kChunk) {
+      const int64_t e = std::min(a.size(), c + kChunk);
+      for (int64_t i = c; i < e; ++i) feed(p[i]);
+      if (map) map->release(static_cast<size_t>(a.bytes - map->data()) + static_cast<size_t>(c) * 4,
+                            static_cast<size_t>(e - c) * 4);
+    }
   } else {
     for (double v : a.to_double()) feed(v);
   }
@@ -118,7 +127,8 @@ json inspect_file(const std::string& path) {
   j["bytes"] = std::filesystem::file_size(path, ec);
   if (ext == ".npy" || starts_with_bytes(path, "\x93NUMPY")) {
     j["type"] = "npy";
-    j["array"] = array_json(io::map_npy(path));
+    auto map = io::MappedFile::open(path);
+    j["array"] = array_json(io::map_npy(map), map.get());
   } else if (ext == ".npz") {
     j["type"] = "npz";
     json members = json::object();

@@ -190,6 +190,10 @@ Dataset load_vocaset_raw(const fs::path& dir, const LoadOptions& opt) {
           std::copy_n(base + fr[t].second * V * 3, V * 3, buf.data() + t * V * 3);
         s.vertices = VertexArray::from_vector(std::move(buf), T, V);
       }
+      if (opt.verify_finite) {
+        check_finite_vertices(s.vertices, verts_path + " (" + s.id + ")");
+        s.vertices.release_pages();
+      }
       d.sequences.emplace(s.id, std::move(s));
     }
   }
@@ -234,7 +238,7 @@ Dataset load_faceformer(const fs::path& dir, const LoadOptions& opt) {
     s.id = f.stem().string();
     std::tie(s.subject, s.sentence) = split_sequence_id(s.id);
     auto t = d.templates.find(s.subject);
-    s.vertices = load_vertices_npy(f.string(), t != d.templates.end() ? t->second.vertices : 0);
+    s.vertices = load_vertices_npy(f.string(), t != d.templates.end() ? t->second.vertices : 0, opt.verify_finite);
     s.fps = d.fps;
     s.source = f.string();
     if (opt.load_audio) {
@@ -292,7 +296,7 @@ Dataset load_external(const fs::path& dir, const LoadOptions& opt) {
       s.vertices = VertexArray::from_vector(std::move(buf), static_cast<int64_t>(frames.size()), V);
       s.source = p.string();
     } else if (p.extension() == ".npy") {
-      s.vertices = load_vertices_npy(p.string(), V);
+      s.vertices = load_vertices_npy(p.string(), V, opt.verify_finite);
       s.source = p.string();
     } else {
       continue;

@@ -24,6 +24,9 @@ struct LoadOptions {
   std::string subject;       ///< subject name for "external" (default: the folder's name)
   bool load_audio = false;   ///< read audio (eval does not need it)
   bool load_regions = true;  ///< pick up the data folder's own regions file
+  /// Scan every ground-truth frame for NaN/Inf at load (FormatError naming file and frame). `eval`
+  /// turns this off and checks only the frames it scores, as it reads them.
+  bool verify_finite = true;
 };
 
 /// What `path` holds: "vocaset_raw", "faceformer", "external" or "h5".

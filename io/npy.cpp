@@ -12,6 +12,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/finite.hpp"
 #include "io/mapped_file.hpp"
 
 namespace lipbench::io {
@@ -313,16 +314,6 @@ void write_impl(const std::string& path, const DType& dt, const std::vector<int6
   out.commit();
 }
 
-// 1 when any of the n floats is NaN or ±Inf (exponent bits all set). Branch-free so it vectorises.
-inline bool any_nonfinite(const float* p, size_t n) noexcept {
-  int32_t bad = 0;
-  for (size_t i = 0; i < n; ++i) {
-    int32_t b = std::bit_cast<int32_t>(p[i]) & 0x7fffffff;
-    bad |= b > 0x7f7fffff ? 1 : 0;
-  }
-  return bad != 0;
-}
-
 [[noreturn]] void throw_nonfinite(const std::string& file, int64_t t) {
   throw FormatError(file, "NaN/Inf in vertex data at frame " + std::to_string(t));
 }
@@ -465,12 +456,11 @@ NdArray map_npy(const std::shared_ptr<const MappedFile>& file) {
 }
 
 void check_finite_vertices(const VertexArray& v, const std::string& file) {
-  const size_t n = static_cast<size_t>(v.vertices) * 3;
-  for (int64_t t = 0; t < v.frames; ++t)
-    if (any_nonfinite(v.frame(t), n)) throw_nonfinite(file, t);
+  const int64_t t = first_nonfinite_frame(v);
+  if (t >= 0) throw_nonfinite(file, t);
 }
 
-VertexArray load_vertices_npy(const std::string& path, int64_t expected_vertices) {
+VertexArray load_vertices_npy(const std::string& path, int64_t expected_vertices, bool scan_finite) {
   std::shared_ptr<const MappedFile> m = MappedFile::open(path);
   NdArray a = parse_npy(m->data(), m->size(), m, path);
   const std::string shp = format_shape(a.shape);
@@ -506,7 +496,7 @@ VertexArray load_vertices_npy(const std::string& path, int64_t expected_vertices
     v.frames = T;
     v.vertices = V;
     v.frame_stride = static_cast<int64_t>(frame_floats);
-    for (int64_t t0 = 0; t0 < T; t0 += frames_per_chunk) {
+    for (int64_t t0 = 0; scan_finite && t0 < T; t0 += frames_per_chunk) {
       const int64_t t1 = std::min(T, t0 + frames_per_chunk);
       for (int64_t t = t0; t < t1; ++t)
         if (any_nonfinite(v.frame(t), frame_floats)) throw_nonfinite(path, t);

@@ -64,7 +64,9 @@ NdArray parse_npy(const uint8_t* p, size_t n, std::shared_ptr<const void> owner,
 /// \throw FormatError (bad shape, no frames, V mismatch, NaN/Inf, malformed file), InputError
 /// \note Large files are scanned once for NaN/Inf and their pages released behind the scan, so the
 /// resident set stays small; later reads fault the pages back in from the page cache.
-VertexArray load_vertices_npy(const std::string& path, int64_t expected_vertices = 0);
+/// With `scan_finite` false the zero-copy path skips the NaN/Inf scan: the caller checks the frames
+/// it uses (eval reads only every other ground-truth frame; scanning all would read the file twice).
+VertexArray load_vertices_npy(const std::string& path, int64_t expected_vertices = 0, bool scan_finite = true);
 
 /// \throw FormatError(file, "NaN/Inf in vertex data at frame t") for the first frame (0-based)
 /// holding a non-finite value.

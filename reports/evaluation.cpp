@@ -8,6 +8,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/finite.hpp"
 #include "core/progress.hpp"
 #include "core/version.hpp"
 #include "metrics/alignment.hpp"
@@ -16,14 +17,8 @@ namespace lipbench::reports {
 namespace {
 
 void check_finite(const VertexArray& v, int64_t stride, const std::string& file) {
-  const int64_t n = v.vertices * 3;
-  for (int64_t t = 0; t < v.frames; ++t) {
-    const float* f = v.frame(t);
-    float acc = 0.0f;
-    for (int64_t i = 0; i < n; ++i) acc += f[i] * 0.0f;  // NaN/Inf propagate, finite values give 0
-    if (acc != 0.0f)
-      throw FormatError(file, "NaN/Inf in vertex data at frame " + std::to_string(t * stride));
-  }
+  const int64_t t = first_nonfinite_frame(v);
+  if (t >= 0) throw FormatError(file, "NaN/Inf in vertex data at frame " + std::to_string(t * stride));
 }
 
 SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& base, const EvalOptions& opt) {
