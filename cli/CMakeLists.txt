@@ -1,11 +1,14 @@
 add_executable(lipbench
   main.cpp
   baseline.cpp
+  compare.cpp
   eval.cpp
   inspect.cpp
   leaderboard.cpp
   pack.cpp
+  plot.cpp
   preprocess.cpp
+  report.cpp
   synth.cpp
 )
 target_link_libraries(lipbench PRIVATE lipbench::core lipbench::io lipbench::metrics lipbench::reports lipbench::preprocess lipbench::baselines CLI11::CLI11)

@@ -20,5 +20,8 @@ void add_preprocess(CLI::App& app);
 void add_pack(CLI::App& app);
 void add_baseline(CLI::App& app);
 void add_leaderboard(CLI::App& app);
+void add_plot(CLI::App& app);
+void add_report(CLI::App& app);
+void add_compare(CLI::App& app);
 
 }  // namespace lipbench::cli

@@ -32,6 +32,9 @@ int main(int argc, char** argv) {
   cli::add_pack(app);
   cli::add_baseline(app);
   cli::add_leaderboard(app);
+  cli::add_plot(app);
+  cli::add_report(app);
+  cli::add_compare(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

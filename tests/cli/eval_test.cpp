@@ -149,6 +149,25 @@ TEST_CASE("eval: bad input exits 2 with one line naming the file and leaves no o
   CHECK_FALSE(fs::exists(e + "pwned"));
 }
 
+TEST_CASE("eval: lip distance from barycentric landmarks 45/49 of a static embedding", "[cli][eval]") {
+  test::ScratchDir dir("eval-lmk");
+  auto r = test::lipbench("eval --data " + kData + " --pred " + test::fixture("eval/pred") + " --landmarks " +
+                          test::fixture("eval/static_embedding.pkl") + " --mesh " +
+                          test::fixture("dataset/external/actor_a/template.obj") +
+                          " --metrics lip_sync --quiet --json " + (dir / "r.json"));
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  auto j = read_json(dir / "r.json");
+  auto exp = read_json(test::fixture("eval/expected.json"));
+  CHECK(j["metrics"]["lip_sync"]["value"].get<double>() == Approx(exp["lip_sync_landmarks"].get<double>()).epsilon(1e-6));
+  CHECK(j["metrics"]["lip_sync"]["lip_distance"]["kind"] == "barycentric_landmarks");
+  // without faces the landmarks cannot be placed
+  auto r2 = test::lipbench("eval --data " + kData + " --pred " + test::fixture("eval/pred") + " --landmarks " +
+                           test::fixture("eval/static_embedding.pkl") + " --metrics lip_sync --quiet");
+  CHECK(r2.exit_code == 2);
+  CHECK_THAT(r2.err, Contains("--mesh"));
+}
+
 TEST_CASE("eval: a condition is chosen with --condition", "[cli][eval]") {
   test::ScratchDir dir("eval-cond");
   auto r = test::lipbench("eval --data " + kData + " --pred " + test::fixture("eval/conditions") +
