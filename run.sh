@@ -55,6 +55,8 @@ case "$cmd" in
     build
     (cd "${BUILD_DIR:-build}" && ctest --output-on-failure -j"$(nproc)" --timeout 600)
     if [[ ${LIPBENCH_SANITIZE:-0} == 1 ]]; then
+      # detect_leaks=0: OpenMesh 9.0's PLY reader leaks 16 bytes per file with extra properties.
+      export ASAN_OPTIONS=detect_leaks=0
       build build-asan -DLIPBENCH_SANITIZE=ON
       (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900)
     fi

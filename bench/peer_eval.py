@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The numpy pipeline users run today (what FaceFormer/Imitator/CodeTalker-style evaluation scripts
-do): np.load every file, G[::2], truncate, vectorised numpy metrics, the pure-Python DTW loop as
-vendored by 3DiFACE (pierre-rouanet/dtw style: full cost matrix, Python double loop).
+do): np.load every file, G[::2], truncate, vectorised numpy metrics, and Lip-Sync with the pure-Python DTW
+as 3DiFACE vendors it (pierre-rouanet/dtw: `dtw(gt.reshape(-1, 1), pred.reshape(-1, 1),
+dist=lambda x, y: norm(x - y, ord=1))`, divided by the ground-truth length).
 
     /usr/bin/python3 bench/peer_eval.py DATA_DIR PRED_DIR OUT.json
 """
@@ -12,17 +13,37 @@ import pickle
 import sys
 
 import numpy as np
+from numpy.linalg import norm
 
 
-def dtw(x, y):
-    n, m = len(x), len(y)
-    D = np.full((n + 1, m + 1), np.inf)
-    D[0, 0] = 0
-    for i in range(1, n + 1):
-        for j in range(1, m + 1):
-            c = abs(x[i - 1] - y[j - 1])
-            D[i, j] = c + min(D[i - 1, j - 1], D[i - 1, j], D[i, j - 1])
-    return D[n, m]
+def dtw(x, y, dist):
+    """The vendored pierre-rouanet `dtw` as 3DiFACE calls it: x, y of shape (T, 1), a Python
+    `dist` per cell, the accumulation loop, and the traceback of the warping path."""
+    r, c = len(x), len(y)
+    D0 = np.zeros((r + 1, c + 1))
+    D0[0, 1:] = np.inf
+    D0[1:, 0] = np.inf
+    D1 = D0[1:, 1:]
+    for i in range(r):
+        for j in range(c):
+            D1[i, j] = dist(x[i], y[j])
+    C = D1.copy()
+    for i in range(r):
+        for j in range(c):
+            D1[i, j] += min(D0[i, j], D0[i, j + 1], D0[i + 1, j])
+    i, j = np.array(D0.shape) - 2
+    p, q = [i], [j]
+    while i > 0 or j > 0:
+        tb = np.argmin((D0[i, j], D0[i, j + 1], D0[i + 1, j]))
+        if tb == 0:
+            i, j = i - 1, j - 1
+        elif tb == 1:
+            i -= 1
+        else:
+            j -= 1
+        p.insert(0, i)
+        q.insert(0, j)
+    return D1[-1, -1], C, D1, (np.array(p), np.array(q))
 
 
 def main():
@@ -59,7 +80,8 @@ def main():
         acc["velocity_error"].append((np.linalg.norm(np.diff(P, axis=0) - np.diff(G, axis=0), axis=2) * 1000).mean())
         dG = np.linalg.norm(G[:, up] - G[:, lo], axis=1) * 1000
         dP = np.linalg.norm(P[:, up] - P[:, lo], axis=1) * 1000
-        acc["lip_sync"].append(dtw(dG, dP) / len(dG))
+        d_, _, acc_cost, _ = dtw(dG.reshape(-1, 1), dP.reshape(-1, 1), dist=lambda x, y: norm(x - y, ord=1))
+        acc["lip_sync"].append(d_ / acc_cost.shape[0])
     res = {k: float(np.mean(v)) for k, v in acc.items()}
     res["lve_codetalker"] = float(np.mean(lve_frames))
     json.dump(res, open(out, "w"), indent=1)

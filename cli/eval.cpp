@@ -74,6 +74,66 @@ std::string data_manifest_sha256(const Dataset& d, const std::vector<std::string
 
 }  // namespace
 
+LipSource resolve_lip_source(const EvalArgs& a, const Dataset& d, const std::optional<LipPair>& regions_pair,
+                             const std::string& regions_source, int64_t V) {
+  LipSource out;
+  if (!a.landmarks.empty()) {
+    std::vector<std::array<int32_t, 3>> faces = d.faces;
+    std::string mesh_src = d.path;
+    if (!a.mesh.empty()) {
+      faces = io::read_mesh(a.mesh).faces;
+      mesh_src = a.mesh;
+    }
+    if (faces.empty()) throw InputError(a.landmarks, "barycentric landmarks need the mesh faces: pass --mesh");
+    io::PyValue emb = io::read_pickle(a.landmarks);
+    const io::PyValue* fi = emb.get("lmk_face_idx");
+    const io::PyValue* bc = emb.get("lmk_b_coords");
+    if (!fi || !bc || !fi->is_array() || !bc->is_array())
+      throw FormatError(a.landmarks, "expected a dict with arrays 'lmk_face_idx' and 'lmk_b_coords'");
+    std::vector<int64_t> face_idx = fi->as_array().to_int64();
+    std::vector<double> bary = bc->as_array().to_double();
+    std::vector<metrics::Landmark> lm;
+    try {
+      lm = metrics::landmarks_from_embedding(faces, face_idx, bary);
+    } catch (const Error& e) {
+      throw InputError(a.landmarks, e.reason());
+    }
+    auto [u, l] = parse_pair(a.landmark_ids, "--landmark-ids");
+    try {
+      out.landmarks = metrics::imitator_lip_landmarks(lm, static_cast<int>(u), static_cast<int>(l));
+      metrics::check_landmark(out.landmarks->first, V, "upper lip landmark");
+      metrics::check_landmark(out.landmarks->second, V, "lower lip landmark");
+    } catch (const Error& e) {
+      throw InputError(a.landmarks, e.reason());
+    }
+    out.provenance = {{"kind", "barycentric_landmarks"}, {"upper", u}, {"lower", l}, {"source", a.landmarks},
+                       {"mesh", mesh_src}};
+  } else {
+    LipPair lp;
+    std::string src;
+    if (!a.lip_pair.empty()) {
+      auto [u, l] = parse_pair(a.lip_pair, "--lip-pair");
+      lp = {static_cast<int32_t>(u), static_cast<int32_t>(l)};
+      src = "--lip-pair";
+    } else if (regions_pair) {
+      lp = *regions_pair;
+      src = regions_source;
+    } else if (V == 5023) {
+      lp = {metrics::kFlameUpperLipVertex, metrics::kFlameLowerLipVertex};
+      src = "FLAME default (3533/3509)";
+    } else {
+      throw InputError(a.data, "no lip pair: the mesh has " + std::to_string(V) +
+                                   " vertices (not FLAME's 5023) and the regions file has no lip_pair; pass --lip-pair U,L");
+    }
+    if (lp.upper >= V || lp.lower >= V)
+      throw InputError(src, "lip pair " + std::to_string(lp.upper) + "," + std::to_string(lp.lower) +
+                                " outside [0, " + std::to_string(V) + ")");
+    out.pair = lp;
+    out.provenance = {{"kind", "vertex_pair"}, {"upper", lp.upper}, {"lower", lp.lower}, {"source", src}};
+  }
+  return out;
+}
+
 EvalRun evaluate_predictions(const EvalArgs& a) {
   io::LoadOptions lo;
   lo.data_fps = a.data_fps;
@@ -138,60 +198,10 @@ EvalRun evaluate_predictions(const EvalArgs& a) {
   if (lips) settings.lips = &lips->indices;
   if (upper) settings.upper_face = &upper->indices;
   if (needs("lip_pair")) {
-    if (!a.landmarks.empty()) {
-      std::vector<std::array<int32_t, 3>> faces = d.faces;
-      std::string mesh_src = d.path;
-      if (!a.mesh.empty()) {
-        faces = io::read_mesh(a.mesh).faces;
-        mesh_src = a.mesh;
-      }
-      if (faces.empty()) throw InputError(a.landmarks, "barycentric landmarks need the mesh faces: pass --mesh");
-      io::PyValue emb = io::read_pickle(a.landmarks);
-      const io::PyValue* fi = emb.get("lmk_face_idx");
-      const io::PyValue* bc = emb.get("lmk_b_coords");
-      if (!fi || !bc || !fi->is_array() || !bc->is_array())
-        throw FormatError(a.landmarks, "expected a dict with arrays 'lmk_face_idx' and 'lmk_b_coords'");
-      std::vector<int64_t> face_idx = fi->as_array().to_int64();
-      std::vector<double> bary = bc->as_array().to_double();
-      std::vector<metrics::Landmark> lm;
-      try {
-        lm = metrics::landmarks_from_embedding(faces, face_idx, bary);
-      } catch (const Error& e) {
-        throw InputError(a.landmarks, e.reason());
-      }
-      auto [u, l] = parse_pair(a.landmark_ids, "--landmark-ids");
-      try {
-        settings.lip_landmarks = metrics::imitator_lip_landmarks(lm, static_cast<int>(u), static_cast<int>(l));
-        metrics::check_landmark(settings.lip_landmarks->first, V, "upper lip landmark");
-        metrics::check_landmark(settings.lip_landmarks->second, V, "lower lip landmark");
-      } catch (const Error& e) {
-        throw InputError(a.landmarks, e.reason());
-      }
-      prov.lip_source = {{"kind", "barycentric_landmarks"}, {"upper", u}, {"lower", l}, {"source", a.landmarks},
-                         {"mesh", mesh_src}};
-    } else {
-      LipPair lp;
-      std::string src;
-      if (!a.lip_pair.empty()) {
-        auto [u, l] = parse_pair(a.lip_pair, "--lip-pair");
-        lp = {static_cast<int32_t>(u), static_cast<int32_t>(l)};
-        src = "--lip-pair";
-      } else if (rs.lip_pair) {
-        lp = *rs.lip_pair;
-        src = rs.source;
-      } else if (V == 5023) {
-        lp = {metrics::kFlameUpperLipVertex, metrics::kFlameLowerLipVertex};
-        src = "FLAME default (3533/3509)";
-      } else {
-        throw InputError(a.data, "no lip pair: the mesh has " + std::to_string(V) +
-                                     " vertices (not FLAME's 5023) and the regions file has no lip_pair; pass --lip-pair U,L");
-      }
-      if (lp.upper >= V || lp.lower >= V)
-        throw InputError(src, "lip pair " + std::to_string(lp.upper) + "," + std::to_string(lp.lower) +
-                                  " outside [0, " + std::to_string(V) + ")");
-      settings.lip_pair = lp;
-      prov.lip_source = {{"kind", "vertex_pair"}, {"upper", lp.upper}, {"lower", lp.lower}, {"source", src}};
-    }
+    LipSource ls = resolve_lip_source(a, d, rs.lip_pair, rs.source, V);
+    settings.lip_pair = ls.pair;
+    settings.lip_landmarks = ls.landmarks;
+    prov.lip_source = std::move(ls.provenance);
   }
 
   // ---- predictions ----
@@ -244,7 +254,8 @@ EvalRun evaluate_predictions(const EvalArgs& a) {
     it.pred_source = f.path;
     auto t = d.templates.find(s.subject);
     it.template_positions = t != d.templates.end() ? t->second.positions.data() : nullptr;
-    it.load_pred = [&ps, f, V] { return io::load_prediction(ps, f, V); };
+    // Not scanned at load: the scorer copies the frames out and checks them (reports/evaluation.cpp).
+    it.load_pred = [&ps, f, V] { return io::load_prediction(ps, f, V, /*scan_finite=*/false); };
     if (needs("upper_face") && it.template_positions == nullptr && upper)
       throw InputError(a.data, "FDD needs the template of subject '" + s.subject + "' (templates.pkl / template mesh)");
     items.push_back(std::move(it));

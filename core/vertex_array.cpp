@@ -33,6 +33,23 @@ void VertexArray::release_pages() const noexcept {
   pages->release_range(data, n);
 }
 
+void VertexArray::prefetch_pages() const noexcept {
+  if (!pages || frames == 0) return;
+  size_t n = static_cast<size_t>(((frames - 1) * frame_stride + vertices * 3)) * sizeof(float);
+  pages->populate_range(data, n);
+}
+
+void VertexArray::copy_frames_to(float* out) const {
+  const size_t frame_bytes = static_cast<size_t>(vertices) * 3 * sizeof(float);
+  if (pages && frame_stride == vertices * 3) {  // contiguous: one read
+    if (pages->read_range(data, frame_bytes * static_cast<size_t>(frames), out)) return;
+  }
+  for (int64_t t = 0; t < frames; ++t) {
+    float* dst = out + t * vertices * 3;
+    if (!pages || !pages->read_range(frame(t), frame_bytes, dst)) std::copy_n(frame(t), vertices * 3, dst);
+  }
+}
+
 VertexArray VertexArray::from_vector(std::vector<float> buf, int64_t T, int64_t V) {
   if (static_cast<int64_t>(buf.size()) != T * V * 3)
     throw std::invalid_argument("VertexArray::from_vector: buffer size != T*V*3");

@@ -22,6 +22,12 @@ using ConstFrameMap = Eigen::Map<const RowMatrixX3f>;
 struct PageReleaser {
   virtual ~PageReleaser() = default;
   virtual void release_range(const void* p, size_t n) const noexcept = 0;
+  /// Maps the range's pages in one go (cheaper than faulting them in one by one); a hint only.
+  virtual void populate_range(const void* /*p*/, size_t /*n*/) const noexcept {}
+  /// Copies the n mapped bytes at `p` into `out` by reading the file (pread) instead of touching
+  /// the map: on this kind of machine a fresh mapping costs a page walk per 4 KiB, a read does not.
+  /// Returns false when it could not (the caller then copies from the map).
+  virtual bool read_range(const void* /*p*/, size_t /*n*/, void* /*out*/) const noexcept { return false; }
 };
 
 struct VertexArray {
@@ -35,6 +41,8 @@ struct VertexArray {
   /// Drops the mapped pages this view spans from the resident set (no-op for owned buffers);
   /// the view stays valid (pages are re-read from the page cache on access).
   void release_pages() const noexcept;
+  /// Pre-faults the mapped pages this view spans (no-op for owned buffers).
+  void prefetch_pages() const noexcept;
 
   bool empty() const noexcept { return frames == 0; }
   const float* frame(int64_t t) const noexcept { return data + t * frame_stride; }
@@ -46,6 +54,8 @@ struct VertexArray {
   VertexArray first(int64_t n) const;
   /// A contiguous copy (frame_stride = 3V).
   std::vector<float> to_vector() const;
+  /// Copies the frames into `out` (T·V·3 floats), through the file when the view is mapped.
+  void copy_frames_to(float* out) const;
 
   /// Takes ownership of a contiguous T·V·3 buffer.
   static VertexArray from_vector(std::vector<float> buf, int64_t T, int64_t V);

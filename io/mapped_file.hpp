@@ -28,11 +28,16 @@ class MappedFile : public PageReleaser {
   void release(size_t offset, size_t len) const noexcept;
   /// PageReleaser: `p` must point into this map.
   void release_range(const void* p, size_t n) const noexcept override;
+  /// Pre-faults [offset, offset+len) with MADV_POPULATE_READ (Linux ≥ 5.14; ignored elsewhere).
+  void populate(size_t offset, size_t len) const noexcept;
+  void populate_range(const void* p, size_t n) const noexcept override;
+  bool read_range(const void* p, size_t n, void* out) const noexcept override;
 
  private:
   MappedFile() = default;
   const uint8_t* data_ = nullptr;
   size_t size_ = 0;
+  int fd_ = -1;  ///< kept open for read_range
   std::string path_;
 };
 

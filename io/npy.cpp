@@ -498,6 +498,8 @@ VertexArray load_vertices_npy(const std::string& path, int64_t expected_vertices
     v.frame_stride = static_cast<int64_t>(frame_floats);
     for (int64_t t0 = 0; scan_finite && t0 < T; t0 += frames_per_chunk) {
       const int64_t t1 = std::min(T, t0 + frames_per_chunk);
+      m->populate(data_offset + static_cast<size_t>(t0) * frame_floats * 4,
+                  static_cast<size_t>(t1 - t0) * frame_floats * 4);
       for (int64_t t = t0; t < t1; ++t)
         if (any_nonfinite(v.frame(t), frame_floats)) throw_nonfinite(path, t);
       if (release)

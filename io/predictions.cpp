@@ -72,7 +72,8 @@ std::vector<PredictionFile> select_predictions(const PredictionSet& ps, const st
   return out;
 }
 
-VertexArray load_prediction(const PredictionSet& ps, const PredictionFile& f, int64_t expected_vertices) {
+VertexArray load_prediction(const PredictionSet& ps, const PredictionFile& f, int64_t expected_vertices,
+                            bool scan_finite) {
   if (ps.kind == "h5") {
     Sequence s = read_store_sequence(f.path, f.id);
     if (expected_vertices > 0 && s.vertices.vertices != expected_vertices)
@@ -80,7 +81,7 @@ VertexArray load_prediction(const PredictionSet& ps, const PredictionFile& f, in
                                                  std::to_string(expected_vertices));
     return s.vertices;
   }
-  return load_vertices_npy(f.path, expected_vertices);
+  return load_vertices_npy(f.path, expected_vertices, scan_finite);
 }
 
 }  // namespace lipbench::io

@@ -37,6 +37,9 @@ PredictionSet scan_predictions(const std::string& path);
 std::vector<PredictionFile> select_predictions(const PredictionSet& ps, const std::string& condition);
 
 /// Loads one prediction. `expected_vertices` > 0 checks V. NaN/Inf → FormatError naming file and frame.
-VertexArray load_prediction(const PredictionSet& ps, const PredictionFile& f, int64_t expected_vertices);
+/// With `scan_finite` false a memory-mapped prediction is not scanned here (the caller checks the
+/// frames it copies out; eval does).
+VertexArray load_prediction(const PredictionSet& ps, const PredictionFile& f, int64_t expected_vertices,
+                            bool scan_finite = true);
 
 }  // namespace lipbench::io

@@ -21,14 +21,38 @@ void check_finite(const VertexArray& v, int64_t stride, const std::string& file)
   if (t >= 0) throw FormatError(file, "NaN/Inf in vertex data at frame " + std::to_string(t * stride));
 }
 
-SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& base, const EvalOptions& opt) {
-  VertexArray pred = item.load_pred();
-  if (pred.vertices != item.gt.vertices)
-    throw FormatError(item.pred_source, "has " + std::to_string(pred.vertices) + " vertices, the ground truth of '" +
+/// Per-thread buffers the aligned frames are copied into: reused across sequences so that their
+/// pages stay mapped, which makes reading a sequence a plain file read.
+struct FrameBuffers {
+  std::vector<float> gt, pred;
+};
+
+VertexArray into_buffer(const VertexArray& v, std::vector<float>& buf) {
+  buf.resize(static_cast<size_t>(v.frames * v.vertices * 3));
+  v.copy_frames_to(buf.data());
+  VertexArray out;
+  out.data = buf.data();
+  out.frames = v.frames;
+  out.vertices = v.vertices;
+  out.frame_stride = v.vertices * 3;
+  return out;
+}
+
+SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& base, const EvalOptions& opt,
+                          FrameBuffers& bufs) {
+  VertexArray pred_file = item.load_pred();
+  if (pred_file.vertices != item.gt.vertices)
+    throw FormatError(item.pred_source, "has " + std::to_string(pred_file.vertices) + " vertices, the ground truth of '" +
                                             item.id + "' has " + std::to_string(item.gt.vertices));
-  metrics::AlignedPair a = metrics::align_frames(pred, opt.pred_fps, item.gt, opt.gt_fps);
+  metrics::AlignedPair a = metrics::align_frames(pred_file, opt.pred_fps, item.gt, opt.gt_fps);
   if (a.gt.frames == 0) throw FormatError(item.pred_source, "no frames to compare after alignment");
-  check_finite(a.gt, a.gt_stride, item.gt_source);
+  // The prediction is checked whole (a NaN past the ground truth's end is still a broken file);
+  // the ground truth only in the frames that are scored.
+  VertexArray whole_pred = into_buffer(pred_file, bufs.pred);
+  check_finite(whole_pred, 1, item.pred_source);
+  VertexArray pred = whole_pred.every(a.pred_stride).first(a.pred.frames);
+  VertexArray gt = into_buffer(a.gt, bufs.gt);
+  check_finite(gt, a.gt_stride, item.gt_source);
   metrics::ScoreSettings s = base;
   s.template_positions = item.template_positions;
   s.keep_curves = opt.keep_curves;
@@ -41,8 +65,7 @@ SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& ba
   o.pred_frames = a.pred_frames_in;
   o.gt_stride = a.gt_stride;
   o.pred_source = item.pred_source;
-  o.score = metrics::score_sequence(a.pred, a.gt, s);
-  item.gt.release_pages();  // bound the resident set by the sequences in flight
+  o.score = metrics::score_sequence(pred, gt, s);
   return o;
 }
 
@@ -59,11 +82,12 @@ EvalOutcome evaluate(const std::vector<EvalItem>& items, const metrics::ScoreSet
   Progress progress("eval", static_cast<int64_t>(items.size()), opt.progress && Progress::default_enabled());
   std::mutex progress_mutex;
   auto worker = [&] {
+    FrameBuffers bufs;
     for (;;) {
       size_t i = next.fetch_add(1);
       if (i >= items.size() || failed.load() || interrupted()) return;
       try {
-        out.sequences[i] = score_one(items[i], settings, opt);
+        out.sequences[i] = score_one(items[i], settings, opt, bufs);
       } catch (...) {
         errors[i] = std::current_exception();
         failed.store(true);
