@@ -47,7 +47,8 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 # VTK 9.1 on Debian needs MPI's C component found first.
 find_package(MPI REQUIRED COMPONENTS C)
 find_package(VTK REQUIRED COMPONENTS CommonCore RenderingCore RenderingOpenGL2 ChartsCore
-             ViewsContext2D RenderingContextOpenGL2 IOImage InteractionStyle RenderingFreeType)
+             ViewsContext2D RenderingContextOpenGL2 IOImage InteractionStyle RenderingFreeType
+             RenderingAnnotation IOExport IOExportPDF FiltersCore)
 
 add_subdirectory(core)
 add_subdirectory(io)

@@ -11,5 +11,5 @@ add_executable(lipbench
   report.cpp
   synth.cpp
 )
-target_link_libraries(lipbench PRIVATE lipbench::core lipbench::io lipbench::metrics lipbench::reports lipbench::preprocess lipbench::baselines CLI11::CLI11)
+target_link_libraries(lipbench PRIVATE lipbench::core lipbench::io lipbench::metrics lipbench::reports lipbench::render lipbench::preprocess lipbench::baselines CLI11::CLI11)
 lipbench_warnings(lipbench)

@@ -3,7 +3,12 @@
 /// The `eval` pipeline (load data, regions, lip source, predictions; score; provenance), shared by
 /// `lipbench eval` and the commands that evaluate several methods (leaderboard, ablate).
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
+#include <utility>
+
+#include "core/dataset.hpp"
+#include "metrics/lip_distance.hpp"
 
 #include "reports/evaluation.hpp"
 
@@ -23,6 +28,18 @@ struct EvalRun {
   nlohmann::json json;  ///< the result JSON (DESIGN.md)
   std::string method;   ///< name for tables: the prediction folder's name
 };
+
+/// The lip-distance source (docs/CLI.md): --landmarks (+ --mesh, default the data's faces) with
+/// --landmark-ids, else --lip-pair, else the regions file's lip_pair, else FLAME's 3533/3509 when
+/// V = 5023. Shared by `eval` and `plot lip-distance`.
+struct LipSource {
+  std::optional<LipPair> pair;
+  std::optional<std::pair<metrics::Landmark, metrics::Landmark>> landmarks;
+  nlohmann::json provenance;  ///< {"kind", "upper", "lower", "source"[, "mesh"]}
+};
+/// \throw InputError / FormatError naming the flag or file
+LipSource resolve_lip_source(const EvalArgs& a, const Dataset& d, const std::optional<LipPair>& regions_pair,
+                             const std::string& regions_source, int64_t V);
 
 /// Runs the whole evaluation without writing anything. \throw lipbench::Error on bad input.
 EvalRun evaluate_predictions(const EvalArgs& a);

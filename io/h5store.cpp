@@ -946,6 +946,7 @@ void write_store(const std::string& path, const Dataset& d, const StoreWriteOpti
         for (const Sequence* s : list) {
           check_interrupted();
           write_sequence(c, sg.get(), *s, obj, opt.compression);
+          if (opt.on_sequence) opt.on_sequence(*s);
         }
       }
     }

@@ -24,6 +24,7 @@
 ///
 /// \note Sequence ids in a store are always "<subject>_<sentence>": a sequence whose `id` differs
 ///       is read back under that id.
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -35,6 +36,8 @@ namespace lipbench::io {
 struct StoreWriteOptions {
   std::string source;      ///< where the data came from (root attribute)
   int compression = 4;     ///< deflate level 0–9 (0: no filters)
+  /// Called after each sequence is written (progress; releasing its mapped pages). May be empty.
+  std::function<void(const Sequence&)> on_sequence;
 };
 
 /// Sanity limits a store must respect (a lying header must fail before allocating).

@@ -502,8 +502,8 @@ VertexArray load_vertices_npy(const std::string& path, int64_t expected_vertices
                   static_cast<size_t>(t1 - t0) * frame_floats * 4);
       for (int64_t t = t0; t < t1; ++t)
         if (any_nonfinite(v.frame(t), frame_floats)) throw_nonfinite(path, t);
-      if (release)
-        m->release(data_offset + static_cast<size_t>(t0) * frame_floats * 4,
+      // Always drop scanned pages: a dataset is many small files, all loaded before use.
+      m->release(data_offset + static_cast<size_t>(t0) * frame_floats * 4,
                    static_cast<size_t>(t1 - t0) * frame_floats * 4);
     }
     return v;

@@ -4,9 +4,13 @@ add_library(lipbench_preprocess
   synth_motion.cpp
   synth_speech.cpp
   sentences.cpp
+  resample.cpp
+  faceformer_layout.cpp
+  pack.cpp
+  references.cpp
 )
 add_library(lipbench::preprocess ALIAS lipbench_preprocess)
 target_include_directories(lipbench_preprocess PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(lipbench_preprocess PUBLIC lipbench::core lipbench::io
-  PRIVATE PkgConfig::ESPEAK Threads::Threads nlohmann_json::nlohmann_json)
+target_link_libraries(lipbench_preprocess PUBLIC lipbench::core lipbench::io nlohmann_json::nlohmann_json
+  PRIVATE PkgConfig::ESPEAK Threads::Threads)
 lipbench_warnings(lipbench_preprocess)

@@ -1,8 +1,35 @@
 #!/usr/bin/env bash
-# The main job, run by `./run.sh demo`: lipbench on the embedded default data.
-# Usage: tools/demo.sh LIPBENCH_BINARY OUT_DIR
+# The main job, run by `./run.sh demo`: the embedded default dataset → baselines → eval → report.
+#   tools/demo.sh LIPBENCH_BINARY OUT_DIR
+# Writes OUT_DIR/report.html, report.md, metrics.json, the lip-distance plots (PNG) and, under
+# OUT_DIR/leaderboard, each method's result JSON and the leaderboard table. Runs without a display
+# (lipbench starts its own Xvfb for the plots).
 set -euo pipefail
 bin=$1
 out=$2
 mkdir -p "$out"
-echo "demo: lipbench $("$bin" --version)"
+start=$(date +%s)
+say() { echo "demo: $*"; }
+
+say "$("$bin" --version)"
+say "1/5 synthetic dataset (lipbench synth --preset mini) → $out/data"
+"$bin" synth --preset mini --out "$out/data" --force -q
+say "2/5 FaceFormer layout (lipbench preprocess vocaset) → $out/faceformer"
+"$bin" preprocess vocaset --raw "$out/data" --out "$out/faceformer" --force -q
+say "3/5 HDF5 store (lipbench pack) → $out/data.h5"
+"$bin" pack --data "$out/data" --out "$out/data.h5" --force -q
+say "4/5 baselines fitted on train, predicted and evaluated on test (lipbench leaderboard)"
+"$bin" leaderboard --data "$out/data" --split test --methods static,mean,ridge,retrieval \
+  --out "$out/leaderboard" --quiet
+results=()
+for m in static mean ridge retrieval; do results+=("$out/leaderboard/$m.json"); done
+seq=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['id'])" "${results[0]}")
+say "5/5 plots and report"
+for m in static mean ridge retrieval; do
+  pred=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['pred']['path'])" "$out/leaderboard/$m.json")
+  "$bin" plot lip-distance --data "$out/data" --pred "$pred" --names "$m" --sequence "$seq" \
+    --out "$out/lip_distance_${m}.png"
+done
+"$bin" report --results "${results[@]}" --out "$out" --title "lipbench demo: baselines on the synthetic mini set"
+say "done in $(( $(date +%s) - start )) s"
+say "report: $out/report.html (also report.md, metrics.json, lip_distance_*.png)"

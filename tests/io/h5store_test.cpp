@@ -348,7 +348,9 @@ TEST_CASE("malformed and foreign files give specific errors", "[io][h5]") {
 TEST_CASE("write_store output is the documented layout, checked by h5py", "[io][h5]") {
   test::ScratchDir dir("h5store");
   const Dataset d = synth_dataset();
-  write_store(dir / "out.h5", d, {.source = "unit-test source"});
+  StoreWriteOptions opt;
+  opt.source = "unit-test source";
+  write_store(dir / "out.h5", d, opt);
   REQUIRE(dir_entries(dir.path.string()) == std::vector<std::string>{"out.h5"});  // no temp left
   {
     std::ofstream py(dir / "check.py");
@@ -387,7 +389,10 @@ TEST_CASE("write_store output is the documented layout, checked by h5py", "[io][
 TEST_CASE("an h5py store survives read_store → write_store → read_store", "[io][h5]") {
   test::ScratchDir dir("h5store");
   Dataset a = read_store(h5("store.h5"));
-  write_store(dir / "copy.h5", a, {.source = "copy", .compression = 0});
+  StoreWriteOptions copy_opt;
+  copy_opt.source = "copy";
+  copy_opt.compression = 0;
+  write_store(dir / "copy.h5", a, copy_opt);
   Dataset b = read_store(dir / "copy.h5");
   require_same(a, b);
   nlohmann::json s = h5_summary(dir / "copy.h5");

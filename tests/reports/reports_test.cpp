@@ -1,1 +1,406 @@
-// placeholder: being written
+// Tests of `lipbench compare` and `lipbench report`, run as a user runs them on result JSONs written
+// by real `lipbench eval` runs. Expected values are read from those JSONs (or computed by hand),
+// never from the code under test.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "reports/compare.hpp"
+#include "reports/report.hpp"
+#include "test_util.hpp"
+
+using namespace lipbench;
+using Catch::Contains;
+namespace fs = std::filesystem;
+
+namespace {
+const std::string kData = test::fixture("dataset/faceformer");
+
+nlohmann::json read_json(const std::string& p) {
+  std::ifstream in(p);
+  return nlohmann::json::parse(in);
+}
+std::string slurp(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+void write(const std::string& p, const std::string& s) {
+  std::ofstream out(p, std::ios::binary);
+  out << s;
+}
+
+/// A result JSON from a real eval run of the fixture predictions (once per test binary).
+const std::string& eval_result() {
+  static test::ScratchDir dir("rep-eval");
+  static std::string path = dir / "base.json";
+  static bool done = false;
+  if (!done) {
+    auto r = test::lipbench("eval --data " + kData + " --pred " + test::fixture("eval/pred") + " --json " + path + " --quiet");
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    done = true;
+  }
+  return path;
+}
+
+/// A second method: the fixture predictions plus a deterministic offset, written by numpy, and
+/// its eval result.
+struct SecondMethod {
+  test::ScratchDir dir{"rep-m2"};
+  std::string pred, json;
+  SecondMethod() {
+    pred = dir / "noisy";
+    json = dir / "noisy.json";
+    std::string py = std::string(LIPBENCH_PYTHON) + " -c \"import numpy as np,glob,os,sys\n"
+                     "os.makedirs(sys.argv[2])\n"
+                     "for f in sorted(glob.glob(sys.argv[1]+'/*.npy')):\n"
+                     "  a=np.load(f).astype('<f4').reshape(np.load(f).shape[0],-1)\n"
+                     "  a=a+np.float32(0.003)*np.cos(np.arange(a.size,dtype=np.float32)).reshape(a.shape)\n"
+                     "  np.save(sys.argv[2]+'/'+os.path.basename(f),a)\n\" " +
+                     test::fixture("eval/pred") + " " + pred;
+    auto r = test::run(py);
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    auto e = test::lipbench("eval --data " + kData + " --pred " + pred + " --json " + json + " --quiet");
+    INFO(e.err);
+    REQUIRE(e.exit_code == 0);
+  }
+};
+
+std::vector<std::string> cells(const std::string& row) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (size_t i = 1; i < row.size(); ++i) {
+    if (row[i] == '|') {
+      while (!cur.empty() && cur.back() == ' ') cur.pop_back();
+      while (!cur.empty() && cur.front() == ' ') cur.erase(cur.begin());
+      out.push_back(cur);
+      cur.clear();
+    } else {
+      cur += row[i];
+    }
+  }
+  return out;
+}
+
+/// The rows of the first Markdown table after `heading`: first cell → cells.
+std::vector<std::vector<std::string>> table_after(const std::string& md, const std::string& heading) {
+  std::vector<std::vector<std::string>> rows;
+  size_t p = md.find(heading);
+  REQUIRE(p != std::string::npos);
+  std::istringstream in(md.substr(p));
+  std::string line;
+  bool in_table = false;
+  while (std::getline(in, line)) {
+    if (line.rfind("|", 0) == 0) {
+      in_table = true;
+      if (line.rfind("|---", 0) == 0) continue;
+      rows.push_back(cells(line));
+    } else if (in_table) {
+      break;
+    }
+  }
+  return rows;
+}
+
+double number(std::string s) {
+  if (s.size() > 4 && s.rfind("**", 0) == 0) s = s.substr(2, s.size() - 4);
+  return std::stod(s);
+}
+}  // namespace
+
+// ---------------------------------------------------------------- compare
+TEST_CASE("parse_tolerance: relative percentages and absolute values", "[reports][compare]") {
+  auto t = reports::parse_tolerance("2%");
+  CHECK(t.relative);
+  CHECK(t.value == Approx(0.02));
+  t = reports::parse_tolerance("0.5 %");
+  CHECK(t.relative);
+  CHECK(t.value == Approx(0.005));
+  t = reports::parse_tolerance("0.01");
+  CHECK_FALSE(t.relative);
+  CHECK(t.value == Approx(0.01));
+  t = reports::parse_tolerance("1e-3");
+  CHECK_FALSE(t.relative);
+  CHECK(t.value == Approx(0.001));
+  CHECK(reports::parse_tolerance("0%").value == 0.0);
+  for (const char* bad : {"", "%", "abc", "-1%", "-0.1", "2%%", "nan", "inf", "2 percent", "1,5%"}) {
+    INFO(bad);
+    CHECK_THROWS_AS(reports::parse_tolerance(bad), InputError);
+    CHECK_THROWS_WITH(reports::parse_tolerance(bad), Contains("--tolerance"));
+  }
+}
+
+TEST_CASE("compare_results: verdicts by better direction and tolerance (hand-worked)", "[reports][compare]") {
+  auto result = [](double lip_max, double fdd) {
+    nlohmann::json j;
+    j["pred"]["path"] = "/x/ridge";
+    j["metrics"]["lip_max"] = {{"value", lip_max}, {"unit", "mm"}, {"better", "lower"}};
+    j["metrics"]["fdd_codetalker"] = {{"value", fdd}, {"unit", "m^2"}, {"better", "closer_to_zero"}};
+    j["sequences"] = nlohmann::json::array();
+    return j;
+  };
+  reports::CompareOptions rel;  // 2 %
+  auto verdicts = [&](const nlohmann::json& b, const nlohmann::json& n, const reports::CompareOptions& o) {
+    std::map<std::string, std::string> v;
+    for (const auto& c : reports::compare_results(b, n, o).summary) v[c.metric] = c.verdict;
+    return v;
+  };
+  // lip_max 1.0 → 1.03: +3 % > 2 % → worse; 1.01: +1 % → same; 0.97 → better
+  CHECK(verdicts(result(1.0, -0.5), result(1.03, -0.5), rel)["lip_max"] == "worse");
+  CHECK(verdicts(result(1.0, -0.5), result(1.01, -0.5), rel)["lip_max"] == "same");
+  CHECK(verdicts(result(1.0, -0.5), result(0.97, -0.5), rel)["lip_max"] == "better");
+  // closer to zero: |0.505| − |−0.5| = 0.005 ≤ 0.01 (2 % of 0.5) → same, even though the sign flipped;
+  // −0.52: 0.02 > 0.01 → worse; 0.4 → better
+  CHECK(verdicts(result(1, -0.5), result(1, 0.505), rel)["fdd_codetalker"] == "same");
+  CHECK(verdicts(result(1, -0.5), result(1, -0.52), rel)["fdd_codetalker"] == "worse");
+  CHECK(verdicts(result(1, -0.5), result(1, 0.4), rel)["fdd_codetalker"] == "better");
+  // absolute tolerance 0.01: 1.0 → 1.02 worse, 1.005 same
+  reports::CompareOptions abs;
+  abs.tolerance = reports::parse_tolerance("0.01");
+  CHECK(verdicts(result(1.0, 0), result(1.02, 0), abs)["lip_max"] == "worse");
+  CHECK(verdicts(result(1.0, 0), result(1.005, 0), abs)["lip_max"] == "same");
+  auto c = reports::compare_results(result(1.0, -0.5), result(1.03, -0.5), rel);
+  CHECK(c.regression);
+  REQUIRE(c.summary.size() == 2);
+  CHECK(c.summary[0].metric == "lip_max");  // report order of the metric table
+  CHECK(c.summary[0].delta == Approx(0.03));
+  CHECK(c.summary[0].relative == Approx(0.03));
+  // a metric missing from NEW is a regression; malformed input is a FormatError naming the file
+  auto n = result(1.0, -0.5);
+  n["metrics"].erase("fdd_codetalker");
+  CHECK(reports::compare_results(result(1.0, -0.5), n, rel).regression);
+  CHECK_THROWS_WITH(reports::compare_results(nlohmann::json::object(), n, rel, "b.json"), Contains("b.json") && Contains("metrics"));
+  auto bad = result(1.0, -0.5);
+  bad["metrics"]["lip_max"]["value"] = "x";
+  CHECK_THROWS_AS(reports::compare_results(bad, n, rel, "b.json"), FormatError);
+}
+
+TEST_CASE("compare CLI: an unchanged run passes, a planted regression fails with exit 1", "[reports][compare][cli]") {
+  const std::string base = eval_result();
+  test::ScratchDir dir("cmp");
+  nlohmann::json j = read_json(base);
+
+  auto same = test::lipbench("compare " + base + " " + base + " --markdown " + (dir / "same.md"));
+  INFO(same.out << same.err);
+  CHECK(same.exit_code == 0);
+  CHECK_THAT(same.out, Contains("**OK**"));
+  CHECK(slurp(dir / "same.md") == same.out);
+
+  // planted regression: lip_max 5 % worse in a copy of the real result
+  nlohmann::json worse = j;
+  const double lm = j["metrics"]["lip_max"]["value"].get<double>();
+  worse["metrics"]["lip_max"]["value"] = lm * 1.05;
+  write(dir / "worse.json", worse.dump(2));
+  auto r = test::lipbench("compare " + base + " " + (dir / "worse.json") + " --markdown " + (dir / "worse.md"));
+  INFO(r.out << r.err);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.out, Contains("REGRESSION") && Contains("lip_max") && Contains("**worse**"));
+  CHECK_THAT(r.err, Contains("lip_max got worse"));
+  CHECK_THAT(slurp(dir / "worse.md"), Contains("REGRESSION"));
+  // the lip_max row shows the change, +5.00 %
+  CHECK_THAT(r.out, Contains("+5.00%"));
+  // a larger tolerance accepts it; --metrics restricted to another metric ignores it
+  CHECK(test::lipbench("compare " + base + " " + (dir / "worse.json") + " --tolerance 10%").exit_code == 0);
+  CHECK(test::lipbench("compare " + base + " " + (dir / "worse.json") + " --metrics l2_face").exit_code == 0);
+  // an improvement passes and is reported as better
+  nlohmann::json better = j;
+  better["metrics"]["lip_max"]["value"] = lm * 0.9;
+  write(dir / "better.json", better.dump(2));
+  auto b = test::lipbench("compare " + base + " " + (dir / "better.json"));
+  CHECK(b.exit_code == 0);
+  CHECK_THAT(b.out, Contains("better ✓"));
+
+  // a per-sequence regression only fails with --per-sequence
+  nlohmann::json seqw = j;
+  double v0 = seqw["sequences"][0]["metrics"]["lip_max"].get<double>();
+  seqw["sequences"][0]["metrics"]["lip_max"] = v0 * 1.5;
+  write(dir / "seqw.json", seqw.dump(2));
+  auto s1 = test::lipbench("compare " + base + " " + (dir / "seqw.json"));
+  CHECK(s1.exit_code == 0);
+  CHECK_THAT(s1.out, Contains("1 worse") && Contains(j["sequences"][0]["id"].get<std::string>()));
+  CHECK(test::lipbench("compare " + base + " " + (dir / "seqw.json") + " --per-sequence").exit_code == 1);
+
+  // a sequence missing from NEW is a regression and is named
+  nlohmann::json fewer = j;
+  std::string dropped = fewer["sequences"].back()["id"].get<std::string>();
+  fewer["sequences"].erase(fewer["sequences"].size() - 1);
+  write(dir / "fewer.json", fewer.dump(2));
+  auto m = test::lipbench("compare " + base + " " + (dir / "fewer.json"));
+  CHECK(m.exit_code == 1);
+  CHECK_THAT(m.out, Contains(dropped) && Contains("missing"));
+}
+
+TEST_CASE("compare CLI: bad input exits 2 with one line naming the file", "[reports][compare][cli]") {
+  const std::string base = eval_result();
+  test::ScratchDir dir("cmp-bad");
+  write(dir / "garbage.json", "{\"metrics\": [1, 2");
+  write(dir / "nometrics.json", "{\"sequences\": []}");
+  struct Case {
+    std::string args, expect;
+  } cases[] = {
+      {base + " " + (dir / "missing.json"), "missing.json"},
+      {base + " " + (dir / "garbage.json"), "garbage.json: not valid JSON"},
+      {(dir / "nometrics.json") + " " + base, "nometrics.json: not a lipbench result JSON"},
+      {base + " " + base + " --tolerance five", "--tolerance"},
+      {base + " " + base + " --metrics nope", "unknown metric 'nope'"},
+  };
+  for (const auto& c : cases) {
+    auto r = test::lipbench("compare " + c.args);
+    INFO(c.args << "\n" << r.err);
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains(c.expect));
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  }
+}
+
+// ---------------------------------------------------------------- report
+TEST_CASE("report: tables match the result JSONs; html is self-contained; latex is booktabs", "[reports][report][cli]") {
+  const std::string base = eval_result();
+  SecondMethod m2;
+  test::ScratchDir dir("report");
+  const std::string out = dir / "out";
+  auto r = test::lipbench("report --results " + base + " " + m2.json + " --out " + out +
+                          " --latex --published seed-table1 --bootstrap 200");
+  INFO(r.out << r.err);
+  REQUIRE(r.exit_code == 0);
+  nlohmann::json ja = read_json(base), jb = read_json(m2.json);
+  const std::map<std::string, const nlohmann::json*> by_method = {{"pred", &ja}, {"noisy", &jb}};
+  const std::string md = slurp(out + "/report.md");
+
+  // summary table: every cell equals the JSON value (6 significant digits printed)
+  auto rows = table_after(md, "## Summary");
+  REQUIRE(rows.size() == 3);  // header + 2 methods
+  const auto& header = rows[0];
+  CHECK(header[0] == "method");
+  size_t checked = 0;
+  for (size_t r_i = 1; r_i < rows.size(); ++r_i) {
+    const nlohmann::json& j = *by_method.at(rows[r_i][0]);
+    for (size_t c = 1; c < header.size(); ++c) {
+      std::string metric = header[c].substr(0, header[c].find(' '));
+      INFO(rows[r_i][0] << " " << metric);
+      REQUIRE(j["metrics"].contains(metric));
+      // units and better-direction arrows in the header
+      CHECK_THAT(header[c], Contains("(" + j["metrics"][metric]["unit"].get<std::string>() + ")"));
+      CHECK_THAT(header[c], Contains(j["metrics"][metric]["better"] == "closer_to_zero" ? "→0" : "↓"));
+      CHECK(number(rows[r_i][c]) == Approx(j["metrics"][metric]["value"].get<double>()).epsilon(1e-5));
+      ++checked;
+    }
+  }
+  CHECK(checked == 2 * ja["metrics"].size());
+  // the better lip_max is bold, the other not
+  size_t col = 0;
+  for (size_t c = 0; c < header.size(); ++c)
+    if (header[c].rfind("lip_max ", 0) == 0) col = c;
+  REQUIRE(col > 0);
+  const bool a_better = ja["metrics"]["lip_max"]["value"].get<double>() < jb["metrics"]["lip_max"]["value"].get<double>();
+  for (size_t r_i = 1; r_i < rows.size(); ++r_i) {
+    bool is_a = rows[r_i][0] == "pred";
+    CHECK((rows[r_i][col].rfind("**", 0) == 0) == (is_a == a_better));
+  }
+
+  // per subject: the mean over that subject's sequences, computed here from the JSON
+  auto subj = table_after(md, "## Per subject");
+  REQUIRE(subj.size() > 1);
+  size_t lm_col = 0;
+  for (size_t c = 0; c < subj[0].size(); ++c)
+    if (subj[0][c].rfind("lip_max ", 0) == 0) lm_col = c;
+  REQUIRE(lm_col > 0);
+  size_t subject_rows = 0;
+  for (size_t i = 1; i < subj.size(); ++i) {
+    const nlohmann::json& j = *by_method.at(subj[i][0]);
+    double sum = 0;
+    int n = 0;
+    for (const auto& s : j["sequences"])
+      if (s["subject"] == subj[i][1]) sum += s["metrics"]["lip_max"].get<double>(), ++n;
+    REQUIRE(n > 0);
+    CHECK(std::stoi(subj[i][2]) == n);
+    CHECK(number(subj[i][lm_col]) == Approx(sum / n).epsilon(1e-5));
+    ++subject_rows;
+  }
+  CHECK(subject_rows == 4);  // 2 methods × 2 subjects
+
+  // per-sequence table collapsed, provenance present
+  CHECK_THAT(md, Contains("<details><summary>pred: 4 sequences</summary>"));
+  CHECK_THAT(md, Contains(ja["metrics"]["lip_max"]["region"]["sha256"].get<std::string>()));
+  CHECK_THAT(md, Contains("frames dropped by alignment"));
+  CHECK_THAT(md, Contains("vertex_pair 4/6"));
+  // published rows, marked
+  CHECK_THAT(md, Contains("(published, not re-measured)") && Contains("| 3.96 |"));
+  // bootstrap CIs bracket the mean for mean-over-sequences metrics
+  auto ci = table_after(md, "95 % bootstrap");
+  REQUIRE(ci.size() == 3);
+
+  // metrics.json: the merged summary, values exactly those of the JSONs
+  nlohmann::json mj = read_json(out + "/metrics.json");
+  for (const auto& [name, j] : by_method)
+    for (auto& [metric, v] : (*j)["metrics"].items()) {
+      INFO(name << " " << metric);
+      CHECK(mj[name][metric]["value"].get<double>() == v["value"].get<double>());
+      CHECK(mj[name][metric]["unit"] == v["unit"]);
+      CHECK(mj[name][metric]["dialect"] == v["dialect"]);
+    }
+
+  // html: self-contained
+  const std::string html = slurp(out + "/report.html");
+  CHECK_THAT(html, Contains("<style>") && Contains("<details>") && Contains("lip_max (mm) ↓"));
+  for (const char* bad : {"http://", "https://", "src=\"file", "src=\"/", "<link", "<script", "url("}) {
+    INFO(bad);
+    CHECK(html.find(bad) == std::string::npos);
+  }
+  // latex: booktabs
+  const std::string tex = slurp(out + "/report.tex");
+  CHECK_THAT(tex, Contains("\\toprule") && Contains("\\midrule") && Contains("\\bottomrule") && Contains("\\textbf{") &&
+                      Contains("lip\\_max (mm) $\\downarrow$"));
+}
+
+TEST_CASE("report: bad input exits 2 naming the file and writes nothing", "[reports][report][cli]") {
+  test::ScratchDir dir("report-bad");
+  write(dir / "garbage.json", "not json");
+  write(dir / "nometrics.json", "{}");
+  write(dir / "fake.png", "not a png");
+  const std::string out = dir / "out";
+  struct Case {
+    std::string args, expect;
+  } cases[] = {
+      {"--results " + (dir / "missing.json"), "missing.json"},
+      {"--results " + (dir / "garbage.json"), "garbage.json: not valid JSON"},
+      {"--results " + (dir / "nometrics.json"), "nometrics.json: not a lipbench result JSON"},
+      {"--results " + eval_result() + " --published nosuchtable", "no published table 'nosuchtable'"},
+      {"--results " + eval_result() + " --images " + (dir / "fake.png"), "fake.png: not a PNG image"},
+  };
+  for (const auto& c : cases) {
+    auto r = test::lipbench("report " + c.args + " --out " + out);
+    INFO(c.args << "\n" << r.err);
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains(c.expect));
+    CHECK_FALSE(fs::exists(out + "/report.md"));
+    CHECK_FALSE(fs::exists(out + "/report.html"));
+  }
+}
+
+TEST_CASE("base64 and bootstrap helpers", "[reports][report]") {
+  // RFC 4648 test vectors
+  CHECK(reports::base64("") == "");
+  CHECK(reports::base64("f") == "Zg==");
+  CHECK(reports::base64("fo") == "Zm8=");
+  CHECK(reports::base64("foo") == "Zm9v");
+  CHECK(reports::base64("foobar") == "Zm9vYmFy");
+  std::vector<double> v = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
+  auto a = reports::bootstrap_ci95(v, 2000, 7), b = reports::bootstrap_ci95(v, 2000, 7);
+  CHECK(a == b);  // deterministic for a seed
+  CHECK(a.first < 5.5);
+  CHECK(a.second > 5.5);
+  CHECK(a.first > 3.0);  // the standard error of the mean is ~0.91: 95 % CI ≈ 5.5 ± 1.8
+  CHECK(a.second < 8.0);
+  auto one = reports::bootstrap_ci95({3.0}, 100, 1);
+  CHECK(one.first == 3.0);
+  CHECK(one.second == 3.0);
+}

@@ -1,0 +1,324 @@
+#include "reports/compare.hpp"
+
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "metrics/evaluate.hpp"
+#include "reports/tables.hpp"
+
+namespace lipbench::reports {
+
+Tolerance parse_tolerance(const std::string& s) {
+  std::string t = s;
+  while (!t.empty() && std::isspace(static_cast<unsigned char>(t.back()))) t.pop_back();
+  while (!t.empty() && std::isspace(static_cast<unsigned char>(t.front()))) t.erase(t.begin());
+  Tolerance tol;
+  tol.relative = !t.empty() && t.back() == '%';
+  if (tol.relative) {
+    t.pop_back();
+    while (!t.empty() && std::isspace(static_cast<unsigned char>(t.back()))) t.pop_back();
+  }
+  size_t used = 0;
+  double v = 0;
+  bool ok = !t.empty();
+  if (ok) {
+    try {
+      v = std::stod(t, &used);
+    } catch (const std::exception&) {
+      ok = false;
+    }
+  }
+  if (!ok || used != t.size() || !std::isfinite(v) || v < 0)
+    throw InputError("--tolerance", "expected a non-negative percentage like '2%' or an absolute value like '0.01', got '" +
+                                        s + "'");
+  tol.value = tol.relative ? v / 100.0 : v;
+  return tol;
+}
+
+std::string method_name(const nlohmann::json& result) {
+  std::string p;
+  if (result.contains("pred") && result["pred"].is_object() && result["pred"].contains("path") &&
+      result["pred"]["path"].is_string())
+    p = result["pred"]["path"].get<std::string>();
+  while (p.size() > 1 && p.back() == '/') p.pop_back();
+  std::string name = std::filesystem::path(p).filename().string();
+  return name.empty() ? "method" : name;
+}
+
+namespace {
+
+struct MetricMeta {
+  std::string better = "lower";
+  std::string unit;
+};
+
+MetricMeta meta_of(const std::string& name, const nlohmann::json* m) {
+  MetricMeta out;
+  try {
+    const auto& info = metrics::metric_info(name);
+    out.better = info.better;
+    out.unit = info.unit;
+  } catch (const Error&) {
+    // a metric this version does not know: rely on the JSON
+  }
+  if (m && m->is_object()) {
+    if (m->contains("better") && (*m)["better"].is_string()) out.better = (*m)["better"].get<std::string>();
+    if (m->contains("unit") && (*m)["unit"].is_string()) out.unit = (*m)["unit"].get<std::string>();
+  }
+  return out;
+}
+
+double summary_value(const nlohmann::json& j, const std::string& metric, const std::string& path) {
+  const auto& m = j["metrics"][metric];
+  if (!m.is_object() || !m.contains("value") || !m["value"].is_number())
+    throw FormatError(path, "metric '" + metric + "' has no numeric \"value\"");
+  return m["value"].get<double>();
+}
+
+void check_result(const nlohmann::json& j, const std::string& path) {
+  if (!j.is_object() || !j.contains("metrics") || !j["metrics"].is_object())
+    throw FormatError(path, "not a lipbench result JSON (no \"metrics\" object)");
+  if (j.contains("sequences") && !j["sequences"].is_array())
+    throw FormatError(path, "\"sequences\" is not an array");
+}
+
+/// id → metric → value of the "sequences" array.
+std::map<std::string, std::map<std::string, double>> sequence_values(const nlohmann::json& j, const std::string& path) {
+  std::map<std::string, std::map<std::string, double>> out;
+  if (!j.contains("sequences")) return out;
+  for (const auto& s : j["sequences"]) {
+    if (!s.is_object() || !s.contains("id") || !s["id"].is_string())
+      throw FormatError(path, "a sequence entry has no string \"id\"");
+    auto& row = out[s["id"].get<std::string>()];
+    if (s.contains("metrics") && s["metrics"].is_object())
+      for (auto& [k, v] : s["metrics"].items())
+        if (v.is_number()) row[k] = v.get<double>();
+  }
+  return out;
+}
+
+/// Verdict of base → now for a metric whose better direction is `better`.
+std::string verdict(double base, double now, const std::string& better, const Tolerance& tol) {
+  double worse_by = better == "closer_to_zero" ? std::fabs(now) - std::fabs(base) : now - base;
+  double scale = better == "closer_to_zero" ? std::fabs(base) : std::fabs(base);
+  double allowed = tol.relative ? tol.value * scale : tol.value;
+  if (!std::isfinite(now) && std::isfinite(base)) return "worse";
+  if (worse_by > allowed) return "worse";
+  if (-worse_by > allowed) return "better";
+  return "same";
+}
+
+Change make_change(const std::string& metric, const std::string& seq, std::optional<double> b, std::optional<double> n,
+                   const MetricMeta& meta, const Tolerance& tol) {
+  Change c;
+  c.metric = metric;
+  c.sequence = seq;
+  c.base = b;
+  c.now = n;
+  c.better = meta.better;
+  c.unit = meta.unit;
+  if (b && n) {
+    c.delta = *n - *b;
+    c.relative = *b != 0 ? c.delta / std::fabs(*b) : 0;
+    c.verdict = verdict(*b, *n, meta.better, tol);
+  } else {
+    c.verdict = b ? "missing" : "new";
+  }
+  return c;
+}
+
+std::string provenance_key(const nlohmann::json& m) {
+  nlohmann::json k;
+  for (const char* f : {"unit", "dialect", "aggregation", "alignment"})
+    if (m.contains(f)) k[f] = m[f];
+  if (m.contains("region") && m["region"].is_object() && m["region"].contains("sha256")) k["region"] = m["region"]["sha256"];
+  if (m.contains("lip_distance") && m["lip_distance"].is_object()) {
+    for (const char* f : {"kind", "upper", "lower"})
+      if (m["lip_distance"].contains(f)) k["lip_distance"][f] = m["lip_distance"][f];
+  }
+  return k.dump();
+}
+
+std::string join(const std::vector<std::string>& v, size_t max_items = 10) {
+  std::string s;
+  for (size_t i = 0; i < v.size() && i < max_items; ++i) s += (i ? ", " : "") + v[i];
+  if (v.size() > max_items) s += ", … (" + std::to_string(v.size() - max_items) + " more)";
+  return s;
+}
+
+}  // namespace
+
+Comparison compare_results(const nlohmann::json& base, const nlohmann::json& now, const CompareOptions& opt,
+                           const std::string& base_path, const std::string& new_path) {
+  check_result(base, base_path);
+  check_result(now, new_path);
+  Comparison c;
+  c.base_name = method_name(base);
+  c.new_name = method_name(now);
+  c.tolerance = opt.tolerance;
+
+  std::vector<std::string> names;
+  if (opt.metrics.empty()) {
+    for (auto& [k, v] : base["metrics"].items()) names.push_back(k);
+    // report order of metric_table() first, unknown metrics after
+    std::vector<std::string> ordered;
+    std::set<std::string> have(names.begin(), names.end());
+    for (const auto& info : metrics::metric_table())
+      if (have.count(info.name)) ordered.push_back(info.name), have.erase(info.name);
+    for (const auto& n : names)
+      if (have.count(n)) ordered.push_back(n);
+    names = ordered;
+  } else {
+    names = opt.metrics;
+    for (const auto& n : names)
+      if (!base["metrics"].contains(n))
+        throw InputError("--metrics", "metric '" + n + "' is not in " + base_path);
+  }
+
+  for (const auto& n : names) {
+    const nlohmann::json& bm = base["metrics"][n];
+    const bool in_new = now["metrics"].contains(n);
+    MetricMeta meta = meta_of(n, &bm);
+    std::optional<double> b = summary_value(base, n, base_path);
+    std::optional<double> v;
+    if (in_new) v = summary_value(now, n, new_path);
+    Change ch = make_change(n, "", b, v, meta, opt.tolerance);
+    if (ch.verdict == "worse") {
+      c.regression = true;
+      c.reasons.push_back(n + " got worse: " + format_value(*b) + " → " + format_value(*v) + " " + meta.unit);
+    } else if (ch.verdict == "missing") {
+      c.regression = true;
+      c.reasons.push_back(n + " is missing from " + new_path);
+    }
+    if (in_new && provenance_key(bm) != provenance_key(now["metrics"][n]))
+      c.warnings.push_back(n + ": provenance differs (unit, dialect, aggregation, alignment, region hash or lip source) — "
+                               "the values may not be comparable");
+    c.summary.push_back(std::move(ch));
+  }
+  if (opt.metrics.empty())
+    for (auto& [k, v] : now["metrics"].items())
+      if (!base["metrics"].contains(k))
+        c.warnings.push_back(k + " is only in " + new_path + " (not compared)");
+
+  auto data_hash = [](const nlohmann::json& j) {
+    return j.contains("data") && j["data"].is_object() && j["data"].contains("sha256") ? j["data"]["sha256"].dump() : "";
+  };
+  if (data_hash(base) != data_hash(now))
+    c.warnings.push_back("the ground-truth manifest hash (data.sha256) differs between the two runs");
+
+  auto bs = sequence_values(base, base_path);
+  auto ns = sequence_values(now, new_path);
+  for (const auto& [id, row] : bs) {
+    auto it = ns.find(id);
+    if (it == ns.end()) {
+      c.missing_sequences.push_back(id);
+      continue;
+    }
+    for (const auto& n : names) {
+      auto bv = row.find(n);
+      auto nv = it->second.find(n);
+      if (bv == row.end() && nv == it->second.end()) continue;
+      std::optional<double> b, v;
+      if (bv != row.end()) b = bv->second;
+      if (nv != it->second.end()) v = nv->second;
+      Change ch = make_change(n, id, b, v, meta_of(n, &base["metrics"][n]), opt.tolerance);
+      if (ch.verdict == "worse") ++c.sequences_worse;
+      if (ch.verdict == "better") ++c.sequences_better;
+      c.sequences.push_back(std::move(ch));
+    }
+  }
+  for (const auto& [id, row] : ns)
+    if (!bs.count(id)) c.new_sequences.push_back(id);
+  if (!c.missing_sequences.empty()) {
+    c.regression = true;
+    c.reasons.push_back(std::to_string(c.missing_sequences.size()) + " sequences of " + base_path + " are missing from " +
+                        new_path + ": " + join(c.missing_sequences));
+  }
+  if (!c.new_sequences.empty())
+    c.warnings.push_back(std::to_string(c.new_sequences.size()) + " sequences only in " + new_path +
+                         " (the summaries average different sets): " + join(c.new_sequences));
+  if (opt.per_sequence && c.sequences_worse > 0) {
+    c.regression = true;
+    c.reasons.push_back(std::to_string(c.sequences_worse) + " per-sequence values got worse (--per-sequence)");
+  }
+  return c;
+}
+
+namespace {
+
+std::string signed_value(double v) {
+  std::string s = format_value(v);
+  return v > 0 ? "+" + s : s;
+}
+
+std::string tolerance_text(const Tolerance& t) {
+  char buf[64];
+  if (t.relative) std::snprintf(buf, sizeof buf, "%g%% relative", t.value * 100);
+  else std::snprintf(buf, sizeof buf, "%g absolute", t.value);
+  return buf;
+}
+
+std::string verdict_cell(const std::string& v) {
+  if (v == "worse") return "**worse** ✗";
+  if (v == "better") return "better ✓";
+  return v;
+}
+
+}  // namespace
+
+std::string comparison_markdown(const Comparison& c, size_t max_rows) {
+  std::ostringstream s;
+  s << "## lipbench compare: " << c.base_name << " (base) → " << c.new_name << " (new)\n\n";
+  s << (c.regression ? "**REGRESSION**" : "**OK**: no regression") << " (tolerance " << tolerance_text(c.tolerance)
+    << ")\n\n";
+  for (const auto& r : c.reasons) s << "- " << r << '\n';
+  if (!c.reasons.empty()) s << '\n';
+  s << "| metric | unit | better | base | new | change | change % | verdict |\n";
+  s << "|---|---|---|---:|---:|---:|---:|---|\n";
+  for (const auto& ch : c.summary) {
+    s << "| " << ch.metric << " | " << ch.unit << " | " << (ch.better == "closer_to_zero" ? "→0" : "↓") << " | "
+      << (ch.base ? format_value(*ch.base) : "–") << " | " << (ch.now ? format_value(*ch.now) : "–") << " | ";
+    if (ch.base && ch.now) {
+      char pct[32];
+      std::snprintf(pct, sizeof pct, "%+.2f%%", ch.relative * 100);
+      s << signed_value(ch.delta) << " | " << (*ch.base != 0 ? pct : "–");
+    } else {
+      s << "– | –";
+    }
+    s << " | " << verdict_cell(ch.verdict) << " |\n";
+  }
+  s << '\n';
+  if (!c.warnings.empty()) {
+    s << "Warnings:\n";
+    for (const auto& w : c.warnings) s << "- " << w << '\n';
+    s << '\n';
+  }
+  size_t compared = 0;
+  for (const auto& ch : c.sequences)
+    if (ch.base && ch.now) ++compared;
+  s << "Per sequence: " << compared << " values compared, " << c.sequences_worse << " worse, " << c.sequences_better
+    << " better" << (c.missing_sequences.empty() ? "" : ", " + std::to_string(c.missing_sequences.size()) + " sequences missing")
+    << ".\n";
+  if (c.sequences_worse > 0) {
+    s << "\n| sequence | metric | base | new | change | verdict |\n|---|---|---:|---:|---:|---|\n";
+    size_t rows = 0;
+    for (const auto& ch : c.sequences) {
+      if (ch.verdict != "worse") continue;
+      if (rows++ == max_rows) {
+        s << "| … | " << (c.sequences_worse - max_rows) << " more | | | | |\n";
+        break;
+      }
+      s << "| " << ch.sequence << " | " << ch.metric << " | " << format_value(*ch.base) << " | " << format_value(*ch.now)
+        << " | " << signed_value(ch.delta) << " | " << verdict_cell(ch.verdict) << " |\n";
+    }
+  }
+  return s.str();
+}
+
+}  // namespace lipbench::reports
