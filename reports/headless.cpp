@@ -136,7 +136,9 @@ HeadlessDisplay::HeadlessDisplay(const Options& opt) {
     posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
     posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
     const std::string disp = ":" + num;
-    std::vector<std::string> args = {xvfb, disp, "-nolisten", "tcp", "-screen", "0", "1600x1200x24"};
+    // -noreset: an X server resets when its last client disconnects, and a connection attempted
+    // during the reset fails (VTK then crashes on the null display); never reset.
+    std::vector<std::string> args = {xvfb, disp, "-nolisten", "tcp", "-noreset", "-screen", "0", "1600x1200x24"};
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
@@ -164,6 +166,7 @@ HeadlessDisplay::HeadlessDisplay(const Options& opt) {
     if (up) {
       pid_ = pid;
       display_ = disp;
+      keep_ = XOpenDisplay(disp.c_str());  // one client for our lifetime (belt and braces for -noreset)
       ::setenv("DISPLAY", disp.c_str(), 1);
       return;
     }
@@ -183,6 +186,8 @@ void HeadlessDisplay::stop() noexcept {
     // Stopping holds the start-up lock too: a lipbench starting meanwhile must not see the
     // half-removed lock file / socket of this server and mistake it for a free or live display.
     StartupLock lock;
+    if (keep_) XCloseDisplay(static_cast<Display*>(keep_));
+    keep_ = nullptr;
     ::kill(pid_, SIGTERM);
     if (!wait_exit(pid_, 3000)) {
       ::kill(pid_, SIGKILL);

@@ -35,7 +35,7 @@ class HeadlessDisplay {
     int tries = 100;
     double start_timeout_s = 10;  ///< bounded wait for /tmp/.X11-unix/X<n> per attempt
   };
-  /// Keeps $DISPLAY when it is set and usable; otherwise starts `Xvfb :<n> -nolisten tcp` on the
+  /// Keeps $DISPLAY when it is set and usable; otherwise starts `Xvfb :<n> -nolisten tcp -noreset` on the
   /// first free display number (no /tmp/.X<n>-lock, no /tmp/.X11-unix/X<n>), waits until its
   /// socket exists and it accepts a connection, and sets DISPLAY=:<n> in this process.
   /// \throw DisplayError when Xvfb is not on PATH ("install the xvfb package or set DISPLAY") or
@@ -59,6 +59,7 @@ class HeadlessDisplay {
   std::string old_display_;
   bool had_display_ = false;
   pid_t pid_ = -1;
+  void* keep_ = nullptr;  ///< Display* held open while the server runs
 };
 
 }  // namespace lipbench::reports
