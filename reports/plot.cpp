@@ -133,7 +133,7 @@ void render_line_chart(const LineChart& chart, const std::string& png_path, cons
   // left border for large tick labels and clips them. Left: tick labels + axis title; bottom:
   // tick labels + axis title; top: chart title.
   ch->SetLayoutStrategy(vtkChart::AXES_TO_RECT);
-  const float left = 105, bottom = 75, right = 30, top = 55;
+  const float left = 130, bottom = 75, right = 30, top = 55;
   ch->SetSize(vtkRectf(left, bottom, static_cast<float>(chart.width) - left - right,
                        static_cast<float>(chart.height) - bottom - top));
   style_text(ch->GetTitleProperties(), 22, true);
