@@ -19,6 +19,17 @@ TEST_CASE("inspect reads a Python-2-style FLAME_masks-like pickle", "[cli][inspe
   CHECK(j["content"]["items"]["lips"]["max"] == 12.0);
 }
 
+TEST_CASE("inspect reads the crafted Python-2 protocol-0 FLAME_masks pickle (cPickle opcodes)", "[cli][inspect]") {
+  auto r = test::lipbench("inspect --json " + test::fixture("pickle/py2_flame_masks_p0.pkl"));
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  auto j = nlohmann::json::parse(r.out);
+  const auto& lips = j["content"]["items"]["lips"];
+  CHECK(lips["type"] == "ndarray");
+  CHECK(lips["dtype"] == "<i8");
+  CHECK(lips["shape"] == nlohmann::json::array({254}));  // FLAME's 254 entries (250 unique)
+}
+
 TEST_CASE("inspect summarises npy arrays, meshes, stores and audio", "[cli][inspect]") {
   auto npy = test::lipbench("inspect --json " + test::fixture("dataset/faceformer/vertices_npy/FaceTalk_170728_03272_TA_sentence22.npy"));
   REQUIRE(npy.exit_code == 0);
