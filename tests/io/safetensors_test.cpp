@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
+#include "test_errors.hpp"
 #include "test_util.hpp"
 
 using namespace lipbench;
@@ -27,24 +28,8 @@ nlohmann::json load_json(const std::string& path) {
   return nlohmann::json::parse(in);
 }
 
-struct Caught {
-  std::string kind, what;
-};
-template <typename F>
-Caught catch_error(F&& f) {
-  try {
-    f();
-  } catch (const FormatError& e) {
-    return {"FormatError", e.what()};
-  } catch (const InputError& e) {
-    return {"InputError", e.what()};
-  } catch (const IOError& e) {
-    return {"IOError", e.what()};
-  } catch (const std::exception& e) {
-    return {"other", e.what()};
-  }
-  return {"none", ""};
-}
+using test::Caught;
+using test::catch_error;
 
 std::string slurp(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
