@@ -1,4 +1,5 @@
 add_library(lipbench_preprocess
+  output_folder.cpp
   synth.cpp
   synth_face.cpp
   synth_motion.cpp

@@ -1,4 +1,5 @@
 #include "preprocess/faceformer_layout.hpp"
+#include "preprocess/output_folder.hpp"
 
 #include <unistd.h>
 
@@ -19,16 +20,6 @@
 namespace lipbench::preprocess {
 namespace fs = std::filesystem;
 namespace {
-
-struct TempDir {
-  fs::path path;
-  bool keep = false;
-  ~TempDir() {
-    if (keep) return;
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
 
 bool is_file(const fs::path& p) {
   std::error_code ec;
@@ -284,26 +275,7 @@ FaceformerSummary make_faceformer_layout(const FaceformerOptions& opt) {
   check_interrupted();
 
   // ---- move the folder into place ----
-  fs::path old;
-  if (fs::exists(out, ec)) {
-    if (fs::is_directory(out, ec) && fs::is_empty(out, ec)) {
-      fs::remove(out, ec);
-    } else if (opt.force) {
-      old = fs::path(out_s + ".old-" + std::to_string(::getpid()));
-      fs::remove_all(old, ec);
-      fs::rename(out, old, ec);
-      if (ec) throw IOError(opt.out, "cannot move the existing folder aside: " + ec.message());
-    } else {
-      throw InputError(opt.out, "exists and is not empty (use --force to replace it)");
-    }
-  }
-  fs::rename(tmp.path, out, ec);
-  if (ec) {
-    if (!old.empty()) fs::rename(old, out, ec);
-    throw IOError(opt.out, "cannot move the output into place: " + ec.message());
-  }
-  tmp.keep = true;
-  if (!old.empty()) fs::remove_all(old, ec);
+  move_folder_into_place(tmp, out_s, opt.force);
   return sum;
 }
 

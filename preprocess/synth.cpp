@@ -1,5 +1,6 @@
 // `lipbench synth`: the embedded default dataset in the raw VOCASET layout (docs/SYNTH.md).
 #include "preprocess/synth.hpp"
+#include "preprocess/output_folder.hpp"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -133,17 +134,6 @@ std::string sentence_name(int n) {
 }
 
 double round6(double x) { return std::round(x * 1e6) / 1e6; }
-
-/// Removes the temporary output folder unless released.
-struct TempDir {
-  fs::path path;
-  bool keep = false;
-  ~TempDir() {
-    if (keep) return;
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
 
 void write_all(int fd, const void* data, size_t n, const std::string& path) {
   const char* p = static_cast<const char*>(data);
@@ -526,26 +516,7 @@ SynthSummary generate_synth(const SynthOptions& opt) {
   for (const auto& e : fs::directory_iterator(tmp.path)) sum.bytes += e.file_size();
 
   // ---- move the folder into place ----
-  fs::path old;
-  if (fs::exists(out, ec)) {
-    if (fs::is_directory(out, ec) && fs::is_empty(out, ec)) {
-      fs::remove(out, ec);
-    } else if (opt.force) {
-      old = fs::path(opt.out + ".old-" + std::to_string(::getpid()));
-      fs::remove_all(old, ec);
-      fs::rename(out, old, ec);
-      if (ec) throw IOError(opt.out, "cannot move the existing folder aside: " + ec.message());
-    } else {
-      throw InputError(opt.out, "exists and is not empty (use --force to replace it)");
-    }
-  }
-  fs::rename(tmp.path, out, ec);
-  if (ec) {
-    if (!old.empty()) fs::rename(old, out, ec);
-    throw IOError(opt.out, "cannot move the output into place: " + ec.message());
-  }
-  tmp.keep = true;
-  if (!old.empty()) fs::remove_all(old, ec);
+  move_folder_into_place(tmp, opt.out, opt.force);
   return sum;
 }
 

@@ -1,0 +1,35 @@
+#include "preprocess/output_folder.hpp"
+
+#include <unistd.h>
+
+#include "core/error.hpp"
+
+namespace lipbench::preprocess {
+namespace fs = std::filesystem;
+
+void move_folder_into_place(TempDir& tmp, const std::string& out_s, bool force) {
+  const fs::path out(out_s);
+  std::error_code ec;
+  fs::path old;
+  if (fs::exists(out, ec)) {
+    if (fs::is_directory(out, ec) && fs::is_empty(out, ec)) {
+      fs::remove(out, ec);
+    } else if (force) {
+      old = fs::path(out_s + ".old-" + std::to_string(::getpid()));
+      fs::remove_all(old, ec);
+      fs::rename(out, old, ec);
+      if (ec) throw IOError(out_s, "cannot move the existing folder aside: " + ec.message());
+    } else {
+      throw InputError(out_s, "exists and is not empty (use --force to replace it)");
+    }
+  }
+  fs::rename(tmp.path, out, ec);
+  if (ec) {
+    if (!old.empty()) fs::rename(old, out, ec);
+    throw IOError(out_s, "cannot move the output into place: " + ec.message());
+  }
+  tmp.keep = true;
+  if (!old.empty()) fs::remove_all(old, ec);
+}
+
+}  // namespace lipbench::preprocess

@@ -1,0 +1,29 @@
+#pragma once
+/// \file output_folder.hpp
+/// Folder outputs (synth, preprocess) are written into `<out>.tmp-<pid>` and moved into place at
+/// the end, so an interrupted or failed run leaves no half-written folder.
+///
+///   TempDir tmp{fs::path(out + ".tmp-" + std::to_string(getpid()))};
+///   ... write into tmp.path ...
+///   move_folder_into_place(tmp, out, force);
+#include <filesystem>
+#include <string>
+
+namespace lipbench::preprocess {
+
+/// Removes the temporary output folder unless released (keep = true).
+struct TempDir {
+  std::filesystem::path path;
+  bool keep = false;
+  ~TempDir() {
+    if (keep) return;
+    std::error_code ec;
+    std::filesystem::remove_all(path, ec);
+  }
+};
+
+/// Renames `tmp.path` to `out`. An empty existing `out` is replaced; a non-empty one only with
+/// `force` (moved aside first and restored if the rename fails). \throw InputError, IOError
+void move_folder_into_place(TempDir& tmp, const std::string& out, bool force);
+
+}  // namespace lipbench::preprocess
