@@ -8,6 +8,7 @@
 
 #include "cli/commands.hpp"
 #include "cli/eval.hpp"
+#include "cli/plot.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/sha256.hpp"
@@ -25,21 +26,9 @@ namespace {
 
 
 
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  size_t i = 0;
-  while (i <= s.size()) {
-    size_t j = s.find(',', i);
-    if (j == std::string::npos) j = s.size();
-    std::string t = s.substr(i, j - i);
-    if (!t.empty()) out.push_back(t);
-    i = j + 1;
-  }
-  return out;
-}
 
 std::pair<int64_t, int64_t> parse_pair(const std::string& s, const std::string& flag) {
-  auto parts = split_list(s);
+  auto parts = split_commas(s);
   try {
     size_t a = 0, b = 0;
     if (parts.size() == 2) {
@@ -172,7 +161,7 @@ EvalRun evaluate_predictions(const EvalArgs& a) {
     prov.regions["lips"] = reports::region_json(*lips);
   }
   if (needs("upper_face")) {
-    std::vector<std::string> parts = split_list(a.upper_face);
+    std::vector<std::string> parts = split_commas(a.upper_face);
     bool have = std::all_of(parts.begin(), parts.end(), [&](const std::string& p) { return rs.regions.count(p) > 0; });
     if (have) {
       upper = io::region_union(rs, parts);

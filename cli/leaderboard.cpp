@@ -8,6 +8,7 @@
 #include "baselines/baselines.hpp"
 #include "cli/commands.hpp"
 #include "cli/eval.hpp"
+#include "cli/plot.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/version.hpp"
@@ -29,18 +30,6 @@ struct LeaderboardArgs {
   bool quiet = false;
 };
 
-std::vector<std::string> split_commas(const std::string& s) {
-  std::vector<std::string> out;
-  size_t i = 0;
-  while (i <= s.size()) {
-    size_t j = s.find(',', i);
-    if (j == std::string::npos) j = s.size();
-    std::string t = s.substr(i, j - i);
-    if (!t.empty()) out.push_back(t);
-    i = j + 1;
-  }
-  return out;
-}
 
 /// Fits (unless a model fitted on the same data is cached) and predicts (unless every id of the
 /// split has a cached prediction) one baseline; returns its prediction folder.
