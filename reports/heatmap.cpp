@@ -162,16 +162,7 @@ void render_heatmap(const Heatmap& h, const std::string& png_path) {
 
   rw->Render();
   AtomicFile png(png_path);
-  vtkNew<vtkWindowToImageFilter> grab;
-  grab->SetInput(rw);
-  grab->SetInputBufferTypeToRGB();
-  grab->ReadFrontBufferOff();
-  grab->Update();
-  vtkNew<vtkPNGWriter> w;
-  w->SetFileName(png.temp_path().c_str());
-  w->SetInputConnection(grab->GetOutputPort());
-  w->Write();
-  detail::check_written(png.temp_path(), png_path, w->GetErrorCode());
+  detail::write_window_png(rw, png, png_path);
   png.commit();
 }
 

@@ -202,16 +202,7 @@ void render_line_chart(const LineChart& chart, const std::string& png_path, cons
   rw->Render();
 
   AtomicFile png(png_path);
-  vtkNew<vtkWindowToImageFilter> grab;
-  grab->SetInput(rw);
-  grab->SetInputBufferTypeToRGB();
-  grab->ReadFrontBufferOff();
-  grab->Update();
-  vtkNew<vtkPNGWriter> w;
-  w->SetFileName(png.temp_path().c_str());
-  w->SetInputConnection(grab->GetOutputPort());
-  w->Write();
-  detail::check_written(png.temp_path(), png_path, w->GetErrorCode());
+  detail::write_window_png(rw, png, png_path);
 
   if (!vector_path.empty()) {
     AtomicFile vec(vector_path);

@@ -3,6 +3,12 @@
 #include <filesystem>
 #include <string>
 
+#include <vtkNew.h>
+#include <vtkPNGWriter.h>
+#include <vtkRenderWindow.h>
+#include <vtkWindowToImageFilter.h>
+
+#include "core/atomic_file.hpp"
 #include "core/error.hpp"
 
 namespace lipbench::reports::detail {
@@ -14,6 +20,21 @@ inline void check_written(const std::string& temp, const std::string& final_path
   auto size = std::filesystem::file_size(temp, ec);
   if (vtk_error_code != 0 || ec || size == 0)
     throw IOError(final_path, "could not write the image (VTK error code " + std::to_string(vtk_error_code) + ")");
+}
+
+/// Grabs the rendered window (back buffer, RGB) into the PNG at `png`'s temporary path and checks
+/// it; the caller commits. \throw IOError naming `png_path`
+inline void write_window_png(vtkRenderWindow* rw, const AtomicFile& png, const std::string& png_path) {
+  vtkNew<vtkWindowToImageFilter> grab;
+  grab->SetInput(rw);
+  grab->SetInputBufferTypeToRGB();
+  grab->ReadFrontBufferOff();
+  grab->Update();
+  vtkNew<vtkPNGWriter> w;
+  w->SetFileName(png.temp_path().c_str());
+  w->SetInputConnection(grab->GetOutputPort());
+  w->Write();
+  check_written(png.temp_path(), png_path, w->GetErrorCode());
 }
 
 }  // namespace lipbench::reports::detail
