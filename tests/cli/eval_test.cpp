@@ -6,26 +6,18 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "test_files.hpp"
 #include "test_util.hpp"
 
 using namespace lipbench;
 using Catch::Contains;
 namespace fs = std::filesystem;
 
+using test::read_json;
+using test::slurp;
+
 namespace {
 const std::string kData = test::fixture("dataset/faceformer");
-
-nlohmann::json read_json(const std::string& p) {
-  std::ifstream in(p);
-  return nlohmann::json::parse(in);
-}
-
-std::string slurp(const std::string& p) {
-  std::ifstream in(p);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 size_t count_lines(const std::string& s) { return static_cast<size_t>(std::count(s.begin(), s.end(), '\n')); }
 }  // namespace

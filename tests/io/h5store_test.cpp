@@ -14,21 +14,19 @@
 
 #include "core/error.hpp"
 #include "test_errors.hpp"
+#include "test_files.hpp"
 #include "test_util.hpp"
 
 using namespace lipbench;
 using namespace lipbench::io;
 namespace fs = std::filesystem;
 
+using test::read_json;
+using test::slurp;
+
 namespace {
 
 std::string h5(const std::string& name) { return test::fixture("h5/" + name); }
-
-nlohmann::json load_json(const std::string& path) {
-  std::ifstream in(path);
-  REQUIRE(in.good());
-  return nlohmann::json::parse(in);
-}
 
 using test::Caught;
 using test::catch_error;
@@ -193,7 +191,7 @@ print("ok")
 }  // namespace
 
 TEST_CASE("read_store reads an h5py-written store", "[io][h5]") {
-  const nlohmann::json e = load_json(h5("store.json"));
+  const nlohmann::json e = read_json(h5("store.json"));
   Dataset d = read_store(h5("store.h5"));
   CHECK(d.path == h5("store.h5"));
   CHECK(d.layout == "h5");
@@ -259,7 +257,7 @@ TEST_CASE("read_store reads an h5py-written store", "[io][h5]") {
 }
 
 TEST_CASE("store is read per sequence", "[io][h5]") {
-  const nlohmann::json e = load_json(h5("store.json"));
+  const nlohmann::json e = read_json(h5("store.json"));
   std::vector<std::string> want;
   for (const auto& [id, es] : e["sequences"].items()) want.push_back(id);
   std::sort(want.begin(), want.end());

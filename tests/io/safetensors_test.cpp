@@ -12,34 +12,27 @@
 
 #include "core/error.hpp"
 #include "test_errors.hpp"
+#include "test_files.hpp"
 #include "test_util.hpp"
 
 using namespace lipbench;
 using namespace lipbench::io;
 namespace fs = std::filesystem;
 
+using test::read_json;
+using test::slurp;
+
 namespace {
 
 std::string st_file(const std::string& name) { return test::fixture("safetensors/" + name); }
 
-nlohmann::json load_json(const std::string& path) {
-  std::ifstream in(path);
-  REQUIRE(in.good());
-  return nlohmann::json::parse(in);
-}
-
 using test::Caught;
 using test::catch_error;
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
 
 }  // namespace
 
 TEST_CASE("safetensors written per the spec are read with numpy's values", "[io][safetensors]") {
-  const nlohmann::json e = load_json(st_file("good.json"));
+  const nlohmann::json e = read_json(st_file("good.json"));
   SafeTensors st = SafeTensors::open(st_file("good.safetensors"));
   CHECK(st.path() == st_file("good.safetensors"));
   CHECK(st.metadata() == e["metadata"].get<std::map<std::string, std::string>>());
@@ -93,7 +86,7 @@ TEST_CASE("unaligned F32 data is copied, not viewed", "[io][safetensors]") {
 }
 
 TEST_CASE("malformed safetensors files give FormatError naming the problem", "[io][safetensors]") {
-  const nlohmann::json cases = load_json(st_file("bad.json"));
+  const nlohmann::json cases = read_json(st_file("bad.json"));
   REQUIRE(cases.size() >= 15);
   for (const auto& [name, msg] : cases.items()) {
     const std::string path = st_file("bad_" + name + ".safetensors");

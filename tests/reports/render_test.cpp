@@ -13,22 +13,19 @@
 #include <stdexcept>
 
 #include "reports/headless.hpp"
+#include "test_files.hpp"
 #include "test_util.hpp"
 
 using namespace lipbench;
 using Catch::Contains;
 namespace fs = std::filesystem;
 
+using test::read_json;
+using test::slurp;
+
 namespace {
 const std::string kData = test::fixture("dataset/faceformer");
 const std::string kSeq = "FaceTalk_170728_03272_TA_sentence23";
-
-std::string slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 /// Pixels within ±tol of an RGB colour.
 int count_colour(const cv::Mat& bgr, int r, int g, int b, int tol = 30) {

@@ -12,25 +12,19 @@
 #include "core/error.hpp"
 #include "reports/compare.hpp"
 #include "reports/report.hpp"
+#include "test_files.hpp"
 #include "test_util.hpp"
 
 using namespace lipbench;
 using Catch::Contains;
 namespace fs = std::filesystem;
 
+using test::read_json;
+using test::slurp;
+
 namespace {
 const std::string kData = test::fixture("dataset/faceformer");
 
-nlohmann::json read_json(const std::string& p) {
-  std::ifstream in(p);
-  return nlohmann::json::parse(in);
-}
-std::string slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 void write(const std::string& p, const std::string& s) {
   std::ofstream out(p, std::ios::binary);
   out << s;
