@@ -55,6 +55,7 @@ add_subdirectory(io)
 add_subdirectory(preprocess)
 add_subdirectory(metrics)
 add_subdirectory(baselines)
+add_subdirectory(runner)
 add_subdirectory(reports)
 add_subdirectory(cli)
 

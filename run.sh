@@ -15,7 +15,7 @@ PACKAGES=(
   libeigen3-dev libopenmesh-dev libhdf5-dev zlib1g-dev libsndfile1-dev libsamplerate0-dev
   libopencv-dev libvtk9-dev mpi-default-dev nlohmann-json3-dev catch2 libcli11-dev
   libopenblas-dev libespeak-ng-dev espeak-ng-data libbenchmark-dev xvfb
-  python3 python3-numpy python3-h5py
+  python3 python3-numpy python3-h5py python3-torch python3-yaml
 )
 
 install_packages() {

@@ -10,6 +10,9 @@ add_executable(lipbench
   preprocess.cpp
   report.cpp
   synth.cpp
+  run.cpp
+  adapt.cpp
+  ablate.cpp
 )
-target_link_libraries(lipbench PRIVATE lipbench::core lipbench::io lipbench::metrics lipbench::reports lipbench::render lipbench::preprocess lipbench::baselines CLI11::CLI11)
+target_link_libraries(lipbench PRIVATE lipbench::core lipbench::io lipbench::metrics lipbench::reports lipbench::render lipbench::preprocess lipbench::baselines lipbench::runner CLI11::CLI11)
 lipbench_warnings(lipbench)

@@ -23,5 +23,8 @@ void add_leaderboard(CLI::App& app);
 void add_plot(CLI::App& app);
 void add_report(CLI::App& app);
 void add_compare(CLI::App& app);
+void add_run(CLI::App& app);
+void add_adapt(CLI::App& app);
+void add_ablate(CLI::App& app);
 
 }  // namespace lipbench::cli

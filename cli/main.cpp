@@ -35,6 +35,9 @@ int main(int argc, char** argv) {
   cli::add_plot(app);
   cli::add_report(app);
   cli::add_compare(app);
+  cli::add_run(app);
+  cli::add_adapt(app);
+  cli::add_ablate(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

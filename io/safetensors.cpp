@@ -273,9 +273,11 @@ const TensorView& SafeTensors::at(const std::string& name) const {
   return it->second;
 }
 
-void SafeTensors::validate(const std::map<std::string, std::vector<int64_t>>& expected) const {
+void SafeTensors::validate(const std::map<std::string, std::vector<int64_t>>& expected,
+                           const std::function<bool(const std::string&)>& ignored) const {
   std::set<std::string> names;
-  for (const auto& [n, t] : tensors_) names.insert(n);
+  for (const auto& [n, t] : tensors_)
+    if (!ignored || expected.count(n) || !ignored(n)) names.insert(n);
   for (const auto& [n, s] : expected) names.insert(n);
   for (const std::string& n : names) {
     auto have = tensors_.find(n);

@@ -12,6 +12,7 @@
 ///   std::vector<float> f = w.to_float();            // any dtype → float
 ///   st.validate({{"a.weight", {768, 512}}, ...});   // unknown / missing / mis-shaped → FormatError
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -54,7 +55,9 @@ class SafeTensors {
   /// whisper-style validation against the expected table (name → shape): first problem found, in
   /// name order, as "tensor 'x' has wrong shape: got [2, 3], expected [3, 2]",
   /// "tensor 'x' is missing", "unknown tensor 'x'". \throw FormatError(path, ...)
-  void validate(const std::map<std::string, std::vector<int64_t>>& expected) const;
+  /// Tensors for which `ignored(name)` is true are skipped (neither unknown nor checked).
+  void validate(const std::map<std::string, std::vector<int64_t>>& expected,
+                const std::function<bool(const std::string&)>& ignored = {}) const;
 
  private:
   std::shared_ptr<const void> owner_;

@@ -20,6 +20,8 @@ MODULES = [
     "regions_fixtures",
     "dataset_fixtures",
     "eval_fixtures",
+    "imitator_fixtures",
+    "adapt_fixtures",
 ]
 
 

@@ -1,0 +1,230 @@
+// `lipbench run`: Imitator inference with the in-house runner (docs/RUNNER.md).
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <thread>
+
+#include "cli/commands.hpp"
+#include "cli/plot.hpp"
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/progress.hpp"
+#include "io/audio.hpp"
+#include "io/dataset.hpp"
+#include "io/mesh.hpp"
+#include "io/npy.hpp"
+#include "preprocess/output_folder.hpp"
+#include "runner/imitator.hpp"
+
+namespace lipbench::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct RunArgs {
+  std::string model, audio, templ, out, data, split = "test", condition = "2", onehot;
+  int threads = 0;
+  bool force = false, quiet = false;
+};
+
+/// Style weights over the model's identity classes: --subject-onehot w0,w1,... or the one-hot of
+/// --condition (an index, or a VOCASET training subject's name).
+std::vector<float> style_weights(const RunArgs& a, int classes, std::string& label) {
+  std::vector<float> w(static_cast<size_t>(classes), 0.0f);
+  if (!a.onehot.empty()) {
+    std::vector<std::string> parts = split_commas(a.onehot);
+    if (static_cast<int>(parts.size()) != classes)
+      throw InputError("--subject-onehot", "expected " + std::to_string(classes) + " comma-separated weights (the model has " +
+                                               std::to_string(classes) + " identity classes), got " +
+                                               std::to_string(parts.size()));
+    for (size_t i = 0; i < parts.size(); ++i) {
+      size_t used = 0;
+      double v = 0;
+      try {
+        v = std::stod(parts[i], &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != parts[i].size() || !std::isfinite(v))
+        throw InputError("--subject-onehot", "'" + parts[i] + "' is not a number");
+      w[i] = static_cast<float>(v);
+    }
+    label = "onehot:" + a.onehot;
+    return w;
+  }
+  int idx = -1;
+  const std::string& c = a.condition;
+  if (!c.empty() && c.find_first_not_of("0123456789") == std::string::npos && c.size() < 6) {
+    idx = std::stoi(c);
+  } else {
+    const auto& train = io::vocaset_standard_split().at("train").subjects;
+    for (size_t i = 0; i < train.size(); ++i)
+      if (train[i] == c) idx = static_cast<int>(i);
+    if (idx < 0)
+      throw InputError("--condition", "'" + c + "' is neither an index nor one of VOCASET's training subjects");
+  }
+  if (idx < 0 || idx >= classes)
+    throw InputError("--condition", std::to_string(idx) + " is outside the model's " + std::to_string(classes) +
+                                        " identity classes (0.." + std::to_string(classes - 1) + ")");
+  w[static_cast<size_t>(idx)] = 1.0f;
+  label = std::to_string(idx);
+  return w;
+}
+
+std::vector<float> read_template(const std::string& path, int vertice_dim) {
+  std::vector<float> t;
+  if (io::is_mesh_file(path)) {
+    t = io::read_mesh_positions(path);
+  } else {
+    io::NdArray a = io::read_npy(path);
+    if (!(a.shape.size() == 2 && a.shape[1] == 3) && a.shape.size() != 1) {
+      std::string shape;
+      for (int64_t s : a.shape) shape += (shape.empty() ? "" : ", ") + std::to_string(s);
+      throw FormatError(path, "template must be (V, 3) or (V*3,), got (" + shape + ")");
+    }
+    t = a.to_float();
+  }
+  if (static_cast<int64_t>(t.size()) != vertice_dim)
+    throw InputError(path, "template has " + std::to_string(t.size() / 3) + " vertices but the model predicts " +
+                               std::to_string(vertice_dim / 3));
+  for (float v : t)
+    if (!std::isfinite(v)) throw FormatError(path, "template holds NaN or Inf");
+  return t;
+}
+
+std::vector<float> audio_16k(const std::vector<float>& samples, int rate, const std::string& source) {
+  if (rate == 16000) return samples;
+  io::Audio a;
+  a.samples = samples;
+  a.sample_rate = rate;
+  try {
+    return io::resample(a, 16000).samples;
+  } catch (const InputError& e) {
+    throw InputError(source, e.what());
+  }
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::vector<float> predict_weights(const runner::ImitatorModel& m, const std::vector<float>& audio,
+                                   const std::vector<float>& templ, const std::vector<float>& w) {
+  const runner::MotionDecoder& md = m.motion();
+  std::vector<float> feats = m.viseme_features(audio.data(), audio.size());
+  const int T = static_cast<int>(feats.size() / static_cast<size_t>(md.feature_dim));
+  std::vector<float> style = md.style_for_weights(w);
+  std::vector<float> out(static_cast<size_t>(T) * static_cast<size_t>(md.vertice_dim));
+  md.forward(feats.data(), T, style.data(), out.data());
+  for (int t = 0; t < T; ++t)
+    for (int i = 0; i < md.vertice_dim; ++i) out[static_cast<size_t>(t) * md.vertice_dim + i] += templ[static_cast<size_t>(i)];
+  return out;
+}
+
+void run_single(const RunArgs& a, const runner::ImitatorModel& m, const std::vector<float>& w) {
+  if (a.audio.empty() || a.templ.empty())
+    throw InputError("lipbench run", "give --audio A.wav and --template T.npy (or --data D for a whole split)");
+  const int vd = m.config().vertice_dim;
+  std::vector<float> templ = read_template(a.templ, vd);
+  io::Audio au = io::read_audio(a.audio);
+  std::vector<float> x = audio_16k(au.samples, au.sample_rate, a.audio);
+  if (m.output_frames(x.size()) < 1)
+    throw InputError(a.audio, "audio of " + std::to_string(au.duration()) + " s is too short for one output frame");
+  std::vector<float> out = predict_weights(m, x, templ, w);
+  const int64_t T = static_cast<int64_t>(out.size()) / vd;
+  io::write_npy(a.out, out.data(), {T, vd});
+  if (!a.quiet)
+    std::printf("predicted %lld frames (30 fps) from %.2f s of audio → %s\n", static_cast<long long>(T), au.duration(),
+                a.out.c_str());
+}
+
+void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::vector<float>& w) {
+  const auto t0 = std::chrono::steady_clock::now();
+  io::LoadOptions lo;
+  lo.load_audio = true;
+  lo.load_regions = false;
+  Dataset d = io::load_dataset(a.data, lo);
+  std::vector<std::string> ids;
+  try {
+    ids = io::split_ids(d, a.split);
+  } catch (const InputError& e) {
+    throw InputError("--split", e.what());
+  }
+  if (ids.empty()) throw InputError("--split", "split '" + a.split + "' of " + a.data + " has no sequences");
+  const int vd = m.config().vertice_dim;
+  for (const std::string& id : ids) {
+    const Sequence& s = d.sequences.at(id);
+    if (s.audio.empty()) throw InputError(a.data, "sequence " + id + " has no audio");
+    auto t = d.templates.find(s.subject);
+    if (t == d.templates.end()) throw InputError(a.data, "no template for subject " + s.subject);
+    if (static_cast<int64_t>(t->second.positions.size()) != vd)
+      throw InputError(a.data, "subject " + s.subject + " has " + std::to_string(t->second.vertices) +
+                                   " vertices but the model predicts " + std::to_string(vd / 3));
+  }
+  if (fs::exists(a.out) && !fs::is_empty(a.out) && !a.force)
+    throw InputError(a.out, "output folder exists and is not empty (use --force to replace it)");
+  preprocess::TempDir tmp{fs::path(a.out + ".tmp-" + std::to_string(getpid()))};
+  fs::create_directories(tmp.path);
+  Progress bar("run", static_cast<int64_t>(ids.size()), !a.quiet && Progress::default_enabled());
+  int64_t frames = 0;
+  for (const std::string& id : ids) {
+    check_interrupted();
+    const Sequence& s = d.sequences.at(id);
+    std::vector<float> x = audio_16k(s.audio, s.sample_rate, s.source);
+    if (m.output_frames(x.size()) < 1) throw InputError(s.source, "audio of sequence " + id + " is too short");
+    std::vector<float> out = predict_weights(m, x, d.templates.at(s.subject).positions, w);
+    const int64_t T = static_cast<int64_t>(out.size()) / vd;
+    frames += T;
+    io::write_npy((tmp.path / (id + ".npy")).string(), out.data(), {T, vd});
+    bar.tick();
+  }
+  bar.done();
+  check_interrupted();
+  preprocess::move_folder_into_place(tmp, a.out, a.force);
+  if (!a.quiet)
+    std::printf("predicted %zu sequences (%lld frames) of split '%s' in %.2f s → %s\n", ids.size(),
+                static_cast<long long>(frames), a.split.c_str(), seconds_since(t0), a.out.c_str());
+}
+
+void run_run(const RunArgs& a) {
+  int threads = a.threads > 0 ? a.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  runner::set_runner_threads(threads);
+  runner::ImitatorModel m = runner::ImitatorModel::load(a.model);
+  std::string label;
+  std::vector<float> w = style_weights(a, m.config().num_identity_classes, label);
+  if (!a.data.empty()) {
+    if (!a.audio.empty() || !a.templ.empty())
+      throw InputError("lipbench run", "--data runs a whole split; do not combine it with --audio/--template");
+    run_dataset(a, m, w);
+  } else {
+    run_single(a, m, w);
+  }
+}
+
+}  // namespace
+
+void add_run(CLI::App& app) {
+  auto a = std::make_shared<RunArgs>();
+  auto* c = app.add_subcommand("run", "Imitator inference with the in-house runner: audio → 30 fps vertices (T, V*3)");
+  c->add_option("--model", a->model, "lipbench Imitator model (.safetensors; tools/export_imitator.py converts a checkpoint)")
+      ->required();
+  c->add_option("--audio", a->audio, "Speech (wav/flac/...; mono-mixed, resampled to 16 kHz)");
+  c->add_option("--template", a->templ, "Neutral mesh of the target subject: .npy (V,3) or a mesh file (.ply/.obj)");
+  c->add_option("--data", a->data, "Dataset: predict every sequence of --split (templates and audio from the dataset)");
+  c->add_option("--split", a->split, "Split to predict with --data")->capture_default_str();
+  c->add_option("--condition", a->condition,
+                "Speaking style: index of the training subject (0-based) or a VOCASET training subject's name")
+      ->capture_default_str();
+  c->add_option("--subject-onehot", a->onehot,
+                "Style weights over the identity classes, comma-separated (e.g. 0,0,0.5,0.5,0,0,0,0); overrides --condition");
+  c->add_option("--out", a->out, "Output: P.npy with --audio, a folder of <id>.npy with --data")->required();
+  c->add_option("--threads", a->threads, "Threads (default: all cores); results are identical for any count");
+  c->add_flag("--force", a->force, "Replace an existing non-empty output folder (--data)");
+  c->add_flag("--quiet", a->quiet, "No progress or summary");
+  c->callback([a] { run_run(*a); });
+}
+
+}  // namespace lipbench::cli

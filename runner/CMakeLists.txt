@@ -1,0 +1,14 @@
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+add_library(lipbench_runner
+  adapt.cpp
+  config.cpp
+  imitator.cpp
+  kernels.cpp
+  motion_decoder.cpp
+)
+add_library(lipbench::runner ALIAS lipbench_runner)
+target_include_directories(lipbench_runner PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(lipbench_runner
+  PUBLIC lipbench::core lipbench::io
+  PRIVATE PkgConfig::OPENBLAS OpenMP::OpenMP_CXX Threads::Threads nlohmann_json::nlohmann_json)
+lipbench_warnings(lipbench_runner)

@@ -1,0 +1,412 @@
+#include "runner/imitator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "core/error.hpp"
+#include "core/finite.hpp"
+#include "io/safetensors.hpp"
+#include "runner/kernels.hpp"
+
+namespace lipbench::runner {
+namespace {
+
+constexpr float kEps = 1e-5f;
+
+struct EncoderLayer {
+  const float *qw, *qb, *kw, *kb, *vw, *vb, *ow, *ob;
+  const float *ln_w, *ln_b, *ff1_w, *ff1_b, *ff2_w, *ff2_b, *fln_w, *fln_b;
+};
+
+struct DecoderLayer {
+  const float *sa_w, *sa_b, *sa_ow, *sa_ob;  // packed in_proj [3D, D] (q, k, v rows), out_proj
+  const float *ca_w, *ca_b, *ca_ow, *ca_ob;
+  const float *l1_w, *l1_b, *l2_w, *l2_b;
+  const float *n1_w, *n1_b, *n2_w, *n2_b, *n3_w, *n3_b;
+};
+
+size_t sz(int a, int b) { return static_cast<size_t>(a) * static_cast<size_t>(b); }
+
+}  // namespace
+
+struct ImitatorModel::Impl {
+  ImitatorConfig config;
+  std::string path;
+  io::SafeTensors st;
+  MotionDecoder motion;
+  std::vector<std::vector<float>> owned;  // converted / folded weights
+  std::vector<std::vector<float>> conv_w;  // permuted [O, K·Cin]
+  const float *gn_w = nullptr, *gn_b = nullptr;
+  const float *fp_ln_w = nullptr, *fp_ln_b = nullptr, *fp_w = nullptr, *fp_b = nullptr;
+  std::vector<float> pos_w;
+  const float* pos_b = nullptr;
+  const float *enc_ln_w = nullptr, *enc_ln_b = nullptr;
+  std::vector<EncoderLayer> layers;
+  const float *afm_w = nullptr, *afm_b = nullptr;
+  std::vector<DecoderLayer> dec;
+
+  const float* get(const std::string& name) {
+    const io::TensorView& t = st.at(name);
+    if (const float* p = t.f32()) {
+      if (any_nonfinite(p, static_cast<size_t>(t.numel())))
+        throw FormatError(path, "tensor '" + name + "' holds NaN or Inf");
+      return p;
+    }
+    owned.push_back(t.to_float());
+    if (any_nonfinite(owned.back().data(), owned.back().size()))
+      throw FormatError(path, "tensor '" + name + "' holds NaN or Inf");
+    return owned.back().data();
+  }
+  std::vector<float> copy(const std::string& name) {
+    const float* p = get(name);
+    return std::vector<float>(p, p + st.at(name).numel());
+  }
+
+  void encode_audio(const float* audio, size_t n, Trace* trace, std::vector<float>& memory, int& t30) const;
+  void decode(const std::vector<float>& memory, int T, std::vector<float>& viseme) const;
+};
+
+ImitatorModel::ImitatorModel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+ImitatorModel::ImitatorModel(ImitatorModel&&) noexcept = default;
+ImitatorModel& ImitatorModel::operator=(ImitatorModel&&) noexcept = default;
+ImitatorModel::~ImitatorModel() = default;
+
+ImitatorModel ImitatorModel::load(const std::string& path) {
+  auto m = std::make_unique<Impl>();
+  m->path = path;
+  m->st = io::SafeTensors::open(path);
+  const auto& meta = m->st.metadata();
+  auto fmt = meta.find("format");
+  if (fmt == meta.end() || fmt->second != kImitatorFormat)
+    throw FormatError(path, std::string("not a lipbench Imitator model (safetensors metadata 'format' is ") +
+                                (fmt == meta.end() ? "missing" : "'" + fmt->second + "'") + ", expected '" +
+                                kImitatorFormat + "'; convert a checkpoint with tools/export_imitator.py)");
+  auto cfg = meta.find("config");
+  if (cfg == meta.end()) throw FormatError(path, "safetensors metadata has no 'config'");
+  m->config = ImitatorConfig::from_json(cfg->second, path);
+  const ImitatorConfig& c = m->config;
+  const std::string pc = "audio_encoder.encoder.pos_conv_embed.conv.";
+  const bool parametrized = m->st.contains(pc + "parametrizations.weight.original0") ||
+                            m->st.contains(pc + "parametrizations.weight.original1");
+  m->st.validate(c.expected_tensors(parametrized), ImitatorConfig::ignored_tensor);
+
+  // Feature extractor.
+  const std::string fe = "audio_encoder.feature_extractor.conv_layers.";
+  int cin = 1;
+  for (size_t l = 0; l < c.conv_dim.size(); ++l) {
+    const float* w = m->get(fe + std::to_string(l) + ".conv.weight");
+    m->conv_w.push_back(permute_conv_weight(w, c.conv_dim[l], cin, c.conv_kernel[l]));
+    cin = c.conv_dim[l];
+  }
+  m->gn_w = m->get(fe + "0.layer_norm.weight");
+  m->gn_b = m->get(fe + "0.layer_norm.bias");
+  m->fp_ln_w = m->get("audio_encoder.feature_projection.layer_norm.weight");
+  m->fp_ln_b = m->get("audio_encoder.feature_projection.layer_norm.bias");
+  m->fp_w = m->get("audio_encoder.feature_projection.projection.weight");
+  m->fp_b = m->get("audio_encoder.feature_projection.projection.bias");
+
+  // Positional conv with weight norm over dim 2 folded: W[o,i,k] = g[k]·v[o,i,k] / ‖v[:,:,k]‖.
+  const int H = c.hidden_size, K = c.pos_conv_kernel, cg = c.hidden_size / c.pos_conv_groups;
+  const float* g = m->get(pc + (parametrized ? "parametrizations.weight.original0" : "weight_g"));
+  const float* v = m->get(pc + (parametrized ? "parametrizations.weight.original1" : "weight_v"));
+  std::vector<double> norm(static_cast<size_t>(K), 0.0);
+  const size_t rows = sz(H, cg);
+  for (size_t r = 0; r < rows; ++r)
+    for (int k = 0; k < K; ++k) norm[static_cast<size_t>(k)] += static_cast<double>(v[r * K + k]) * v[r * K + k];
+  for (int k = 0; k < K; ++k) {
+    if (!(norm[static_cast<size_t>(k)] > 0))
+      throw FormatError(path, "tensor '" + pc + (parametrized ? "parametrizations.weight.original1" : "weight_v") +
+                                  "' is all zero at kernel position " + std::to_string(k) + " (weight norm undefined)");
+    norm[static_cast<size_t>(k)] = g[k] / std::sqrt(norm[static_cast<size_t>(k)]);
+  }
+  m->pos_w.resize(rows * static_cast<size_t>(K));
+  for (size_t r = 0; r < rows; ++r)
+    for (int k = 0; k < K; ++k)
+      m->pos_w[r * K + k] = static_cast<float>(v[r * K + k] * norm[static_cast<size_t>(k)]);
+  m->pos_b = m->get(pc + "bias");
+  m->enc_ln_w = m->get("audio_encoder.encoder.layer_norm.weight");
+  m->enc_ln_b = m->get("audio_encoder.encoder.layer_norm.bias");
+  for (int l = 0; l < c.num_layers; ++l) {
+    const std::string p = "audio_encoder.encoder.layers." + std::to_string(l) + ".";
+    EncoderLayer e{};
+    e.qw = m->get(p + "attention.q_proj.weight");
+    e.qb = m->get(p + "attention.q_proj.bias");
+    e.kw = m->get(p + "attention.k_proj.weight");
+    e.kb = m->get(p + "attention.k_proj.bias");
+    e.vw = m->get(p + "attention.v_proj.weight");
+    e.vb = m->get(p + "attention.v_proj.bias");
+    e.ow = m->get(p + "attention.out_proj.weight");
+    e.ob = m->get(p + "attention.out_proj.bias");
+    e.ln_w = m->get(p + "layer_norm.weight");
+    e.ln_b = m->get(p + "layer_norm.bias");
+    e.ff1_w = m->get(p + "feed_forward.intermediate_dense.weight");
+    e.ff1_b = m->get(p + "feed_forward.intermediate_dense.bias");
+    e.ff2_w = m->get(p + "feed_forward.output_dense.weight");
+    e.ff2_b = m->get(p + "feed_forward.output_dense.bias");
+    e.fln_w = m->get(p + "final_layer_norm.weight");
+    e.fln_b = m->get(p + "final_layer_norm.bias");
+    m->layers.push_back(e);
+  }
+  m->afm_w = m->get("audio_feature_map.weight");
+  m->afm_b = m->get("audio_feature_map.bias");
+  for (int l = 0; l < c.decoder_layers; ++l) {
+    const std::string p = "transformer_decoder.layers." + std::to_string(l) + ".";
+    DecoderLayer d{};
+    d.sa_w = m->get(p + "self_attn.in_proj_weight");
+    d.sa_b = m->get(p + "self_attn.in_proj_bias");
+    d.sa_ow = m->get(p + "self_attn.out_proj.weight");
+    d.sa_ob = m->get(p + "self_attn.out_proj.bias");
+    d.ca_w = m->get(p + "multihead_attn.in_proj_weight");
+    d.ca_b = m->get(p + "multihead_attn.in_proj_bias");
+    d.ca_ow = m->get(p + "multihead_attn.out_proj.weight");
+    d.ca_ob = m->get(p + "multihead_attn.out_proj.bias");
+    d.l1_w = m->get(p + "linear1.weight");
+    d.l1_b = m->get(p + "linear1.bias");
+    d.l2_w = m->get(p + "linear2.weight");
+    d.l2_b = m->get(p + "linear2.bias");
+    d.n1_w = m->get(p + "norm1.weight");
+    d.n1_b = m->get(p + "norm1.bias");
+    d.n2_w = m->get(p + "norm2.weight");
+    d.n2_b = m->get(p + "norm2.bias");
+    d.n3_w = m->get(p + "norm3.weight");
+    d.n3_b = m->get(p + "norm3.bias");
+    m->dec.push_back(d);
+  }
+
+  MotionDecoder& md = m->motion;
+  md.feature_dim = c.feature_dim;
+  md.num_classes = c.num_identity_classes;
+  md.vertice_dim = c.vertice_dim;
+  md.leaky_slope = static_cast<float>(c.leaky_slope);
+  md.obj_vector = m->copy("obj_vector.weight");
+  for (int k = 0; k < 4; ++k) {
+    md.weight[static_cast<size_t>(k)] = m->copy("vertice_map_r.decoder." + std::to_string(2 * k) + ".weight");
+    md.bias[static_cast<size_t>(k)] = m->copy("vertice_map_r.decoder." + std::to_string(2 * k) + ".bias");
+  }
+  md.final_weight = m->copy("vertice_map_r.final_out_layer.weight");
+  md.final_bias = m->copy("vertice_map_r.final_out_layer.bias");
+  return ImitatorModel(std::move(m));
+}
+
+const ImitatorConfig& ImitatorModel::config() const noexcept { return impl_->config; }
+const std::string& ImitatorModel::path() const noexcept { return impl_->path; }
+const MotionDecoder& ImitatorModel::motion() const noexcept { return impl_->motion; }
+MotionDecoder& ImitatorModel::motion() noexcept { return impl_->motion; }
+
+namespace {
+
+int cnn_frames(const ImitatorConfig& c, size_t n) {
+  if (n > static_cast<size_t>(1) << 31) return 0;
+  int L = static_cast<int>(n);
+  for (size_t l = 0; l < c.conv_kernel.size(); ++l) L = conv1d_out_len(L, c.conv_kernel[l], c.conv_stride[l]);
+  return L;
+}
+
+int motion_frames(const ImitatorConfig& c, int t50) {
+  // int(T50 / input_fps * output_fps) in double precision, truncated (FaceFormer).
+  return static_cast<int>(static_cast<double>(t50) / c.input_fps * c.output_fps);
+}
+
+}  // namespace
+
+int ImitatorModel::output_frames(size_t n) const noexcept { return motion_frames(impl_->config, cnn_frames(impl_->config, n)); }
+
+void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trace, std::vector<float>& memory,
+                                       int& t30) const {
+  const ImitatorConfig& c = config;
+  const int t50 = cnn_frames(c, n);
+  t30 = motion_frames(c, t50);
+  if (t50 < 1 || t30 < 1)
+    throw InputError(path, "audio of " + std::to_string(n) + " samples (" + std::to_string(static_cast<double>(n) / 16000.0) +
+                               " s at 16 kHz) is too short: the model needs at least one output frame");
+  // Per-utterance normalisation: (x − mean) / sqrt(var + 1e-7), population variance.
+  std::vector<float> x(n);
+  double s = 0;
+  for (size_t i = 0; i < n; ++i) s += audio[i];
+  const double mean = s / static_cast<double>(n);
+  double v = 0;
+  for (size_t i = 0; i < n; ++i) v += (audio[i] - mean) * (audio[i] - mean);
+  const double inv = 1.0 / std::sqrt(v / static_cast<double>(n) + 1e-7);
+  for (size_t i = 0; i < n; ++i) x[i] = static_cast<float>((audio[i] - mean) * inv);
+
+  // Feature extractor.
+  int L = static_cast<int>(n), cin = 1;
+  std::vector<float> y;
+  for (size_t l = 0; l < c.conv_dim.size(); ++l) {
+    const int Lout = conv1d_out_len(L, c.conv_kernel[l], c.conv_stride[l]);
+    y.assign(sz(Lout, c.conv_dim[l]), 0.0f);
+    conv1d_valid(x.data(), L, cin, conv_w[l].data(), c.conv_dim[l], c.conv_kernel[l], c.conv_stride[l], y.data());
+    if (l == 0) group_norm_per_channel(y.data(), Lout, c.conv_dim[0], gn_w, gn_b, kEps);
+    gelu(y.data(), y.size());
+    x.swap(y);
+    L = Lout;
+    cin = c.conv_dim[l];
+  }
+  if (trace) {
+    trace->cnn = x;
+    trace->t50 = t50;
+    trace->t30 = t30;
+  }
+  // Interpolation to the motion rate, on the CNN output.
+  const int T = t30, C = cin, H = c.hidden_size;
+  std::vector<float> xi(sz(T, C));
+  interpolate_linear(x.data(), L, C, T, xi.data());
+  if (trace) trace->interp = xi;
+  // Feature projection.
+  layer_norm_rows(xi.data(), T, C, fp_ln_w, fp_ln_b, kEps, xi.data());
+  std::vector<float> h(sz(T, H));
+  linear(xi.data(), T, C, fp_w, fp_b, H, h.data());
+  // Positional conv embedding ("same" pad: the last frame is dropped for an even kernel).
+  std::vector<float> pos(sz(T, H));
+  conv1d_grouped_same(h.data(), T, H, pos_w.data(), pos_b, c.pos_conv_kernel, c.pos_conv_groups,
+                      c.pos_conv_kernel / 2, T, pos.data());
+  gelu(pos.data(), pos.size());
+  add_inplace(h.data(), pos.data(), h.size());
+  layer_norm_rows(h.data(), T, H, enc_ln_w, enc_ln_b, kEps, h.data());
+  // Post-LN transformer layers.
+  const int nh = c.num_heads, hd = H / nh, I = c.intermediate_size;
+  const float qscale = 1.0f / std::sqrt(static_cast<float>(hd));
+  std::vector<float> q(sz(T, H)), k(sz(T, H)), vv(sz(T, H)), a(sz(T, H)), o(sz(T, H)), ff(sz(T, I));
+  for (const EncoderLayer& e : layers) {
+    linear(h.data(), T, H, e.qw, e.qb, H, q.data());
+    for (float& z : q) z *= qscale;
+    linear(h.data(), T, H, e.kw, e.kb, H, k.data());
+    linear(h.data(), T, H, e.vw, e.vb, H, vv.data());
+    attention(q.data(), k.data(), vv.data(), T, H, nh, a.data());
+    linear(a.data(), T, H, e.ow, e.ob, H, o.data());
+    add_inplace(h.data(), o.data(), h.size());
+    layer_norm_rows(h.data(), T, H, e.ln_w, e.ln_b, kEps, h.data());
+    linear(h.data(), T, H, e.ff1_w, e.ff1_b, I, ff.data());
+    gelu(ff.data(), ff.size());
+    linear(ff.data(), T, I, e.ff2_w, e.ff2_b, H, o.data());
+    add_inplace(h.data(), o.data(), h.size());
+    layer_norm_rows(h.data(), T, H, e.fln_w, e.fln_b, kEps, h.data());
+  }
+  if (trace) trace->encoder = h;
+  memory.assign(sz(T, c.feature_dim), 0.0f);
+  linear(h.data(), T, H, afm_w, afm_b, c.feature_dim, memory.data());
+  if (trace) trace->memory = memory;
+}
+
+namespace {
+
+/// y (n) = W (n × m) · x (m) + b, float accumulation in a fixed order.
+void matvec(const float* W, const float* b, const float* x, int n, int m, float* y) {
+  for (int i = 0; i < n; ++i) {
+    const float* w = W + sz(i, m);
+    float s = 0.0f;
+    for (int j = 0; j < m; ++j) s += w[j] * x[j];
+    y[i] = s + b[i];
+  }
+}
+
+void layer_norm_vec(float* x, int n, const float* g, const float* b) { layer_norm_rows(x, 1, n, g, b, kEps, x); }
+
+}  // namespace
+
+void ImitatorModel::Impl::decode(const std::vector<float>& memory, int T, std::vector<float>& viseme) const {
+  const ImitatorConfig& c = config;
+  const int D = c.feature_dim, nh = c.decoder_heads, hd = D / nh, F = c.decoder_ffn;
+  const float qscale = 1.0f / std::sqrt(static_cast<float>(hd));
+  const size_t nl = dec.size();
+  // Cross-attention: the memory mask is open only at [i, i], so output i attends to audio frame i
+  // alone and equals out_proj(v_proj(memory_i)), for every position at once.
+  std::vector<std::vector<float>> cross(nl);
+  {
+    std::vector<float> vproj(sz(T, D));
+    for (size_t l = 0; l < nl; ++l) {
+      const DecoderLayer& d = dec[l];
+      linear(memory.data(), T, D, d.ca_w + sz(2 * D, D), d.ca_b + 2 * D, D, vproj.data());
+      cross[l].assign(sz(T, D), 0.0f);
+      linear(vproj.data(), T, D, d.ca_ow, d.ca_ob, D, cross[l].data());
+    }
+  }
+  // Positional term: the released code adds pe[0] = (sin 0, cos 0, …) to every token.
+  auto pe = [&](int pos, float* out) {
+    const int p = c.positional_encoding == "sinusoidal" ? pos : 0;
+    for (int i = 0; i < D; i += 2) {
+      const float div = std::exp(static_cast<float>(i) * (-std::log(10000.0f) / static_cast<float>(D)));
+      const float arg = static_cast<float>(p) * div;
+      out[i] = std::sin(arg);
+      if (i + 1 < D) out[i + 1] = std::cos(arg);
+    }
+  };
+  std::vector<std::vector<float>> kcache(nl, std::vector<float>(sz(T, D))), vcache(nl, std::vector<float>(sz(T, D)));
+  viseme.assign(sz(T, D), 0.0f);
+  std::vector<float> token(static_cast<size_t>(D), 0.0f), x(static_cast<size_t>(D)), qkv(static_cast<size_t>(3 * D)),
+      att(static_cast<size_t>(D)), tmp(static_cast<size_t>(D)), hid(static_cast<size_t>(F)),
+      scores(static_cast<size_t>(T)), pev(static_cast<size_t>(D));
+  for (int t = 0; t < T; ++t) {
+    pe(t, pev.data());
+    for (int i = 0; i < D; ++i) x[static_cast<size_t>(i)] = token[static_cast<size_t>(i)] + pev[static_cast<size_t>(i)];
+    for (size_t l = 0; l < nl; ++l) {
+      const DecoderLayer& d = dec[l];
+      matvec(d.sa_w, d.sa_b, x.data(), 3 * D, D, qkv.data());
+      float* kc = kcache[l].data();
+      float* vc = vcache[l].data();
+      std::memcpy(kc + sz(t, D), qkv.data() + D, sizeof(float) * static_cast<size_t>(D));
+      std::memcpy(vc + sz(t, D), qkv.data() + 2 * D, sizeof(float) * static_cast<size_t>(D));
+      for (int h = 0; h < nh; ++h) {
+        const float* qh = qkv.data() + h * hd;
+        for (int j = 0; j <= t; ++j) {
+          const float* kj = kc + sz(j, D) + h * hd;
+          float s = 0.0f;
+          for (int e = 0; e < hd; ++e) s += (qh[e] * qscale) * kj[e];
+          scores[static_cast<size_t>(j)] = s;
+        }
+        softmax_row(scores.data(), t + 1);
+        for (int e = 0; e < hd; ++e) {
+          float s = 0.0f;
+          for (int j = 0; j <= t; ++j) s += scores[static_cast<size_t>(j)] * vc[sz(j, D) + h * hd + e];
+          att[static_cast<size_t>(h * hd + e)] = s;
+        }
+      }
+      matvec(d.sa_ow, d.sa_ob, att.data(), D, D, tmp.data());
+      for (int i = 0; i < D; ++i) x[static_cast<size_t>(i)] += tmp[static_cast<size_t>(i)];
+      layer_norm_vec(x.data(), D, d.n1_w, d.n1_b);
+      const float* ca = cross[l].data() + sz(t, D);
+      for (int i = 0; i < D; ++i) x[static_cast<size_t>(i)] += ca[i];
+      layer_norm_vec(x.data(), D, d.n2_w, d.n2_b);
+      matvec(d.l1_w, d.l1_b, x.data(), F, D, hid.data());
+      relu(hid.data(), hid.size());
+      matvec(d.l2_w, d.l2_b, hid.data(), D, F, tmp.data());
+      for (int i = 0; i < D; ++i) x[static_cast<size_t>(i)] += tmp[static_cast<size_t>(i)];
+      layer_norm_vec(x.data(), D, d.n3_w, d.n3_b);
+    }
+    std::memcpy(viseme.data() + sz(t, D), x.data(), sizeof(float) * static_cast<size_t>(D));
+    token = x;  // the output at position t is token t+1 (raw, no projection)
+  }
+}
+
+std::vector<float> ImitatorModel::viseme_features(const float* audio, size_t n, Trace* trace) const {
+  std::vector<float> memory, viseme;
+  int T = 0;
+  impl_->encode_audio(audio, n, trace, memory, T);
+  impl_->decode(memory, T, viseme);
+  if (trace) trace->viseme = viseme;
+  if (any_nonfinite(viseme.data(), viseme.size()))
+    throw FormatError(impl_->path, "the model produced NaN or Inf viseme features for this audio");
+  return viseme;
+}
+
+std::vector<float> ImitatorModel::predict(const float* audio, size_t n, const float* template_xyz, int condition,
+                                          Trace* trace) const {
+  std::vector<float> feats = viseme_features(audio, n, trace);
+  const MotionDecoder& md = impl_->motion;
+  const int T = static_cast<int>(feats.size() / static_cast<size_t>(md.feature_dim));
+  std::vector<float> style = md.style_for_condition(condition);
+  std::vector<float> out(sz(T, md.vertice_dim));
+  md.forward(feats.data(), T, style.data(), out.data());
+  for (int t = 0; t < T; ++t) {
+    float* row = out.data() + sz(t, md.vertice_dim);
+    for (int i = 0; i < md.vertice_dim; ++i) row[i] += template_xyz[i];
+  }
+  if (any_nonfinite(out.data(), out.size()))
+    throw FormatError(impl_->path, "the model produced NaN or Inf vertices for this audio");
+  return out;
+}
+
+void set_runner_threads(int n) { set_kernel_threads(n); }
+
+}  // namespace lipbench::runner

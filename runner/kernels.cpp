@@ -1,0 +1,249 @@
+#include "runner/kernels.hpp"
+
+#include <cblas.h>
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+namespace lipbench::runner {
+extern "C" void openblas_set_num_threads(int);
+
+namespace {
+int g_threads = 1;
+// OpenBLAS stays single-threaded from the start (see set_kernel_threads).
+const bool g_blas_single = [] {
+  openblas_set_num_threads(1);
+  return true;
+}();
+}  // namespace
+
+// Determinism: OpenBLAS's own threading gives results that depend on the thread count, so it is
+// kept single-threaded and a product is split into fixed column chunks (the same chunks for any
+// thread count); threads only decide who computes which chunk.
+void set_kernel_threads(int n) {
+  g_threads = std::max(1, n);
+  openblas_set_num_threads(1);
+}
+int kernel_threads() noexcept { return g_threads; }
+
+namespace {
+constexpr int kChunk = 128;  // output columns per chunk
+constexpr double kParallelFlops = 2e5;
+}  // namespace
+
+void gemm_abt(int M, int N, int K, const float* A, int lda, const float* B, int ldb, float* C, int ldc,
+              bool accumulate) {
+  if (M <= 0 || N <= 0) return;
+  const int chunks = (N + kChunk - 1) / kChunk;
+  const float beta = accumulate ? 1.0f : 0.0f;
+  const bool par = g_threads > 1 && chunks > 1 && double(M) * N * K > kParallelFlops;
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (par)
+  for (int c = 0; c < chunks; ++c) {
+    const int n0 = c * kChunk, n = std::min(kChunk, N - n0);
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, M, n, K, 1.0f, A, lda, B + static_cast<size_t>(n0) * ldb, ldb,
+                beta, C + n0, ldc);
+  }
+}
+
+void gemm_ab(int M, int N, int K, const float* A, int lda, const float* B, int ldb, float* C, int ldc) {
+  if (M <= 0 || N <= 0) return;
+  const int chunks = (N + kChunk - 1) / kChunk;
+  const bool par = g_threads > 1 && chunks > 1 && double(M) * N * K > kParallelFlops;
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (par)
+  for (int c = 0; c < chunks; ++c) {
+    const int n0 = c * kChunk, n = std::min(kChunk, N - n0);
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, M, n, K, 1.0f, A, lda, B + n0, ldb, 0.0f, C + n0, ldc);
+  }
+}
+
+void linear(const float* x, int T, int in, const float* W, const float* b, int out, float* y) {
+  if (T <= 0) return;
+  if (b) {
+#pragma omp parallel for num_threads(g_threads) schedule(static)
+    for (int t = 0; t < T; ++t) std::memcpy(y + static_cast<size_t>(t) * out, b, sizeof(float) * static_cast<size_t>(out));
+  }
+  gemm_abt(T, out, in, x, in, W, in, y, out, b != nullptr);
+}
+
+std::vector<float> permute_conv_weight(const float* W, int O, int Cin, int K) {
+  std::vector<float> p(static_cast<size_t>(O) * K * Cin);
+  for (int o = 0; o < O; ++o)
+    for (int i = 0; i < Cin; ++i)
+      for (int k = 0; k < K; ++k)
+        p[(static_cast<size_t>(o) * K + k) * Cin + i] = W[(static_cast<size_t>(o) * Cin + i) * K + k];
+  return p;
+}
+
+int conv1d_out_len(int L, int K, int stride) noexcept { return L < K ? 0 : (L - K) / stride + 1; }
+
+void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K, int stride, float* out) {
+  const int Lout = conv1d_out_len(L, K, stride);
+  const int row = K * Cin;
+  if (stride >= K) {  // windows do not overlap: the input itself is the (strided) im2col matrix
+    gemm_abt(Lout, O, row, x, stride * Cin, Wp, row, out, O);
+    return;
+  }
+  // A time-major window is contiguous (K·Cin floats starting at t·stride·Cin); BLAS does not
+  // accept overlapping rows (lda < K·Cin), so blocks of windows are copied out.
+  constexpr int kRows = 512;
+  std::vector<float> col(static_cast<size_t>(std::min(kRows, Lout)) * row);
+  for (int t0 = 0; t0 < Lout; t0 += kRows) {
+    const int rows = std::min(kRows, Lout - t0);
+#pragma omp parallel for num_threads(g_threads) schedule(static)
+    for (int r = 0; r < rows; ++r)
+      std::memcpy(col.data() + static_cast<size_t>(r) * row, x + static_cast<size_t>(t0 + r) * stride * Cin,
+                  sizeof(float) * static_cast<size_t>(row));
+    gemm_abt(rows, O, row, col.data(), row, Wp, row, out + static_cast<size_t>(t0) * O, O);
+  }
+}
+
+void conv1d_grouped_same(const float* x, int T, int C, const float* W, const float* bias, int K, int groups, int pad,
+                         int keep, float* out) {
+  const int cg = C / groups;
+  const int Tp = T + 2 * pad;
+  // Zero-padded copy of the input, then per group and block of output frames an im2col matrix
+  // Col (rows × K·cg) with Col[t, k·cg + i] = xp[t + k, g·cg + i] against W_g permuted to [cg, K·cg].
+  std::vector<float> xp(static_cast<size_t>(Tp) * C, 0.0f);
+  std::memcpy(xp.data() + static_cast<size_t>(pad) * C, x, sizeof(float) * static_cast<size_t>(T) * C);
+  std::vector<std::vector<float>> wg(static_cast<size_t>(groups));
+  for (int g = 0; g < groups; ++g)
+    wg[static_cast<size_t>(g)] = permute_conv_weight(W + static_cast<size_t>(g) * cg * cg * K, cg, cg, K);
+#pragma omp parallel for num_threads(g_threads) schedule(static)
+  for (int t = 0; t < keep; ++t)
+    std::memcpy(out + static_cast<size_t>(t) * C, bias, sizeof(float) * static_cast<size_t>(C));
+  constexpr int kBlock = 128;
+  std::vector<float> col(static_cast<size_t>(kBlock) * K * cg);
+  for (int t0 = 0; t0 < keep; t0 += kBlock) {
+    const int rows = std::min(kBlock, keep - t0);
+    for (int g = 0; g < groups; ++g) {
+#pragma omp parallel for num_threads(g_threads) schedule(static)
+      for (int r = 0; r < rows; ++r) {
+        float* dst = col.data() + static_cast<size_t>(r) * K * cg;
+        for (int k = 0; k < K; ++k)
+          std::memcpy(dst + static_cast<size_t>(k) * cg, xp.data() + static_cast<size_t>(t0 + r + k) * C + g * cg,
+                      sizeof(float) * static_cast<size_t>(cg));
+      }
+      gemm_abt(rows, cg, K * cg, col.data(), K * cg, wg[static_cast<size_t>(g)].data(), K * cg,
+               out + static_cast<size_t>(t0) * C + g * cg, C, true);
+    }
+  }
+}
+
+void group_norm_per_channel(float* x, int T, int C, const float* gamma, const float* beta, float eps) {
+  std::vector<double> mean(static_cast<size_t>(C), 0.0), var(static_cast<size_t>(C), 0.0);
+  for (int t = 0; t < T; ++t) {
+    const float* row = x + static_cast<size_t>(t) * C;
+    for (int c = 0; c < C; ++c) mean[static_cast<size_t>(c)] += row[c];
+  }
+  for (double& m : mean) m /= T;
+  for (int t = 0; t < T; ++t) {
+    const float* row = x + static_cast<size_t>(t) * C;
+    for (int c = 0; c < C; ++c) {
+      const double d = row[c] - mean[static_cast<size_t>(c)];
+      var[static_cast<size_t>(c)] += d * d;
+    }
+  }
+  std::vector<float> scale(static_cast<size_t>(C)), shift(static_cast<size_t>(C));
+  for (int c = 0; c < C; ++c) {
+    const double inv = 1.0 / std::sqrt(var[static_cast<size_t>(c)] / T + static_cast<double>(eps));
+    scale[static_cast<size_t>(c)] = static_cast<float>(gamma[c] * inv);
+    shift[static_cast<size_t>(c)] = static_cast<float>(beta[c] - gamma[c] * inv * mean[static_cast<size_t>(c)]);
+  }
+#pragma omp parallel for num_threads(g_threads) schedule(static)
+  for (int t = 0; t < T; ++t) {
+    float* row = x + static_cast<size_t>(t) * C;
+    for (int c = 0; c < C; ++c) row[c] = row[c] * scale[static_cast<size_t>(c)] + shift[static_cast<size_t>(c)];
+  }
+}
+
+void layer_norm_rows(const float* x, int T, int C, const float* gamma, const float* beta, float eps, float* out) {
+#pragma omp parallel for num_threads(g_threads) schedule(static)
+  for (int t = 0; t < T; ++t) {
+    const float* row = x + static_cast<size_t>(t) * C;
+    float* o = out + static_cast<size_t>(t) * C;
+    double s = 0;
+    for (int c = 0; c < C; ++c) s += row[c];
+    const double mean = s / C;
+    double v = 0;
+    for (int c = 0; c < C; ++c) v += (row[c] - mean) * (row[c] - mean);
+    const double inv = 1.0 / std::sqrt(v / C + static_cast<double>(eps));
+    for (int c = 0; c < C; ++c) o[c] = static_cast<float>((row[c] - mean) * inv) * gamma[c] + beta[c];
+  }
+}
+
+void gelu(float* x, size_t n) {
+  const long long N = static_cast<long long>(n);
+#pragma omp parallel for num_threads(g_threads) schedule(static)
+  for (long long i = 0; i < N; ++i) {
+    const double v = x[i];
+    x[i] = static_cast<float>(0.5 * v * (1.0 + std::erf(v * 0.70710678118654752440)));
+  }
+}
+
+void relu(float* x, size_t n) {
+  for (size_t i = 0; i < n; ++i) x[i] = x[i] > 0.0f ? x[i] : 0.0f;
+}
+
+void leaky_relu(float* x, size_t n, float slope) {
+  for (size_t i = 0; i < n; ++i) x[i] = x[i] >= 0.0f ? x[i] : x[i] * slope;
+}
+
+void add_inplace(float* x, const float* y, size_t n) {
+  const long long N = static_cast<long long>(n);
+#pragma omp parallel for num_threads(g_threads) schedule(static)
+  for (long long i = 0; i < N; ++i) x[i] += y[i];
+}
+
+void interpolate_linear(const float* x, int Tin, int C, int Tout, float* y) {
+  const double scale = Tout > 1 ? static_cast<double>(Tin - 1) / (Tout - 1) : 0.0;
+#pragma omp parallel for num_threads(g_threads) schedule(static)
+  for (int i = 0; i < Tout; ++i) {
+    const double src = i * scale;
+    int i0 = static_cast<int>(std::floor(src));
+    i0 = std::min(std::max(i0, 0), Tin - 1);
+    const int i1 = std::min(i0 + 1, Tin - 1);
+    const float w = static_cast<float>(src - i0);
+    const float* a = x + static_cast<size_t>(i0) * C;
+    const float* b = x + static_cast<size_t>(i1) * C;
+    float* o = y + static_cast<size_t>(i) * C;
+    for (int c = 0; c < C; ++c) o[c] = (1.0f - w) * a[c] + w * b[c];
+  }
+}
+
+void softmax_row(float* x, int n) {
+  float m = x[0];
+  for (int i = 1; i < n; ++i) m = std::max(m, x[i]);
+  float s = 0.0f;
+  for (int i = 0; i < n; ++i) {
+    x[i] = std::exp(x[i] - m);
+    s += x[i];
+  }
+  const float inv = 1.0f / s;
+  for (int i = 0; i < n; ++i) x[i] *= inv;
+}
+
+void attention(const float* q, const float* k, const float* v, int T, int H, int heads, float* out) {
+  const int hd = H / heads;
+  constexpr int kBlock = 256;
+  const int bt = std::min(kBlock, T);
+  // One head per thread; query rows in blocks, so memory is O(block · T) per thread.
+#pragma omp parallel num_threads(g_threads)
+  {
+    std::vector<float> scores(static_cast<size_t>(bt) * T);
+#pragma omp for schedule(static)
+    for (int h = 0; h < heads; ++h) {
+      for (int t0 = 0; t0 < T; t0 += kBlock) {
+        const int rows = std::min(kBlock, T - t0);
+        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, rows, T, hd, 1.0f, q + static_cast<size_t>(t0) * H + h * hd,
+                    H, k + h * hd, H, 0.0f, scores.data(), T);
+        for (int r = 0; r < rows; ++r) softmax_row(scores.data() + static_cast<size_t>(r) * T, T);
+        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, rows, hd, T, 1.0f, scores.data(), T, v + h * hd, H, 0.0f,
+                    out + static_cast<size_t>(t0) * H + h * hd, H);
+      }
+    }
+  }
+}
+
+}  // namespace lipbench::runner

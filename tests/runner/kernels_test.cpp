@@ -1,0 +1,190 @@
+// Runner kernels against double-precision scalar references written straight from the
+// definitions (PyTorch's Conv1d, GroupNorm, LayerNorm, GELU, F.interpolate, attention).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "runner/kernels.hpp"
+
+using namespace lipbench::runner;
+
+namespace {
+
+std::vector<float> randn(size_t n, uint32_t seed, float scale = 1.0f) {
+  std::mt19937 g(seed);
+  std::normal_distribution<float> d(0.0f, scale);
+  std::vector<float> v(n);
+  for (float& x : v) x = d(g);
+  return v;
+}
+
+double max_abs_diff(const std::vector<float>& a, const std::vector<double>& b) {
+  REQUIRE(a.size() == b.size());
+  double m = 0;
+  for (size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(static_cast<double>(a[i]) - b[i]));
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("conv1d_valid equals the definition of a strided Conv1d", "[runner][kernels]") {
+  for (auto [L, Cin, O, K, S] : std::vector<std::array<int, 5>>{{101, 1, 8, 10, 5}, {40, 6, 5, 3, 2}, {17, 4, 3, 2, 2}}) {
+    auto x = randn(static_cast<size_t>(L) * Cin, 1);  // time-major (L, Cin)
+    auto W = randn(static_cast<size_t>(O) * Cin * K, 2);
+    const int Lout = conv1d_out_len(L, K, S);
+    CHECK(Lout == (L - K) / S + 1);
+    std::vector<float> out(static_cast<size_t>(Lout) * O);
+    auto Wp = permute_conv_weight(W.data(), O, Cin, K);
+    conv1d_valid(x.data(), L, Cin, Wp.data(), O, K, S, out.data());
+    std::vector<double> ref(out.size());
+    for (int t = 0; t < Lout; ++t)
+      for (int o = 0; o < O; ++o) {
+        double s = 0;
+        for (int i = 0; i < Cin; ++i)
+          for (int k = 0; k < K; ++k) s += double(W[(size_t(o) * Cin + i) * K + k]) * x[size_t(t * S + k) * Cin + i];
+        ref[size_t(t) * O + o] = s;
+      }
+    CHECK(max_abs_diff(out, ref) < 1e-4);
+  }
+  CHECK(conv1d_out_len(9, 10, 5) == 0);
+  // wav2vec 2.0's feature extractor: 16000 samples → 49 frames; 65680 → 205.
+  auto frames = [](int L) {
+    const int k[] = {10, 3, 3, 3, 3, 2, 2}, s[] = {5, 2, 2, 2, 2, 2, 2};
+    for (int l = 0; l < 7; ++l) L = conv1d_out_len(L, k[l], s[l]);
+    return L;
+  };
+  CHECK(frames(16000) == 49);
+  CHECK(frames(65680) == 205);
+}
+
+TEST_CASE("grouped same-padded conv equals the definition and drops the extra frame", "[runner][kernels]") {
+  const int T = 300, C = 12, G = 3, K = 8, pad = 4, cg = C / G;  // T > the 128-frame block
+  auto x = randn(size_t(T) * C, 3);
+  auto W = randn(size_t(C) * cg * K, 4, 0.3f);
+  auto b = randn(size_t(C), 5);
+  std::vector<float> out(size_t(T) * C);
+  conv1d_grouped_same(x.data(), T, C, W.data(), b.data(), K, G, pad, T, out.data());
+  std::vector<double> ref(out.size());
+  for (int t = 0; t < T; ++t)
+    for (int o = 0; o < C; ++o) {
+      const int g = o / cg;
+      double s = b[size_t(o)];
+      for (int i = 0; i < cg; ++i)
+        for (int k = 0; k < K; ++k) {
+          const int src = t + k - pad;
+          if (src >= 0 && src < T) s += double(W[(size_t(o) * cg + i) * K + k]) * x[size_t(src) * C + g * cg + i];
+        }
+      ref[size_t(t) * C + o] = s;
+    }
+  CHECK(max_abs_diff(out, ref) < 1e-4);
+}
+
+TEST_CASE("GroupNorm per channel and LayerNorm per row", "[runner][kernels]") {
+  const int T = 50, C = 7;
+  auto x = randn(size_t(T) * C, 6, 3.0f);
+  for (int t = 0; t < T; ++t) x[size_t(t) * C] += 10.0f;  // a channel with a large mean
+  auto g = randn(size_t(C), 7), b = randn(size_t(C), 8);
+  SECTION("group norm") {
+    std::vector<float> y = x;
+    group_norm_per_channel(y.data(), T, C, g.data(), b.data(), 1e-5f);
+    std::vector<double> ref(y.size());
+    for (int c = 0; c < C; ++c) {
+      double m = 0, v = 0;
+      for (int t = 0; t < T; ++t) m += x[size_t(t) * C + c];
+      m /= T;
+      for (int t = 0; t < T; ++t) v += (x[size_t(t) * C + c] - m) * (x[size_t(t) * C + c] - m);
+      v /= T;
+      for (int t = 0; t < T; ++t) ref[size_t(t) * C + c] = (x[size_t(t) * C + c] - m) / std::sqrt(v + 1e-5) * g[size_t(c)] + b[size_t(c)];
+    }
+    CHECK(max_abs_diff(y, ref) < 1e-5);
+  }
+  SECTION("layer norm") {
+    std::vector<float> y(x.size());
+    layer_norm_rows(x.data(), T, C, g.data(), b.data(), 1e-5f, y.data());
+    std::vector<double> ref(y.size());
+    for (int t = 0; t < T; ++t) {
+      double m = 0, v = 0;
+      for (int c = 0; c < C; ++c) m += x[size_t(t) * C + c];
+      m /= C;
+      for (int c = 0; c < C; ++c) v += (x[size_t(t) * C + c] - m) * (x[size_t(t) * C + c] - m);
+      v /= C;
+      for (int c = 0; c < C; ++c) ref[size_t(t) * C + c] = (x[size_t(t) * C + c] - m) / std::sqrt(v + 1e-5) * g[size_t(c)] + b[size_t(c)];
+    }
+    CHECK(max_abs_diff(y, ref) < 1e-5);
+  }
+}
+
+TEST_CASE("GELU is the exact erf form", "[runner][kernels]") {
+  std::vector<float> x{-5.0f, -1.0f, -0.5f, 0.0f, 0.5f, 1.0f, 3.0f};
+  std::vector<double> ref;
+  for (float v : x) ref.push_back(0.5 * v * (1.0 + std::erf(v / std::sqrt(2.0))));
+  gelu(x.data(), x.size());
+  CHECK(max_abs_diff(x, ref) < 1e-7);
+  CHECK(x[5] == Approx(0.8413447460685429).epsilon(1e-7));  // Φ(1)
+}
+
+TEST_CASE("linear interpolation with align_corners", "[runner][kernels]") {
+  // Hand-worked: 3 frames → 5 frames, scale (3−1)/(5−1) = 0.5: src 0, .5, 1, 1.5, 2.
+  std::vector<float> x{0.0f, 10.0f, 2.0f, 20.0f, 6.0f, 60.0f};  // (3, 2)
+  std::vector<float> y(10);
+  interpolate_linear(x.data(), 3, 2, 5, y.data());
+  std::vector<float> want{0, 10, 1, 15, 2, 20, 4, 40, 6, 60};
+  for (size_t i = 0; i < want.size(); ++i) CHECK(y[i] == Approx(want[i]).margin(1e-6));
+  // One output frame takes the first input frame (scale 0).
+  std::vector<float> one(2);
+  interpolate_linear(x.data(), 3, 2, 1, one.data());
+  CHECK(one[0] == 0.0f);
+  CHECK(one[1] == 10.0f);
+  // int(205 / 50 * 30) = 122 (not floor(3·205/5) = 123): the motion-rate length of MODEL.md.
+  CHECK(static_cast<int>(205.0 / 50.0 * 30.0) == 122);
+}
+
+TEST_CASE("blocked multi-head attention equals softmax(QKᵀ)V per head", "[runner][kernels]") {
+  for (int T : {5, 300}) {  // 300 spans two query blocks
+    const int H = 12, heads = 3, hd = 4;
+    auto q = randn(size_t(T) * H, 9, 0.5f), k = randn(size_t(T) * H, 10), v = randn(size_t(T) * H, 11);
+    std::vector<float> out(size_t(T) * H);
+    attention(q.data(), k.data(), v.data(), T, H, heads, out.data());
+    std::vector<double> ref(out.size());
+    for (int h = 0; h < heads; ++h)
+      for (int i = 0; i < T; ++i) {
+        std::vector<double> s(static_cast<size_t>(T));
+        double mx = -1e300, sum = 0;
+        for (int j = 0; j < T; ++j) {
+          double d = 0;
+          for (int e = 0; e < hd; ++e) d += double(q[size_t(i) * H + h * hd + e]) * k[size_t(j) * H + h * hd + e];
+          s[size_t(j)] = d;
+          mx = std::max(mx, d);
+        }
+        for (double& z : s) sum += (z = std::exp(z - mx));
+        for (int e = 0; e < hd; ++e) {
+          double o = 0;
+          for (int j = 0; j < T; ++j) o += s[size_t(j)] / sum * v[size_t(j) * H + h * hd + e];
+          ref[size_t(i) * H + h * hd + e] = o;
+        }
+      }
+    CHECK(max_abs_diff(out, ref) < 1e-5);
+  }
+}
+
+TEST_CASE("linear and gemm results do not depend on the thread count", "[runner][kernels]") {
+  const int T = 257, in = 300, out = 200;
+  auto x = randn(size_t(T) * in, 12), W = randn(size_t(out) * in, 13), b = randn(size_t(out), 14);
+  std::vector<float> y1(size_t(T) * out), y2(y1.size());
+  set_kernel_threads(1);
+  linear(x.data(), T, in, W.data(), b.data(), out, y1.data());
+  set_kernel_threads(2);
+  linear(x.data(), T, in, W.data(), b.data(), out, y2.data());
+  set_kernel_threads(1);
+  CHECK(y1 == y2);
+  std::vector<double> ref(y1.size());
+  for (int t = 0; t < T; ++t)
+    for (int o = 0; o < out; ++o) {
+      double s = b[size_t(o)];
+      for (int i = 0; i < in; ++i) s += double(x[size_t(t) * in + i]) * W[size_t(o) * in + i];
+      ref[size_t(t) * out + o] = s;
+    }
+  CHECK(max_abs_diff(y1, ref) < 1e-3);
+}
