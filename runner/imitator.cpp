@@ -1,6 +1,9 @@
 #include "runner/imitator.hpp"
 
 #include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <cstring>
 
@@ -27,6 +30,22 @@ struct DecoderLayer {
 };
 
 size_t sz(int a, int b) { return static_cast<size_t>(a) * static_cast<size_t>(b); }
+
+/// LIPBENCH_PROFILE=1 prints the time of each stage of a forward pass to stderr.
+class StageClock {
+ public:
+  StageClock() : on_(std::getenv("LIPBENCH_PROFILE") != nullptr), t_(std::chrono::steady_clock::now()) {}
+  void lap(const char* stage) {
+    if (!on_) return;
+    auto now = std::chrono::steady_clock::now();
+    std::fprintf(stderr, "lipbench profile: %-22s %8.1f ms\n", stage, std::chrono::duration<double, std::milli>(now - t_).count());
+    t_ = now;
+  }
+
+ private:
+  bool on_;
+  std::chrono::steady_clock::time_point t_;
+};
 
 }  // namespace
 
@@ -220,8 +239,9 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trac
   if (t50 < 1 || t30 < 1)
     throw InputError(path, "audio of " + std::to_string(n) + " samples (" + std::to_string(static_cast<double>(n) / 16000.0) +
                                " s at 16 kHz) is too short: the model needs at least one output frame");
+  StageClock clock;
   // Per-utterance normalisation: (x − mean) / sqrt(var + 1e-7), population variance.
-  std::vector<float> x(n);
+  FloatBuffer x(n);
   double s = 0;
   for (size_t i = 0; i < n; ++i) s += audio[i];
   const double mean = s / static_cast<double>(n);
@@ -232,19 +252,20 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trac
 
   // Feature extractor.
   int L = static_cast<int>(n), cin = 1;
-  std::vector<float> y;
+  FloatBuffer y;
   for (size_t l = 0; l < c.conv_dim.size(); ++l) {
     const int Lout = conv1d_out_len(L, c.conv_kernel[l], c.conv_stride[l]);
-    y.assign(sz(Lout, c.conv_dim[l]), 0.0f);
+    y.reserve_uninit(sz(Lout, c.conv_dim[l]));
     conv1d_valid(x.data(), L, cin, conv_w[l].data(), c.conv_dim[l], c.conv_kernel[l], c.conv_stride[l], y.data());
     if (l == 0) group_norm_per_channel(y.data(), Lout, c.conv_dim[0], gn_w, gn_b, kEps);
     gelu(y.data(), y.size());
-    x.swap(y);
+    std::swap(x, y);
     L = Lout;
     cin = c.conv_dim[l];
+    clock.lap(l == 0 ? "conv 0 + groupnorm" : "conv");
   }
   if (trace) {
-    trace->cnn = x;
+    trace->cnn = x.to_vector();
     trace->t50 = t50;
     trace->t30 = t30;
   }
@@ -263,6 +284,7 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trac
                       c.pos_conv_kernel / 2, T, pos.data());
   gelu(pos.data(), pos.size());
   add_inplace(h.data(), pos.data(), h.size());
+  clock.lap("interp+proj+pos conv");
   layer_norm_rows(h.data(), T, H, enc_ln_w, enc_ln_b, kEps, h.data());
   // Post-LN transformer layers.
   const int nh = c.num_heads, hd = H / nh, I = c.intermediate_size;
@@ -282,6 +304,7 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trac
     linear(ff.data(), T, I, e.ff2_w, e.ff2_b, H, o.data());
     add_inplace(h.data(), o.data(), h.size());
     layer_norm_rows(h.data(), T, H, e.fln_w, e.fln_b, kEps, h.data());
+    clock.lap("encoder layer");
   }
   if (trace) trace->encoder = h;
   memory.assign(sz(T, c.feature_dim), 0.0f);
@@ -383,7 +406,9 @@ std::vector<float> ImitatorModel::viseme_features(const float* audio, size_t n, 
   std::vector<float> memory, viseme;
   int T = 0;
   impl_->encode_audio(audio, n, trace, memory, T);
+  StageClock clock;
   impl_->decode(memory, T, viseme);
+  clock.lap("viseme decoder");
   if (trace) trace->viseme = viseme;
   if (any_nonfinite(viseme.data(), viseme.size()))
     throw FormatError(impl_->path, "the model produced NaN or Inf viseme features for this audio");

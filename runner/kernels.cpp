@@ -29,6 +29,8 @@ void set_kernel_threads(int n) {
 int kernel_threads() noexcept { return g_threads; }
 
 namespace {
+// Element-wise work below this many floats runs on the calling thread (waking a team costs more).
+constexpr double kParallelElems = 32768;
 constexpr int kChunk = 128;  // output columns per chunk
 constexpr double kParallelFlops = 2e5;
 }  // namespace
@@ -61,7 +63,7 @@ void gemm_ab(int M, int N, int K, const float* A, int lda, const float* B, int l
 void linear(const float* x, int T, int in, const float* W, const float* b, int out, float* y) {
   if (T <= 0) return;
   if (b) {
-#pragma omp parallel for num_threads(g_threads) schedule(static)
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(T) * out > kParallelElems)
     for (int t = 0; t < T; ++t) std::memcpy(y + static_cast<size_t>(t) * out, b, sizeof(float) * static_cast<size_t>(out));
   }
   gemm_abt(T, out, in, x, in, W, in, y, out, b != nullptr);
@@ -88,10 +90,10 @@ void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K,
   // A time-major window is contiguous (K·Cin floats starting at t·stride·Cin); BLAS does not
   // accept overlapping rows (lda < K·Cin), so blocks of windows are copied out.
   constexpr int kRows = 512;
-  std::vector<float> col(static_cast<size_t>(std::min(kRows, Lout)) * row);
+  FloatBuffer col(static_cast<size_t>(std::min(kRows, Lout)) * row);
   for (int t0 = 0; t0 < Lout; t0 += kRows) {
     const int rows = std::min(kRows, Lout - t0);
-#pragma omp parallel for num_threads(g_threads) schedule(static)
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(rows) * row > kParallelElems)
     for (int r = 0; r < rows; ++r)
       std::memcpy(col.data() + static_cast<size_t>(r) * row, x + static_cast<size_t>(t0 + r) * stride * Cin,
                   sizeof(float) * static_cast<size_t>(row));
@@ -105,20 +107,22 @@ void conv1d_grouped_same(const float* x, int T, int C, const float* W, const flo
   const int Tp = T + 2 * pad;
   // Zero-padded copy of the input, then per group and block of output frames an im2col matrix
   // Col (rows × K·cg) with Col[t, k·cg + i] = xp[t + k, g·cg + i] against W_g permuted to [cg, K·cg].
-  std::vector<float> xp(static_cast<size_t>(Tp) * C, 0.0f);
+  FloatBuffer xp(static_cast<size_t>(Tp) * C);
+  std::memset(xp.data(), 0, sizeof(float) * static_cast<size_t>(pad) * C);
   std::memcpy(xp.data() + static_cast<size_t>(pad) * C, x, sizeof(float) * static_cast<size_t>(T) * C);
+  std::memset(xp.data() + static_cast<size_t>(pad + T) * C, 0, sizeof(float) * static_cast<size_t>(Tp - pad - T) * C);
   std::vector<std::vector<float>> wg(static_cast<size_t>(groups));
   for (int g = 0; g < groups; ++g)
     wg[static_cast<size_t>(g)] = permute_conv_weight(W + static_cast<size_t>(g) * cg * cg * K, cg, cg, K);
-#pragma omp parallel for num_threads(g_threads) schedule(static)
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(keep) * C > kParallelElems)
   for (int t = 0; t < keep; ++t)
     std::memcpy(out + static_cast<size_t>(t) * C, bias, sizeof(float) * static_cast<size_t>(C));
   constexpr int kBlock = 128;
-  std::vector<float> col(static_cast<size_t>(kBlock) * K * cg);
+  FloatBuffer col(static_cast<size_t>(kBlock) * K * cg);
   for (int t0 = 0; t0 < keep; t0 += kBlock) {
     const int rows = std::min(kBlock, keep - t0);
     for (int g = 0; g < groups; ++g) {
-#pragma omp parallel for num_threads(g_threads) schedule(static)
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(rows) * K * cg > kParallelElems)
       for (int r = 0; r < rows; ++r) {
         float* dst = col.data() + static_cast<size_t>(r) * K * cg;
         for (int k = 0; k < K; ++k)
@@ -151,7 +155,7 @@ void group_norm_per_channel(float* x, int T, int C, const float* gamma, const fl
     scale[static_cast<size_t>(c)] = static_cast<float>(gamma[c] * inv);
     shift[static_cast<size_t>(c)] = static_cast<float>(beta[c] - gamma[c] * inv * mean[static_cast<size_t>(c)]);
   }
-#pragma omp parallel for num_threads(g_threads) schedule(static)
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(T) * C > kParallelElems)
   for (int t = 0; t < T; ++t) {
     float* row = x + static_cast<size_t>(t) * C;
     for (int c = 0; c < C; ++c) row[c] = row[c] * scale[static_cast<size_t>(c)] + shift[static_cast<size_t>(c)];
@@ -159,7 +163,7 @@ void group_norm_per_channel(float* x, int T, int C, const float* gamma, const fl
 }
 
 void layer_norm_rows(const float* x, int T, int C, const float* gamma, const float* beta, float eps, float* out) {
-#pragma omp parallel for num_threads(g_threads) schedule(static)
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(T) * C > kParallelElems)
   for (int t = 0; t < T; ++t) {
     const float* row = x + static_cast<size_t>(t) * C;
     float* o = out + static_cast<size_t>(t) * C;
@@ -175,10 +179,10 @@ void layer_norm_rows(const float* x, int T, int C, const float* gamma, const flo
 
 void gelu(float* x, size_t n) {
   const long long N = static_cast<long long>(n);
-#pragma omp parallel for num_threads(g_threads) schedule(static)
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(N) > kParallelElems)
   for (long long i = 0; i < N; ++i) {
-    const double v = x[i];
-    x[i] = static_cast<float>(0.5 * v * (1.0 + std::erf(v * 0.70710678118654752440)));
+    const float v = x[i];
+    x[i] = 0.5f * v * (1.0f + std::erf(v * 0.70710678118654752f));
   }
 }
 
@@ -192,13 +196,13 @@ void leaky_relu(float* x, size_t n, float slope) {
 
 void add_inplace(float* x, const float* y, size_t n) {
   const long long N = static_cast<long long>(n);
-#pragma omp parallel for num_threads(g_threads) schedule(static)
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(N) > kParallelElems)
   for (long long i = 0; i < N; ++i) x[i] += y[i];
 }
 
 void interpolate_linear(const float* x, int Tin, int C, int Tout, float* y) {
   const double scale = Tout > 1 ? static_cast<double>(Tin - 1) / (Tout - 1) : 0.0;
-#pragma omp parallel for num_threads(g_threads) schedule(static)
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(Tout) * C > kParallelElems)
   for (int i = 0; i < Tout; ++i) {
     const double src = i * scale;
     int i0 = static_cast<int>(std::floor(src));
@@ -229,7 +233,7 @@ void attention(const float* q, const float* k, const float* v, int T, int H, int
   constexpr int kBlock = 256;
   const int bt = std::min(kBlock, T);
   // One head per thread; query rows in blocks, so memory is O(block · T) per thread.
-#pragma omp parallel num_threads(g_threads)
+#pragma omp parallel num_threads(g_threads) if (double(T) * T * H > kParallelElems)
   {
     std::vector<float> scores(static_cast<size_t>(bt) * T);
 #pragma omp for schedule(static)

@@ -6,9 +6,35 @@
 /// OpenBLAS (cblas_sgemm); element-wise work is split over threads by rows, so every output
 /// element is computed the same way for any thread count (bit-identical results).
 #include <cstddef>
+#include <memory>
 #include <vector>
 
 namespace lipbench::runner {
+
+/// A float buffer whose contents start uninitialised (no zero-fill pass over large activations).
+class FloatBuffer {
+ public:
+  FloatBuffer() = default;
+  explicit FloatBuffer(size_t n) : p_(new float[n]), n_(n) {}
+  /// Grows (contents lost) when `n` exceeds the capacity; never shrinks.
+  void reserve_uninit(size_t n) {
+    if (n > cap_) {
+      p_.reset(new float[n]);
+      cap_ = n;
+    }
+    n_ = n;
+  }
+  float& operator[](size_t i) noexcept { return p_[i]; }
+  float operator[](size_t i) const noexcept { return p_[i]; }
+  float* data() noexcept { return p_.get(); }
+  const float* data() const noexcept { return p_.get(); }
+  size_t size() const noexcept { return n_; }
+  std::vector<float> to_vector() const { return std::vector<float>(p_.get(), p_.get() + n_); }
+
+ private:
+  std::unique_ptr<float[]> p_;
+  size_t n_ = 0, cap_ = 0;
+};
 
 /// Threads for the element-wise kernels and OpenBLAS (≥ 1).
 void set_kernel_threads(int n);
