@@ -114,9 +114,9 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 std::vector<float> predict_weights(const runner::ImitatorModel& m, const std::vector<float>& audio,
                                    const std::vector<float>& templ, const std::vector<float>& w) {
   const runner::MotionDecoder& md = m.motion();
-  std::vector<float> feats = m.viseme_features(audio.data(), audio.size());
-  const int T = static_cast<int>(feats.size() / static_cast<size_t>(md.feature_dim));
   std::vector<float> style = md.style_for_weights(w);
+  std::vector<float> feats = m.viseme_features(audio.data(), audio.size(), nullptr, style.data());
+  const int T = static_cast<int>(feats.size() / static_cast<size_t>(md.feature_dim));
   std::vector<float> out(static_cast<size_t>(T) * static_cast<size_t>(md.vertice_dim));
   md.forward(feats.data(), T, style.data(), out.data());
   for (int t = 0; t < T; ++t)

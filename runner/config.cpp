@@ -78,6 +78,12 @@ ImitatorConfig ImitatorConfig::from_json(const std::string& text, const std::str
   }
   if (c.positional_encoding != "imitator-constant" && c.positional_encoding != "sinusoidal")
     bad(file, "positional_encoding '" + c.positional_encoding + "' is not \"imitator-constant\" or \"sinusoidal\"");
+  if (j.contains("first_token")) {
+    if (!j["first_token"].is_string()) bad(file, "'first_token' must be a string");
+    c.first_token = j["first_token"].get<std::string>();
+  }
+  if (c.first_token != "zeros" && c.first_token != "style")
+    bad(file, "first_token '" + c.first_token + "' is not \"zeros\" or \"style\"");
   if (c.hidden_size % c.num_heads)
     bad(file, "hidden_size " + std::to_string(c.hidden_size) + " is not divisible by num_heads " + std::to_string(c.num_heads));
   if (c.hidden_size % c.pos_conv_groups)
@@ -112,7 +118,8 @@ std::string ImitatorConfig::to_json() const {
             {"leaky_slope", leaky_slope},
             {"input_fps", input_fps},
             {"output_fps", output_fps},
-            {"positional_encoding", positional_encoding}};
+            {"positional_encoding", positional_encoding},
+            {"first_token", first_token}};
   return j.dump();
 }
 

@@ -36,6 +36,9 @@ struct ImitatorConfig {
   double input_fps = 50.0;     ///< audio feature rate of the CNN
   double output_fps = 30.0;    ///< motion rate
   std::string positional_encoding = "imitator-constant";  ///< or "sinusoidal"
+  /// Decoder token 0: "zeros" (MODEL.md: zeros at every step) or "style" (the released code:
+  /// zeros at step 0, then the style embedding obj_vector·one_hot from step 1 on).
+  std::string first_token = "zeros";
 
   /// Parses and checks (positive sizes, divisibility of heads, known encoding).
   /// \throw FormatError(file, "config: ...") naming the bad key.

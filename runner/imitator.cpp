@@ -83,7 +83,7 @@ struct ImitatorModel::Impl {
   }
 
   void encode_audio(const float* audio, size_t n, Trace* trace, std::vector<float>& memory, int& t30) const;
-  void decode(const std::vector<float>& memory, int T, std::vector<float>& viseme) const;
+  void decode(const std::vector<float>& memory, int T, const float* style_token, std::vector<float>& viseme) const;
 };
 
 ImitatorModel::ImitatorModel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -328,7 +328,8 @@ void layer_norm_vec(float* x, int n, const float* g, const float* b) { layer_nor
 
 }  // namespace
 
-void ImitatorModel::Impl::decode(const std::vector<float>& memory, int T, std::vector<float>& viseme) const {
+void ImitatorModel::Impl::decode(const std::vector<float>& memory, int T, const float* style_token,
+                                 std::vector<float>& viseme) const {
   const ImitatorConfig& c = config;
   const int D = c.feature_dim, nh = c.decoder_heads, hd = D / nh, F = c.decoder_ffn;
   const float qscale = 1.0f / std::sqrt(static_cast<float>(hd));
@@ -360,9 +361,11 @@ void ImitatorModel::Impl::decode(const std::vector<float>& memory, int T, std::v
   std::vector<float> token(static_cast<size_t>(D), 0.0f), x(static_cast<size_t>(D)), qkv(static_cast<size_t>(3 * D)),
       att(static_cast<size_t>(D)), tmp(static_cast<size_t>(D)), hid(static_cast<size_t>(F)),
       scores(static_cast<size_t>(T)), pev(static_cast<size_t>(D));
-  for (int t = 0; t < T; ++t) {
+  // One decoder step at position t for input token `tok`: writes the keys/values of position t
+  // into the caches and returns the output in x.
+  auto step = [&](int t, const float* tok) {
     pe(t, pev.data());
-    for (int i = 0; i < D; ++i) x[static_cast<size_t>(i)] = token[static_cast<size_t>(i)] + pev[static_cast<size_t>(i)];
+    for (int i = 0; i < D; ++i) x[static_cast<size_t>(i)] = tok[i] + pev[static_cast<size_t>(i)];
     for (size_t l = 0; l < nl; ++l) {
       const DecoderLayer& d = dec[l];
       matvec(d.sa_w, d.sa_b, x.data(), 3 * D, D, qkv.data());
@@ -397,17 +400,36 @@ void ImitatorModel::Impl::decode(const std::vector<float>& memory, int T, std::v
       for (int i = 0; i < D; ++i) x[static_cast<size_t>(i)] += tmp[static_cast<size_t>(i)];
       layer_norm_vec(x.data(), D, d.n3_w, d.n3_b);
     }
+  };
+  // Step 0 on the zero token; its output is token 1 (raw, no projection).
+  step(0, token.data());
+  token = x;
+  if (style_token && T > 1) {
+    // The released code: from step 1 on token 0 is the style embedding, so position 0 is
+    // recomputed with it (its keys/values replace the zero token's; its output is row 0).
+    step(0, style_token);
+  }
+  std::memcpy(viseme.data(), x.data(), sizeof(float) * static_cast<size_t>(D));
+  for (int t = 1; t < T; ++t) {
+    step(t, token.data());
     std::memcpy(viseme.data() + sz(t, D), x.data(), sizeof(float) * static_cast<size_t>(D));
-    token = x;  // the output at position t is token t+1 (raw, no projection)
+    token = x;  // the output at position t is token t+1
   }
 }
 
-std::vector<float> ImitatorModel::viseme_features(const float* audio, size_t n, Trace* trace) const {
+bool ImitatorModel::features_depend_on_style() const noexcept { return impl_->config.first_token == "style"; }
+
+std::vector<float> ImitatorModel::viseme_features(const float* audio, size_t n, Trace* trace,
+                                                  const float* style_token) const {
+  const bool style = features_depend_on_style();
+  if (style && !style_token)
+    throw InputError(impl_->path, "this model's decoder starts from the style token (config first_token \"style\"): "
+                                  "viseme features need the condition's style");
   std::vector<float> memory, viseme;
   int T = 0;
   impl_->encode_audio(audio, n, trace, memory, T);
   StageClock clock;
-  impl_->decode(memory, T, viseme);
+  impl_->decode(memory, T, style ? style_token : nullptr, viseme);
   clock.lap("viseme decoder");
   if (trace) trace->viseme = viseme;
   if (any_nonfinite(viseme.data(), viseme.size()))
@@ -417,10 +439,10 @@ std::vector<float> ImitatorModel::viseme_features(const float* audio, size_t n, 
 
 std::vector<float> ImitatorModel::predict(const float* audio, size_t n, const float* template_xyz, int condition,
                                           Trace* trace) const {
-  std::vector<float> feats = viseme_features(audio, n, trace);
   const MotionDecoder& md = impl_->motion;
-  const int T = static_cast<int>(feats.size() / static_cast<size_t>(md.feature_dim));
   std::vector<float> style = md.style_for_condition(condition);
+  std::vector<float> feats = viseme_features(audio, n, trace, style.data());
+  const int T = static_cast<int>(feats.size() / static_cast<size_t>(md.feature_dim));
   std::vector<float> out(sz(T, md.vertice_dim));
   md.forward(feats.data(), T, style.data(), out.data());
   for (int t = 0; t < T; ++t) {

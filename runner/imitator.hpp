@@ -45,8 +45,14 @@ class ImitatorModel {
   /// Number of 30 fps output frames for `n` samples at 16 kHz (0 when the audio is too short).
   int output_frames(size_t n) const noexcept;
   /// Audio: mono float32 at 16 kHz, not normalised (normalised here per utterance).
-  /// Returns T30 × feature_dim viseme features. \throw InputError when the audio is too short.
-  std::vector<float> viseme_features(const float* audio, size_t n, Trace* trace = nullptr) const;
+  /// Returns T30 × feature_dim viseme features. `style_token` (feature_dim) is the decoder's
+  /// token 0 after the first step when the config's first_token is "style" (the released code;
+  /// pass the style of the condition, motion().style_for_condition(c)); required then, ignored
+  /// for "zeros". \throw InputError when the audio is too short or the style token is missing.
+  std::vector<float> viseme_features(const float* audio, size_t n, Trace* trace = nullptr,
+                                     const float* style_token = nullptr) const;
+  /// Whether viseme_features needs the style token (config first_token "style").
+  bool features_depend_on_style() const noexcept;
   /// Vertices (T30 × vertice_dim) = template (vertice_dim) + motion offsets for `condition`.
   std::vector<float> predict(const float* audio, size_t n, const float* template_xyz, int condition,
                              Trace* trace = nullptr) const;

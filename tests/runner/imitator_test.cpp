@@ -71,6 +71,12 @@ TEST_CASE("runner matches PyTorch: sinusoidal encoding, condition 7, T50 = 205",
 TEST_CASE("runner matches PyTorch: condition 0, short audio", "[runner]") { check_case("const_c0_short"); }
 TEST_CASE("runner matches PyTorch: parametrizations.weight.original0/1 names", "[runner]") { check_case("param_names"); }
 TEST_CASE("runner matches PyTorch: wider configuration", "[runner]") { check_case("wide"); }
+TEST_CASE("runner matches PyTorch: released token 0 (style from step 1), condition 5", "[runner]") {
+  check_case("style_token_c5");
+}
+TEST_CASE("runner matches PyTorch: released token 0 with a single output frame", "[runner]") {
+  check_case("style_token_single");
+}
 
 TEST_CASE("runner output is bit-identical for 1 and 2 threads", "[runner]") {
   const std::string dir = case_dir("wide");
