@@ -154,7 +154,13 @@ SafeTensors SafeTensors::open(const std::string& path) {
   auto m = MappedFile::open(path);
   const uint8_t* p = m->data();
   const size_t n = m->size();
-  return parse(std::move(m), p, n, path);
+  SafeTensors st = parse(m, p, n, path);
+  st.file_ = std::move(m);
+  return st;
+}
+
+void SafeTensors::prefetch() const noexcept {
+  if (file_) file_->populate(0, file_->size());
 }
 
 SafeTensors SafeTensors::parse(std::shared_ptr<const void> owner, const uint8_t* p, size_t n,

@@ -52,6 +52,9 @@ class SafeTensors {
   const std::map<std::string, TensorView>& tensors() const noexcept { return tensors_; }
   const std::map<std::string, std::string>& metadata() const noexcept { return metadata_; }
   const std::string& path() const noexcept { return path_; }
+  /// Faults the whole mapped file in at once (MADV_POPULATE_READ) — much cheaper than page by page
+  /// when every tensor is about to be read. No-op for parsed buffers.
+  void prefetch() const noexcept;
   /// whisper-style validation against the expected table (name → shape): first problem found, in
   /// name order, as "tensor 'x' has wrong shape: got [2, 3], expected [3, 2]",
   /// "tensor 'x' is missing", "unknown tensor 'x'". \throw FormatError(path, ...)
@@ -61,6 +64,7 @@ class SafeTensors {
 
  private:
   std::shared_ptr<const void> owner_;
+  std::shared_ptr<const MappedFile> file_;
   std::map<std::string, TensorView> tensors_;
   std::map<std::string, std::string> metadata_;
   std::string path_;

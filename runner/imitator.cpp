@@ -109,6 +109,7 @@ ImitatorModel ImitatorModel::load(const std::string& path) {
   const bool parametrized = m->st.contains(pc + "parametrizations.weight.original0") ||
                             m->st.contains(pc + "parametrizations.weight.original1");
   m->st.validate(c.expected_tensors(parametrized), ImitatorConfig::ignored_tensor);
+  m->st.prefetch();  // every weight is read below (NaN check) and in each forward pass
 
   // Feature extractor.
   const std::string fe = "audio_encoder.feature_extractor.conv_layers.";
