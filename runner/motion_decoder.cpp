@@ -1,0 +1,125 @@
+// Imitator's motion decoder: style addition, 4 × Linear+LeakyReLU, final_out_layer through sgemm.
+#include "runner/motion_decoder.hpp"
+
+#include <cblas.h>
+
+#include <string>
+
+#include "core/error.hpp"
+#include "io/safetensors.hpp"
+
+namespace lipbench::runner {
+namespace {
+
+std::string shape_str(const std::vector<int64_t>& s) {
+  std::string out = "[";
+  for (size_t i = 0; i < s.size(); ++i) out += (i ? ", " : "") + std::to_string(s[i]);
+  return out + "]";
+}
+
+void check_sizes(const MotionDecoder& m) {
+  const auto fd = static_cast<size_t>(m.feature_dim);
+  bool ok = m.feature_dim > 0 && m.num_classes > 0 && m.vertice_dim > 0 &&
+            m.obj_vector.size() == fd * static_cast<size_t>(m.num_classes) &&
+            m.final_weight.size() == static_cast<size_t>(m.vertice_dim) * fd &&
+            m.final_bias.size() == static_cast<size_t>(m.vertice_dim);
+  for (int l = 0; l < 4; ++l) ok = ok && m.weight[l].size() == fd * fd && m.bias[l].size() == fd;
+  if (!ok) throw InputError("", "motion decoder: tensor sizes do not match feature_dim / vertice_dim");
+}
+
+}  // namespace
+
+std::vector<float> MotionDecoder::style_for_condition(int condition) const {
+  if (condition < 0 || condition >= num_classes)
+    throw InputError("--condition", "condition " + std::to_string(condition) + " is outside [0, " +
+                                        std::to_string(num_classes) + ")");
+  std::vector<float> s(static_cast<size_t>(feature_dim));
+  for (int i = 0; i < feature_dim; ++i)
+    s[static_cast<size_t>(i)] = obj_vector[static_cast<size_t>(i) * static_cast<size_t>(num_classes) +
+                                           static_cast<size_t>(condition)];
+  return s;
+}
+
+std::vector<float> MotionDecoder::style_for_weights(const std::vector<float>& w) const {
+  if (w.size() != static_cast<size_t>(num_classes))
+    throw InputError("", "style weights: expected " + std::to_string(num_classes) + " values, got " +
+                             std::to_string(w.size()));
+  std::vector<float> s(static_cast<size_t>(feature_dim));
+  for (int i = 0; i < feature_dim; ++i) {
+    double acc = 0;
+    for (int c = 0; c < num_classes; ++c)
+      acc += double(obj_vector[static_cast<size_t>(i * num_classes + c)]) * double(w[static_cast<size_t>(c)]);
+    s[static_cast<size_t>(i)] = static_cast<float>(acc);
+  }
+  return s;
+}
+
+void MotionDecoder::hidden(const float* features, int T, const float* style, float* H) const {
+  check_sizes(*this);
+  const int fd = feature_dim;
+  std::vector<float> a(static_cast<size_t>(fd)), b(static_cast<size_t>(fd));
+  for (int t = 0; t < T; ++t) {
+    for (int i = 0; i < fd; ++i) a[static_cast<size_t>(i)] = features[static_cast<size_t>(t * fd + i)] + style[i];
+    for (int l = 0; l < 4; ++l) {
+      const float* W = weight[static_cast<size_t>(l)].data();
+      for (int o = 0; o < fd; ++o) {
+        float z = bias[static_cast<size_t>(l)][static_cast<size_t>(o)];
+        for (int i = 0; i < fd; ++i) z += W[o * fd + i] * a[static_cast<size_t>(i)];
+        b[static_cast<size_t>(o)] = z > 0.f ? z : z * leaky_slope;
+      }
+      a.swap(b);
+    }
+    for (int i = 0; i < fd; ++i) H[static_cast<size_t>(t * fd + i)] = a[static_cast<size_t>(i)];
+  }
+}
+
+void MotionDecoder::forward(const float* features, int T, const float* style, float* offsets) const {
+  if (T <= 0) return;
+  std::vector<float> H(static_cast<size_t>(T) * static_cast<size_t>(feature_dim));
+  hidden(features, T, style, H.data());
+  const size_t D = static_cast<size_t>(vertice_dim);
+  for (int t = 0; t < T; ++t)
+    for (size_t j = 0; j < D; ++j) offsets[static_cast<size_t>(t) * D + j] = final_bias[j];
+  // offsets (T × D) += H (T × fd) · final_weightᵀ (fd × D)
+  cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, T, vertice_dim, feature_dim, 1.0f, H.data(), feature_dim,
+              final_weight.data(), feature_dim, 1.0f, offsets, vertice_dim);
+}
+
+MotionDecoder read_motion_decoder(const io::SafeTensors& st, float leaky_slope) {
+  auto get = [&](const std::string& name, int dims) -> const io::TensorView& {
+    const io::TensorView& t = st.at(name);  // FormatError "tensor 'x' is missing"
+    if (static_cast<int>(t.shape.size()) != dims)
+      throw FormatError(st.path(), "tensor '" + name + "' has wrong shape: got " + shape_str(t.shape) + ", expected " +
+                                       std::to_string(dims) + " dimensions");
+    return t;
+  };
+  const io::TensorView& obj = get("obj_vector.weight", 2);
+  const io::TensorView& fw = get("vertice_map_r.final_out_layer.weight", 2);
+  MotionDecoder m;
+  m.feature_dim = static_cast<int>(obj.shape[0]);
+  m.num_classes = static_cast<int>(obj.shape[1]);
+  m.vertice_dim = static_cast<int>(fw.shape[0]);
+  m.leaky_slope = leaky_slope;
+  const int64_t fd = obj.shape[0];
+  if (fd <= 0 || fd > 65536 || obj.shape[1] <= 0 || obj.shape[1] > 65536 || fw.shape[0] <= 0 ||
+      fw.shape[0] > (int64_t{1} << 28))
+    throw FormatError(st.path(), "tensor 'obj_vector.weight' / final_out_layer has implausible shape");
+  auto expect = [&](const std::string& name, std::vector<int64_t> shape) {
+    const io::TensorView& t = get(name, static_cast<int>(shape.size()));
+    if (t.shape != shape)
+      throw FormatError(st.path(), "tensor '" + name + "' has wrong shape: got " + shape_str(t.shape) +
+                                       ", expected " + shape_str(shape));
+    return t.to_float();
+  };
+  m.obj_vector = obj.to_float();
+  for (int l = 0; l < 4; ++l) {
+    const std::string p = "vertice_map_r.decoder." + std::to_string(2 * l);
+    m.weight[static_cast<size_t>(l)] = expect(p + ".weight", {fd, fd});
+    m.bias[static_cast<size_t>(l)] = expect(p + ".bias", {fd});
+  }
+  m.final_weight = expect("vertice_map_r.final_out_layer.weight", {fw.shape[0], fd});
+  m.final_bias = expect("vertice_map_r.final_out_layer.bias", {fw.shape[0]});
+  return m;
+}
+
+}  // namespace lipbench::runner

@@ -1,0 +1,536 @@
+// Style adaptation: hand-derived gradients vs finite differences, hand-worked losses, the fast
+// stage-1 path vs the plain one, PyTorch autograd agreement (fixtures from tools/reference_adapt.py),
+// Adam state per stage, seeded order, thread determinism, settings errors, and `lipbench adapt`.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "io/npz.hpp"
+#include "io/safetensors.hpp"
+#include "runner/adapt.hpp"
+#include "test_errors.hpp"
+#include "test_files.hpp"
+#include "test_util.hpp"
+
+using namespace lipbench;
+using runner::AdaptSequence;
+using runner::AdaptSettings;
+using runner::MotionDecoder;
+
+namespace {
+
+struct Case {
+  MotionDecoder m;
+  std::vector<float> style0;
+  std::vector<AdaptSequence> refs;
+  std::vector<int32_t> lip;
+  AdaptSettings s;
+  std::map<std::string, io::NdArray> expected;
+};
+
+Case load_case(const std::string& name) {
+  const std::string dir = test::fixture("adapt/" + name);
+  auto in = io::read_npz(dir + "/inputs.npz");
+  Case c;
+  const auto& fw = in.at("vertice_map_r.final_out_layer.weight");
+  c.m.vertice_dim = static_cast<int>(fw.shape[0]);
+  c.m.feature_dim = static_cast<int>(fw.shape[1]);
+  c.m.num_classes = 1;
+  c.m.leaky_slope = in.at("leaky_slope").to_float()[0];
+  c.m.obj_vector = in.at("style").to_float();
+  for (int l = 0; l < 4; ++l) {
+    c.m.weight[size_t(l)] = in.at("vertice_map_r.decoder." + std::to_string(2 * l) + ".weight").to_float();
+    c.m.bias[size_t(l)] = in.at("vertice_map_r.decoder." + std::to_string(2 * l) + ".bias").to_float();
+  }
+  c.m.final_weight = fw.to_float();
+  c.m.final_bias = in.at("vertice_map_r.final_out_layer.bias").to_float();
+  c.style0 = in.at("style").to_float();
+  for (int i = 0; in.count("features_" + std::to_string(i)); ++i) {
+    AdaptSequence r;
+    const auto& f = in.at("features_" + std::to_string(i));
+    r.id = "seq" + std::to_string(i);
+    r.frames = static_cast<int>(f.shape[0]);
+    r.features = f.to_float();
+    r.offsets = in.at("offsets_" + std::to_string(i)).to_float();
+    c.refs.push_back(std::move(r));
+  }
+  if (in.count("lip"))
+    for (int64_t v : in.at("lip").to_int64()) c.lip.push_back(static_cast<int32_t>(v));
+  const nlohmann::json js = test::read_json(dir + "/settings.json");
+  c.s.stages = js["stages"].get<std::vector<std::string>>();
+  c.s.epochs = js["epochs"].get<std::vector<int>>();
+  c.s.lr = js["lr"];
+  c.s.lambda_mse = js["lambda_mse"];
+  c.s.lambda_vel = js["lambda_vel"];
+  c.s.lambda_lip = js["lambda_lip"];
+  c.s.order = js["order"];
+  c.s.seed = js["seed"];
+  c.expected = io::read_npz(dir + "/expected.npz");
+  return c;
+}
+
+// A random decoder and sequences generated here (property tests: no golden values needed).
+Case random_case(int fd, int V, std::vector<int> frames, uint32_t seed) {
+  std::mt19937 g(seed);
+  std::normal_distribution<float> n(0.f, 1.f);
+  Case c;
+  c.m.feature_dim = fd;
+  c.m.vertice_dim = 3 * V;
+  c.m.num_classes = 1;
+  const size_t D = size_t(3 * V);
+  for (int l = 0; l < 4; ++l) {
+    for (int k = 0; k < fd * fd; ++k) c.m.weight[size_t(l)].push_back(n(g) * 1.2f / std::sqrt(float(fd)));
+    for (int k = 0; k < fd; ++k) c.m.bias[size_t(l)].push_back(0.1f * n(g));
+  }
+  for (size_t k = 0; k < D * size_t(fd); ++k) c.m.final_weight.push_back(1e-3f * n(g));
+  for (size_t k = 0; k < D; ++k) c.m.final_bias.push_back(2e-4f * n(g));
+  for (int k = 0; k < fd; ++k) c.style0.push_back(0.5f * n(g));
+  c.m.obj_vector = c.style0;
+  int i = 0;
+  for (int T : frames) {
+    AdaptSequence r;
+    r.id = "r" + std::to_string(i++);
+    r.frames = T;
+    for (int k = 0; k < T * fd; ++k) r.features.push_back(0.8f * n(g));
+    for (size_t k = 0; k < size_t(T) * D; ++k) r.offsets.push_back(1e-3f * n(g));
+    c.refs.push_back(std::move(r));
+  }
+  c.lip = {1, 3};
+  return c;
+}
+
+std::vector<double> to_d(const std::vector<float>& v) { return {v.begin(), v.end()}; }
+
+double max_abs(const std::vector<double>& v) {
+  double m = 0;
+  for (double x : v) m = std::max(m, std::abs(x));
+  return m;
+}
+
+// max |a − b| / max |b|
+double rel_diff(const std::vector<double>& a, const std::vector<double>& b) {
+  REQUIRE(a.size() == b.size());
+  double d = 0;
+  for (size_t i = 0; i < a.size(); ++i) d = std::max(d, std::abs(a[i] - b[i]));
+  const double s = max_abs(b);
+  return s > 0 ? d / s : d;
+}
+
+AdaptSettings only(double mse, double vel, double lip) {
+  AdaptSettings s;
+  s.lambda_mse = mse;
+  s.lambda_vel = vel;
+  s.lambda_lip = lip;
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("adapt: hand-worked loss of a one-vertex decoder", "[adapt]") {
+  // fd 1, identity hidden layers (w 1, b 0): H = leaky⁴(x + s); final W = (1, 2, 3)ᵀ, b = 0.
+  MotionDecoder m;
+  m.feature_dim = 1;
+  m.num_classes = 1;
+  m.vertice_dim = 3;
+  m.obj_vector = {0.f};
+  for (int l = 0; l < 4; ++l) {
+    m.weight[size_t(l)] = {1.f};
+    m.bias[size_t(l)] = {0.f};
+  }
+  m.final_weight = {1.f, 2.f, 3.f};
+  m.final_bias = {0.f, 0.f, 0.f};
+  AdaptSequence r{"s", 2, {1.f, 2.f}, {0.f, 0.f, 0.f, 0.f, 0.f, 0.f}};
+  const std::vector<int32_t> lip{0};
+  const double style = 0;
+  // P = [[1,2,3],[2,4,6]], Y = 0: mse = 70/6, Δ = (1,2,3): vel = 14/3, lip (the only vertex) = mse.
+  AdaptSettings s = only(1, 10, 5);
+  const double want = 70.0 / 6 + 10 * 14.0 / 3 + 5 * 70.0 / 6;
+  auto ref = runner::adapt_loss_reference(m, &style, nullptr, nullptr, r, lip, s, nullptr);
+  CHECK(ref.mse == Approx(70.0 / 6).epsilon(1e-14));
+  CHECK(ref.vel == Approx(14.0 / 3).epsilon(1e-14));
+  CHECK(ref.lip == Approx(70.0 / 6).epsilon(1e-14));
+  CHECK(ref.total == Approx(want).epsilon(1e-14));
+  CHECK(runner::adapt_loss_style_fast(m, &style, r, lip, s, nullptr).total == Approx(want).epsilon(1e-12));
+  CHECK(runner::adapt_loss_basis(m, &style, r, lip, s, nullptr).total == Approx(want).epsilon(1e-6));
+  // dL/ds: dP/ds = (1,2,3) for both frames; d mse/ds = 2/6·Σ P·w = 2/6·(14 + 28) = 14; vel: 0
+  // (the shift moves both frames alike); lip: 5·14.
+  std::vector<double> g;
+  runner::adapt_loss_style_fast(m, &style, r, lip, s, &g);
+  CHECK(g[0] == Approx(14 + 5 * 14).epsilon(1e-12));
+  // A negative input goes through the slope four times: H0 = −0.01⁴.
+  AdaptSequence neg{"n", 2, {-1.f, 2.f}, {0.f, 0.f, 0.f, 0.f, 0.f, 0.f}};
+  auto n = runner::adapt_loss_reference(m, &style, nullptr, nullptr, neg, {}, only(1, 0, 0), nullptr);
+  const double h0 = -1e-8;
+  CHECK(n.mse == Approx((14 * h0 * h0 + 14 * 4.0) / 6).epsilon(1e-7));
+}
+
+TEST_CASE("adapt: gradients match central finite differences per loss term", "[adapt]") {
+  Case c = random_case(5, 4, {6}, 3);
+  const AdaptSequence& r = c.refs[0];
+  const struct {
+    const char* name;
+    AdaptSettings s;
+  } terms[] = {{"mse", only(1, 0, 0)}, {"vel", only(0, 1, 0)}, {"lip", only(0, 0, 1)}, {"all", only(1, 10, 5)}};
+  for (const auto& term : terms) {
+    INFO("term " << term.name);
+    std::vector<double> st = to_d(c.style0), W = to_d(c.m.final_weight), b = to_d(c.m.final_bias);
+    runner::AdaptGradient g;
+    runner::adapt_loss_reference(c.m, st.data(), W.data(), b.data(), r, c.lip, term.s, &g);
+    auto L = [&] { return runner::adapt_loss_reference(c.m, st.data(), W.data(), b.data(), r, c.lip, term.s, nullptr).total; };
+    auto fd_check = [&](std::vector<double>& x, const std::vector<double>& grad, double h, const char* what) {
+      double worst = 0;
+      for (size_t i = 0; i < x.size(); ++i) {
+        const double x0 = x[i];
+        x[i] = x0 + h;
+        const double lp = L();
+        x[i] = x0 - h;
+        const double lm = L();
+        x[i] = x0;
+        worst = std::max(worst, std::abs((lp - lm) / (2 * h) - grad[i]));
+      }
+      INFO(what << ": worst |fd − analytic| = " << worst << ", max |grad| = " << max_abs(grad));
+      if (max_abs(grad) == 0 || max_abs(grad) < 1e-12 * max_abs(g.weight)) {
+        CHECK(worst < 1e-6 * max_abs(g.weight));  // a term the parameter does not reach (vel ∌ b)
+      } else {
+        CHECK(worst <= 1e-6 * max_abs(grad));
+      }
+    };
+    fd_check(st, g.style, 1e-5, "style");
+    fd_check(W, g.weight, 1e-6, "final weight");
+    fd_check(b, g.bias, 1e-6, "final bias");
+  }
+}
+
+TEST_CASE("adapt: the fast stage-1 path and the basis path equal the plain path", "[adapt]") {
+  Case c = random_case(7, 6, {9, 2}, 5);
+  for (const AdaptSettings& s : {only(1, 10, 0), only(1, 10, 5), only(0, 1, 0), only(0, 0, 2)})
+    for (const AdaptSequence& r : c.refs) {
+      const std::vector<double> st = to_d(c.style0);
+      runner::AdaptGradient ref;
+      auto lr = runner::adapt_loss_reference(c.m, st.data(), nullptr, nullptr, r, c.lip, s, &ref);
+      std::vector<double> gs;
+      auto lf = runner::adapt_loss_style_fast(c.m, st.data(), r, c.lip, s, &gs);
+      CHECK(lf.total == Approx(lr.total).epsilon(1e-10));
+      CHECK(lf.mse == Approx(lr.mse).epsilon(1e-10));
+      CHECK(lf.vel == Approx(lr.vel).epsilon(1e-10));
+      CHECK(lf.lip == Approx(lr.lip).epsilon(1e-10));
+      CHECK(rel_diff(gs, ref.style) < 1e-9);
+      runner::AdaptGradient gb;
+      auto lb = runner::adapt_loss_basis(c.m, st.data(), r, c.lip, s, &gb);
+      CHECK(lb.total == Approx(lr.total).epsilon(1e-5));
+      CHECK(rel_diff(gb.style, ref.style) < 1e-4);
+      CHECK(rel_diff(gb.weight, ref.weight) < 1e-5);
+      // The velocity term does not reach b (its gradient cancels to rounding): scale by W's.
+      CHECK(rel_diff(gb.bias, ref.bias) * max_abs(ref.bias) < 1e-5 * std::max(max_abs(ref.bias), max_abs(ref.weight)));
+    }
+}
+
+TEST_CASE("adapt: agrees with PyTorch autograd (tools/reference_adapt.py)", "[adapt]") {
+  for (const char* name : {"basic", "fast_lr", "lip_shuffle", "basis_then_style"}) {
+    INFO("case " << name);
+    Case c = load_case(name);
+    auto res = runner::adapt(c.m, c.style0, c.refs, c.lip, c.s);
+    const auto want_style = c.expected.at("style").to_double();
+    const auto want_w = c.expected.at("final_weight").to_double();
+    const auto want_b = c.expected.at("final_bias").to_double();
+    // The adapted tensors agree within 1e-4 relative (max error / max magnitude) ...
+    CHECK(rel_diff(to_d(res.style), want_style) < 1e-4);
+    CHECK(rel_diff(to_d(res.final_weight), want_w) < 1e-4);
+    CHECK(rel_diff(to_d(res.final_bias), want_b) < 1e-4);
+    // ... and so do the changes from the start, which are large against that tolerance.
+    auto change = [](const std::vector<double>& a, const std::vector<float>& a0) {
+      std::vector<double> d(a.size());
+      for (size_t i = 0; i < a.size(); ++i) d[i] = a[i] - double(a0[i]);
+      return d;
+    };
+    const auto dw_want = change(want_w, c.m.final_weight);
+    CHECK(max_abs(change(want_style, c.style0)) > 1e-3 * max_abs(want_style));
+    CHECK(rel_diff(change(to_d(res.final_weight), c.m.final_weight), dw_want) < 1e-3);
+    CHECK(rel_diff(change(to_d(res.style), c.style0), change(want_style, c.style0)) < 1e-3);
+    REQUIRE(res.stages.size() == c.s.stages.size());
+    for (size_t k = 0; k < res.stages.size(); ++k) {
+      const auto want = c.expected.at("losses_" + c.s.stages[k]).to_double();
+      REQUIRE(res.stages[k].losses.size() == want.size());
+      CHECK(res.stages[k].name == c.s.stages[k]);
+      CHECK(rel_diff(res.stages[k].losses, want) < 1e-5);
+    }
+  }
+}
+
+TEST_CASE("adapt: a fresh Adam state at the start of every stage", "[adapt]") {
+  Case c = random_case(6, 5, {7}, 9);
+  AdaptSettings s;
+  s.epochs = {3, 1};
+  auto both = runner::adapt(c.m, c.style0, c.refs, {}, s);
+  // Stage by stage from the intermediate result gives the very same numbers only when the second
+  // stage starts from zero moments and step 1.
+  AdaptSettings s1 = s, s2 = s;
+  s1.stages = {"style"};
+  s1.epochs = {3};
+  s2.stages = {"basis"};
+  s2.epochs = {1};
+  auto a = runner::adapt(c.m, c.style0, c.refs, {}, s1);
+  auto b = runner::adapt(c.m, a.style, c.refs, {}, s2);
+  CHECK(b.style == both.style);
+  CHECK(b.final_weight == both.final_weight);
+  CHECK(b.final_bias == both.final_bias);
+  CHECK(b.stages[0].losses == both.stages[1].losses);
+  // Adam's first bias-corrected step is lr·g/(|g| + eps): about lr·sign(g) for every weight.
+  runner::AdaptGradient g;
+  const std::vector<double> st = to_d(a.style);
+  runner::adapt_loss_reference(c.m, st.data(), nullptr, nullptr, c.refs[0], {}, s, &g);
+  int checked = 0;
+  for (size_t i = 0; i < g.weight.size(); ++i) {
+    if (std::abs(g.weight[i]) < 1e-6) continue;
+    const double step = double(both.final_weight[i]) - double(c.m.final_weight[i]);
+    CHECK(step == Approx(-1e-4 * g.weight[i] / (std::abs(g.weight[i]) + 1e-8)).epsilon(1e-4));
+    ++checked;
+  }
+  CHECK(checked > 0);
+}
+
+TEST_CASE("adapt: shuffled order is seeded and deterministic", "[adapt]") {
+  AdaptSettings s;
+  s.order = "shuffle";
+  s.seed = 7;
+  s.epochs = {5, 5};
+  auto o1 = runner::epoch_orders(s, 6), o2 = runner::epoch_orders(s, 6);
+  CHECK(o1 == o2);
+  REQUIRE(o1.size() == 10);
+  bool varies = false;
+  for (const auto& p : o1) {
+    std::vector<int> q = p;
+    std::sort(q.begin(), q.end());
+    CHECK(q == std::vector<int>{0, 1, 2, 3, 4, 5});
+    varies = varies || p != o1[0];
+  }
+  CHECK(varies);
+  s.seed = 8;
+  CHECK(runner::epoch_orders(s, 6) != o1);
+  s.order = "given";
+  for (const auto& p : runner::epoch_orders(s, 3)) CHECK(p == std::vector<int>{0, 1, 2});
+  // The order matters and is reproduced: same seed, same result; another seed, another result.
+  Case c = random_case(4, 3, {4, 5, 6}, 2);
+  AdaptSettings sh;
+  sh.order = "shuffle";
+  sh.seed = 3;
+  sh.epochs = {4, 4};
+  sh.lr = 1e-3;
+  auto r1 = runner::adapt(c.m, c.style0, c.refs, {}, sh);
+  auto r2 = runner::adapt(c.m, c.style0, c.refs, {}, sh);
+  CHECK(r1.final_weight == r2.final_weight);
+  sh.seed = 4;
+  CHECK(runner::adapt(c.m, c.style0, c.refs, {}, sh).final_weight != r1.final_weight);
+}
+
+TEST_CASE("adapt: bit-identical results for 1 and 2 threads", "[adapt]") {
+  Case c = random_case(64, 1500, {30, 25}, 4);
+  AdaptSettings s;
+  s.epochs = {2, 3};
+  s.lambda_lip = 1;
+  s.threads = 1;
+  auto a = runner::adapt(c.m, c.style0, c.refs, c.lip, s);
+  s.threads = 2;
+  auto b = runner::adapt(c.m, c.style0, c.refs, c.lip, s);
+  CHECK(a.style == b.style);
+  CHECK(a.final_weight == b.final_weight);
+  CHECK(a.final_bias == b.final_bias);
+  CHECK(a.stages[1].losses == b.stages[1].losses);
+}
+
+TEST_CASE("adapt: bad settings and inputs give clear errors", "[adapt]") {
+  auto err = [](AdaptSettings s) { return test::catch_error([&] { s.validate(); }); };
+  AdaptSettings s;
+  s.epochs = {300, 300, 300};
+  auto e = err(s);
+  CHECK(e.kind == "InputError");
+  CHECK(e.what == "--epochs: 3 epoch counts for 2 stages (style,basis): give one per stage");
+  s = {};
+  s.lr = 0;
+  CHECK(err(s).what.rfind("--lr: learning rate must be > 0", 0) == 0);
+  s.lr = -1e-4;
+  CHECK(err(s).kind == "InputError");
+  s = {};
+  s.stages = {"style", "colour"};
+  CHECK(err(s).what == "--stages: unknown stage 'colour' (valid: style, basis)");
+  s.stages = {"style", "style"};
+  CHECK(err(s).what == "--stages: stage 'style' given twice");
+  s = {};
+  s.order = "random";
+  CHECK(err(s).what == "--order: unknown order 'random' (valid: given, shuffle)");
+  s = {};
+  s.lambda_vel = -1;
+  CHECK(err(s).what.rfind("--lambda-vel:", 0) == 0);
+  s = {};
+  s.epochs = {-1, 3};
+  CHECK(err(s).what.rfind("--epochs: epoch count -1", 0) == 0);
+  s = {};
+  s.threads = 0;
+  CHECK(err(s).what.rfind("--threads:", 0) == 0);
+
+  Case c = random_case(4, 3, {5}, 1);
+  auto run = [&](std::vector<AdaptSequence> refs, std::vector<int32_t> lip, AdaptSettings st) {
+    return test::catch_error([&] { runner::adapt(c.m, c.style0, refs, lip, st); });
+  };
+  auto r = c.refs;
+  r[0].frames = 1;
+  r[0].features.resize(4);
+  r[0].offsets.resize(9);
+  CHECK(run(r, {}, {}).what == "r0: needs at least 2 aligned frames for the velocity loss, has 1");
+  r = c.refs;
+  r[0].offsets.pop_back();
+  CHECK(run(r, {}, {}).what == "r0: ground-truth offsets hold 44 values, expected 5 × 9");
+  r = c.refs;
+  r[0].features[3] = std::nanf("");
+  CHECK(run(r, {}, {}).what == "r0: NaN/Inf in the viseme features");
+  CHECK(run({}, {}, {}).what == "adaptation needs at least one reference sequence");
+  CHECK(run(c.refs, {3}, {}).what == "lips: lip vertex 3 is outside [0, 3)");
+  AdaptSettings lipset;
+  lipset.lambda_lip = 1;
+  CHECK(run(c.refs, {}, lipset).what == "--lambda-lip: > 0 needs the lip vertices (a lips region)");
+}
+
+// ---- `lipbench adapt` ----
+
+namespace {
+std::vector<float> tensor(const io::SafeTensors& st, const std::string& name) { return st.at(name).to_float(); }
+}  // namespace
+
+TEST_CASE("lipbench adapt --features-npz writes the PyTorch-agreeing model and the log", "[adapt][cli]") {
+  test::ScratchDir tmp("adapt-cli");
+  const std::string dir = test::fixture("adapt/basic");
+  Case c = load_case("basic");
+  const std::string out = tmp / "adapted.safetensors";
+  auto r = test::lipbench("adapt --model " + dir + "/model.safetensors --features-npz " + dir +
+                          "/features.npz --stages style,basis --epochs 20,20 --lr 1e-4 --threads 2 --out " + out);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const io::SafeTensors in = io::SafeTensors::open(dir + "/model.safetensors");
+  const io::SafeTensors st = io::SafeTensors::open(out);
+  CHECK(st.tensors().size() == in.tensors().size());
+  CHECK(tensor(st, "audio_feature_map.weight") == tensor(in, "audio_feature_map.weight"));
+  CHECK(tensor(st, "vertice_map_r.decoder.2.weight") == tensor(in, "vertice_map_r.decoder.2.weight"));
+  const auto obj = tensor(st, "obj_vector.weight"), obj0 = tensor(in, "obj_vector.weight");
+  const auto want_style = c.expected.at("style").to_double();
+  std::vector<double> style;
+  const size_t fd = size_t(c.m.feature_dim);
+  for (size_t i = 0; i < fd; ++i) {
+    style.push_back(obj[i * 8 + 2]);
+    for (size_t k = 0; k < 8; ++k)
+      if (k != 2) CHECK(obj[i * 8 + k] == obj0[i * 8 + k]);
+  }
+  CHECK(rel_diff(style, want_style) < 1e-4);
+  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.weight")), c.expected.at("final_weight").to_double()) < 1e-4);
+  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.bias")), c.expected.at("final_bias").to_double()) < 1e-4);
+  CHECK(st.metadata().at("format") == "lipbench-imitator-v1");
+  CHECK(st.metadata().at("note") == "adapt fixture");
+  CHECK(st.metadata().at("adapted_from") == dir + "/model.safetensors");
+  const nlohmann::json log = test::read_json(out + ".log.json");
+  REQUIRE(log["stages"].size() == 2);
+  CHECK(log["stages"][0]["name"] == "style");
+  CHECK(log["stages"][1]["name"] == "basis");
+  const auto ls = log["stages"][1]["losses"].get<std::vector<double>>();
+  CHECK(rel_diff(ls, c.expected.at("losses_basis").to_double()) < 1e-5);
+  CHECK(log["references"].size() == 3);
+  CHECK(log["settings"]["epochs"] == nlohmann::json({20, 20}));
+  CHECK(log["settings"]["lambda_vel"] == 10.0);
+  CHECK(log["settings"]["order"] == "given");
+  CHECK(log["lipbench"]["command"].get<std::string>().find("adapt") != std::string::npos);
+}
+
+TEST_CASE("lipbench adapt: bad arguments exit 2 with one line naming the problem", "[adapt][cli]") {
+  test::ScratchDir tmp("adapt-bad");
+  const std::string dir = test::fixture("adapt/basic");
+  const std::string base = "adapt --model " + dir + "/model.safetensors --features-npz " + dir + "/features.npz --out " +
+                           (tmp / "a.safetensors");
+  auto r = test::lipbench(base + " --epochs 1,2,3");
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "lipbench: --epochs: 3 epoch counts for 2 stages (style,basis): give one per stage\n");
+  r = test::lipbench(base + " --lr 0");
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("--lr: learning rate must be > 0") != std::string::npos);
+  r = test::lipbench(base + " --stages style,shape");
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "lipbench: --stages: unknown stage 'shape' (valid: style, basis)\n");
+  r = test::lipbench(base + " --condition 9");
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "lipbench: --condition: condition 9 is outside [0, 8)\n");
+  r = test::lipbench("adapt --model " + (tmp / "missing.safetensors") + " --features-npz " + dir + "/features.npz --out " +
+                     (tmp / "a.safetensors"));
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find(tmp / "missing.safetensors") != std::string::npos);
+  // A model without the motion decoder names the file and the tensor.
+  r = test::lipbench("adapt --model " + dir + "/features.npz --features-npz " + dir + "/features.npz --out " +
+                     (tmp / "a.safetensors"));
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find(dir + "/features.npz") != std::string::npos);
+  r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir + " --subject S --out " +
+                     (tmp / "a.safetensors"));
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "lipbench: --refs: give exactly one of --refs N and --ref-sentences a,b,..\n");
+  // Nothing was written by any failed run.
+  CHECK(std::filesystem::is_empty(tmp.path));
+}
+
+TEST_CASE("lipbench adapt on a dataset with the Imitator runner", "[adapt][cli]") {
+  // adapt/dataset: a tiny Imitator model (tools/reference_imitator.py) and a FaceFormer-layout
+  // folder whose 60 fps ground truth is the model's own output for another condition; expected =
+  // PyTorch's adaptation on the reference's viseme features.
+  const std::string dir = test::fixture("adapt/dataset");
+  if (!std::filesystem::exists(dir + "/model.safetensors") ||
+      !std::filesystem::exists(test::fixture("imitator/const_c2_1s/model.safetensors"))) {
+    WARN("skipped: " << dir << "/model.safetensors or the imitator fixture is absent (tools/reference_imitator.py)");
+    return;
+  }
+  test::ScratchDir tmp("adapt-data");
+  const std::string out = tmp / "a.safetensors";
+  auto r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
+                          "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03"
+                          " --epochs 5,5 --lr 1e-3 --condition 2 --threads 2 --out " + out);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  auto want = io::read_npz(dir + "/expected.npz");
+  const io::SafeTensors st = io::SafeTensors::open(out);
+  const auto obj = tensor(st, "obj_vector.weight");
+  const int64_t fd = st.at("obj_vector.weight").shape[0], nc = st.at("obj_vector.weight").shape[1];
+  std::vector<double> style;
+  for (int64_t i = 0; i < fd; ++i) style.push_back(obj[size_t(i * nc + 2)]);
+  // The runner's viseme features match PyTorch's to ~1e-5, hence a looser bound than the
+  // features-given tests.
+  CHECK(rel_diff(style, want.at("style").to_double()) < 1e-3);
+  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.weight")), want.at("final_weight").to_double()) < 1e-3);
+  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.bias")), want.at("final_bias").to_double()) < 1e-3);
+  CHECK(st.metadata().at("subject") == "FaceTalk_170731_00024_TA");
+  const nlohmann::json log = test::read_json(out + ".log.json");
+  CHECK(log["references"] == nlohmann::json({"FaceTalk_170731_00024_TA_sentence01", "FaceTalk_170731_00024_TA_sentence03"}));
+  CHECK(rel_diff(log["stages"][0]["losses"].get<std::vector<double>>(), want.at("losses_style").to_double()) < 1e-3);
+
+  // --refs N draws from the subject's sequences with the seed (preprocess/references.hpp).
+  r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
+                     "/data --subject FaceTalk_170731_00024_TA --refs 2 --seed 3 --epochs 1,1 --quiet --out " + out);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const nlohmann::json log2 = test::read_json(out + ".log.json");
+  CHECK(log2["references"].size() == 2);
+  CHECK(log2["selection"]["seed"] == 3);
+  // An unknown subject / sentence names the data folder.
+  r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
+                     "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence09 --out " + out);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "lipbench: " + dir + "/data: no sequence 'FaceTalk_170731_00024_TA_sentence09'\n");
+}
+
+TEST_CASE("lipbench adapt: Ctrl-C leaves no model and no log", "[adapt][cli]") {
+  test::ScratchDir tmp("adapt-int");
+  const std::string dir = test::fixture("adapt/basic");
+  const std::string out = tmp / "a.safetensors";
+  auto r = test::run("timeout --preserve-status -s INT 1 " + std::string(LIPBENCH_BIN) + " adapt --model " + dir +
+                     "/model.safetensors --features-npz " + dir + "/features.npz --epochs 10000000,0 --out " + out);
+  CHECK(r.exit_code == 130);
+  CHECK(r.err.find("interrupted") != std::string::npos);
+  CHECK(std::filesystem::is_empty(tmp.path));
+}

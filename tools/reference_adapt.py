@@ -1,0 +1,210 @@
+#!/usr/bin/env python3
+"""Style adaptation of Imitator's motion decoder with PyTorch autograd — the independent reference
+for `lipbench adapt` (docs/ADAPT.md) and its peer in bench/adapt_bench.sh.
+
+Same algorithm as lipbench: stage "style" optimises the style vector, stage "basis" the style
+vector and final_out_layer (weight, bias); torch.optim.Adam, a fresh optimiser per stage, one step
+per reference sequence per epoch; loss per sequence
+    λ_mse·MSE(ŷ, y) + λ_vel·MSE(Δŷ, Δy) (+ λ_lip·MSE over the lip vertices), meters.
+Order "shuffle": splitmix64 Fisher–Yates as lipbench (one generator seeded with --seed for the
+whole run; for each stage and epoch, starting from 0..n−1, for i = n−1 … 1: j = next() % (i+1)).
+
+Inputs
+  --model M.safetensors [--condition 2]   a lipbench model file (only the motion-decoder tensors are
+                                          read: obj_vector.weight, vertice_map_r.*); start style =
+                                          obj_vector[:, condition]
+  --decoder D.npz                         or: the same tensors under their official names plus
+                                          `style` (feature_dim) and optionally `leaky_slope`
+  --features F.npz                        features_<i> (T_i × fd) and offsets_<i> (T_i × V·3, aligned,
+                                          meters) for i = 0, 1, …; optional `lip` (vertex indices)
+Outputs
+  --out R.npz   style, final_weight, final_bias, losses_<stage> (float64 per epoch)
+  --json R.json {"stages": [{"name", "losses"}], "seconds": wall time of the adaptation, "threads"}
+
+    /usr/bin/python3 tools/reference_adapt.py --decoder d.npz --features f.npz --out r.npz \
+        --stages style,basis --epochs 20,20 --lr 1e-4 --dtype float64
+"""
+import argparse
+import json
+import struct
+import sys
+import time
+
+import numpy as np
+
+MASK64 = (1 << 64) - 1
+DECODER_NAMES = [f"vertice_map_r.decoder.{2 * l}.{k}" for l in range(4) for k in ("weight", "bias")] + [
+    "vertice_map_r.final_out_layer.weight",
+    "vertice_map_r.final_out_layer.bias",
+]
+
+
+def splitmix64(state):
+    """Returns (new_state, value)."""
+    state = (state + 0x9E3779B97F4A7C15) & MASK64
+    z = state
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK64
+    return state, z ^ (z >> 31)
+
+
+def epoch_orders(stages, epochs, order, seed, n):
+    out, state = [], seed & MASK64
+    for _stage, ep in zip(stages, epochs):
+        for _ in range(ep):
+            p = list(range(n))
+            if order == "shuffle":
+                for i in range(n - 1, 0, -1):
+                    state, v = splitmix64(state)
+                    j = v % (i + 1)
+                    p[i], p[j] = p[j], p[i]
+            out.append(p)
+    return out
+
+
+def read_safetensors(path):
+    """Minimal reader (8-byte length, JSON header, raw data) → (dict name → float32 array, metadata)."""
+    with open(path, "rb") as f:
+        buf = f.read()
+    (n,) = struct.unpack("<Q", buf[:8])
+    header = json.loads(buf[8 : 8 + n].decode("utf-8"))
+    meta = header.pop("__metadata__", {})
+    dt = {"F32": np.float32, "F64": np.float64, "F16": np.float16, "I64": np.int64, "I32": np.int32}
+    out = {}
+    for name, info in header.items():
+        b, e = info["data_offsets"]
+        out[name] = np.frombuffer(buf[8 + n + b : 8 + n + e], dtype=dt[info["dtype"]]).reshape(info["shape"]).astype(np.float32)
+    return out, meta
+
+
+def adapt(decoder, style0, seqs, lip, stages=("style", "basis"), epochs=(300, 300), lr=1e-4, betas=(0.9, 0.999),
+          eps=1e-8, lambda_mse=1.0, lambda_vel=10.0, lambda_lip=0.0, order="given", seed=0, slope=0.01,
+          dtype="float32", threads=1):
+    """decoder: dict of DECODER_NAMES → arrays; style0 (fd,); seqs: list of (features T×fd, offsets T×D);
+    lip: vertex indices or None. Returns dict with style, final_weight, final_bias, losses {stage: [..]}."""
+    import torch
+    import torch.nn.functional as F
+
+    torch.set_num_threads(threads)
+    tdt = {"float32": torch.float32, "float64": torch.float64}[dtype]
+    T_ = lambda a: torch.tensor(np.asarray(a), dtype=tdt)
+    Ws = [T_(decoder[f"vertice_map_r.decoder.{2 * l}.weight"]) for l in range(4)]
+    bs = [T_(decoder[f"vertice_map_r.decoder.{2 * l}.bias"]) for l in range(4)]
+    W = T_(decoder["vertice_map_r.final_out_layer.weight"]).requires_grad_(True)
+    b = T_(decoder["vertice_map_r.final_out_layer.bias"]).requires_grad_(True)
+    style = T_(style0).requires_grad_(True)
+    feats = [T_(f) for f, _ in seqs]
+    targets = [T_(y) for _, y in seqs]
+    lip_t = torch.tensor(np.asarray(lip, dtype=np.int64)) if lip is not None and len(lip) else None
+    mse = torch.nn.MSELoss()
+
+    def seq_loss(x, y):
+        h = x + style
+        for Wl, bl in zip(Ws, bs):
+            h = F.leaky_relu(F.linear(h, Wl, bl), slope)
+        pred = F.linear(h, W, b)
+        L = lambda_mse * mse(pred, y) + lambda_vel * mse(pred[1:] - pred[:-1], y[1:] - y[:-1])
+        if lambda_lip > 0:
+            Tn = pred.shape[0]
+            L = L + lambda_lip * mse(pred.view(Tn, -1, 3)[:, lip_t], y.view(Tn, -1, 3)[:, lip_t])
+        return L
+
+    orders = epoch_orders(stages, epochs, order, seed, len(seqs))
+    k = 0
+    losses = {}
+    for stage, ep in zip(stages, epochs):
+        if stage == "style":
+            W.requires_grad_(False)
+            b.requires_grad_(False)
+            params = [style]
+        elif stage == "basis":
+            W.requires_grad_(True)
+            b.requires_grad_(True)
+            params = [style, W, b]
+        else:
+            raise ValueError(f"unknown stage {stage!r}")
+        opt = torch.optim.Adam(params, lr=lr, betas=betas, eps=eps)  # fresh state per stage
+        losses[stage] = []
+        for _ in range(ep):
+            total = 0.0
+            for i in orders[k]:
+                opt.zero_grad()
+                L = seq_loss(feats[i], targets[i])
+                L.backward()
+                opt.step()
+                total += float(L.item())
+            k += 1
+            losses[stage].append(total / len(seqs))
+    return {
+        "style": style.detach().numpy().astype(np.float64),
+        "final_weight": W.detach().numpy().astype(np.float64),
+        "final_bias": b.detach().numpy().astype(np.float64),
+        "losses": losses,
+    }
+
+
+def load_features(path):
+    z = np.load(path)
+    seqs, i = [], 0
+    while f"features_{i}" in z.files:
+        seqs.append((z[f"features_{i}"], z[f"offsets_{i}"]))
+        i += 1
+    lip = z["lip"] if "lip" in z.files else None
+    return seqs, lip
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    src = ap.add_mutually_exclusive_group(required=True)
+    src.add_argument("--model")
+    src.add_argument("--decoder")
+    ap.add_argument("--condition", type=int, default=2)
+    ap.add_argument("--features", required=True)
+    ap.add_argument("--out")
+    ap.add_argument("--json")
+    ap.add_argument("--stages", default="style,basis")
+    ap.add_argument("--epochs", default="300,300")
+    ap.add_argument("--lr", type=float, default=1e-4)
+    ap.add_argument("--lambda-mse", type=float, default=1.0)
+    ap.add_argument("--lambda-vel", type=float, default=10.0)
+    ap.add_argument("--lambda-lip", type=float, default=0.0)
+    ap.add_argument("--order", default="given", choices=["given", "shuffle"])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--dtype", default="float32", choices=["float32", "float64"])
+    a = ap.parse_args()
+    slope = 0.01
+    if a.model:
+        tensors, meta = read_safetensors(a.model)
+        if "config" in meta:
+            slope = float(json.loads(meta["config"]).get("leaky_slope", slope))
+        decoder = {k: tensors[k] for k in DECODER_NAMES}
+        style0 = tensors["obj_vector.weight"][:, a.condition]
+    else:
+        z = np.load(a.decoder)
+        decoder = {k: z[k] for k in DECODER_NAMES}
+        style0 = z["style"]
+        if "leaky_slope" in z.files:
+            slope = float(z["leaky_slope"])
+    seqs, lip = load_features(a.features)
+    stages = a.stages.split(",")
+    epochs = [int(e) for e in a.epochs.split(",")]
+    if len(stages) != len(epochs):
+        sys.exit("--epochs needs one count per stage")
+    t0 = time.perf_counter()
+    r = adapt(decoder, style0, seqs, lip, stages, epochs, a.lr, (0.9, 0.999), 1e-8, a.lambda_mse, a.lambda_vel,
+              a.lambda_lip, a.order, a.seed, slope, a.dtype, a.threads)
+    secs = time.perf_counter() - t0
+    if a.out:
+        np.savez(a.out, style=r["style"], final_weight=r["final_weight"], final_bias=r["final_bias"],
+                 **{f"losses_{k}": np.asarray(v) for k, v in r["losses"].items()})
+    doc = {"stages": [{"name": s, "losses": r["losses"][s]} for s in stages], "seconds": secs, "threads": a.threads,
+           "dtype": a.dtype}
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(doc, f)
+    print(f"reference_adapt: {secs:.3f} s ({a.dtype}, {a.threads} threads)", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
