@@ -308,6 +308,7 @@ void run_ablate(const AblateArgs& a) {
                      {"settings",
                       {{"epochs", base.epochs},
                        {"lr", base.lr},
+                       {"basis_lr", base.basis_lr > 0 ? base.basis_lr : base.lr},
                        {"lambda_mse", base.lambda_mse},
                        {"lambda_vel", base.lambda_vel},
                        {"lambda_lip", base.lambda_lip},

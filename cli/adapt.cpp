@@ -57,6 +57,7 @@ runner::AdaptSettings settings_from(const AdaptArgs& a) {
   s.stages = split_commas(a.stages);
   s.epochs = parse_epochs(a.epochs);
   s.lr = a.lr;
+  s.basis_lr = a.basis_lr;
   s.lambda_mse = a.lambda_mse;
   s.lambda_vel = a.lambda_vel;
   s.lambda_lip = a.lambda_lip;
@@ -284,6 +285,7 @@ void run_adapt(const AdaptArgs& a) {
                      {"stages", s.stages},
                      {"epochs", s.epochs},
                      {"lr", s.lr},
+                     {"basis_lr", s.basis_lr > 0 ? s.basis_lr : s.lr},
                      {"adam", {{"beta1", s.beta1}, {"beta2", s.beta2}, {"eps", s.eps}}},
                      {"lambda_mse", s.lambda_mse},
                      {"lambda_vel", s.lambda_vel},
@@ -325,6 +327,7 @@ void add_adapt_options(CLI::App* c, AdaptArgs& a, bool adapt_only) {
       ->capture_default_str();
   c->add_option("--epochs", a.epochs, "Epochs per stage")->capture_default_str();
   c->add_option("--lr", a.lr, "Adam learning rate")->capture_default_str();
+  c->add_option("--basis-lr", a.basis_lr, "Adam learning rate of stage basis (default: --lr)");
   c->add_option("--lambda-mse", a.lambda_mse, "Weight of the vertex MSE (meters²)")->capture_default_str();
   c->add_option("--lambda-vel", a.lambda_vel, "Weight of the velocity MSE")->capture_default_str();
   c->add_option("--lambda-lip", a.lambda_lip, "Weight of the MSE over the 'lips' region (needs regions)")

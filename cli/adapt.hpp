@@ -18,7 +18,7 @@ struct AdaptArgs {
   int refs = 0;
   uint64_t seed = 0;
   std::string stages = "style,basis", epochs = "300,300", order = "given";
-  double lr = 1e-4, lambda_mse = 1, lambda_vel = 10, lambda_lip = 0;
+  double lr = 1e-4, basis_lr = 0, lambda_mse = 1, lambda_vel = 10, lambda_lip = 0;
   int condition = 2;
   int threads = 0;  ///< 0 = all cores
   bool quiet = false;

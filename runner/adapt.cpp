@@ -415,11 +415,11 @@ struct AdamCoef {
   double b1, b2, step_size, bc2_sqrt, eps;
 };
 
-AdamCoef adam_begin(Adam& a, const AdaptSettings& s) {
+AdamCoef adam_begin(Adam& a, const AdaptSettings& s, double lr) {
   ++a.step;
   const double bc1 = 1.0 - std::pow(s.beta1, double(a.step));
   const double bc2 = 1.0 - std::pow(s.beta2, double(a.step));
-  return {s.beta1, s.beta2, s.lr / bc1, std::sqrt(bc2), s.eps};
+  return {s.beta1, s.beta2, lr / bc1, std::sqrt(bc2), s.eps};
 }
 
 template <typename G>
@@ -457,6 +457,8 @@ void AdaptSettings::validate() const {
   for (int e : epochs)
     if (e < 0 || e > 10'000'000) throw InputError("--epochs", "epoch count " + std::to_string(e) + " is outside [0, 1e7]");
   if (!(lr > 0) || !std::isfinite(lr)) throw InputError("--lr", "learning rate must be > 0, got " + std::to_string(lr));
+  if (!(basis_lr >= 0) || !std::isfinite(basis_lr))
+    throw InputError("--basis-lr", "learning rate must be > 0 (or 0 for --lr), got " + std::to_string(basis_lr));
   if (!(beta1 >= 0 && beta1 < 1) || !(beta2 >= 0 && beta2 < 1))
     throw InputError("adam", "betas must be in [0, 1)");
   if (!(eps > 0) || !std::isfinite(eps)) throw InputError("adam", "eps must be > 0");
@@ -621,18 +623,19 @@ AdaptResult adapt(const MotionDecoder& start, const std::vector<float>& style0, 
         for (int i = 0; i < fd; ++i) sd[zu(i)] = style[zu(i)];
         if (name == "style") {
           sum += style_loss_fast(m, pre[zu(idx)], r, sd.data(), s, nlip, gs.data()).total;
-          const AdamCoef k = adam_begin(a_style, s);
+          const AdamCoef k = adam_begin(a_style, s, s.lr);
           adam_range(a_style, k, style.data(), gs.data(), 0, zu(fd));
         } else {
           sum += basis_loss(m, r, sd.data(), s, lipw, nlip, s.threads, work, gs.data(), true).total;
-          const AdamCoef ks = adam_begin(a_style, s);
+          const double lr2 = s.basis_lr > 0 ? s.basis_lr : s.lr;
+          const AdamCoef ks = adam_begin(a_style, s, lr2);
           adam_range(a_style, ks, style.data(), gs.data(), 0, zu(fd));
-          const AdamCoef kw = adam_begin(a_w, s);
+          const AdamCoef kw = adam_begin(a_w, s, lr2);
           const size_t nw = zu(D) * zu(fd);
           parallel_blocks(kBlocks, s.threads, [&](int b) {
             adam_range(a_w, kw, m.final_weight.data(), work.dW.data(), nw * zu(b) / kBlocks, nw * zu(b + 1) / kBlocks);
           });
-          const AdamCoef kb = adam_begin(a_b, s);
+          const AdamCoef kb = adam_begin(a_b, s, lr2);
           adam_range(a_b, kb, m.final_bias.data(), work.gb.data(), 0, zu(D));
         }
       }

@@ -41,6 +41,7 @@ struct AdaptSettings {
   std::vector<std::string> stages{"style", "basis"};  ///< each "style" | "basis", no repeats
   std::vector<int> epochs{300, 300};                  ///< one per stage, ≥ 0
   double lr = 1e-4;
+  double basis_lr = 0;  ///< learning rate of stage "basis" (style, W and b); 0 = `lr`
   double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
   double lambda_mse = 1, lambda_vel = 10, lambda_lip = 0;
   std::string order = "given";  ///< "given" | "shuffle"

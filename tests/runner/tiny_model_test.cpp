@@ -92,3 +92,62 @@ TEST_CASE("run --data with a model for another mesh fails before writing anythin
   CHECK(e.exit_code == 2);
   CHECK_FALSE(std::filesystem::exists(r.dir / "pred_wrong"));
 }
+
+TEST_CASE("ablate stages: Table 2 rows equal the per-variant eval results; figure and logs written", "[runner][ablate]") {
+  TinyRun& r = tiny();
+  const std::string out = r.dir / "ablate_stages";
+  auto e = test::lipbench("ablate stages --model " + kModel + " --data " + r.data +
+                          " --subject SynthTalk_000006_TA --refs 2 --epochs 20,10 --basis-lr 1e-5 --quiet --out " + out);
+  INFO(e.err);
+  REQUIRE(e.exit_code == 0);
+  nlohmann::json t = test::read_json(out + "/table2.json");
+  REQUIRE(t.at("rows").size() == 3);
+  const char* keys[] = {"stage_initial", "stage_style", "stage_basis"};
+  const char* stages[] = {"initial", "style", "basis"};
+  for (size_t i = 0; i < 3; ++i) {
+    nlohmann::json res = test::read_json(out + "/results/" + keys[i] + ".json");
+    CHECK(res.at("ablation").at("stage") == stages[i]);
+    CHECK(t["rows"][i]["ablation"]["stage"] == stages[i]);
+    for (const std::string m : {"lip_sync", "lip_max", "l2_lip_imitator", "l2_face"})
+      CHECK(t["rows"][i]["values"][m].get<double>() == res.at("metrics").at(m).at("value").get<double>());
+  }
+  // The initial style is the unadapted model: its predictions equal `lipbench run`'s for condition 2.
+  for (const auto& f : std::filesystem::directory_iterator(out + "/pred/stage_initial"))
+    CHECK(test::slurp(f.path().string()) == test::slurp(r.dir / ("pred_imitator/" + f.path().filename().string())));
+  nlohmann::json log = test::read_json(out + "/logs/stage_basis.log.json");
+  REQUIRE(log.at("stages").size() == 2);
+  CHECK(log["stages"][0]["losses"].size() == 20);
+  CHECK(log["stages"][1]["losses"].size() == 10);
+  CHECK(log.at("references").size() == 2);
+  CHECK(std::filesystem::file_size(out + "/figure2.png") > 10000);
+  const std::string md = test::slurp(out + "/table2.md");
+  CHECK_THAT(md, Catch::Contains("| initial style |") && Catch::Contains("Lip-max ↓ (mm)"));
+  CHECK_THAT(test::slurp(out + "/table2.tex"), Catch::Contains("\\toprule") && Catch::Contains("$L_2^{lip}$"));
+}
+
+TEST_CASE("ablate refs: one row per count, nested reference draws", "[runner][ablate]") {
+  TinyRun& r = tiny();
+  const std::string out = r.dir / "ablate_refs";
+  auto e = test::lipbench("ablate refs --model " + kModel + " --data " + r.data +
+                          " --subject SynthTalk_000006_TA --refs 1,3 --epochs 5,5 --quiet --out " + out);
+  INFO(e.err);
+  REQUIRE(e.exit_code == 0);
+  nlohmann::json t = test::read_json(out + "/table1.json");
+  REQUIRE(t.at("rows").size() == 2);
+  nlohmann::json l1 = test::read_json(out + "/logs/refs_1.log.json"), l3 = test::read_json(out + "/logs/refs_3.log.json");
+  REQUIRE(l1.at("references").size() == 1);
+  REQUIRE(l3.at("references").size() == 3);
+  CHECK(l1["references"][0] == l3["references"][0]);  // the 1-reference set is a prefix of the 3-reference set
+  for (const auto& id : l3["references"]) CHECK_THAT(id.get<std::string>(), Catch::StartsWith("SynthTalk_000006_TA_"));
+  CHECK(std::filesystem::exists(out + "/figure1.png"));
+  CHECK(std::filesystem::exists(out + "/table1.csv"));
+  // Bad inputs: exit 2, nothing written.
+  for (const std::string bad : {"--subject NoSuchSubject --refs 1", "--subject SynthTalk_000006_TA --refs 0",
+                                "--subject SynthTalk_000006_TA --refs 1 --epochs 5", "--subject SynthTalk_000006_TA --refs 500"}) {
+    auto b = test::lipbench("ablate refs --model " + kModel + " --data " + r.data + " " + bad + " --quiet --out " +
+                            r.dir / "ablate_bad");
+    INFO(bad << ": " << b.err);
+    CHECK(b.exit_code == 2);
+    CHECK_FALSE(std::filesystem::exists(r.dir / "ablate_bad"));
+  }
+}
