@@ -12,11 +12,9 @@ extern "C" void openblas_set_num_threads(int);
 
 namespace {
 int g_threads = 1;
-// OpenBLAS stays single-threaded from the start (see set_kernel_threads).
-const bool g_blas_single = [] {
-  openblas_set_num_threads(1);
-  return true;
-}();
+// OpenBLAS stays single-threaded from the start (see set_kernel_threads): lipbench loads it on
+// first use and sets 1 thread right then (lazy/openblas_loaded.cpp), so that commands that never
+// multiply matrices do not load it at all.
 }  // namespace
 
 // Determinism: OpenBLAS's own threading gives results that depend on the thread count, so it is
@@ -89,6 +87,25 @@ void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K,
   }
   // A time-major window is contiguous (K·Cin floats starting at t·stride·Cin); BLAS does not
   // accept overlapping rows (lda < K·Cin), so blocks of windows are copied out.
+  if (Cin == 1) {
+    // The first layer (one input channel, K taps): out[t, :] = Σ_k x[t·stride + k] · W[:, k],
+    // vectorised over the output channels (a K = 10 product is all packing overhead in BLAS).
+    std::vector<float> wt(static_cast<size_t>(K) * O);
+    for (int o = 0; o < O; ++o)
+      for (int k = 0; k < K; ++k) wt[static_cast<size_t>(k) * O + o] = Wp[static_cast<size_t>(o) * K + k];
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(Lout) * O * K > kParallelFlops)
+    for (int t = 0; t < Lout; ++t) {
+      float* y = out + static_cast<size_t>(t) * O;
+      const float* xt = x + static_cast<size_t>(t) * stride;
+      for (int o = 0; o < O; ++o) y[o] = 0.0f;
+      for (int k = 0; k < K; ++k) {
+        const float xv = xt[k];
+        const float* w = wt.data() + static_cast<size_t>(k) * O;
+        for (int o = 0; o < O; ++o) y[o] += xv * w[o];
+      }
+    }
+    return;
+  }
   constexpr int kRows = 512;
   FloatBuffer col(static_cast<size_t>(std::min(kRows, Lout)) * row);
   for (int t0 = 0; t0 < Lout; t0 += kRows) {
@@ -177,12 +194,49 @@ void layer_norm_rows(const float* x, int T, int C, const float* gamma, const flo
   }
 }
 
+namespace {
+
+/// e^x for x ≤ 0 in float, branch-free so the GELU loop vectorises: 2^(x·log2 e) split into an
+/// integer power (built in the exponent bits) and 2^f, f ∈ [−0.5, 0.5], by a degree-6 polynomial
+/// (relative error < 2e-7). Arguments below −87 give 0.
+inline float exp_neg(float x) {
+  x = std::max(x, -87.0f);
+  const float y = x * 1.44269504088896341f;
+  const float n = (y + 12582912.0f) - 12582912.0f;  // round to nearest (1.5·2^23 trick; |y| < 2^22)
+  const float f = y - n;
+  float p = 1.5252733e-5f;
+  p = p * f + 1.5403530e-4f;
+  p = p * f + 1.3333558e-3f;
+  p = p * f + 9.6181291e-3f;
+  p = p * f + 5.5504109e-2f;
+  p = p * f + 2.4022650e-1f;
+  p = p * f + 6.9314718e-1f;
+  p = p * f + 1.0f;
+  const int32_t bits = (static_cast<int32_t>(n) + 127) << 23;
+  float scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return p * scale;
+}
+
+}  // namespace
+
 void gelu(float* x, size_t n) {
+  // erf by Abramowitz & Stegun 7.1.26 (|error| ≤ 1.5e-7): erf(z) = 1 − (a1·t + … + a5·t⁵)·e^{−z²},
+  // t = 1/(1 + p·z) for z ≥ 0, odd in z. GELU's error is then ≤ 0.75e-7·|x|.
   const long long N = static_cast<long long>(n);
-#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(N) > kParallelElems)
+#pragma omp parallel for simd num_threads(g_threads) schedule(static) if (double(N) > kParallelElems)
   for (long long i = 0; i < N; ++i) {
     const float v = x[i];
-    x[i] = 0.5f * v * (1.0f + std::erf(v * 0.70710678118654752f));
+    const float z = std::fabs(v) * 0.70710678118654752f;
+    const float t = 1.0f / (1.0f + 0.3275911f * z);
+    float poly = 1.061405429f;
+    poly = poly * t - 1.453152027f;
+    poly = poly * t + 1.421413741f;
+    poly = poly * t - 0.284496736f;
+    poly = poly * t + 0.254829592f;
+    const float e = 1.0f - poly * t * exp_neg(-z * z);
+    const float erf = v < 0.0f ? -e : e;
+    x[i] = 0.5f * v * (1.0f + erf);
   }
 }
 

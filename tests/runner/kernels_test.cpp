@@ -116,13 +116,27 @@ TEST_CASE("GroupNorm per channel and LayerNorm per row", "[runner][kernels]") {
   }
 }
 
-TEST_CASE("GELU is the exact erf form", "[runner][kernels]") {
-  std::vector<float> x{-5.0f, -1.0f, -0.5f, 0.0f, 0.5f, 1.0f, 3.0f};
+TEST_CASE("GELU is the erf form within float precision", "[runner][kernels]") {
+  // The kernel's erf (Abramowitz & Stegun 7.1.26, |error| ≤ 1.5e-7) against libm's erf in double,
+  // over [-12, 12] (both tails: erf saturates, e^{-z²} underflows).
+  std::vector<float> x;
+  for (int i = -2400; i <= 2400; ++i) x.push_back(static_cast<float>(i) * 0.005f);
   std::vector<double> ref;
   for (float v : x) ref.push_back(0.5 * v * (1.0 + std::erf(v / std::sqrt(2.0))));
-  gelu(x.data(), x.size());
-  CHECK(max_abs_diff(x, ref) < 1e-7);
-  CHECK(x[5] == Approx(0.8413447460685429).epsilon(1e-7));  // Φ(1)
+  std::vector<float> y = x;
+  gelu(y.data(), y.size());
+  double worst = 0;
+  for (size_t i = 0; i < x.size(); ++i)
+    worst = std::max(worst, std::abs(y[i] - ref[i]) / std::max(1.0, std::abs(double(x[i]))));
+  CHECK(worst < 2e-7);
+  std::vector<float> one{1.0f};
+  gelu(one.data(), 1);
+  CHECK(one[0] == Approx(0.8413447460685429).epsilon(2e-7));  // Φ(1)
+  std::vector<float> z{0.0f, -30.0f, 30.0f};
+  gelu(z.data(), 3);
+  CHECK(z[0] == 0.0f);
+  CHECK(z[1] == Approx(0.0).margin(1e-30));
+  CHECK(z[2] == 30.0f);
 }
 
 TEST_CASE("linear interpolation with align_corners", "[runner][kernels]") {
