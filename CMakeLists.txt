@@ -50,6 +50,7 @@ find_package(VTK REQUIRED COMPONENTS CommonCore RenderingCore RenderingOpenGL2 C
              ViewsContext2D RenderingContextOpenGL2 IOImage InteractionStyle RenderingFreeType
              RenderingAnnotation IOExport IOExportPDF FiltersCore)
 
+add_subdirectory(lazy)  # lazily loaded shared libraries (lazy/lazy.hpp)
 add_subdirectory(core)
 add_subdirectory(io)
 add_subdirectory(preprocess)

@@ -9,7 +9,7 @@ here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
 work=${1:-/tmp/lipbench-bench-eval}
 threads=${2:-2}
-bin=$root/build/bin/lipbench
+bin=${LIPBENCH_BIN:-$root/build/bin/lipbench}  # LIPBENCH_BIN: another build
 py=/usr/bin/python3
 [[ -x $bin ]] || { echo "build first: ./run.sh build" >&2; exit 2; }
 [[ -d $work/data ]] || $py "$here/make_eval_data.py" "$work"

@@ -1,5 +1,6 @@
-// `lipbench plot lip-distance | heatmap`: lip distance over time for one sequence (ground truth
-// and one or more methods), and the per-vertex error on the template mesh, rendered with VTK.
+// `lipbench plot lip-distance | heatmap | video`: lip distance over time for one sequence (ground
+// truth and one or more methods), the per-vertex error on the template mesh, and a side-by-side
+// video of ground truth and prediction, rendered with VTK.
 #include "cli/plot.hpp"
 
 #include <algorithm>
@@ -7,10 +8,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 
 #include "cli/commands.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "io/audio.hpp"
 #include "io/dataset.hpp"
 #include "io/mesh.hpp"
 #include "io/predictions.hpp"
@@ -20,6 +23,7 @@
 #include "metrics/lip_distance.hpp"
 #include "metrics/per_vertex_error.hpp"
 #include "reports/headless.hpp"
+#include "reports/video.hpp"
 
 namespace lipbench::cli {
 
@@ -182,13 +186,14 @@ namespace {
 struct PlotArgs {
   EvalArgs e;
   std::vector<std::string> preds;
-  std::string sequence, out, svg, pdf, names, subject, csv;
-  double range_max = 0;
+  std::string sequence, out, svg, pdf, names, subject, csv, size;
+  double range_max = 0, fps = 0;
   bool dtw = false;
 };
 
-Dataset load_for_plot(const EvalArgs& a) {
+Dataset load_for_plot(const EvalArgs& a, bool audio = false) {
   io::LoadOptions lo;
+  lo.load_audio = audio;
   lo.data_fps = a.data_fps;
   lo.subject = a.subject;
   lo.verify_finite = false;  // the frames used are checked as the curves are computed
@@ -258,10 +263,69 @@ void run_heatmap(const PlotArgs& p) {
               mean / static_cast<double>(h.values.size()), mx, h.values.size());
 }
 
+/// "WxH" → (W, H). \throw InputError("--size", ...)
+std::pair<int, int> parse_size(const std::string& s) {
+  const size_t x = s.find_first_of("xX");
+  auto num = [&](const std::string& t) {
+    if (t.empty() || t.size() > 5 || t.find_first_not_of("0123456789") != std::string::npos)
+      throw InputError("--size", "'" + s + "' is not WIDTHxHEIGHT in pixels, e.g. 1280x640");
+    return std::stoi(t);
+  };
+  if (x == std::string::npos) throw InputError("--size", "'" + s + "' is not WIDTHxHEIGHT in pixels, e.g. 1280x640");
+  return {num(s.substr(0, x)), num(s.substr(x + 1))};
+}
+
+void run_video(const PlotArgs& p) {
+  if (p.fps < 0 || !std::isfinite(p.fps)) throw InputError("--fps", "frame rate must be positive");
+  const auto [w, h] = parse_size(p.size);
+  Dataset d = load_for_plot(p.e, /*audio=*/true);
+  const int64_t V = vertex_count(d);
+  const Sequence& s = find_sequence(d, p.sequence);
+  std::vector<std::array<int32_t, 3>> faces = d.faces;
+  if (!p.e.mesh.empty()) faces = io::read_mesh(p.e.mesh).faces;
+  if (faces.empty()) throw InputError(d.path, "the video needs mesh faces and the data has none: pass --mesh");
+  io::PredictionSet ps = io::scan_predictions(p.preds.at(0));
+  io::PredictionFile f = prediction_for(ps, p.e.condition, p.sequence);
+  VertexArray pred = io::load_prediction(ps, f, V);
+  metrics::AlignedPair al = metrics::align_frames(pred, p.e.pred_fps, s.vertices, d.fps);
+  if (al.gt.frames == 0) throw FormatError(f.path, "no frames to compare after alignment");
+
+  reports::SideBySideVideo v;
+  v.frames = al.gt.frames;
+  v.vertices = V;
+  v.left = al.gt.to_vector();
+  v.right = al.pred.to_vector();
+  v.faces = std::move(faces);
+  v.right_label = p.names.empty() ? prediction_name(p.preds.at(0)) : p.names;
+  v.title = p.sequence;
+  v.frames_fps = al.fps;
+  v.video_fps = p.fps > 0 ? p.fps : al.fps;
+  v.width = w;
+  v.height = h;
+  // The sentence's audio, as a temporary wav for ffmpeg (removed afterwards, also on errors).
+  std::optional<AtomicFile> wav;
+  if (!s.audio.empty() && s.sample_rate > 0) {
+    wav.emplace(p.out + ".audio.wav");
+    io::Audio a;
+    a.samples = s.audio;
+    a.sample_rate = s.sample_rate;
+    io::write_wav_pcm16(wav->temp_path(), a);
+    v.audio_wav = wav->temp_path();
+  }
+  reports::HeadlessDisplay x;
+  reports::VideoResult r = reports::render_side_by_side_video(v, p.out);
+  for (const auto& n : r.notes) std::fprintf(stderr, "note: %s\n", n.c_str());
+  if (v.audio_wav.empty())
+    std::fprintf(stderr, "note: the data has no audio for '%s': %s has no sound\n", p.sequence.c_str(), r.path.c_str());
+  std::printf("wrote %s (%lld frames, %dx%d, %g fps, %s%s)\n", r.path.c_str(), static_cast<long long>(r.frames), w, h,
+              v.video_fps, r.codec.c_str(), r.audio ? ", with audio" : ", no audio");
+}
+
 }  // namespace
 
 void add_plot(CLI::App& app) {
-  auto* plot = app.add_subcommand("plot", "Lip-distance plots and error heat maps (VTK, offscreen; starts Xvfb when there is no DISPLAY)");
+  auto* plot = app.add_subcommand(
+      "plot", "Lip-distance plots, error heat maps and side-by-side videos (VTK, offscreen; starts Xvfb when there is no DISPLAY)");
   plot->require_subcommand(1);
 
   auto lp = std::make_shared<PlotArgs>();
@@ -289,6 +353,18 @@ void add_plot(CLI::App& app) {
     hp->e.subject = hp->subject;  // names the subject of an external-sequence folder as well
     run_heatmap(*hp);
   });
+
+  auto vp = std::make_shared<PlotArgs>();
+  vp->size = "1280x640";
+  auto* v = plot->add_subcommand("video", "Side-by-side video of ground truth and prediction for one sequence (mp4; audio muxed with ffmpeg when on PATH)");
+  add_eval_like_options(v, *vp);
+  v->add_option("--pred", vp->preds, "Prediction folder or .h5 store")->required()->expected(1);
+  v->add_option("--sequence", vp->sequence, "Sequence id, <subject>_<sentence>")->required();
+  v->add_option("--out", vp->out, "Video to write: .mp4 (MPEG-4; falls back to Motion JPEG .avi) or .avi")->required();
+  v->add_option("--fps", vp->fps, "Video frame rate (default: the aligned rate, the prediction's)");
+  v->add_option("--size", vp->size, "WIDTHxHEIGHT in pixels, both halves together (even numbers)")->capture_default_str();
+  v->add_option("--names", vp->names, "Label of the prediction (default: the folder's name)");
+  v->callback([vp] { run_video(*vp); });
 }
 
 }  // namespace lipbench::cli

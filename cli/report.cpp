@@ -26,7 +26,7 @@ namespace fs = std::filesystem;
 struct ReportArgs {
   EvalArgs e;
   std::vector<std::string> results, preds, published;
-  std::string out, images, title = "lipbench report", sequences;
+  std::string out, images, title = "lipbench report", sequences, layout;
   int plots = 2;
   int bootstrap = 1000;
   uint64_t seed = 12345;
@@ -69,6 +69,8 @@ void run_report(ReportArgs a) {
   reports::ReportOptions opt;
   opt.title = a.title;
   opt.latex = a.latex;
+  opt.layout = a.layout;
+  if (!a.layout.empty()) (void)reports::ablation_table(inputs, a.layout);  // fail before drawing anything
   opt.bootstrap = a.bootstrap;
   opt.seed = a.seed;
   for (const auto& p : a.published) opt.published.push_back(load_published(p));
@@ -177,8 +179,13 @@ void run_report(ReportArgs a) {
   write_file_atomic((fs::path(a.out) / "report.html").string(), f.html);
   write_file_atomic((fs::path(a.out) / "metrics.json").string(), f.metrics.dump(2) + "\n");
   if (a.latex) write_file_atomic((fs::path(a.out) / "report.tex").string(), f.latex);
-  std::printf("wrote %s/report.md, report.html, metrics.json%s (%zu methods, %zu figures)\n", a.out.c_str(),
-              a.latex ? ", report.tex" : "", inputs.size(), opt.images.size());
+  if (!a.layout.empty()) {
+    write_file_atomic((fs::path(a.out) / "ablation.csv").string(), f.ablation_csv);
+    write_file_atomic((fs::path(a.out) / "ablation.tex").string(), f.ablation_latex);
+  }
+  std::printf("wrote %s/report.md, report.html, metrics.json%s%s (%zu methods, %zu figures)\n", a.out.c_str(),
+              a.latex ? ", report.tex" : "", a.layout.empty() ? "" : ", ablation.csv, ablation.tex", inputs.size(),
+              opt.images.size());
 }
 
 }  // namespace
@@ -191,6 +198,11 @@ void add_report(CLI::App& app) {
   c->add_option("--title", a->title, "Report title")->capture_default_str();
   c->add_option("--images", a->images, "Extra PNG files to include, comma-separated (PNGs already in --out are included too)");
   c->add_flag("--latex", a->latex, "Also write a booktabs table report.tex");
+  c->add_option("--layout", a->layout,
+                "Ablation table first, from the results' \"ablation\" field (lipbench ablate): ablation-refs (rows by "
+                "number of reference sequences, seed Table 1) or stages (initial / stage 1 / stage 2, seed Table 2); "
+                "also writes ablation.csv and ablation.tex")
+      ->check(CLI::IsMember({"ablation-refs", "stages"}));
   c->add_option("--published", a->published, "Published reference rows: a table name (seed-table1, seed-table2) or a JSON file")->expected(1, -1);
   c->add_option("--bootstrap", a->bootstrap, "Bootstrap resamples for 95% CIs over sequences (0 = none)")->capture_default_str();
   c->add_option("--seed", a->seed, "Seed of the bootstrap")->capture_default_str();

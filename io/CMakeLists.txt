@@ -17,6 +17,6 @@ target_include_directories(lipbench_io PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(lipbench_io SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_link_libraries(lipbench_io
   PUBLIC lipbench::core nlohmann_json::nlohmann_json
-  PRIVATE OpenMeshCore ${HDF5_LIBRARIES} ZLIB::ZLIB PkgConfig::SNDFILE PkgConfig::SAMPLERATE)
+  PRIVATE OpenMeshCore lipbench::lazy_hdf5 ZLIB::ZLIB lipbench::lazy_sndfile lipbench::lazy_samplerate)
 target_compile_definitions(lipbench_io PRIVATE ${HDF5_DEFINITIONS} _USE_MATH_DEFINES)
 lipbench_warnings(lipbench_io)

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <set>
+#include <stdexcept>
 
 #include "core/error.hpp"
 #include "metrics/fdd.hpp"
@@ -103,14 +105,35 @@ std::vector<std::string> parse_metric_list(const std::string& spec) {
   return out;
 }
 
-SequenceScore score_sequence(const VertexArray& pred, const VertexArray& gt, const ScoreSettings& s) {
-  check_same_shape(pred, gt);
-  if (s.metrics.empty()) throw InputError("--metrics", "no metrics requested");
+struct SequenceScorer::State {
+  ScoreSettings s;
+  int64_t T = 0, V = 0, t = 0;
   std::set<std::string> want;
+  bool need_all = false, need_lip_err = false, need_err = false, need_meshtalk = false, need_fdd = false,
+       need_vel = false, need_lipdist = false, keep_lip_max = false;
+  const int32_t* lips = nullptr;
+  size_t n_lips = 0;
+  std::vector<double> sq;
+  VertexErrorAccumulator err;
+  double meshtalk_sum = 0;
+  std::optional<FddAccumulator> fdd_acc;
+  std::optional<VelocityErrorAccumulator> vel;
+  std::vector<double> d_gt, d_pred, lip_max_curve;
+};
+
+SequenceScorer::SequenceScorer(int64_t frames, int64_t vertices, const ScoreSettings& s) : st_(std::make_unique<State>()) {
+  if (frames <= 0) throw InputError("", "no frames to score (empty sequence after alignment)");
+  if (vertices <= 0) throw InputError("", "no vertices to score");
+  if (s.metrics.empty()) throw InputError("--metrics", "no metrics requested");
+  State& z = *st_;
+  z.s = s;
+  std::set<std::string>& want = z.want;
   for (const std::string& name : s.metrics) want.insert(metric_info(name).name);
   auto wants = [&](const char* name) { return want.count(name) != 0; };
 
-  const int64_t T = pred.frames, V = pred.vertices;
+  const int64_t T = frames, V = vertices;
+  z.T = T;
+  z.V = V;
   const bool has_lip_points = s.lip_landmarks.has_value() || s.lip_pair.has_value();
   for (const std::string& name : want) {
     const std::string& region = metric_info(name).region;
@@ -135,16 +158,16 @@ SequenceScore score_sequence(const VertexArray& pred, const VertexArray& gt, con
   if (uses_upper) check_region(*s.upper_face, V, "upper-face region");
   const bool has_lips = s.lips != nullptr && uses_lips;
   // What the frame loop has to compute.
-  const bool need_all = wants("l2_face") || wants("mve");
-  const bool need_lip_err = has_lips && (wants("lip_max") || wants("l2_lip") || wants("l2_lip_imitator") ||
-                                       wants("lve_codetalker") || s.keep_curves);
-  const bool need_err = need_all || need_lip_err;
-  const bool need_meshtalk = wants("lve_meshtalk");
-  const bool need_fdd = wants("fdd_codetalker") || wants("fdd_abs");
-  const bool need_vel = wants("velocity_error");
-  const bool need_lipdist = has_lip_points && (wants("lip_sync") || s.keep_curves);
-  const bool keep_lip_max = s.keep_curves && has_lips;
-  if (need_lipdist) {
+  z.need_all = wants("l2_face") || wants("mve");
+  z.need_lip_err = has_lips && (wants("lip_max") || wants("l2_lip") || wants("l2_lip_imitator") ||
+                                wants("lve_codetalker") || s.keep_curves);
+  z.need_err = z.need_all || z.need_lip_err;
+  z.need_meshtalk = wants("lve_meshtalk");
+  z.need_fdd = wants("fdd_codetalker") || wants("fdd_abs");
+  z.need_vel = wants("velocity_error");
+  z.need_lipdist = has_lip_points && (wants("lip_sync") || s.keep_curves);
+  z.keep_lip_max = s.keep_curves && has_lips;
+  if (z.need_lipdist) {
     if (s.lip_landmarks) {
       check_landmark(s.lip_landmarks->first, V, "upper lip landmark");
       check_landmark(s.lip_landmarks->second, V, "lower lip landmark");
@@ -155,52 +178,61 @@ SequenceScore score_sequence(const VertexArray& pred, const VertexArray& gt, con
     }
   }
 
-  const int32_t* lips = s.lips ? s.lips->data() : nullptr;
-  const size_t n_lips = need_lip_err ? s.lips->size() : 0;
-  std::vector<double> sq(need_all ? static_cast<size_t>(V) : 0);
-  VertexErrorAccumulator err;
-  double meshtalk_sum = 0;
-  std::optional<FddAccumulator> fdd_acc;
-  if (need_fdd) fdd_acc.emplace(s.template_positions, *s.upper_face);
-  std::optional<VelocityErrorAccumulator> vel;
-  if (need_vel) vel.emplace(V);
+  z.lips = s.lips ? s.lips->data() : nullptr;
+  z.n_lips = z.need_lip_err ? s.lips->size() : 0;
+  z.sq.resize(z.need_all ? static_cast<size_t>(V) : 0);
+  if (z.need_fdd) z.fdd_acc.emplace(s.template_positions, *s.upper_face);
+  if (z.need_vel) z.vel.emplace(V);
+  if (z.need_lipdist) {
+    z.d_gt.resize(static_cast<size_t>(T));
+    z.d_pred.resize(static_cast<size_t>(T));
+  }
+  if (z.keep_lip_max) z.lip_max_curve.resize(static_cast<size_t>(T));
+}
+
+SequenceScorer::~SequenceScorer() = default;
+SequenceScorer::SequenceScorer(SequenceScorer&&) noexcept = default;
+SequenceScorer& SequenceScorer::operator=(SequenceScorer&&) noexcept = default;
+
+int64_t SequenceScorer::frames() const noexcept { return st_->T; }
+int64_t SequenceScorer::frames_added() const noexcept { return st_->t; }
+
+void SequenceScorer::add_frame(const float* p, const float* g) {
+  State& z = *st_;
+  if (z.t >= z.T) throw std::logic_error("SequenceScorer::add_frame: more frames than announced");
+  const size_t t = static_cast<size_t>(z.t++);
+  if (z.need_err) {
+    FrameErrorStats st;
+    if (z.need_all && z.need_vel) {  // one pass over the frame for both
+      z.vel->add_frame(p, g, z.sq.data());
+      st = frame_error_stats_from_squares(z.sq.data(), z.V, z.lips, z.n_lips);
+    } else {
+      st = frame_error_stats(p, g, z.V, z.lips, z.n_lips, z.need_all, z.sq.data());
+    }
+    z.err.add(st);
+    if (z.keep_lip_max) z.lip_max_curve[t] = std::sqrt(st.lip_max_sq) * 1000.0;
+  }
+  if (z.need_meshtalk) z.meshtalk_sum += meshtalk_frame_max(p, g, z.lips, z.s.lips->size());
+  if (z.need_fdd) z.fdd_acc->add_frame(p, g);
+  if (z.need_vel && !z.need_all) z.vel->add_frame(p, g);  // else fused above
+  if (z.need_lipdist) {
+    z.d_gt[t] = frame_lip_distance_mm(g, z.s);
+    z.d_pred[t] = frame_lip_distance_mm(p, z.s);
+  }
+}
+
+SequenceScore SequenceScorer::finish() {
+  State& z = *st_;
+  if (z.t != z.T)
+    throw std::logic_error("SequenceScorer::finish: " + std::to_string(z.t) + " of " + std::to_string(z.T) + " frames added");
+  const int64_t T = z.T;
   SequenceScore out;
-  std::vector<double> d_gt, d_pred, lip_max_curve;
-  if (need_lipdist) {
-    d_gt.resize(static_cast<size_t>(T));
-    d_pred.resize(static_cast<size_t>(T));
-  }
-  if (keep_lip_max) lip_max_curve.resize(static_cast<size_t>(T));
-
-  for (int64_t t = 0; t < T; ++t) {
-    const float* p = pred.frame(t);
-    const float* g = gt.frame(t);
-    if (need_err) {
-      FrameErrorStats st;
-      if (need_all && need_vel) {  // one pass over the frame for both
-        vel->add_frame(p, g, sq.data());
-        st = frame_error_stats_from_squares(sq.data(), V, lips, n_lips);
-      } else {
-        st = frame_error_stats(p, g, V, lips, n_lips, need_all, sq.data());
-      }
-      err.add(st);
-      if (keep_lip_max) lip_max_curve[static_cast<size_t>(t)] = std::sqrt(st.lip_max_sq) * 1000.0;
-    }
-    if (need_meshtalk) meshtalk_sum += meshtalk_frame_max(p, g, lips, s.lips->size());
-    if (need_fdd) fdd_acc->add_frame(p, g);
-    if (need_vel && !need_all) vel->add_frame(p, g);  // else fused above
-    if (need_lipdist) {
-      d_gt[static_cast<size_t>(t)] = frame_lip_distance_mm(g, s);
-      d_pred[static_cast<size_t>(t)] = frame_lip_distance_mm(p, s);
-    }
-  }
-
-  const VertexErrors e = err.result(V, n_lips);
+  const VertexErrors e = z.err.result(z.V, z.n_lips);
   std::optional<FddResult> f;
-  if (need_fdd) f = fdd_acc->result();
-  for (const std::string& name : want) {
+  if (z.need_fdd) f = z.fdd_acc->result();
+  for (const std::string& name : z.want) {
     double v = 0;
-    if (name == "lip_sync") v = lip_sync_mm(d_gt, d_pred);
+    if (name == "lip_sync") v = lip_sync_mm(z.d_gt, z.d_pred);
     else if (name == "lip_max") v = e.lip_max_mm;
     else if (name == "l2_lip") v = e.l2_lip_mm;
     else if (name == "l2_lip_imitator") v = e.l2_lip_imitator_mm;
@@ -210,18 +242,25 @@ SequenceScore score_sequence(const VertexArray& pred, const VertexArray& gt, con
       out.lve_sum = e.lve_sum_m2;
       out.lve_frames = T;
       v = LveSums{e.lve_sum_m2, T}.mean();
-    } else if (name == "lve_meshtalk") v = meshtalk_sum / static_cast<double>(T);
+    } else if (name == "lve_meshtalk") v = z.meshtalk_sum / static_cast<double>(T);
     else if (name == "fdd_codetalker") v = f->fdd_codetalker_m2;
     else if (name == "fdd_abs") v = f->fdd_abs_m2;
-    else if (name == "velocity_error") v = vel->result_mm();
+    else if (name == "velocity_error") v = z.vel->result_mm();
     out.values[name] = v;
   }
-  if (s.keep_curves) {
-    out.lip_distance_gt = std::move(d_gt);
-    out.lip_distance_pred = std::move(d_pred);
-    out.lip_max_per_frame = std::move(lip_max_curve);
+  if (z.s.keep_curves) {
+    out.lip_distance_gt = std::move(z.d_gt);
+    out.lip_distance_pred = std::move(z.d_pred);
+    out.lip_max_per_frame = std::move(z.lip_max_curve);
   }
   return out;
+}
+
+SequenceScore score_sequence(const VertexArray& pred, const VertexArray& gt, const ScoreSettings& s) {
+  check_same_shape(pred, gt);
+  SequenceScorer scorer(pred.frames, pred.vertices, s);
+  for (int64_t t = 0; t < pred.frames; ++t) scorer.add_frame(pred.frame(t), gt.frame(t));
+  return scorer.finish();
 }
 
 std::map<std::string, double> aggregate(const std::vector<SequenceScore>& seqs, const std::vector<std::string>& metrics) {

@@ -19,6 +19,7 @@
 /// Metric names, units and definitions: metric_table() and docs/METRICS.md.
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
@@ -87,6 +88,34 @@ struct SequenceScore {
 ///        its input (lip region, upper-face region, template, lip pair; velocity_error: T ≥ 2),
 ///        or a region / lip pair / landmark index is invalid for V
 SequenceScore score_sequence(const VertexArray& pred, const VertexArray& gt, const ScoreSettings& s);
+
+/// The frame loop of score_sequence, fed one aligned frame at a time (e.g. from small read
+/// buffers, so that a sequence is never held whole):
+///
+///   SequenceScorer sc(T, V, s);                       // checks settings as score_sequence does
+///   for (int64_t t = 0; t < T; ++t) sc.add_frame(pred_t, gt_t);
+///   SequenceScore r = sc.finish();
+///
+/// Same operations in the same order as score_sequence: the result is bit-identical.
+class SequenceScorer {
+ public:
+  /// \throw InputError as score_sequence for T ≤ 0, V ≤ 0 and bad settings
+  SequenceScorer(int64_t frames, int64_t vertices, const ScoreSettings& s);
+  ~SequenceScorer();
+  SequenceScorer(SequenceScorer&&) noexcept;
+  SequenceScorer& operator=(SequenceScorer&&) noexcept;
+  /// Adds aligned frame number frames_added(): `pred`, `gt` are V×3 row-major floats, meters.
+  /// \throw std::logic_error past `frames` frames
+  void add_frame(const float* pred, const float* gt);
+  int64_t frames() const noexcept;
+  int64_t frames_added() const noexcept;
+  /// \throw std::logic_error unless exactly `frames` frames were added
+  SequenceScore finish();
+
+ private:
+  struct State;
+  std::unique_ptr<State> st_;
+};
 
 /// Aggregates over sequences: plain mean over sequences (in the given order), except
 /// `lve_codetalker`, pooled over all frames (Σ lve_sum / Σ lve_frames) as CodeTalker does.

@@ -13,5 +13,5 @@ add_library(lipbench_preprocess
 add_library(lipbench::preprocess ALIAS lipbench_preprocess)
 target_include_directories(lipbench_preprocess PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lipbench_preprocess PUBLIC lipbench::core lipbench::io nlohmann_json::nlohmann_json
-  PRIVATE PkgConfig::ESPEAK Threads::Threads)
+  PRIVATE lipbench::lazy_espeak Threads::Threads)
 lipbench_warnings(lipbench_preprocess)

@@ -11,16 +11,42 @@ target_link_libraries(lipbench_reports PUBLIC lipbench::core lipbench::metrics n
 target_compile_definitions(lipbench_reports PRIVATE LIPBENCH_PUBLISHED_DIR="${CMAKE_CURRENT_SOURCE_DIR}/published")
 lipbench_warnings(lipbench_reports)
 
-# Everything that renders with VTK (and needs an X display, headless.hpp) lives in its own target,
-# so that the table and comparison code links without VTK.
+# Rendering is split in two so that lipbench itself never loads VTK (~100 shared libraries,
+# OpenGL, MPI, ...: 0.07 s of start-up for every command, bench/RESULTS.md):
+# - lipbench_render (static, linked into lipbench): the public API of plot.hpp / heatmap.hpp /
+#   headless.hpp — validation, atomic files, Xvfb; libX11 is dlopen'ed by headless.cpp;
+# - lipbench_render_plugin = lib/liblipbench_render.so: the VTK drawing, dlopen'ed by
+#   render_loader.cpp the first time something is drawn (render_plugin.hpp).
 find_package(X11 REQUIRED)
+add_library(lipbench_render_plugin MODULE
+  render_plugin.cpp
+  plot_vtk.cpp
+  heatmap_vtk.cpp
+  video_vtk.cpp
+)
+set_target_properties(lipbench_render_plugin PROPERTIES
+  OUTPUT_NAME lipbench_render
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib
+  CXX_VISIBILITY_PRESET hidden
+  VISIBILITY_INLINES_HIDDEN ON)
+target_include_directories(lipbench_render_plugin PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(lipbench_render_plugin PRIVATE ${VTK_LIBRARIES} opencv_core opencv_videoio)
+target_link_options(lipbench_render_plugin PRIVATE -Wl,--no-undefined)
+vtk_module_autoinit(TARGETS lipbench_render_plugin MODULES ${VTK_LIBRARIES})
+lipbench_warnings(lipbench_render_plugin)
+
 add_library(lipbench_render
   headless.cpp
   plot.cpp
   heatmap.cpp
+  video.cpp
+  render_loader.cpp
 )
 add_library(lipbench::render ALIAS lipbench_render)
 target_include_directories(lipbench_render PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(lipbench_render PUBLIC lipbench::core PRIVATE ${VTK_LIBRARIES} X11::X11)
-vtk_module_autoinit(TARGETS lipbench_render MODULES ${VTK_LIBRARIES})
+target_include_directories(lipbench_render SYSTEM PRIVATE ${X11_INCLUDE_DIR})
+target_link_libraries(lipbench_render PUBLIC lipbench::core PRIVATE ${CMAKE_DL_LIBS})
+target_compile_definitions(lipbench_render PRIVATE
+  LIPBENCH_RENDER_PLUGIN_BUILD_PATH="$<TARGET_FILE:lipbench_render_plugin>")
+add_dependencies(lipbench_render lipbench_render_plugin)  # whatever links the renderer gets the plugin built
 lipbench_warnings(lipbench_render)

@@ -1,9 +1,11 @@
 #include "reports/evaluation.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <exception>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "core/atomic_file.hpp"
@@ -16,28 +18,46 @@
 namespace lipbench::reports {
 namespace {
 
-void check_finite(const VertexArray& v, int64_t stride, const std::string& file) {
-  const int64_t t = first_nonfinite_frame(v);
-  if (t >= 0) throw FormatError(file, "NaN/Inf in vertex data at frame " + std::to_string(t * stride));
+/// Frames read per step: about 128 KiB per array, so that the read buffers and the frames being
+/// scored stay in the CPU cache (a read into a cache-resident buffer costs about half of one into
+/// a sequence-sized buffer, bench/RESULTS.md).
+int64_t chunk_frames(int64_t vertices) {
+  const int64_t frame_bytes = std::max<int64_t>(1, vertices * 3 * static_cast<int64_t>(sizeof(float)));
+  return std::clamp<int64_t>((int64_t{128} << 10) / frame_bytes, 1, 64);
 }
 
-/// Per-thread buffers the aligned frames are copied into: reused across sequences so that their
-/// pages stay mapped, which makes reading a sequence a plain file read.
+/// Per-thread read buffers (a few frames each), reused across sequences.
 struct FrameBuffers {
   std::vector<float> gt, pred;
 };
 
-VertexArray into_buffer(const VertexArray& v, std::vector<float>& buf) {
-  buf.resize(static_cast<size_t>(v.frames * v.vertices * 3));
-  v.copy_frames_to(buf.data());
-  VertexArray out;
-  out.data = buf.data();
-  out.frames = v.frames;
-  out.vertices = v.vertices;
-  out.frame_stride = v.vertices * 3;
-  return out;
+/// k frames of `v` from frame t0 on: frame j of the chunk is at data + j * stride.
+struct Chunk {
+  const float* data = nullptr;
+  int64_t stride = 0;
+  const float* frame(int64_t j) const noexcept { return data + j * stride; }
+};
+
+/// Mapped arrays are read through the file into `buf` (pread: on this kind of machine a read
+/// costs less than faulting in the mapped pages, and the map's pages never become resident);
+/// owned buffers are used in place.
+Chunk read_chunk(const VertexArray& v, int64_t t0, int64_t k, std::vector<float>& buf) {
+  if (!v.pages) return {v.frame(t0), v.frame_stride};
+  const size_t n = static_cast<size_t>(k * v.vertices * 3);
+  if (buf.size() < n) buf.resize(n);
+  VertexArray sub = v;
+  sub.data = v.frame(t0);
+  sub.frames = k;
+  sub.copy_frames_to(buf.data());
+  return {buf.data(), v.vertices * 3};
 }
 
+std::string nonfinite_message(int64_t frame) { return "NaN/Inf in vertex data at frame " + std::to_string(frame); }
+
+/// One pass over the prediction file in chunks: every predicted frame is checked for NaN/Inf,
+/// the aligned ground-truth frames are read alongside, checked and scored. Errors keep the order
+/// of a check-everything-first pass: a bad prediction frame (first in file order), then a bad
+/// ground-truth frame among the scored ones, then a settings error from the scorer.
 SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& base, const EvalOptions& opt,
                           FrameBuffers& bufs) {
   VertexArray pred_file = item.load_pred();
@@ -46,16 +66,41 @@ SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& ba
                                             item.id + "' has " + std::to_string(item.gt.vertices));
   metrics::AlignedPair a = metrics::align_frames(pred_file, opt.pred_fps, item.gt, opt.gt_fps);
   if (a.gt.frames == 0) throw FormatError(item.pred_source, "no frames to compare after alignment");
-  // The prediction is checked whole (a NaN past the ground truth's end is still a broken file);
-  // the ground truth only in the frames that are scored.
-  VertexArray whole_pred = into_buffer(pred_file, bufs.pred);
-  check_finite(whole_pred, 1, item.pred_source);
-  VertexArray pred = whole_pred.every(a.pred_stride).first(a.pred.frames);
-  VertexArray gt = into_buffer(a.gt, bufs.gt);
-  check_finite(gt, a.gt_stride, item.gt_source);
   metrics::ScoreSettings s = base;
   s.template_positions = item.template_positions;
   s.keep_curves = opt.keep_curves;
+  std::optional<metrics::SequenceScorer> scorer;
+  std::exception_ptr settings_error, gt_error;
+  try {
+    scorer.emplace(a.gt.frames, a.gt.vertices, s);
+  } catch (...) {
+    settings_error = std::current_exception();
+  }
+  bool scoring = scorer.has_value();
+  const int64_t V = pred_file.vertices, n = a.gt.frames, ps = a.pred_stride, K = chunk_frames(V);
+  const size_t floats = static_cast<size_t>(V) * 3;
+  for (int64_t i0 = 0; i0 < pred_file.frames; i0 += K) {
+    const int64_t k = std::min(K, pred_file.frames - i0);
+    const Chunk pc = read_chunk(pred_file, i0, k, bufs.pred);
+    for (int64_t j = 0; j < k; ++j)
+      if (any_nonfinite(pc.frame(j), floats)) throw FormatError(item.pred_source, nonfinite_message(i0 + j));
+    if (!scoring) continue;
+    // Aligned frames t whose prediction frame t·ps lies in [i0, i0 + k).
+    const int64_t t0 = (i0 + ps - 1) / ps, t1 = std::min(n, (i0 + k + ps - 1) / ps);
+    if (t0 >= t1) continue;
+    const Chunk gc = read_chunk(a.gt, t0, t1 - t0, bufs.gt);
+    for (int64_t t = t0; t < t1; ++t) {
+      const float* g = gc.frame(t - t0);
+      if (any_nonfinite(g, floats)) {
+        gt_error = std::make_exception_ptr(FormatError(item.gt_source, nonfinite_message(t * a.gt_stride)));
+        scoring = false;
+        break;
+      }
+      scorer->add_frame(pc.frame(t * ps - i0), g);
+    }
+  }
+  if (gt_error) std::rethrow_exception(gt_error);
+  if (settings_error) std::rethrow_exception(settings_error);
   SequenceOutcome o;
   o.id = item.id;
   o.subject = item.subject;
@@ -65,7 +110,7 @@ SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& ba
   o.pred_frames = a.pred_frames_in;
   o.gt_stride = a.gt_stride;
   o.pred_source = item.pred_source;
-  o.score = metrics::score_sequence(pred, gt, s);
+  o.score = scorer->finish();
   return o;
 }
 

@@ -1,6 +1,8 @@
 #include "reports/headless.hpp"
 
 #include <X11/Xlib.h>
+#include <dlfcn.h>
+
 #include <cerrno>
 #include <chrono>
 #include <csignal>
@@ -16,10 +18,46 @@
 #include <unistd.h>
 #include <vector>
 
+#include "reports/render_plugin.hpp"
+
 extern char** environ;
 
 namespace lipbench::reports {
 namespace {
+
+/// libX11, loaded on first use (only rendering needs an X connection; lipbench does not link it).
+struct Xlib {
+  Display* (*open_display)(const char*) = nullptr;
+  int (*close_display)(Display*) = nullptr;
+  XIOErrorHandler (*set_io_error_handler)(XIOErrorHandler) = nullptr;
+  std::string error;  ///< why it could not be loaded
+};
+
+const Xlib& xlib() {
+  static const Xlib x = [] {
+    Xlib r;
+    void* h = ::dlopen("libX11.so.6", RTLD_NOW | RTLD_GLOBAL);
+    if (!h) {
+      const char* e = ::dlerror();
+      r.error = e ? e : "dlopen failed";
+      return r;
+    }
+    r.open_display = reinterpret_cast<Display* (*)(const char*)>(::dlsym(h, "XOpenDisplay"));
+    r.close_display = reinterpret_cast<int (*)(Display*)>(::dlsym(h, "XCloseDisplay"));
+    r.set_io_error_handler = reinterpret_cast<XIOErrorHandler (*)(XIOErrorHandler)>(::dlsym(h, "XSetIOErrorHandler"));
+    if (!r.open_display || !r.close_display || !r.set_io_error_handler) r.error = "XOpenDisplay etc. not found";
+    return r;
+  }();
+  return x;
+}
+
+/// \throw DisplayError when libX11 cannot be loaded
+const Xlib& xlib_or_throw() {
+  const Xlib& x = xlib();
+  if (!x.error.empty())
+    throw DisplayError("libX11.so.6", "cannot load (" + x.error + "); rendering needs it: apt-get install libx11-6");
+  return x;
+}
 
 void sleep_ms(int ms) { std::this_thread::sleep_for(std::chrono::milliseconds(ms)); }
 
@@ -78,9 +116,11 @@ int on_x_io_error(Display*) {
 
 bool display_usable(const std::string& display) {
   if (display.empty()) return false;
-  Display* d = XOpenDisplay(display.c_str());
+  const Xlib& x = xlib();
+  if (!x.error.empty()) return false;
+  Display* d = x.open_display(display.c_str());
   if (!d) return false;
-  XCloseDisplay(d);
+  x.close_display(d);
   return true;
 }
 
@@ -104,11 +144,13 @@ std::string find_on_path(const std::string& program) {
 HeadlessDisplay::HeadlessDisplay() : HeadlessDisplay(Options{}) {}
 
 HeadlessDisplay::HeadlessDisplay(const Options& opt) {
+  // A display is only needed to draw: without the rendering plugin, fail before starting Xvfb.
+  (void)plugin::api();
   if (const char* d = std::getenv("DISPLAY")) {
     had_display_ = true;
     old_display_ = d;
   }
-  XSetIOErrorHandler(on_x_io_error);
+  xlib_or_throw().set_io_error_handler(on_x_io_error);
   if (had_display_ && display_usable(old_display_)) {
     display_ = old_display_;
     return;
@@ -166,7 +208,7 @@ HeadlessDisplay::HeadlessDisplay(const Options& opt) {
     if (up) {
       pid_ = pid;
       display_ = disp;
-      keep_ = XOpenDisplay(disp.c_str());  // one client for our lifetime (belt and braces for -noreset)
+      keep_ = xlib().open_display(disp.c_str());  // one client for our lifetime (belt and braces for -noreset)
       ::setenv("DISPLAY", disp.c_str(), 1);
       return;
     }
@@ -186,7 +228,7 @@ void HeadlessDisplay::stop() noexcept {
     // Stopping holds the start-up lock too: a lipbench starting meanwhile must not see the
     // half-removed lock file / socket of this server and mistake it for a free or live display.
     StartupLock lock;
-    if (keep_) XCloseDisplay(static_cast<Display*>(keep_));
+    if (keep_) xlib().close_display(static_cast<Display*>(keep_));
     keep_ = nullptr;
     ::kill(pid_, SIGTERM);
     if (!wait_exit(pid_, 3000)) {

@@ -8,7 +8,6 @@
 #include <vtkRenderWindow.h>
 #include <vtkWindowToImageFilter.h>
 
-#include "core/atomic_file.hpp"
 #include "core/error.hpp"
 
 namespace lipbench::reports::detail {
@@ -22,19 +21,19 @@ inline void check_written(const std::string& temp, const std::string& final_path
     throw IOError(final_path, "could not write the image (VTK error code " + std::to_string(vtk_error_code) + ")");
 }
 
-/// Grabs the rendered window (back buffer, RGB) into the PNG at `png`'s temporary path and checks
-/// it; the caller commits. \throw IOError naming `png_path`
-inline void write_window_png(vtkRenderWindow* rw, const AtomicFile& png, const std::string& png_path) {
+/// Grabs the rendered window (back buffer, RGB) into the PNG at `temp_path` (the caller's
+/// temporary file, committed by the caller) and checks it. \throw IOError naming `png_path`
+inline void write_window_png(vtkRenderWindow* rw, const std::string& temp_path, const std::string& png_path) {
   vtkNew<vtkWindowToImageFilter> grab;
   grab->SetInput(rw);
   grab->SetInputBufferTypeToRGB();
   grab->ReadFrontBufferOff();
   grab->Update();
   vtkNew<vtkPNGWriter> w;
-  w->SetFileName(png.temp_path().c_str());
+  w->SetFileName(temp_path.c_str());
   w->SetInputConnection(grab->GetOutputPort());
   w->Write();
-  check_written(png.temp_path(), png_path, w->GetErrorCode());
+  check_written(temp_path, png_path, w->GetErrorCode());
 }
 
 }  // namespace lipbench::reports::detail

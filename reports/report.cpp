@@ -254,16 +254,205 @@ std::string read_binary(const std::string& path) {
   return s.str();
 }
 
-const char* kCss = R"(body{font-family:-apple-system,"Segoe UI",Helvetica,Arial,sans-serif;margin:2em auto;max-width:1250px;color:#222;padding:0 1em}
+const char* kCss = R"(body{font-family:-apple-system,"Segoe UI",Helvetica,Arial,sans-serif;margin:2em auto;max-width:1340px;color:#222;padding:0 1em}
 h1{font-size:1.7em}h2{margin-top:1.6em;border-bottom:1px solid #ddd;padding-bottom:.2em}
-table{border-collapse:collapse;margin:.6em 0;font-size:.92em}th,td{border:1px solid #ccc;padding:.3em .6em}
-th{background:#f3f3f3}td.num{text-align:right;font-variant-numeric:tabular-nums}tr.published td{color:#555;font-style:italic;background:#fafafa}
+div.wide{overflow-x:auto;max-width:100%}table{border-collapse:collapse;margin:.6em 0;font-size:.85em}th,td{border:1px solid #ccc;padding:.3em .6em}
+th{background:#f3f3f3}caption{text-align:left;font-weight:600;padding:.3em 0}td.num{text-align:right;font-variant-numeric:tabular-nums}tr.published td{color:#555;font-style:italic;background:#fafafa}
 td.best{font-weight:bold}.ci{color:#666;font-size:.85em}details{margin:.6em 0}summary{cursor:pointer;font-weight:600}
 figure{margin:1em 0}figure img{max-width:100%;border:1px solid #ddd}figcaption{color:#555;font-size:.9em}
 dl.prov{display:grid;grid-template-columns:max-content auto;gap:.2em 1em;font-size:.88em}dl.prov dt{font-weight:600}dl.prov dd{margin:0;word-break:break-all}
 .note{color:#555;font-size:.9em})";
 
 }  // namespace
+
+const std::vector<std::string>& ablation_metrics() {
+  static const std::vector<std::string> m = {"lip_sync", "lip_max", "l2_lip_imitator", "l2_face"};
+  return m;
+}
+
+namespace {
+
+const char* kStageOrder[] = {"initial", "style", "basis"};
+const char* kStageLabel[] = {"initial style", "after stage 1 (style code)", "after stage 2 (motion basis)"};
+
+int stage_index(const std::string& s) {
+  for (int i = 0; i < 3; ++i)
+    if (s == kStageOrder[i]) return i;
+  return -1;
+}
+
+struct AblationColumn {
+  const char* md;
+  const char* html;
+  const char* tex;
+};
+const AblationColumn kAblationColumns[] = {
+    {"Lip-Sync ↓ (mm)", "Lip-Sync ↓ (mm)", "Lip-Sync $\\downarrow$"},
+    {"Lip-max ↓ (mm)", "Lip-max ↓ (mm)", "Lip-max $\\downarrow$"},
+    {"L2^lip ↓ (mm)", "L<sub>2</sub><sup>lip</sup> ↓ (mm)", "$L_2^{lip}$ $\\downarrow$"},
+    {"L2^face ↓ (mm)", "L<sub>2</sub><sup>face</sup> ↓ (mm)", "$L_2^{face}$ $\\downarrow$"},
+};
+
+std::string fixed3(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.3f", v);
+  return b;
+}
+
+/// Row index of the best (lowest) value per column.
+std::vector<size_t> ablation_best(const AblationTable& t) {
+  std::vector<size_t> best(ablation_metrics().size(), 0);
+  for (size_t c = 0; c < best.size(); ++c)
+    for (size_t r = 1; r < t.rows.size(); ++r)
+      if (t.rows[r].values.at(ablation_metrics()[c]) < t.rows[best[c]].values.at(ablation_metrics()[c])) best[c] = r;
+  return best;
+}
+
+std::string ablation_caption(const AblationTable& t) {
+  return t.layout == "ablation-refs"
+             ? "Style adaptation vs. number of reference sequences (layout of the seed's Table 1)"
+             : "Style adaptation by stage (layout of the seed's Table 2)";
+}
+
+}  // namespace
+
+AblationTable ablation_table(const std::vector<ReportInput>& results, const std::string& layout) {
+  if (layout != "ablation-refs" && layout != "stages")
+    throw InputError("--layout", "unknown layout '" + layout + "' (valid: ablation-refs, stages)");
+  if (results.empty()) throw InputError("--results", "no result files");
+  const std::string kind = layout == "ablation-refs" ? "refs" : "stages";
+  AblationTable t;
+  t.layout = layout;
+  for (const auto& r : results) {
+    const nlohmann::json& j = r.result;
+    if (!j.is_object() || !j.contains("ablation") || !j["ablation"].is_object() || !j["ablation"].contains("kind"))
+      throw FormatError(r.path, "no \"ablation\" field ({\"kind\": \"" + kind +
+                                    "\", ...}, written by `lipbench ablate`): --layout " + layout +
+                                    " needs it in every result");
+    const nlohmann::json& a = j["ablation"];
+    if (!a["kind"].is_string() || a["kind"].get<std::string>() != kind)
+      throw FormatError(r.path, "\"ablation\" is of kind " + a["kind"].dump() + ", --layout " + layout + " needs \"" +
+                                    kind + "\"");
+    AblationRow row;
+    row.source = r.path;
+    if (kind == "refs") {
+      if (!a.contains("refs") || !a["refs"].is_number_integer() || a["refs"].get<int64_t>() < 1 ||
+          a["refs"].get<int64_t>() > 1000000)
+        throw FormatError(r.path, "\"ablation\".\"refs\" must be a whole number ≥ 1");
+      row.refs = static_cast<int>(a["refs"].get<int64_t>());
+      row.label = std::to_string(row.refs) + (row.refs == 1 ? " reference sequence" : " reference sequences");
+    } else {
+      if (!a.contains("stage") || !a["stage"].is_string() || stage_index(a["stage"].get<std::string>()) < 0)
+        throw FormatError(r.path, "\"ablation\".\"stage\" must be \"initial\", \"style\" or \"basis\", got " +
+                                      (a.contains("stage") ? a["stage"].dump() : std::string("nothing")));
+      row.stage = a["stage"].get<std::string>();
+      row.label = kStageLabel[stage_index(row.stage)];
+    }
+    if (!j.contains("metrics") || !j["metrics"].is_object())
+      throw FormatError(r.path, "not a lipbench result JSON (no \"metrics\" object)");
+    for (const auto& m : ablation_metrics()) {
+      const nlohmann::json& ms = j["metrics"];
+      if (!ms.contains(m) || !ms[m].is_object() || !ms[m].contains("value") || !ms[m]["value"].is_number())
+        throw FormatError(r.path, "metric '" + m + "' (a column of --layout " + layout +
+                                      ") has no numeric value: evaluate with --metrics all");
+      row.values[m] = ms[m]["value"].get<double>();
+    }
+    for (const auto& o : t.rows)
+      if (o.label == row.label)
+        throw FormatError(r.path, "repeats the row '" + row.label + "' of " + o.source);
+    t.rows.push_back(std::move(row));
+  }
+  std::stable_sort(t.rows.begin(), t.rows.end(), [](const AblationRow& x, const AblationRow& y) {
+    return x.refs != y.refs ? x.refs < y.refs : stage_index(x.stage) < stage_index(y.stage);
+  });
+  return t;
+}
+
+std::string ablation_markdown(const AblationTable& t) {
+  std::ostringstream s;
+  const auto best = ablation_best(t);
+  s << "| " << (t.layout == "ablation-refs" ? "reference sequences" : "adaptation stage") << " |";
+  for (const auto& c : kAblationColumns) s << ' ' << c.md << " |";
+  s << "\n|---|";
+  for (size_t c = 0; c < ablation_metrics().size(); ++c) s << "---:|";
+  s << '\n';
+  for (size_t r = 0; r < t.rows.size(); ++r) {
+    s << "| " << md_escape(t.rows[r].label) << " |";
+    for (size_t c = 0; c < ablation_metrics().size(); ++c) {
+      const std::string v = fixed3(t.rows[r].values.at(ablation_metrics()[c]));
+      s << ' ' << (best[c] == r && t.rows.size() > 1 ? "**" + v + "**" : v) << " |";
+    }
+    s << '\n';
+  }
+  s << "\n" << ablation_caption(t) << ". L2^lip is `l2_lip_imitator` (Imitator's lip error averaged over all V), "
+    << "as the seed's tables print it; best value per column in bold.\n";
+  return s.str();
+}
+
+std::string ablation_html(const AblationTable& t) {
+  std::ostringstream h;
+  const auto best = ablation_best(t);
+  h << "<table class=\"ablation\">\n<tr><th>"
+    << (t.layout == "ablation-refs" ? "reference sequences" : "adaptation stage") << "</th>";
+  for (size_t c = 0; c < ablation_metrics().size(); ++c)
+    h << "<th title=\"" << html_escape(ablation_metrics()[c] + ": " + metrics::metric_info(ablation_metrics()[c]).description)
+      << "\">" << kAblationColumns[c].html << "</th>";
+  h << "</tr>\n";
+  for (size_t r = 0; r < t.rows.size(); ++r) {
+    h << "<tr><td title=\"" << html_escape(t.rows[r].source) << "\">" << html_escape(t.rows[r].label) << "</td>";
+    for (size_t c = 0; c < ablation_metrics().size(); ++c) {
+      const std::string v = fixed3(t.rows[r].values.at(ablation_metrics()[c]));
+      h << "<td class=\"num\">" << (best[c] == r && t.rows.size() > 1 ? "<b>" + v + "</b>" : v) << "</td>";
+    }
+    h << "</tr>\n";
+  }
+  h << "</table>\n<p class=\"note\">L<sub>2</sub><sup>lip</sup> is <code>l2_lip_imitator</code> (Imitator's lip error "
+       "averaged over all V), as the seed's tables print it; best value per column in bold.</p>\n";
+  return h.str();
+}
+
+std::string ablation_csv(const AblationTable& t) {
+  std::ostringstream s;
+  s << (t.layout == "ablation-refs" ? "refs" : "stage") << ",label";
+  for (const auto& m : ablation_metrics()) s << ',' << m << "_mm";
+  s << ",result\n";
+  auto csv_field = [](const std::string& x) {
+    if (x.find_first_of(",\"\n") == std::string::npos) return x;
+    std::string q = "\"";
+    for (char c : x) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+    return q + "\"";
+  };
+  char b[64];
+  for (const auto& r : t.rows) {
+    s << (t.layout == "ablation-refs" ? std::to_string(r.refs) : r.stage) << ',' << csv_field(r.label);
+    for (const auto& m : ablation_metrics()) {
+      std::snprintf(b, sizeof b, "%.17g", r.values.at(m));
+      s << ',' << b;
+    }
+    s << ',' << csv_field(r.source) << '\n';
+  }
+  return s.str();
+}
+
+std::string ablation_latex(const AblationTable& t) {
+  std::ostringstream s;
+  const auto best = ablation_best(t);
+  s << "% " << ablation_caption(t) << "; values in mm. Needs \\usepackage{booktabs}.\n"
+    << "\\begin{table}[t]\n\\centering\n\\begin{tabular}{l" << std::string(ablation_metrics().size(), 'r') << "}\n\\toprule\n"
+    << (t.layout == "ablation-refs" ? "Reference sequences" : "Adaptation stage");
+  for (const auto& c : kAblationColumns) s << " & " << c.tex;
+  s << " \\\\\n\\midrule\n";
+  for (size_t r = 0; r < t.rows.size(); ++r) {
+    s << tex_escape(t.rows[r].label);
+    for (size_t c = 0; c < ablation_metrics().size(); ++c) {
+      const std::string v = fixed3(t.rows[r].values.at(ablation_metrics()[c]));
+      s << " & " << (best[c] == r && t.rows.size() > 1 ? "\\textbf{" + v + "}" : v);
+    }
+    s << " \\\\\n";
+  }
+  s << "\\bottomrule\n\\end{tabular}\n\\caption{" << tex_escape(ablation_caption(t)) << " (mm).}\n\\end{table}\n";
+  return s.str();
+}
 
 ReportFiles build_report(const std::vector<ReportInput>& results, const ReportOptions& opt) {
   if (results.empty()) throw InputError("--results", "no result files");
@@ -354,6 +543,12 @@ ReportFiles build_report(const std::vector<ReportInput>& results, const ReportOp
   md << "Methods: ";
   for (size_t i = 0; i < methods.size(); ++i) md << (i ? ", " : "") << "`" << methods[i].name << "`";
   md << ". ↓ lower is better, →0 closer to zero is better; best value per column in bold.\n\n";
+  if (!opt.layout.empty()) {
+    const AblationTable t = ablation_table(results, opt.layout);
+    md << "## " << ablation_caption(t) << "\n\n" << ablation_markdown(t) << '\n';
+    f.ablation_csv = ablation_csv(t);
+    f.ablation_latex = ablation_latex(t);
+  }
   md << "## Summary\n\n";
   std::vector<MethodSummary> ms;
   for (const auto& m : methods) ms.emplace_back(m.name, m.summary);
@@ -467,6 +662,10 @@ ReportFiles build_report(const std::vector<ReportInput>& results, const ReportOp
     << "</title>\n<style>" << kCss << "</style></head><body>\n";
   h << "<h1>" << html_escape(opt.title) << "</h1>\n<p class=\"note\">↓ lower is better, →0 closer to zero is better; "
        "best value per column in bold. Hover a header for the metric's definition.</p>\n";
+  if (!opt.layout.empty()) {
+    const AblationTable t = ablation_table(results, opt.layout);
+    h << "<h2>" << html_escape(ablation_caption(t)) << "</h2>\n" << ablation_html(t);
+  }
   auto header_row = [&](std::ostream& o, const std::vector<std::string>& lead) {
     o << "<tr>";
     for (const auto& l : lead) o << "<th>" << html_escape(l) << "</th>";
@@ -493,8 +692,10 @@ ReportFiles build_report(const std::vector<ReportInput>& results, const ReportOp
   }
   for (const auto& t : opt.published)
     for (const auto& [name, vals] : t.rows) {
-      h << "<tr class=\"published\"><td>" << html_escape(name) << " <small>(" << html_escape(t.title)
-        << "; published, not re-measured)</small></td>";
+      // the table's title is in the note under the table (and on hover): a long one here made
+      // the rows many lines tall
+      h << "<tr class=\"published\"><td title=\"" << html_escape(t.title) << "\">" << html_escape(name)
+        << " <small>(published, not re-measured)</small></td>";
       for (const auto& n : metrics)
         h << "<td class=\"num\">" << (vals.count(n) ? html_escape(format_value(vals.at(n))) : "–") << "</td>";
       h << "</tr>\n";
@@ -549,7 +750,12 @@ ReportFiles build_report(const std::vector<ReportInput>& results, const ReportOp
     h << "</dl>\n";
   }
   h << "</body></html>\n";
-  f.html = h.str();
+  // Every table in a horizontally scrolling box: a wide table (many metrics) never runs off the
+  // page or gets cut off; it scrolls inside the page instead.
+  std::string html = h.str();
+  for (size_t p = 0; (p = html.find("<table", p)) != std::string::npos; p += 22) html.insert(p, "<div class=\"wide\">");
+  for (size_t p = 0; (p = html.find("</table>", p)) != std::string::npos; p += 14) html.insert(p + 8, "</div>");
+  f.html = std::move(html);
 
   // ---------------- LaTeX ----------------
   if (opt.latex) {

@@ -49,8 +49,41 @@ std::string published_dir();
 /// \throw FormatError naming `path` for a file that is not a published-table JSON
 PublishedTable read_published_table(const nlohmann::json& j, const std::string& path);
 
+/// The seed's ablation layouts (`report --layout`): rows from result JSONs that carry
+///   "ablation": {"kind": "refs", "refs": N}          (Table 1: rows by number of reference sequences)
+///   "ablation": {"kind": "stages", "stage": S}       (Table 2: S = "initial" | "style" | "basis")
+/// as `lipbench ablate` writes them; columns Lip-Sync, Lip-max, L2^lip (= l2_lip_imitator, as the
+/// published tables map it) and L2^face, all mm, lower is better.
+struct AblationRow {
+  std::string label;   ///< "4 reference sequences", "after stage 1 (style code)"
+  int refs = 0;        ///< kind "refs"
+  std::string stage;   ///< kind "stages"
+  std::string source;  ///< the result file
+  std::map<std::string, double> values;  ///< metric → mm
+};
+
+struct AblationTable {
+  std::string layout;  ///< "ablation-refs" | "stages"
+  std::vector<AblationRow> rows;  ///< refs ascending / initial, style, basis
+};
+
+/// The four columns, in order: lip_sync, lip_max, l2_lip_imitator, l2_face.
+const std::vector<std::string>& ablation_metrics();
+
+/// \throw InputError("--layout", ...) for an unknown layout; FormatError naming the result file
+///        when it has no "ablation" field, the other kind, an unknown stage, a refs count < 1, a
+///        row that repeats another's (naming both files), or lacks one of the four metrics
+AblationTable ablation_table(const std::vector<ReportInput>& results, const std::string& layout);
+std::string ablation_markdown(const AblationTable& t);
+std::string ablation_html(const AblationTable& t);
+/// refs|stage,label,lip_sync_mm,lip_max_mm,l2_lip_imitator_mm,l2_face_mm,result (full precision)
+std::string ablation_csv(const AblationTable& t);
+/// booktabs table (needs \usepackage{booktabs})
+std::string ablation_latex(const AblationTable& t);
+
 struct ReportOptions {
   std::string title = "lipbench report";
+  std::string layout;  ///< "" or an ablation layout: the ablation table goes first in md / html
   std::vector<ReportImage> images;
   std::vector<PublishedTable> published;
   bool latex = false;
@@ -62,6 +95,7 @@ struct ReportFiles {
   std::string markdown;
   std::string html;
   std::string latex;       ///< empty unless ReportOptions::latex
+  std::string ablation_csv, ablation_latex;  ///< empty unless ReportOptions::layout
   nlohmann::json metrics;  ///< method → metric → {"value", "unit", "dialect", "aggregation", "better"}
 };
 

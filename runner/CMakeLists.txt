@@ -10,5 +10,5 @@ add_library(lipbench::runner ALIAS lipbench_runner)
 target_include_directories(lipbench_runner PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lipbench_runner
   PUBLIC lipbench::core lipbench::io
-  PRIVATE PkgConfig::OPENBLAS OpenMP::OpenMP_CXX Threads::Threads nlohmann_json::nlohmann_json)
+  PRIVATE lipbench::lazy_openblas OpenMP::OpenMP_CXX Threads::Threads nlohmann_json::nlohmann_json)
 lipbench_warnings(lipbench_runner)

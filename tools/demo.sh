@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job, run by `./run.sh demo`: the embedded default dataset → baselines → eval → report.
 #   tools/demo.sh LIPBENCH_BINARY OUT_DIR
-# Writes OUT_DIR/report.html, report.md, metrics.json, the lip-distance plots (PNG) and, under
+# Writes OUT_DIR/report.html, report.md, metrics.json, the lip-distance plots (PNG), a heat map and
+# a side-by-side video (video_ridge.mp4, or .avi where OpenCV has no MPEG-4 encoder) and, under
 # OUT_DIR/leaderboard, each method's result JSON and the leaderboard table. Runs without a display
 # (lipbench starts its own Xvfb for the plots).
 set -euo pipefail
@@ -24,12 +25,17 @@ say "4/5 baselines fitted on train, predicted and evaluated on test (lipbench le
 results=()
 for m in static mean ridge retrieval; do results+=("$out/leaderboard/$m.json"); done
 seq=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['id'])" "${results[0]}")
+subject=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['subject'])" "${results[0]}")
 say "5/5 plots and report"
 for m in static mean ridge retrieval; do
   pred=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['pred']['path'])" "$out/leaderboard/$m.json")
   "$bin" plot lip-distance --data "$out/data" --pred "$pred" --names "$m" --sequence "$seq" \
     --out "$out/lip_distance_${m}.png"
 done
+ridge=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['pred']['path'])" "$out/leaderboard/ridge.json")
+"$bin" plot heatmap --data "$out/data" --pred "$ridge" --subject "$subject" --out "$out/heatmap_ridge.png"
+# side-by-side video (audio muxed when ffmpeg is on PATH; otherwise a note says so)
+"$bin" plot video --data "$out/data" --pred "$ridge" --names ridge --sequence "$seq" --out "$out/video_ridge.mp4"
 "$bin" report --results "${results[@]}" --out "$out" --title "lipbench demo: baselines on the synthetic mini set"
 say "done in $(( $(date +%s) - start )) s"
-say "report: $out/report.html (also report.md, metrics.json, lip_distance_*.png)"
+say "report: $out/report.html (also report.md, metrics.json, lip_distance_*.png, heatmap_ridge.png, video_ridge.mp4)"

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/core.hpp>
+#include <opencv2/videoio.hpp>
 #include <sstream>
 #include <stdexcept>
 
@@ -180,6 +181,55 @@ TEST_CASE("plot with an unusable DISPLAY falls back to Xvfb, and without Xvfb on
   CHECK_FALSE(fs::exists(dir / "b.png"));
 }
 
+TEST_CASE("plot and report without the rendering plugin exit 2 naming it, and write nothing", "[reports][render][cli]") {
+  test::ScratchDir dir("plot-noplugin");
+  const std::string missing = (fs::path(dir / "lib") / "liblipbench_render.so").string();
+  auto r = test::run("env -u DISPLAY LIPBENCH_RENDER_PLUGIN=" + missing + " " + std::string(LIPBENCH_BIN) + " " +
+                     kPlotArgs + " --out " + (dir / "a.png"));
+  INFO(r.err);
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Contains(missing) && Contains("rendering plugin not found") && Contains("LIPBENCH_RENDER_PLUGIN"));
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  CHECK_FALSE(fs::exists(dir / "a.png"));
+
+  // a file that is not a shared library
+  fs::create_directories(dir / "lib");
+  std::ofstream(missing) << "not an ELF file";
+  auto b = test::run("env -u DISPLAY LIPBENCH_RENDER_PLUGIN=" + missing + " " + std::string(LIPBENCH_BIN) + " " +
+                     kPlotArgs + " --out " + (dir / "b.png"));
+  INFO(b.err);
+  CHECK(b.exit_code == 2);
+  CHECK_THAT(b.err, Contains(missing) && Contains("cannot load the rendering plugin"));
+  CHECK(std::count(b.err.begin(), b.err.end(), '\n') == 1);
+  CHECK_FALSE(fs::exists(dir / "b.png"));
+}
+
+TEST_CASE("eval starts without the rendering and the lazily loaded libraries", "[reports][render][cli]") {
+  // The point of the plugin (render_plugin.hpp) and of lazy/: commands that draw nothing start
+  // without VTK / OpenGL / MPI, HDF5, OpenCV, OpenBLAS, eSpeak, libsndfile.
+  auto r = test::run("ldd " + std::string(LIPBENCH_BIN));
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Contains("libc.so"));  // ldd did list the libraries
+  for (const char* lib : {"libvtk", "libmpi", "libopencv", "libhdf5", "libopenblas", "libespeak", "libsndfile",
+                          "libsamplerate", "libX11"}) {
+    INFO(lib);
+    CHECK_THAT(r.out, !Contains(lib));
+  }
+  // ... and eval on npy data loads none of them later either (LD_DEBUG lists dlopen'ed files).
+  test::ScratchDir dir("eval-libs");
+  auto e = test::run("env LD_DEBUG=files LD_DEBUG_OUTPUT=" + (dir / "ld") + " " + std::string(LIPBENCH_BIN) +
+                     " eval --data " + kData + " --pred " + test::fixture("eval/pred") + " --quiet --json " +
+                     (dir / "r.json"));
+  INFO(e.err);
+  REQUIRE(e.exit_code == 0);
+  std::string log;
+  for (const auto& f : fs::directory_iterator(dir.path)) {
+    if (f.path().filename().string().rfind("ld.", 0) == 0) log += slurp(f.path().string());
+  }
+  CHECK_THAT(log, Contains("libc.so"));
+  CHECK_THAT(log, !Contains("dynamically loaded"));
+}
+
 TEST_CASE("plot: bad arguments exit 2 with one line", "[reports][render][cli]") {
   test::ScratchDir dir("plot-bad");
   struct Case {
@@ -245,4 +295,155 @@ TEST_CASE("report with --data draws the lip-distance plots and embeds them", "[r
   CHECK(html.find("http://") == std::string::npos);
   CHECK(html.find("src=\"file") == std::string::npos);
   CHECK_THAT(slurp(out + "/report.md"), Contains("](lip_distance_"));
+}
+
+namespace {
+/// Frames of the aligned pair of kSeq by numpy: min(len(gt[::2]), len(pred)).
+int numpy_aligned_frames() {
+  auto r = test::run(std::string(LIPBENCH_PYTHON) + " -c \"import numpy as np,sys\n"
+                     "g=np.load(sys.argv[1]); p=np.load(sys.argv[2]); print(min(len(g[::2]), len(p)))\n\" " + kData +
+                     "/vertices_npy/" + kSeq + ".npy " + test::fixture("eval/pred/" + kSeq + ".npy"));
+  REQUIRE(r.exit_code == 0);
+  return std::stoi(r.out);
+}
+
+struct VideoInfo {
+  int frames = 0, width = 0, height = 0;
+  cv::Mat first;
+};
+
+VideoInfo read_video(const std::string& path) {
+  VideoInfo v;
+  cv::VideoCapture cap(path);
+  REQUIRE(cap.isOpened());
+  cv::Mat m;
+  while (cap.read(m)) {
+    if (v.frames == 0) v.first = m.clone();
+    ++v.frames;
+  }
+  v.width = static_cast<int>(cap.get(cv::CAP_PROP_FRAME_WIDTH));
+  v.height = static_cast<int>(cap.get(cv::CAP_PROP_FRAME_HEIGHT));
+  return v;
+}
+
+/// A folder holding only an Xvfb symlink (and what the test adds): PATH without ffmpeg.
+std::string path_with_xvfb_only(const test::ScratchDir& dir) {
+  const std::string bin = dir / "bin";
+  fs::create_directories(bin);
+  const std::string xvfb = reports::find_on_path("Xvfb");
+  REQUIRE_FALSE(xvfb.empty());
+  fs::create_symlink(xvfb, fs::path(bin) / "Xvfb");
+  return bin;
+}
+
+const std::string kVideoArgs = "plot video --data " + kData + " --pred " + test::fixture("eval/pred") + " --sequence " +
+                               kSeq + " --mesh " + test::fixture("dataset/external/actor_a/template.obj");
+}  // namespace
+
+TEST_CASE("plot video writes a side-by-side mp4 without a display, frames and size as asked", "[reports][render][video]") {
+  test::ScratchDir dir("video");
+  const std::string bin = path_with_xvfb_only(dir);
+  const int T = numpy_aligned_frames();
+  REQUIRE(T > 2);
+  auto r = test::run("env -u DISPLAY PATH=" + bin + " " + std::string(LIPBENCH_BIN) + " " + kVideoArgs + " --out " +
+                     (dir / "v.mp4"));
+  INFO(r.out << r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.err, Contains("ffmpeg not found on PATH") && Contains("no sound"));
+  CHECK_THAT(r.out, Contains("mp4v") || Contains("avc1"));
+  VideoInfo v = read_video(dir / "v.mp4");
+  CHECK(v.frames == T);
+  CHECK(v.width == 1280);
+  CHECK(v.height == 640);
+  // ground truth labelled in red on the left half, the prediction in blue on the right
+  cv::Mat left = v.first(cv::Rect(0, 0, 640, 640)), right = v.first(cv::Rect(640, 0, 640, 640));
+  CHECK(count_colour(left, 214, 39, 40, 40) > 100);
+  CHECK(count_colour(right, 214, 39, 40, 40) < 20);
+  CHECK(count_colour(right, 31, 119, 180, 40) > 100);
+  CHECK(count_colour(left, 31, 119, 180, 40) < 20);
+  CHECK(count_colour(v.first, 255, 255, 255, 8) > 1280 * 640 / 2);  // white background
+  CHECK(count_colour(v.first, 219, 204, 189, 60) > 2000);             // the meshes
+  // no temporaries left next to the output
+  for (const auto& e : fs::directory_iterator(dir.path)) CHECK_THAT(e.path().filename().string(), !Contains("tmp"));
+
+  // --fps 60 doubles the frames (each shown twice), --size sets the size
+  auto s = test::run("env -u DISPLAY PATH=" + bin + " " + std::string(LIPBENCH_BIN) + " " + kVideoArgs + " --out " +
+                     (dir / "s.mp4") + " --fps 60 --size 320x240");
+  INFO(s.err);
+  REQUIRE(s.exit_code == 0);
+  VideoInfo w = read_video(dir / "s.mp4");
+  CHECK(w.frames == 2 * T);
+  CHECK(w.width == 320);
+  CHECK(w.height == 240);
+}
+
+TEST_CASE("plot video: Motion JPEG .avi fallback, and audio handed to ffmpeg", "[reports][render][video]") {
+  test::ScratchDir dir("video-fb");
+  const std::string bin = path_with_xvfb_only(dir);
+  const int T = numpy_aligned_frames();
+  auto r = test::run("env -u DISPLAY PATH=" + bin + " LIPBENCH_VIDEO_NO_MP4=1 " + std::string(LIPBENCH_BIN) + " " +
+                     kVideoArgs + " --out " + (dir / "v.mp4"));
+  INFO(r.out << r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.err, Contains("Motion JPEG") && Contains(".avi"));
+  CHECK_FALSE(fs::exists(dir / "v.mp4"));
+  REQUIRE(fs::exists(dir / "v.avi"));
+  CHECK(read_video(dir / "v.avi").frames == T);
+
+  // A stand-in ffmpeg on PATH: records its arguments, checks that the wav exists and copies the
+  // video stream input to the output (the last argument).
+  {
+    std::ofstream f(fs::path(bin) / "ffmpeg");
+    f << "#!/bin/sh\necho \"$@\" > " << (dir / "ffmpeg-args") << "\nwav=\"\"; vid=\"\"; prev=\"\"\n"
+      << "for a in \"$@\"; do if [ \"$prev\" = -i ]; then if [ -z \"$vid\" ]; then vid=\"$a\"; else wav=\"$a\"; fi; fi; "
+         "prev=\"$a\"; out=\"$a\"; done\n"
+      << "head -c 4 \"$wav\" | grep -q RIFF || exit 3\ncp \"$vid\" \"$out\"\n";
+  }
+  fs::permissions(fs::path(bin) / "ffmpeg", fs::perms::owner_all);
+  auto m = test::run("env -u DISPLAY PATH=" + bin + ":/bin:/usr/bin " + std::string(LIPBENCH_BIN) + " " + kVideoArgs +
+                     " --out " + (dir / "m.mp4"));
+  INFO(m.out << m.err);
+  REQUIRE(m.exit_code == 0);
+  CHECK_THAT(m.out, Contains("with audio"));
+  const std::string args = slurp(dir / "ffmpeg-args");
+  CHECK_THAT(args, Contains("-c:v copy") && Contains("-c:a aac") && Contains("-shortest") && Contains("-f mp4"));
+  CHECK(read_video(dir / "m.mp4").frames == T);
+  for (const auto& e : fs::directory_iterator(dir.path)) CHECK_THAT(e.path().filename().string(), !Contains("tmp"));
+
+  // an ffmpeg that fails: the video is still written, without sound, and the user is told
+  {
+    std::ofstream f(fs::path(bin) / "ffmpeg");
+    f << "#!/bin/sh\nexit 1\n";
+  }
+  auto b = test::run("env -u DISPLAY PATH=" + bin + ":/bin:/usr/bin " + std::string(LIPBENCH_BIN) + " " + kVideoArgs +
+                     " --out " + (dir / "b.mp4"));
+  INFO(b.err);
+  REQUIRE(b.exit_code == 0);
+  CHECK_THAT(b.err, Contains("ffmpeg could not mux the audio") && Contains("exit status 1"));
+  CHECK(read_video(dir / "b.mp4").frames == T);
+}
+
+TEST_CASE("plot video: bad arguments exit 2 with one line and write nothing", "[reports][render][video]") {
+  test::ScratchDir dir("video-bad");
+  const std::string base = "plot video --data " + kData + " --pred " + test::fixture("eval/pred") + " --mesh " +
+                           test::fixture("dataset/external/actor_a/template.obj");
+  struct Case {
+    std::string args, expect;
+  } cases[] = {
+      {base + " --sequence nope --out " + (dir / "x.mp4"), "--sequence: no sequence 'nope'"},
+      {kVideoArgs + " --out " + (dir / "x.mp4") + " --size 321x240", "--size: 321x240"},
+      {kVideoArgs + " --out " + (dir / "x.mp4") + " --size big", "not WIDTHxHEIGHT"},
+      {kVideoArgs + " --out " + (dir / "x.mov"), "must end in .mp4 or .avi"},
+      {"plot video --data " + kData + " --pred " + test::fixture("eval/pred") + " --sequence " + kSeq + " --out " +
+           (dir / "x.mp4"),
+       "needs mesh faces"},
+  };
+  for (const auto& c : cases) {
+    auto r = test::run("env -u DISPLAY " + std::string(LIPBENCH_BIN) + " " + c.args);
+    INFO(c.args << "\n" << r.err);
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains(c.expect));
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  }
+  CHECK(fs::is_empty(dir.path));
 }

@@ -2,6 +2,7 @@
 // by real `lipbench eval` runs. Expected values are read from those JSONs (or computed by hand),
 // never from the code under test.
 #include <catch2/catch.hpp>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -397,4 +398,132 @@ TEST_CASE("base64 and bootstrap helpers", "[reports][report]") {
   auto one = reports::bootstrap_ci95({3.0}, 100, 1);
   CHECK(one.first == 3.0);
   CHECK(one.second == 3.0);
+}
+
+// ---------------------------------------------------------------- ablation layouts
+namespace {
+/// A copy of the real eval result with an "ablation" field and the four table metrics set to
+/// hand-chosen values (lip_sync, lip_max, l2_lip_imitator, l2_face; mm).
+std::string ablation_result(const test::ScratchDir& dir, const std::string& name, const nlohmann::json& ablation,
+                            const std::array<double, 4>& v) {
+  nlohmann::json j = read_json(eval_result());
+  if (!ablation.is_null()) j["ablation"] = ablation;
+  const char* m[] = {"lip_sync", "lip_max", "l2_lip_imitator", "l2_face"};
+  for (int k = 0; k < 4; ++k) j["metrics"][m[k]]["value"] = v[static_cast<size_t>(k)];
+  const std::string p = dir / (name + ".json");
+  write(p, j.dump(1));
+  return p;
+}
+
+/// CSV rows (no quoting needed for these files).
+std::vector<std::vector<std::string>> csv_rows(const std::string& text) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) {
+    std::vector<std::string> r;
+    std::string cell;
+    std::istringstream ls(line);
+    while (std::getline(ls, cell, ',')) r.push_back(cell);
+    rows.push_back(r);
+  }
+  return rows;
+}
+}  // namespace
+
+TEST_CASE("report --layout ablation-refs: seed Table 1 rows from the results' ablation field", "[reports][report][cli]") {
+  test::ScratchDir dir("report-refs");
+  // given out of order; the best l2_face is the 4-reference row, every other best the 10-reference one
+  const std::string r10 = ablation_result(dir, "r10", {{"kind", "refs"}, {"refs", 10}}, {1.43, 3.55, 0.0926, 0.76});
+  const std::string r1 = ablation_result(dir, "r1", {{"kind", "refs"}, {"refs", 1}}, {1.48, 3.96, 0.1, 0.9});
+  const std::string r4 = ablation_result(dir, "r4", {{"kind", "refs"}, {"refs", 4}}, {1.44, 3.85, 0.1, 0.6875});
+  const std::string out = dir / "out";
+  auto r = test::lipbench("report --results " + r10 + " " + r1 + " " + r4 + " --layout ablation-refs --bootstrap 0 --out " + out);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const std::string md = slurp(out + "/report.md");
+  auto rows = table_after(md, "number of reference sequences");
+  REQUIRE(rows.size() == 4);
+  CHECK(rows[0] == std::vector<std::string>{"reference sequences", "Lip-Sync ↓ (mm)", "Lip-max ↓ (mm)", "L2^lip ↓ (mm)",
+                                            "L2^face ↓ (mm)"});
+  CHECK(rows[1] == std::vector<std::string>{"1 reference sequence", "1.480", "3.960", "0.100", "0.900"});
+  CHECK(rows[2] == std::vector<std::string>{"4 reference sequences", "1.440", "3.850", "0.100", "**0.688**"});
+  CHECK(rows[3] == std::vector<std::string>{"10 reference sequences", "**1.430**", "**3.550**", "**0.093**", "0.760"});
+  CHECK(md.find("number of reference sequences") < md.find("## Summary"));  // the ablation table comes first
+
+  auto csv = csv_rows(slurp(out + "/ablation.csv"));
+  REQUIRE(csv.size() == 4);
+  CHECK(csv[0] == std::vector<std::string>{"refs", "label", "lip_sync_mm", "lip_max_mm", "l2_lip_imitator_mm", "l2_face_mm",
+                                           "result"});
+  CHECK(csv[1][0] == "1");
+  CHECK(csv[2][0] == "4");
+  CHECK(csv[3][0] == "10");
+  CHECK(std::stod(csv[3][4]) == 0.0926);  // full precision, as in the JSON
+  CHECK(std::stod(csv[2][5]) == 0.6875);
+  CHECK(csv[1][6] == r1);
+
+  const std::string tex = slurp(out + "/ablation.tex");
+  CHECK_THAT(tex, Contains("\\toprule") && Contains("\\midrule") && Contains("\\bottomrule") &&
+                      Contains("$L_2^{lip}$ $\\downarrow$") && Contains("4 reference sequences & 1.440 & 3.850 & 0.100 & \\textbf{0.688} \\\\"));
+  const std::string html = slurp(out + "/report.html");
+  CHECK_THAT(html, Contains("L<sub>2</sub><sup>lip</sup>") && Contains("<td class=\"num\"><b>1.430</b></td>") &&
+                       Contains("10 reference sequences"));
+}
+
+TEST_CASE("report --layout stages: seed Table 2 rows (initial style, stage 1, stage 2)", "[reports][report][cli]") {
+  test::ScratchDir dir("report-stages");
+  const std::string b = ablation_result(dir, "basis", {{"kind", "stages"}, {"stage", "basis"}}, {1.44, 3.85, 0.1, 0.89});
+  const std::string i = ablation_result(dir, "init", {{"kind", "stages"}, {"stage", "initial"}}, {1.95, 4.8, 0.12, 0.85});
+  const std::string s = ablation_result(dir, "style", {{"kind", "stages"}, {"stage", "style"}}, {1.81, 4.53, 0.12, 0.79});
+  const std::string out = dir / "out";
+  auto r = test::lipbench("report --results " + b + " " + i + " " + s + " --layout stages --bootstrap 0 --out " + out);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  auto rows = table_after(slurp(out + "/report.md"), "by stage");
+  REQUIRE(rows.size() == 4);
+  CHECK(rows[0][0] == "adaptation stage");
+  CHECK(rows[1] == std::vector<std::string>{"initial style", "1.950", "4.800", "0.120", "0.850"});
+  CHECK(rows[2] == std::vector<std::string>{"after stage 1 (style code)", "1.810", "4.530", "0.120", "**0.790**"});
+  CHECK(rows[3] == std::vector<std::string>{"after stage 2 (motion basis)", "**1.440**", "**3.850**", "**0.100**", "0.890"});
+  auto csv = csv_rows(slurp(out + "/ablation.csv"));
+  REQUIRE(csv.size() == 4);
+  CHECK(csv[0][0] == "stage");
+  CHECK(csv[1][0] == "initial");
+  CHECK(csv[2][0] == "style");
+  CHECK(csv[3][0] == "basis");
+  CHECK(std::stod(csv[2][3]) == 4.53);
+}
+
+TEST_CASE("report --layout: results without a fitting ablation field exit 2 naming the file", "[reports][report][cli]") {
+  test::ScratchDir dir("report-abl-bad");
+  const std::string none = ablation_result(dir, "none", nullptr, {1, 2, 3, 4});
+  const std::string refs4 = ablation_result(dir, "refs4", {{"kind", "refs"}, {"refs", 4}}, {1, 2, 3, 4});
+  const std::string refs4b = ablation_result(dir, "refs4b", {{"kind", "refs"}, {"refs", 4}}, {1, 2, 3, 5});
+  const std::string refs0 = ablation_result(dir, "refs0", {{"kind", "refs"}, {"refs", 0}}, {1, 2, 3, 4});
+  const std::string stagex = ablation_result(dir, "stagex", {{"kind", "stages"}, {"stage", "stage3"}}, {1, 2, 3, 4});
+  nlohmann::json j = read_json(refs4);
+  j["metrics"].erase("l2_lip_imitator");
+  j["ablation"]["refs"] = 7;
+  write(dir / "nolip.json", j.dump());
+  const std::string out = dir / "out";
+  struct Case {
+    std::string args, expect;
+  } cases[] = {
+      {"--results " + refs4 + " " + none + " --layout ablation-refs", none + ": no \"ablation\" field"},
+      {"--results " + refs4 + " --layout stages", refs4 + ": \"ablation\" is of kind \"refs\""},
+      {"--results " + refs4 + " " + refs4b + " --layout ablation-refs", refs4b + ": repeats the row '4 reference sequences' of " + refs4},
+      {"--results " + refs0 + " --layout ablation-refs", refs0 + ": \"ablation\".\"refs\" must be a whole number"},
+      {"--results " + stagex + " --layout stages", stagex + ": \"ablation\".\"stage\" must be"},
+      {"--results " + (dir / "nolip.json") + " --layout ablation-refs", "nolip.json: metric 'l2_lip_imitator'"},
+      {"--results " + refs4 + " --layout table3", "--layout"},
+  };
+  for (const auto& c : cases) {
+    auto r = test::lipbench("report " + c.args + " --bootstrap 0 --out " + out);
+    INFO(c.args << "\n" << r.err);
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains(c.expect));
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+    CHECK_FALSE(fs::exists(out + "/report.md"));
+    CHECK_FALSE(fs::exists(out + "/ablation.csv"));
+  }
 }

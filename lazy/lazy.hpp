@@ -1,0 +1,42 @@
+#pragma once
+/// \file lazy.hpp
+/// Lazy loading of shared libraries that only some commands need (HDF5, OpenCV, OpenBLAS,
+/// eSpeak NG, libsndfile, libsamplerate): lipbench links a generated stub library instead of the
+/// real one (lazy/CMakeLists.txt, lipbench_lazy_library()). Each exported function of the real
+/// library gets a trampoline `jmp *table[i]`; the first call of any of them loads the real
+/// library with dlopen and patches its table entry, later calls cost one indirect jump.
+/// Why: loading these libraries and their ~60 dependencies took 30–40 ms of every command's
+/// start (and OpenBLAS starts a busy-waiting thread pool when it is loaded), which `eval` —
+/// 0.2 s end to end on a VOCASET-test-sized set — does not need (bench/RESULTS.md).
+///
+/// A library that cannot be loaded (or lacks a symbol) when it is first needed ends the process
+/// with one line on stderr and exit code 2: the trampolines cannot throw.
+#include <cstdint>
+
+namespace lipbench::lazy {
+
+class Library {
+ public:
+  /// constexpr: constant-initialised, so usable from other libraries' static constructors,
+  /// which run before lipbench's own.
+  /// `on_load(handle)`, when given, runs once right after the library is loaded.
+  constexpr explicit Library(const char* soname, void (*on_load)(void*) = nullptr) noexcept
+      : soname_(soname), on_load_(on_load) {}
+  /// Address of `name` in the library, loading it on first use (thread-safe).
+  /// Exits the process (code 2, one line naming the library) when it cannot.
+  void* symbol(const char* name) noexcept;
+
+ private:
+  const char* soname_;
+  void (*on_load_)(void*);
+  void* handle_ = nullptr;
+};
+
+/// A data symbol of the real library mirrored by a variable of ours (HDF5's hid_t globals,
+/// H5T_NATIVE_FLOAT_g etc., read by the public macros right after a call of H5open()).
+struct Mirror {
+  const char* name;
+  int64_t* ours;
+};
+
+}  // namespace lipbench::lazy

@@ -1,0 +1,66 @@
+// The entry point of liblipbench_render.so (see render_plugin.hpp): built with hidden visibility,
+// this is the only symbol it exports.
+#include "reports/render_plugin.hpp"
+
+#include <exception>
+#include <new>
+
+#include "core/error.hpp"
+#include "reports/headless.hpp"
+
+namespace lipbench::reports::plugin {
+namespace {
+
+template <class F>
+void guarded(Failure& fail, F&& f) noexcept {
+  fail = Failure{};
+  try {
+    f();
+  } catch (const detail::Cancelled&) {
+    fail = {6, "", "interrupted"};
+  } catch (const DisplayError& e) {
+    fail = {4, e.file(), e.reason()};
+  } catch (const FormatError& e) {
+    fail = {2, e.file(), e.reason()};
+  } catch (const InputError& e) {
+    fail = {1, e.file(), e.reason()};
+  } catch (const IOError& e) {
+    fail = {3, e.file(), e.reason()};
+  } catch (const Error& e) {
+    fail = {5, e.file(), e.reason()};
+  } catch (const std::bad_alloc&) {
+    fail = {5, "", "out of memory while rendering"};
+  } catch (const std::exception& e) {
+    fail = {5, "", std::string("rendering failed: ") + e.what()};
+  } catch (...) {
+    fail = {5, "", "rendering failed (unknown error)"};
+  }
+}
+
+void line_chart(const LineChart& chart, const Target& png, const Target* vec, const std::string& vec_ext,
+                Failure& fail) {
+  guarded(fail, [&] { detail::draw_line_chart(chart, png, vec, vec_ext); });
+}
+
+void heatmap(const Heatmap& h, const Target& png, Failure& fail) {
+  guarded(fail, [&] { detail::draw_heatmap(h, png); });
+}
+
+void video(const SideBySideVideo& v, const std::string& file, const std::vector<std::string>& codecs,
+           bool (*cancelled)(), std::string& used, int64_t& frames, Failure& fail) {
+  guarded(fail, [&] { detail::draw_video(v, file, codecs, cancelled, used, frames); });
+}
+
+}  // namespace
+}  // namespace lipbench::reports::plugin
+
+extern "C" __attribute__((visibility("default"))) const lipbench::reports::plugin::Api* lipbench_render_plugin_api() {
+  static const lipbench::reports::plugin::Api api = [] {
+    lipbench::reports::plugin::Api a;
+    a.draw_line_chart = lipbench::reports::plugin::line_chart;
+    a.draw_heatmap = lipbench::reports::plugin::heatmap;
+    a.draw_video = lipbench::reports::plugin::video;
+    return a;
+  }();
+  return &api;
+}

@@ -1,0 +1,79 @@
+#pragma once
+/// \file render_plugin.hpp
+/// The boundary between lipbench and its rendering plugin `liblipbench_render.so` (internal, not
+/// a public API). Everything that needs VTK (and its ~100 shared libraries: OpenGL, MPI, ...)
+/// lives in the plugin, which is loaded with dlopen the first time something is drawn, so that
+/// commands that draw nothing (`eval`, `inspect`, ...) start without loading any of it.
+///
+/// The plugin only draws into temporary files it is handed; validation of the inputs, atomic
+/// file handling and errors-as-exceptions stay on lipbench's side. No exception crosses the
+/// boundary: a failure comes back as a `Failure` and is rethrown as the matching lipbench error.
+///
+/// Plugin lookup (first that exists): $LIPBENCH_RENDER_PLUGIN (only this one when set),
+/// <dir of the executable>/../lib/liblipbench_render.so, <dir of the executable>/liblipbench_render.so,
+/// the build tree's copy.
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "reports/heatmap.hpp"
+#include "reports/video.hpp"
+#include "reports/plot.hpp"
+
+namespace lipbench::reports::plugin {
+
+/// Bumped whenever Api or a type passed through it changes.
+inline constexpr int kAbiVersion = 2;
+
+/// An error inside the plugin. kind: 0 none, 1 InputError, 2 FormatError, 3 IOError,
+/// 4 DisplayError, 5 anything else (std::exception), 6 interrupted (the cancel callback said so).
+struct Failure {
+  int kind = 0;
+  std::string file, reason;
+};
+
+/// A file to draw: the plugin writes `temp`, messages name `final_path`.
+struct Target {
+  std::string temp, final_path;
+};
+
+struct Api {
+  int abi_version = kAbiVersion;
+  size_t sizeof_line_chart = sizeof(LineChart);
+  size_t sizeof_heatmap = sizeof(Heatmap);
+  size_t sizeof_video = sizeof(SideBySideVideo);
+  /// Draws a validated chart into png (and vec when not null, `vec_ext` ".svg" or ".pdf").
+  void (*draw_line_chart)(const LineChart& chart, const Target& png, const Target* vec, const std::string& vec_ext,
+                          Failure& fail) = nullptr;
+  /// Draws a validated heat map into png.
+  void (*draw_heatmap)(const Heatmap& h, const Target& png, Failure& fail) = nullptr;
+  /// Renders a validated video into `file` (its extension picks the container) with the first
+  /// fourcc of `codecs` whose writer opens; `used` gets it (empty when none opened: no error).
+  /// `cancelled()` is asked after every frame (Ctrl-C: Failure kind 6).
+  void (*draw_video)(const SideBySideVideo& v, const std::string& file, const std::vector<std::string>& codecs,
+                     bool (*cancelled)(), std::string& used, int64_t& frames, Failure& fail) = nullptr;
+};
+
+/// The plugin's one exported symbol.
+extern "C" using EntryPoint = const Api* (*)();
+inline constexpr const char* kEntryPoint = "lipbench_render_plugin_api";
+inline constexpr const char* kFileName = "liblipbench_render.so";
+
+/// lipbench side: the loaded plugin (loaded on the first call, thread-safe).
+/// \throw InputError naming the plugin file when it cannot be found or loaded, or does not match
+const Api& api();
+
+/// lipbench side: throws the lipbench error described by `f` (no-op when f.kind == 0).
+void rethrow(const Failure& f);
+
+}  // namespace lipbench::reports::plugin
+
+namespace lipbench::reports::detail {
+// Implemented in the plugin (plot_vtk.cpp, heatmap_vtk.cpp); may throw lipbench errors.
+void draw_line_chart(const LineChart& chart, const plugin::Target& png, const plugin::Target* vec,
+                     const std::string& vec_ext);
+void draw_heatmap(const Heatmap& h, const plugin::Target& png);
+struct Cancelled {};  // thrown by draw_video when cancelled() says so
+void draw_video(const SideBySideVideo& v, const std::string& file, const std::vector<std::string>& codecs,
+                bool (*cancelled)(), std::string& used, int64_t& frames);
+}  // namespace lipbench::reports::detail
