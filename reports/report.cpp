@@ -316,9 +316,11 @@ std::string ablation_caption(const AblationTable& t) {
 
 }  // namespace
 
-AblationTable ablation_table(const std::vector<ReportInput>& results, const std::string& layout) {
+AblationTable ablation_table(const std::vector<ReportInput>& results, const std::string& layout_arg) {
+  // "ablation-stages" is accepted as a spelling of "stages" (and "refs" of "ablation-refs").
+  const std::string layout = layout_arg == "ablation-stages" ? "stages" : layout_arg == "refs" ? "ablation-refs" : layout_arg;
   if (layout != "ablation-refs" && layout != "stages")
-    throw InputError("--layout", "unknown layout '" + layout + "' (valid: ablation-refs, stages)");
+    throw InputError("--layout", "unknown layout '" + layout_arg + "' (valid: ablation-refs, stages)");
   if (results.empty()) throw InputError("--results", "no result files");
   const std::string kind = layout == "ablation-refs" ? "refs" : "stages";
   AblationTable t;

@@ -8,26 +8,36 @@
 set -euo pipefail
 bin=$1
 out=$2
+root=$(cd "$(dirname "$0")/.." && pwd)
+model=$root/tools/models/imitator_tiny.safetensors
 mkdir -p "$out"
 start=$(date +%s)
 say() { echo "demo: $*"; }
 
 say "$("$bin" --version)"
-say "1/5 synthetic dataset (lipbench synth --preset mini) → $out/data"
+say "1/7 synthetic dataset (lipbench synth --preset mini) → $out/data"
 "$bin" synth --preset mini --out "$out/data" --force -q
-say "2/5 FaceFormer layout (lipbench preprocess vocaset) → $out/faceformer"
+say "2/7 FaceFormer layout (lipbench preprocess vocaset) → $out/faceformer"
 "$bin" preprocess vocaset --raw "$out/data" --out "$out/faceformer" --force -q
-say "3/5 HDF5 store (lipbench pack) → $out/data.h5"
+say "3/7 HDF5 store (lipbench pack) → $out/data.h5"
 "$bin" pack --data "$out/data" --out "$out/data.h5" --force -q
-say "4/5 baselines fitted on train, predicted and evaluated on test (lipbench leaderboard)"
+say "4/7 baselines fitted on train, predicted and evaluated on test (lipbench leaderboard)"
 "$bin" leaderboard --data "$out/data" --split test --methods static,mean,ridge,retrieval \
   --out "$out/leaderboard" --quiet
+say "5/7 the in-house Imitator runner with the committed tiny model (lipbench run + eval)"
+"$bin" run --model "$model" --data "$out/data" --split test --out "$out/imitator_tiny" --force --quiet
+"$bin" eval --data "$out/data" --pred "$out/imitator_tiny" --split test --quiet --json "$out/leaderboard/imitator_tiny.json" >/dev/null
 results=()
-for m in static mean ridge retrieval; do results+=("$out/leaderboard/$m.json"); done
+for m in static mean ridge retrieval imitator_tiny; do results+=("$out/leaderboard/$m.json"); done
 seq=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['id'])" "${results[0]}")
 subject=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['subject'])" "${results[0]}")
-say "5/5 plots and report"
-for m in static mean ridge retrieval; do
+say "6/7 style adaptation, the seed's Table 2 protocol (lipbench ablate stages)"
+"$bin" ablate stages --model "$model" --data "$out/data" --subject "$subject" --refs 4 --basis-lr 1e-5 \
+  --out "$out/ablation_stages" --force --quiet >/dev/null
+"$bin" report --results "$out"/ablation_stages/results/stage_{initial,style,basis}.json --layout ablation-stages \
+  --out "$out/ablation" --title "lipbench demo: adaptation stages (seed Table 2 protocol)" >/dev/null
+say "7/7 plots and report"
+for m in static mean ridge retrieval imitator_tiny; do
   pred=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['pred']['path'])" "$out/leaderboard/$m.json")
   "$bin" plot lip-distance --data "$out/data" --pred "$pred" --names "$m" --sequence "$seq" \
     --out "$out/lip_distance_${m}.png"
@@ -36,6 +46,7 @@ ridge=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))
 "$bin" plot heatmap --data "$out/data" --pred "$ridge" --subject "$subject" --out "$out/heatmap_ridge.png"
 # side-by-side video (audio muxed when ffmpeg is on PATH; otherwise a note says so)
 "$bin" plot video --data "$out/data" --pred "$ridge" --names ridge --sequence "$seq" --out "$out/video_ridge.mp4"
-"$bin" report --results "${results[@]}" --out "$out" --title "lipbench demo: baselines on the synthetic mini set"
+"$bin" report --results "${results[@]}" --out "$out" --title "lipbench demo: baselines and the tiny Imitator on the synthetic mini set"
 say "done in $(( $(date +%s) - start )) s"
 say "report: $out/report.html (also report.md, metrics.json, lip_distance_*.png, heatmap_ridge.png, video_ridge.mp4)"
+say "adaptation: $out/ablation_stages/table2.md, figure2.png; report $out/ablation/report.html"
