@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 
 namespace lipbench::runner {
@@ -20,10 +21,31 @@ int g_threads = 1;
 // Determinism: OpenBLAS's own threading gives results that depend on the thread count, so it is
 // kept single-threaded and a product is split into fixed column chunks (the same chunks for any
 // thread count); threads only decide who computes which chunk.
-void set_kernel_threads(int n) {
-  g_threads = std::max(1, n);
-  openblas_set_num_threads(1);
+namespace {
+// Debian's OpenBLAS 0.3.21 does not recognise AVX-512 AMD processors (Zen 4) and falls back to its
+// Haswell (AVX2) kernels; its SkylakeX kernels need exactly AVX-512 F/BW/DQ/VL. OpenBLAS is loaded
+// lazily (lazy/lazy.hpp), so the core type can still be chosen before its first call. A user's
+// own OPENBLAS_CORETYPE is respected.
+void choose_openblas_core() {
+  static const bool done = [] {
+    if (std::getenv("OPENBLAS_CORETYPE") == nullptr) {
+      __builtin_cpu_init();
+      if (__builtin_cpu_is("amd") && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+          __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl"))
+        ::setenv("OPENBLAS_CORETYPE", "SkylakeX", 0);
+    }
+    return true;
+  }();
+  (void)done;
 }
+}  // namespace
+
+void set_kernel_threads(int n) {
+  choose_openblas_core();
+  openblas_set_num_threads(1);  // also done when OpenBLAS is loaded (lazy/openblas_loaded.cpp)
+  g_threads = std::max(1, n);
+}
+
 int kernel_threads() noexcept { return g_threads; }
 
 namespace {
