@@ -268,10 +268,7 @@ void run_ablate(const AblateArgs& a) {
   for (const std::string& id : tests) {
     const Sequence& s = d.sequences.at(id);
     if (s.audio.empty()) throw InputError(s.source, "sequence " + id + " has no audio");
-    io::Audio au;
-    au.samples = s.audio;
-    au.sample_rate = s.sample_rate;
-    audio16[id] = s.sample_rate == 16000 ? s.audio : io::resample(au, 16000).samples;
+    audio16[id] = io::resample_samples(s.audio, s.sample_rate, 16000);
   }
   std::map<std::string, std::vector<float>> shared_features;
   if (!model.features_depend_on_style())
@@ -286,12 +283,8 @@ void run_ablate(const AblateArgs& a) {
       std::vector<float> f = model.features_depend_on_style()
                                  ? model.viseme_features(audio16[id].data(), audio16[id].size(), nullptr, v.style.data())
                                  : shared_features[id];
-      const int T = static_cast<int>(f.size() / static_cast<size_t>(v.motion.feature_dim));
-      std::vector<float> out(static_cast<size_t>(T) * static_cast<size_t>(v.motion.vertice_dim));
-      v.motion.forward(f.data(), T, v.style.data(), out.data());
-      for (int t = 0; t < T; ++t)
-        for (int i = 0; i < v.motion.vertice_dim; ++i)
-          out[static_cast<size_t>(t) * v.motion.vertice_dim + i] += tmpl.positions[static_cast<size_t>(i)];
+      const std::vector<float> out = v.motion.vertices(f, v.style.data(), tmpl.positions.data());
+      const int64_t T = static_cast<int64_t>(out.size()) / v.motion.vertice_dim;
       io::write_npy((dir / (id + ".npy")).string(), out.data(), {T, v.motion.vertice_dim});
       bar.tick();
     }

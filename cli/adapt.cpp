@@ -144,15 +144,12 @@ std::vector<runner::AdaptSequence> dataset_references(const AdaptArgs& a, const 
     const Sequence& seq = d.sequences.at(id);
     if (seq.audio.empty() || seq.sample_rate <= 0)
       throw InputError(seq.source.empty() ? id : seq.source, "sequence '" + id + "' has no audio");
-    io::Audio au;
-    au.samples = seq.audio;
-    au.sample_rate = seq.sample_rate;
-    if (au.sample_rate != 16000) au = io::resample(au, 16000);
+    const std::vector<float> audio = io::resample_samples(seq.audio, seq.sample_rate, 16000);
     runner::AdaptSequence r;
     r.id = id;
     // Features of the generalized model with the start condition (its style is token 0 of the
     // decoder for first_token "style" models; ignored otherwise).
-    r.features = model.viseme_features(au.samples.data(), au.samples.size(), nullptr, style0.data());
+    r.features = model.viseme_features(audio.data(), audio.size(), nullptr, style0.data());
     const int64_t t30 = static_cast<int64_t>(r.features.size()) / m.feature_dim;
     if (seq.vertices.vertices * 3 != m.vertice_dim)
       throw InputError(seq.source, "has " + std::to_string(seq.vertices.vertices) + " vertices, expected " +

@@ -318,4 +318,15 @@ void add_eval(CLI::App& app) {
   c->callback([a] { run_eval(*a); });
 }
 
+std::vector<std::string> split_sequence_ids(const Dataset& d, const std::string& split, const std::string& data) {
+  std::vector<std::string> ids;
+  try {
+    ids = io::split_ids(d, split);
+  } catch (const InputError& e) {
+    throw InputError("--split", e.what());
+  }
+  if (ids.empty()) throw InputError("--split", "split '" + split + "' of " + data + " has no sequences");
+  return ids;
+}
+
 }  // namespace lipbench::cli

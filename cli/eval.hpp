@@ -41,6 +41,10 @@ struct LipSource {
 LipSource resolve_lip_source(const EvalArgs& a, const Dataset& d, const std::optional<LipPair>& regions_pair,
                              const std::string& regions_source, int64_t V);
 
+/// The ids of `split` in `d`, for commands that take --split: an unknown split or one with no
+/// sequences is an InputError naming --split (and `data`).
+std::vector<std::string> split_sequence_ids(const Dataset& d, const std::string& split, const std::string& data);
+
 /// Runs the whole evaluation without writing anything. \throw lipbench::Error on bad input.
 EvalRun evaluate_predictions(const EvalArgs& a);
 

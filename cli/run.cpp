@@ -96,12 +96,8 @@ std::vector<float> read_template(const std::string& path, int vertice_dim) {
 }
 
 std::vector<float> audio_16k(const std::vector<float>& samples, int rate, const std::string& source) {
-  if (rate == 16000) return samples;
-  io::Audio a;
-  a.samples = samples;
-  a.sample_rate = rate;
   try {
-    return io::resample(a, 16000).samples;
+    return io::resample_samples(samples, rate, 16000);
   } catch (const InputError& e) {
     throw InputError(source, e.what());
   }
@@ -115,13 +111,7 @@ std::vector<float> predict_weights(const runner::ImitatorModel& m, const std::ve
                                    const std::vector<float>& templ, const std::vector<float>& w) {
   const runner::MotionDecoder& md = m.motion();
   std::vector<float> style = md.style_for_weights(w);
-  std::vector<float> feats = m.viseme_features(audio.data(), audio.size(), nullptr, style.data());
-  const int T = static_cast<int>(feats.size() / static_cast<size_t>(md.feature_dim));
-  std::vector<float> out(static_cast<size_t>(T) * static_cast<size_t>(md.vertice_dim));
-  md.forward(feats.data(), T, style.data(), out.data());
-  for (int t = 0; t < T; ++t)
-    for (int i = 0; i < md.vertice_dim; ++i) out[static_cast<size_t>(t) * md.vertice_dim + i] += templ[static_cast<size_t>(i)];
-  return out;
+  return md.vertices(m.viseme_features(audio.data(), audio.size(), nullptr, style.data()), style.data(), templ.data());
 }
 
 void run_single(const RunArgs& a, const runner::ImitatorModel& m, const std::vector<float>& w) {
@@ -147,13 +137,7 @@ void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::ve
   lo.load_audio = true;
   lo.load_regions = false;
   Dataset d = io::load_dataset(a.data, lo);
-  std::vector<std::string> ids;
-  try {
-    ids = io::split_ids(d, a.split);
-  } catch (const InputError& e) {
-    throw InputError("--split", e.what());
-  }
-  if (ids.empty()) throw InputError("--split", "split '" + a.split + "' of " + a.data + " has no sequences");
+  const std::vector<std::string> ids = split_sequence_ids(d, a.split, a.data);
   const int vd = m.config().vertice_dim;
   for (const std::string& id : ids) {
     const Sequence& s = d.sequences.at(id);

@@ -144,6 +144,14 @@ Audio read_audio(const std::string& path) {
   return a;
 }
 
+std::vector<float> resample_samples(const std::vector<float>& samples, int from, int to) {
+  if (from == to) return samples;
+  Audio a;
+  a.samples = samples;
+  a.sample_rate = from;
+  return resample(a, to).samples;
+}
+
 Audio resample(const Audio& in, int rate) {
   if (in.sample_rate <= 0 || rate <= 0)
     throw InputError("", "cannot resample from " + std::to_string(in.sample_rate) + " Hz to " +

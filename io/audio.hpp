@@ -49,6 +49,8 @@ Audio read_audio(const std::string& path);
 /// The output has exactly round(n · rate / in.sample_rate) samples; an exact copy when the rates
 /// match. \throw InputError when a rate is ≤ 0 or the ratio is outside libsamplerate's [1/256, 256].
 Audio resample(const Audio& in, int rate);
+/// `samples` at `from` Hz as `to` Hz (a copy when the rates match). \throw as resample
+std::vector<float> resample_samples(const std::vector<float>& samples, int from, int to);
 /// int16 samples (as in VOCASET's raw_audio_fixed.pkl) → float by 1/32768.
 std::vector<float> int16_to_float(const int16_t* p, size_t n);
 /// Writes 16-bit PCM mono wav: round(x · 32768) clipped to [-32768, 32767], atomically (a failed

@@ -442,14 +442,7 @@ std::vector<float> ImitatorModel::predict(const float* audio, size_t n, const fl
                                           Trace* trace) const {
   const MotionDecoder& md = impl_->motion;
   std::vector<float> style = md.style_for_condition(condition);
-  std::vector<float> feats = viseme_features(audio, n, trace, style.data());
-  const int T = static_cast<int>(feats.size() / static_cast<size_t>(md.feature_dim));
-  std::vector<float> out(sz(T, md.vertice_dim));
-  md.forward(feats.data(), T, style.data(), out.data());
-  for (int t = 0; t < T; ++t) {
-    float* row = out.data() + sz(t, md.vertice_dim);
-    for (int i = 0; i < md.vertice_dim; ++i) row[i] += template_xyz[i];
-  }
+  std::vector<float> out = md.vertices(viseme_features(audio, n, trace, style.data()), style.data(), template_xyz);
   if (any_nonfinite(out.data(), out.size()))
     throw FormatError(impl_->path, "the model produced NaN or Inf vertices for this audio");
   return out;

@@ -73,6 +73,17 @@ void MotionDecoder::hidden(const float* features, int T, const float* style, flo
   }
 }
 
+std::vector<float> MotionDecoder::vertices(const std::vector<float>& features, const float* style,
+                                           const float* template_xyz) const {
+  const int T = static_cast<int>(features.size() / static_cast<size_t>(feature_dim));
+  const size_t vd = static_cast<size_t>(vertice_dim);
+  std::vector<float> out(static_cast<size_t>(T) * vd);
+  forward(features.data(), T, style, out.data());
+  for (size_t t = 0; t < static_cast<size_t>(T); ++t)
+    for (size_t i = 0; i < vd; ++i) out[t * vd + i] += template_xyz[i];
+  return out;
+}
+
 void MotionDecoder::forward(const float* features, int T, const float* style, float* offsets) const {
   if (T <= 0) return;
   std::vector<float> H(static_cast<size_t>(T) * static_cast<size_t>(feature_dim));

@@ -39,6 +39,8 @@ struct MotionDecoder {
   /// features: T × feature_dim viseme features (before the style is added); style: feature_dim;
   /// offsets: T × vertice_dim out. Large product through cblas_sgemm.
   void forward(const float* features, int T, const float* style, float* offsets) const;
+  /// template_xyz (vertice_dim) + forward(features): T × vertice_dim vertices, T = features / feature_dim.
+  std::vector<float> vertices(const std::vector<float>& features, const float* style, const float* template_xyz) const;
   /// The last hidden activations H (T × feature_dim, after the 4th LeakyReLU) for `style`.
   void hidden(const float* features, int T, const float* style, float* H) const;
 };
