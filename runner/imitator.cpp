@@ -56,6 +56,7 @@ struct ImitatorModel::Impl {
   MotionDecoder motion;
   std::vector<std::vector<float>> owned;  // converted / folded weights
   std::vector<std::vector<float>> conv_w;  // permuted [O, K·Cin]
+  ConvStack stack;                         // views of conv_w and the GroupNorm affine
   const float *gn_w = nullptr, *gn_b = nullptr;
   const float *fp_ln_w = nullptr, *fp_ln_b = nullptr, *fp_w = nullptr, *fp_b = nullptr;
   std::vector<float> pos_w;
@@ -121,6 +122,13 @@ ImitatorModel ImitatorModel::load(const std::string& path) {
   }
   m->gn_w = m->get(fe + "0.layer_norm.weight");
   m->gn_b = m->get(fe + "0.layer_norm.bias");
+  for (const auto& w : m->conv_w) m->stack.weights.push_back(w.data());
+  m->stack.dims = c.conv_dim;
+  m->stack.kernels = c.conv_kernel;
+  m->stack.strides = c.conv_stride;
+  m->stack.gn_gamma = m->gn_w;
+  m->stack.gn_beta = m->gn_b;
+  m->stack.eps = kEps;
   m->fp_ln_w = m->get("audio_encoder.feature_projection.layer_norm.weight");
   m->fp_ln_b = m->get("audio_encoder.feature_projection.layer_norm.bias");
   m->fp_w = m->get("audio_encoder.feature_projection.projection.weight");
@@ -217,10 +225,11 @@ MotionDecoder& ImitatorModel::motion() noexcept { return impl_->motion; }
 namespace {
 
 int cnn_frames(const ImitatorConfig& c, size_t n) {
-  if (n > static_cast<size_t>(1) << 31) return 0;
-  int L = static_cast<int>(n);
-  for (size_t l = 0; l < c.conv_kernel.size(); ++l) L = conv1d_out_len(L, c.conv_kernel[l], c.conv_stride[l]);
-  return L;
+  if (n > static_cast<size_t>(1) << 40) return 0;
+  long long L = static_cast<long long>(n);
+  for (size_t l = 0; l < c.conv_kernel.size(); ++l)
+    L = L < c.conv_kernel[l] ? 0 : (L - c.conv_kernel[l]) / c.conv_stride[l] + 1;
+  return L > (1LL << 30) ? 0 : static_cast<int>(L);
 }
 
 int motion_frames(const ImitatorConfig& c, int t50) {
@@ -251,29 +260,22 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trac
   const double inv = 1.0 / std::sqrt(v / static_cast<double>(n) + 1e-7);
   for (size_t i = 0; i < n; ++i) x[i] = static_cast<float>((audio[i] - mean) * inv);
 
-  // Feature extractor.
-  int L = static_cast<int>(n), cin = 1;
-  FloatBuffer y;
-  for (size_t l = 0; l < c.conv_dim.size(); ++l) {
-    const int Lout = conv1d_out_len(L, c.conv_kernel[l], c.conv_stride[l]);
-    y.reserve_uninit(sz(Lout, c.conv_dim[l]));
-    conv1d_valid(x.data(), L, cin, conv_w[l].data(), c.conv_dim[l], c.conv_kernel[l], c.conv_stride[l], y.data());
-    if (l == 0) group_norm_per_channel(y.data(), Lout, c.conv_dim[0], gn_w, gn_b, kEps);
-    gelu(y.data(), y.size());
-    std::swap(x, y);
-    L = Lout;
-    cin = c.conv_dim[l];
-    clock.lap(l == 0 ? "conv 0 + groupnorm" : "conv");
-  }
+  // Feature extractor, in chunks (memory O(chunk), not O(n · conv_dim[0])).
+  const int cin = c.conv_dim.back(), L = t50;
+  FloatBuffer feats(sz(t50, cin));
+  conv_feature_extractor(x.data(), static_cast<long long>(n), stack, feats.data());
+  x = FloatBuffer();
+  clock.lap("feature extractor");
   if (trace) {
-    trace->cnn = x.to_vector();
+    trace->cnn = feats.to_vector();
     trace->t50 = t50;
     trace->t30 = t30;
   }
   // Interpolation to the motion rate, on the CNN output.
   const int T = t30, C = cin, H = c.hidden_size;
   std::vector<float> xi(sz(T, C));
-  interpolate_linear(x.data(), L, C, T, xi.data());
+  interpolate_linear(feats.data(), L, C, T, xi.data());
+  feats = FloatBuffer();
   if (trace) trace->interp = xi;
   // Feature projection.
   layer_norm_rows(xi.data(), T, C, fp_ln_w, fp_ln_b, kEps, xi.data());

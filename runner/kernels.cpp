@@ -42,6 +42,7 @@ void choose_openblas_core() {
 
 void set_kernel_threads(int n) {
   choose_openblas_core();
+  omp_set_max_active_levels(1);  // kernels called inside a parallel chunk loop run serially
   openblas_set_num_threads(1);  // also done when OpenBLAS is loaded (lazy/openblas_loaded.cpp)
   g_threads = std::max(1, n);
 }
@@ -128,7 +129,7 @@ void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K,
     }
     return;
   }
-  constexpr int kRows = 512;
+  constexpr int kRows = 1024;
   FloatBuffer col(static_cast<size_t>(std::min(kRows, Lout)) * row);
   for (int t0 = 0; t0 < Lout; t0 += kRows) {
     const int rows = std::min(kRows, Lout - t0);
@@ -170,6 +171,118 @@ void conv1d_grouped_same(const float* x, int T, int C, const float* W, const flo
       }
       gemm_abt(rows, cg, K * cg, col.data(), K * cg, wg[static_cast<size_t>(g)].data(), K * cg,
                out + static_cast<size_t>(t0) * C + g * cg, C, true);
+    }
+  }
+}
+
+int conv_stack_frames(const ConvStack& s, long long n) noexcept {
+  long long L = n;
+  for (size_t l = 0; l < s.kernels.size(); ++l) L = L < s.kernels[l] ? 0 : (L - s.kernels[l]) / s.strides[l] + 1;
+  return L > (1LL << 30) ? 0 : static_cast<int>(L);
+}
+
+namespace {
+// Output frames of the last layer per chunk (at wav2vec 2.0's strides a chunk of 16 frames reads
+// 5 440 samples and holds at most 1 039 × 512 floats of layer 0: 2 MB, cache-sized), and layer-0
+// frames per block of the GroupNorm statistics pass. Fixed: the result must not depend on threads.
+constexpr int kStackChunk = 16;
+constexpr int kStatsBlock = 2048;
+}  // namespace
+
+void conv_feature_extractor(const float* x, long long n, const ConvStack& s, float* out) {
+  const size_t NL = s.dims.size();
+  const int T = conv_stack_frames(s, n);
+  if (T <= 0 || NL == 0) return;
+  const int C0 = s.dims[0], K0 = s.kernels[0], S0 = s.strides[0];
+  const long long L0 = (n - K0) / S0 + 1;
+
+  // Pass 1: per-channel mean and M2 of layer 0's output, exact within fixed blocks (two passes
+  // over the block in double), combined in block order (Chan et al.), independent of threads.
+  const long long nblocks = (L0 + kStatsBlock - 1) / kStatsBlock;
+  std::vector<double> bmean(static_cast<size_t>(nblocks) * C0), bm2(static_cast<size_t>(nblocks) * C0);
+  const bool par = g_threads > 1 && (nblocks > 1 || T > kStackChunk);
+#pragma omp parallel num_threads(g_threads) if (par)
+  {
+    FloatBuffer y(static_cast<size_t>(kStatsBlock) * C0);
+#pragma omp for schedule(dynamic, 1)
+    for (long long b = 0; b < nblocks; ++b) {
+      const long long t0 = b * kStatsBlock;
+      const int rows = static_cast<int>(std::min<long long>(kStatsBlock, L0 - t0));
+      conv1d_valid(x + t0 * S0, (rows - 1) * S0 + K0, 1, s.weights[0], C0, K0, S0, y.data());
+      double* m = bmean.data() + static_cast<size_t>(b) * C0;
+      double* m2 = bm2.data() + static_cast<size_t>(b) * C0;
+      for (int c = 0; c < C0; ++c) m[c] = m2[c] = 0.0;
+      for (int t = 0; t < rows; ++t) {
+        const float* r = y.data() + static_cast<size_t>(t) * C0;
+        for (int c = 0; c < C0; ++c) m[c] += r[c];
+      }
+      for (int c = 0; c < C0; ++c) m[c] /= rows;
+      for (int t = 0; t < rows; ++t) {
+        const float* r = y.data() + static_cast<size_t>(t) * C0;
+        for (int c = 0; c < C0; ++c) {
+          const double d = r[c] - m[c];
+          m2[c] += d * d;
+        }
+      }
+    }
+  }
+  std::vector<float> scale(static_cast<size_t>(C0)), shift(static_cast<size_t>(C0));
+  for (int c = 0; c < C0; ++c) {
+    double cnt = 0, mean = 0, m2 = 0;
+    for (long long b = 0; b < nblocks; ++b) {
+      const double nb = static_cast<double>(std::min<long long>(kStatsBlock, L0 - b * kStatsBlock));
+      const double mb = bmean[static_cast<size_t>(b) * C0 + c], m2b = bm2[static_cast<size_t>(b) * C0 + c];
+      const double tot = cnt + nb, d = mb - mean;
+      mean += d * nb / tot;
+      m2 += m2b + d * d * cnt * nb / tot;
+      cnt = tot;
+    }
+    const double inv = 1.0 / std::sqrt(m2 / cnt + static_cast<double>(s.eps));
+    scale[static_cast<size_t>(c)] = static_cast<float>(s.gn_gamma[c] * inv);
+    shift[static_cast<size_t>(c)] = static_cast<float>(s.gn_beta[c] - s.gn_gamma[c] * inv * mean);
+  }
+
+  // Pass 2: each chunk of output frames [a, a + F) runs every layer on its receptive field:
+  // layer l's output frames [p_l, p_l + n_l) need layer l−1's [p_l·s_l, (n_l − 1)·s_l + k_l).
+  const int nchunks = (T + kStackChunk - 1) / kStackChunk;
+  const int Clast = s.dims.back();
+#pragma omp parallel num_threads(g_threads) if (par)
+  {
+    std::vector<FloatBuffer> buf(NL);
+#pragma omp for schedule(dynamic, 1)
+    for (int ch = 0; ch < nchunks; ++ch) {
+      const int a = ch * kStackChunk, F = std::min(kStackChunk, T - a);
+      std::vector<long long> p(NL), len(NL);
+      p[NL - 1] = a;
+      len[NL - 1] = F;
+      for (size_t l = NL - 1; l > 0; --l) {
+        p[l - 1] = p[l] * s.strides[l];
+        len[l - 1] = (len[l] - 1) * s.strides[l] + s.kernels[l];
+      }
+      const long long in0 = p[0] * S0, inlen = (len[0] - 1) * S0 + K0;
+      const float* src = x + in0;
+      int L = static_cast<int>(inlen), cin = 1;
+      for (size_t l = 0; l < NL; ++l) {
+        const int Lout = static_cast<int>(len[l]), C = s.dims[l];
+        float* dst;
+        if (l + 1 == NL) {
+          dst = out + static_cast<size_t>(a) * Clast;
+        } else {
+          buf[l].reserve_uninit(static_cast<size_t>(Lout) * C);
+          dst = buf[l].data();
+        }
+        conv1d_valid(src, L, cin, s.weights[l], C, s.kernels[l], s.strides[l], dst);
+        if (l == 0) {
+          for (int t = 0; t < Lout; ++t) {
+            float* r = dst + static_cast<size_t>(t) * C;
+            for (int c = 0; c < C; ++c) r[c] = r[c] * scale[static_cast<size_t>(c)] + shift[static_cast<size_t>(c)];
+          }
+        }
+        gelu(dst, static_cast<size_t>(Lout) * C);
+        src = dst;
+        L = Lout;
+        cin = C;
+      }
     }
   }
 }

@@ -64,6 +64,23 @@ int conv1d_out_len(int L, int K, int stride) noexcept;
 void conv1d_grouped_same(const float* x, int T, int C, const float* W, const float* bias, int K, int groups, int pad,
                          int keep, float* out);
 
+/// The wav2vec 2.0 feature extractor: Conv1d layers without bias, GroupNorm (one group per
+/// channel) after layer 0, GELU after every layer.
+struct ConvStack {
+  std::vector<const float*> weights;  ///< per layer, from permute_conv_weight
+  std::vector<int> dims, kernels, strides;
+  const float *gn_gamma = nullptr, *gn_beta = nullptr;
+  float eps = 1e-5f;
+};
+/// Output frames of the stack for n input samples (0 when too short).
+int conv_stack_frames(const ConvStack& s, long long n) noexcept;
+/// Runs the stack on x (n samples, one channel) into out (frames × dims.back()), in fixed chunks
+/// of output frames so that memory is O(chunk) per thread plus the output, not O(n · dims[0]):
+/// the GroupNorm statistics come from a first pass over layer 0 in fixed blocks (exact mean and
+/// M2 per block, combined in order), then every chunk runs all layers on its own receptive field.
+/// Chunks do not depend on the thread count, so the result is bit-identical for any count.
+void conv_feature_extractor(const float* x, long long n, const ConvStack& s, float* out);
+
 /// GroupNorm with one group per channel (each channel normalised over time), affine, in place.
 void group_norm_per_channel(float* x, int T, int C, const float* gamma, const float* beta, float eps);
 /// LayerNorm over each row of x (T × C): out may equal x.

@@ -202,3 +202,81 @@ TEST_CASE("linear and gemm results do not depend on the thread count", "[runner]
     }
   CHECK(max_abs_diff(y1, ref) < 1e-3);
 }
+
+namespace {
+// The feature extractor straight from the definitions, in double: Conv1d (no bias) per layer,
+// GroupNorm with one group per channel after layer 0 (population variance), exact GELU.
+std::vector<double> conv_stack_reference(const std::vector<float>& x, const std::vector<std::vector<float>>& W,
+                                         const std::vector<int>& dims, const std::vector<int>& ks,
+                                         const std::vector<int>& ss, const std::vector<float>& g,
+                                         const std::vector<float>& b, int& frames) {
+  std::vector<double> cur(x.begin(), x.end());
+  int L = int(x.size()), cin = 1;
+  for (size_t l = 0; l < dims.size(); ++l) {
+    const int O = dims[l], K = ks[l], S = ss[l], Lo = (L - K) / S + 1;
+    std::vector<double> y(size_t(Lo) * O, 0.0);
+    for (int t = 0; t < Lo; ++t)
+      for (int o = 0; o < O; ++o) {
+        double s = 0;
+        for (int i = 0; i < cin; ++i)
+          for (int k = 0; k < K; ++k) s += double(W[l][(size_t(o) * cin + i) * K + k]) * cur[size_t(t * S + k) * cin + i];
+        y[size_t(t) * O + o] = s;
+      }
+    if (l == 0)
+      for (int o = 0; o < O; ++o) {
+        double m = 0, v = 0;
+        for (int t = 0; t < Lo; ++t) m += y[size_t(t) * O + o];
+        m /= Lo;
+        for (int t = 0; t < Lo; ++t) v += (y[size_t(t) * O + o] - m) * (y[size_t(t) * O + o] - m);
+        v /= Lo;
+        for (int t = 0; t < Lo; ++t) y[size_t(t) * O + o] = (y[size_t(t) * O + o] - m) / std::sqrt(v + 1e-5) * g[size_t(o)] + b[size_t(o)];
+      }
+    for (double& z : y) z = 0.5 * z * (1.0 + std::erf(z / std::sqrt(2.0)));
+    cur = std::move(y);
+    L = Lo;
+    cin = O;
+  }
+  frames = L;
+  return cur;
+}
+}  // namespace
+
+TEST_CASE("the chunked feature extractor equals the whole-sequence definition, for any thread count",
+          "[runner][kernels]") {
+  // wav2vec 2.0's kernels and strides with narrow layers; lengths give a single output frame, fewer
+  // frames than one chunk, one chunk plus a remainder, and layer-0 outputs spanning several blocks
+  // of the GroupNorm statistics (2 048 frames each) with a partial last block.
+  const std::vector<int> dims{6, 5, 5, 4, 4, 3, 3}, ks{10, 3, 3, 3, 3, 2, 2}, ss{5, 2, 2, 2, 2, 2, 2};
+  std::vector<std::vector<float>> W, Wp;
+  int cin = 1;
+  for (size_t l = 0; l < dims.size(); ++l) {
+    W.push_back(randn(size_t(dims[l]) * cin * ks[l], 40 + uint32_t(l), 0.6f));
+    Wp.push_back(permute_conv_weight(W.back().data(), dims[l], cin, ks[l]));
+    cin = dims[l];
+  }
+  auto g = randn(size_t(dims[0]), 50), b = randn(size_t(dims[0]), 51);
+  ConvStack s;
+  for (auto& w : Wp) s.weights.push_back(w.data());
+  s.dims = dims;
+  s.kernels = ks;
+  s.strides = ss;
+  s.gn_gamma = g.data();
+  s.gn_beta = b.data();
+  for (int n : {400, 719, 5000, 5440 + 320 * 7, 33000}) {
+    auto x = randn(size_t(n), 60 + uint32_t(n));
+    for (int i = 0; i < n; ++i) x[size_t(i)] += 0.5f * std::sin(float(i) * 0.01f);  // a channel mean that drifts
+    int frames = 0;
+    const auto ref = conv_stack_reference(x, W, dims, ks, ss, g, b, frames);
+    CAPTURE(n, frames);
+    REQUIRE(conv_stack_frames(s, n) == frames);
+    std::vector<float> y1(ref.size()), y2(ref.size());
+    set_kernel_threads(1);
+    conv_feature_extractor(x.data(), n, s, y1.data());
+    set_kernel_threads(2);
+    conv_feature_extractor(x.data(), n, s, y2.data());
+    set_kernel_threads(1);
+    CHECK(y1 == y2);
+    CHECK(max_abs_diff(y1, ref) < 2e-5);
+  }
+  CHECK(conv_stack_frames(s, 399) == 0);
+}
