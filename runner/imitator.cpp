@@ -66,17 +66,26 @@ struct ImitatorModel::Impl {
   const float *afm_w = nullptr, *afm_b = nullptr;
   std::vector<DecoderLayer> dec;
 
+  // Every weight is checked for NaN/Inf once, after all are looked up (check_finite: one parallel
+  // pass over the 380 MB of a full-size model instead of one serial pass per tensor).
+  std::vector<std::pair<const float*, size_t>> spans;
+  std::vector<std::string> span_names;
   const float* get(const std::string& name) {
     const io::TensorView& t = st.at(name);
-    if (const float* p = t.f32()) {
-      if (any_nonfinite(p, static_cast<size_t>(t.numel())))
-        throw FormatError(path, "tensor '" + name + "' holds NaN or Inf");
-      return p;
+    const float* p = t.f32();
+    if (!p) {
+      owned.push_back(t.to_float());
+      p = owned.back().data();
     }
-    owned.push_back(t.to_float());
-    if (any_nonfinite(owned.back().data(), owned.back().size()))
-      throw FormatError(path, "tensor '" + name + "' holds NaN or Inf");
-    return owned.back().data();
+    spans.emplace_back(p, static_cast<size_t>(t.numel()));
+    span_names.push_back(name);
+    return p;
+  }
+  void check_finite() {
+    const long long bad = first_nonfinite_span(spans);
+    if (bad >= 0) throw FormatError(path, "tensor '" + span_names[static_cast<size_t>(bad)] + "' holds NaN or Inf");
+    spans.clear();
+    span_names.clear();
   }
   std::vector<float> copy(const std::string& name) {
     const float* p = get(name);
@@ -138,6 +147,7 @@ ImitatorModel ImitatorModel::load(const std::string& path) {
   const int H = c.hidden_size, K = c.pos_conv_kernel, cg = c.hidden_size / c.pos_conv_groups;
   const float* g = m->get(pc + (parametrized ? "parametrizations.weight.original0" : "weight_g"));
   const float* v = m->get(pc + (parametrized ? "parametrizations.weight.original1" : "weight_v"));
+  m->check_finite();  // before anything is computed from the weights
   std::vector<double> norm(static_cast<size_t>(K), 0.0);
   const size_t rows = sz(H, cg);
   for (size_t r = 0; r < rows; ++r)
@@ -148,10 +158,12 @@ ImitatorModel ImitatorModel::load(const std::string& path) {
                                   "' is all zero at kernel position " + std::to_string(k) + " (weight norm undefined)");
     norm[static_cast<size_t>(k)] = g[k] / std::sqrt(norm[static_cast<size_t>(k)]);
   }
-  m->pos_w.resize(rows * static_cast<size_t>(K));
-  for (size_t r = 0; r < rows; ++r)
-    for (int k = 0; k < K; ++k)
-      m->pos_w[r * K + k] = static_cast<float>(v[r * K + k] * norm[static_cast<size_t>(k)]);
+  {
+    std::vector<float> folded(rows * static_cast<size_t>(K));
+    for (size_t r = 0; r < rows; ++r)
+      for (int k = 0; k < K; ++k) folded[r * K + k] = static_cast<float>(v[r * K + k] * norm[static_cast<size_t>(k)]);
+    m->pos_w = permute_conv_weight(folded.data(), H, cg, K);  // [H, K·cg], the kernel's order
+  }
   m->pos_b = m->get(pc + "bias");
   m->enc_ln_w = m->get("audio_encoder.encoder.layer_norm.weight");
   m->enc_ln_b = m->get("audio_encoder.encoder.layer_norm.bias");
@@ -214,6 +226,7 @@ ImitatorModel ImitatorModel::load(const std::string& path) {
   }
   md.final_weight = m->copy("vertice_map_r.final_out_layer.weight");
   md.final_bias = m->copy("vertice_map_r.final_out_layer.bias");
+  m->check_finite();
   return ImitatorModel(std::move(m));
 }
 
@@ -273,16 +286,16 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trac
   }
   // Interpolation to the motion rate, on the CNN output.
   const int T = t30, C = cin, H = c.hidden_size;
-  std::vector<float> xi(sz(T, C));
+  FloatBuffer xi(sz(T, C));
   interpolate_linear(feats.data(), L, C, T, xi.data());
   feats = FloatBuffer();
-  if (trace) trace->interp = xi;
+  if (trace) trace->interp = xi.to_vector();
   // Feature projection.
   layer_norm_rows(xi.data(), T, C, fp_ln_w, fp_ln_b, kEps, xi.data());
-  std::vector<float> h(sz(T, H));
+  FloatBuffer h(sz(T, H));
   linear(xi.data(), T, C, fp_w, fp_b, H, h.data());
   // Positional conv embedding ("same" pad: the last frame is dropped for an even kernel).
-  std::vector<float> pos(sz(T, H));
+  FloatBuffer pos(sz(T, H));
   conv1d_grouped_same(h.data(), T, H, pos_w.data(), pos_b, c.pos_conv_kernel, c.pos_conv_groups,
                       c.pos_conv_kernel / 2, T, pos.data());
   gelu(pos.data(), pos.size());
@@ -292,10 +305,10 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trac
   // Post-LN transformer layers.
   const int nh = c.num_heads, hd = H / nh, I = c.intermediate_size;
   const float qscale = 1.0f / std::sqrt(static_cast<float>(hd));
-  std::vector<float> q(sz(T, H)), k(sz(T, H)), vv(sz(T, H)), a(sz(T, H)), o(sz(T, H)), ff(sz(T, I));
+  FloatBuffer q(sz(T, H)), k(sz(T, H)), vv(sz(T, H)), a(sz(T, H)), o(sz(T, H)), ff(sz(T, I));
   for (const EncoderLayer& e : layers) {
     linear(h.data(), T, H, e.qw, e.qb, H, q.data());
-    for (float& z : q) z *= qscale;
+    for (size_t i = 0; i < q.size(); ++i) q[i] *= qscale;
     linear(h.data(), T, H, e.kw, e.kb, H, k.data());
     linear(h.data(), T, H, e.vw, e.vb, H, vv.data());
     attention(q.data(), k.data(), vv.data(), T, H, nh, a.data());
@@ -309,7 +322,7 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trac
     layer_norm_rows(h.data(), T, H, e.fln_w, e.fln_b, kEps, h.data());
     clock.lap("encoder layer");
   }
-  if (trace) trace->encoder = h;
+  if (trace) trace->encoder = h.to_vector();
   memory.assign(sz(T, c.feature_dim), 0.0f);
   linear(h.data(), T, H, afm_w, afm_b, c.feature_dim, memory.data());
   if (trace) trace->memory = memory;

@@ -2,11 +2,15 @@
 
 #include <cblas.h>
 #include <omp.h>
+#include <sys/mman.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstdint>
 #include <cstring>
+#include <new>
+#include <utility>
 
 namespace lipbench::runner {
 extern "C" void openblas_set_num_threads(int);
@@ -39,6 +43,23 @@ void choose_openblas_core() {
   (void)done;
 }
 }  // namespace
+
+float* alloc_floats(size_t n) {
+  const size_t bytes = std::max<size_t>(n, 1) * sizeof(float);
+  constexpr size_t kHuge = size_t(2) << 20, kMin = size_t(256) << 10;
+  void* p = nullptr;
+  if (bytes >= kMin) {
+    const size_t rounded = (bytes + kHuge - 1) / kHuge * kHuge;
+    p = std::aligned_alloc(kHuge, rounded);
+    if (p) ::madvise(p, rounded, MADV_HUGEPAGE);  // advice only: failure leaves 4 KiB pages
+  } else {
+    p = std::malloc(bytes);
+  }
+  if (!p) throw std::bad_alloc();
+  return static_cast<float*>(p);
+}
+
+void free_floats(float* p) noexcept { std::free(p); }
 
 void set_kernel_threads(int n) {
   choose_openblas_core();
@@ -141,36 +162,38 @@ void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K,
   }
 }
 
-void conv1d_grouped_same(const float* x, int T, int C, const float* W, const float* bias, int K, int groups, int pad,
+void conv1d_grouped_same(const float* x, int T, int C, const float* Wp, const float* bias, int K, int groups, int pad,
                          int keep, float* out) {
   const int cg = C / groups;
   const int Tp = T + 2 * pad;
   // Zero-padded copy of the input, then per group and block of output frames an im2col matrix
-  // Col (rows × K·cg) with Col[t, k·cg + i] = xp[t + k, g·cg + i] against W_g permuted to [cg, K·cg].
+  // Col (rows × K·cg) with Col[t, k·cg + i] = xp[t + k, g·cg + i] against rows g·cg… of Wp.
   FloatBuffer xp(static_cast<size_t>(Tp) * C);
   std::memset(xp.data(), 0, sizeof(float) * static_cast<size_t>(pad) * C);
   std::memcpy(xp.data() + static_cast<size_t>(pad) * C, x, sizeof(float) * static_cast<size_t>(T) * C);
   std::memset(xp.data() + static_cast<size_t>(pad + T) * C, 0, sizeof(float) * static_cast<size_t>(Tp - pad - T) * C);
-  std::vector<std::vector<float>> wg(static_cast<size_t>(groups));
-  for (int g = 0; g < groups; ++g)
-    wg[static_cast<size_t>(g)] = permute_conv_weight(W + static_cast<size_t>(g) * cg * cg * K, cg, cg, K);
-#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(keep) * C > kParallelElems)
-  for (int t = 0; t < keep; ++t)
-    std::memcpy(out + static_cast<size_t>(t) * C, bias, sizeof(float) * static_cast<size_t>(C));
+  // One group per thread at a time (a group's product is narrow: cg columns), so a group is
+  // computed the same way for any thread count.
   constexpr int kBlock = 128;
-  FloatBuffer col(static_cast<size_t>(kBlock) * K * cg);
-  for (int t0 = 0; t0 < keep; t0 += kBlock) {
-    const int rows = std::min(kBlock, keep - t0);
+  const int row = K * cg;
+#pragma omp parallel num_threads(g_threads) if (g_threads > 1 && groups > 1 && double(keep) * C * row > kParallelFlops)
+  {
+    FloatBuffer col(static_cast<size_t>(std::min(kBlock, keep)) * row);
+#pragma omp for schedule(static)
     for (int g = 0; g < groups; ++g) {
-#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(rows) * K * cg > kParallelElems)
-      for (int r = 0; r < rows; ++r) {
-        float* dst = col.data() + static_cast<size_t>(r) * K * cg;
-        for (int k = 0; k < K; ++k)
-          std::memcpy(dst + static_cast<size_t>(k) * cg, xp.data() + static_cast<size_t>(t0 + r + k) * C + g * cg,
-                      sizeof(float) * static_cast<size_t>(cg));
+      for (int t = 0; t < keep; ++t)
+        std::memcpy(out + static_cast<size_t>(t) * C + g * cg, bias + g * cg, sizeof(float) * static_cast<size_t>(cg));
+      for (int t0 = 0; t0 < keep; t0 += kBlock) {
+        const int rows = std::min(kBlock, keep - t0);
+        for (int r = 0; r < rows; ++r) {
+          float* dst = col.data() + static_cast<size_t>(r) * row;
+          for (int k = 0; k < K; ++k)
+            std::memcpy(dst + static_cast<size_t>(k) * cg, xp.data() + static_cast<size_t>(t0 + r + k) * C + g * cg,
+                        sizeof(float) * static_cast<size_t>(cg));
+        }
+        gemm_abt(rows, cg, row, col.data(), row, Wp + static_cast<size_t>(g) * cg * row, row,
+                 out + static_cast<size_t>(t0) * C + g * cg, C, true);
       }
-      gemm_abt(rows, cg, K * cg, col.data(), K * cg, wg[static_cast<size_t>(g)].data(), K * cg,
-               out + static_cast<size_t>(t0) * C + g * cg, C, true);
     }
   }
 }
@@ -355,12 +378,20 @@ inline float exp_neg(float x) {
 
 }  // namespace
 
-void gelu(float* x, size_t n) {
+namespace {
+// The element-wise loops are compiled twice, for AVX2 and the x86-64 baseline, and the loader
+// picks one (GCC function multiversioning). No FMA in either, so both clones do the same float
+// operations in the same order: the result does not depend on which one runs.
+#if defined(__x86_64__) && !defined(__SANITIZE_ADDRESS__)
+#define LIPBENCH_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define LIPBENCH_CLONES
+#endif
+
+LIPBENCH_CLONES void gelu_span(float* x, long long n) {
   // erf by Abramowitz & Stegun 7.1.26 (|error| ≤ 1.5e-7): erf(z) = 1 − (a1·t + … + a5·t⁵)·e^{−z²},
   // t = 1/(1 + p·z) for z ≥ 0, odd in z. GELU's error is then ≤ 0.75e-7·|x|.
-  const long long N = static_cast<long long>(n);
-#pragma omp parallel for simd num_threads(g_threads) schedule(static) if (double(N) > kParallelElems)
-  for (long long i = 0; i < N; ++i) {
+  for (long long i = 0; i < n; ++i) {
     const float v = x[i];
     const float z = std::fabs(v) * 0.70710678118654752f;
     const float t = 1.0f / (1.0f + 0.3275911f * z);
@@ -373,6 +404,42 @@ void gelu(float* x, size_t n) {
     const float erf = v < 0.0f ? -e : e;
     x[i] = 0.5f * v * (1.0f + erf);
   }
+}
+
+LIPBENCH_CLONES bool nonfinite_span(const float* p, size_t n) {
+  uint32_t bad = 0;
+  for (size_t i = 0; i < n; ++i) {
+    uint32_t b;
+    std::memcpy(&b, p + i, sizeof b);
+    bad |= (b & 0x7f800000u) == 0x7f800000u ? 1u : 0u;
+  }
+  return bad != 0;
+}
+}  // namespace
+
+void gelu(float* x, size_t n) {
+  constexpr long long kSpan = 16384;
+  const long long N = static_cast<long long>(n), spans = (N + kSpan - 1) / kSpan;
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (double(N) > kParallelElems)
+  for (long long s = 0; s < spans; ++s) gelu_span(x + s * kSpan, std::min(kSpan, N - s * kSpan));
+}
+
+long long first_nonfinite_span(const std::vector<std::pair<const float*, size_t>>& spans) {
+  // Long tensors are cut into pieces of 1 Mi floats so that both threads share the work.
+  constexpr size_t kPiece = 1 << 20;
+  std::vector<std::pair<size_t, size_t>> pieces;  // (span, offset)
+  for (size_t i = 0; i < spans.size(); ++i)
+    for (size_t o = 0; o < spans[i].second || o == 0; o += kPiece) pieces.emplace_back(i, o);
+  std::vector<char> bad(pieces.size(), 0);
+  const long long np = static_cast<long long>(pieces.size());
+#pragma omp parallel for num_threads(g_threads) schedule(dynamic, 4) if (g_threads > 1 && np > 8)
+  for (long long k = 0; k < np; ++k) {
+    const auto [i, o] = pieces[static_cast<size_t>(k)];
+    bad[static_cast<size_t>(k)] = nonfinite_span(spans[i].first + o, std::min(kPiece, spans[i].second - o)) ? 1 : 0;
+  }
+  for (size_t k = 0; k < pieces.size(); ++k)
+    if (bad[k]) return static_cast<long long>(pieces[k].first);
+  return -1;
 }
 
 void relu(float* x, size_t n) {

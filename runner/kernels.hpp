@@ -7,32 +7,43 @@
 /// element is computed the same way for any thread count (bit-identical results).
 #include <cstddef>
 #include <memory>
+#include <utility>
 #include <vector>
 
 namespace lipbench::runner {
+
+/// Memory for activations: blocks of 256 KiB and more are 2 MiB-aligned and advised as
+/// transparent huge pages (MADV_HUGEPAGE), because first-touch page faults dominate the cost of
+/// fresh activation memory on virtual machines (measured: ~36 µs per 4 KiB page on the
+/// development VM, bench/RESULTS.md); smaller ones come from malloc. Released with free_floats.
+float* alloc_floats(size_t n);
+void free_floats(float* p) noexcept;
 
 /// A float buffer whose contents start uninitialised (no zero-fill pass over large activations).
 class FloatBuffer {
  public:
   FloatBuffer() = default;
-  explicit FloatBuffer(size_t n) : p_(new float[n]), n_(n) {}
+  explicit FloatBuffer(size_t n) : p_(alloc_floats(n)), n_(n), cap_(n) {}
   /// Grows (contents lost) when `n` exceeds the capacity; never shrinks.
   void reserve_uninit(size_t n) {
     if (n > cap_) {
-      p_.reset(new float[n]);
+      p_.reset(alloc_floats(n));
       cap_ = n;
     }
     n_ = n;
   }
-  float& operator[](size_t i) noexcept { return p_[i]; }
-  float operator[](size_t i) const noexcept { return p_[i]; }
+  float& operator[](size_t i) noexcept { return p_.get()[i]; }
+  float operator[](size_t i) const noexcept { return p_.get()[i]; }
   float* data() noexcept { return p_.get(); }
   const float* data() const noexcept { return p_.get(); }
   size_t size() const noexcept { return n_; }
   std::vector<float> to_vector() const { return std::vector<float>(p_.get(), p_.get() + n_); }
 
  private:
-  std::unique_ptr<float[]> p_;
+  struct Free {
+    void operator()(float* p) const noexcept { free_floats(p); }
+  };
+  std::unique_ptr<float, Free> p_;
   size_t n_ = 0, cap_ = 0;
 };
 
@@ -60,8 +71,9 @@ void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K,
 int conv1d_out_len(int L, int K, int stride) noexcept;
 
 /// Grouped Conv1d with zero padding `pad` on both sides and bias: x (T × C) → out (Tout × C) with
-/// Tout = T + 2·pad − K + 1, then the first `keep` ≤ Tout frames are written. W: [C, C/groups, K].
-void conv1d_grouped_same(const float* x, int T, int C, const float* W, const float* bias, int K, int groups, int pad,
+/// Tout = T + 2·pad − K + 1, then the first `keep` ≤ Tout frames are written. Wp: the weights
+/// [C, C/groups, K] through permute_conv_weight(W, C, C/groups, K) (done once, at load).
+void conv1d_grouped_same(const float* x, int T, int C, const float* Wp, const float* bias, int K, int groups, int pad,
                          int keep, float* out);
 
 /// The wav2vec 2.0 feature extractor: Conv1d layers without bias, GroupNorm (one group per
@@ -88,6 +100,9 @@ void layer_norm_rows(const float* x, int T, int C, const float* gamma, const flo
 /// Exact GELU, 0.5·x·(1 + erf(x/√2)), in place.
 void gelu(float* x, size_t n);
 void relu(float* x, size_t n);
+/// Index of the first span (pointer, count) holding a NaN or ±Inf, or −1; spans are scanned in
+/// parallel pieces (the model check at load reads every weight).
+long long first_nonfinite_span(const std::vector<std::pair<const float*, size_t>>& spans);
 void leaky_relu(float* x, size_t n, float slope);
 /// x += y
 void add_inplace(float* x, const float* y, size_t n);

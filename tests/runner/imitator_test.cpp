@@ -107,6 +107,16 @@ TEST_CASE("malformed model files are rejected naming the tensor", "[runner][erro
   CHECK_THAT(e.what, Catch::Contains("not a lipbench Imitator model"));
   e = err("badconfig.safetensors");
   CHECK_THAT(e.what, Catch::Contains("config:") && Catch::Contains("num_heads"));
+  for (const char* f : {"nan_conv.safetensors", "inf_encoder.safetensors", "nan_motion.safetensors"}) {
+    CAPTURE(f);
+    e = err(f);
+    CHECK(e.kind == "FormatError");
+    CHECK_THAT(e.what, Catch::Contains(f) && Catch::Contains("holds NaN or Inf"));
+  }
+  CHECK_THAT(err("nan_conv.safetensors").what, Catch::Contains("'audio_encoder.feature_extractor.conv_layers.1.conv.weight'"));
+  CHECK_THAT(err("inf_encoder.safetensors").what,
+             Catch::Contains("'audio_encoder.encoder.layers.1.feed_forward.output_dense.weight'"));
+  CHECK_THAT(err("nan_motion.safetensors").what, Catch::Contains("'vertice_map_r.final_out_layer.bias'"));
   CHECK(err("ignored.safetensors").kind == "none");
   CHECK(test::catch_error([] { ImitatorModel::load("/nonexistent/model.safetensors"); }).kind == "InputError");
 }
