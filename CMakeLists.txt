@@ -14,9 +14,15 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 option(LIPBENCH_WERROR "Treat warnings as errors (CI)" OFF)
 option(LIPBENCH_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(LIPBENCH_TESTS "Build the tests" ON)
+option(LIPBENCH_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; see bench/fuzz.sh)" OFF)
 
 if(LIPBENCH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(LIPBENCH_FUZZ)  # everything the fuzzers link is instrumented for coverage, ASan and UBSan
+  add_compile_options($<$<COMPILE_LANGUAGE:C,CXX>:-fsanitize=fuzzer-no-link,address,undefined>
+                      $<$<COMPILE_LANGUAGE:C,CXX>:-fno-sanitize-recover=undefined> -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -65,4 +71,7 @@ if(LIPBENCH_TESTS)
   find_package(Catch2 REQUIRED)
   include(Catch)
   add_subdirectory(tests)
+endif()
+if(LIPBENCH_FUZZ)
+  add_subdirectory(fuzz)
 endif()

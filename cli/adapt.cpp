@@ -294,12 +294,15 @@ void run_adapt(const AdaptArgs& a) {
   log["lipbench"] = {{"version", kVersion}, {"command", g_command_line}};
 
   check_interrupted();
+  // Model and log are written to temporary files and renamed together (core/atomic_file.hpp).
   AtomicFile model_out(a.out), log_out(a.out + ".log.json");
-  io::write_safetensors(model_out.temp_path(), tensors, meta);
-  write_file_atomic(log_out.temp_path(), log.dump(1) + "\n");
-  check_interrupted();
-  model_out.commit();
-  log_out.commit();
+  try {
+    io::write_safetensors(model_out.temp_path(), tensors, meta);
+  } catch (const IOError& e) {
+    throw IOError(a.out, e.reason());  // name the destination, not the temporary file
+  }
+  log_out.write(log.dump(1) + "\n");
+  commit_together({&model_out, &log_out});
   if (!a.quiet) {
     for (const runner::AdaptStage& sr : res.stages)
       if (!sr.losses.empty())

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <set>
 #include <thread>
 
@@ -281,11 +282,20 @@ void run_eval(const EvalArgs& a) {
   const nlohmann::json& j = run.json;
   const std::string& method = run.method;
 
-  // Everything is computed before anything is written; each file is written atomically.
-  if (!a.json.empty()) write_file_atomic(a.json, j.dump(2) + "\n");
-  if (!a.csv.empty()) write_file_atomic(a.csv, reports::sequences_csv(out));
-  if (!a.markdown.empty())
-    write_file_atomic(a.markdown, reports::summary_markdown({{method, out.summary}}, out.metrics));
+  // Everything is computed before anything is written; the result files are written to temporary
+  // files and renamed together, so a full disk, a read-only folder or a signal while writing
+  // leaves every destination as it was (not a new JSON beside an old CSV).
+  std::vector<std::unique_ptr<AtomicFile>> files;
+  auto write = [&files](const std::string& path, const std::string& content) {
+    files.push_back(std::make_unique<AtomicFile>(path));
+    files.back()->write(content);
+  };
+  if (!a.json.empty()) write(a.json, j.dump(2) + "\n");
+  if (!a.csv.empty()) write(a.csv, reports::sequences_csv(out));
+  if (!a.markdown.empty()) write(a.markdown, reports::summary_markdown({{method, out.summary}}, out.metrics));
+  std::vector<AtomicFile*> all;
+  for (const auto& f : files) all.push_back(f.get());
+  commit_together(all);
   std::printf("%zu sequences, %s\n%s", out.sequences.size(), out.alignment_policy.c_str(),
               reports::summary_text(out).c_str());
 }

@@ -148,10 +148,14 @@ void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::ve
       throw InputError(a.data, "subject " + s.subject + " has " + std::to_string(t->second.vertices) +
                                    " vertices but the model predicts " + std::to_string(vd / 3));
   }
-  if (fs::exists(a.out) && !fs::is_empty(a.out) && !a.force)
+  std::error_code ec;
+  if (fs::exists(a.out, ec) && !fs::is_empty(a.out, ec) && !a.force)
     throw InputError(a.out, "output folder exists and is not empty (use --force to replace it)");
   preprocess::TempDir tmp{fs::path(a.out + ".tmp-" + std::to_string(getpid()))};
-  fs::create_directories(tmp.path);
+  // std::filesystem throws its own exception type; a read-only or missing parent folder is an
+  // IOError naming the output like every other write failure (exit 2, not an internal error).
+  if (!fs::create_directories(tmp.path, ec) && ec)
+    throw IOError(a.out, "cannot create the output folder: " + ec.message());
   Progress bar("run", static_cast<int64_t>(ids.size()), !a.quiet && Progress::default_enabled());
   int64_t frames = 0;
   for (const std::string& id : ids) {
@@ -162,7 +166,12 @@ void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::ve
     std::vector<float> out = predict_weights(m, x, d.templates.at(s.subject).positions, w);
     const int64_t T = static_cast<int64_t>(out.size()) / vd;
     frames += T;
-    io::write_npy((tmp.path / (id + ".npy")).string(), out.data(), {T, vd});
+    try {
+      io::write_npy((tmp.path / (id + ".npy")).string(), out.data(), {T, vd});
+    } catch (const IOError& e) {
+      // Name the file as the user will look for it, not inside the temporary folder.
+      throw IOError((fs::path(a.out) / (id + ".npy")).string(), e.reason());
+    }
     bar.tick();
   }
   bar.done();

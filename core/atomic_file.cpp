@@ -72,26 +72,9 @@ void AtomicFile::discard() noexcept {
   unregister_temp(temp_);
 }
 
-void AtomicFile::commit() {
-  check_interrupted();
-  int fd = ::open(temp_.c_str(), O_RDONLY);
-  if (fd < 0) throw IOError(final_, std::string("cannot reopen temporary output: ") + std::strerror(errno));
-  if (::fsync(fd) != 0) {
-    int e = errno;
-    ::close(fd);
-    throw IOError(final_, std::string("cannot write: ") + std::strerror(e));
-  }
-  ::close(fd);
-  if (std::rename(temp_.c_str(), final_.c_str()) != 0)
-    throw IOError(final_, std::string("cannot move output into place: ") + std::strerror(errno));
-  committed_ = true;
-  unregister_temp(temp_);
-}
-
-void write_file_atomic(const std::string& path, std::string_view content) {
-  AtomicFile out(path);
-  int fd = ::open(out.temp_path().c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  if (fd < 0) throw IOError(path, std::string("cannot create: ") + std::strerror(errno));
+void AtomicFile::write(std::string_view content) {
+  int fd = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw IOError(final_, std::string("cannot create: ") + std::strerror(errno));
   const char* p = content.data();
   size_t left = content.size();
   while (left > 0) {
@@ -100,12 +83,47 @@ void write_file_atomic(const std::string& path, std::string_view content) {
       if (errno == EINTR) continue;
       int e = errno;
       ::close(fd);
-      throw IOError(path, std::string("cannot write: ") + std::strerror(e));
+      throw IOError(final_, std::string("cannot write: ") + std::strerror(e));
     }
     p += w;
     left -= static_cast<size_t>(w);
   }
-  if (::close(fd) != 0) throw IOError(path, std::string("cannot write: ") + std::strerror(errno));
+  if (::close(fd) != 0) throw IOError(final_, std::string("cannot write: ") + std::strerror(errno));
+}
+
+void AtomicFile::sync() {
+  int fd = ::open(temp_.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw IOError(final_, std::string("cannot reopen temporary output: ") + std::strerror(errno));
+  if (::fsync(fd) != 0) {
+    int e = errno;
+    ::close(fd);
+    throw IOError(final_, std::string("cannot write: ") + std::strerror(e));
+  }
+  ::close(fd);
+}
+
+void AtomicFile::rename_into_place() {
+  if (std::rename(temp_.c_str(), final_.c_str()) != 0)
+    throw IOError(final_, std::string("cannot move output into place: ") + std::strerror(errno));
+  committed_ = true;
+  unregister_temp(temp_);
+}
+
+void AtomicFile::commit() {
+  check_interrupted();
+  sync();
+  rename_into_place();
+}
+
+void commit_together(const std::vector<AtomicFile*>& files) {
+  check_interrupted();
+  for (AtomicFile* f : files) f->sync();
+  for (AtomicFile* f : files) f->rename_into_place();
+}
+
+void write_file_atomic(const std::string& path, std::string_view content) {
+  AtomicFile out(path);
+  out.write(content);
   out.commit();
 }
 
@@ -115,6 +133,9 @@ void install_interrupt_handlers() {
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
+  // Beyond RLIMIT_FSIZE the kernel sends SIGXFSZ, whose default action kills the process with a
+  // core dump and no message; ignored, the write fails with EFBIG and is reported as an IOError.
+  std::signal(SIGXFSZ, SIG_IGN);
 }
 
 bool interrupted() noexcept { return g_interrupted.load(); }

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <limits>
@@ -41,6 +42,9 @@ using LinkInfo = H5L_info_t;
 
 void silence_hdf5() noexcept {
   static const bool once = [] {
+    // No clean-up at exit: a file whose flush failed (disk full) stays in HDF5's id table, and
+    // H5_term_library crashes closing it again. lipbench closes every file it opens itself.
+    H5dont_atexit();
     H5open();
     H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
     return true;
@@ -59,6 +63,14 @@ std::string hdf5_message() {
       },
       &out);
   H5Eclear2(H5E_DEFAULT);
+  // The sec2 driver's I/O failures are multi-line dumps ("file write failed: time = ...\n,
+  // filename = ..., errno = 28, error message = 'No space left on device', ..."): keep the OS reason.
+  const std::string key = "error message = '";
+  if (auto k = out.find(key); k != std::string::npos) {
+    auto e = out.find('\'', k + key.size());
+    if (e != std::string::npos) out = out.substr(k + key.size(), e - k - key.size());
+  }
+  std::replace(out.begin(), out.end(), '\n', ' ');
   return out;
 }
 
@@ -124,6 +136,16 @@ struct Ctx {
 
 std::string join(const std::string& parent, const std::string& name) {
   return parent == "/" ? "/" + name : parent + "/" + name;
+}
+
+/// A number read from an attribute, for messages: integral values in int64 range as integers,
+/// anything else (2^64 - 1 read as double, NaN) as %g — a cast to an integer would be undefined.
+std::string number_text(double x) {
+  if (std::isfinite(x) && x == std::floor(x) && std::fabs(x) < 9.2e18)
+    return std::to_string(static_cast<long long>(x));
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", x);
+  return buf;
 }
 
 std::string shape_string(const std::vector<hsize_t>& dims) {
@@ -561,7 +583,7 @@ Store open_store(const std::string& path) {
   if (!has_attr(c, root, "format_version", "/")) c.bad("/", "missing root attribute format_version");
   double ver = read_attr_numbers(c, root, "format_version", "/", 1, true)[0];
   if (ver != kFormatVersion)
-    c.bad("/", "format_version " + std::to_string(static_cast<long long>(ver)) + " is not supported (this lipbench reads " +
+    c.bad("/", "format_version " + number_text(ver) + " is not supported (this lipbench reads " +
                    std::to_string(kFormatVersion) + ")");
   return s;
 }
@@ -706,7 +728,7 @@ void read_regions(const Ctx& c, hid_t root, Dataset& out) {
     auto lp = read_attr_numbers(c, g.get(), "lip_pair", "/regions", 2, true);
     for (double x : lp)
       if (x < 0 || x > std::numeric_limits<int32_t>::max() || (V > 0 && x >= static_cast<double>(V)))
-        c.bad("/regions", "lip_pair index " + std::to_string(static_cast<long long>(x)) + " is out of range");
+        c.bad("/regions", "lip_pair index " + number_text(x) + " is out of range");
     out.lip_pair = LipPair{static_cast<int32_t>(lp[0]), static_cast<int32_t>(lp[1])};
   }
   for (const Member& m : members(c, g.get(), "/regions")) {
@@ -724,7 +746,7 @@ void read_regions(const Ctx& c, hid_t root, Dataset& out) {
     if (has_attr(c, d.ds.get(), "original_size", obj)) {
       double os = read_attr_numbers(c, d.ds.get(), "original_size", obj, 1, true)[0];
       if (os < static_cast<double>(r.indices.size()) || os > 1e12)
-        c.bad(obj, "original_size " + std::to_string(static_cast<long long>(os)) + " is smaller than the region");
+        c.bad(obj, "original_size " + number_text(os) + (os > 1e12 ? " is too large" : " is smaller than the region"));
       r.original_size = static_cast<int64_t>(os);
     }
     r.source = out.regions_source.empty() ? c.path : out.regions_source;
@@ -764,6 +786,45 @@ void read_splits(const Ctx& c, hid_t root, Dataset& out) {
 }
 
 // --------------------------------------------------------------------------------------- summary
+
+/// `s` with every byte that does not belong to a well-formed UTF-8 sequence replaced by U+FFFD.
+/// HDF5 names and strings are arbitrary bytes (ASCII-tagged strings are often latin1); the
+/// summary is JSON, and nlohmann::json refuses to print invalid UTF-8 (found by fuzz_h5attrs).
+std::string utf8_or_replacement(const std::string& s) {
+  std::string out;
+  out.reserve(s.size());
+  const auto* p = reinterpret_cast<const unsigned char*>(s.data());
+  const size_t n = s.size();
+  for (size_t i = 0; i < n;) {
+    const unsigned char c = p[i];
+    size_t len = 0;
+    unsigned char lo = 0x80, hi = 0xBF;  // allowed range of the second byte
+    if (c < 0x80) len = 1;
+    else if (c >= 0xC2 && c <= 0xDF) len = 2;
+    else if (c >= 0xE0 && c <= 0xEF) {
+      len = 3;
+      if (c == 0xE0) lo = 0xA0;  // no overlong forms
+      if (c == 0xED) hi = 0x9F;  // no surrogates
+    } else if (c >= 0xF0 && c <= 0xF4) {
+      len = 4;
+      if (c == 0xF0) lo = 0x90;
+      if (c == 0xF4) hi = 0x8F;  // nothing above U+10FFFF
+    }
+    bool ok = len > 0 && i + len <= n;
+    for (size_t k = 1; ok && k < len; ++k) {
+      const unsigned char b = p[i + k];
+      ok = k == 1 ? (b >= lo && b <= hi) : (b >= 0x80 && b <= 0xBF);
+    }
+    if (ok) {
+      out.append(s, i, len);
+      i += len;
+    } else {
+      out += "\xEF\xBF\xBD";  // U+FFFD
+      ++i;
+    }
+  }
+  return out;
+}
 
 std::string dtype_name(hid_t t) {
   switch (H5Tget_class(t)) {
@@ -813,20 +874,21 @@ nlohmann::json summarize_attributes(const Ctx& c, hid_t obj_id, const std::strin
     AttrInfo a = open_attr(c, obj_id, name.c_str(), obj);
     std::string s;
     if (a.cls == H5T_STRING && a.npoints == 1 && read_attr_string(c, obj_id, name.c_str(), obj, s)) {
-      attrs[name] = s;
+      attrs[utf8_or_replacement(name)] = utf8_or_replacement(s);
     } else if ((a.cls == H5T_INTEGER || a.cls == H5T_FLOAT) && a.npoints >= 1 && a.npoints <= 16) {
       std::vector<double> v(static_cast<size_t>(a.npoints));
       c.ok(H5Aread(a.attr.get(), H5T_NATIVE_DOUBLE, v.data()), obj, "cannot read attribute");
       nlohmann::json jv = nlohmann::json::array();
       for (double x : v) {
-        if (a.cls == H5T_INTEGER) jv.push_back(static_cast<int64_t>(x));
+        if (a.cls == H5T_INTEGER && std::fabs(x) < 9.2e18) jv.push_back(static_cast<int64_t>(x));
+        else if (a.cls == H5T_INTEGER) jv.push_back(x);  // beyond int64 (uint64): as double
         else if (std::isfinite(x)) jv.push_back(x);
         else jv.push_back(std::isnan(x) ? "nan" : (x > 0 ? "inf" : "-inf"));
       }
       const bool scalar = H5Sget_simple_extent_type(a.space.get()) == H5S_SCALAR;
-      attrs[name] = scalar ? jv[0] : jv;
+      attrs[utf8_or_replacement(name)] = scalar ? jv[0] : jv;
     } else {
-      attrs[name] = {{"shape", space_shape(a.space.get())}, {"dtype", dtype_name(a.type.get())}};
+      attrs[utf8_or_replacement(name)] = {{"shape", space_shape(a.space.get())}, {"dtype", dtype_name(a.type.get())}};
     }
   }
   return attrs;
@@ -892,11 +954,11 @@ nlohmann::json summarize(const Ctx& c, hid_t obj_id, const std::string& obj, int
         }
         const std::string child = join(obj, m.name);
         if (m.type != H5L_TYPE_HARD) {
-          mem[m.name] = {{"type", link_kind(m.type)}};
+          mem[utf8_or_replacement(m.name)] = {{"type", link_kind(m.type)}};
           continue;
         }
         Hid o = c.id(H5Oopen(obj_id, m.name.c_str(), H5P_DEFAULT), H5Oclose, child, "cannot open");
-        mem[m.name] = summarize(c, o.get(), child, depth + 1, b);
+        mem[utf8_or_replacement(m.name)] = summarize(c, o.get(), child, depth + 1, b);
       }
     }
     node["members"] = mem;

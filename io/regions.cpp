@@ -89,7 +89,12 @@ RegionSet read_pickle_regions(const std::string& path) {
       std::vector<int64_t> lp;
       if (val.is_array()) lp = val.as_array().to_int64();
       else if (val.is_list() || val.is_tuple())
-        for (const auto& e : val.is_list() ? val.as_list() : val.as_tuple()) lp.push_back(e.as_int());
+        for (const auto& e : val.is_list() ? val.as_list() : val.as_tuple()) {
+          // as_int() throws without the file (found by fuzz_regions): name it and the entry.
+          if (!e.is_int() && !e.is_bool())
+            throw FormatError(path, "lip_pair must hold two vertex indices, got a " + e.kind_name() + " entry");
+          lp.push_back(e.as_int());
+        }
       if (lp.size() != 2 || lp[0] < 0 || lp[1] < 0 || lp[0] > INT32_MAX || lp[1] > INT32_MAX)
         throw FormatError(path, "lip_pair must hold two vertex indices");
       rs.lip_pair = LipPair{static_cast<int32_t>(lp[0]), static_cast<int32_t>(lp[1])};

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/finite.hpp"
 #include "io/safetensors.hpp"
@@ -279,6 +280,7 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trac
   conv_feature_extractor(x.data(), static_cast<long long>(n), stack, feats.data());
   x = FloatBuffer();
   clock.lap("feature extractor");
+  check_interrupted();  // Ctrl-C: stop between stages (not inside a parallel region)
   if (trace) {
     trace->cnn = feats.to_vector();
     trace->t50 = t50;
@@ -321,6 +323,7 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trac
     add_inplace(h.data(), o.data(), h.size());
     layer_norm_rows(h.data(), T, H, e.fln_w, e.fln_b, kEps, h.data());
     clock.lap("encoder layer");
+    check_interrupted();
   }
   if (trace) trace->encoder = h.to_vector();
   memory.assign(sz(T, c.feature_dim), 0.0f);
@@ -430,6 +433,7 @@ void ImitatorModel::Impl::decode(const std::vector<float>& memory, int T, const 
     step(t, token.data());
     std::memcpy(viseme.data() + sz(t, D), x.data(), sizeof(float) * static_cast<size_t>(D));
     token = x;  // the output at position t is token t+1
+    if ((t & 255) == 0) check_interrupted();
   }
 }
 
