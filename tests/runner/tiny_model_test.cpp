@@ -151,3 +151,24 @@ TEST_CASE("ablate refs: one row per count, nested reference draws", "[runner][ab
     CHECK_FALSE(std::filesystem::exists(r.dir / "ablate_bad"));
   }
 }
+
+TEST_CASE("run has no 600-frame limit: 25 s of audio gives 749 frames at 30 fps", "[runner][model][limits]") {
+  // The released code stops at max_seq_len = 600 frames (20 s). Expected length by hand: wav2vec
+  // 2.0's convolutions give (400 000 − 400) / 320 + 1 = 1 249 frames at 50 fps, FaceFormer's
+  // int(1249 / 50 · 30) = 749 at 30 fps.
+  test::ScratchDir dir("tiny-long");
+  auto r = test::run(std::string(LIPBENCH_PYTHON) + " -c \"import wave, numpy as np; "
+                     "t = np.arange(400000) / 16000.0; "
+                     "x = (0.3 * np.sin(2 * np.pi * 180 * t) * (0.5 + 0.5 * np.sin(2 * np.pi * 3 * t)) * 32767).astype('<i2'); "
+                     "f = wave.open('" + dir / "a.wav" + "', 'wb'); f.setnchannels(1); f.setsampwidth(2); f.setframerate(16000); "
+                     "f.writeframes(x.tobytes()); f.close(); np.save('" + dir / "tpl.npy" + "', np.zeros((1000, 3), np.float32))\"");
+  REQUIRE(r.exit_code == 0);
+  r = test::lipbench("run --model " + kModel + " --audio " + dir / "a.wav" + " --template " + dir / "tpl.npy" +
+                     " --condition 1 --quiet --out " + dir / "p.npy");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  r = test::run(std::string(LIPBENCH_PYTHON) + " -c \"import numpy as np; p = np.load('" + dir / "p.npy" +
+                "'); print(p.shape[0], p.shape[1], p.dtype, int(np.isfinite(p).all()))\"");
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out == "749 3000 float32 1\n");
+}
