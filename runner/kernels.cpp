@@ -77,9 +77,19 @@ constexpr int kChunk = 128;  // output columns per chunk
 constexpr double kParallelFlops = 2e5;
 }  // namespace
 
+namespace {
+// Set by conv_feature_extractor on each of its threads: every product there belongs to one chunk
+// computed by one thread, so it is one BLAS call (A packed once), not a split into column chunks.
+thread_local bool t_whole_products = false;
+}  // namespace
+
 void gemm_abt(int M, int N, int K, const float* A, int lda, const float* B, int ldb, float* C, int ldc,
               bool accumulate) {
   if (M <= 0 || N <= 0) return;
+  if (t_whole_products) {
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, M, N, K, 1.0f, A, lda, B, ldb, accumulate ? 1.0f : 0.0f, C, ldc);
+    return;
+  }
   const int chunks = (N + kChunk - 1) / kChunk;
   const float beta = accumulate ? 1.0f : 0.0f;
   const bool par = g_threads > 1 && chunks > 1 && double(M) * N * K > kParallelFlops;
@@ -272,6 +282,7 @@ void conv_feature_extractor(const float* x, long long n, const ConvStack& s, flo
 #pragma omp parallel num_threads(g_threads) if (par)
   {
     std::vector<FloatBuffer> buf(NL);
+    t_whole_products = true;
 #pragma omp for schedule(dynamic, 1)
     for (int ch = 0; ch < nchunks; ++ch) {
       const int a = ch * kStackChunk, F = std::min(kStackChunk, T - a);
@@ -307,6 +318,7 @@ void conv_feature_extractor(const float* x, long long n, const ConvStack& s, flo
         cin = C;
       }
     }
+    t_whole_products = false;
   }
 }
 
