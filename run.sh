@@ -3,8 +3,13 @@
 #   ./run.sh demo   install what is missing, build, run the main job on the embedded dataset
 #   ./run.sh test   install what is missing, build, run every test (ctest)
 #   ./run.sh build  install what is missing and build only
+#   ./run.sh test --no-sanitize   the same without the ASan+UBSan pass (below)
+# `test` builds and runs every test, then builds the parsers, metrics, runner and CLI once more
+# with AddressSanitizer + UndefinedBehaviorSanitizer (-O1, tree build-asan) and runs their tests
+# again (SANITIZE_TARGETS): the code that reads other people's files runs sanitized in CI.
 # Environment: LIPBENCH_WERROR=1 builds with -Werror (CI); BUILD_DIR (default build);
-#              LIPBENCH_SANITIZE=1 builds an ASan+UBSan tree in build-asan and tests it.
+#              LIPBENCH_SANITIZE=all sanitizes every test target instead of SANITIZE_TARGETS;
+#              LIPBENCH_SANITIZE=0 is --no-sanitize.
 set -euo pipefail
 cd "$(dirname "$0")"
 ROOT=$(pwd)
@@ -35,13 +40,53 @@ install_packages() {
   "${sudo[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
 }
 
+# build DIR [cmake -D options...] [-- targets...]
 build() {
   local dir=${1:-${BUILD_DIR:-build}}
   shift || true
+  local opts=() targets=()
+  while (($#)); do
+    if [[ $1 == -- ]]; then shift; targets=("$@"); break; fi
+    opts+=("$1"); shift
+  done
   local werror=OFF
   [[ ${LIPBENCH_WERROR:-0} == 1 ]] && werror=ON
-  cmake -S "$ROOT" -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=Release -DLIPBENCH_WERROR=$werror "$@" >/dev/null
-  cmake --build "$dir" -j"$(nproc)"
+  cmake -S "$ROOT" -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=Release -DLIPBENCH_WERROR=$werror "${opts[@]}" >/dev/null
+  if ((${#targets[@]})); then
+    cmake --build "$dir" -j"$(nproc)" --target "${targets[@]}"
+  else
+    cmake --build "$dir" -j"$(nproc)"
+  fi
+}
+
+# The sanitized pass: every reader of outside files (io), the metrics, the runner and the CLI
+# (whose tests run the sanitized lipbench binary). The baselines, reports/render and long
+# end-to-end targets run in the normal pass only (VTK and the mini-set baselines take most of
+# the time under ASan).
+SANITIZE_TARGETS=(lipbench test_core test_io_npy test_io_pickle test_io_audio_mesh test_io_store test_io_data
+  test_io_fuzz test_metrics test_cli test_runner test_adapt test_preprocess test_reliability)
+
+sanitize_tests() {
+  # detect_leaks=0: OpenMesh 9.0's PLY reader leaks 16 bytes per file with extra properties.
+  export ASAN_OPTIONS=detect_leaks=0:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1
+  local targets=() labels=()
+  if [[ ${LIPBENCH_SANITIZE:-} == all ]]; then
+    build build-asan -DLIPBENCH_SANITIZE=ON -DCMAKE_CXX_FLAGS_RELEASE=-O1 -DLIPBENCH_WERROR=OFF
+    (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900)
+    return
+  fi
+  for t in "${SANITIZE_TARGETS[@]}"; do
+    if [[ $t == lipbench ]]; then
+      targets+=("$t")
+    elif grep -q "lipbench_test($t " "$ROOT/tests/CMakeLists.txt"; then
+      targets+=("$t")
+      labels+=("$t")
+    fi
+  done
+  build build-asan -DLIPBENCH_SANITIZE=ON -DCMAKE_CXX_FLAGS_RELEASE=-O1 -DLIPBENCH_WERROR=OFF -- "${targets[@]}"
+  local re
+  re="^($(IFS='|'; echo "${labels[*]}"))\$"
+  (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900 -L "$re")
 }
 
 cmd=${1:-}
@@ -54,11 +99,9 @@ case "$cmd" in
     install_packages
     build
     (cd "${BUILD_DIR:-build}" && ctest --output-on-failure -j"$(nproc)" --timeout 600)
-    if [[ ${LIPBENCH_SANITIZE:-0} == 1 ]]; then
-      # detect_leaks=0: OpenMesh 9.0's PLY reader leaks 16 bytes per file with extra properties.
-      export ASAN_OPTIONS=detect_leaks=0
-      build build-asan -DLIPBENCH_SANITIZE=ON
-      (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900)
+    if [[ ${2:-} != --no-sanitize && ${LIPBENCH_SANITIZE:-1} != 0 ]]; then
+      echo "run.sh: the sanitized pass (ASan + UBSan, build-asan)" >&2
+      sanitize_tests
     fi
     ;;
   demo)
