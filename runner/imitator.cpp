@@ -56,11 +56,12 @@ struct ImitatorModel::Impl {
   io::SafeTensors st;
   MotionDecoder motion;
   std::vector<std::vector<float>> owned;  // converted / folded weights
-  std::vector<std::vector<float>> conv_w;  // permuted [O, K·Cin]
+  std::vector<FloatBuffer> conv_w;         // permuted [O, K·Cin]
   ConvStack stack;                         // views of conv_w and the GroupNorm affine
   const float *gn_w = nullptr, *gn_b = nullptr;
   const float *fp_ln_w = nullptr, *fp_ln_b = nullptr, *fp_w = nullptr, *fp_b = nullptr;
-  std::vector<float> pos_w;
+  const float* pos_v = nullptr;             // weight_v [H, H/groups, K], used in place
+  std::vector<float> pos_scale;             // weight norm per tap: g[k] / ‖v[:,:,k]‖
   const float* pos_b = nullptr;
   const float *enc_ln_w = nullptr, *enc_ln_b = nullptr;
   std::vector<EncoderLayer> layers;
@@ -127,7 +128,8 @@ ImitatorModel ImitatorModel::load(const std::string& path) {
   int cin = 1;
   for (size_t l = 0; l < c.conv_dim.size(); ++l) {
     const float* w = m->get(fe + std::to_string(l) + ".conv.weight");
-    m->conv_w.push_back(permute_conv_weight(w, c.conv_dim[l], cin, c.conv_kernel[l]));
+    m->conv_w.emplace_back(static_cast<size_t>(c.conv_dim[l]) * cin * c.conv_kernel[l]);
+    permute_conv_weight(w, c.conv_dim[l], cin, c.conv_kernel[l], m->conv_w.back().data());
     cin = c.conv_dim[l];
   }
   m->gn_w = m->get(fe + "0.layer_norm.weight");
@@ -159,12 +161,9 @@ ImitatorModel ImitatorModel::load(const std::string& path) {
                                   "' is all zero at kernel position " + std::to_string(k) + " (weight norm undefined)");
     norm[static_cast<size_t>(k)] = g[k] / std::sqrt(norm[static_cast<size_t>(k)]);
   }
-  {
-    std::vector<float> folded(rows * static_cast<size_t>(K));
-    for (size_t r = 0; r < rows; ++r)
-      for (int k = 0; k < K; ++k) folded[r * K + k] = static_cast<float>(v[r * K + k] * norm[static_cast<size_t>(k)]);
-    m->pos_w = permute_conv_weight(folded.data(), H, cg, K);  // [H, K·cg], the kernel's order
-  }
+  m->pos_v = v;
+  m->pos_scale.resize(static_cast<size_t>(K));
+  for (int k = 0; k < K; ++k) m->pos_scale[static_cast<size_t>(k)] = static_cast<float>(norm[static_cast<size_t>(k)]);
   m->pos_b = m->get(pc + "bias");
   m->enc_ln_w = m->get("audio_encoder.encoder.layer_norm.weight");
   m->enc_ln_b = m->get("audio_encoder.encoder.layer_norm.bias");
@@ -298,7 +297,7 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trac
   linear(xi.data(), T, C, fp_w, fp_b, H, h.data());
   // Positional conv embedding ("same" pad: the last frame is dropped for an even kernel).
   FloatBuffer pos(sz(T, H));
-  conv1d_grouped_same(h.data(), T, H, pos_w.data(), pos_b, c.pos_conv_kernel, c.pos_conv_groups,
+  conv1d_grouped_same(h.data(), T, H, pos_v, pos_scale.data(), pos_b, c.pos_conv_kernel, c.pos_conv_groups,
                       c.pos_conv_kernel / 2, T, pos.data());
   gelu(pos.data(), pos.size());
   add_inplace(h.data(), pos.data(), h.size());

@@ -121,12 +121,16 @@ void linear(const float* x, int T, int in, const float* W, const float* b, int o
   gemm_abt(T, out, in, x, in, W, in, y, out, b != nullptr);
 }
 
-std::vector<float> permute_conv_weight(const float* W, int O, int Cin, int K) {
-  std::vector<float> p(static_cast<size_t>(O) * K * Cin);
+void permute_conv_weight(const float* W, int O, int Cin, int K, float* p) {
   for (int o = 0; o < O; ++o)
     for (int i = 0; i < Cin; ++i)
       for (int k = 0; k < K; ++k)
         p[(static_cast<size_t>(o) * K + k) * Cin + i] = W[(static_cast<size_t>(o) * Cin + i) * K + k];
+}
+
+std::vector<float> permute_conv_weight(const float* W, int O, int Cin, int K) {
+  std::vector<float> p(static_cast<size_t>(O) * K * Cin);
+  permute_conv_weight(W, O, Cin, K, p.data());
   return p;
 }
 
@@ -172,36 +176,48 @@ void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K,
   }
 }
 
-void conv1d_grouped_same(const float* x, int T, int C, const float* Wp, const float* bias, int K, int groups, int pad,
-                         int keep, float* out) {
+void conv1d_grouped_same(const float* x, int T, int C, const float* W, const float* tap_scale, const float* bias,
+                         int K, int groups, int pad, int keep, float* out) {
   const int cg = C / groups;
   const int Tp = T + 2 * pad;
-  // Zero-padded copy of the input, then per group and block of output frames an im2col matrix
-  // Col (rows × K·cg) with Col[t, k·cg + i] = xp[t + k, g·cg + i] against rows g·cg… of Wp.
-  FloatBuffer xp(static_cast<size_t>(Tp) * C);
-  std::memset(xp.data(), 0, sizeof(float) * static_cast<size_t>(pad) * C);
-  std::memcpy(xp.data() + static_cast<size_t>(pad) * C, x, sizeof(float) * static_cast<size_t>(T) * C);
-  std::memset(xp.data() + static_cast<size_t>(pad + T) * C, 0, sizeof(float) * static_cast<size_t>(Tp - pad - T) * C);
-  // One group per thread at a time (a group's product is narrow: cg columns), so a group is
-  // computed the same way for any thread count.
+  // Per group: the group's channels transposed to channel-major and zero-padded, xg[i][t] =
+  // x[t − pad, g·cg + i], so that a window of one channel is contiguous; then per block of output
+  // frames an im2col matrix Col[t, i·K + k] = xg[i][t + k] · scale[k] against W_g as stored
+  // ([cg, cg·K], PyTorch's order): the weights are used in place, weight norm's g/‖v‖ per tap
+  // is applied to the input. One group per thread at a time (a group's product is narrow: cg
+  // columns), so a group is computed the same way for any thread count.
   constexpr int kBlock = 128;
   const int row = K * cg;
 #pragma omp parallel num_threads(g_threads) if (g_threads > 1 && groups > 1 && double(keep) * C * row > kParallelFlops)
   {
-    FloatBuffer col(static_cast<size_t>(std::min(kBlock, keep)) * row);
+    FloatBuffer col(static_cast<size_t>(std::min(kBlock, keep)) * row), xg(static_cast<size_t>(cg) * Tp);
+    std::vector<float> ones;
+    const float* sc = tap_scale;
+    if (!sc) {
+      ones.assign(static_cast<size_t>(K), 1.0f);
+      sc = ones.data();
+    }
 #pragma omp for schedule(static)
     for (int g = 0; g < groups; ++g) {
+      for (int i = 0; i < cg; ++i) {
+        float* r = xg.data() + static_cast<size_t>(i) * Tp;
+        for (int t = 0; t < pad; ++t) r[t] = 0.0f;
+        for (int t = 0; t < T; ++t) r[pad + t] = x[static_cast<size_t>(t) * C + g * cg + i];
+        for (int t = pad + T; t < Tp; ++t) r[t] = 0.0f;
+      }
       for (int t = 0; t < keep; ++t)
         std::memcpy(out + static_cast<size_t>(t) * C + g * cg, bias + g * cg, sizeof(float) * static_cast<size_t>(cg));
       for (int t0 = 0; t0 < keep; t0 += kBlock) {
         const int rows = std::min(kBlock, keep - t0);
         for (int r = 0; r < rows; ++r) {
           float* dst = col.data() + static_cast<size_t>(r) * row;
-          for (int k = 0; k < K; ++k)
-            std::memcpy(dst + static_cast<size_t>(k) * cg, xp.data() + static_cast<size_t>(t0 + r + k) * C + g * cg,
-                        sizeof(float) * static_cast<size_t>(cg));
+          for (int i = 0; i < cg; ++i) {
+            const float* src = xg.data() + static_cast<size_t>(i) * Tp + t0 + r;
+            float* d = dst + static_cast<size_t>(i) * K;
+            for (int k = 0; k < K; ++k) d[k] = src[k] * sc[k];
+          }
         }
-        gemm_abt(rows, cg, row, col.data(), row, Wp + static_cast<size_t>(g) * cg * row, row,
+        gemm_abt(rows, cg, row, col.data(), row, W + static_cast<size_t>(g) * cg * row, row,
                  out + static_cast<size_t>(t0) * C + g * cg, C, true);
       }
     }

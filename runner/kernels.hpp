@@ -63,6 +63,8 @@ void linear(const float* x, int T, int in, const float* W, const float* b, int o
 /// Weights [O, Cin, K] → [O, K·Cin] (k major, input channel minor), the order in which a
 /// time-major input window is contiguous.
 std::vector<float> permute_conv_weight(const float* W, int O, int Cin, int K);
+/// The same into p (O·K·Cin floats), e.g. a FloatBuffer (no zero-fill pass over fresh memory).
+void permute_conv_weight(const float* W, int O, int Cin, int K, float* p);
 /// Conv1d without padding or bias on a time-major input x (L × Cin): out (Lout × O),
 /// Lout = (L − K) / stride + 1. Wp from permute_conv_weight. Zero-copy: the input windows are a
 /// strided matrix (lda = stride·Cin).
@@ -71,10 +73,11 @@ void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K,
 int conv1d_out_len(int L, int K, int stride) noexcept;
 
 /// Grouped Conv1d with zero padding `pad` on both sides and bias: x (T × C) → out (Tout × C) with
-/// Tout = T + 2·pad − K + 1, then the first `keep` ≤ Tout frames are written. Wp: the weights
-/// [C, C/groups, K] through permute_conv_weight(W, C, C/groups, K) (done once, at load).
-void conv1d_grouped_same(const float* x, int T, int C, const float* Wp, const float* bias, int K, int groups, int pad,
-                         int keep, float* out);
+/// Tout = T + 2·pad − K + 1, then the first `keep` ≤ Tout frames are written. W: [C, C/groups, K]
+/// as PyTorch stores it, used in place; tap_scale (K values, or nullptr for 1) multiplies tap k of
+/// every weight: weight norm over dim 2, W = v · g[k]/‖v[:,:,k]‖, without a folded copy.
+void conv1d_grouped_same(const float* x, int T, int C, const float* W, const float* tap_scale, const float* bias,
+                         int K, int groups, int pad, int keep, float* out);
 
 /// The wav2vec 2.0 feature extractor: Conv1d layers without bias, GroupNorm (one group per
 /// channel) after layer 0, GELU after every layer.

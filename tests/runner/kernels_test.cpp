@@ -60,35 +60,39 @@ TEST_CASE("conv1d_valid equals the definition of a strided Conv1d", "[runner][ke
 }
 
 TEST_CASE("grouped same-padded conv equals the definition and drops the extra frame", "[runner][kernels]") {
-  // T > the 128-frame block; the second shape is large enough to run the groups on two threads.
+  // T > the 128-frame block; the second shape is large enough to run the groups on two threads;
+  // with and without a per-tap scale (weight norm's g[k]/‖v[:,:,k]‖ applied to the input).
   for (auto [T, C, G, K] : std::vector<std::array<int, 4>>{{300, 12, 3, 8}, {300, 64, 4, 16}}) {
-    const int pad = K / 2, cg = C / G;
-    CAPTURE(T, C, G, K);
-    auto x = randn(size_t(T) * C, 3);
-    auto W = randn(size_t(C) * cg * K, 4, 0.3f);
-    auto b = randn(size_t(C), 5);
-    std::vector<float> out(size_t(T) * C);
-    const auto Wp = permute_conv_weight(W.data(), C, cg, K);
-    set_kernel_threads(1);
-    conv1d_grouped_same(x.data(), T, C, Wp.data(), b.data(), K, G, pad, T, out.data());
-    std::vector<float> out2(out.size());
-    set_kernel_threads(2);
-    conv1d_grouped_same(x.data(), T, C, Wp.data(), b.data(), K, G, pad, T, out2.data());
-    set_kernel_threads(1);
-    CHECK(out == out2);
-    std::vector<double> ref(out.size());
-    for (int t = 0; t < T; ++t)
-      for (int o = 0; o < C; ++o) {
-        const int g = o / cg;
-        double s = b[size_t(o)];
-        for (int i = 0; i < cg; ++i)
-          for (int k = 0; k < K; ++k) {
-            const int src = t + k - pad;
-            if (src >= 0 && src < T) s += double(W[(size_t(o) * cg + i) * K + k]) * x[size_t(src) * C + g * cg + i];
-          }
-        ref[size_t(t) * C + o] = s;
-      }
-    CHECK(max_abs_diff(out, ref) < 1e-4);
+    for (bool scaled : {false, true}) {
+      const int pad = K / 2, cg = C / G;
+      CAPTURE(T, C, G, K, scaled);
+      auto x = randn(size_t(T) * C, 3);
+      auto W = randn(size_t(C) * cg * K, 4, 0.3f);
+      auto b = randn(size_t(C), 5);
+      auto sc = randn(size_t(K), 9);
+      const float* tap = scaled ? sc.data() : nullptr;
+      std::vector<float> out(size_t(T) * C), out2(out.size());
+      set_kernel_threads(1);
+      conv1d_grouped_same(x.data(), T, C, W.data(), tap, b.data(), K, G, pad, T, out.data());
+      set_kernel_threads(2);
+      conv1d_grouped_same(x.data(), T, C, W.data(), tap, b.data(), K, G, pad, T, out2.data());
+      set_kernel_threads(1);
+      CHECK(out == out2);
+      std::vector<double> ref(out.size());
+      for (int t = 0; t < T; ++t)
+        for (int o = 0; o < C; ++o) {
+          const int g = o / cg;
+          double s = b[size_t(o)];
+          for (int i = 0; i < cg; ++i)
+            for (int k = 0; k < K; ++k) {
+              const int src = t + k - pad;
+              const double w = double(W[(size_t(o) * cg + i) * K + k]) * (scaled ? double(sc[size_t(k)]) : 1.0);
+              if (src >= 0 && src < T) s += w * x[size_t(src) * C + g * cg + i];
+            }
+          ref[size_t(t) * C + o] = s;
+        }
+      CHECK(max_abs_diff(out, ref) < 1e-4);
+    }
   }
 }
 

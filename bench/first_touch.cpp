@@ -1,0 +1,62 @@
+// What fresh memory costs on this machine (bench/RESULTS.md, runner section): first touch of
+// 256 MiB of anonymous memory with 4 KiB pages and with transparent huge pages (MADV_HUGEPAGE),
+// a second pass over the same memory, and the first and second read of a memory-mapped file
+// already in the page cache (e.g. a model: MADV_POPULATE_READ, then a NaN scan).
+//   g++ -O2 -o /tmp/first_touch bench/first_touch.cpp && /tmp/first_touch [FILE]
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+
+namespace {
+double ms_since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+uint32_t scan(const uint32_t* p, size_t n) {
+  uint32_t bad = 0;
+  for (size_t i = 0; i < n; ++i) bad |= (p[i] & 0x7f800000u) == 0x7f800000u ? 1u : 0u;
+  return bad;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  const size_t n = size_t(256) << 20;
+  for (int huge = 0; huge < 2; ++huge) {
+    auto t = std::chrono::steady_clock::now();
+    void* p = mmap(nullptr, n, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) return 1;
+    if (huge) madvise(p, n, MADV_HUGEPAGE);
+    std::memset(p, 1, n);
+    const double first = ms_since(t);
+    t = std::chrono::steady_clock::now();
+    std::memset(p, 2, n);
+    const double second = ms_since(t);
+    std::printf("anonymous 256 MiB, %s: first touch %.0f ms (%.1f us per 4 KiB), second pass %.0f ms\n",
+                huge ? "MADV_HUGEPAGE" : "4 KiB pages", first, first * 1000 / (n / 4096.0), second);
+    munmap(p, n);
+  }
+  if (argc > 1) {
+    int fd = open(argv[1], O_RDONLY);
+    struct stat st {};
+    if (fd < 0 || fstat(fd, &st) != 0) return 1;
+    const size_t len = static_cast<size_t>(st.st_size);
+    auto t = std::chrono::steady_clock::now();
+    auto* p = static_cast<const uint32_t*>(mmap(nullptr, len, PROT_READ, MAP_PRIVATE, fd, 0));
+    madvise(const_cast<uint32_t*>(p), len, MADV_POPULATE_READ);
+    const double pop = ms_since(t);
+    t = std::chrono::steady_clock::now();
+    uint32_t b = scan(p, len / 4);
+    const double s1 = ms_since(t);
+    t = std::chrono::steady_clock::now();
+    b |= scan(p, len / 4);
+    const double s2 = ms_since(t);
+    std::printf("mapped file %zu MB (page cache): populate %.0f ms, first scan %.0f ms, second scan %.0f ms%s\n",
+                len >> 20, pop, s1, s2, b ? " (non-finite found)" : "");
+  }
+  return 0;
+}
