@@ -12,3 +12,7 @@ target_link_libraries(lipbench_runner
   PUBLIC lipbench::core lipbench::io
   PRIVATE lipbench::lazy_openblas OpenMP::OpenMP_CXX Threads::Threads nlohmann_json::nlohmann_json)
 lipbench_warnings(lipbench_runner)
+# The element-wise kernels (GELU's exp and erf, the NaN scan) hold compares that GCC vectorises
+# only without -ftrapping-math; lipbench never enables floating-point traps, so the results are
+# the same, computed 8 lanes at a time.
+set_source_files_properties(kernels.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)

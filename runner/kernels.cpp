@@ -419,6 +419,7 @@ namespace {
 LIPBENCH_CLONES void gelu_span(float* x, long long n) {
   // erf by Abramowitz & Stegun 7.1.26 (|error| ≤ 1.5e-7): erf(z) = 1 − (a1·t + … + a5·t⁵)·e^{−z²},
   // t = 1/(1 + p·z) for z ≥ 0, odd in z. GELU's error is then ≤ 0.75e-7·|x|.
+#pragma omp simd
   for (long long i = 0; i < n; ++i) {
     const float v = x[i];
     const float z = std::fabs(v) * 0.70710678118654752f;
@@ -436,6 +437,7 @@ LIPBENCH_CLONES void gelu_span(float* x, long long n) {
 
 LIPBENCH_CLONES bool nonfinite_span(const float* p, size_t n) {
   uint32_t bad = 0;
+#pragma omp simd reduction(| : bad)
   for (size_t i = 0; i < n; ++i) {
     uint32_t b;
     std::memcpy(&b, p + i, sizeof b);
