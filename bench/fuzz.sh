@@ -7,7 +7,7 @@
 # Per target it prints executions, corpus size and findings (crash-/leak-/timeout-/oom- files in
 # build-fuzz/artifacts/<target>/); exits 1 if any target has a finding. Everything it writes is
 # under build-fuzz/: corpus/<target> (grows across runs), seeds/<target>, artifacts/<target>,
-# logs/<target>.log. Environment: BUILD_DIR (default build-fuzz), MALLOC_LIMIT_MB (default 256).
+# logs/<target>.log, logs/<target>.errors.txt (lipbench errors the corpus reaches, counted). Environment: BUILD_DIR (default build-fuzz), MALLOC_LIMIT_MB (default 256).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
@@ -106,6 +106,8 @@ for t in "${TARGETS[@]}"; do
     grep -m1 -E 'ERROR: (AddressSanitizer|LeakSanitizer|libFuzzer)|runtime error|unexpected exception|==ERROR' \
       "$B/logs/$t.log" | sed 's/^/     /' || true
   done
+  # Which checks the corpus reaches (docs/RELIABILITY.md's bad-input table).
+  "$ROOT/fuzz/tally_errors.sh" "$t" "$B" >"$B/logs/$t.errors.txt" 2>/dev/null || true
   summary+=("$line")
   if ((${#found[@]} > 0 || rc != 0)); then status=1; fi
 done

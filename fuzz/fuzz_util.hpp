@@ -50,14 +50,23 @@ inline std::string write_file(const std::string& name, const uint8_t* p, size_t 
   return path;
 }
 
+/// With LIPBENCH_FUZZ_PRINT_ERRORS set, every expected error's reason is printed to stderr
+/// ("lipbench-error: <reason>"), to tally which checks a corpus reaches (bench/fuzz.sh replay).
+inline void note_error(const lipbench::Error& e) {
+  static const bool print = std::getenv("LIPBENCH_FUZZ_PRINT_ERRORS") != nullptr;
+  if (print) std::fprintf(stderr, "lipbench-error: %s\n", e.reason().c_str());
+}
+
 /// Runs `body`; lipbench's expected errors end the input quietly, every other exception is
 /// reported and aborts (a finding, with the input saved by libFuzzer).
 template <class F>
 void expect_lipbench_errors(F&& body) {
   try {
     body();
-  } catch (const lipbench::InputError&) {  // FormatError derives from InputError
-  } catch (const lipbench::IOError&) {
+  } catch (const lipbench::InputError& e) {  // FormatError derives from InputError
+    note_error(e);
+  } catch (const lipbench::IOError& e) {
+    note_error(e);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "unexpected exception (not a lipbench error): %s\n", e.what());
     std::abort();
@@ -79,6 +88,7 @@ void expect_errors_naming(const std::string& file, F&& body) {
       std::fprintf(stderr, "error does not name the file '%s': '%s'\n", file.c_str(), e.what());
       std::abort();
     }
+    note_error(e);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "unexpected exception (not a lipbench error): %s\n", e.what());
     std::abort();

@@ -435,8 +435,9 @@ std::vector<double> read_attr_numbers(const Ctx& c, hid_t loc, const char* name,
   AttrInfo a = open_attr(c, loc, name, obj);
   bool numeric = a.cls == H5T_INTEGER || (!integer && a.cls == H5T_FLOAT);
   if (!numeric || a.npoints != count)
-    c.bad(obj, "attribute " + std::string(name) + " must be " + (count == 1 ? "a" : std::to_string(count)) +
-                   (integer ? " integer" : " number") + (count == 1 ? "" : "s"));
+    c.bad(obj, "attribute " + std::string(name) + " must be " +
+                   (count == 1 ? (integer ? "an" : "a") : std::to_string(count)) + (integer ? " integer" : " number") +
+                   (count == 1 ? "" : "s"));
   std::vector<double> v(static_cast<size_t>(count));
   c.ok(H5Aread(a.attr.get(), H5T_NATIVE_DOUBLE, v.data()), obj, (std::string("cannot read attribute ") + name).c_str());
   return v;
