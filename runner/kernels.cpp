@@ -165,14 +165,20 @@ void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K,
     return;
   }
   constexpr int kRows = 1024;
-  FloatBuffer col(static_cast<size_t>(std::min(kRows, Lout)) * row);
+  // One grow-only im2col buffer per thread: the feature extractor calls this for every chunk and
+  // layer, and fresh memory costs more than the copy on a VM (bench/first_touch.cpp).
+  // (A plain pointer: inside the parallel copy below, the name of a thread_local would mean each
+  // worker's own buffer.)
+  thread_local FloatBuffer col_buffer;
+  col_buffer.reserve_uninit(static_cast<size_t>(std::min(kRows, Lout)) * row);
+  float* const col = col_buffer.data();
   for (int t0 = 0; t0 < Lout; t0 += kRows) {
     const int rows = std::min(kRows, Lout - t0);
 #pragma omp parallel for num_threads(g_threads) schedule(static) if (double(rows) * row > kParallelElems)
     for (int r = 0; r < rows; ++r)
-      std::memcpy(col.data() + static_cast<size_t>(r) * row, x + static_cast<size_t>(t0 + r) * stride * Cin,
+      std::memcpy(col + static_cast<size_t>(r) * row, x + static_cast<size_t>(t0 + r) * stride * Cin,
                   sizeof(float) * static_cast<size_t>(row));
-    gemm_abt(rows, O, row, col.data(), row, Wp, row, out + static_cast<size_t>(t0) * O, O);
+    gemm_abt(rows, O, row, col, row, Wp, row, out + static_cast<size_t>(t0) * O, O);
   }
 }
 

@@ -295,3 +295,31 @@ TEST_CASE("the chunked feature extractor equals the whole-sequence definition, f
   }
   CHECK(conv_stack_frames(s, 399) == 0);
 }
+
+TEST_CASE("conv1d_valid with a parallel im2col copy equals the single-thread result and the definition",
+          "[runner][kernels]") {
+  // Large enough (999 windows of 192 floats) for the window copy to run on two threads; the copy
+  // goes into a per-thread scratch buffer that is reused between calls.
+  const int L = 2000, Cin = 64, O = 24, K = 3, S = 2;
+  auto x = randn(size_t(L) * Cin, 21), W = randn(size_t(O) * Cin * K, 22, 0.2f);
+  const auto Wp = permute_conv_weight(W.data(), O, Cin, K);
+  const int Lout = conv1d_out_len(L, K, S);
+  std::vector<float> y1(size_t(Lout) * O), y2(y1.size()), y3(y1.size());
+  set_kernel_threads(1);
+  conv1d_valid(x.data(), L, Cin, Wp.data(), O, K, S, y1.data());
+  set_kernel_threads(2);
+  conv1d_valid(x.data(), L, Cin, Wp.data(), O, K, S, y2.data());
+  conv1d_valid(x.data(), L, Cin, Wp.data(), O, K, S, y3.data());  // the reused scratch
+  set_kernel_threads(1);
+  CHECK(y1 == y2);
+  CHECK(y2 == y3);
+  std::vector<double> ref(y1.size());
+  for (int t = 0; t < Lout; ++t)
+    for (int o = 0; o < O; ++o) {
+      double s = 0;
+      for (int i = 0; i < Cin; ++i)
+        for (int k = 0; k < K; ++k) s += double(W[(size_t(o) * Cin + i) * K + k]) * x[size_t(t * S + k) * Cin + i];
+      ref[size_t(t) * O + o] = s;
+    }
+  CHECK(max_abs_diff(y2, ref) < 1e-4);
+}
