@@ -27,6 +27,21 @@ double max_abs_diff(const std::vector<float>& a, const std::vector<double>& b) {
   return m;
 }
 
+/// Conv1d without padding or bias from the definition, in double: x (L × Cin, time-major),
+/// W [O, Cin, K] → Lout × O.
+std::vector<double> conv_reference(const std::vector<float>& x, const std::vector<float>& W, int Cin, int O, int K,
+                                   int S, int Lout) {
+  std::vector<double> ref(size_t(Lout) * O);
+  for (int t = 0; t < Lout; ++t)
+    for (int o = 0; o < O; ++o) {
+      double s = 0;
+      for (int i = 0; i < Cin; ++i)
+        for (int k = 0; k < K; ++k) s += double(W[(size_t(o) * Cin + i) * K + k]) * x[size_t(t * S + k) * Cin + i];
+      ref[size_t(t) * O + o] = s;
+    }
+  return ref;
+}
+
 }  // namespace
 
 TEST_CASE("conv1d_valid equals the definition of a strided Conv1d", "[runner][kernels]") {
@@ -38,14 +53,7 @@ TEST_CASE("conv1d_valid equals the definition of a strided Conv1d", "[runner][ke
     std::vector<float> out(static_cast<size_t>(Lout) * O);
     auto Wp = permute_conv_weight(W.data(), O, Cin, K);
     conv1d_valid(x.data(), L, Cin, Wp.data(), O, K, S, out.data());
-    std::vector<double> ref(out.size());
-    for (int t = 0; t < Lout; ++t)
-      for (int o = 0; o < O; ++o) {
-        double s = 0;
-        for (int i = 0; i < Cin; ++i)
-          for (int k = 0; k < K; ++k) s += double(W[(size_t(o) * Cin + i) * K + k]) * x[size_t(t * S + k) * Cin + i];
-        ref[size_t(t) * O + o] = s;
-      }
+    const auto ref = conv_reference(x, W, Cin, O, K, S, Lout);
     CHECK(max_abs_diff(out, ref) < 1e-4);
   }
   CHECK(conv1d_out_len(9, 10, 5) == 0);
@@ -313,13 +321,6 @@ TEST_CASE("conv1d_valid with a parallel im2col copy equals the single-thread res
   set_kernel_threads(1);
   CHECK(y1 == y2);
   CHECK(y2 == y3);
-  std::vector<double> ref(y1.size());
-  for (int t = 0; t < Lout; ++t)
-    for (int o = 0; o < O; ++o) {
-      double s = 0;
-      for (int i = 0; i < Cin; ++i)
-        for (int k = 0; k < K; ++k) s += double(W[(size_t(o) * Cin + i) * K + k]) * x[size_t(t * S + k) * Cin + i];
-      ref[size_t(t) * O + o] = s;
-    }
+  const auto ref = conv_reference(x, W, Cin, O, K, S, Lout);
   CHECK(max_abs_diff(y2, ref) < 1e-4);
 }
