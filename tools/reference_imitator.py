@@ -534,11 +534,15 @@ def write_safetensors(path, tensors, metadata=None):
     h = json.dumps(header, separators=(",", ":")).encode("utf-8")
     h += b" " * ((8 - len(h) % 8) % 8)
     tmp = path + ".tmp"
+    # One buffer written in 2 MiB-aligned pieces: Linux then holds the file in the page cache as
+    # 2 MiB folios, which a reader's mapping gets with one page-table entry each (see
+    # MappedFile::populate_huge); tensor-sized writes at odd offsets leave 4 KiB pages.
+    data = b"".join([struct.pack("<Q", len(h)), h] + blobs)
+    piece = 2 << 20
     with open(tmp, "wb") as fh:
-        fh.write(struct.pack("<Q", len(h)))
-        fh.write(h)
-        for b in blobs:
-            fh.write(b)
+        view = memoryview(data)
+        for o in range(0, len(data), piece):
+            fh.write(view[o:o + piece])
     os.replace(tmp, path)
 
 
