@@ -1,6 +1,7 @@
 # Lazily loaded shared libraries (lazy.hpp). lipbench_lazy_library(<name> LIBRARY <path to the
 # .so> [MATCH <regex>] [EXCLUDE <symbols...>] [MIRROR_DATA <regex>] [INCLUDES <dirs or $<...>>]
 # [MIRROR_EXCLUDE <regex>] [ON_LOAD <C function(void* handle), run once after dlopen>]
+# [BEFORE_LOAD <C function(), run once right before dlopen>]
 # [SOURCES <extra sources>]) generates lipbench_lazy_<name> (alias lipbench::lazy_<name>): a
 # trampoline for every function the library exports (names matching MATCH, if given), so that
 # whoever links it instead of the real library gets the library loaded on the first call.
@@ -14,7 +15,7 @@ target_link_libraries(lipbench_lazy_common PUBLIC ${CMAKE_DL_LIBS} Threads::Thre
 lipbench_warnings(lipbench_lazy_common)
 
 function(lipbench_lazy_library name)
-  cmake_parse_arguments(L "" "LIBRARY;MATCH;MIRROR_DATA;MIRROR_EXCLUDE;ON_LOAD" "EXCLUDE;INCLUDES;SOURCES" ${ARGN})
+  cmake_parse_arguments(L "" "LIBRARY;MATCH;MIRROR_DATA;MIRROR_EXCLUDE;ON_LOAD;BEFORE_LOAD" "EXCLUDE;INCLUDES;SOURCES" ${ARGN})
   set(lib "${L_LIBRARY}")
   if(TARGET "${lib}")  # an imported target: its library file
     foreach(prop IMPORTED_LOCATION_RELEASE IMPORTED_LOCATION_NONE IMPORTED_LOCATION_NOCONFIG IMPORTED_LOCATION)
@@ -111,7 +112,11 @@ function(lipbench_lazy_library name)
     string(APPEND cpp "extern \"C\" void ${L_ON_LOAD}(void* handle);\n\n")
     set(on_load ", ${L_ON_LOAD}")
   else()
-    set(on_load "")
+    set(on_load ", nullptr")
+  endif()
+  if(L_BEFORE_LOAD)
+    string(APPEND cpp "extern \"C\" void ${L_BEFORE_LOAD}();\n\n")
+    string(APPEND on_load ", ${L_BEFORE_LOAD}")
   endif()
   string(APPEND cpp "namespace {\nconstinit lipbench::lazy::Library library(\"${soname}\"${on_load});\nconst char* const kNames[] = {\n${names}};\n}  // namespace\n\n")
   string(APPEND cpp "extern \"C\" {\nextern void* ${p}_table[];\n")
@@ -154,7 +159,7 @@ lipbench_lazy_library(hdf5 LIBRARY ${HDF5_C_LIBRARY_hdf5}
 lipbench_lazy_library(opencv_core LIBRARY opencv_core
   INCLUDES $<TARGET_PROPERTY:opencv_core,INTERFACE_INCLUDE_DIRECTORIES>)
 lipbench_lazy_library(openblas LIBRARY ${OPENBLAS_LINK_LIBRARIES} MATCH "^(cblas_|openblas_|goto_)"
-  ON_LOAD lipbench_lazy_openblas_loaded SOURCES openblas_loaded.cpp
+  ON_LOAD lipbench_lazy_openblas_loaded BEFORE_LOAD lipbench_lazy_openblas_before_load SOURCES openblas_loaded.cpp
   INCLUDES $<TARGET_PROPERTY:PkgConfig::OPENBLAS,INTERFACE_INCLUDE_DIRECTORIES>)
 lipbench_lazy_library(espeak LIBRARY ${ESPEAK_LINK_LIBRARIES}
   INCLUDES $<TARGET_PROPERTY:PkgConfig::ESPEAK,INTERFACE_INCLUDE_DIRECTORIES>)

@@ -31,6 +31,7 @@ void* Library::symbol(const char* name) noexcept {
     std::lock_guard<std::mutex> lock(load_mutex());
     h = handle_;
     if (h == nullptr) {
+      if (before_load_ != nullptr) before_load_();
       h = ::dlopen(soname_, RTLD_NOW | RTLD_LOCAL);
       if (h == nullptr) fail(soname_, "cannot load the shared library", ::dlerror());
       if (on_load_ != nullptr) on_load_(h);

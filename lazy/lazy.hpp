@@ -19,9 +19,11 @@ class Library {
  public:
   /// constexpr: constant-initialised, so usable from other libraries' static constructors,
   /// which run before lipbench's own.
-  /// `on_load(handle)`, when given, runs once right after the library is loaded.
-  constexpr explicit Library(const char* soname, void (*on_load)(void*) = nullptr) noexcept
-      : soname_(soname), on_load_(on_load) {}
+  /// `before_load()`, when given, runs once right before the library is loaded (under the load
+  /// lock), `on_load(handle)` once right after.
+  constexpr explicit Library(const char* soname, void (*on_load)(void*) = nullptr,
+                             void (*before_load)() = nullptr) noexcept
+      : soname_(soname), on_load_(on_load), before_load_(before_load) {}
   /// Address of `name` in the library, loading it on first use (thread-safe).
   /// Exits the process (code 2, one line naming the library) when it cannot.
   void* symbol(const char* name) noexcept;
@@ -29,6 +31,7 @@ class Library {
  private:
   const char* soname_;
   void (*on_load_)(void*);
+  void (*before_load_)();
   void* handle_ = nullptr;
 };
 

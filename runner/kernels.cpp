@@ -9,7 +9,10 @@
 #include <cstdlib>
 #include <cstdint>
 #include <cstring>
+#include <map>
+#include <mutex>
 #include <new>
+#include <unordered_map>
 #include <utility>
 
 namespace lipbench::runner {
@@ -44,22 +47,87 @@ void choose_openblas_core() {
 }
 }  // namespace
 
+namespace {
+constexpr size_t kHugeBlock = size_t(2) << 20, kMinPooled = size_t(256) << 10;
+
+// Large blocks freed by the runner, kept for reuse (see alloc_floats). A block is reused for a
+// request of its size rounded to 2 MiB up to an eighth (at least 2 MiB) more, so a few cached
+// blocks of the wrong size cannot inflate the peak; at most kMaxCached bytes are kept.
+class BlockPool {
+ public:
+  void* take(size_t rounded) {
+    std::lock_guard<std::mutex> lock(m_);
+    auto it = free_.lower_bound(rounded);
+    if (it == free_.end() || it->first > rounded + std::max(kHugeBlock, rounded / 8)) return nullptr;
+    void* p = it->second;
+    live_[p] = it->first;
+    cached_ -= it->first;
+    free_.erase(it);
+    return p;
+  }
+  void added(void* p, size_t rounded) {
+    std::lock_guard<std::mutex> lock(m_);
+    live_[p] = rounded;
+  }
+  /// False if `p` is not a pooled block (then it came from malloc).
+  bool give_back(void* p) noexcept {
+    std::lock_guard<std::mutex> lock(m_);
+    auto it = live_.find(p);
+    if (it == live_.end()) return false;
+    const size_t size = it->second;
+    live_.erase(it);
+    try {
+      if (cached_ + size <= kMaxCached) {
+        free_.emplace(size, p);
+        cached_ += size;
+        return true;
+      }
+    } catch (...) {  // no memory for the list entry: release the block instead
+    }
+    std::free(p);
+    return true;
+  }
+
+ private:
+  static constexpr size_t kMaxCached = size_t(256) << 20;
+  std::mutex m_;
+  std::unordered_map<void*, size_t> live_;
+  std::multimap<size_t, void*> free_;
+  size_t cached_ = 0;
+};
+
+BlockPool& block_pool() {
+  static BlockPool* pool = new BlockPool();  // never destroyed: buffers may outlive static destructors
+  return *pool;
+}
+}  // namespace
+
 float* alloc_floats(size_t n) {
   const size_t bytes = std::max<size_t>(n, 1) * sizeof(float);
-  constexpr size_t kHuge = size_t(2) << 20, kMin = size_t(256) << 10;
   void* p = nullptr;
-  if (bytes >= kMin) {
-    const size_t rounded = (bytes + kHuge - 1) / kHuge * kHuge;
-    p = std::aligned_alloc(kHuge, rounded);
-    if (p) ::madvise(p, rounded, MADV_HUGEPAGE);  // advice only: failure leaves 4 KiB pages
-  } else {
-    p = std::malloc(bytes);
+  if (bytes >= kMinPooled) {
+    const size_t rounded = (bytes + kHugeBlock - 1) / kHugeBlock * kHugeBlock;
+    p = block_pool().take(rounded);
+    if (p) return static_cast<float*>(p);
+    p = std::aligned_alloc(kHugeBlock, rounded);
+    if (!p) throw std::bad_alloc();
+    ::madvise(p, rounded, MADV_HUGEPAGE);  // advice only: failure leaves 4 KiB pages
+    try {
+      block_pool().added(p, rounded);
+    } catch (...) {
+      std::free(p);
+      throw;
+    }
+    return static_cast<float*>(p);
   }
+  p = std::malloc(bytes);
   if (!p) throw std::bad_alloc();
   return static_cast<float*>(p);
 }
 
-void free_floats(float* p) noexcept { std::free(p); }
+void free_floats(float* p) noexcept {
+  if (p != nullptr && !block_pool().give_back(p)) std::free(p);
+}
 
 void set_kernel_threads(int n) {
   choose_openblas_core();

@@ -15,7 +15,10 @@ namespace lipbench::runner {
 /// Memory for activations: blocks of 256 KiB and more are 2 MiB-aligned and advised as
 /// transparent huge pages (MADV_HUGEPAGE), because first-touch page faults dominate the cost of
 /// fresh activation memory on virtual machines (measured: ~36 µs per 4 KiB page on the
-/// development VM, bench/RESULTS.md); smaller ones come from malloc. Released with free_floats.
+/// development VM, bench/RESULTS.md); smaller ones come from malloc. Released with free_floats,
+/// which keeps large blocks (up to 256 MiB in all) and hands them out again to requests of about
+/// their size, so that a forward pass touches its activation memory once instead of once per
+/// layer. Contents of a block from alloc_floats are unspecified (never assume zeros).
 float* alloc_floats(size_t n);
 void free_floats(float* p) noexcept;
 
