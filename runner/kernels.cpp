@@ -16,6 +16,15 @@
 #include <utility>
 
 namespace lipbench::runner {
+// The element-wise loops are compiled twice, for AVX2 and the x86-64 baseline, and the loader
+// picks one (GCC function multiversioning). No FMA in either, so both clones do the same float
+// operations in the same order: the result does not depend on which one runs.
+#if defined(__x86_64__) && !defined(__SANITIZE_ADDRESS__)
+#define LIPBENCH_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define LIPBENCH_CLONES
+#endif
+
 extern "C" void openblas_set_num_threads(int);
 
 namespace {
@@ -204,6 +213,42 @@ std::vector<float> permute_conv_weight(const float* W, int O, int Cin, int K) {
 
 int conv1d_out_len(int L, int K, int stride) noexcept { return L < K ? 0 : (L - K) / stride + 1; }
 
+namespace {
+// Rows [t0, t1) of the one-input-channel convolution: y[t, o] = Σ_k x[t·stride + k] · wt[k, o],
+// summed in k order from 0 (the same float operations in either clone, any blocking). Blocks of 64
+// output channels stay in eight 8-lane accumulators across the K taps.
+LIPBENCH_CLONES void conv_one_channel_rows(const float* x, int t0, int t1, int stride, const float* wt, int K, int O,
+                                           float* out) {
+  typedef float v8 __attribute__((vector_size(32)));
+  constexpr int kBlock = 64;
+  for (int t = t0; t < t1; ++t) {
+    const float* xt = x + static_cast<size_t>(t) * stride;
+    float* y = out + static_cast<size_t>(t) * O;
+    int o0 = 0;
+    for (; o0 + kBlock <= O; o0 += kBlock) {
+      v8 acc[kBlock / 8];
+      for (auto& a : acc) a = v8{} ;
+      for (int k = 0; k < K; ++k) {
+        const float xv = xt[k];
+        const v8 xb = {xv, xv, xv, xv, xv, xv, xv, xv};
+        const float* w = wt + static_cast<size_t>(k) * O + o0;
+        for (int j = 0; j < kBlock / 8; ++j) {
+          v8 wv;
+          std::memcpy(&wv, w + 8 * j, sizeof wv);
+          acc[j] += xb * wv;
+        }
+      }
+      std::memcpy(y + o0, acc, sizeof acc);
+    }
+    for (; o0 < O; ++o0) {
+      float a = 0.0f;
+      for (int k = 0; k < K; ++k) a += xt[k] * wt[static_cast<size_t>(k) * O + o0];
+      y[o0] = a;
+    }
+  }
+}
+}  // namespace
+
 void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K, int stride, float* out) {
   const int Lout = conv1d_out_len(L, K, stride);
   const int row = K * Cin;
@@ -219,17 +264,11 @@ void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K,
     std::vector<float> wt(static_cast<size_t>(K) * O);
     for (int o = 0; o < O; ++o)
       for (int k = 0; k < K; ++k) wt[static_cast<size_t>(k) * O + o] = Wp[static_cast<size_t>(o) * K + k];
+    constexpr int kRowsPerTask = 64;
+    const int tasks = (Lout + kRowsPerTask - 1) / kRowsPerTask;
 #pragma omp parallel for num_threads(g_threads) schedule(static) if (double(Lout) * O * K > kParallelFlops)
-    for (int t = 0; t < Lout; ++t) {
-      float* y = out + static_cast<size_t>(t) * O;
-      const float* xt = x + static_cast<size_t>(t) * stride;
-      for (int o = 0; o < O; ++o) y[o] = 0.0f;
-      for (int k = 0; k < K; ++k) {
-        const float xv = xt[k];
-        const float* w = wt.data() + static_cast<size_t>(k) * O;
-        for (int o = 0; o < O; ++o) y[o] += xv * w[o];
-      }
-    }
+    for (int b = 0; b < tasks; ++b)
+      conv_one_channel_rows(x, b * kRowsPerTask, std::min(Lout, (b + 1) * kRowsPerTask), stride, wt.data(), K, O, out);
     return;
   }
   constexpr int kRows = 1024;
@@ -481,15 +520,6 @@ inline float exp_neg(float x) {
 }  // namespace
 
 namespace {
-// The element-wise loops are compiled twice, for AVX2 and the x86-64 baseline, and the loader
-// picks one (GCC function multiversioning). No FMA in either, so both clones do the same float
-// operations in the same order: the result does not depend on which one runs.
-#if defined(__x86_64__) && !defined(__SANITIZE_ADDRESS__)
-#define LIPBENCH_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define LIPBENCH_CLONES
-#endif
-
 LIPBENCH_CLONES void gelu_span(float* x, long long n) {
   // erf by Abramowitz & Stegun 7.1.26 (|error| ≤ 1.5e-7): erf(z) = 1 − (a1·t + … + a5·t⁵)·e^{−z²},
   // t = 1/(1 + p·z) for z ≥ 0, odd in z. GELU's error is then ≤ 0.75e-7·|x|.
