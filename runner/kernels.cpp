@@ -150,7 +150,7 @@ int kernel_threads() noexcept { return g_threads; }
 namespace {
 // Element-wise work below this many floats runs on the calling thread (waking a team costs more).
 constexpr double kParallelElems = 32768;
-constexpr int kChunk = 128;  // output columns per chunk
+constexpr int kChunk = 384;  // output columns per chunk
 constexpr double kParallelFlops = 2e5;
 }  // namespace
 

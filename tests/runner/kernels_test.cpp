@@ -207,7 +207,7 @@ TEST_CASE("blocked multi-head attention equals softmax(QKᵀ)V per head", "[runn
 }
 
 TEST_CASE("linear and gemm results do not depend on the thread count", "[runner][kernels]") {
-  const int T = 257, in = 300, out = 200;
+  const int T = 257, in = 300, out = 800;  // three column chunks (384, 384, 32) over two threads
   auto x = randn(size_t(T) * in, 12), W = randn(size_t(out) * in, 13), b = randn(size_t(out), 14);
   std::vector<float> y1(size_t(T) * out), y2(y1.size());
   set_kernel_threads(1);
