@@ -13,7 +13,7 @@
 
 namespace lipbench::io {
 
-std::shared_ptr<const MappedFile> MappedFile::open(const std::string& path) {
+std::shared_ptr<const MappedFile> MappedFile::open(const std::string& path, bool huge_pages) {
   int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) throw InputError(path, std::string("cannot open: ") + std::strerror(errno));
   struct stat st {};
@@ -37,6 +37,7 @@ std::shared_ptr<const MappedFile> MappedFile::open(const std::string& path) {
       throw InputError(path, std::string("cannot memory-map: ") + std::strerror(e));
     }
     m->data_ = static_cast<const uint8_t*>(p);
+    if (huge_pages) ::madvise(p, m->size_, MADV_HUGEPAGE);  // advice only
   }
   m->fd_ = fd;
   return m;

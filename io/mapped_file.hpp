@@ -16,7 +16,9 @@ namespace lipbench::io {
 class MappedFile : public PageReleaser {
  public:
   /// \throw InputError when the file cannot be opened or mapped. Empty files map to size 0.
-  static std::shared_ptr<const MappedFile> open(const std::string& path);
+  /// `huge_pages`: advise transparent huge pages (MADV_HUGEPAGE) from the start, so that even the
+  /// first read of the header brings the file into the page cache in 2 MiB folios (see populate_huge).
+  static std::shared_ptr<const MappedFile> open(const std::string& path, bool huge_pages = false);
   ~MappedFile() override;
   MappedFile(const MappedFile&) = delete;
   MappedFile& operator=(const MappedFile&) = delete;

@@ -151,7 +151,7 @@ std::vector<float> TensorView::to_float() const {
 // ----------------------------------------------------------------------------------- SafeTensors
 
 SafeTensors SafeTensors::open(const std::string& path) {
-  auto m = MappedFile::open(path);
+  auto m = MappedFile::open(path, /*huge_pages=*/true);
   const uint8_t* p = m->data();
   const size_t n = m->size();
   SafeTensors st = parse(m, p, n, path);
