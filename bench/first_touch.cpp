@@ -1,8 +1,10 @@
 // What fresh memory costs on this machine (bench/RESULTS.md, runner section): first touch of
 // 256 MiB of anonymous memory with 4 KiB pages and with transparent huge pages (MADV_HUGEPAGE),
 // a second pass over the same memory, and the first and second read of a memory-mapped file
-// already in the page cache (e.g. a model: MADV_POPULATE_READ, then a NaN scan).
-//   g++ -O2 -o /tmp/first_touch bench/first_touch.cpp && /tmp/first_touch [FILE]
+// already in the page cache (e.g. a model: MADV_POPULATE_READ, then a NaN scan), with how much of
+// the mapping the kernel mapped in 2 MiB pages (FilePmdMapped: the file's page-cache folios).
+//   g++ -O2 -o /tmp/first_touch bench/first_touch.cpp && /tmp/first_touch [FILE...]
+// To compare folio sizes: `dd if=M of=/tmp/a bs=4M` leaves 2 MiB folios, `cp M /tmp/b` 4 KiB ones.
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
@@ -12,6 +14,8 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
+#include <string>
 
 namespace {
 double ms_since(std::chrono::steady_clock::time_point t) {
@@ -40,8 +44,8 @@ int main(int argc, char** argv) {
                 huge ? "MADV_HUGEPAGE" : "4 KiB pages", first, first * 1000 / (n / 4096.0), second);
     munmap(p, n);
   }
-  if (argc > 1) {
-    int fd = open(argv[1], O_RDONLY);
+  for (int a = 1; a < argc; ++a) {
+    int fd = open(argv[a], O_RDONLY);
     struct stat st {};
     if (fd < 0 || fstat(fd, &st) != 0) return 1;
     const size_t len = static_cast<size_t>(st.st_size);
@@ -55,8 +59,23 @@ int main(int argc, char** argv) {
     t = std::chrono::steady_clock::now();
     b |= scan(p, len / 4);
     const double s2 = ms_since(t);
-    std::printf("mapped file %zu MB (page cache): populate %.0f ms, first scan %.0f ms, second scan %.0f ms%s\n",
-                len >> 20, pop, s1, s2, b ? " (non-finite found)" : "");
+    std::string pmd = "?";
+    char head[32];
+    std::snprintf(head, sizeof head, "%lx-", static_cast<unsigned long>(reinterpret_cast<uintptr_t>(p)));
+    std::ifstream maps("/proc/self/smaps");
+    bool in = false;
+    for (std::string line; std::getline(maps, line);) {
+      if (line.rfind(head, 0) == 0) in = true;
+      else if (in && line.rfind("FilePmdMapped:", 0) == 0) {
+        pmd = line.substr(14);
+        break;
+      }
+    }
+    std::printf("mapped file %s, %zu MB (page cache): populate %.0f ms, first scan %.0f ms, second scan %.0f ms; "
+                "in 2 MiB pages:%s%s\n",
+                argv[a], len >> 20, pop, s1, s2, pmd.c_str(), b ? " (non-finite found)" : "");
+    munmap(const_cast<uint32_t*>(p), len);
+    close(fd);
   }
   return 0;
 }

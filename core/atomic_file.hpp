@@ -47,6 +47,12 @@ void commit_together(const std::vector<AtomicFile*>& files);
 /// Writes `content` to `path` atomically. \throw IOError (disk full, read-only folder...)
 void write_file_atomic(const std::string& path, std::string_view content);
 
+/// Registers a temporary output folder (e.g. `<out>.tmp-<pid>`): a second SIGINT/SIGTERM, which
+/// exits at once, removes it with everything in it (up to 16 levels deep). Paths longer than
+/// 4095 bytes, or more than 16 folders at once, are not registered (then left behind, as before).
+void register_temp_dir(const std::string& path);
+void unregister_temp_dir(const std::string& path);
+
 /// Installs SIGINT/SIGTERM handlers that set a flag and remove registered temp files, and ignores
 /// SIGXFSZ, so that a file-size limit (RLIMIT_FSIZE) shows as an EFBIG write error (exit 2 naming
 /// the file) instead of killing the process.

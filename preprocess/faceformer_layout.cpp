@@ -195,8 +195,7 @@ FaceformerSummary make_faceformer_layout(const FaceformerOptions& opt) {
   check_templates(tpl_path.string(), V);
 
   // ---- write into <out>.tmp-<pid> ----
-  TempDir tmp;
-  tmp.path = fs::path(out_s + ".tmp-" + std::to_string(::getpid()));
+  TempDir tmp{fs::path(out_s + ".tmp-" + std::to_string(::getpid()))};
   fs::remove_all(tmp.path, ec);
   if (!fs::create_directories(tmp.path / "vertices_npy", ec) || ec)
     throw IOError(tmp.path.string(), "cannot create folder: " + ec.message());

@@ -29,6 +29,7 @@ void move_folder_into_place(TempDir& tmp, const std::string& out_s, bool force) 
     throw IOError(out_s, "cannot move the output into place: " + ec.message());
   }
   tmp.keep = true;
+  unregister_temp_dir(tmp.path.string());  // the name is gone: nothing for a second signal to remove
   if (!old.empty()) fs::remove_all(old, ec);
 }
 

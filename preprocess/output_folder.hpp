@@ -8,18 +8,28 @@
 ///   move_folder_into_place(tmp, out, force);
 #include <filesystem>
 #include <string>
+#include <utility>
+
+#include "core/atomic_file.hpp"
 
 namespace lipbench::preprocess {
 
-/// Removes the temporary output folder unless released (keep = true).
+/// Removes the temporary output folder unless released (keep = true). The folder is registered
+/// with the interrupt handler (core/atomic_file.hpp), so a second Ctrl-C, which exits at once,
+/// removes it too.
 struct TempDir {
-  std::filesystem::path path;
-  bool keep = false;
+  explicit TempDir(std::filesystem::path p) : path(std::move(p)) { register_temp_dir(path.string()); }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
   ~TempDir() {
-    if (keep) return;
-    std::error_code ec;
-    std::filesystem::remove_all(path, ec);
+    if (!keep) {
+      std::error_code ec;
+      std::filesystem::remove_all(path, ec);
+    }
+    unregister_temp_dir(path.string());
   }
+  const std::filesystem::path path;
+  bool keep = false;
 };
 
 /// Renames `tmp.path` to `out`. An empty existing `out` is replaced; a non-empty one only with

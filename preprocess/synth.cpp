@@ -239,8 +239,7 @@ SynthSummary generate_synth(const SynthOptions& opt) {
     throw InputError(opt.out, "exists and is not empty (use --force to replace it)");
   if (fs::exists(out, ec) && !fs::is_directory(out, ec) && !opt.force) throw InputError(opt.out, "exists and is not a folder");
 
-  TempDir tmp;
-  tmp.path = fs::path(opt.out + ".tmp-" + std::to_string(::getpid()));
+  TempDir tmp{fs::path(opt.out + ".tmp-" + std::to_string(::getpid()))};
   fs::remove_all(tmp.path, ec);
   if (!fs::create_directories(tmp.path, ec) || ec)
     throw IOError(tmp.path.string(), "cannot create folder: " + ec.message());

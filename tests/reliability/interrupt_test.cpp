@@ -128,3 +128,35 @@ TEST_CASE("reliability: interrupt: a second signal stops at once and still remov
   CHECK_THAT(c->err, Contains("lipbench: interrupted"));
   CHECK(snapshot(dir.path / "out") == before);
 }
+
+TEST_CASE("reliability: interrupt: a second signal during a folder output removes the temporary folder",
+          "[reliability][interrupt]") {
+  // `preprocess vocaset` writes `<out>.tmp-<pid>/` with the subfolders vertices_npy/ and wav/.
+  // The process is stopped while both signals are sent, so both are pending when it continues and
+  // the kernel runs both handlers before the work can see the flag: the second one to run exits at
+  // once (128 + its signal, with the short message, not the orderly exit's "no partial output was
+  // left"). That exit must remove the registered folder with everything in it.
+  const std::string mini = synth_dataset("mini");
+  test::ScratchDir dir("int-twice-folder");
+  fs::create_directories(dir.path / "out");
+  std::ofstream(dir / "out/unrelated.txt") << "kept";
+  const auto before = snapshot(dir.path / "out");
+  auto c = spawn({"preprocess", "vocaset", "--raw", mini, "--out", dir / "out/ff"});
+  REQUIRE(c->wait_for(progress_at_least("preprocess", 2), 60));  // files are in the subfolders now
+  bool had_temp = false;
+  for (const auto& e : fs::directory_iterator(dir.path / "out"))
+    if (e.path().filename().string().rfind("ff.tmp-", 0) == 0) had_temp = !fs::is_empty(e.path() / "vertices_npy");
+  REQUIRE(had_temp);
+  REQUIRE(::kill(c->pid, SIGSTOP) == 0);
+  REQUIRE(::kill(c->pid, SIGINT) == 0);
+  REQUIRE(::kill(c->pid, SIGTERM) == 0);
+  REQUIRE(::kill(c->pid, SIGCONT) == 0);
+  const int code = c->finish(30);
+  INFO("exit " << code << "; stderr: " << c->err);
+  CHECK((code == 128 + SIGTERM || code == 128 + SIGINT));
+  CHECK_THAT(c->err, Contains("lipbench: interrupted"));
+  CHECK_THAT(c->err, !Contains("no partial output was left"));  // the handler's immediate exit
+  const auto after = snapshot(dir.path / "out");
+  INFO("before " << names(before) << " after " << names(after));
+  CHECK(after == before);
+}

@@ -4,6 +4,7 @@
 // signal), snapshots of output folders, cached synthetic datasets, small file writers.
 #include <fcntl.h>
 #include <poll.h>
+#include <sys/file.h>
 #include <signal.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -67,14 +68,22 @@ inline std::string synth_dataset(const std::string& preset) {
   const std::string stamp = std::to_string(st.st_size) + " " + std::to_string(st.st_mtim.tv_sec) + "." +
                             std::to_string(st.st_mtim.tv_nsec) + "\n";
   const std::string stamp_file = dir.string() + ".stamp";
-  if (fs::is_directory(dir) && slurp(stamp_file) == stamp) return dir.string();
   fs::create_directories(dir.parent_path());
+  // Test processes run in parallel: one generates while the others wait on the lock (otherwise a
+  // second one could delete the folder the first has just made and is reading).
+  const int lock = ::open((dir.string() + ".lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  REQUIRE(lock >= 0);
+  REQUIRE(::flock(lock, LOCK_EX) == 0);
+  struct Unlock {
+    int fd;
+    ~Unlock() { ::close(fd); }  // closing releases the lock
+  } unlock{lock};
+  if (fs::is_directory(dir) && slurp(stamp_file) == stamp) return dir.string();
   std::error_code ec;
   fs::remove_all(dir, ec);
   auto r = test::lipbench("synth --preset " + preset + " --out " + dir.string() + " -q");
   INFO(r.err);
-  // A concurrent test process may have generated it first (synth refuses a non-empty folder).
-  REQUIRE((r.exit_code == 0 || fs::exists(dir / "data_verts.npy")));
+  REQUIRE(r.exit_code == 0);
   std::ofstream(stamp_file) << stamp;
   return dir.string();
 }
