@@ -3,7 +3,7 @@
 // a second pass over the same memory, and the first and second read of a memory-mapped file
 // already in the page cache (e.g. a model: MADV_POPULATE_READ, then a NaN scan), with how much of
 // the mapping the kernel mapped in 2 MiB pages (FilePmdMapped: the file's page-cache folios).
-//   g++ -O2 -o /tmp/first_touch bench/first_touch.cpp && /tmp/first_touch [FILE...]
+//   g++ -O2 -pthread -o /tmp/first_touch bench/first_touch.cpp && /tmp/first_touch [FILE...]
 // To compare folio sizes: `dd if=M of=/tmp/a bs=4M` leaves 2 MiB folios, `cp M /tmp/b` 4 KiB ones.
 #include <fcntl.h>
 #include <sys/mman.h>
@@ -16,6 +16,7 @@
 #include <cstring>
 #include <fstream>
 #include <string>
+#include <thread>
 
 namespace {
 double ms_since(std::chrono::steady_clock::time_point t) {
@@ -25,6 +26,14 @@ uint32_t scan(const uint32_t* p, size_t n) {
   uint32_t bad = 0;
   for (size_t i = 0; i < n; ++i) bad |= (p[i] & 0x7f800000u) == 0x7f800000u ? 1u : 0u;
   return bad;
+}
+// The file scans use two threads, each on one half, as the runner's NaN check does with 2 threads.
+uint32_t scan2(const uint32_t* p, size_t n) {
+  uint32_t first = 0;
+  std::thread t([&] { first = scan(p, n / 2); });
+  const uint32_t second = scan(p + n / 2, n - n / 2);
+  t.join();
+  return first | second;
 }
 }  // namespace
 
@@ -54,10 +63,10 @@ int main(int argc, char** argv) {
     madvise(const_cast<uint32_t*>(p), len, MADV_POPULATE_READ);
     const double pop = ms_since(t);
     t = std::chrono::steady_clock::now();
-    uint32_t b = scan(p, len / 4);
+    uint32_t b = scan2(p, len / 4);
     const double s1 = ms_since(t);
     t = std::chrono::steady_clock::now();
-    b |= scan(p, len / 4);
+    b |= scan2(p, len / 4);
     const double s2 = ms_since(t);
     std::string pmd = "?";
     char head[32];

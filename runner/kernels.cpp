@@ -60,8 +60,9 @@ namespace {
 constexpr size_t kHugeBlock = size_t(2) << 20, kMinPooled = size_t(256) << 10;
 
 // Large blocks freed by the runner, kept for reuse (see alloc_floats). A block is reused for a
-// request of its size rounded to 2 MiB up to an eighth (at least 2 MiB) more, so a few cached
-// blocks of the wrong size cannot inflate the peak; at most kMaxCached bytes are kept.
+// request of its size rounded to 2 MiB up to an eighth (at least 2 MiB) more; a request that no
+// cached block fits releases them all before a fresh block is allocated, so cached blocks never
+// add to the peak; at most kMaxCached bytes are kept.
 class BlockPool {
  public:
   void* take(size_t rounded) {
@@ -73,6 +74,19 @@ class BlockPool {
     cached_ -= it->first;
     free_.erase(it);
     return p;
+  }
+  /// Releases every cached block: called before a fresh block is allocated, so blocks of sizes
+  /// no longer asked for (an earlier stage's) never stay resident next to new ones and raise
+  /// the peak.
+  void drop_cached() noexcept {
+    std::lock_guard<std::mutex> lock(m_);
+    for (auto& [size, p] : free_) std::free(p);
+    free_.clear();
+    cached_ = 0;
+  }
+  size_t cached() noexcept {
+    std::lock_guard<std::mutex> lock(m_);
+    return cached_;
   }
   void added(void* p, size_t rounded) {
     std::lock_guard<std::mutex> lock(m_);
@@ -118,6 +132,7 @@ float* alloc_floats(size_t n) {
     const size_t rounded = (bytes + kHugeBlock - 1) / kHugeBlock * kHugeBlock;
     p = block_pool().take(rounded);
     if (p) return static_cast<float*>(p);
+    block_pool().drop_cached();
     p = std::aligned_alloc(kHugeBlock, rounded);
     if (!p) throw std::bad_alloc();
     ::madvise(p, rounded, MADV_HUGEPAGE);  // advice only: failure leaves 4 KiB pages
@@ -133,6 +148,8 @@ float* alloc_floats(size_t n) {
   if (!p) throw std::bad_alloc();
   return static_cast<float*>(p);
 }
+
+size_t cached_block_bytes() noexcept { return block_pool().cached(); }
 
 void free_floats(float* p) noexcept {
   if (p != nullptr && !block_pool().give_back(p)) std::free(p);

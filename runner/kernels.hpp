@@ -18,9 +18,12 @@ namespace lipbench::runner {
 /// development VM, bench/RESULTS.md); smaller ones come from malloc. Released with free_floats,
 /// which keeps large blocks (up to 256 MiB in all) and hands them out again to requests of about
 /// their size, so that a forward pass touches its activation memory once instead of once per
-/// layer. Contents of a block from alloc_floats are unspecified (never assume zeros).
+/// layer; a request that none fits releases the kept blocks first, so they never raise the peak.
+/// Contents of a block from alloc_floats are unspecified (never assume zeros).
 float* alloc_floats(size_t n);
 void free_floats(float* p) noexcept;
+/// Bytes of freed blocks kept for reuse right now (diagnostics and tests).
+size_t cached_block_bytes() noexcept;
 
 /// A float buffer whose contents start uninitialised (no zero-fill pass over large activations).
 class FloatBuffer {

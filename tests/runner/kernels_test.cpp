@@ -327,36 +327,42 @@ TEST_CASE("conv1d_valid with a parallel im2col copy equals the single-thread res
 
 TEST_CASE("freed activation blocks are reused for requests of about their size only", "[runner][kernels]") {
   // alloc_floats rounds large requests to 2 MiB and keeps freed blocks (kernels.hpp): a request of
-  // the same rounded size gets the freed block back, one that would waste more than an eighth
-  // (at least 2 MiB) of it does not, and small requests never touch the pool.
-  constexpr size_t kMiB = size_t(1) << 20;
+  // the same rounded size gets the freed block back; a request that no kept block fits (one would
+  // waste more than an eighth, at least 2 MiB, of it) releases them all and gets a fresh block;
+  // small requests never touch the pool; at most 256 MiB are kept.
   // (An odd size, 74 MiB, that no other test in this binary leaves in the pool.)
+  constexpr size_t kMiB = size_t(1) << 20;
   float* a = alloc_floats(74 * kMiB / sizeof(float));
   a[0] = 1.0f;
   a[74 * kMiB / sizeof(float) - 1] = 2.0f;  // the whole request is usable
   free_floats(a);
+  CHECK(cached_block_bytes() >= 74 * kMiB);
   float* b = alloc_floats(73 * kMiB / sizeof(float) + 1);  // rounds to 74 MiB: the same block
   CHECK(b == a);
   float* c = alloc_floats(74 * kMiB / sizeof(float));  // b is in use: a new block
   CHECK(c != b);
   free_floats(b);
   free_floats(c);
-  // Two 74 MiB blocks are free now; a 30 MiB request would waste 44 MiB of either: a fresh block.
+  CHECK(cached_block_bytes() >= 148 * kMiB);
+  // A 30 MiB request would waste 44 MiB of either kept block: they are released, and the
+  // request gets a fresh block.
   float* d = alloc_floats(30 * kMiB / sizeof(float));
-  CHECK(d != a);
-  CHECK(d != c);
+  CHECK(cached_block_bytes() == 0);
   float* e = alloc_floats(8);  // small: malloc, freed by free_floats as well
   e[7] = 3.0f;
   free_floats(e);
+  CHECK(cached_block_bytes() == 0);
   free_floats(d);
+  CHECK(cached_block_bytes() == 30 * kMiB);
   free_floats(nullptr);
-  // The pool keeps at most 256 MiB: freeing 300 MiB of blocks and asking again gets at least one
-  // fresh block, never a pointer that is still in use.
+  // The cap: ten 30 MiB blocks live at once, all freed: 256 MiB at most are kept, and blocks
+  // handed out again are never a pointer still in use.
   std::vector<float*> big;
   for (int i = 0; i < 10; ++i) big.push_back(alloc_floats(30 * kMiB / sizeof(float)));
   for (size_t i = 0; i < big.size(); ++i)
     for (size_t j = i + 1; j < big.size(); ++j) CHECK(big[i] != big[j]);
   for (float* p : big) free_floats(p);
+  CHECK(cached_block_bytes() == 240 * kMiB);  // 8 of the 10 fit under the cap
   std::vector<float*> again;
   for (int i = 0; i < 10; ++i) again.push_back(alloc_floats(30 * kMiB / sizeof(float)));
   for (size_t i = 0; i < again.size(); ++i)
