@@ -450,6 +450,9 @@ std::vector<float> ImitatorModel::viseme_features(const float* audio, size_t n, 
   StageClock clock;
   impl_->decode(memory, T, style ? style_token : nullptr, viseme);
   clock.lap("viseme decoder");
+  // The activation blocks are not needed again in this pass; the motion decoder's output (T·V·3
+  // floats, 1 GB for 10 minutes at V = 5023) is a vector, so kept blocks would only add to the peak.
+  release_cached_blocks();
   if (trace) trace->viseme = viseme;
   if (any_nonfinite(viseme.data(), viseme.size()))
     throw FormatError(impl_->path, "the model produced NaN or Inf viseme features for this audio");

@@ -151,6 +151,8 @@ float* alloc_floats(size_t n) {
 
 size_t cached_block_bytes() noexcept { return block_pool().cached(); }
 
+void release_cached_blocks() noexcept { block_pool().drop_cached(); }
+
 void free_floats(float* p) noexcept {
   if (p != nullptr && !block_pool().give_back(p)) std::free(p);
 }

@@ -24,6 +24,9 @@ float* alloc_floats(size_t n);
 void free_floats(float* p) noexcept;
 /// Bytes of freed blocks kept for reuse right now (diagnostics and tests).
 size_t cached_block_bytes() noexcept;
+/// Releases the kept blocks: called when a stage that used them is over and what comes next is
+/// allocated elsewhere (the runner's output vectors), so that they do not add to the peak.
+void release_cached_blocks() noexcept;
 
 /// A float buffer whose contents start uninitialised (no zero-fill pass over large activations).
 class FloatBuffer {
