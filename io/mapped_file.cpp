@@ -69,13 +69,6 @@ void MappedFile::populate(size_t offset, size_t len) const noexcept {
 #endif
 }
 
-void MappedFile::populate_huge() const noexcept {
-  if (data_ == nullptr) return;
-  const size_t page = static_cast<size_t>(::sysconf(_SC_PAGESIZE));
-  ::madvise(const_cast<uint8_t*>(data_), (size_ + page - 1) / page * page, MADV_HUGEPAGE);  // advice only
-  populate(0, size_);
-}
-
 void MappedFile::populate_range(const void* p, size_t n) const noexcept {
   auto b = static_cast<const uint8_t*>(p);
   if (data_ == nullptr || b < data_ || b >= data_ + size_) return;

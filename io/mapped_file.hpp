@@ -16,8 +16,11 @@ namespace lipbench::io {
 class MappedFile : public PageReleaser {
  public:
   /// \throw InputError when the file cannot be opened or mapped. Empty files map to size 0.
-  /// `huge_pages`: advise transparent huge pages (MADV_HUGEPAGE) from the start, so that even the
-  /// first read of the header brings the file into the page cache in 2 MiB folios (see populate_huge).
+  /// `huge_pages`: advise transparent huge pages (MADV_HUGEPAGE) from the start. Where the file
+  /// is not yet in the page cache, the kernel then reads it (from the header's first read on) into
+  /// 2 MiB folios that are mapped with one page-table entry each; on a VM with shadow page tables,
+  /// the first touch of a 4 KiB mapping costs a hypervisor fault, so a 380 MB model is read 3–5×
+  /// faster in a new process (bench/RESULTS.md, "Imitator inference"). Cached pages keep their size.
   static std::shared_ptr<const MappedFile> open(const std::string& path, bool huge_pages = false);
   ~MappedFile() override;
   MappedFile(const MappedFile&) = delete;
@@ -32,12 +35,6 @@ class MappedFile : public PageReleaser {
   void release_range(const void* p, size_t n) const noexcept override;
   /// Pre-faults [offset, offset+len) with MADV_POPULATE_READ (Linux ≥ 5.14; ignored elsewhere).
   void populate(size_t offset, size_t len) const noexcept;
-  /// Advises transparent huge pages for the whole map (MADV_HUGEPAGE), then populates it. Where
-  /// the file is not yet in the page cache, the kernel then reads it into 2 MiB folios that are
-  /// mapped with one page-table entry each; on a VM with shadow page tables, the first touch of
-  /// a 4 KiB mapping costs a hypervisor fault, so a 380 MB model is read 3–5× faster in a new
-  /// process (bench/RESULTS.md, "Imitator inference"). Pages already cached keep their size.
-  void populate_huge() const noexcept;
   void populate_range(const void* p, size_t n) const noexcept override;
   bool read_range(const void* p, size_t n, void* out) const noexcept override;
 

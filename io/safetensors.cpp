@@ -160,7 +160,7 @@ SafeTensors SafeTensors::open(const std::string& path) {
 }
 
 void SafeTensors::prefetch() const noexcept {
-  if (file_) file_->populate_huge();
+  if (file_) file_->populate(0, file_->size());  // mapped with MADV_HUGEPAGE (open)
 }
 
 SafeTensors SafeTensors::parse(std::shared_ptr<const void> owner, const uint8_t* p, size_t n,

@@ -65,24 +65,25 @@ constexpr size_t kHugeBlock = size_t(2) << 20, kMinPooled = size_t(256) << 10;
 // add to the peak; at most kMaxCached bytes are kept.
 class BlockPool {
  public:
+  /// A kept block for `rounded` bytes, or nullptr after releasing every kept block (none fits:
+  /// the caller allocates a fresh one, and blocks of sizes no longer asked for, an earlier
+  /// stage's, must not stay resident next to it and raise the peak).
   void* take(size_t rounded) {
     std::lock_guard<std::mutex> lock(m_);
     auto it = free_.lower_bound(rounded);
-    if (it == free_.end() || it->first > rounded + std::max(kHugeBlock, rounded / 8)) return nullptr;
+    if (it == free_.end() || it->first > rounded + std::max(kHugeBlock, rounded / 8)) {
+      release_locked();
+      return nullptr;
+    }
     void* p = it->second;
     live_[p] = it->first;
     cached_ -= it->first;
     free_.erase(it);
     return p;
   }
-  /// Releases every cached block: called before a fresh block is allocated, so blocks of sizes
-  /// no longer asked for (an earlier stage's) never stay resident next to new ones and raise
-  /// the peak.
   void drop_cached() noexcept {
     std::lock_guard<std::mutex> lock(m_);
-    for (auto& [size, p] : free_) std::free(p);
-    free_.clear();
-    cached_ = 0;
+    release_locked();
   }
   size_t cached() noexcept {
     std::lock_guard<std::mutex> lock(m_);
@@ -112,6 +113,11 @@ class BlockPool {
   }
 
  private:
+  void release_locked() noexcept {
+    for (auto& [size, p] : free_) std::free(p);
+    free_.clear();
+    cached_ = 0;
+  }
   static constexpr size_t kMaxCached = size_t(256) << 20;
   std::mutex m_;
   std::unordered_map<void*, size_t> live_;
@@ -132,7 +138,6 @@ float* alloc_floats(size_t n) {
     const size_t rounded = (bytes + kHugeBlock - 1) / kHugeBlock * kHugeBlock;
     p = block_pool().take(rounded);
     if (p) return static_cast<float*>(p);
-    block_pool().drop_cached();
     p = std::aligned_alloc(kHugeBlock, rounded);
     if (!p) throw std::bad_alloc();
     ::madvise(p, rounded, MADV_HUGEPAGE);  // advice only: failure leaves 4 KiB pages

@@ -536,7 +536,7 @@ def write_safetensors(path, tensors, metadata=None):
     tmp = path + ".tmp"
     # One buffer written in 2 MiB-aligned pieces: Linux then holds the file in the page cache as
     # 2 MiB folios, which a reader's mapping gets with one page-table entry each (see
-    # MappedFile::populate_huge); tensor-sized writes at odd offsets leave 4 KiB pages.
+    # MappedFile::open); tensor-sized writes at odd offsets leave 4 KiB pages.
     data = b"".join([struct.pack("<Q", len(h)), h] + blobs)
     piece = 2 << 20
     with open(tmp, "wb") as fh:
