@@ -64,6 +64,7 @@ add_subdirectory(metrics)
 add_subdirectory(baselines)
 add_subdirectory(runner)
 add_subdirectory(reports)
+add_subdirectory(pipeline)  # multi-step jobs under the commands
 add_subdirectory(cli)
 
 if(LIPBENCH_TESTS)

@@ -13,6 +13,7 @@
 #include "core/atomic_file.hpp"
 #include "core/version.hpp"
 #include "io/dataset.hpp"
+#include "metrics/alignment.hpp"
 
 namespace lipbench::baselines {
 namespace {
@@ -38,10 +39,17 @@ std::vector<std::string> ids_of(const Dataset& d, const std::string& split, cons
   return ids;
 }
 
-/// G[::2] − template as T×3V doubles (the training targets).
+/// G[::k] − template as T×3V doubles at the baselines' 30 fps (the training targets): k from the
+/// data's frame rate as the evaluation aligns (metrics::ground_truth_stride; 60 fps → G[::2]).
 RowMatrixXd offsets_30fps(const Dataset& d, const Sequence& s) {
   const Template& t = template_of(d, s);
-  VertexArray half = s.vertices.every(2);
+  int64_t stride = 1;
+  try {
+    stride = metrics::ground_truth_stride(kMotionFps, d.fps);
+  } catch (const InputError& e) {
+    throw InputError(d.path, e.reason());
+  }
+  VertexArray half = s.vertices.every(stride);
   const int64_t V3 = half.vertices * 3;
   if (t.vertices != half.vertices)
     throw InputError(d.path, "template of '" + s.subject + "' has " + std::to_string(t.vertices) +

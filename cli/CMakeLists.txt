@@ -14,5 +14,5 @@ add_executable(lipbench
   adapt.cpp
   ablate.cpp
 )
-target_link_libraries(lipbench PRIVATE lipbench::core lipbench::io lipbench::metrics lipbench::reports lipbench::render lipbench::preprocess lipbench::baselines lipbench::runner CLI11::CLI11)
+target_link_libraries(lipbench PRIVATE lipbench::core lipbench::io lipbench::metrics lipbench::reports lipbench::render lipbench::preprocess lipbench::baselines lipbench::runner lipbench::pipeline CLI11::CLI11)
 lipbench_warnings(lipbench)

@@ -5,7 +5,8 @@
 
 #include "baselines/baselines.hpp"
 #include "cli/commands.hpp"
-#include "cli/eval.hpp"
+#include "core/strings.hpp"
+#include "pipeline/evaluate.hpp"
 #include "core/error.hpp"
 #include "io/dataset.hpp"
 #include "io/npy.hpp"
@@ -87,7 +88,7 @@ void run_baseline_predict(const PredictArgs& a) {
   io::LoadOptions lo;
   lo.load_audio = true;  // static/mean use the audio duration for the frame count when present
   Dataset d = io::load_dataset(a.data, lo);
-  const std::vector<std::string> ids = split_sequence_ids(d, a.split, a.data);
+  const std::vector<std::string> ids = pipeline::split_sequence_ids(d, a.split, a.data);
   // The folder is created on the first prediction, after the model/data checks passed.
   bool made = false;
   const int64_t V = m.vertices;

@@ -5,6 +5,12 @@
 /// one line and exits 2.
 #include <CLI/CLI.hpp>
 #include <string>
+#include <vector>
+
+namespace lipbench::pipeline {
+struct EvalRequest;
+struct AdaptRequest;
+}
 
 namespace lipbench::cli {
 
@@ -12,6 +18,17 @@ namespace lipbench::cli {
 extern int g_exit_code;
 /// The command line as typed, for the provenance block of result files.
 extern std::string g_command_line;
+
+/// --regions, --lip-pair, --landmarks, --mesh, --landmark-ids (eval, plot) into `r`.
+void add_region_options(CLI::App* c, pipeline::EvalRequest& r);
+
+/// A pipeline's notes (unless `quiet`) and warnings ("warning: ...") on stderr, one per line.
+void print_messages(const std::vector<std::string>& notes, const std::vector<std::string>& warnings, bool quiet);
+
+/// Adds --model (required), --data, --subject, --seed, --stages, --epochs, --lr, --basis-lr,
+/// --lambda-mse, --lambda-vel, --lambda-lip, --condition, --order, --threads; with `adapt_only`
+/// also --refs, --ref-sentences, --out (required) and the hidden --features-npz (adapt, ablate).
+void add_adapt_options(CLI::App* c, pipeline::AdaptRequest& a, bool adapt_only);
 
 void add_inspect(CLI::App& app);
 void add_eval(CLI::App& app);

@@ -1,217 +1,38 @@
-// `lipbench leaderboard`: fits/predicts the named baselines (cached), evaluates them and any given
-// prediction folders with the eval pipeline, and writes one table (docs/BASELINES.md).
-#include <chrono>
+// `lipbench leaderboard`: baselines and prediction folders scored with one protocol, one table
+// (pipeline/leaderboard.hpp, docs/BASELINES.md).
 #include <cstdio>
-#include <filesystem>
-#include <set>
+#include <memory>
 
-#include "baselines/baselines.hpp"
 #include "cli/commands.hpp"
-#include "cli/eval.hpp"
-#include "cli/plot.hpp"
-#include "core/atomic_file.hpp"
-#include "core/error.hpp"
-#include "core/version.hpp"
-#include "io/dataset.hpp"
-#include "io/npy.hpp"
-#include "metrics/evaluate.hpp"
-#include "reports/tables.hpp"
+#include "core/strings.hpp"
+#include "pipeline/leaderboard.hpp"
 
 namespace lipbench::cli {
-namespace {
-
-namespace fs = std::filesystem;
-using nlohmann::json;
-
-struct LeaderboardArgs {
-  std::string data, split = "test", methods, work, out;
-  std::string metrics = "all";
-  int threads = 0;
-  bool quiet = false;
-};
-
-
-/// Fits (unless a model fitted on the same data is cached) and predicts (unless every id of the
-/// split has a cached prediction) one baseline; returns its prediction folder.
-std::string ensure_baseline(const std::string& name, const LeaderboardArgs& a, const std::string& work, Dataset*& data,
-                            Dataset& storage) {
-  const std::string model_path = (fs::path(work) / (name + ".safetensors")).string();
-  const fs::path pred_dir = fs::path(work) / (name + "_" + a.split);
-  auto load = [&]() -> Dataset& {
-    if (!data) {
-      io::LoadOptions lo;
-      lo.load_audio = true;
-      storage = io::load_dataset(a.data, lo);
-      data = &storage;
-    }
-    return *data;
-  };
-  bool have_model = false;
-  if (fs::exists(model_path)) {
-    try {
-      baselines::Model m = baselines::load_model(model_path);
-      have_model = m.name == name && m.metadata.count("data") && m.metadata.at("data") == a.data &&
-                   m.metadata.count("split") && m.metadata.at("split") == "train";
-    } catch (const Error&) {
-      have_model = false;  // a broken cache entry is refitted
-    }
-  }
-  if (!have_model) {
-    const auto t0 = std::chrono::steady_clock::now();
-    baselines::FitOptions fo;
-    fo.name = name;
-    fo.progress = !a.quiet;
-    fo.data_path = a.data;
-    baselines::Model m = baselines::fit(load(), fo);
-    baselines::save_model(model_path, m);
-    fs::remove_all(pred_dir);  // predictions of an older model are stale
-    if (!a.quiet)
-      std::fprintf(stderr, "fitted %s in %.2f s\n", name.c_str(),
-                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-  }
-  Dataset& d = load();
-  std::vector<std::string> ids = io::split_ids(d, a.split);
-  bool complete = fs::is_directory(pred_dir);
-  for (const auto& id : ids)
-    if (complete && !fs::exists(pred_dir / (id + ".npy"))) complete = false;
-  if (!complete) {
-    const auto t0 = std::chrono::steady_clock::now();
-    baselines::Model m = baselines::load_model(model_path);
-    fs::create_directories(pred_dir);
-    baselines::PredictOptions po;
-    po.progress = !a.quiet;
-    const int64_t V = m.vertices;
-    baselines::predict(m, d, ids, po, [&](const std::string& id, const std::vector<float>& v, int64_t T) {
-      io::write_npy((pred_dir / (id + ".npy")).string(), v.data(), {T, V * 3});
-    });
-    if (!a.quiet)
-      std::fprintf(stderr, "predicted %s (%zu sequences) in %.2f s\n", name.c_str(), ids.size(),
-                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-  }
-  return pred_dir.string();
-}
-
-std::string csv_escape(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
-  std::string o = "\"";
-  for (char c : s) o += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return o + "\"";
-}
-
-void run_leaderboard(const LeaderboardArgs& a) {
-  std::vector<std::string> methods = split_commas(a.methods);
-  if (methods.empty()) throw InputError("--methods", "no methods given");
-  // Classify every entry before doing any work: a baseline name or an existing prediction folder/store.
-  for (const auto& m : methods)
-    if (!baselines::is_baseline_name(m) && !fs::exists(m))
-      throw InputError(m, "neither a baseline (static, mean, ridge, retrieval) nor an existing prediction folder");
-  const std::string work = a.work.empty() ? (fs::path(a.out) / "work").string() : a.work;
-  std::error_code ec;
-  fs::create_directories(work, ec);
-  if (ec) throw IOError(work, "cannot create the work folder: " + ec.message());
-  fs::create_directories(a.out, ec);
-  if (ec) throw IOError(a.out, "cannot create the output folder: " + ec.message());
-  {
-    // The split must exist before anything is fitted.
-    io::LoadOptions lo;
-    Dataset probe = io::load_dataset(a.data, lo);
-    try {
-      if (io::split_ids(probe, a.split).empty()) throw InputError("--split", "split '" + a.split + "' has no sequences");
-    } catch (const InputError& e) {
-      throw InputError("--split", e.reason());
-    }
-  }
-
-  Dataset storage;
-  Dataset* data = nullptr;
-  std::vector<reports::MethodSummary> rows;
-  std::vector<std::string> metric_names;
-  json methods_json = json::array();
-  std::set<std::string> used_names;
-  std::vector<std::pair<std::string, json>> results;
-  for (const auto& m : methods) {
-    const bool base = baselines::is_baseline_name(m);
-    const std::string pred = base ? ensure_baseline(m, a, work, data, storage) : m;
-    EvalArgs ea;
-    ea.data = a.data;
-    ea.pred = pred;
-    ea.split = a.split;
-    ea.metrics = a.metrics;
-    ea.threads = a.threads;
-    ea.quiet = true;
-    EvalRun run = evaluate_predictions(ea);
-    std::string name = base ? m : run.method;
-    if (name.empty()) name = "method";
-    for (int k = 2; used_names.count(name); ++k) name = (base ? m : run.method) + "_" + std::to_string(k);
-    used_names.insert(name);
-    if (metric_names.empty()) metric_names = run.outcome.metrics;
-    rows.emplace_back(name, run.outcome.summary);
-    methods_json.push_back({{"name", name}, {"kind", base ? "baseline" : "predictions"}, {"pred", pred},
-                            {"result", name + ".json"}, {"sequences", run.outcome.sequences.size()},
-                            {"summary", run.outcome.summary}});
-    results.emplace_back(name, std::move(run.json));
-  }
-  // Best per metric, by the metric's own direction.
-  json best = json::object();
-  for (const auto& metric : metric_names) {
-    const auto& info = metrics::metric_info(metric);
-    double bv = 0;
-    std::string bn;
-    for (const auto& [name, summary] : rows) {
-      auto it = summary.find(metric);
-      if (it == summary.end()) continue;
-      const double v = info.better == "closer_to_zero" ? std::abs(it->second) : it->second;
-      if (bn.empty() || v < bv) {
-        bv = v;
-        bn = name;
-      }
-    }
-    if (!bn.empty()) best[metric] = bn;
-  }
-  const std::string md = reports::summary_markdown(rows, metric_names);
-  std::string csv = "method";
-  for (const auto& metric : metric_names) csv += "," + csv_escape(reports::metric_header(metric));
-  csv += "\n";
-  for (const auto& [name, summary] : rows) {
-    csv += csv_escape(name);
-    for (const auto& metric : metric_names) {
-      auto it = summary.find(metric);
-      csv += ",";
-      if (it != summary.end()) csv += reports::format_value(it->second);
-    }
-    csv += "\n";
-  }
-  json units = json::object();
-  for (const auto& metric : metric_names) units[metric] = metrics::metric_info(metric).unit;
-  json lb = {{"lipbench", {{"version", kVersion}, {"command", g_command_line}}},
-             {"data", a.data},
-             {"split", a.split},
-             {"metrics", metric_names},
-             {"units", units},
-             {"methods", methods_json},
-             {"best", best}};
-  // Everything is computed; now write, each file atomically.
-  for (const auto& [name, j] : results) write_file_atomic((fs::path(a.out) / (name + ".json")).string(), j.dump(2) + "\n");
-  write_file_atomic((fs::path(a.out) / "leaderboard.md").string(), md);
-  write_file_atomic((fs::path(a.out) / "leaderboard.csv").string(), csv);
-  write_file_atomic((fs::path(a.out) / "leaderboard.json").string(), lb.dump(2) + "\n");
-  std::printf("%s", md.c_str());
-}
-
-}  // namespace
 
 void add_leaderboard(CLI::App& app) {
-  auto a = std::make_shared<LeaderboardArgs>();
+  struct Args {
+    pipeline::LeaderboardRequest r;
+    std::string methods;
+    bool quiet = false;
+  };
+  auto a = std::make_shared<Args>();
+  pipeline::LeaderboardRequest& r = a->r;
   auto* c = app.add_subcommand("leaderboard", "Fit/predict the baselines, evaluate every method, write one table");
-  c->add_option("--data", a->data, "Dataset (any layout eval reads)")->required();
-  c->add_option("--split", a->split, "Split to evaluate")->capture_default_str();
+  c->add_option("--data", r.data, "Dataset (any layout eval reads)")->required();
+  c->add_option("--split", r.split, "Split to evaluate")->capture_default_str();
   c->add_option("--methods", a->methods, "Comma list of baseline names (static,mean,ridge,retrieval) and prediction folders")->required();
-  c->add_option("--work", a->work, "Cache of fitted models and baseline predictions (default <out>/work)");
-  c->add_option("--out", a->out, "Output folder: leaderboard.md/.csv/.json and <method>.json")->required();
-  c->add_option("--metrics", a->metrics, "all, or a comma list of metric names")->capture_default_str();
-  c->add_option("--threads", a->threads, "Evaluation threads (default: all cores); results identical for any count");
+  c->add_option("--work", r.work, "Cache of fitted models and baseline predictions (default <out>/work)");
+  c->add_option("--out", r.out, "Output folder: leaderboard.md/.csv/.json and <method>.json")->required();
+  c->add_option("--metrics", r.metrics, "all, or a comma list of metric names")->capture_default_str();
+  c->add_option("--threads", r.threads, "Evaluation threads (default: all cores); results identical for any count");
   c->add_flag("--quiet", a->quiet, "No progress on stderr");
-  c->callback([a] { run_leaderboard(*a); });
+  c->callback([a] {
+    a->r.methods = split_commas(a->methods);
+    a->r.progress = !a->quiet;
+    a->r.command_line = g_command_line;
+    if (!a->quiet) a->r.on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
+    std::printf("%s", pipeline::run_leaderboard(a->r).markdown.c_str());
+  });
 }
 
 }  // namespace lipbench::cli

@@ -9,8 +9,9 @@
 #include <set>
 
 #include "cli/commands.hpp"
-#include "cli/eval.hpp"
-#include "cli/plot.hpp"
+#include "core/strings.hpp"
+#include "pipeline/evaluate.hpp"
+#include "pipeline/plot_data.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "io/dataset.hpp"
@@ -24,7 +25,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct ReportArgs {
-  EvalArgs e;
+  pipeline::EvalRequest e;
   std::vector<std::string> results, preds, published;
   std::string out, images, title = "lipbench report", sequences, layout;
   int plots = 2;
@@ -122,10 +123,10 @@ void run_report(ReportArgs a) {
         if (static_cast<int>(seqs.size()) < a.plots) seqs.push_back(id);
     }
     std::vector<std::string> names;
-    for (const auto& p : preds) names.push_back(prediction_name(p));
+    for (const auto& p : preds) names.push_back(pipeline::prediction_name(p));
     reports::HeadlessDisplay x;
     for (const auto& id : seqs) {
-      auto c = lip_distance_curves(a.e, d, preds, names, id, a.dtw);
+      auto c = pipeline::lip_distance_curves(a.e, d, preds, names, id, a.dtw);
       std::string png = (fs::path(a.out) / ("lip_distance_" + safe_file_name(id) + ".png")).string();
       reports::render_line_chart(reports::lip_distance_chart(c), png);
       std::fprintf(stderr, "wrote %s\n", png.c_str());
@@ -136,7 +137,7 @@ void run_report(ReportArgs a) {
       std::vector<reports::Heatmap> maps;
       double top = 0;
       for (const auto& p : preds) {
-        maps.push_back(error_heatmap(a.e, d, p, subject, ""));
+        maps.push_back(pipeline::error_heatmap(a.e, d, p, subject, ""));
         for (double v : maps.back().values) top = std::max(top, v);
       }
       for (size_t k = 0; k < preds.size(); ++k) {

@@ -8,7 +8,8 @@
 #include <thread>
 
 #include "cli/commands.hpp"
-#include "cli/plot.hpp"
+#include "core/strings.hpp"
+#include "pipeline/evaluate.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/progress.hpp"
@@ -137,7 +138,7 @@ void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::ve
   lo.load_audio = true;
   lo.load_regions = false;
   Dataset d = io::load_dataset(a.data, lo);
-  const std::vector<std::string> ids = split_sequence_ids(d, a.split, a.data);
+  const std::vector<std::string> ids = pipeline::split_sequence_ids(d, a.split, a.data);
   const int vd = m.config().vertice_dim;
   for (const std::string& id : ids) {
     const Sequence& s = d.sequences.at(id);

@@ -3,6 +3,7 @@ add_library(lipbench_core
   progress.cpp
   region.cpp
   sha256.cpp
+  strings.cpp
   vertex_array.cpp
 )
 add_library(lipbench::core ALIAS lipbench_core)

@@ -9,6 +9,7 @@ add_library(lipbench_metrics
   lip_sync.cpp
   lve.cpp
   per_vertex_error.cpp
+  registry.cpp
   velocity.cpp
   vertex_error.cpp
 )

@@ -27,6 +27,25 @@ struct AlignedPair {
   std::string policy;           ///< e.g. "gt[::2], truncate to shorter"
 };
 
+/// The frame counts and strides of an alignment, without the arrays (for callers that align
+/// something other than two vertex arrays: adaptation features against ground truth).
+struct AlignmentPlan {
+  int64_t gt_stride = 1;       ///< k of gt[::k]
+  int64_t pred_stride = 1;     ///< k of pred[::k]
+  int64_t frames = 0;          ///< T = min(len(strided pred), len(strided gt))
+  int64_t frames_dropped = 0;  ///< |len(strided gt) − len(strided pred)|
+  double fps = 0;              ///< the common frame rate
+  std::string stride_policy;   ///< "gt[::2]", "pred[::2]" or "same frame rate"
+};
+
+/// The plan of align_frames for T_p frames at `pred_fps` and T_g frames at `gt_fps` (same rules,
+/// same errors).
+AlignmentPlan plan_alignment(int64_t pred_frames, double pred_fps, int64_t gt_frames, double gt_fps);
+
+/// The k of gt[::k] that brings ground truth at `gt_fps` to `pred_fps` (60 → 30: 2; 30 → 30: 1).
+/// \throw InputError when gt_fps / pred_fps is not an integer ≥ 1 (or a rate is not positive)
+int64_t ground_truth_stride(double pred_fps, double gt_fps);
+
 /// Aligns `pred` and `gt` the way the field does.
 /// @param pred      T_p×V×3 predicted vertices, meters, at `pred_fps`
 /// @param pred_fps  frame rate of `pred` (> 0), e.g. 30

@@ -16,7 +16,7 @@
 ///   }
 ///   std::map<std::string, double> table = metrics::aggregate(scores, s.metrics);
 ///
-/// Metric names, units and definitions: metric_table() and docs/METRICS.md.
+/// Metric names, units and definitions: metric_table() (metrics/registry.hpp) and docs/METRICS.md.
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -28,31 +28,9 @@
 #include "core/dataset.hpp"
 #include "core/vertex_array.hpp"
 #include "metrics/lip_distance.hpp"
+#include "metrics/registry.hpp"
 
 namespace lipbench::metrics {
-
-/// What a metric is, for provenance in every result.
-struct MetricInfo {
-  std::string name;         ///< e.g. "lip_max"
-  std::string unit;         ///< "mm", "m", "m^2", "mm/frame"
-  std::string dialect;      ///< "imitator", "codetalker", "facediffuser", "meshtalk", "lipbench"
-  std::string aggregation;  ///< "mean_over_sequences" | "pooled_frames"
-  std::string region;       ///< "lips" | "all_vertices" | "upper_face" | "lip_pair"
-  std::string better;       ///< "lower" | "closer_to_zero"
-  std::string description;  ///< one-line formula
-};
-
-/// All 11 metrics, in report order: lip_sync, lip_max, l2_lip, l2_lip_imitator, l2_face,
-/// lve_codetalker, lve_meshtalk, fdd_codetalker, fdd_abs, mve, velocity_error.
-const std::vector<MetricInfo>& metric_table();
-
-/// \throw InputError("--metrics", "unknown metric 'x' (valid: ...)") for an unknown name
-const MetricInfo& metric_info(const std::string& name);
-
-/// Parses `--metrics`: "all", or a comma-separated list of names (spaces around names ignored,
-/// repeated names kept once, in first-seen order).
-/// \throw InputError("--metrics", ...) for an empty list, an empty item or an unknown name
-std::vector<std::string> parse_metric_list(const std::string& spec);
 
 /// Inputs shared by all sequences of an evaluation. Pointers are borrowed, not owned.
 struct ScoreSettings {
@@ -69,8 +47,9 @@ struct ScoreSettings {
 /// Scores of one sequence.
 struct SequenceScore {
   std::map<std::string, double> values;  ///< metric name → per-sequence value (unit of metric_info)
-  double lve_sum = 0;                    ///< Σ_t max_{v∈L} ‖P−G‖², m² (lve_codetalker pooling)
-  int64_t lve_frames = 0;                ///< frames behind lve_sum
+  /// Pooled dialects (Aggregation::kPooledFrames): name → the sum and frame count they pool,
+  /// e.g. "lve_codetalker" → (Σ_t max_{v∈L} ‖P−G‖², m²; T).
+  std::map<std::string, std::pair<double, int64_t>> pooled;
   // Per-frame curves (when keep_curves), T values each, at the aligned frame rate:
   std::vector<double> lip_distance_gt;    ///< mm; when a lip pair or landmarks are set
   std::vector<double> lip_distance_pred;  ///< mm; when a lip pair or landmarks are set
@@ -117,8 +96,9 @@ class SequenceScorer {
   std::unique_ptr<State> st_;
 };
 
-/// Aggregates over sequences: plain mean over sequences (in the given order), except
-/// `lve_codetalker`, pooled over all frames (Σ lve_sum / Σ lve_frames) as CodeTalker does.
+/// Aggregates over sequences by each metric's Aggregation: a plain mean over sequences (in the
+/// given order), or pooled over all frames (Σ sum / Σ frames of SequenceScore::pooled), as
+/// CodeTalker pools `lve_codetalker`.
 /// \note Imitator's released code averages running means (a bug weighting early sequences
 ///       more); lipbench deliberately uses the plain mean (docs/METRICS.md).
 /// \throw InputError if `seqs` is empty, a name is unknown, or a sequence lacks a metric

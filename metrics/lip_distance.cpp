@@ -7,14 +7,6 @@
 
 namespace lipbench::metrics {
 
-namespace {
-
-double distance_mm(const std::array<double, 3>& a, const std::array<double, 3>& b) {
-  const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
-  return std::sqrt(dx * dx + dy * dy + dz * dz) * 1000.0;
-}
-
-}  // namespace
 
 void check_landmark(const Landmark& l, int64_t vertices, const char* what) {
   for (int32_t v : l.vertices)
@@ -30,10 +22,7 @@ std::vector<double> lip_distance_mm(const VertexArray& x, LipPair p) {
                                " is outside [0, " + std::to_string(x.vertices) + ")");
   std::vector<double> d(static_cast<size_t>(x.frames));
   for (int64_t t = 0; t < x.frames; ++t) {
-    const float* f = x.frame(t);
-    const float* u = f + 3 * static_cast<int64_t>(p.upper);
-    const float* l = f + 3 * static_cast<int64_t>(p.lower);
-    d[static_cast<size_t>(t)] = distance_mm({u[0], u[1], u[2]}, {l[0], l[1], l[2]});
+    d[static_cast<size_t>(t)] = frame_lip_distance_mm(x.frame(t), p);
   }
   return d;
 }
@@ -43,8 +32,7 @@ std::vector<double> lip_distance_mm(const VertexArray& x, const Landmark& upper,
   check_landmark(lower, x.vertices, "lower lip landmark");
   std::vector<double> d(static_cast<size_t>(x.frames));
   for (int64_t t = 0; t < x.frames; ++t)
-    d[static_cast<size_t>(t)] =
-        distance_mm(landmark_position(x.frame(t), upper), landmark_position(x.frame(t), lower));
+    d[static_cast<size_t>(t)] = frame_lip_distance_mm(x.frame(t), upper, lower);
   return d;
 }
 

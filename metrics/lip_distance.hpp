@@ -9,6 +9,7 @@
 ///   auto [up, lo] = metrics::imitator_lip_landmarks(lmk);                       // landmarks 45/49
 ///   std::vector<double> d2 = metrics::lip_distance_mm(gt, up, lo);
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -83,6 +84,23 @@ inline std::array<double, 3> landmark_position(const float* frame, const Landmar
     for (int c = 0; c < 3; ++c) out[c] += l.bary[k] * static_cast<double>(v[c]);
   }
   return out;
+}
+
+/// Lip distance of one frame between two vertices (the kernel of lip_distance_mm).
+/// @param frame  V×3 row-major vertices, meters (indices already checked)
+/// @return ‖x_upper − x_lower‖ · 1000 in millimeters, computed in double
+inline double frame_lip_distance_mm(const float* frame, LipPair p) noexcept {
+  const float* u = frame + 3 * static_cast<int64_t>(p.upper);
+  const float* l = frame + 3 * static_cast<int64_t>(p.lower);
+  const double dx = double(u[0]) - double(l[0]), dy = double(u[1]) - double(l[1]), dz = double(u[2]) - double(l[2]);
+  return std::sqrt(dx * dx + dy * dy + dz * dz) * 1000.0;
+}
+
+/// Lip distance of one frame between two barycentric landmarks (indices already checked), mm.
+inline double frame_lip_distance_mm(const float* frame, const Landmark& upper, const Landmark& lower) noexcept {
+  const std::array<double, 3> u = landmark_position(frame, upper), l = landmark_position(frame, lower);
+  const double dx = u[0] - l[0], dy = u[1] - l[1], dz = u[2] - l[2];
+  return std::sqrt(dx * dx + dy * dy + dz * dz) * 1000.0;
 }
 
 }  // namespace lipbench::metrics

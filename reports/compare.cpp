@@ -62,7 +62,7 @@ MetricMeta meta_of(const std::string& name, const nlohmann::json* m) {
   MetricMeta out;
   try {
     const auto& info = metrics::metric_info(name);
-    out.better = info.better;
+    out.better = metrics::to_string(info.better);
     out.unit = info.unit;
   } catch (const Error&) {
     // a metric this version does not know: rely on the JSON

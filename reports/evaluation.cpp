@@ -38,9 +38,9 @@ struct Chunk {
   const float* frame(int64_t j) const noexcept { return data + j * stride; }
 };
 
-/// Mapped arrays are read through the file into `buf` (pread: on this kind of machine a read
-/// costs less than faulting in the mapped pages, and the map's pages never become resident);
-/// owned buffers are used in place.
+/// Mapped arrays are read through the file into `buf` (pread: a read into a small reused buffer
+/// costs less than faulting in the mapped pages where page faults are expensive, bench/RESULTS.md
+/// "Machine notes", and the map's pages never become resident); owned buffers are used in place.
 Chunk read_chunk(const VertexArray& v, int64_t t0, int64_t k, std::vector<float>& buf) {
   if (!v.pages) return {v.frame(t0), v.frame_stride};
   const size_t n = static_cast<size_t>(k * v.vertices * 3);
@@ -188,12 +188,12 @@ nlohmann::json result_json(const EvalOutcome& out, const Provenance& prov) {
     m["value"] = it != out.summary.end() ? nlohmann::json(it->second) : nlohmann::json(nullptr);
     m["unit"] = info.unit;
     m["dialect"] = info.dialect;
-    m["aggregation"] = info.aggregation;
-    m["better"] = info.better;
+    m["aggregation"] = metrics::to_string(info.aggregation);
+    m["better"] = metrics::to_string(info.better);
     m["description"] = info.description;
     auto rk = prov.metric_region.find(name);
     if (rk != prov.metric_region.end() && prov.regions.contains(rk->second)) m["region"] = prov.regions[rk->second];
-    if (info.region == "lip_pair") m["lip_distance"] = prov.lip_source;
+    if (info.region == metrics::RegionKind::kLipPair) m["lip_distance"] = prov.lip_source;
     m["alignment"] = out.alignment_policy;
     metrics[name] = m;
   }

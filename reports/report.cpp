@@ -161,7 +161,7 @@ std::string tex_escape(const std::string& s) {
 }
 
 bool is_better(const std::string& metric, double a, double b) {
-  if (metrics::metric_info(metric).better == "closer_to_zero") return std::fabs(a) < std::fabs(b);
+  if (metrics::metric_info(metric).better == metrics::Better::kCloserToZero) return std::fabs(a) < std::fabs(b);
   return a < b;
 }
 
@@ -509,7 +509,7 @@ ReportFiles build_report(const std::vector<ReportInput>& results, const ReportOp
   if (opt.bootstrap > 0)
     for (const auto& m : methods)
       for (size_t c = 0; c < metrics.size(); ++c) {
-        if (metrics::metric_info(metrics[c]).aggregation != "mean_over_sequences") continue;
+        if (metrics::metric_info(metrics[c]).aggregation != metrics::Aggregation::kMeanOverSequences) continue;
         std::vector<double> v;
         for (const auto& s : m.seqs)
           if (s.values.count(metrics[c])) v.push_back(s.values.at(metrics[c]));
@@ -535,8 +535,8 @@ ReportFiles build_report(const std::vector<ReportInput>& results, const ReportOp
       f.metrics[m.name][name] = {{"value", m.summary.at(name)},
                                  {"unit", mm.value("unit", info.unit)},
                                  {"dialect", mm.value("dialect", info.dialect)},
-                                 {"aggregation", mm.value("aggregation", info.aggregation)},
-                                 {"better", mm.value("better", info.better)}};
+                                 {"aggregation", mm.value("aggregation", std::string(metrics::to_string(info.aggregation)))},
+                                 {"better", mm.value("better", std::string(metrics::to_string(info.better)))}};
     }
 
   // ---------------- Markdown ----------------
@@ -766,7 +766,7 @@ ReportFiles build_report(const std::vector<ReportInput>& results, const ReportOp
     t << "\\begin{tabular}{l" << std::string(metrics.size(), 'r') << "}\n\\toprule\nMethod";
     for (const auto& n : metrics) {
       const auto& info = metrics::metric_info(n);
-      std::string arrow = info.better == "closer_to_zero" ? "$\\rightarrow 0$" : "$\\downarrow$";
+      std::string arrow = info.better == metrics::Better::kCloserToZero ? "$\\rightarrow 0$" : "$\\downarrow$";
       std::string unit = info.unit == "m^2" ? "m$^2$" : tex_escape(info.unit);
       t << " & " << tex_escape(n) << " (" << unit << ") " << arrow;
     }

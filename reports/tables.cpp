@@ -11,7 +11,7 @@ namespace lipbench::reports {
 
 std::string metric_header(const std::string& metric) {
   const auto& info = metrics::metric_info(metric);
-  std::string arrow = info.better == "lower" ? " ↓" : info.better == "closer_to_zero" ? " →0" : "";
+  std::string arrow = info.better == metrics::Better::kLower ? " ↓" : " →0";
   return metric + " (" + info.unit + ")" + arrow;
 }
 
@@ -26,7 +26,7 @@ std::string format_value(double v) {
 
 static bool better(const std::string& metric, double a, double b) {
   const auto& info = metrics::metric_info(metric);
-  if (info.better == "closer_to_zero") return std::fabs(a) < std::fabs(b);
+  if (info.better == metrics::Better::kCloserToZero) return std::fabs(a) < std::fabs(b);
   return a < b;
 }
 
@@ -71,7 +71,7 @@ std::string summary_text(const EvalOutcome& out) {
     auto it = out.summary.find(m);
     std::snprintf(line, sizeof line, "%-16s %14s  %-9s %-13s %s\n", m.c_str(),
                   it == out.summary.end() ? "–" : format_value(it->second).c_str(), info.unit.c_str(),
-                  info.dialect.c_str(), info.aggregation.c_str());
+                  info.dialect.c_str(), metrics::to_string(info.aggregation));
     s << line;
   }
   return s.str();

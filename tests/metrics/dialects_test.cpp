@@ -150,11 +150,11 @@ TEST_CASE("hand case: velocity error and Lip-Sync", "[metrics][dialects]") {
   // Lip pair (0,1): d_G = [0, 0]; d_P = [5, 10] mm. DTW: D11 = 5, D12 = 15, D21 = 10,
   // D22 = 10 + min(5, 15, 10) = 15 -> / T_G = 2 -> 7.5 mm.
   CHECK(lip_sync_mm(hand_pred(), zeros(2, 3), LipPair{0, 1}) == Approx(7.5).epsilon(1e-6));
-  CHECK(lip_sync_mm(std::vector<double>{0, 0}, std::vector<double>{5, 10}) == 7.5);
+  CHECK(lip_sync_curves_mm(std::vector<double>{0, 0}, std::vector<double>{5, 10}) == 7.5);
   // Divided by the ground-truth length: d_G = [0,0,0] vs d_P = [3]: DTW = 9, / 3 = 3.
-  CHECK(lip_sync_mm(std::vector<double>{0, 0, 0}, std::vector<double>{3}) == 3.0);
-  CHECK(lip_sync_mm(std::vector<double>{3}, std::vector<double>{0, 0, 0}) == 9.0);
-  CHECK_THROWS_AS(lip_sync_mm(std::vector<double>{}, std::vector<double>{1}), InputError);
+  CHECK(lip_sync_curves_mm(std::vector<double>{0, 0, 0}, std::vector<double>{3}) == 3.0);
+  CHECK(lip_sync_curves_mm(std::vector<double>{3}, std::vector<double>{0, 0, 0}) == 9.0);
+  CHECK_THROWS_AS(lip_sync_curves_mm(std::vector<double>{}, std::vector<double>{1}), InputError);
   CHECK_THROWS_AS(velocity_error_mm(hand_pred().first(1), zeros(1, 3)), InputError);
 }
 
@@ -183,8 +183,9 @@ TEST_CASE("hand case: the one-pass scorer", "[metrics][dialects][evaluate]") {
   CHECK(r.values.at("fdd_abs") == Approx(2.2e-5).epsilon(1e-5));
   CHECK(r.values.at("velocity_error") == Approx(17.0 / 3.0).epsilon(1e-6));
   CHECK(r.values.at("lip_sync") == Approx(7.5).epsilon(1e-6));
-  CHECK(r.lve_sum == Approx(1.25e-4).epsilon(1e-6));
-  CHECK(r.lve_frames == 2);
+  CHECK(r.pooled.at("lve_codetalker").first == Approx(1.25e-4).epsilon(1e-6));
+  CHECK(r.pooled.at("lve_codetalker").second == 2);
+  CHECK(r.pooled.size() == 1);  // only the pooled dialect
   REQUIRE(r.lip_distance_gt.size() == 2);
   CHECK(r.lip_distance_gt[0] == 0.0);
   CHECK(r.lip_distance_pred[0] == Approx(5.0).epsilon(1e-6));
@@ -289,7 +290,7 @@ TEST_CASE("the one-pass scorer equals the standalone functions", "[metrics][dial
     SequenceScore o = score_sequence(c.pred, c.gt, only);
     CHECK(o.values.size() == 2);
     CHECK(o.values.at("lip_max") == Approx(r.values.at("lip_max")).epsilon(1e-14));
-    CHECK(o.lve_sum == Approx(r.lve_sum).epsilon(1e-14));
+    CHECK(o.pooled.at("lve_codetalker").first == Approx(r.pooled.at("lve_codetalker").first).epsilon(1e-14));
     // Deterministic.
     CHECK(score_sequence(c.pred, c.gt, c.settings()).values == r.values);
   }
@@ -314,19 +315,26 @@ TEST_CASE("metric table, names and list parsing", "[metrics][evaluate]") {
   CHECK(metric_info("lip_max").unit == "mm");
   CHECK(metric_info("lip_max").dialect == "imitator");
   CHECK(metric_info("lve_codetalker").unit == "m^2");
-  CHECK(metric_info("lve_codetalker").aggregation == "pooled_frames");
+  CHECK(metric_info("lve_codetalker").aggregation == Aggregation::kPooledFrames);
+  CHECK(std::string(to_string(metric_info("lve_codetalker").aggregation)) == "pooled_frames");
   CHECK(metric_info("lve_meshtalk").unit == "m");
   CHECK(metric_info("fdd_codetalker").unit == "m^2");
-  CHECK(metric_info("fdd_codetalker").better == "closer_to_zero");
-  CHECK(metric_info("fdd_abs").region == "upper_face");
-  CHECK(metric_info("mve").region == "all_vertices");
-  CHECK(metric_info("lip_sync").region == "lip_pair");
+  CHECK(metric_info("fdd_codetalker").better == Better::kCloserToZero);
+  CHECK(std::string(to_string(Better::kCloserToZero)) == "closer_to_zero");
+  CHECK(metric_info("fdd_abs").region == RegionKind::kUpperFace);
+  CHECK(std::string(to_string(RegionKind::kUpperFace)) == "upper_face");
+  CHECK(metric_info("mve").region == RegionKind::kAllVertices);
+  CHECK(std::string(to_string(RegionKind::kAllVertices)) == "all_vertices");
+  CHECK(metric_info("lip_sync").region == RegionKind::kLipPair);
+  CHECK(std::string(to_string(RegionKind::kLipPair)) == "lip_pair");
+  CHECK(std::string(to_string(RegionKind::kLips)) == "lips");
   CHECK(metric_info("velocity_error").unit == "mm/frame");
   for (const auto& m : t) {
     INFO(m.name);
-    CHECK((m.aggregation == "mean_over_sequences" || m.aggregation == "pooled_frames"));
-    CHECK((m.better == "lower" || m.better == "closer_to_zero"));
     CHECK(!m.description.empty());
+    CHECK(m.accumulators != 0u);  // every dialect reads something the scorer accumulates
+    CHECK(m.finish != nullptr);
+    CHECK(m.min_frames >= 1);
   }
   try {
     metric_info("lip_vertex_error");
@@ -346,11 +354,9 @@ TEST_CASE("metric table, names and list parsing", "[metrics][evaluate]") {
 TEST_CASE("aggregation: mean over sequences, lve_codetalker pooled over frames", "[metrics][evaluate]") {
   SequenceScore a, b;
   a.values = {{"lip_max", 2.0}, {"lve_codetalker", 2.0}, {"fdd_codetalker", -1.0}};
-  a.lve_sum = 2.0;
-  a.lve_frames = 1;
+  a.pooled["lve_codetalker"] = {2.0, 1};
   b.values = {{"lip_max", 4.0}, {"lve_codetalker", 0.0}, {"fdd_codetalker", 3.0}};
-  b.lve_sum = 0.0;
-  b.lve_frames = 3;
+  b.pooled["lve_codetalker"] = {0.0, 3};
   auto m = aggregate({a, b}, {"lip_max", "lve_codetalker", "fdd_codetalker"});
   CHECK(m.at("lip_max") == 3.0);
   CHECK(m.at("lve_codetalker") == 0.5);  // (2 + 0) / (1 + 3), not (2 + 0) / 2

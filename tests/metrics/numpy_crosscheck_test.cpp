@@ -132,8 +132,8 @@ TEST_CASE("metrics agree with the independent numpy reference", "[metrics][numpy
       CHECK_CLOSE(sc.values.at(name), value.get<double>());
     }
     CHECK(sc.values.size() == want.at("metrics").size());
-    CHECK_CLOSE(sc.lve_sum, want.at("lve_sum").get<double>());
-    CHECK(sc.lve_frames == a.pred.frames);
+    CHECK_CLOSE(sc.pooled.at("lve_codetalker").first, want.at("lve_sum").get<double>());
+    CHECK(sc.pooled.at("lve_codetalker").second == a.pred.frames);
     // Curves.
     const auto dG = want.at("lip_distance_gt").get<std::vector<double>>();
     const auto dP = want.at("lip_distance_pred").get<std::vector<double>>();

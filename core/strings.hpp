@@ -1,0 +1,17 @@
+#pragma once
+/// \file strings.hpp
+/// Small string helpers shared by the pipeline and the commands.
+///
+///   split_commas("static,,ridge") == {"static", "ridge"}
+#include <string>
+#include <vector>
+
+namespace lipbench {
+
+/// Comma list → items, in order (empty items dropped; no trimming).
+std::vector<std::string> split_commas(const std::string& s);
+
+/// Items joined with ", " (messages that list names).
+std::string join_comma(const std::vector<std::string>& items);
+
+}  // namespace lipbench

@@ -1,0 +1,138 @@
+#include "metrics/registry.hpp"
+
+#include <algorithm>
+
+#include "core/error.hpp"
+#include "metrics/lip_sync.hpp"
+#include "metrics/lve.hpp"
+
+namespace lipbench::metrics {
+
+namespace {
+
+MetricValue value(double v) { return MetricValue{v, 0, 0}; }
+
+// Each dialect's value from the accumulators (docs/METRICS.md defines them; the formulas are in
+// the accumulators: vertex_error.hpp, lve.hpp, fdd.hpp, velocity.hpp, lip_sync.hpp).
+MetricValue lip_sync_of(const SequenceTotals& t) {
+  return value(lip_sync_curves_mm(*t.lip_distance_gt, *t.lip_distance_pred));
+}
+MetricValue lip_max_of(const SequenceTotals& t) { return value(t.errors.lip_max_mm); }
+MetricValue l2_lip_of(const SequenceTotals& t) { return value(t.errors.l2_lip_mm); }
+MetricValue l2_lip_imitator_of(const SequenceTotals& t) { return value(t.errors.l2_lip_imitator_mm); }
+MetricValue l2_face_of(const SequenceTotals& t) { return value(t.errors.l2_face_mm); }
+MetricValue lve_codetalker_of(const SequenceTotals& t) {
+  const LveSums s{t.errors.lve_sum_m2, t.frames};
+  return MetricValue{s.mean(), s.sum_m2, s.frames};
+}
+MetricValue lve_meshtalk_of(const SequenceTotals& t) {
+  return value(t.meshtalk_sum_m / static_cast<double>(t.frames));
+}
+MetricValue fdd_codetalker_of(const SequenceTotals& t) { return value(t.fdd.fdd_codetalker_m2); }
+MetricValue fdd_abs_of(const SequenceTotals& t) { return value(t.fdd.fdd_abs_m2); }
+MetricValue mve_of(const SequenceTotals& t) { return value(t.errors.mve_m); }
+MetricValue velocity_error_of(const SequenceTotals& t) { return value(t.velocity_error_mm); }
+
+std::vector<MetricDescriptor> make_table() {
+  using A = Aggregation;
+  using R = RegionKind;
+  using B = Better;
+  return {
+      {"lip_sync", "mm", "imitator", A::kMeanOverSequences, R::kLipPair, B::kLower,
+       "DTW_L1(d_G, d_P) / T_G of the lip distance curves d_t = |x_upper - x_lower| * 1000 (3DiFACE/Imitator)",
+       kLipDistance, 1, lip_sync_of},
+      {"lip_max", "mm", "imitator", A::kMeanOverSequences, R::kLips, B::kLower,
+       "mean over t of max over v in L of |P - G| * 1000 (FaceFormer/Imitator lip vertex error, not squared)",
+       kLipErrors, 1, lip_max_of},
+      {"l2_lip", "mm", "imitator", A::kMeanOverSequences, R::kLips, B::kLower,
+       "mean over t and v in L of |P - G| * 1000", kLipErrors, 1, l2_lip_of},
+      {"l2_lip_imitator", "mm", "imitator", A::kMeanOverSequences, R::kLips, B::kLower,
+       "sum over t, v in L of |P - G| * 1000 / (T * V), as Imitator's released code (= l2_lip * |L| / V)",
+       kLipErrors, 1, l2_lip_imitator_of},
+      {"l2_face", "mm", "imitator", A::kMeanOverSequences, R::kAllVertices, B::kLower,
+       "mean over t and all V of |P - G| * 1000", kAllVertexErrors, 1, l2_face_of},
+      {"lve_codetalker", "m^2", "codetalker", A::kPooledFrames, R::kLips, B::kLower,
+       "max over v in L of |P - G|^2 per frame (squared, unscaled), mean over all frames of all sequences",
+       kLipErrors, 1, lve_codetalker_of},
+      {"lve_meshtalk", "m", "meshtalk", A::kMeanOverSequences, R::kLips, B::kLower,
+       "mean over t of max over v in L of |P - G| after centring each frame's lip vertices on their mean",
+       kMeshtalk, 1, lve_meshtalk_of},
+      {"fdd_codetalker", "m^2", "codetalker", A::kMeanOverSequences, R::kUpperFace, B::kCloserToZero,
+       "mean_v std_t |G - T|^2 - mean_v std_t |P - T|^2 over v in U (template T, ddof 0), signed", kFdd, 1,
+       fdd_codetalker_of},
+      {"fdd_abs", "m^2", "facediffuser", A::kMeanOverSequences, R::kUpperFace, B::kLower,
+       "|fdd_codetalker| per sequence (ABS FDD)", kFdd, 1, fdd_abs_of},
+      {"mve", "m", "facediffuser", A::kMeanOverSequences, R::kAllVertices, B::kLower,
+       "mean over t and all V of |P - G|, meters", kAllVertexErrors, 1, mve_of},
+      {"velocity_error", "mm/frame", "lipbench", A::kMeanOverSequences, R::kAllVertices, B::kLower,
+       "mean over t >= 1 and all V of |(P_t - P_t-1) - (G_t - G_t-1)| * 1000, per frame at the aligned rate",
+       kVelocity, 2, velocity_error_of},
+  };
+}
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t");
+  if (b == std::string::npos) return "";
+  const auto e = s.find_last_not_of(" \t");
+  return s.substr(b, e - b + 1);
+}
+
+}  // namespace
+
+const char* to_string(RegionKind r) noexcept {
+  switch (r) {
+    case RegionKind::kLips: return "lips";
+    case RegionKind::kAllVertices: return "all_vertices";
+    case RegionKind::kUpperFace: return "upper_face";
+    case RegionKind::kLipPair: return "lip_pair";
+  }
+  return "?";
+}
+
+const char* to_string(Aggregation a) noexcept {
+  return a == Aggregation::kPooledFrames ? "pooled_frames" : "mean_over_sequences";
+}
+
+const char* to_string(Better b) noexcept { return b == Better::kCloserToZero ? "closer_to_zero" : "lower"; }
+
+const std::vector<MetricDescriptor>& metric_table() {
+  static const std::vector<MetricDescriptor> table = make_table();
+  return table;
+}
+
+std::string metric_names_text() {
+  std::string s;
+  for (const MetricDescriptor& m : metric_table()) s += (s.empty() ? "" : ", ") + m.name;
+  return s;
+}
+
+const MetricDescriptor& metric_info(const std::string& name) {
+  for (const MetricDescriptor& m : metric_table())
+    if (m.name == name) return m;
+  throw InputError("--metrics", "unknown metric '" + name + "' (valid: " + metric_names_text() + ")");
+}
+
+bool metric_reads(const std::string& name, RegionKind r) { return metric_info(name).region == r; }
+
+std::vector<std::string> parse_metric_list(const std::string& spec) {
+  const std::string all = trim(spec);
+  if (all.empty()) throw InputError("--metrics", "empty metric list (use 'all' or names: " + metric_names_text() + ")");
+  std::vector<std::string> out;
+  if (all == "all") {
+    for (const MetricDescriptor& m : metric_table()) out.push_back(m.name);
+    return out;
+  }
+  size_t start = 0;
+  while (true) {
+    const size_t comma = all.find(',', start);
+    const std::string item = trim(all.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+    if (item.empty()) throw InputError("--metrics", "empty name in metric list '" + spec + "'");
+    const MetricDescriptor& m = metric_info(item);
+    if (std::find(out.begin(), out.end(), m.name) == out.end()) out.push_back(m.name);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return out;
+}
+
+}  // namespace lipbench::metrics

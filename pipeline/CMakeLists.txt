@@ -1,0 +1,14 @@
+# The multi-step jobs between the libraries and the commands (docs/ARCHITECTURE.md): every
+# `cli/` file parses flags, calls one function here and prints what it returns.
+add_library(lipbench_pipeline
+  evaluate.cpp
+  plot_data.cpp
+  leaderboard.cpp
+  adapt.cpp
+  ablate.cpp
+)
+add_library(lipbench::pipeline ALIAS lipbench_pipeline)
+target_include_directories(lipbench_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(lipbench_pipeline PUBLIC lipbench::core lipbench::io lipbench::preprocess lipbench::metrics
+                      lipbench::baselines lipbench::runner lipbench::reports lipbench::render nlohmann_json::nlohmann_json)
+lipbench_warnings(lipbench_pipeline)

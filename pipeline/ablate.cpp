@@ -1,0 +1,349 @@
+#include "pipeline/ablate.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/progress.hpp"
+#include "core/strings.hpp"
+#include "core/version.hpp"
+#include "io/audio.hpp"
+#include "io/dataset.hpp"
+#include "io/npy.hpp"
+#include "pipeline/evaluate.hpp"
+#include "pipeline/plot_data.hpp"
+#include "preprocess/output_folder.hpp"
+#include "preprocess/references.hpp"
+#include "reports/headless.hpp"
+#include "reports/plot.hpp"
+#include "runner/adapt.hpp"
+#include "runner/imitator.hpp"
+
+namespace lipbench::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+/// One row of the table: a motion decoder (style + basis) and what produced it.
+struct Variant {
+  std::string key;    ///< file stem: refs_4, stage_style
+  std::string label;  ///< row label: "4 reference sequences", "after stage 1 (style)"
+  json ablation;      ///< {"kind": "refs", "refs": 4} / {"kind": "stages", "stage": "style"}
+  runner::MotionDecoder motion;
+  std::vector<float> style;
+  json log;           ///< adaptation log (stages, losses, references)
+};
+
+// Columns of the seed's tables, in its order (L2^lip is Imitator's l2_lip_imitator, METRICS.md).
+const std::vector<std::pair<std::string, std::string>> kColumns = {
+    {"lip_sync", "Lip-Sync"}, {"lip_max", "Lip-max"}, {"l2_lip_imitator", "L2^lip"}, {"l2_face", "L2^face"}};
+
+std::vector<int> parse_counts(const std::string& s, const char* flag) {
+  std::vector<int> out;
+  for (const std::string& t : split_commas(s)) {
+    size_t used = 0;
+    long v = 0;
+    try {
+      v = std::stol(t, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != t.size() || v < 1 || v > 100000) throw InputError(flag, "expected comma-separated counts ≥ 1, got '" + s + "'");
+    out.push_back(static_cast<int>(v));
+  }
+  if (out.empty()) throw InputError(flag, "no counts given");
+  return out;
+}
+
+json adaptation_log(const runner::AdaptResult& r, const std::vector<runner::AdaptSequence>& refs) {
+  json stages = json::array();
+  for (const runner::AdaptStage& s : r.stages) stages.push_back({{"name", s.name}, {"losses", s.losses}});
+  json ids = json::array();
+  for (const auto& q : refs) ids.push_back(q.id);
+  return {{"stages", stages}, {"references", ids}};
+}
+
+Variant adapted(const runner::MotionDecoder& start, const runner::AdaptResult& r) {
+  Variant v;
+  v.motion = start;
+  v.motion.final_weight = r.final_weight;
+  v.motion.final_bias = r.final_bias;
+  v.style = r.style;
+  return v;
+}
+
+std::string num(double v, int digits) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.*f", digits, v);
+  return b;
+}
+
+/// Table 1 / Table 2 in the seed's layout: md, csv, json, tex.
+std::string write_tables(const std::string& dir, const std::string& kind, const std::vector<Variant>& vars,
+                  const std::vector<json>& results, const json& provenance) {
+  const std::string head = kind == "refs" ? "Reference sequences" : "Adaptation stage";
+  std::string md = "| " + head + " |", sep = "|---|", csv = kind == "refs" ? "refs" : "stage";
+  std::string tex = "\\begin{tabular}{l" + std::string(kColumns.size(), 'r') + "}\n\\toprule\n" + head;
+  for (const auto& [m, title] : kColumns) {
+    md += " " + title + " ↓ (mm) |";
+    sep += "---|";
+    csv += "," + m + "_mm";
+    std::string t = title == "L2^lip" ? "$L_2^{lip}$" : title == "L2^face" ? "$L_2^{face}$" : title;
+    tex += " & " + t + " $\\downarrow$";
+  }
+  md += "\n" + sep + "\n";
+  csv += "\n";
+  tex += " \\\\\n\\midrule\n";
+  json rows = json::array();
+  // Best (lowest) value per column in bold.
+  std::map<std::string, double> best;
+  for (const auto& [m, t] : kColumns)
+    for (const json& r : results) {
+      const double v = r.at("metrics").at(m).at("value").get<double>();
+      if (!best.count(m) || v < best[m]) best[m] = v;
+    }
+  for (size_t i = 0; i < vars.size(); ++i) {
+    const json& r = results[i];
+    md += "| " + vars[i].label + " |";
+    csv += (kind == "refs" ? std::to_string(vars[i].ablation.at("refs").get<int>()) : vars[i].ablation.at("stage").get<std::string>());
+    tex += vars[i].label;
+    json values = json::object();
+    for (const auto& [m, t] : kColumns) {
+      const double v = r.at("metrics").at(m).at("value").get<double>();
+      const bool b = std::abs(v - best[m]) < 1e-12;
+      md += std::string(" ") + (b ? "**" : "") + num(v, 3) + (b ? "**" : "") + " |";
+      csv += "," + num(v, 6);
+      tex += std::string(" & ") + (b ? "\\textbf{" : "") + num(v, 3) + (b ? "}" : "");
+      values[m] = v;
+    }
+    md += "\n";
+    csv += "\n";
+    tex += " \\\\\n";
+    rows.push_back({{"label", vars[i].label}, {"ablation", vars[i].ablation}, {"values", values},
+                    {"sequences", r.at("sequences").size()}});
+  }
+  tex += "\\bottomrule\n\\end{tabular}\n";
+  md += "\nmm; " + std::to_string(results.front().at("sequences").size()) + " test sequences of " +
+        provenance.at("subject").get<std::string>() + "; L2^lip is `l2_lip_imitator` (METRICS.md). Best in bold.\n";
+  const std::string stem = dir + "/" + (kind == "refs" ? "table1" : "table2");
+  write_file_atomic(stem + ".md", md);
+  write_file_atomic(stem + ".csv", csv);
+  write_file_atomic(stem + ".tex", tex);
+  json j = {{"kind", kind}, {"columns", kColumns.size()}, {"rows", rows}, {"provenance", provenance}};
+  json cols = json::array();
+  for (const auto& [m, t] : kColumns) cols.push_back({{"metric", m}, {"title", t}, {"unit", "mm"}, {"better", "lower"}});
+  j["columns"] = cols;
+  write_file_atomic(stem + ".json", j.dump(1) + "\n");
+  return md;
+}
+
+}  // namespace
+
+AblateResult run_ablate(const AblateRequest& a) {
+  const AdaptRequest& aa = a.adapt;
+  const runner::AdaptSettings base = settings_from(aa);
+  if (aa.data.empty()) throw InputError("--data", "is required");
+  if (aa.subject.empty()) throw InputError("--subject", "is required");
+  std::vector<int> counts = a.kind == "refs" ? parse_counts(a.refs_list, "--refs") : std::vector<int>{a.stage_refs};
+  if (a.kind == "stages" && a.stage_refs < 1) throw InputError("--refs", "must be ≥ 1");
+  if (a.kind == "stages" && (base.stages.size() != 2 || base.stages[0] != "style" || base.stages[1] != "basis"))
+    throw InputError("--stages", "ablate stages runs style then basis; give --epochs for both");
+  if (fs::exists(a.out) && !fs::is_empty(a.out) && !a.force)
+    throw InputError(a.out, "output folder exists and is not empty (use --force to replace it)");
+
+  runner::set_runner_threads(base.threads);
+  runner::ImitatorModel model = runner::ImitatorModel::load(aa.model);
+  const runner::MotionDecoder& start = model.motion();
+  io::LoadOptions lo;
+  lo.load_audio = true;
+  lo.load_regions = true;
+  Dataset d = io::load_dataset(aa.data, lo);
+  const std::vector<int32_t> lip = adaptation_lip_region(aa, d);
+  // Test sentences of the subject.
+  std::vector<std::string> tests;
+  try {
+    for (const std::string& id : io::split_ids(d, a.test_split))
+      if (d.sequences.at(id).subject == aa.subject) tests.push_back(id);
+  } catch (const InputError& e) {
+    throw InputError("--test-split", e.what());
+  }
+  if (tests.empty())
+    throw InputError(aa.data, "subject '" + aa.subject + "' has no sequences in split '" + a.test_split + "'");
+  const std::string figure_seq = a.sequence.empty() ? tests.front() : a.sequence;
+  if (std::find(tests.begin(), tests.end(), figure_seq) == tests.end())
+    throw InputError("--sequence", "'" + figure_seq + "' is not one of the subject's test sequences");
+  // Reference draw: the largest N; smaller N are its prefixes (preprocess/references.hpp).
+  const int nmax = *std::max_element(counts.begin(), counts.end());
+  preprocess::ReferenceSelection sel = preprocess::select_reference_set(d, aa.subject, nmax, aa.seed);
+  for (const std::string& id : sel.ids)
+    if (std::find(tests.begin(), tests.end(), id) != tests.end())
+      throw InputError(aa.data, "reference " + id + " is also a test sequence");
+
+  const std::vector<float> style0 = start.style_for_condition(aa.condition);
+  std::vector<runner::AdaptSequence> all_refs = dataset_references(aa, model, d, sel.ids);
+
+  std::vector<Variant> vars;
+  const bool progress_on = aa.progress && Progress::default_enabled();
+  auto progress = [&](const std::string& what) {
+    return [what, progress_on, bar = std::shared_ptr<Progress>()](const std::string& stage, int epoch, int epochs, double loss) mutable {
+      check_interrupted();
+      if (epoch == 1) bar = std::make_shared<Progress>(what + " " + stage, epochs, progress_on);
+      bar->set_status("loss " + fmt_loss(loss));
+      bar->tick();
+      if (epoch == epochs) bar->done();
+    };
+  };
+  if (a.kind == "refs") {
+    for (int n : counts) {
+      std::vector<runner::AdaptSequence> refs(all_refs.begin(), all_refs.begin() + n);
+      runner::AdaptResult r = runner::adapt(start, style0, refs, lip, base, progress("refs=" + std::to_string(n)));
+      Variant v = adapted(start, r);
+      v.key = "refs_" + std::to_string(n);
+      v.label = std::to_string(n) + (n == 1 ? " reference sequence" : " reference sequences");
+      v.ablation = {{"kind", "refs"}, {"refs", n}};
+      v.log = adaptation_log(r, refs);
+      vars.push_back(std::move(v));
+    }
+  } else {
+    Variant init;
+    init.motion = start;
+    init.style = style0;
+    init.key = "stage_initial";
+    init.label = "initial style";
+    init.ablation = {{"kind", "stages"}, {"stage", "initial"}};
+    init.log = {{"stages", json::array()}, {"references", json::array()}};
+    vars.push_back(init);
+    runner::AdaptSettings s1 = base, s2 = base;
+    s1.stages = {"style"};
+    s1.epochs = {base.epochs[0]};
+    s2.stages = {"basis"};
+    s2.epochs = {base.epochs[1]};
+    runner::AdaptResult r1 = runner::adapt(start, style0, all_refs, lip, s1, progress("stages"));
+    Variant v1 = adapted(start, r1);
+    v1.key = "stage_style";
+    v1.label = "after stage 1 (style)";
+    v1.ablation = {{"kind", "stages"}, {"stage", "style"}};
+    v1.log = adaptation_log(r1, all_refs);
+    // Stage 2 continues from stage 1's style with a fresh optimiser state, as one two-stage run.
+    runner::AdaptResult r2 = runner::adapt(v1.motion, r1.style, all_refs, lip, s2, progress("stages"));
+    Variant v2 = adapted(v1.motion, r2);
+    v2.key = "stage_basis";
+    v2.label = "after stage 2 (style + basis)";
+    v2.ablation = {{"kind", "stages"}, {"stage", "basis"}};
+    json l2 = adaptation_log(r2, all_refs);
+    l2["stages"].insert(l2["stages"].begin(), v1.log["stages"][0]);
+    v2.log = l2;
+    vars.push_back(std::move(v1));
+    vars.push_back(std::move(v2));
+  }
+
+  // Predictions of the subject's test sentences for every variant (viseme features computed once
+  // when they do not depend on the style).
+  preprocess::TempDir tmp{fs::path(a.out + ".tmp-" + std::to_string(getpid()))};
+  fs::create_directories(tmp.path / "pred");
+  fs::create_directories(tmp.path / "results");
+  fs::create_directories(tmp.path / "logs");
+  const Template& tmpl = d.templates.at(aa.subject);
+  std::map<std::string, std::vector<float>> audio16;
+  for (const std::string& id : tests) {
+    const Sequence& s = d.sequences.at(id);
+    if (s.audio.empty()) throw InputError(s.source, "sequence " + id + " has no audio");
+    audio16[id] = io::resample_samples(s.audio, s.sample_rate, 16000);
+  }
+  std::map<std::string, std::vector<float>> shared_features;
+  if (!model.features_depend_on_style())
+    for (const std::string& id : tests)
+      shared_features[id] = model.viseme_features(audio16[id].data(), audio16[id].size());
+  Progress bar("predict", static_cast<int64_t>(vars.size() * tests.size()), a.progress && Progress::default_enabled());
+  for (const Variant& v : vars) {
+    const fs::path dir = tmp.path / "pred" / v.key;
+    fs::create_directories(dir);
+    for (const std::string& id : tests) {
+      check_interrupted();
+      std::vector<float> f = model.features_depend_on_style()
+                                 ? model.viseme_features(audio16[id].data(), audio16[id].size(), nullptr, v.style.data())
+                                 : shared_features[id];
+      const std::vector<float> out = v.motion.vertices(f, v.style.data(), tmpl.positions.data());
+      const int64_t T = static_cast<int64_t>(out.size()) / v.motion.vertice_dim;
+      io::write_npy((dir / (id + ".npy")).string(), out.data(), {T, v.motion.vertice_dim});
+      bar.tick();
+    }
+  }
+  bar.done();
+
+  // Evaluation of each variant, as `lipbench eval --split <test> --subject S` would.
+  json provenance = {{"model", aa.model},
+                     {"data", aa.data},
+                     {"subject", aa.subject},
+                     {"condition", aa.condition},
+                     {"selection", sel.to_json()},
+                     {"test_sequences", tests},
+                     {"settings",
+                      {{"epochs", base.epochs},
+                       {"lr", base.lr},
+                       {"basis_lr", base.basis_lr > 0 ? base.basis_lr : base.lr},
+                       {"lambda_mse", base.lambda_mse},
+                       {"lambda_vel", base.lambda_vel},
+                       {"lambda_lip", base.lambda_lip},
+                       {"order", base.order},
+                       {"seed", aa.seed}}},
+                     {"lipbench", {{"version", kVersion}, {"command", aa.command_line}}}};
+  std::vector<json> results;
+  for (const Variant& v : vars) {
+    EvalRequest ea;
+    ea.data = aa.data;
+    ea.pred = (tmp.path / "pred" / v.key).string();
+    ea.split = a.test_split;
+    ea.subject = aa.subject;
+    ea.threads = base.threads;
+    ea.progress = false;
+    ea.command_line = aa.command_line;
+    EvalRun r = evaluate_predictions(ea);
+    r.json["ablation"] = v.ablation;
+    r.json["method"] = v.label;
+    r.json["pred"]["path"] = (fs::path(a.out) / "pred" / v.key).string();
+    write_file_atomic((tmp.path / "results" / (v.key + ".json")).string(), r.json.dump(1) + "\n");
+    json log = v.log;
+    log["ablation"] = v.ablation;
+    log["provenance"] = provenance;
+    write_file_atomic((tmp.path / "logs" / (v.key + ".log.json")).string(), log.dump(1) + "\n");
+    results.push_back(std::move(r.json));
+  }
+  const std::string table = write_tables(tmp.path.string(), a.kind, vars, results, provenance);
+
+  // Fig. 1 / Fig. 2: lip distance over one test sequence for every variant, ground truth in red.
+  {
+    EvalRequest ea;
+    ea.data = aa.data;
+    ea.split = a.test_split;
+    std::vector<std::string> preds, names;
+    for (const Variant& v : vars) {
+      preds.push_back((tmp.path / "pred" / v.key).string());
+      names.push_back(v.label);
+    }
+    reports::LipDistanceCurves c = pipeline::lip_distance_curves(ea, d, preds, names, figure_seq, false);
+    reports::LineChart chart = reports::lip_distance_chart(c);
+    chart.title = (a.kind == "refs" ? "Lip distance vs. number of reference sequences — " : "Lip distance per adaptation stage — ") +
+                  figure_seq;
+    reports::HeadlessDisplay x;
+    reports::render_line_chart(chart, (tmp.path / (a.kind == "refs" ? "figure1.png" : "figure2.png")).string());
+  }
+  check_interrupted();
+  preprocess::move_folder_into_place(tmp, a.out, a.force);
+  AblateResult r;
+  r.table_markdown = table;
+  r.table_stem = a.kind == "refs" ? "table1" : "table2";
+  r.figure = a.kind == "refs" ? "figure1.png" : "figure2.png";
+  return r;
+}
+
+}  // namespace lipbench::pipeline

@@ -1,0 +1,83 @@
+#pragma once
+/// \file evaluate.hpp
+/// The evaluation pipeline behind `lipbench eval`, and behind every command that scores a
+/// method's predictions (leaderboard, ablate): load the ground truth, pick the regions and the
+/// lip-distance source, match the predictions to the split, score them in parallel with the
+/// metrics library, and build the result JSON (docs/CLI.md "Result JSON"). Nothing is printed
+/// and nothing is written: notes and warnings come back in the result.
+///
+///   pipeline::EvalRequest r;
+///   r.data = "/data/vocaset";  r.pred = "out/faceformer";  r.split = "test";
+///   r.command_line = "lipbench eval ...";           // recorded in provenance
+///   pipeline::EvalRun run = pipeline::evaluate_predictions(r);
+///   for (const auto& w : run.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+///   std::string json = run.json.dump(2);
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/dataset.hpp"
+#include "metrics/lip_distance.hpp"
+#include "reports/evaluation.hpp"
+
+namespace lipbench::pipeline {
+
+/// What to evaluate; the flags of `lipbench eval` (docs/CLI.md) one to one.
+struct EvalRequest {
+  std::string data;        ///< ground truth: any layout io::load_dataset reads
+  std::string pred;        ///< a prediction folder or .h5 store (io/predictions.hpp)
+  std::string regions;     ///< region file; empty = the data's own
+  std::string lip_pair;    ///< "U,L"; empty = the regions file's, else FLAME's 3533/3509
+  std::string landmarks;   ///< FLAME landmark embedding pickle (barycentric lip landmarks)
+  std::string mesh;        ///< faces for `landmarks` (default: the data's)
+  std::string landmark_ids = "45,49";
+  std::string metrics = "all";  ///< "all" or a comma list of metrics::metric_table() names
+  std::string split;       ///< empty = every predicted sequence
+  std::string condition;   ///< which _condition_<name> file, when a sequence has several
+  std::string subject;     ///< subject name of an external-sequence folder
+  std::string upper_face = "forehead,eye_region";  ///< regions whose union is FDD's upper face
+  std::string lips_region = "lips";
+  double data_fps = 0;     ///< 0 = the layout's
+  double pred_fps = 30;
+  int threads = 0;         ///< 0 = all cores; results are identical for any count
+  bool progress = true;    ///< a progress bar on stderr (core/progress.hpp) while scoring
+  std::string command_line;  ///< recorded as lipbench.command in the JSON
+};
+
+struct EvalRun {
+  reports::EvalOutcome outcome;
+  nlohmann::json json;                ///< the result JSON
+  std::string method;                 ///< name for tables: the prediction folder's name
+  std::vector<std::string> notes;     ///< informational lines (the data that was read, ignored files)
+  std::vector<std::string> warnings;  ///< what the user should look at (skipped metrics, missing sequences, ...)
+};
+
+/// Runs the whole evaluation. \throw lipbench::Error (InputError / FormatError naming the file or flag)
+EvalRun evaluate_predictions(const EvalRequest& r);
+
+/// The lip-distance source (docs/CLI.md): --landmarks (+ --mesh, default the data's faces) with
+/// --landmark-ids, else --lip-pair, else the regions file's lip_pair, else FLAME's 3533/3509 when
+/// V = 5023. Shared by evaluation and the lip-distance plots.
+struct LipSource {
+  std::optional<LipPair> pair;
+  std::optional<std::pair<metrics::Landmark, metrics::Landmark>> landmarks;
+  nlohmann::json provenance;  ///< {"kind", "upper", "lower", "source"[, "mesh"]}
+};
+/// \throw InputError / FormatError naming the flag or file
+LipSource resolve_lip_source(const EvalRequest& r, const Dataset& d, const std::optional<LipPair>& regions_pair,
+                             const std::string& regions_source, int64_t V);
+
+/// The ids of `split` in `d`: an unknown split or one with no sequences is an InputError naming
+/// --split (and `data`).
+std::vector<std::string> split_sequence_ids(const Dataset& d, const std::string& split, const std::string& data);
+
+/// The name used for a prediction folder or store in legends and tables (folder name, or the
+/// .h5 file's stem).
+std::string prediction_name(const std::string& pred);
+
+/// V of the data's sequences. \throw InputError when the data holds no sequences
+int64_t vertex_count(const Dataset& d);
+
+}  // namespace lipbench::pipeline

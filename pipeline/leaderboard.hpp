@@ -1,0 +1,38 @@
+#pragma once
+/// \file leaderboard.hpp
+/// The leaderboard job: fit and predict the named baselines (cached in a work folder), evaluate
+/// them and any given prediction folders with pipeline::evaluate_predictions, and write one table
+/// (docs/BASELINES.md): <out>/leaderboard.md, .csv, .json and <method>.json per method.
+///
+///   pipeline::LeaderboardRequest r;
+///   r.data = "data/synth";  r.methods = {"static", "ridge", "pred/imitator"};  r.out = "lb";
+///   r.on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
+///   std::string table = pipeline::run_leaderboard(r).markdown;
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace lipbench::pipeline {
+
+struct LeaderboardRequest {
+  std::string data;                  ///< any layout the evaluation reads
+  std::string split = "test";
+  std::vector<std::string> methods;  ///< baseline names (static, mean, ridge, retrieval) or prediction folders/stores
+  std::string work;                  ///< cache of fitted models and predictions; empty = <out>/work
+  std::string out;                   ///< output folder
+  std::string metrics = "all";
+  int threads = 0;                   ///< evaluation threads, 0 = all cores
+  bool progress = true;              ///< progress bars while fitting and predicting
+  std::string command_line;          ///< recorded in every JSON
+  std::function<void(const std::string&)> on_note;  ///< timing notes as they happen (may be empty)
+};
+
+struct LeaderboardResult {
+  std::string markdown;  ///< the table written to leaderboard.md
+};
+
+/// Runs the job and writes its files (each atomically, after everything is computed).
+/// \throw InputError naming the method, flag or file; IOError when a folder cannot be created
+LeaderboardResult run_leaderboard(const LeaderboardRequest& r);
+
+}  // namespace lipbench::pipeline

@@ -1,0 +1,204 @@
+#include "pipeline/plot_data.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "core/error.hpp"
+#include "io/dataset.hpp"
+#include "io/mesh.hpp"
+#include "io/predictions.hpp"
+#include "io/regions.hpp"
+#include "metrics/alignment.hpp"
+#include "metrics/dtw.hpp"
+#include "metrics/lip_distance.hpp"
+#include "metrics/per_vertex_error.hpp"
+
+namespace lipbench::pipeline {
+
+const Sequence& find_sequence(const Dataset& d, const std::string& id) {
+  auto it = d.sequences.find(id);
+  if (it != d.sequences.end()) return it->second;
+  std::string some;
+  int k = 0;
+  for (const auto& [sid, s] : d.sequences) {
+    if (k++ == 5) {
+      some += ", ...";
+      break;
+    }
+    some += (k > 1 ? ", " : "") + sid;
+  }
+  throw InputError("--sequence", "no sequence '" + id + "' in " + d.path + " (it has " + some + ")");
+}
+
+namespace {
+
+/// The prediction file of `id` in `pred`. \throw InputError when there is none
+io::PredictionFile prediction_for(const io::PredictionSet& ps, const std::string& condition, const std::string& id) {
+  for (const auto& f : io::select_predictions(ps, condition))
+    if (f.id == id) return f;
+  throw InputError(ps.path, "no prediction for sequence '" + id + "'");
+}
+
+/// Non-finite values in a curve come from NaN/Inf vertices of the frames used.
+void check_curve(const std::vector<double>& c, const std::string& file, int64_t stride, const char* what) {
+  for (size_t t = 0; t < c.size(); ++t)
+    if (!std::isfinite(c[t]))
+      throw FormatError(file, std::string("non-finite lip vertex in ") + what + " frame " +
+                                  std::to_string(static_cast<int64_t>(t) * stride));
+}
+
+}  // namespace
+
+reports::LipDistanceCurves lip_distance_curves(const EvalRequest& a, const Dataset& d, const std::vector<std::string>& preds,
+                                               const std::vector<std::string>& names, const std::string& sequence,
+                                               bool dtw) {
+  if (preds.empty()) throw InputError("--pred", "give at least one prediction folder or store");
+  if (!names.empty() && names.size() != preds.size())
+    throw InputError("--names", std::to_string(names.size()) + " names for " + std::to_string(preds.size()) + " predictions");
+  const int64_t V = vertex_count(d);
+  // The regions file's lip_pair, resolved exactly as eval does.
+  std::optional<LipPair> rpair;
+  std::string rsource;
+  if (!a.regions.empty()) {
+    io::RegionSet rs = io::read_regions(a.regions, V);
+    rpair = rs.lip_pair;
+    rsource = rs.source;
+  } else if (!d.regions.empty()) {
+    rpair = d.lip_pair;
+    rsource = d.regions_source;
+  }
+  LipSource ls = resolve_lip_source(a, d, rpair, rsource, V);
+  auto curve = [&](const VertexArray& x) {
+    return ls.landmarks ? metrics::lip_distance_mm(x, ls.landmarks->first, ls.landmarks->second)
+                        : metrics::lip_distance_mm(x, *ls.pair);
+  };
+  const Sequence& s = find_sequence(d, sequence);
+
+  reports::LipDistanceCurves c;
+  c.sequence = sequence;
+  std::vector<double> first_gt;
+  for (size_t k = 0; k < preds.size(); ++k) {
+    io::PredictionSet ps = io::scan_predictions(preds[k]);
+    io::PredictionFile f = prediction_for(ps, a.condition, sequence);
+    VertexArray p = io::load_prediction(ps, f, V);
+    metrics::AlignedPair al = metrics::align_frames(p, a.pred_fps, s.vertices, d.fps);
+    std::vector<double> g = curve(al.gt), q = curve(al.pred);
+    check_curve(g, s.source, al.gt_stride, "ground-truth");
+    check_curve(q, f.path, al.pred_stride, "predicted");
+    c.fps = al.fps;
+    if (k == 0) first_gt = g;
+    if (g.size() > c.gt.size()) c.gt = g;
+    c.methods.emplace_back(names.empty() ? prediction_name(preds[k]) : names[k], std::move(q));
+  }
+  if (dtw) {
+    const auto& q = c.methods.front().second;
+    c.dtw_path = metrics::dtw_path(first_gt.data(), first_gt.size(), q.data(), q.size()).path;
+  }
+  return c;
+}
+
+reports::Heatmap error_heatmap(const EvalRequest& a, const Dataset& d, const std::string& pred, const std::string& subject,
+                               const std::string& sequence) {
+  const int64_t V = vertex_count(d);
+  auto t = d.templates.find(subject);
+  if (t == d.templates.end()) {
+    std::string have;
+    for (const auto& [name, tm] : d.templates) have += (have.empty() ? "" : ", ") + name;
+    throw InputError("--subject", "no template for subject '" + subject + "' in " + d.path +
+                                      (have.empty() ? " (the data has no templates)" : " (templates: " + have + ")"));
+  }
+  std::vector<std::array<int32_t, 3>> faces = d.faces;
+  if (!a.mesh.empty()) faces = io::read_mesh(a.mesh).faces;
+  if (faces.empty()) throw InputError(d.path, "the heat map needs mesh faces and the data has none: pass --mesh");
+
+  io::PredictionSet ps = io::scan_predictions(pred);
+  std::vector<double> sum(static_cast<size_t>(V), 0.0);
+  int64_t frames = 0;
+  int used = 0;
+  for (const auto& f : io::select_predictions(ps, a.condition)) {
+    auto it = d.sequences.find(f.id);
+    if (it == d.sequences.end() || it->second.subject != subject) continue;
+    if (!sequence.empty() && f.id != sequence) continue;
+    VertexArray p = io::load_prediction(ps, f, V);
+    metrics::AlignedPair al = metrics::align_frames(p, a.pred_fps, it->second.vertices, d.fps);
+    std::vector<double> e = metrics::mean_vertex_error_mm(al.pred, al.gt);
+    for (size_t v = 0; v < e.size(); ++v) {
+      if (!std::isfinite(e[v]))
+        throw FormatError(it->second.source, "non-finite vertex data in the frames compared with " + f.path);
+      sum[v] += e[v] * static_cast<double>(al.gt.frames);
+    }
+    frames += al.gt.frames;
+    ++used;
+  }
+  if (used == 0)
+    throw InputError(pred, "no prediction of subject '" + subject + "'" +
+                               (sequence.empty() ? std::string() : " for sequence '" + sequence + "'"));
+  reports::Heatmap h;
+  h.positions = t->second.positions;
+  h.faces = std::move(faces);
+  h.values.resize(sum.size());
+  for (size_t v = 0; v < sum.size(); ++v) h.values[v] = sum[v] / static_cast<double>(frames);
+  h.title = prediction_name(pred) + ": mean L2 error, " + subject + " (" + std::to_string(used) + " sequences, " +
+            std::to_string(frames) + " frames)";
+  return h;
+}
+
+Dataset load_for_plot(const EvalRequest& a, bool audio) {
+  io::LoadOptions lo;
+  lo.load_audio = audio;
+  lo.data_fps = a.data_fps;
+  lo.subject = a.subject;
+  lo.verify_finite = false;  // the frames used are checked as the curves are computed
+  return io::load_dataset(a.data, lo);
+}
+
+/// time_s,ground_truth,<method>... with full double precision; a curve shorter than the longest
+/// leaves its cells empty.
+std::string curves_csv(const reports::LipDistanceCurves& c) {
+  std::string s = "time_s,ground_truth";
+  size_t n = c.gt.size();
+  for (const auto& [name, q] : c.methods) {
+    s += "," + name;
+    n = std::max(n, q.size());
+  }
+  s += "\n";
+  char buf[64];
+  auto num = [&](double v) {
+    std::snprintf(buf, sizeof buf, "%.17g", v);
+    return std::string(buf);
+  };
+  for (size_t t = 0; t < n; ++t) {
+    s += num(static_cast<double>(t) / c.fps) + "," + (t < c.gt.size() ? num(c.gt[t]) : "");
+    for (const auto& [name, q] : c.methods) s += "," + (t < q.size() ? num(q[t]) : "");
+    s += "\n";
+  }
+  return s;
+}
+
+
+reports::SideBySideVideo video_frames(const EvalRequest& a, const Dataset& d, const std::string& pred,
+                                      const std::string& sequence, const std::string& label) {
+  const int64_t V = vertex_count(d);
+  const Sequence& s = find_sequence(d, sequence);
+  std::vector<std::array<int32_t, 3>> faces = d.faces;
+  if (!a.mesh.empty()) faces = io::read_mesh(a.mesh).faces;
+  if (faces.empty()) throw InputError(d.path, "the video needs mesh faces and the data has none: pass --mesh");
+  io::PredictionSet ps = io::scan_predictions(pred);
+  io::PredictionFile f = prediction_for(ps, a.condition, sequence);
+  VertexArray p = io::load_prediction(ps, f, V);
+  metrics::AlignedPair al = metrics::align_frames(p, a.pred_fps, s.vertices, d.fps);
+  if (al.gt.frames == 0) throw FormatError(f.path, "no frames to compare after alignment");
+  reports::SideBySideVideo v;
+  v.frames = al.gt.frames;
+  v.vertices = V;
+  v.left = al.gt.to_vector();
+  v.right = al.pred.to_vector();
+  v.faces = std::move(faces);
+  v.right_label = label.empty() ? prediction_name(pred) : label;
+  v.title = sequence;
+  v.frames_fps = al.fps;
+  return v;
+}
+
+}  // namespace lipbench::pipeline
