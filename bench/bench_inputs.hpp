@@ -4,7 +4,7 @@
 /// every run measures the same data), the counters every benchmark reports, and a main() that
 /// records the settings that change the figures (OPENBLAS_CORETYPE) in the JSON context.
 ///
-///   std::vector<float> x = bench::normal_floats(size_t(T) * 768, /*seed=*/1);
+///   std::vector<float> x = bench::normal_values(size_t(T) * 768, /*seed=*/1);
 ///   bench::timed_loop(state, y.data(), [&] { kernel(x.data(), y.data()); });
 ///   bench::report_flops(state, 2.0 * M * N * K);      // "GFLOP/s"
 ///   bench::report_bytes(state, bytes_read_per_call);  // bytes_per_second
@@ -19,21 +19,14 @@
 
 namespace lipbench::bench {
 
-/// n floats from N(0, scale²), from a fixed seed.
-inline std::vector<float> normal_floats(size_t n, uint32_t seed, float scale = 1.0f) {
+/// n values from N(0, scale²), from a fixed seed: float for vertices and weights, double for
+/// curves (e.g. a lip distance curve, mm).
+template <class T = float>
+std::vector<T> normal_values(size_t n, uint32_t seed, T scale = T(1)) {
   std::mt19937 g(seed);
-  std::normal_distribution<float> d(0.0f, scale);
-  std::vector<float> v(n);
-  for (float& x : v) x = d(g);
-  return v;
-}
-
-/// n doubles from N(0, scale²), from a fixed seed (e.g. a lip distance curve, mm).
-inline std::vector<double> normal_doubles(size_t n, uint32_t seed, double scale = 1.0) {
-  std::mt19937 g(seed);
-  std::normal_distribution<double> d(0.0, scale);
-  std::vector<double> v(n);
-  for (double& x : v) x = d(g);
+  std::normal_distribution<T> d(T(0), scale);
+  std::vector<T> v(n);
+  for (T& x : v) x = d(g);
   return v;
 }
 

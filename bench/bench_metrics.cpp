@@ -16,11 +16,7 @@
 #include "metrics/vertex_error.hpp"
 
 namespace mx = lipbench::metrics;
-using lipbench::bench::normal_doubles;
-using lipbench::bench::normal_floats;
-using lipbench::bench::report_bytes;
-using lipbench::bench::timed_loop;
-using lipbench::bench::cpu_time;
+using namespace lipbench::bench;  // inputs, counters, loop and settings of bench/
 
 namespace {
 
@@ -32,9 +28,9 @@ struct Sequence {
   std::vector<float> tmpl, gt, pred;
   std::vector<int32_t> lips, upper;
 
-  Sequence() : tmpl(normal_floats(size_t(V) * 3, 1, 0.05f)) {
-    const std::vector<float> motion = normal_floats(size_t(T * V) * 3, 2, 1e-3f),
-                             error = normal_floats(size_t(T * V) * 3, 3, 1e-3f);
+  Sequence() : tmpl(normal_values(size_t(V) * 3, 1, 0.05f)) {
+    const std::vector<float> motion = normal_values(size_t(T * V) * 3, 2, 1e-3f),
+                             error = normal_values(size_t(T * V) * 3, 3, 1e-3f);
     gt.resize(motion.size());
     pred.resize(motion.size());
     for (size_t i = 0; i < gt.size(); ++i) {
@@ -60,7 +56,7 @@ const Sequence& sequence() {
 // Σ|a−b| DTW of two curves; items = cells of the n×m matrix. Args: n, m.
 void BM_dtw_cost(benchmark::State& state) {
   const size_t n = static_cast<size_t>(state.range(0)), m = static_cast<size_t>(state.range(1));
-  const auto a = normal_doubles(n, 1, 5.0), b = normal_doubles(m, 2, 5.0);
+  const auto a = normal_values(n, 1, 5.0), b = normal_values(m, 2, 5.0);
   double c = 0;
   timed_loop(state, &c, [&] { c = mx::dtw_cost(a.data(), n, b.data(), m); });
   state.SetItemsProcessed(static_cast<int64_t>(n * m) * state.iterations());

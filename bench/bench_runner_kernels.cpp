@@ -6,10 +6,10 @@
 //   cmake -S . -B build-bench -DLIPBENCH_BENCH=ON && cmake --build build-bench --target lipbench_bench_runner
 //   build-bench/bin/lipbench_bench_runner --benchmark_filter=gemm
 //
-// The ratio to the machine's ceiling is BM_cblas_sgemm/2048/2048/2048 (one thread) × threads;
-// bench/run_benchmarks.sh prints it. OpenBLAS is loaded lazily on the first product (lazy/) and
-// kept at one thread, exactly as in the runner and its tests; set_kernel_threads picks the thread
-// count of the runner's own (OpenMP) split.
+// The ratio to the machine's ceiling is BM_gemm/cblas_sgemm/M:2048/N:2048/K:2048 (one thread)
+// × threads; bench/run_benchmarks.sh prints it. OpenBLAS is loaded lazily on the first product
+// (lazy/) and kept at one thread, exactly as in the runner and its tests; set_kernel_threads picks
+// the thread count of the runner's own (OpenMP) split.
 #include <cblas.h>
 
 #include <vector>
@@ -18,10 +18,7 @@
 #include "runner/kernels.hpp"
 
 namespace rk = lipbench::runner;
-using lipbench::bench::normal_floats;
-using lipbench::bench::report_flops;
-using lipbench::bench::timed_loop;
-using lipbench::bench::wall_time;
+using namespace lipbench::bench;  // inputs, counters, loop and settings of bench/
 
 namespace {
 
@@ -33,43 +30,30 @@ void use_threads(benchmark::State& state, int threads) {
   state.counters["threads"] = threads;
 }
 
-// C (M×N) = A (M×K) · Bᵀ, B: N×K — a Linear layer y = x · Wᵀ with x: T×K, W: [N, K].
-// Args: M, N, K, threads.
-void BM_gemm_abt(benchmark::State& state) {
+enum class Product {
+  kGemmAbt,  ///< runner::gemm_abt: C (M×N) = A (M×K) · Bᵀ, B: N×K — a Linear layer x · Wᵀ, W [N, K]
+  kGemmAb,   ///< runner::gemm_ab: C (M×N) = A (M×K) · B (K×N)
+  kCblas,    ///< the gemm_abt product in one cblas_sgemm call, one thread (no column chunks)
+};
+
+// One matrix product of 2·M·N·K FLOPs. Args: M, N, K[, threads] (kCblas: always one thread).
+void BM_gemm(benchmark::State& state, Product which) {
   const int M = arg(state, 0), N = arg(state, 1), K = arg(state, 2);
-  use_threads(state, arg(state, 3));
-  const auto A = normal_floats(size_t(M) * K, 1), B = normal_floats(size_t(N) * K, 2, 0.05f);
+  use_threads(state, which == Product::kCblas ? 1 : arg(state, 3));  // also loads OpenBLAS
+  const auto A = normal_values(size_t(M) * K, 1), B = normal_values(size_t(N) * K, 2, 0.05f);
   std::vector<float> C(size_t(M) * N);
   timed_loop(state, C.data(), [&] {
-    rk::gemm_abt(M, N, K, A.data(), K, B.data(), K, C.data(), N);
+    switch (which) {
+      case Product::kGemmAbt: rk::gemm_abt(M, N, K, A.data(), K, B.data(), K, C.data(), N); break;
+      case Product::kGemmAb: rk::gemm_ab(M, N, K, A.data(), K, B.data(), N, C.data(), N); break;
+      case Product::kCblas:
+        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, M, N, K, 1.0f, A.data(), K, B.data(), K, 0.0f, C.data(),
+                    N);
+        break;
+    }
   });
   report_flops(state, 2.0 * M * N * K);
   rk::set_kernel_threads(1);
-}
-
-// C (M×N) = A (M×K) · B (K×N). Args: M, N, K, threads.
-void BM_gemm_ab(benchmark::State& state) {
-  const int M = arg(state, 0), N = arg(state, 1), K = arg(state, 2);
-  use_threads(state, arg(state, 3));
-  const auto A = normal_floats(size_t(M) * K, 1), B = normal_floats(size_t(K) * N, 2, 0.05f);
-  std::vector<float> C(size_t(M) * N);
-  timed_loop(state, C.data(), [&] {
-    rk::gemm_ab(M, N, K, A.data(), K, B.data(), N, C.data(), N);
-  });
-  report_flops(state, 2.0 * M * N * K);
-  rk::set_kernel_threads(1);
-}
-
-// The same product as BM_gemm_abt in one cblas_sgemm call on one thread. Args: M, N, K.
-void BM_cblas_sgemm(benchmark::State& state) {
-  const int M = arg(state, 0), N = arg(state, 1), K = arg(state, 2);
-  use_threads(state, 1);  // also loads OpenBLAS with its core type, as the runner does
-  const auto A = normal_floats(size_t(M) * K, 1), B = normal_floats(size_t(N) * K, 2, 0.05f);
-  std::vector<float> C(size_t(M) * N);
-  timed_loop(state, C.data(), [&] {
-    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, M, N, K, 1.0f, A.data(), K, B.data(), K, 0.0f, C.data(), N);
-  });
-  report_flops(state, 2.0 * M * N * K);
 }
 
 // Unmasked attention of one encoder layer: q, k, v T×H. FLOPs: per head Q·Kᵀ and P·V, each
@@ -77,8 +61,8 @@ void BM_cblas_sgemm(benchmark::State& state) {
 void BM_attention(benchmark::State& state) {
   const int T = arg(state, 0), H = arg(state, 1), heads = arg(state, 2);
   use_threads(state, arg(state, 3));
-  const auto q = normal_floats(size_t(T) * H, 1, 0.125f), k = normal_floats(size_t(T) * H, 2),
-             v = normal_floats(size_t(T) * H, 3);
+  const auto q = normal_values(size_t(T) * H, 1, 0.125f), k = normal_values(size_t(T) * H, 2),
+             v = normal_values(size_t(T) * H, 3);
   std::vector<float> out(size_t(T) * H);
   timed_loop(state, out.data(), [&] {
     rk::attention(q.data(), k.data(), v.data(), T, H, heads, out.data());
@@ -92,8 +76,8 @@ void BM_attention(benchmark::State& state) {
 void BM_conv1d_valid(benchmark::State& state) {
   const int L = arg(state, 0), Cin = arg(state, 1), O = arg(state, 2), K = arg(state, 3), S = arg(state, 4);
   use_threads(state, arg(state, 5));
-  const auto x = normal_floats(size_t(L) * Cin, 1);
-  const auto W = normal_floats(size_t(O) * Cin * K, 2, 0.05f);  // PyTorch order [O, Cin, K]
+  const auto x = normal_values(size_t(L) * Cin, 1);
+  const auto W = normal_values(size_t(O) * Cin * K, 2, 0.05f);  // PyTorch order [O, Cin, K]
   const std::vector<float> Wp = rk::permute_conv_weight(W.data(), O, Cin, K);
   const int Lout = rk::conv1d_out_len(L, K, S);
   std::vector<float> out(size_t(Lout) * O);
@@ -104,7 +88,7 @@ void BM_conv1d_valid(benchmark::State& state) {
   rk::set_kernel_threads(1);
 }
 
-BENCHMARK(BM_gemm_abt)
+BENCHMARK_CAPTURE(BM_gemm, gemm_abt, Product::kGemmAbt)
     ->ArgNames({"M", "N", "K", "threads"})
     // encoder FFN in (T×768 by 3072×768) at 4 s and 20 s of audio (T = 200, 1000 frames at 50 Hz)
     ->ArgsProduct({{200, 1000}, {3072}, {768}, {1, 2}})
@@ -113,11 +97,11 @@ BENCHMARK(BM_gemm_abt)
     ->Args({200, 768, 3072, 2})
     ->Args({200, 384, 768, 1})
     ->Apply(wall_time);
-BENCHMARK(BM_gemm_ab)
+BENCHMARK_CAPTURE(BM_gemm, gemm_ab, Product::kGemmAb)
     ->ArgNames({"M", "N", "K", "threads"})
     ->ArgsProduct({{200}, {3072}, {768}, {1, 2}})
     ->Apply(wall_time);
-BENCHMARK(BM_cblas_sgemm)
+BENCHMARK_CAPTURE(BM_gemm, cblas_sgemm, Product::kCblas)
     ->ArgNames({"M", "N", "K"})
     ->Args({200, 3072, 768})
     ->Args({1000, 3072, 768})

@@ -6,14 +6,14 @@
 One row per benchmark (the median when the run had --benchmark_repetitions): time per call (wall
 time for the runner's kernels, which use threads; CPU time for the single-threaded ones), its
 rate (GFLOP/s, GB/s, or M items/s for DTW cells), and the rate against the ceiling measured in
-the same run: GFLOP/s against one thread of BM_cblas_sgemm 2048³ times the benchmark's threads,
+the same run: GFLOP/s against one thread of BM_gemm/cblas_sgemm 2048³ times the benchmark's threads,
 GB/s against BM_memcpy_ceiling (copying the same bytes once).
 """
 import json
 import re
 import sys
 
-SGEMM_CEILING = "BM_cblas_sgemm/M:2048/N:2048/K:2048"
+SGEMM_CEILING = "BM_gemm/cblas_sgemm/M:2048/N:2048/K:2048"
 MEMCPY_CEILING = "BM_memcpy_ceiling"
 
 

@@ -1,4 +1,4 @@
-// What fresh memory costs on this machine (bench/RESULTS.md, runner section): first touch of
+// What fresh memory costs on this machine (bench/RESULTS.md, "Machine notes"): first touch of
 // 256 MiB of anonymous memory with 4 KiB pages and with transparent huge pages (MADV_HUGEPAGE),
 // a second pass over the same memory, and the first and second read of a memory-mapped file
 // already in the page cache (e.g. a model: MADV_POPULATE_READ, then a NaN scan), with how much of
