@@ -64,7 +64,7 @@ build() {
 # end-to-end targets run in the normal pass only (VTK and the mini-set baselines take most of
 # the time under ASan).
 SANITIZE_TARGETS=(lipbench test_core test_io_npy test_io_pickle test_io_audio_mesh test_io_store test_io_data
-  test_io_fuzz test_metrics test_cli test_runner test_adapt test_preprocess test_reliability)
+  test_io_fuzz test_metrics test_pipeline test_cli test_runner test_adapt test_preprocess test_reliability)
 
 sanitize_tests() {
   # detect_leaks=0: OpenMesh 9.0's PLY reader leaks 16 bytes per file with extra properties.

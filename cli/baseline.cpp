@@ -3,13 +3,13 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "baselines/baselines.hpp"
 #include "cli/commands.hpp"
-#include "core/strings.hpp"
-#include "pipeline/evaluate.hpp"
+#include "baselines/baselines.hpp"
 #include "core/error.hpp"
+#include "core/strings.hpp"
 #include "io/dataset.hpp"
 #include "io/npy.hpp"
+#include "pipeline/evaluate.hpp"
 
 namespace lipbench::cli {
 namespace {

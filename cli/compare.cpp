@@ -8,6 +8,7 @@
 #include "cli/commands.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "io/json_file.hpp"
 #include "metrics/evaluate.hpp"
 #include "reports/compare.hpp"
 
@@ -19,22 +20,12 @@ struct CompareArgs {
   bool per_sequence = false;
 };
 
-nlohmann::json read_result(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path, "cannot open the result file");
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw FormatError(path, std::string("not valid JSON: ") + e.what());
-  }
-}
-
 void run_compare(const CompareArgs& a) {
   reports::CompareOptions opt;
   opt.tolerance = reports::parse_tolerance(a.tolerance);
   opt.per_sequence = a.per_sequence;
   if (!a.metrics.empty() && a.metrics != "all") opt.metrics = metrics::parse_metric_list(a.metrics);
-  nlohmann::json b = read_result(a.base), n = read_result(a.now);
+  nlohmann::json b = io::read_json_file(a.base), n = io::read_json_file(a.now);
   reports::Comparison c = reports::compare_results(b, n, opt, a.base, a.now);
   std::string md = reports::comparison_markdown(c);
   if (!a.markdown.empty()) write_file_atomic(a.markdown, md);

@@ -8,15 +8,15 @@
 #include <thread>
 
 #include "cli/commands.hpp"
-#include "core/strings.hpp"
-#include "pipeline/evaluate.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/progress.hpp"
+#include "core/strings.hpp"
 #include "io/audio.hpp"
 #include "io/dataset.hpp"
 #include "io/mesh.hpp"
 #include "io/npy.hpp"
+#include "pipeline/evaluate.hpp"
 #include "preprocess/output_folder.hpp"
 #include "runner/imitator.hpp"
 

@@ -2,6 +2,7 @@ add_library(lipbench_io
   audio.cpp
   dataset.cpp
   h5store.cpp
+  json_file.cpp
   mapped_file.cpp
   mesh.cpp
   ndarray.cpp

@@ -6,6 +6,7 @@ add_library(lipbench_pipeline
   leaderboard.cpp
   adapt.cpp
   ablate.cpp
+  report.cpp
 )
 add_library(lipbench::pipeline ALIAS lipbench_pipeline)
 target_include_directories(lipbench_pipeline PUBLIC ${PROJECT_SOURCE_DIR})

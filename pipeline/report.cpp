@@ -1,0 +1,173 @@
+#include "pipeline/report.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <optional>
+#include <set>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/strings.hpp"
+#include "io/dataset.hpp"
+#include "io/json_file.hpp"
+#include "io/predictions.hpp"
+#include "pipeline/plot_data.hpp"
+#include "reports/compare.hpp"
+#include "reports/headless.hpp"
+#include "reports/report.hpp"
+
+namespace lipbench::pipeline {
+namespace {
+namespace fs = std::filesystem;
+
+/// `--published NAME|FILE`: a file path, else reports/published/NAME.json of the source tree.
+reports::PublishedTable load_published(const std::string& spec) {
+  std::string path = spec;
+  if (!fs::exists(path)) {
+    std::string dir = reports::published_dir();
+    path = dir + "/" + spec + ".json";
+    if (dir.empty() || !fs::exists(path))
+      throw InputError("--published", "no published table '" + spec + "' (not a file, and not in " +
+                                          (dir.empty() ? std::string("the source tree") : dir) + ")");
+  }
+  return reports::read_published_table(io::read_json_file(path), path);
+}
+
+std::string safe_file_name(const std::string& s) {
+  std::string o;
+  for (char c : s) o += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.') ? c : '_';
+  return o;
+}
+
+}  // namespace
+
+ReportFolder write_report_folder(ReportRequest a) {
+  std::vector<reports::ReportInput> inputs;
+  for (const auto& r : a.results) inputs.push_back({r, io::read_json_file(r), ""});
+  reports::ReportOptions opt;
+  opt.title = a.title;
+  opt.latex = a.latex;
+  opt.layout = a.layout;
+  if (!a.layout.empty()) (void)reports::ablation_table(inputs, a.layout);  // fail before drawing anything
+  opt.bootstrap = a.bootstrap;
+  opt.seed = a.seed;
+  for (const auto& p : a.published) opt.published.push_back(load_published(p));
+
+  std::vector<std::string> image_paths;
+  for (const auto& im : split_commas(a.images)) {
+    if (!fs::exists(im)) throw InputError(im, "image not found (--images)");
+    std::ifstream in(im, std::ios::binary);
+    char sig[8] = {};
+    if (!in.read(sig, 8) || std::string(sig, 8) != std::string("\x89PNG\r\n\x1a\n", 8))
+      throw InputError(im, "not a PNG image");
+    image_paths.push_back(im);
+  }
+
+  fs::create_directories(a.out);
+
+  // ---- plots from the data and the predictions ----
+  if (!a.e.data.empty()) {
+    std::vector<std::string> preds = a.preds;
+    if (preds.empty())
+      for (const auto& in : inputs)
+        if (in.result.contains("pred") && in.result["pred"].contains("path") && in.result["pred"]["path"].is_string())
+          preds.push_back(in.result["pred"]["path"].get<std::string>());
+    if (preds.empty()) throw InputError("--pred", "no prediction folders for the plots (give --pred)");
+    if (!a.pred_fps_given && inputs[0].result.contains("pred") && inputs[0].result["pred"].contains("fps") &&
+        inputs[0].result["pred"]["fps"].is_number())
+      a.e.pred_fps = inputs[0].result["pred"]["fps"].get<double>();
+    io::LoadOptions lo;
+    lo.data_fps = a.e.data_fps;
+    lo.subject = a.e.subject;
+    lo.verify_finite = false;
+    Dataset d = io::load_dataset(a.e.data, lo);
+    // sequences to plot: --sequences, else the first ones every method has predicted
+    std::vector<std::string> seqs = split_commas(a.sequences);
+    if (seqs.empty()) {
+      std::set<std::string> common;
+      for (size_t k = 0; k < preds.size(); ++k) {
+        std::set<std::string> ids;
+        for (const auto& f : io::select_predictions(io::scan_predictions(preds[k]), a.e.condition))
+          if (d.sequences.count(f.id)) ids.insert(f.id);
+        if (k == 0) common = ids;
+        else {
+          std::set<std::string> both;
+          std::set_intersection(common.begin(), common.end(), ids.begin(), ids.end(), std::inserter(both, both.end()));
+          common = both;
+        }
+      }
+      for (const auto& id : common)
+        if (static_cast<int>(seqs.size()) < a.plots) seqs.push_back(id);
+    }
+    std::vector<std::string> names;
+    for (const auto& p : preds) names.push_back(pipeline::prediction_name(p));
+    reports::HeadlessDisplay x;
+    for (const auto& id : seqs) {
+      auto c = pipeline::lip_distance_curves(a.e, d, preds, names, id, a.dtw);
+      std::string png = (fs::path(a.out) / ("lip_distance_" + safe_file_name(id) + ".png")).string();
+      reports::render_line_chart(reports::lip_distance_chart(c), png);
+      if (a.on_note) a.on_note("wrote " + png);
+      image_paths.push_back(png);
+    }
+    if (a.heatmaps && !seqs.empty()) {
+      const std::string subject = d.sequences.at(seqs.front()).subject;
+      std::vector<reports::Heatmap> maps;
+      double top = 0;
+      for (const auto& p : preds) {
+        maps.push_back(pipeline::error_heatmap(a.e, d, p, subject, ""));
+        for (double v : maps.back().values) top = std::max(top, v);
+      }
+      for (size_t k = 0; k < preds.size(); ++k) {
+        maps[k].range_max = top;  // one colour scale for all methods
+        std::string png = (fs::path(a.out) / ("heatmap_" + safe_file_name(names[k]) + "_" + safe_file_name(subject) + ".png")).string();
+        reports::render_heatmap(maps[k], png);
+        if (a.on_note) a.on_note("wrote " + png);
+        image_paths.push_back(png);
+      }
+    }
+  }
+  // PNGs already in DIR (e.g. from `lipbench plot`) are included too.
+  std::vector<std::string> found;
+  for (const auto& e : fs::directory_iterator(a.out))
+    if (e.is_regular_file() && e.path().extension() == ".png") found.push_back(e.path().string());
+  std::sort(found.begin(), found.end());
+  std::set<std::string> seen;
+  for (const auto& p : image_paths) seen.insert(fs::weakly_canonical(p).string());
+  for (const auto& p : found)
+    if (!seen.count(fs::weakly_canonical(p).string())) image_paths.push_back(p);
+
+  for (const auto& p : image_paths) {
+    // Markdown links images by file name: copy images from elsewhere into DIR.
+    fs::path dst = fs::path(a.out) / fs::path(p).filename();
+    if (fs::weakly_canonical(dst) != fs::weakly_canonical(p)) {
+      std::ifstream in(p, std::ios::binary);
+      std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+      write_file_atomic(dst.string(), bytes);
+    }
+    std::string stem = fs::path(p).stem().string();
+    std::string caption = stem.rfind("lip_distance_", 0) == 0 ? "Lip distance over time, " + stem.substr(13)
+                          : stem.rfind("heatmap_", 0) == 0     ? "Per-vertex mean L2 error, " + stem.substr(8)
+                                                               : stem;
+    opt.images.push_back({p, caption});
+  }
+
+  reports::ReportFiles f = reports::build_report(inputs, opt);
+  // everything is built before anything is written
+  write_file_atomic((fs::path(a.out) / "report.md").string(), f.markdown);
+  write_file_atomic((fs::path(a.out) / "report.html").string(), f.html);
+  write_file_atomic((fs::path(a.out) / "metrics.json").string(), f.metrics.dump(2) + "\n");
+  if (a.latex) write_file_atomic((fs::path(a.out) / "report.tex").string(), f.latex);
+  if (!a.layout.empty()) {
+    write_file_atomic((fs::path(a.out) / "ablation.csv").string(), f.ablation_csv);
+    write_file_atomic((fs::path(a.out) / "ablation.tex").string(), f.ablation_latex);
+  }
+  ReportFolder r;
+  r.methods = inputs.size();
+  r.figures = opt.images.size();
+  return r;
+}
+
+}  // namespace lipbench::pipeline

@@ -1,0 +1,46 @@
+#pragma once
+/// \file report.hpp
+/// The report job (`lipbench report`): read eval result JSONs, optionally draw lip-distance plots
+/// and heat maps from the data and the predictions (pipeline/plot_data.hpp, reports/plot.hpp),
+/// collect the figures, build the tables (reports/report.hpp) and write report.md, report.html,
+/// metrics.json (report.tex, ablation.csv/.tex) into one folder.
+///
+///   pipeline::ReportRequest r;
+///   r.results = {"lb/ridge.json", "lb/static.json"};  r.out = "report/";
+///   pipeline::ReportFolder f = pipeline::write_report_folder(r);
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "pipeline/evaluate.hpp"
+
+namespace lipbench::pipeline {
+
+struct ReportRequest {
+  EvalRequest e;                     ///< data, regions, lip source, condition, fps of the plots (e.data empty = no plots)
+  std::vector<std::string> results;  ///< result JSONs, one per method
+  std::vector<std::string> preds;    ///< prediction folders of the plots (default: the results' pred paths)
+  std::vector<std::string> published;  ///< published tables: names (seed-table1, ...) or JSON files
+  std::string out;                   ///< output folder
+  std::string images;                ///< extra PNGs, comma-separated
+  std::string title = "lipbench report";
+  std::string sequences;             ///< sequences to plot, comma-separated
+  std::string layout;                ///< "", "ablation-refs", "stages" / "ablation-stages"
+  int plots = 2;                     ///< plots when `sequences` is empty
+  int bootstrap = 1000;              ///< bootstrap resamples (0 = none)
+  uint64_t seed = 12345;
+  bool latex = false, heatmaps = false, dtw = true;
+  bool pred_fps_given = false;       ///< false = take the first result's pred.fps
+  std::function<void(const std::string&)> on_note;  ///< "wrote <png>" as figures are drawn (may be empty)
+};
+
+struct ReportFolder {
+  size_t methods = 0;  ///< results in the tables
+  size_t figures = 0;  ///< figures in the report
+};
+
+/// \throw InputError / FormatError naming the file or flag
+ReportFolder write_report_folder(ReportRequest r);
+
+}  // namespace lipbench::pipeline
