@@ -22,6 +22,10 @@ extern std::string g_command_line;
 /// --regions, --lip-pair, --landmarks, --mesh, --landmark-ids (eval, plot) into `r`.
 void add_region_options(CLI::App* c, pipeline::EvalRequest& r);
 
+/// --condition, --data-fps, --pred-fps, --pred-units, --pred-offsets, --no-sanity-checks into `r`
+/// (eval, leaderboard, plot, report): how the predictions are stored and matched.
+void add_prediction_options(CLI::App* c, pipeline::EvalRequest& r);
+
 /// A pipeline's notes (unless `quiet`) and warnings ("warning: ...") on stderr, one per line.
 void print_messages(const std::vector<std::string>& notes, const std::vector<std::string>& warnings, bool quiet);
 

@@ -55,9 +55,9 @@ void add_eval(CLI::App& app) {
   add_region_options(c, r);
   c->add_option("--metrics", r.metrics, "all, or a comma list of: " + metrics::metric_names_text())->capture_default_str();
   c->add_option("--split", r.split, "Score only this split's sequences (train|val|test|custom from splits.json)");
-  c->add_option("--condition", r.condition, "Which _condition_<name> file to use when a sequence has several");
-  c->add_option("--data-fps", r.data_fps, "Ground-truth frame rate (default: the layout's, 60 for VOCASET; required for external sequences)");
-  c->add_option("--pred-fps", r.pred_fps, "Prediction frame rate")->capture_default_str();
+  add_prediction_options(c, r);
+  c->add_flag("--require-complete", r.require_complete,
+              "Exit 2 when a ground-truth sequence of --split has no prediction, or a prediction has no ground truth");
   c->add_option("--upper-face", r.upper_face, "Regions whose union is FDD's upper face")->capture_default_str();
   c->add_option("--lips-region", r.lips_region, "Name of the lip region in the regions file")->capture_default_str();
   c->add_option("--subject", r.subject, "Subject name of an external-sequence folder (default: the folder's name)");
@@ -75,6 +75,22 @@ void add_region_options(CLI::App* c, pipeline::EvalRequest& r) {
   c->add_option("--landmarks", r.landmarks, "FLAME static landmark embedding pickle (lmk_face_idx, lmk_b_coords): lip distance from barycentric landmarks");
   c->add_option("--mesh", r.mesh, "Mesh with the faces the landmark embedding refers to (default: the data's template mesh)");
   c->add_option("--landmark-ids", r.landmark_ids, "Upper,lower landmark indices into the embedding")->capture_default_str();
+}
+
+void add_prediction_options(CLI::App* c, pipeline::EvalRequest& r) {
+  c->add_option("--condition", r.condition,
+                "Which _condition_<name> file to use when a sequence has several; 'all' scores every condition "
+                "(each sequence-condition pair weighs the same)");
+  c->add_option("--data-fps", r.data_fps, "Ground-truth frame rate (default: the layout's, 60 for VOCASET; required for external sequences)");
+  c->add_option_function<double>(
+       "--pred-fps", [&r](const double& v) { r.pred_fps = v; r.pred_fps_given = true; },
+       "Prediction frame rate (default 30; a .h5 prediction store's per-sequence fps is used when it records one)")
+      ->default_str("30");
+  c->add_option("--pred-units", r.pred_units, "Unit of the predictions, converted to metres: m, cm or mm")
+      ->capture_default_str();
+  c->add_flag("--pred-offsets", r.pred_offsets, "Predictions are offsets from the subject's template (the template is added)");
+  c->add_flag("--no-sanity-checks", r.no_sanity_checks,
+              "Score predictions whose scale, offset or frame count does not fit the ground truth (docs/CLI.md)");
 }
 
 void print_messages(const std::vector<std::string>& notes, const std::vector<std::string>& warnings, bool quiet) {

@@ -30,9 +30,7 @@ struct PlotArgs {
 void add_eval_like_options(CLI::App* c, PlotArgs& p) {
   c->add_option("--data", p.e.data, "Ground truth (any layout eval accepts)")->required();
   add_region_options(c, p.e);
-  c->add_option("--condition", p.e.condition, "Which _condition_<name> file to use");
-  c->add_option("--data-fps", p.e.data_fps, "Ground-truth frame rate (default: the layout's)");
-  c->add_option("--pred-fps", p.e.pred_fps, "Prediction frame rate")->capture_default_str();
+  add_prediction_options(c, p.e);
 }
 
 void run_lip_distance(const PlotArgs& p) {

@@ -33,11 +33,8 @@ void add_report(CLI::App& app) {
   c->add_flag("--heatmaps", a->heatmaps, "Also draw per-vertex error heat maps (first plotted subject)");
   c->add_flag("!--no-dtw", a->dtw, "No DTW alignment lines in the plots");
   add_region_options(c, a->e);
-  c->add_option("--condition", a->e.condition, "Which _condition_<name> file to use");
-  c->add_option("--data-fps", a->e.data_fps, "Ground-truth frame rate (default: the layout's)");
-  auto* pf = c->add_option("--pred-fps", a->e.pred_fps, "Prediction frame rate (default: the first result's pred.fps)");
-  c->callback([a, pf] {
-    a->pred_fps_given = pf->count() > 0;
+  add_prediction_options(c, a->e);  // without --pred-fps, the first result's pred.fps
+  c->callback([a] {
     a->on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
     const pipeline::ReportFolder f = pipeline::write_report_folder(*a);
     std::printf("wrote %s/report.md, report.html, metrics.json%s%s (%zu methods, %zu figures)\n", a->out.c_str(),

@@ -73,12 +73,14 @@ std::vector<PredictionFile> select_predictions(const PredictionSet& ps, const st
 }
 
 VertexArray load_prediction(const PredictionSet& ps, const PredictionFile& f, int64_t expected_vertices,
-                            bool scan_finite) {
+                            bool scan_finite, double* fps) {
+  if (fps) *fps = 0;
   if (ps.kind == "h5") {
     Sequence s = read_store_sequence(f.path, f.id);
     if (expected_vertices > 0 && s.vertices.vertices != expected_vertices)
       throw FormatError(f.path + ":" + f.id, "has " + std::to_string(s.vertices.vertices) + " vertices, expected " +
                                                  std::to_string(expected_vertices));
+    if (fps) *fps = s.fps;
     return s.vertices;
   }
   return load_vertices_npy(f.path, expected_vertices, scan_finite);

@@ -39,7 +39,9 @@ std::vector<PredictionFile> select_predictions(const PredictionSet& ps, const st
 /// Loads one prediction. `expected_vertices` > 0 checks V. NaN/Inf → FormatError naming file and frame.
 /// With `scan_finite` false a memory-mapped prediction is not scanned here (the caller checks the
 /// frames it copies out; eval does).
+/// @param fps  when not null: set to the frame rate the file records (a store's per-sequence
+///             `fps` attribute), or 0 when the file records none (.npy)
 VertexArray load_prediction(const PredictionSet& ps, const PredictionFile& f, int64_t expected_vertices,
-                            bool scan_finite = true);
+                            bool scan_finite = true, double* fps = nullptr);
 
 }  // namespace lipbench::io

@@ -7,6 +7,7 @@ add_library(lipbench_pipeline
   adapt.cpp
   ablate.cpp
   report.cpp
+  prediction_checks.cpp
 )
 add_library(lipbench::pipeline ALIAS lipbench_pipeline)
 target_include_directories(lipbench_pipeline PUBLIC ${PROJECT_SOURCE_DIR})

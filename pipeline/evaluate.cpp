@@ -17,6 +17,7 @@
 #include "io/regions.hpp"
 #include "metrics/evaluate.hpp"
 #include "metrics/lip_distance.hpp"
+#include "pipeline/prediction_checks.hpp"
 
 namespace lipbench::pipeline {
 namespace {
@@ -202,17 +203,30 @@ EvalRun evaluate_predictions(const EvalRequest& a) {
   }
 
   // ---- predictions ----
+  const PredictionConventions conventions = prediction_conventions(a);
   io::PredictionSet ps = io::scan_predictions(a.pred);
-  std::vector<io::PredictionFile> chosen = io::select_predictions(ps, a.condition);
+  const bool all_conditions = a.condition == "all";
+  std::vector<io::PredictionFile> chosen;
+  std::set<std::string> conditions;
+  if (all_conditions) {
+    for (const auto& [id, files] : ps.by_id)
+      for (const auto& f : files) {
+        chosen.push_back(f);
+        conditions.insert(f.condition);
+      }
+  } else {
+    chosen = io::select_predictions(ps, a.condition);
+  }
   std::set<std::string> in_split;
   if (!a.split.empty())
     for (const auto& id : io::split_ids(d, a.split)) in_split.insert(id);
   std::vector<io::PredictionFile> scored;
   int outside_split = 0;
+  std::set<std::string> unmatched;
   for (const auto& f : chosen) {
     if (!d.sequences.count(f.id)) {
-      throw InputError(f.path == ps.path ? ps.path + ":" + f.id : f.path,
-                       "prediction '" + f.id + "' has no ground truth in " + a.data);
+      unmatched.insert(f.id);
+      continue;
     }
     if (!a.split.empty() && !in_split.count(f.id)) {
       ++outside_split;
@@ -220,21 +234,39 @@ EvalRun evaluate_predictions(const EvalRequest& a) {
     }
     scored.push_back(f);
   }
-  if (scored.empty())
+  run.unmatched.assign(unmatched.begin(), unmatched.end());
+  if (scored.empty()) {
+    if (!run.unmatched.empty() && outside_split == 0)
+      throw InputError(a.pred, "none of its " + std::to_string(run.unmatched.size()) + " predictions has ground truth in " +
+                                   a.data + " (e.g. '" + run.unmatched.front() + "')");
     throw InputError(a.pred, a.split.empty() ? "no predictions to score"
                                              : "no prediction belongs to split '" + a.split + "'");
+  }
   if (outside_split > 0)
     run.notes.push_back("note: " + std::to_string(outside_split) + " predictions outside split '" + a.split + "' ignored");
+  if (!run.unmatched.empty())
+    run.warnings.push_back(std::to_string(run.unmatched.size()) + " predictions have no ground truth in " + a.data +
+                           " and were not scored: " + join_comma(run.unmatched));
   if (!a.split.empty()) {
-    std::vector<std::string> missing;
     std::set<std::string> have;
     for (const auto& f : scored) have.insert(f.id);
     for (const auto& id : in_split)
-      if (!have.count(id)) missing.push_back(id);
-    if (!missing.empty()) {
-      run.warnings.push_back(std::to_string(missing.size()) + " ground-truth sequences of split '" + a.split +
-                             "' have no prediction: " + join_comma(missing));
+      if (!have.count(id)) run.missing.push_back(id);
+    if (!run.missing.empty()) {
+      run.warnings.push_back(std::to_string(run.missing.size()) + " ground-truth sequences of split '" + a.split +
+                             "' have no prediction: " + join_comma(run.missing));
     }
+  }
+  if (a.require_complete) {
+    if (a.split.empty())
+      throw InputError("--require-complete", "needs --split (the sequences that must all have a prediction)");
+    if (!run.missing.empty())
+      throw InputError("--require-complete", std::to_string(run.missing.size()) + " ground-truth sequences of split '" +
+                                                 a.split + "' have no prediction in " + a.pred + ": " +
+                                                 join_comma(run.missing));
+    if (!run.unmatched.empty())
+      throw InputError("--require-complete", std::to_string(run.unmatched.size()) + " predictions in " + a.pred +
+                                                 " have no ground truth: " + join_comma(run.unmatched));
   }
 
   std::vector<reports::EvalItem> items;
@@ -244,13 +276,19 @@ EvalRun evaluate_predictions(const EvalRequest& a) {
     reports::EvalItem it;
     it.id = f.id;
     it.subject = s.subject;
+    if (all_conditions) it.condition = f.condition;
     it.gt = s.vertices;
     it.gt_source = s.source;
     it.pred_source = f.path;
     auto t = d.templates.find(s.subject);
-    it.template_positions = t != d.templates.end() ? t->second.positions.data() : nullptr;
-    // Not scanned at load: the scorer copies the frames out and checks them (reports/evaluation.cpp).
-    it.load_pred = [&ps, f, V] { return io::load_prediction(ps, f, V, /*scan_finite=*/false); };
+    const Template* tmpl = t != d.templates.end() ? &t->second : nullptr;
+    it.template_positions = tmpl ? tmpl->positions.data() : nullptr;
+    // Loaded, converted and sanity-checked (pipeline/prediction_checks.hpp); a memory-mapped file is
+    // not scanned at load: the scorer copies the frames out and checks them (reports/evaluation.cpp).
+    it.load_pred = [&ps, f, V, &s, gt_fps = d.fps, tmpl, conventions] {
+      CheckedPrediction p = load_checked_prediction(ps, f, s, gt_fps, tmpl, conventions, V, /*scan_finite=*/false);
+      return reports::LoadedPrediction{std::move(p.vertices), p.fps};
+    };
     if (needs(metrics::RegionKind::kUpperFace) && it.template_positions == nullptr && upper)
       throw InputError(a.data, "FDD needs the template of subject '" + s.subject + "' (templates.pkl / template mesh)");
     items.push_back(std::move(it));
@@ -268,10 +306,30 @@ EvalRun evaluate_predictions(const EvalRequest& a) {
   prov.command = a.command_line;
   prov.data = {{"path", a.data}, {"layout", d.layout}, {"fps", d.fps}, {"sha256", data_manifest_sha256(d, ids)},
                {"sha256_of", "manifest: file names + sizes + sequence ids + frame counts"}};
-  prov.pred = {{"path", a.pred}, {"fps", a.pred_fps}, {"condition", a.condition.empty() ? nlohmann::json(nullptr) : nlohmann::json(a.condition)},
-               {"kind", ps.kind}};
+  // The prediction rate actually used: --pred-fps, or the store's own when it records one.
+  std::set<double> rates;
+  for (const auto& q : out.sequences) rates.insert(q.pred_fps);
+  prov.pred = {{"path", a.pred},
+               {"fps", rates.size() == 1 ? nlohmann::json(*rates.begin()) : nlohmann::json("per_sequence")},
+               {"condition", a.condition.empty() ? nlohmann::json(nullptr) : nlohmann::json(a.condition)},
+               {"kind", ps.kind},
+               {"units", conventions.units},
+               {"offsets", conventions.offsets},
+               {"sanity_checks", conventions.checks}};
+  if (all_conditions) {
+    prov.pred["conditions"] = conditions;
+    prov.pred["condition_aggregation"] = "each (sequence, condition) pair is one item of the mean";
+  }
   if (!a.split.empty()) prov.data["split"] = a.split;
   run.json = reports::result_json(out, prov);
+  run.json["missing"] = run.missing;
+  run.json["unmatched"] = run.unmatched;
+  run.json["coverage"] = {{"split", a.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(a.split)},
+                          {"expected", a.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(in_split.size())},
+                          {"scored", out.sequences.size()},
+                          {"missing", run.missing.size()},
+                          {"unmatched", run.unmatched.size()}};
+  run.json["warnings"] = run.warnings;
   run.method = std::filesystem::path(a.pred).filename().string();
   if (run.method.empty()) run.method = std::filesystem::path(a.pred).parent_path().filename().string();
   run.outcome = std::move(out);

@@ -35,12 +35,18 @@ struct EvalRequest {
   std::string landmark_ids = "45,49";
   std::string metrics = "all";  ///< "all" or a comma list of metrics::metric_table() names
   std::string split;       ///< empty = every predicted sequence
-  std::string condition;   ///< which _condition_<name> file, when a sequence has several
+  std::string condition;   ///< which _condition_<name> file when a sequence has several; "all" = every one
+                           ///< (each (sequence, condition) pair is scored and weighs the same)
   std::string subject;     ///< subject name of an external-sequence folder
   std::string upper_face = "forehead,eye_region";  ///< regions whose union is FDD's upper face
   std::string lips_region = "lips";
   double data_fps = 0;     ///< 0 = the layout's
-  double pred_fps = 30;
+  double pred_fps = 30;    ///< prediction frame rate, unless a .h5 store records its own per sequence
+  bool pred_fps_given = false;  ///< --pred-fps was given: a store's own fps must agree with it
+  std::string pred_units = "m";  ///< "m", "cm" or "mm": the predictions' unit (converted to metres)
+  bool pred_offsets = false;     ///< predictions are offsets from the subject's template (it is added)
+  bool no_sanity_checks = false; ///< skip the scale/offset/frame-rate checks (pipeline/prediction_checks.hpp)
+  bool require_complete = false; ///< missing or unmatched sequences are an error, not a warning
   int threads = 0;         ///< 0 = all cores; results are identical for any count
   bool progress = true;    ///< a progress bar on stderr (core/progress.hpp) while scoring
   std::string command_line;  ///< recorded as lipbench.command in the JSON
@@ -48,7 +54,9 @@ struct EvalRequest {
 
 struct EvalRun {
   reports::EvalOutcome outcome;
-  nlohmann::json json;                ///< the result JSON
+  nlohmann::json json;                ///< the result JSON (with "missing", "unmatched" and every warning)
+  std::vector<std::string> missing;   ///< ground-truth sequences of the split without a prediction
+  std::vector<std::string> unmatched; ///< predictions without ground truth (not scored)
   std::string method;                 ///< name for tables: the prediction folder's name
   std::vector<std::string> notes;     ///< informational lines (the data that was read, ignored files)
   std::vector<std::string> warnings;  ///< what the user should look at (skipped metrics, missing sequences, ...)

@@ -130,10 +130,15 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
   json methods_json = json::array();
   std::set<std::string> used_names;
   std::vector<std::pair<std::string, json>> results;
+  std::vector<std::set<std::string>> sets;  // scored sequence ids per method
+  LeaderboardResult out;
   for (const auto& m : methods) {
     const bool base = baselines::is_baseline_name(m);
     const std::string pred = base ? ensure_baseline(m, a, work, data, storage) : m;
     EvalRequest ea;
+    if (!base) ea = a.predictions;  // the user's conventions for the user's predictions
+    ea.data_fps = a.predictions.data_fps;
+    ea.require_complete = a.predictions.require_complete;
     ea.data = a.data;
     ea.pred = pred;
     ea.split = a.split;
@@ -142,17 +147,39 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     ea.progress = false;
     ea.command_line = a.command_line;
     EvalRun run = evaluate_predictions(ea);
+    std::set<std::string> ids;
+    for (const auto& q : run.outcome.sequences) ids.insert(q.id);
     std::string name = base ? m : run.method;
     if (name.empty()) name = "method";
     for (int k = 2; used_names.count(name); ++k) name = (base ? m : run.method) + "_" + std::to_string(k);
     used_names.insert(name);
     if (metric_names.empty()) metric_names = run.outcome.metrics;
     rows.emplace_back(name, run.outcome.summary);
+    for (const auto& w : run.warnings) out.warnings.push_back(name + ": " + w);
     methods_json.push_back({{"name", name}, {"kind", base ? "baseline" : "predictions"}, {"pred", pred},
                             {"result", name + ".json"}, {"sequences", run.outcome.sequences.size()},
-                            {"summary", run.outcome.summary}});
+                            {"missing", run.missing.size()}, {"summary", run.outcome.summary}});
     results.emplace_back(name, std::move(run.json));
+    sets.push_back(std::move(ids));
   }
+  // Methods scored on a different set of sequences than the largest one are marked (†): their
+  // means are not comparable with the others'.
+  size_t largest = 0;
+  for (size_t i = 1; i < sets.size(); ++i)
+    if (sets[i].size() > sets[largest].size()) largest = i;
+  std::string footnote;
+  std::vector<reports::MethodSummary> shown = rows;
+  for (size_t i = 0; i < sets.size(); ++i) {
+    const bool same = sets[i] == sets[largest];
+    methods_json[i]["same_sequences"] = same;
+    if (same) continue;
+    shown[i].first += " †";
+    footnote += (footnote.empty() ? "" : ", ") + rows[i].first + " " + std::to_string(sets[i].size());
+  }
+  if (!footnote.empty())
+    footnote = "\n† scored on a different set of sequences than " + rows[largest].first + " (" +
+               std::to_string(sets[largest].size()) + " sequences): " + footnote +
+               " — their means are not comparable.\n";
   // Best per metric, by the metric's own direction.
   json best = json::object();
   for (const auto& metric : metric_names) {
@@ -170,18 +197,19 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     }
     if (!bn.empty()) best[metric] = bn;
   }
-  const std::string md = reports::summary_markdown(rows, metric_names);
+  const std::string md = reports::summary_markdown(shown, metric_names) + footnote;
   std::string csv = "method";
   for (const auto& metric : metric_names) csv += "," + csv_escape(reports::metric_header(metric));
-  csv += "\n";
-  for (const auto& [name, summary] : rows) {
+  csv += ",sequences\n";
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const auto& [name, summary] = rows[i];
     csv += csv_escape(name);
     for (const auto& metric : metric_names) {
       auto it = summary.find(metric);
       csv += ",";
       if (it != summary.end()) csv += reports::format_value(it->second);
     }
-    csv += "\n";
+    csv += "," + std::to_string(sets[i].size()) + "\n";
   }
   json units = json::object();
   for (const auto& metric : metric_names) units[metric] = metrics::metric_info(metric).unit;
@@ -197,9 +225,8 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
   write_file_atomic((fs::path(a.out) / "leaderboard.md").string(), md);
   write_file_atomic((fs::path(a.out) / "leaderboard.csv").string(), csv);
   write_file_atomic((fs::path(a.out) / "leaderboard.json").string(), lb.dump(2) + "\n");
-  LeaderboardResult r;
-  r.markdown = md;
-  return r;
+  out.markdown = md;
+  return out;
 }
 
 }  // namespace lipbench::pipeline

@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/evaluate.hpp"
+
 namespace lipbench::pipeline {
 
 struct LeaderboardRequest {
@@ -21,6 +23,11 @@ struct LeaderboardRequest {
   std::string work;                  ///< cache of fitted models and predictions; empty = <out>/work
   std::string out;                   ///< output folder
   std::string metrics = "all";
+  /// How given prediction folders are read and checked, as eval reads them: condition, data_fps,
+  /// pred_fps (+ given), pred_units, pred_offsets, no_sanity_checks, require_complete. Baselines'
+  /// own predictions are lipbench's (metres, 30 fps, one condition): only data_fps and
+  /// require_complete apply to them.
+  EvalRequest predictions;
   int threads = 0;                   ///< evaluation threads, 0 = all cores
   bool progress = true;              ///< progress bars while fitting and predicting
   std::string command_line;          ///< recorded in every JSON
@@ -28,7 +35,8 @@ struct LeaderboardRequest {
 };
 
 struct LeaderboardResult {
-  std::string markdown;  ///< the table written to leaderboard.md
+  std::string markdown;               ///< the table written to leaderboard.md
+  std::vector<std::string> warnings;  ///< each method's evaluation warnings, prefixed with its name
 };
 
 /// Runs the job and writes its files (each atomically, after everything is computed).

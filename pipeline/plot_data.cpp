@@ -13,6 +13,7 @@
 #include "metrics/dtw.hpp"
 #include "metrics/lip_distance.hpp"
 #include "metrics/per_vertex_error.hpp"
+#include "pipeline/prediction_checks.hpp"
 
 namespace lipbench::pipeline {
 
@@ -32,6 +33,11 @@ const Sequence& find_sequence(const Dataset& d, const std::string& id) {
 }
 
 namespace {
+
+const Template* template_of(const Dataset& d, const std::string& subject) {
+  auto t = d.templates.find(subject);
+  return t != d.templates.end() ? &t->second : nullptr;
+}
 
 /// The prediction file of `id` in `pred`. \throw InputError when there is none
 io::PredictionFile prediction_for(const io::PredictionSet& ps, const std::string& condition, const std::string& id) {
@@ -74,6 +80,7 @@ reports::LipDistanceCurves lip_distance_curves(const EvalRequest& a, const Datas
                         : metrics::lip_distance_mm(x, *ls.pair);
   };
   const Sequence& s = find_sequence(d, sequence);
+  const PredictionConventions conv = prediction_conventions(a);
 
   reports::LipDistanceCurves c;
   c.sequence = sequence;
@@ -81,8 +88,8 @@ reports::LipDistanceCurves lip_distance_curves(const EvalRequest& a, const Datas
   for (size_t k = 0; k < preds.size(); ++k) {
     io::PredictionSet ps = io::scan_predictions(preds[k]);
     io::PredictionFile f = prediction_for(ps, a.condition, sequence);
-    VertexArray p = io::load_prediction(ps, f, V);
-    metrics::AlignedPair al = metrics::align_frames(p, a.pred_fps, s.vertices, d.fps);
+    const CheckedPrediction p = load_checked_prediction(ps, f, s, d.fps, template_of(d, s.subject), conv, V);
+    metrics::AlignedPair al = metrics::align_frames(p.vertices, p.fps, s.vertices, d.fps);
     std::vector<double> g = curve(al.gt), q = curve(al.pred);
     check_curve(g, s.source, al.gt_stride, "ground-truth");
     check_curve(q, f.path, al.pred_stride, "predicted");
@@ -113,6 +120,7 @@ reports::Heatmap error_heatmap(const EvalRequest& a, const Dataset& d, const std
   if (faces.empty()) throw InputError(d.path, "the heat map needs mesh faces and the data has none: pass --mesh");
 
   io::PredictionSet ps = io::scan_predictions(pred);
+  const PredictionConventions conv = prediction_conventions(a);
   std::vector<double> sum(static_cast<size_t>(V), 0.0);
   int64_t frames = 0;
   int used = 0;
@@ -120,8 +128,8 @@ reports::Heatmap error_heatmap(const EvalRequest& a, const Dataset& d, const std
     auto it = d.sequences.find(f.id);
     if (it == d.sequences.end() || it->second.subject != subject) continue;
     if (!sequence.empty() && f.id != sequence) continue;
-    VertexArray p = io::load_prediction(ps, f, V);
-    metrics::AlignedPair al = metrics::align_frames(p, a.pred_fps, it->second.vertices, d.fps);
+    const CheckedPrediction p = load_checked_prediction(ps, f, it->second, d.fps, &t->second, conv, V);
+    metrics::AlignedPair al = metrics::align_frames(p.vertices, p.fps, it->second.vertices, d.fps);
     std::vector<double> e = metrics::mean_vertex_error_mm(al.pred, al.gt);
     for (size_t v = 0; v < e.size(); ++v) {
       if (!std::isfinite(e[v]))
@@ -186,8 +194,8 @@ reports::SideBySideVideo video_frames(const EvalRequest& a, const Dataset& d, co
   if (faces.empty()) throw InputError(d.path, "the video needs mesh faces and the data has none: pass --mesh");
   io::PredictionSet ps = io::scan_predictions(pred);
   io::PredictionFile f = prediction_for(ps, a.condition, sequence);
-  VertexArray p = io::load_prediction(ps, f, V);
-  metrics::AlignedPair al = metrics::align_frames(p, a.pred_fps, s.vertices, d.fps);
+  const CheckedPrediction p = load_checked_prediction(ps, f, s, d.fps, template_of(d, s.subject), prediction_conventions(a), V);
+  metrics::AlignedPair al = metrics::align_frames(p.vertices, p.fps, s.vertices, d.fps);
   if (al.gt.frames == 0) throw FormatError(f.path, "no frames to compare after alignment");
   reports::SideBySideVideo v;
   v.frames = al.gt.frames;

@@ -76,7 +76,7 @@ ReportFolder write_report_folder(ReportRequest a) {
         if (in.result.contains("pred") && in.result["pred"].contains("path") && in.result["pred"]["path"].is_string())
           preds.push_back(in.result["pred"]["path"].get<std::string>());
     if (preds.empty()) throw InputError("--pred", "no prediction folders for the plots (give --pred)");
-    if (!a.pred_fps_given && inputs[0].result.contains("pred") && inputs[0].result["pred"].contains("fps") &&
+    if (!a.e.pred_fps_given && inputs[0].result.contains("pred") && inputs[0].result["pred"].contains("fps") &&
         inputs[0].result["pred"]["fps"].is_number())
       a.e.pred_fps = inputs[0].result["pred"]["fps"].get<double>();
     io::LoadOptions lo;

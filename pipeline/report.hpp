@@ -18,7 +18,8 @@
 namespace lipbench::pipeline {
 
 struct ReportRequest {
-  EvalRequest e;                     ///< data, regions, lip source, condition, fps of the plots (e.data empty = no plots)
+  EvalRequest e;                     ///< data, regions, lip source, condition, fps of the plots (e.data empty = no plots;
+                                     ///< without e.pred_fps_given, the first result's pred.fps)
   std::vector<std::string> results;  ///< result JSONs, one per method
   std::vector<std::string> preds;    ///< prediction folders of the plots (default: the results' pred paths)
   std::vector<std::string> published;  ///< published tables: names (seed-table1, ...) or JSON files
@@ -31,7 +32,6 @@ struct ReportRequest {
   int bootstrap = 1000;              ///< bootstrap resamples (0 = none)
   uint64_t seed = 12345;
   bool latex = false, heatmaps = false, dtw = true;
-  bool pred_fps_given = false;       ///< false = take the first result's pred.fps
   std::function<void(const std::string&)> on_note;  ///< "wrote <png>" as figures are drawn (may be empty)
 };
 

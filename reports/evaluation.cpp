@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <exception>
 #include <mutex>
 #include <optional>
@@ -60,11 +61,13 @@ std::string nonfinite_message(int64_t frame) { return "NaN/Inf in vertex data at
 /// ground-truth frame among the scored ones, then a settings error from the scorer.
 SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& base, const EvalOptions& opt,
                           FrameBuffers& bufs) {
-  VertexArray pred_file = item.load_pred();
+  LoadedPrediction loaded = item.load_pred();
+  const VertexArray& pred_file = loaded.vertices;
+  const double pred_fps = loaded.fps > 0 ? loaded.fps : opt.pred_fps;
   if (pred_file.vertices != item.gt.vertices)
     throw FormatError(item.pred_source, "has " + std::to_string(pred_file.vertices) + " vertices, the ground truth of '" +
                                             item.id + "' has " + std::to_string(item.gt.vertices));
-  metrics::AlignedPair a = metrics::align_frames(pred_file, opt.pred_fps, item.gt, opt.gt_fps);
+  metrics::AlignedPair a = metrics::align_frames(pred_file, pred_fps, item.gt, opt.gt_fps);
   if (a.gt.frames == 0) throw FormatError(item.pred_source, "no frames to compare after alignment");
   metrics::ScoreSettings s = base;
   s.template_positions = item.template_positions;
@@ -104,11 +107,13 @@ SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& ba
   SequenceOutcome o;
   o.id = item.id;
   o.subject = item.subject;
+  o.condition = item.condition;
   o.frames = a.gt.frames;
   o.frames_dropped = a.frames_dropped;
   o.gt_frames = a.gt_frames_in;
   o.pred_frames = a.pred_frames_in;
   o.gt_stride = a.gt_stride;
+  o.pred_fps = pred_fps;
   o.pred_source = item.pred_source;
   o.score = scorer->finish();
   return o;
@@ -159,9 +164,18 @@ EvalOutcome evaluate(const std::vector<EvalItem>& items, const metrics::ScoreSet
   out.alignment_policy = (stride > 1 ? "gt[::" + std::to_string(stride) + "]" : std::string("gt as is")) +
                          ", then both truncated to the shorter";
   for (const auto& s : out.sequences)
-    if (s.frames_dropped > 2)
-      out.warnings.push_back(s.id + ": " + std::to_string(s.frames_dropped) + " frames dropped by alignment (gt " +
-                             std::to_string(s.gt_frames) + " frames, pred " + std::to_string(s.pred_frames) + ")");
+    if (s.frames_dropped > 2) {
+      // Which side is longer after alignment, and by how much (both at the common rate).
+      const int64_t gt_aligned = (s.gt_frames + s.gt_stride - 1) / s.gt_stride;
+      const bool pred_longer = s.frames < gt_aligned ? false : true;
+      char rates[160];
+      std::snprintf(rates, sizeof rates, "gt %lld frames at %g fps → %lld; pred %lld frames at %g fps",
+                    static_cast<long long>(s.gt_frames), opt.gt_fps, static_cast<long long>(gt_aligned),
+                    static_cast<long long>(s.pred_frames), s.pred_fps);
+      out.warnings.push_back(s.id + ": the " + (pred_longer ? "prediction" : "ground truth") + " is " +
+                             std::to_string(s.frames_dropped) + " frames longer after alignment (" + rates + "); " +
+                             std::to_string(s.frames_dropped) + " frames dropped");
+    }
   return out;
 }
 
@@ -203,6 +217,7 @@ nlohmann::json result_json(const EvalOutcome& out, const Provenance& prov) {
     nlohmann::json q;
     q["id"] = s.id;
     q["subject"] = s.subject;
+    if (!s.condition.empty()) q["condition"] = s.condition;
     q["frames"] = s.frames;
     q["frames_dropped"] = s.frames_dropped;
     q["gt_frames"] = s.gt_frames;

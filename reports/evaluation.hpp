@@ -21,11 +21,18 @@
 
 namespace lipbench::reports {
 
+/// A prediction as its loader returns it.
+struct LoadedPrediction {
+  VertexArray vertices;  ///< T_p×V×3, meters
+  double fps = 0;        ///< its frame rate; 0 = EvalOptions::pred_fps
+};
+
 struct EvalItem {
   std::string id;
   std::string subject;
+  std::string condition;                 ///< set when several conditions of one sequence are scored
   VertexArray gt;                        ///< T_g×V×3, meters, at `gt_fps`
-  std::function<VertexArray()> load_pred;  ///< T_p×V×3, meters, at `pred_fps`; may throw lipbench::Error
+  std::function<LoadedPrediction()> load_pred;  ///< loads (and checks) the prediction; may throw lipbench::Error
   std::string gt_source;                 ///< file of the ground truth (for error messages)
   std::string pred_source;               ///< file of the prediction
   const float* template_positions = nullptr;  ///< V×3 (FDD), may be null
@@ -42,11 +49,13 @@ struct EvalOptions {
 struct SequenceOutcome {
   std::string id;
   std::string subject;
+  std::string condition;       ///< EvalItem::condition
   int64_t frames = 0;          ///< frames scored (after alignment)
   int64_t frames_dropped = 0;  ///< frames cut by truncation
   int64_t gt_frames = 0;       ///< ground-truth frames before alignment
   int64_t pred_frames = 0;     ///< predicted frames before alignment
   int64_t gt_stride = 1;
+  double pred_fps = 0;         ///< the prediction's frame rate
   std::string pred_source;
   metrics::SequenceScore score;
 };

@@ -1,0 +1,161 @@
+#include "pipeline/prediction_checks.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include "core/error.hpp"
+#include "pipeline/evaluate.hpp"
+
+namespace lipbench::pipeline {
+namespace {
+
+std::string num(double v, const char* fmt = "%.3g") {
+  char b[64];
+  std::snprintf(b, sizeof b, fmt, v);
+  return b;
+}
+
+/// Centroid and RMS distance from it of one V×3 frame (double precision).
+struct FrameShape {
+  double centroid[3] = {0, 0, 0};
+  double scale = 0;
+};
+
+FrameShape shape_of(const float* f, int64_t V) {
+  FrameShape s;
+  for (int64_t v = 0; v < V; ++v)
+    for (int c = 0; c < 3; ++c) s.centroid[c] += f[3 * v + c];
+  for (double& c : s.centroid) c /= static_cast<double>(V);
+  double sum = 0;
+  for (int64_t v = 0; v < V; ++v)
+    for (int c = 0; c < 3; ++c) {
+      const double d = f[3 * v + c] - s.centroid[c];
+      sum += d * d;
+    }
+  s.scale = std::sqrt(sum / static_cast<double>(V));
+  return s;
+}
+
+/// RMS over vertices of ‖a (+ t) − b‖ for one frame.
+double rms_difference(const float* a, const float* b, const float* t, int64_t V) {
+  double sum = 0;
+  for (int64_t k = 0; k < 3 * V; ++k) {
+    const double d = double(a[k]) + (t ? double(t[k]) : 0.0) - double(b[k]);
+    sum += d * d;
+  }
+  return std::sqrt(sum / static_cast<double>(V));
+}
+
+/// Frames the ground truth (T_g at gt_fps) has at `fps`, when the rates are in an integer ratio.
+double frames_at(int64_t gt_frames, double gt_fps, double fps) {
+  const double r = gt_fps / fps;
+  const double k = std::round(r);
+  if (k >= 1 && std::abs(r - k) < 1e-9) return std::ceil(static_cast<double>(gt_frames) / k);
+  return static_cast<double>(gt_frames) * fps / gt_fps;
+}
+
+void check_scale(const VertexArray& pred, const VertexArray& gt, const Template* tmpl, const PredictionConventions& c,
+                 const std::string& file) {
+  const int64_t V = pred.vertices;
+  if (V < 3 || pred.frames == 0 || gt.frames == 0 || gt.vertices != V) return;
+  const FrameShape p = shape_of(pred.frame(0), V), g = shape_of(gt.frame(0), V);
+  if (!(g.scale > 0) || !std::isfinite(p.scale)) return;
+  const double ratio = p.scale / g.scale;
+  const std::string times = num(ratio) + "× the ground truth's scale";
+  const bool has_template = tmpl && tmpl->vertices == V && tmpl->positions.size() == static_cast<size_t>(3 * V);
+  if (!c.offsets && has_template && ratio < 0.5) {
+    const double plain = rms_difference(pred.frame(0), gt.frame(0), nullptr, V);
+    const double plus = rms_difference(pred.frame(0), gt.frame(0), tmpl->positions.data(), V);
+    if (plus * kOffsetsGain < plain)
+      throw InputError(file, "looks like offsets from the template (" + times + ", and adding the template brings it from " +
+                                 num(plain * 1000) + " mm to " + num(plus * 1000) +
+                                 " mm of the ground truth): pass --pred-offsets");
+  }
+  if (ratio >= kMillimetreLow && ratio <= kMillimetreHigh)
+    throw InputError(file, "looks like millimetres (" + times + "); lipbench expects metres: pass --pred-units mm");
+  if (ratio >= kCentimetreLow && ratio < kMillimetreLow)
+    throw InputError(file, "looks like centimetres (" + times + "); lipbench expects metres: pass --pred-units cm");
+  if (ratio > kScaleTolerance || ratio < 1.0 / kScaleTolerance)
+    throw InputError(file, "its scale is " + times + " (RMS distance from the centroid, first frame; units " + c.units +
+                               (c.offsets ? ", template added" : "") +
+                               "): check --pred-units m|cm|mm and --pred-offsets (--no-sanity-checks scores it anyway)");
+}
+
+void check_frame_rate(const VertexArray& pred, double pred_fps, const VertexArray& gt, double gt_fps,
+                      const std::string& file) {
+  if (pred.frames < 4 || gt.frames < 4 || !(pred_fps > 0) || !(gt_fps > 0)) return;
+  const double tp = static_cast<double>(pred.frames);
+  auto fits = [&](double expected) { return std::abs(tp - expected) <= std::max(2.0, kFrameCountTolerance * expected); };
+  const double expected = frames_at(gt.frames, gt_fps, pred_fps);
+  if (fits(expected)) return;
+  for (double cand : {gt_fps, 30.0, 60.0, 25.0, 50.0, 24.0}) {
+    if (std::abs(cand - pred_fps) < 1e-9) continue;
+    const double at = static_cast<double>(gt.frames) * cand / gt_fps;
+    if (fits(at))
+      throw InputError(file, "has " + std::to_string(pred.frames) + " frames: the ground truth's " +
+                                 std::to_string(gt.frames) + " frames at " + num(gt_fps, "%g") + " fps are " +
+                                 num(at, "%.0f") + " at " + num(cand, "%g") + " fps, but ~" + num(expected, "%.0f") +
+                                 " at the prediction rate " + num(pred_fps, "%g") + " fps: try --pred-fps " +
+                                 num(cand, "%g"));
+  }
+}
+
+}  // namespace
+
+PredictionConventions prediction_conventions(const EvalRequest& r) {
+  PredictionConventions c;
+  c.units = r.pred_units.empty() ? "m" : r.pred_units;
+  if (c.units == "m") c.to_metres = 1.0;
+  else if (c.units == "cm") c.to_metres = 0.01;
+  else if (c.units == "mm") c.to_metres = 0.001;
+  else throw InputError("--pred-units", "expected m, cm or mm, got '" + r.pred_units + "'");
+  c.offsets = r.pred_offsets;
+  c.fps = r.pred_fps;
+  c.fps_given = r.pred_fps_given;
+  c.checks = !r.no_sanity_checks;
+  return c;
+}
+
+void check_prediction(const VertexArray& pred, double pred_fps, const VertexArray& gt, double gt_fps,
+                      const Template* tmpl, const PredictionConventions& c, const std::string& file) {
+  if (!c.checks) return;
+  check_scale(pred, gt, tmpl, c, file);
+  check_frame_rate(pred, pred_fps, gt, gt_fps, file);
+}
+
+CheckedPrediction load_checked_prediction(const io::PredictionSet& ps, const io::PredictionFile& f, const Sequence& gt,
+                                          double gt_fps, const Template* tmpl, const PredictionConventions& c,
+                                          int64_t vertices, bool scan_finite) {
+  const std::string name = f.path == ps.path ? ps.path + ":" + f.id : f.path;
+  double file_fps = 0;
+  CheckedPrediction out;
+  out.vertices = io::load_prediction(ps, f, vertices, scan_finite || c.to_metres != 1.0 || c.offsets, &file_fps);
+  out.fps = c.fps;
+  if (file_fps > 0) {
+    if (c.fps_given && std::abs(file_fps - c.fps) > 1e-9)
+      throw InputError(name, "the store records fps = " + num(file_fps, "%g") + " for this sequence, but --pred-fps " +
+                                 num(c.fps, "%g") + " was given: drop --pred-fps or fix the store");
+    out.fps = file_fps;
+  }
+  if (c.to_metres != 1.0 || c.offsets) {
+    const VertexArray& v = out.vertices;
+    if (c.offsets && !(tmpl && tmpl->vertices == v.vertices))
+      throw InputError(name, "--pred-offsets needs the template of subject '" + gt.subject + "' with " +
+                                 std::to_string(v.vertices) + " vertices, and the data has none");
+    const size_t n = static_cast<size_t>(v.vertices) * 3;
+    std::vector<float> buf(static_cast<size_t>(v.frames) * n);
+    for (int64_t t = 0; t < v.frames; ++t) {
+      const float* src = v.frame(t);
+      float* dst = buf.data() + static_cast<size_t>(t) * n;
+      for (size_t k = 0; k < n; ++k)
+        dst[k] = static_cast<float>(double(src[k]) * c.to_metres + (c.offsets ? double(tmpl->positions[k]) : 0.0));
+    }
+    out.vertices = VertexArray::from_vector(std::move(buf), v.frames, v.vertices);
+  }
+  check_prediction(out.vertices, out.fps, gt.vertices, gt_fps, tmpl, c, name);
+  return out;
+}
+
+}  // namespace lipbench::pipeline

@@ -1,0 +1,69 @@
+#pragma once
+/// \file prediction_checks.hpp
+/// Loading one prediction the way every scoring command does (eval, leaderboard, ablate, plot,
+/// report's plots): the file's own frame rate when it has one (.h5 stores), the user's unit and
+/// offset conventions (--pred-units, --pred-offsets), then sanity checks against the sequence's
+/// ground truth and template before any number is computed. A prediction that cannot be what the
+/// user meant — millimetres, offsets from the template, 60 fps scored as 30 — is refused with a
+/// hint instead of being scored (docs/CLI.md "Sanity checks" gives the thresholds).
+///
+///   PredictionConventions c = prediction_conventions(request);   // checks --pred-units
+///   CheckedPrediction p = load_checked_prediction(ps, file, seq, d.fps, &tmpl, c, V);
+///   metrics::AlignedPair a = metrics::align_frames(p.vertices, p.fps, seq.vertices, d.fps);
+#include <cstdint>
+#include <string>
+
+#include "core/dataset.hpp"
+#include "core/vertex_array.hpp"
+#include "io/predictions.hpp"
+
+namespace lipbench::pipeline {
+
+struct EvalRequest;
+
+/// The thresholds of the sanity checks (documented in docs/CLI.md).
+/// The scale of a frame is the RMS distance of its vertices from their centroid.
+inline constexpr double kScaleTolerance = 3.0;      ///< pred/gt scale outside [1/3, 3] is refused
+inline constexpr double kMillimetreLow = 300.0;     ///< scale ratio in [300, 3000]: millimetres
+inline constexpr double kMillimetreHigh = 3000.0;
+inline constexpr double kCentimetreLow = 30.0;      ///< scale ratio in [30, 300): centimetres
+/// Offsets: adding the template brings the prediction at least this much closer to the ground
+/// truth (RMS over the first frame), and the prediction's scale is below half the ground truth's.
+inline constexpr double kOffsetsGain = 2.0;
+/// Frame rate: the prediction has the ground truth's frame count (within max(2, 5 %)) rather
+/// than the count expected at --pred-fps.
+inline constexpr double kFrameCountTolerance = 0.05;
+
+/// How the predictions are stored, from --pred-units / --pred-offsets / --pred-fps.
+struct PredictionConventions {
+  std::string units = "m";  ///< "m", "cm" or "mm"
+  double to_metres = 1.0;   ///< factor applied to the file's values
+  bool offsets = false;     ///< the file holds offsets from the subject's template
+  double fps = 30;          ///< --pred-fps
+  bool fps_given = false;   ///< --pred-fps was given (a store's own fps must then agree)
+  bool checks = true;       ///< false with --no-sanity-checks
+};
+
+/// \throw InputError("--pred-units", ...) for anything but m, cm, mm
+PredictionConventions prediction_conventions(const EvalRequest& r);
+
+struct CheckedPrediction {
+  VertexArray vertices;  ///< T×V×3, meters (owned when converted, else as loaded)
+  double fps = 30;       ///< its frame rate: the store's attribute, else --pred-fps
+};
+
+/// Loads `f` and converts it to metres (and adds the template for offsets), then checks scale,
+/// offsets and frame rate against `gt` at `gt_fps` and `tmpl` (may be null).
+/// \throw InputError naming the file with the hint (--pred-units mm, --pred-offsets,
+///        --pred-fps 60, ...); FormatError from the reader
+CheckedPrediction load_checked_prediction(const io::PredictionSet& ps, const io::PredictionFile& f, const Sequence& gt,
+                                          double gt_fps, const Template* tmpl, const PredictionConventions& c,
+                                          int64_t vertices, bool scan_finite = true);
+
+/// The sanity checks alone, on an already converted prediction (tests, other callers).
+/// @param pred  T_p×V×3 meters at `pred_fps`; @param gt  T_g×V×3 meters at `gt_fps`
+/// \throw InputError(file, hint) when the prediction cannot be what the user meant
+void check_prediction(const VertexArray& pred, double pred_fps, const VertexArray& gt, double gt_fps,
+                      const Template* tmpl, const PredictionConventions& c, const std::string& file);
+
+}  // namespace lipbench::pipeline
