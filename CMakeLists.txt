@@ -26,7 +26,7 @@ if(LIPBENCH_FUZZ)  # everything the fuzzers link is instrumented for coverage, A
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-# Per-target warnings (STYLE.md): call lipbench_warnings(target) on every target we own.
+# Per-target warnings (docs/ARCHITECTURE.md, "Build"): call lipbench_warnings(target) on every target we own.
 function(lipbench_warnings target)
   # -Wno-restrict: GCC 12 reports false positives inside libstdc++'s string concatenation
   # (GCC bug 105329) at -O3.

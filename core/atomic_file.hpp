@@ -1,7 +1,7 @@
 #pragma once
 /// \file atomic_file.hpp
 /// Outputs are written to a temporary file beside the destination and renamed into place on
-/// commit (DESIGN.md): a failed or interrupted run leaves no partial result and the original
+/// commit (docs/ARCHITECTURE.md "Reliability rules"): a failed or interrupted run leaves no partial result and the original
 /// (if any) intact.
 ///
 ///   AtomicFile out("results.json");

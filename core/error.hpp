@@ -1,6 +1,6 @@
 #pragma once
 /// \file error.hpp
-/// The error hierarchy of lipbench (STYLE.md). Every error a user can cause derives from
+/// The error hierarchy of lipbench (docs/ARCHITECTURE.md, "Errors"). Every error a user can cause derives from
 /// lipbench::Error; cli/ turns them into one line on stderr and exit code 2.
 ///
 ///   throw lipbench::FormatError(path, "npy header is truncated");

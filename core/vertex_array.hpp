@@ -25,7 +25,10 @@ struct PageReleaser {
   /// Maps the range's pages in one go (cheaper than faulting them in one by one); a hint only.
   virtual void populate_range(const void* /*p*/, size_t /*n*/) const noexcept {}
   /// Copies the n mapped bytes at `p` into `out` by reading the file (pread) instead of touching
-  /// the map: on this kind of machine a fresh mapping costs a page walk per 4 KiB, a read does not.
+  /// the map. Why: the data is read once, so touching the map pays a page fault per 4 KiB page for
+  /// pages that are never used again, while a read copies from the page cache with no fault; where
+  /// faults are expensive (virtual machines with shadow page tables) that is most of the time
+  /// (measured facts: bench/RESULTS.md, "Machine notes").
   /// Returns false when it could not (the caller then copies from the map).
   virtual bool read_range(const void* /*p*/, size_t /*n*/, void* /*out*/) const noexcept { return false; }
 };

@@ -73,7 +73,7 @@ void expect_lipbench_errors(F&& body) {
   }
 }
 
-/// Same, and the error must name the input: its file() starts with `file` (STYLE.md: every
+/// Same, and the error must name the input: its file() starts with `file` (docs/ARCHITECTURE.md: every
 /// reader error is "path: reason"; npz members are "path[member]", store objects "path:id").
 template <class F>
 void expect_errors_naming(const std::string& file, F&& body) {

@@ -1,6 +1,7 @@
 #pragma once
 /// \file mapped_file.hpp
-/// A read-only memory map of a whole file (large arrays are never read whole: DESIGN.md).
+/// A read-only memory map of a whole file (large arrays are never read whole:
+/// docs/ARCHITECTURE.md "Performance targets").
 ///
 ///   auto m = MappedFile::open("data_verts.npy");   // shared_ptr, keeps the map alive
 ///   const uint8_t* p = m->data(); size_t n = m->size();

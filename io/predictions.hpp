@@ -1,6 +1,6 @@
 #pragma once
 /// \file predictions.hpp
-/// A method's predictions (DESIGN.md `--pred`): a folder of `<subject>_<sentence>.npy`, optionally
+/// A method's predictions (`--pred`, docs/ARCHITECTURE.md "CLI contract"): a folder of `<subject>_<sentence>.npy`, optionally
 /// `<subject>_<sentence>_condition_<name>.npy` (FaceFormer's naming), or a lipbench .h5 store.
 /// Files are (T, V·3) or (T, V, 3), any float dtype, any order; loaded lazily, one at a time.
 ///

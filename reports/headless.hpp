@@ -1,8 +1,8 @@
 #pragma once
 /// \file headless.hpp
-/// An X display for VTK's offscreen rendering (DESIGN.md): VTK 9.1 on Debian renders through GLX
-/// and crashes inside VTK when there is no X server. Before any VTK window is created, hold a
-/// HeadlessDisplay for the duration of the rendering:
+/// An X display for VTK's offscreen rendering (docs/ARCHITECTURE.md "Reliability rules"): VTK 9.1
+/// on Debian renders through GLX and crashes inside VTK when there is no X server. Before any VTK
+/// window is created, hold a HeadlessDisplay for the duration of the rendering:
 ///
 ///   reports::HeadlessDisplay x;   // uses $DISPLAY if it answers, else starts its own Xvfb
 ///   render_line_plot(plot, "lip.png");

@@ -1,7 +1,7 @@
 #pragma once
 /// \file adapt.hpp
-/// Style adaptation of Imitator's motion decoder (MODEL.md "Style adaptation", "Cost of
-/// adaptation"): stage "style" optimises the style vector only, stage "basis" the style vector and
+/// Style adaptation of Imitator's motion decoder (docs/MODEL.md "Style adaptation", "Cost
+/// of adaptation"): stage "style" optimises the style vector only, stage "basis" the style vector and
 /// final_out_layer (weight and bias), each with a fresh Adam state, one step per reference
 /// sequence per epoch. Gradients are derived by hand (docs/ADAPT.md).
 ///

@@ -1,7 +1,7 @@
 #pragma once
 /// \file config.hpp
 /// The Imitator configuration stored in a lipbench model file's safetensors `__metadata__`
-/// ("format": "lipbench-imitator-v1", "config": JSON string). Keys as MODEL.md; conv_dim,
+/// ("format": "lipbench-imitator-v1", "config": JSON string). Keys as docs/MODEL.md; conv_dim,
 /// conv_kernel and conv_stride are lists with one entry per feature-extractor layer (a single
 /// integer conv_dim is broadcast to every layer).
 ///
@@ -36,8 +36,9 @@ struct ImitatorConfig {
   double input_fps = 50.0;     ///< audio feature rate of the CNN
   double output_fps = 30.0;    ///< motion rate
   std::string positional_encoding = "imitator-constant";  ///< or "sinusoidal"
-  /// Decoder token 0: "zeros" (MODEL.md: zeros at every step) or "style" (the released code:
-  /// zeros at step 0, then the style embedding obj_vector·one_hot from step 1 on).
+  /// Decoder token 0: "zeros" (zeros at every step: the official code since its style-leak fix)
+  /// or "style" (the code the released checkpoint was trained with: zeros at step 0, then the
+  /// style embedding obj_vector·one_hot from step 1 on). docs/MODEL.md "The official code".
   std::string first_token = "zeros";
 
   /// Parses and checks (positive sizes, divisibility of heads, known encoding).

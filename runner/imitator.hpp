@@ -1,6 +1,6 @@
 #pragma once
 /// \file imitator.hpp
-/// The in-house Imitator network (MODEL.md): wav2vec 2.0 audio encoder with FaceFormer's
+/// The in-house Imitator network (docs/MODEL.md): wav2vec 2.0 audio encoder with FaceFormer's
 /// interpolation to 30 fps, the autoregressive viseme decoder with a key/value cache, and the
 /// motion decoder. Weights memory-mapped from a lipbench safetensors model file.
 ///

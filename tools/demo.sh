@@ -31,7 +31,7 @@ results=()
 for m in static mean ridge retrieval imitator_tiny; do results+=("$out/leaderboard/$m.json"); done
 seq=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['id'])" "${results[0]}")
 subject=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['subject'])" "${results[0]}")
-say "6/7 style adaptation, the seed's Table 2 protocol (lipbench ablate stages)"
+say "6/7 style adaptation, the Imitator paper's Table 2 protocol (lipbench ablate stages)"
 "$bin" ablate stages --model "$model" --data "$out/data" --subject "$subject" --refs 4 --basis-lr 1e-5 \
   --out "$out/ablation_stages" --force --quiet >/dev/null
 "$bin" report --results "$out"/ablation_stages/results/stage_{initial,style,basis}.json --layout ablation-stages \

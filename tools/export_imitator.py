@@ -10,7 +10,7 @@ Input layout (facts from the released code, github.com/bala1144/Imitator):
 - The checkpoint is a PyTorch-Lightning file whose "state_dict" holds the network as `nn_model.*`
   (the Lightning module's `self.nn_model`). The motion decoder's last layer is stored as
   `vertice_map_r.decoder.final_out_layer.*` (added into the Sequential); lipbench's official name is
-  `vertice_map_r.final_out_layer.*` (MODEL.md) — renamed here. Ignored: `PPE.pe`,
+  `vertice_map_r.final_out_layer.*` (docs/MODEL.md) — renamed here. Ignored: `PPE.pe`,
   `*masked_spec_embed`, `lm_head.*`. The positional conv keeps weight_g / weight_v (nothing folded).
 - The yaml (several are merged in order, as the released test script merges logdir/configs/*.yaml)
   has model.params.nn_model_cfg.params with vertice_dim, feature_dim, num_identity_classes,
@@ -25,7 +25,8 @@ Input layout (facts from the released code, github.com/bala1144/Imitator):
 - first_token defaults to "style": the released decoder loop starts from a zero token but, from the
   second step on, token 0 is the style vector obj_vector(one_hot) (+ the positional term), so the
   final viseme row 0 comes from the style token. That is what the released code computes with a
-  released checkpoint; --set first_token=zeros gives MODEL.md's zero token at every step instead.
+  released checkpoint (docs/MODEL.md "The official code": the checkpoint predates the style-leak
+  fix); --set first_token=zeros gives the fixed code's zero token at every step instead.
   --set key=value overrides anything (JSON values: --set num_heads=4, --set conv_stride=[5,2,2],
   --set first_token=zeros).
 

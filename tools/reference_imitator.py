@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Independent PyTorch reference of the Imitator network (../shared/MODEL.md), for parity tests.
+"""Independent PyTorch reference of the Imitator network (docs/MODEL.md), for parity tests.
 
-Written from MODEL.md with PyTorch's own building blocks: nn.Conv1d, nn.GroupNorm(C, C),
+Written from docs/MODEL.md with PyTorch's own building blocks: nn.Conv1d, nn.GroupNorm(C, C),
 exact GELU, F.interpolate(mode="linear", align_corners=True), nn.LayerNorm,
 torch.nn.utils.weight_norm(conv, dim=2), nn.TransformerDecoderLayer (batch_first, post-LN, ReLU,
 dropout 0) and the released code's NAIVE autoregressive loop: at step t the decoder re-runs over the
@@ -26,8 +26,9 @@ CLI:
     reference_imitator.py run --model M --audio A.wav|A.npy --template T.npy --condition 2 --out P.npy
                               [--threads N] [--trace DIR] [--time] [--first-token zeros|style]
 
-Config key "first_token" (safetensors metadata config; absent = "zeros"): "zeros" = MODEL.md,
-token 0 of the viseme decoder is zeros at every step; "style" = the released code, token 0 is zeros
+Config key "first_token" (safetensors metadata config; absent = "zeros"): "zeros" = the official
+code since its style-leak fix, token 0 of the viseme decoder is zeros at every step; "style" = the
+code the released checkpoint was trained with, token 0 is zeros
 at step 0 and obj_vector(one_hot) (+ the positional term) from step 1 on, so the final viseme row 0
 comes from the style token (unless T30 = 1). forward(..., first_token=None) follows the config.
     reference_imitator.py check        # naive loop vs KV-cache decoder, T50/T30 arithmetic
@@ -70,8 +71,8 @@ FULL = {
     "input_fps": 50.0,
     "output_fps": 30.0,
     "positional_encoding": "imitator-constant",
-    # Token 0 of the viseme decoder: "zeros" (MODEL.md: zeros at every step) or "style" (the
-    # released code: zeros at step 0, obj_vector(one_hot) from step 1 on). Absent = "zeros".
+    # Token 0 of the viseme decoder: "zeros" (zeros at every step) or "style" (zeros at step 0,
+    # obj_vector(one_hot) from step 1 on: the released checkpoint's code; docs/MODEL.md). Absent = "zeros".
     "first_token": "zeros",
 }
 
@@ -367,7 +368,7 @@ def run_decoder_naive(model, memory, first_token=None):
     """memory (1, T, F) → viseme features (T, F): the released loop, re-running over the prefix.
 
     first_token (None = the model config's "first_token"):
-    "zeros": MODEL.md (token 0 is zeros at every step).
+    "zeros": token 0 is zeros at every step (the official code since its style-leak fix).
     "style": the released code's quirk (token 0 becomes obj_vector(one_hot) from step 1 on, so the
     final row 0 comes from the style token unless T30 = 1); needs model._style set by the caller.
     """

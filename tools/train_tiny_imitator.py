@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Trains a small Imitator (same architecture as MODEL.md, narrow layers) on a FaceFormer-layout
+"""Trains a small Imitator (same architecture as docs/MODEL.md, narrow layers) on a FaceFormer-layout
 dataset's train split (the synthetic `mini` set), CPU only, and exports it as a lipbench model file.
 
     lipbench synth --preset mini --out RAW && lipbench preprocess vocaset --raw RAW --out DATA
@@ -68,7 +68,7 @@ def encode(model, audio):
 
 
 def decode_cached(model, memory):
-    """Differentiable autoregressive decoder with a key/value cache (MODEL.md, tokens start at 0)."""
+    """Differentiable autoregressive decoder with a key/value cache (docs/MODEL.md, tokens start at 0)."""
     cfg = model.cfg
     f, nh = cfg["feature_dim"], cfg["decoder_heads"]
     hd = f // nh

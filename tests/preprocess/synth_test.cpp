@@ -480,7 +480,8 @@ TEST_CASE("speech: espeak-ng phoneme events are the timing ground truth", "[synt
   const double dur = static_cast<double>(u.samples.size()) / u.sample_rate;
   CHECK(dur > 1.0);
   CHECK(dur < 2.5);
-  // DESIGN.md: p@48 i:@81 t@216 … m@1113 u:@1215 n@1371 (ms)
+  // espeak-ng's phoneme events for this sentence, recorded from Debian bookworm's libespeak-ng
+  // when the synthesizer was written: p@48 i:@81 t@216 … m@1113 u:@1215 n@1371 (ms)
   std::map<std::string, std::vector<double>> at;
   for (const auto& p : u.phonemes) at[p.phoneme].push_back(p.start);
   REQUIRE(at.count("p"));

@@ -174,7 +174,7 @@ TEST_CASE("linear interpolation with align_corners", "[runner][kernels]") {
   interpolate_linear(x.data(), 3, 2, 1, one.data());
   CHECK(one[0] == 0.0f);
   CHECK(one[1] == 10.0f);
-  // int(205 / 50 * 30) = 122 (not floor(3·205/5) = 123): the motion-rate length of MODEL.md.
+  // int(205 / 50 * 30) = 122 (not floor(3·205/5) = 123): the motion-rate length of docs/MODEL.md.
   CHECK(static_cast<int>(205.0 / 50.0 * 30.0) == 122);
 }
 
