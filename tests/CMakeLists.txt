@@ -12,7 +12,10 @@ add_library(lipbench_test_main STATIC test_main.cpp)
 target_link_libraries(lipbench_test_main PUBLIC Catch2::Catch2)
 
 # lipbench_test(<name> LIBS <libraries...> SOURCES <files...>): one Catch2 executable whose test
-# cases are registered with ctest; every test needs the generated fixtures.
+# cases are registered with ctest; every test needs the generated fixtures (FIXTURES_REQUIRED: ctest
+# runs make_fixtures first, also for `ctest -R`, and a test whose fixture is missing fails). A test
+# that cannot run on this machine says LIPBENCH_SKIP (tests/test_files.hpp) and is reported as
+# skipped, not passed.
 function(lipbench_test name)
   cmake_parse_arguments(T "" "" "LIBS;SOURCES" ${ARGN})
   add_executable(${name} ${T_SOURCES})
@@ -24,7 +27,8 @@ function(lipbench_test name)
     LIPBENCH_PYTHON="${LIPBENCH_PYTHON}"
     LIPBENCH_BIN="${PROJECT_BINARY_DIR}/bin/lipbench")
   lipbench_warnings(${name})
-  catch_discover_tests(${name} PROPERTIES FIXTURES_REQUIRED fixtures LABELS ${name})
+  catch_discover_tests(${name} PROPERTIES FIXTURES_REQUIRED fixtures LABELS ${name}
+    SKIP_REGULAR_EXPRESSION LIPBENCH_TEST_SKIPPED)
 endfunction()
 
 lipbench_test(test_core SOURCES core/sha256_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp)

@@ -32,12 +32,9 @@ def main():
     os.makedirs(args.out, exist_ok=True)
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "fixtures"))
     for name in MODULES:
-        try:
-            mod = importlib.import_module(name)
-        except ModuleNotFoundError as e:
-            if e.name == name:
-                continue  # area without fixtures yet
-            raise
+        # Every module must import: a missing one would leave its tests without fixtures, and
+        # those tests fail (test_files.hpp require_fixture) rather than skip.
+        mod = importlib.import_module(name)
         mod.write(args.out)
     print("fixtures written to", args.out)
 

@@ -321,8 +321,12 @@ void e2e_4() {
       return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
     };
     CHECK(slurp(model2) == slurp(r.dir / (name + ".safetensors")));
-    for (const auto& e : std::filesystem::directory_iterator(pred2))
+    size_t files = 0;
+    for (const auto& e : std::filesystem::directory_iterator(pred2)) {
       CHECK(slurp(e.path().string()) == slurp(r.dir / ("pred_" + name + "/" + e.path().filename().string())));
+      ++files;
+    }
+    CHECK(files == 6);  // the 6 test sentences of frames.json: an empty folder compares nothing
   }
 }
 

@@ -38,6 +38,7 @@ TEST_CASE("raw VOCASET layout: memory-mapped rows, out-of-order rows gathered", 
   CHECK(d.layout == "vocaset_raw");
   CHECK(d.fps == 60);
   REQUIRE(d.sequences.size() == 4);
+  REQUIRE(exp["sequences"].size() == 4);  // the loop checks what the expected file lists
   for (auto& [id, e] : exp["sequences"].items()) check_sequence(d.sequences.at(id), e);
   const Sequence& s = d.sequences.at("FaceTalk_170728_03272_TA_sentence22");
   CHECK(s.subject == "FaceTalk_170728_03272_TA");
@@ -65,6 +66,7 @@ TEST_CASE("FaceFormer layout with wav and templates", "[io][dataset]") {
   opt.load_audio = true;
   Dataset d = io::load_dataset(root, opt);
   REQUIRE(d.sequences.size() == 4);
+  REQUIRE(exp["sequences"].size() == 4);  // the loop checks what the expected file lists
   for (auto& [id, e] : exp["sequences"].items()) check_sequence(d.sequences.at(id), e);
   CHECK(d.sequences.begin()->second.sample_rate == 22000);
   CHECK_FALSE(d.sequences.begin()->second.audio.empty());

@@ -196,6 +196,11 @@ TEST_CASE("read_store reads an h5py-written store", "[io][h5]") {
   CHECK(d.path == h5("store.h5"));
   CHECK(d.layout == "h5");
   CHECK(d.fps == e["fps"].get<double>());
+  // The loops below check what store.json lists; an empty list would check nothing.
+  REQUIRE(!e["sequences"].empty());
+  REQUIRE(!e["templates"].empty());
+  REQUIRE(!e["regions"].empty());
+  REQUIRE(!e["splits"].empty());
   REQUIRE(d.sequences.size() == e["sequences"].size());
   for (const auto& [id, es] : e["sequences"].items()) {
     INFO(id);
@@ -261,6 +266,7 @@ TEST_CASE("store is read per sequence", "[io][h5]") {
   std::vector<std::string> want;
   for (const auto& [id, es] : e["sequences"].items()) want.push_back(id);
   std::sort(want.begin(), want.end());
+  REQUIRE(!want.empty());
   CHECK(store_sequence_ids(h5("store.h5")) == want);
   const Dataset all = read_store(h5("store.h5"));
   for (const std::string& id : want) {

@@ -248,6 +248,7 @@ TEST_CASE("hostile pickles written by Python are refused by name and run nothing
   const json h = load_json(pk("hostile.json"));
   const std::string marker = h["marker"].get<std::string>();
   REQUIRE_FALSE(std::filesystem::exists(marker));
+  REQUIRE(h["cases"].size() >= 5);  // hostile_system_p0/p2/p4, hostile_eval_p2/p4 at least
   for (const auto& c : h["cases"]) {
     const std::string file = pk(c["file"].get<std::string>());
     INFO(file);

@@ -36,6 +36,7 @@ TEST_CASE("safetensors written per the spec are read with numpy's values", "[io]
   SafeTensors st = SafeTensors::open(st_file("good.safetensors"));
   CHECK(st.path() == st_file("good.safetensors"));
   CHECK(st.metadata() == e["metadata"].get<std::map<std::string, std::string>>());
+  REQUIRE(e["tensors"].size() >= 10);  // one tensor per dtype at least (safetensors_fixtures.py)
   REQUIRE(st.tensors().size() == e["tensors"].size());
   for (const auto& [name, et] : e["tensors"].items()) {
     INFO(name);

@@ -173,6 +173,7 @@ TEST_CASE("the FaceFormer-layout output loads as the same dataset as the raw fol
   Dataset a = io::load_dataset(dir / "raw", lo), b = io::load_dataset(dir / "ff", lo);
   CHECK(b.layout == "faceformer");
   CHECK(b.fps == 60);
+  REQUIRE(!a.sequences.empty());  // else the comparison below checks nothing
   REQUIRE(a.sequences.size() == b.sequences.size());
   for (const auto& [id, s] : a.sequences) {
     INFO(id);

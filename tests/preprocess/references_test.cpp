@@ -152,6 +152,7 @@ TEST_CASE("select_references falls back to the subject's sequences outside the t
   const Dataset d = make_dataset(/*with_adapt=*/false);
   ReferenceSelection r = select_reference_set(d, "A_TA", 6, 3);
   CHECK(r.available == 6);  // sentence01..06: 07..10 are in test
+  REQUIRE(r.ids.size() == 6);
   CHECK(r.source.find("not in split 'test'") != std::string::npos);
   for (const auto& id : r.ids) CHECK(d.splits.at("test").count(id) == 0);
   // a named split that does not exist falls back the same way

@@ -119,11 +119,9 @@ void previous_results(const std::string& out) {
 TEST_CASE("reliability: full disk: every command exits 2 naming the file, nothing is left", "[reliability][faults]") {
   inputs();
   TmpfsMount disk("size=64k");
-  if (!disk.mounted) {
-    // Not root: the RLIMIT_FSIZE test below covers the same write paths.
-    WARN("full-disk case replaced by the file-size-limit test");
-    return;
-  }
+  // Not allowed to mount (not root, or a container without CAP_SYS_ADMIN): reported to ctest as
+  // skipped, not passed. The RLIMIT_FSIZE test below covers the same write paths either way.
+  if (!disk.mounted) LIPBENCH_SKIP("cannot mount a tmpfs; the file-size-limit test covers the write paths");
   for (const WriteCase& c : write_cases(disk.dir.path.string())) {
     SECTION(c.name) {
       auto r = test::lipbench(c.args);
@@ -136,10 +134,7 @@ TEST_CASE("reliability: full disk: every command exits 2 naming the file, nothin
 TEST_CASE("reliability: full disk: eval on a disk already full to the last byte", "[reliability][faults]") {
   inputs();
   TmpfsMount disk("size=64k");
-  if (!disk.mounted) {
-    WARN("full-disk case replaced by the file-size-limit test");
-    return;
-  }
+  if (!disk.mounted) LIPBENCH_SKIP("cannot mount a tmpfs; the file-size-limit test covers the write paths");
   const size_t filled = fill_up(disk / "filler");
   CHECK(filled >= 60 * 1024);
   const WriteCase c = write_cases(disk.dir.path.string()).front();

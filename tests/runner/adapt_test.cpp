@@ -481,11 +481,9 @@ TEST_CASE("lipbench adapt on a dataset with the Imitator runner", "[adapt][cli]"
   // folder whose 60 fps ground truth is the model's own output for another condition; expected =
   // PyTorch's adaptation on the reference's viseme features.
   const std::string dir = test::fixture("adapt/dataset");
-  if (!std::filesystem::exists(dir + "/model.safetensors") ||
-      !std::filesystem::exists(test::fixture("imitator/const_c2_1s/model.safetensors"))) {
-    WARN("skipped: " << dir << "/model.safetensors or the imitator fixture is absent (tools/reference_imitator.py)");
-    return;
-  }
+  // Both are written by tools/fixtures/{adapt,imitator}_fixtures.py; missing means failed, not skipped.
+  test::require_fixture(dir + "/model.safetensors");
+  test::require_fixture(test::fixture("imitator/const_c2_1s/model.safetensors"));
   test::ScratchDir tmp("adapt-data");
   const std::string out = tmp / "a.safetensors";
   auto r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +

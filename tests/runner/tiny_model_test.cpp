@@ -72,6 +72,7 @@ TEST_CASE("run --data writes one file per sequence, identical for 1 and 2 thread
     REQUIRE(std::filesystem::exists(other));
     CHECK(test::slurp(e.path().string()) == test::slurp(other));
   }
+  REQUIRE(n > 0);  // the comparison above ran at least once
   CHECK(n == r.imitator.at("sequences").size());
   // An existing non-empty folder is not overwritten without --force; nothing else is touched.
   auto again = test::lipbench("run --model " + kModel + " --data " + r.data + " --split test --quiet --out " +
@@ -112,8 +113,12 @@ TEST_CASE("ablate stages: Table 2 rows equal the per-variant eval results; figur
       CHECK(t["rows"][i]["values"][m].get<double>() == res.at("metrics").at(m).at("value").get<double>());
   }
   // The initial style is the unadapted model: its predictions equal `lipbench run`'s for condition 2.
-  for (const auto& f : std::filesystem::directory_iterator(out + "/pred/stage_initial"))
+  size_t initial_files = 0;
+  for (const auto& f : std::filesystem::directory_iterator(out + "/pred/stage_initial")) {
     CHECK(test::slurp(f.path().string()) == test::slurp(r.dir / ("pred_imitator/" + f.path().filename().string())));
+    ++initial_files;
+  }
+  REQUIRE(initial_files > 0);  // an empty folder would compare nothing
   nlohmann::json log = test::read_json(out + "/logs/stage_basis.log.json");
   REQUIRE(log.at("stages").size() == 2);
   CHECK(log["stages"][0]["losses"].size() == 20);
