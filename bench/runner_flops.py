@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Forward-pass FLOP count of the Imitator network (docs/RUNNER.md) for n audio samples at 16 kHz.
+"""Forward-pass FLOP count of the Imitator network (docs/MODEL.md) for n audio samples at 16 kHz.
 
 Counts multiply-adds × 2 of the matrix products (convolutions, linears, attention); element-wise
 work is left out. `decoder_cached` is what lipbench's key/value-cached decoder does,

@@ -1,4 +1,4 @@
-// `lipbench ablate refs|stages`: the seed's Table 1 (number of reference sequences) and Table 2
+// `lipbench ablate refs|stages`: the Imitator paper's Table 1 (number of reference sequences) and Table 2
 // (adaptation stages) protocols end to end on any dataset and model (pipeline/ablate.hpp,
 // docs/ADAPT.md).
 #include <cstdio>
@@ -14,7 +14,7 @@ void add_ablate(CLI::App& app) {
     pipeline::AblateRequest r;
     bool quiet = false;
   };
-  auto* c = app.add_subcommand("ablate", "The seed's adaptation ablations: Table 1 (refs) and Table 2 (stages)");
+  auto* c = app.add_subcommand("ablate", "The Imitator paper's adaptation ablations: Table 1 (refs) and Table 2 (stages)");
   c->require_subcommand(1);
   for (const std::string kind : {"refs", "stages"}) {
     auto a = std::make_shared<Args>();

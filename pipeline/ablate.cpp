@@ -43,7 +43,7 @@ struct Variant {
   json log;           ///< adaptation log (stages, losses, references)
 };
 
-// Columns of the seed's tables, in its order (L2^lip is Imitator's l2_lip_imitator, METRICS.md).
+// Columns of the Imitator paper's tables, in its order (L2^lip is Imitator's l2_lip_imitator, METRICS.md).
 const std::vector<std::pair<std::string, std::string>> kColumns = {
     {"lip_sync", "Lip-Sync"}, {"lip_max", "Lip-max"}, {"l2_lip_imitator", "L2^lip"}, {"l2_face", "L2^face"}};
 
@@ -87,7 +87,7 @@ std::string num(double v, int digits) {
   return b;
 }
 
-/// Table 1 / Table 2 in the seed's layout: md, csv, json, tex.
+/// Table 1 / Table 2 in the Imitator paper's layout: md, csv, json, tex.
 std::string write_tables(const std::string& dir, const std::string& kind, const std::vector<Variant>& vars,
                   const std::vector<json>& results, const json& provenance) {
   const std::string head = kind == "refs" ? "Reference sequences" : "Adaptation stage";

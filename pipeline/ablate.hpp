@@ -1,6 +1,6 @@
 #pragma once
 /// \file ablate.hpp
-/// The seed's adaptation ablations end to end on any dataset and model (docs/ADAPT.md): Table 1
+/// The Imitator paper's adaptation ablations end to end on any dataset and model (docs/ADAPT.md): Table 1
 /// (number of reference sequences, `kind = "refs"`) and Table 2 (adaptation stages,
 /// `kind = "stages"`), with their lip-distance figures. Each variant is adapted
 /// (pipeline/adapt.hpp), predicts the subject's test sentences and is scored by

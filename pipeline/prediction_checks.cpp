@@ -65,7 +65,7 @@ void check_scale(const VertexArray& pred, const VertexArray& gt, const Template*
   const double ratio = p.scale / g.scale;
   const std::string times = num(ratio) + "× the ground truth's scale";
   const bool has_template = tmpl && tmpl->vertices == V && tmpl->positions.size() == static_cast<size_t>(3 * V);
-  if (!c.offsets && has_template && ratio < 0.5) {
+  if (!c.offsets && c.units == "m" && has_template && ratio < 0.5) {
     const double plain = rms_difference(pred.frame(0), gt.frame(0), nullptr, V);
     const double plus = rms_difference(pred.frame(0), gt.frame(0), tmpl->positions.data(), V);
     if (plus * kOffsetsGain < plain)
@@ -93,12 +93,16 @@ void check_frame_rate(const VertexArray& pred, double pred_fps, const VertexArra
   for (double cand : {gt_fps, 30.0, 60.0, 25.0, 50.0, 24.0}) {
     if (std::abs(cand - pred_fps) < 1e-9) continue;
     const double at = static_cast<double>(gt.frames) * cand / gt_fps;
-    if (fits(at))
-      throw InputError(file, "has " + std::to_string(pred.frames) + " frames: the ground truth's " +
-                                 std::to_string(gt.frames) + " frames at " + num(gt_fps, "%g") + " fps are " +
-                                 num(at, "%.0f") + " at " + num(cand, "%g") + " fps, but ~" + num(expected, "%.0f") +
-                                 " at the prediction rate " + num(pred_fps, "%g") + " fps: try --pred-fps " +
-                                 num(cand, "%g"));
+    if (fits(at)) {
+      const std::string have = "has " + std::to_string(pred.frames) + " frames, ";
+      const std::string what = std::abs(cand - gt_fps) < 1e-9
+                                   ? "as many as the ground truth has at " + num(gt_fps, "%g") + " fps"
+                                   : "what the ground truth's " + std::to_string(gt.frames) + " frames at " +
+                                         num(gt_fps, "%g") + " fps make at " + num(cand, "%g") + " fps (" +
+                                         num(at, "%.0f") + ")";
+      throw InputError(file, have + what + "; at the prediction rate " + num(pred_fps, "%g") + " fps it would have ~" +
+                                 num(expected, "%.0f") + ": try --pred-fps " + num(cand, "%g"));
+    }
   }
 }
 

@@ -2,7 +2,7 @@
 /// \file evaluation.hpp
 /// Scores a set of (prediction, ground truth) sequence pairs with the metrics library —
 /// parallel over sequences, bit-identical for any thread count — and turns the outcome into
-/// lipbench's result JSON (DESIGN.md "Result JSON"). No file I/O: predictions arrive through a
+/// lipbench's result JSON (docs/CLI.md, "Result JSON"). No file I/O: predictions arrive through a
 /// loader callback so that only a few sequences are resident at a time.
 ///
 ///   std::vector<EvalItem> items = ...;            // id, gt view, pred loader, template

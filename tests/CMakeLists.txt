@@ -27,7 +27,9 @@ function(lipbench_test name)
     LIPBENCH_PYTHON="${LIPBENCH_PYTHON}"
     LIPBENCH_BIN="${PROJECT_BINARY_DIR}/bin/lipbench")
   lipbench_warnings(${name})
-  catch_discover_tests(${name} PROPERTIES FIXTURES_REQUIRED fixtures LABELS ${name}
+  # --warn NoTests: a ctest entry whose name matches no test case fails instead of passing empty
+  # (a ';' in a TEST_CASE name splits it into two arguments; ',' '[' ']' are escaped by Catch.cmake).
+  catch_discover_tests(${name} EXTRA_ARGS --warn NoTests PROPERTIES FIXTURES_REQUIRED fixtures LABELS ${name}
     SKIP_REGULAR_EXPRESSION LIPBENCH_TEST_SKIPPED)
 endfunction()
 
@@ -48,7 +50,7 @@ lipbench_test(test_preprocess LIBS lipbench::preprocess lipbench::io SOURCES pre
 lipbench_test(test_io_data LIBS lipbench::io SOURCES io/regions_test.cpp io/dataset_test.cpp)
 lipbench_test(test_io_fuzz LIBS lipbench::io SOURCES io/fuzz_regressions_test.cpp)
 lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json SOURCES pipeline/evaluate_test.cpp)
-lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES cli/eval_test.cpp cli/inspect_test.cpp)
+lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES cli/eval_test.cpp cli/inspect_test.cpp cli/trust_test.cpp)
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
 lipbench_test(test_reports LIBS lipbench::reports lipbench::render lipbench::io nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_videoio SOURCES reports/reports_test.cpp reports/render_test.cpp)
 lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/kernels_test.cpp runner/imitator_test.cpp runner/tiny_model_test.cpp)

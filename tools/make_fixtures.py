@@ -20,6 +20,7 @@ MODULES = [
     "regions_fixtures",
     "dataset_fixtures",
     "eval_fixtures",
+    "trust_fixtures",
     "imitator_fixtures",
     "adapt_fixtures",
 ]

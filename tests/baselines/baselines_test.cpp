@@ -73,7 +73,7 @@ TEST_CASE("log-mel of a pure tone peaks in the band whose centre is nearest", "[
   }
 }
 
-TEST_CASE("log-mel of silence is log(floor); frames are centred on i·hop", "[baselines][features]") {
+TEST_CASE("log-mel of silence is log(floor), frames are centred on i·hop", "[baselines][features]") {
   FeatureConfig c;
   std::vector<float> x(1600, 0.0f);
   FeatureMatrix m = log_mel(x.data(), x.size(), c);
@@ -83,7 +83,7 @@ TEST_CASE("log-mel of silence is log(floor); frames are centred on i·hop", "[ba
   CHECK_THROWS_AS(c.check(), InputError);
 }
 
-TEST_CASE("resample_frames interpolates linearly; stack_context clamps at the edges", "[baselines][features]") {
+TEST_CASE("resample_frames interpolates linearly, stack_context clamps at the edges", "[baselines][features]") {
   FeatureMatrix f(4, 1);
   f << 0, 10, 20, 30;  // 100 Hz
   FeatureMatrix r = resample_frames(f, 100, 30, 3);  // t = 0, 1/30, 2/30 s → positions 0, 3.33, 6.67

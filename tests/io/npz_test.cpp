@@ -90,7 +90,7 @@ TEST_CASE("read_npz matches numpy for np.savez, np.savez_compressed and zip64", 
   CHECK(list_npz(fx("zip64.npz")) == std::vector<std::string>{"a", "b"});
 }
 
-TEST_CASE("stored npz members point into the archive's map; deflated ones are owned", "[npz]") {
+TEST_CASE("stored npz members point into the archive's map, deflated ones are owned", "[npz]") {
   const auto size = std::filesystem::file_size(fx("savez.npz"));
   auto arrs = read_npz(fx("savez.npz"));
   // A stored member's bytes appear verbatim in the archive; owner keeps the map alive.

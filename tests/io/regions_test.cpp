@@ -27,7 +27,7 @@ TEST_CASE("FLAME_masks-like pickles at several protocols give sorted unique regi
   }
 }
 
-TEST_CASE("regions.json carries the lip pair; flat form accepted", "[io][regions]") {
+TEST_CASE("regions.json carries the lip pair, flat form accepted", "[io][regions]") {
   io::RegionSet rs = io::read_regions(test::fixture("regions/regions.json"), 20);
   REQUIRE(rs.lip_pair);
   CHECK(rs.lip_pair->upper == 3);

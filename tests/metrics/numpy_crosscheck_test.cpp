@@ -126,6 +126,7 @@ TEST_CASE("metrics agree with the independent numpy reference", "[metrics][numpy
     dropped_total += static_cast<int>(a.frames_dropped);
 
     SequenceScore sc = score_sequence(a.pred, a.gt, s);
+    REQUIRE(want.at("metrics").size() == s.metrics.size());
     for (const auto& [name, value] : want.at("metrics").items()) {
       INFO(name);
       REQUIRE(sc.values.count(name) == 1);
@@ -172,6 +173,7 @@ TEST_CASE("metrics agree with the independent numpy reference", "[metrics][numpy
   CHECK(dropped_total > 0);  // the generator exercises truncation on both sides
 
   const auto agg = aggregate(scores, s.metrics);
+  REQUIRE(expected.at("aggregate").size() == s.metrics.size());
   for (const auto& [name, value] : expected.at("aggregate").items()) {
     INFO("aggregate " << name);
     CHECK_CLOSE(agg.at(name), value.get<double>());

@@ -83,7 +83,7 @@ TEST_CASE("docs/METRICS.md documents every dialect of the registry, and only tho
   }
 }
 
-TEST_CASE("registry: names are unique and parse back; accumulators match the region kind", "[metrics][registry]") {
+TEST_CASE("registry: names are unique and parse back, accumulators match the region kind", "[metrics][registry]") {
   std::map<std::string, int> seen;
   for (const MetricDescriptor& m : metric_table()) {
     INFO(m.name);

@@ -257,7 +257,7 @@ TEST_CASE("compare CLI: bad input exits 2 with one line naming the file", "[repo
 }
 
 // ---------------------------------------------------------------- report
-TEST_CASE("report: tables match the result JSONs; html is self-contained; latex is booktabs", "[reports][report][cli]") {
+TEST_CASE("report: tables match the result JSONs, html is self-contained, latex is booktabs", "[reports][report][cli]") {
   const std::string base = eval_result();
   SecondMethod m2;
   test::ScratchDir dir("report");

@@ -94,7 +94,7 @@ TEST_CASE("run --data with a model for another mesh fails before writing anythin
   CHECK_FALSE(std::filesystem::exists(r.dir / "pred_wrong"));
 }
 
-TEST_CASE("ablate stages: Table 2 rows equal the per-variant eval results; figure and logs written", "[runner][ablate]") {
+TEST_CASE("ablate stages: Table 2 rows equal the per-variant eval results, figure and logs written", "[runner][ablate]") {
   TinyRun& r = tiny();
   const std::string out = r.dir / "ablate_stages";
   auto e = test::lipbench("ablate stages --model " + kModel + " --data " + r.data +
