@@ -1,5 +1,6 @@
 add_library(lipbench_core
   atomic_file.cpp
+  fd_io.cpp
   progress.cpp
   region.cpp
   sha256.cpp

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "core/fd_io.hpp"
 
 namespace lipbench {
 namespace {
@@ -139,18 +140,11 @@ void AtomicFile::discard() noexcept {
 void AtomicFile::write(std::string_view content) {
   int fd = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw IOError(final_, std::string("cannot create: ") + std::strerror(errno));
-  const char* p = content.data();
-  size_t left = content.size();
-  while (left > 0) {
-    ssize_t w = ::write(fd, p, left);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      int e = errno;
-      ::close(fd);
-      throw IOError(final_, std::string("cannot write: ") + std::strerror(e));
-    }
-    p += w;
-    left -= static_cast<size_t>(w);
+  try {
+    write_all(fd, content.data(), content.size(), final_);
+  } catch (...) {
+    ::close(fd);
+    throw;
   }
   if (::close(fd) != 0) throw IOError(final_, std::string("cannot write: ") + std::strerror(errno));
 }

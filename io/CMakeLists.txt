@@ -1,7 +1,9 @@
 add_library(lipbench_io
   audio.cpp
   dataset.cpp
+  h5file.cpp
   h5store.cpp
+  h5summary.cpp
   mapped_file.cpp
   mesh.cpp
   ndarray.cpp

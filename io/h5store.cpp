@@ -19,124 +19,36 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/version.hpp"
+#include "io/h5file.hpp"
 
 namespace lipbench::io {
 namespace {
+
+using h5::AttrInfo;
+using h5::Ctx;
+using h5::Hid;
+using h5::kMaxStringBytes;
+using h5::LinkInfo;
+using h5::Member;
+using h5::Store;
+using h5::hdf5_message;
+using h5::join;
+using h5::link_kind;
+using h5::members;
+using h5::open_attr;
+using h5::open_hdf5;
+using h5::read_attr_string;
+using h5::silence_hdf5;
 
 constexpr const char* kFormat = "lipbench-store";
 constexpr int kFormatVersion = 1;
 constexpr hsize_t kChunkBytes = 256 * 1024;      // target size of a vertices chunk
 constexpr hsize_t kAudioChunk = 64 * 1024;       // samples per audio chunk
 constexpr int64_t kMaxFaces = 100'000'000;
-constexpr int64_t kMaxStringBytes = 1 << 20;     // one string attribute / split entry
 constexpr int64_t kMaxSplitEntries = 10'000'000;
 // deflate cannot expand data by more than ~1032:1; a dataset claiming far more bytes than the file
 // stores is lying (or was never written) and must fail before we allocate for it.
 constexpr uint64_t kMaxCompressionRatio = 1100;
-
-#if H5_VERSION_GE(1, 12, 0)
-using LinkInfo = H5L_info2_t;
-#else
-using LinkInfo = H5L_info_t;
-#endif
-
-void silence_hdf5() noexcept {
-  static const bool once = [] {
-    // No clean-up at exit: a file whose flush failed (disk full) stays in HDF5's id table, and
-    // H5_term_library crashes closing it again. lipbench closes every file it opens itself.
-    H5dont_atexit();
-    H5open();
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-    return true;
-  }();
-  (void)once;
-}
-
-/// The most specific description on HDF5's error stack (where the failure was detected).
-std::string hdf5_message() {
-  std::string out;
-  H5Ewalk2(
-      H5E_DEFAULT, H5E_WALK_UPWARD,
-      [](unsigned n, const H5E_error2_t* e, void* data) -> herr_t {
-        if (n == 0 && e != nullptr && e->desc != nullptr) *static_cast<std::string*>(data) = e->desc;
-        return 0;
-      },
-      &out);
-  H5Eclear2(H5E_DEFAULT);
-  // The sec2 driver's I/O failures are multi-line dumps ("file write failed: time = ...\n,
-  // filename = ..., errno = 28, error message = 'No space left on device', ..."): keep the OS reason.
-  const std::string key = "error message = '";
-  if (auto k = out.find(key); k != std::string::npos) {
-    auto e = out.find('\'', k + key.size());
-    if (e != std::string::npos) out = out.substr(k + key.size(), e - k - key.size());
-  }
-  std::replace(out.begin(), out.end(), '\n', ' ');
-  return out;
-}
-
-/// An owned HDF5 identifier, closed with its matching close function.
-class Hid {
- public:
-  using Closer = herr_t (*)(hid_t);
-  Hid() = default;
-  Hid(hid_t id, Closer c) noexcept : id_(id), close_(c) {}
-  Hid(Hid&& o) noexcept : id_(std::exchange(o.id_, -1)), close_(o.close_) {}
-  Hid& operator=(Hid&& o) noexcept {
-    if (this != &o) {
-      reset();
-      id_ = std::exchange(o.id_, -1);
-      close_ = o.close_;
-    }
-    return *this;
-  }
-  Hid(const Hid&) = delete;
-  Hid& operator=(const Hid&) = delete;
-  ~Hid() { reset(); }
-  hid_t get() const noexcept { return id_; }
-  bool valid() const noexcept { return id_ >= 0; }
-  /// Closes now and reports the result (the file's close flushes everything).
-  herr_t close() noexcept {
-    herr_t r = 0;
-    if (id_ >= 0 && close_ != nullptr) r = close_(id_);
-    id_ = -1;
-    return r;
-  }
-  void reset() noexcept { (void)close(); }
-
- private:
-  hid_t id_ = -1;
-  Closer close_ = nullptr;
-};
-
-/// Error context: the file, and whether failures are write (IOError) or read (FormatError) errors.
-struct Ctx {
-  std::string path;
-  bool writing = false;
-  uint64_t file_size = 0;  // of the file being read
-
-  /// A failed HDF5 call on `object`.
-  [[noreturn]] void fail(const std::string& object, const std::string& what) const {
-    std::string m = hdf5_message();
-    std::string reason = (object.empty() ? "" : object + ": ") + what + (m.empty() ? "" : " (" + m + ")");
-    if (writing) throw IOError(path, reason);
-    throw FormatError(path, reason);
-  }
-  /// Malformed content of `object` (no HDF5 failure behind it).
-  [[noreturn]] void bad(const std::string& object, const std::string& what) const {
-    throw FormatError(path, (object.empty() ? "" : object + ": ") + what);
-  }
-  Hid id(hid_t h, Hid::Closer c, const std::string& object, const char* what) const {
-    if (h < 0) fail(object, what);
-    return Hid(h, c);
-  }
-  void ok(herr_t r, const std::string& object, const char* what) const {
-    if (r < 0) fail(object, what);
-  }
-};
-
-std::string join(const std::string& parent, const std::string& name) {
-  return parent == "/" ? "/" + name : parent + "/" + name;
-}
 
 /// A number read from an attribute, for messages: integral values in int64 range as integers,
 /// anything else (2^64 - 1 read as double, NaN) as %g — a cast to an integer would be undefined.
@@ -317,42 +229,6 @@ void write_sequence(const Ctx& c, hid_t subject_group, const Sequence& s, const 
 
 // ------------------------------------------------------------------------------------------- read
 
-struct Member {
-  std::string name;
-  H5L_type_t type = H5L_TYPE_HARD;
-};
-
-const char* link_kind(H5L_type_t t) {
-  switch (t) {
-    case H5L_TYPE_SOFT: return "soft link";
-    case H5L_TYPE_EXTERNAL: return "external link";
-    default: return "user-defined link";
-  }
-}
-
-std::vector<Member> members(const Ctx& c, hid_t group, const std::string& obj) {
-  H5G_info_t info{};
-  c.ok(H5Gget_info(group, &info), obj, "cannot list group");
-  if (info.nlinks > static_cast<hsize_t>(kStoreMaxSequences))
-    c.bad(obj, "group has " + std::to_string(info.nlinks) + " members (limit " +
-                   std::to_string(kStoreMaxSequences) + ")");
-  std::vector<Member> out;
-  out.reserve(info.nlinks);
-  for (hsize_t i = 0; i < info.nlinks; ++i) {
-    ssize_t len = H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, i, nullptr, 0, H5P_DEFAULT);
-    if (len < 0) c.fail(obj, "cannot list group");
-    if (len > kMaxStringBytes) c.bad(obj, "member name is too long");
-    std::string name(static_cast<size_t>(len) + 1, '\0');
-    if (H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, i, name.data(), name.size(), H5P_DEFAULT) < 0)
-      c.fail(obj, "cannot list group");
-    name.resize(static_cast<size_t>(len));
-    LinkInfo li{};
-    c.ok(H5Lget_info(group, name.c_str(), &li, H5P_DEFAULT), join(obj, name), "cannot read link");
-    out.push_back({std::move(name), li.type});
-  }
-  return out;
-}
-
 /// Opens a member that must be a plain group or dataset (`want` = H5I_GROUP / H5I_DATASET).
 Hid open_member(const Ctx& c, hid_t loc, const Member& m, H5I_type_t want, const std::string& obj) {
   if (m.type != H5L_TYPE_HARD) c.bad(obj, std::string("is a ") + link_kind(m.type) + ", not a stored object");
@@ -375,52 +251,6 @@ bool has_attr(const Ctx& c, hid_t loc, const char* name, const std::string& obj)
   htri_t e = H5Aexists(loc, name);
   if (e < 0) c.fail(obj, std::string("cannot look up attribute ") + name);
   return e > 0;
-}
-
-struct AttrInfo {
-  Hid attr, type, space;
-  H5T_class_t cls = H5T_NO_CLASS;
-  hssize_t npoints = 0;
-};
-
-AttrInfo open_attr(const Ctx& c, hid_t loc, const char* name, const std::string& obj) {
-  std::string what = std::string("cannot read attribute ") + name;
-  AttrInfo a;
-  a.attr = c.id(H5Aopen(loc, name, H5P_DEFAULT), H5Aclose, obj, what.c_str());
-  a.type = c.id(H5Aget_type(a.attr.get()), H5Tclose, obj, what.c_str());
-  a.space = c.id(H5Aget_space(a.attr.get()), H5Sclose, obj, what.c_str());
-  a.cls = H5Tget_class(a.type.get());
-  a.npoints = H5Sget_simple_extent_npoints(a.space.get());
-  if (a.npoints < 0) c.fail(obj, what);
-  return a;
-}
-
-/// A scalar (or one-element) string attribute into `out`; false when the attribute is not a string.
-bool read_attr_string(const Ctx& c, hid_t loc, const char* name, const std::string& obj, std::string& out) {
-  AttrInfo a = open_attr(c, loc, name, obj);
-  if (a.cls != H5T_STRING || a.npoints != 1) return false;
-  std::string what = std::string("cannot read attribute ") + name;
-  htri_t var = H5Tis_variable_str(a.type.get());
-  if (var < 0) c.fail(obj, what);
-  if (var > 0) {
-    Hid mt = c.id(H5Tcopy(H5T_C_S1), H5Tclose, obj, what.c_str());
-    c.ok(H5Tset_size(mt.get(), H5T_VARIABLE), obj, what.c_str());
-    c.ok(H5Tset_cset(mt.get(), H5Tget_cset(a.type.get())), obj, what.c_str());
-    char* p = nullptr;
-    c.ok(H5Aread(a.attr.get(), mt.get(), &p), obj, what.c_str());
-    out = p != nullptr ? std::string(p, strnlen(p, static_cast<size_t>(kMaxStringBytes))) : std::string();
-    H5free_memory(p);
-  } else {
-    size_t n = H5Tget_size(a.type.get());
-    if (n == 0 || n > static_cast<size_t>(kMaxStringBytes)) c.bad(obj, "attribute " + std::string(name) + " is too long");
-    std::string buf(n, '\0');
-    c.ok(H5Aread(a.attr.get(), a.type.get(), buf.data()), obj, what.c_str());
-    buf.resize(strnlen(buf.data(), n));
-    if (H5Tget_strpad(a.type.get()) == H5T_STR_SPACEPAD)
-      while (!buf.empty() && buf.back() == ' ') buf.pop_back();
-    out = std::move(buf);
-  }
-  return true;
 }
 
 std::string require_attr_string(const Ctx& c, hid_t loc, const char* name, const std::string& obj) {
@@ -540,35 +370,6 @@ void check_finite(const Ctx& c, const std::vector<float>& v, uint64_t per_frame,
       c.bad(obj, kind + " at " + unit + " " + std::to_string(i));
     }
   }
-}
-
-struct Store {
-  Ctx ctx;
-  Hid file;
-};
-
-Store open_hdf5(const std::string& path) {
-  silence_hdf5();
-  std::error_code ec;
-  auto st = std::filesystem::status(path, ec);
-  if (ec || !std::filesystem::exists(st)) throw InputError(path, "cannot open: no such file");
-  if (!std::filesystem::is_regular_file(st)) throw InputError(path, "not a regular file");
-  if (::access(path.c_str(), R_OK) != 0) throw InputError(path, std::string("cannot open: ") + std::strerror(errno));
-#if H5_VERSION_GE(1, 12, 0)
-  htri_t h = H5Fis_accessible(path.c_str(), H5P_DEFAULT);
-#else
-  htri_t h = H5Fis_hdf5(path.c_str());
-#endif
-  if (h <= 0) {
-    hdf5_message();  // clear the stack
-    throw InputError(path, "not an HDF5 file");
-  }
-  Store s{Ctx{path, false, static_cast<uint64_t>(std::filesystem::file_size(path, ec))}, Hid()};
-  if (ec) throw InputError(path, "cannot read the file size: " + ec.message());
-  Hid fapl = s.ctx.id(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "", "cannot open HDF5 file");
-  s.ctx.ok(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "", "cannot open HDF5 file");
-  s.file = s.ctx.id(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose, "", "cannot open HDF5 file");
-  return s;
 }
 
 Store open_store(const std::string& path) {
@@ -786,190 +587,6 @@ void read_splits(const Ctx& c, hid_t root, Dataset& out) {
   }
 }
 
-// --------------------------------------------------------------------------------------- summary
-
-/// `s` with every byte that does not belong to a well-formed UTF-8 sequence replaced by U+FFFD.
-/// HDF5 names and strings are arbitrary bytes (ASCII-tagged strings are often latin1); the
-/// summary is JSON, and nlohmann::json refuses to print invalid UTF-8 (found by fuzz_h5attrs).
-std::string utf8_or_replacement(const std::string& s) {
-  std::string out;
-  out.reserve(s.size());
-  const auto* p = reinterpret_cast<const unsigned char*>(s.data());
-  const size_t n = s.size();
-  for (size_t i = 0; i < n;) {
-    const unsigned char c = p[i];
-    size_t len = 0;
-    unsigned char lo = 0x80, hi = 0xBF;  // allowed range of the second byte
-    if (c < 0x80) len = 1;
-    else if (c >= 0xC2 && c <= 0xDF) len = 2;
-    else if (c >= 0xE0 && c <= 0xEF) {
-      len = 3;
-      if (c == 0xE0) lo = 0xA0;  // no overlong forms
-      if (c == 0xED) hi = 0x9F;  // no surrogates
-    } else if (c >= 0xF0 && c <= 0xF4) {
-      len = 4;
-      if (c == 0xF0) lo = 0x90;
-      if (c == 0xF4) hi = 0x8F;  // nothing above U+10FFFF
-    }
-    bool ok = len > 0 && i + len <= n;
-    for (size_t k = 1; ok && k < len; ++k) {
-      const unsigned char b = p[i + k];
-      ok = k == 1 ? (b >= lo && b <= hi) : (b >= 0x80 && b <= 0xBF);
-    }
-    if (ok) {
-      out.append(s, i, len);
-      i += len;
-    } else {
-      out += "\xEF\xBF\xBD";  // U+FFFD
-      ++i;
-    }
-  }
-  return out;
-}
-
-std::string dtype_name(hid_t t) {
-  switch (H5Tget_class(t)) {
-    case H5T_FLOAT: return "float" + std::to_string(8 * H5Tget_size(t));
-    case H5T_INTEGER:
-      return std::string(H5Tget_sign(t) == H5T_SGN_NONE ? "uint" : "int") + std::to_string(8 * H5Tget_size(t));
-    case H5T_STRING: {
-      htri_t var = H5Tis_variable_str(t);
-      return var > 0 ? "string" : "string" + std::to_string(H5Tget_size(t));
-    }
-    case H5T_COMPOUND: return "compound";
-    case H5T_ENUM: return "enum";
-    case H5T_ARRAY: return "array";
-    case H5T_VLEN: return "vlen";
-    case H5T_OPAQUE: return "opaque";
-    case H5T_BITFIELD: return "bitfield";
-    case H5T_REFERENCE: return "reference";
-    case H5T_TIME: return "time";
-    default: return "unknown";
-  }
-}
-
-nlohmann::json space_shape(hid_t space) {
-  nlohmann::json shape = nlohmann::json::array();
-  int rank = H5Sget_simple_extent_ndims(space);
-  if (rank <= 0 || rank > H5S_MAX_RANK) return shape;
-  std::vector<hsize_t> dims(static_cast<size_t>(rank));
-  if (H5Sget_simple_extent_dims(space, dims.data(), nullptr) >= 0)
-    for (hsize_t d : dims) shape.push_back(d);
-  return shape;
-}
-
-nlohmann::json summarize_attributes(const Ctx& c, hid_t obj_id, const std::string& obj) {
-  nlohmann::json attrs = nlohmann::json::object();
-  std::vector<std::string> names;
-  hsize_t idx = 0;
-  herr_t r = H5Aiterate2(
-      obj_id, H5_INDEX_NAME, H5_ITER_INC, &idx,
-      [](hid_t, const char* name, const H5A_info_t*, void* data) -> herr_t {
-        auto* v = static_cast<std::vector<std::string>*>(data);
-        v->emplace_back(name);
-        return v->size() >= 1000 ? 1 : 0;  // enough for a summary
-      },
-      &names);
-  if (r < 0) c.fail(obj, "cannot read attributes");
-  for (const std::string& name : names) {
-    AttrInfo a = open_attr(c, obj_id, name.c_str(), obj);
-    std::string s;
-    if (a.cls == H5T_STRING && a.npoints == 1 && read_attr_string(c, obj_id, name.c_str(), obj, s)) {
-      attrs[utf8_or_replacement(name)] = utf8_or_replacement(s);
-    } else if ((a.cls == H5T_INTEGER || a.cls == H5T_FLOAT) && a.npoints >= 1 && a.npoints <= 16) {
-      std::vector<double> v(static_cast<size_t>(a.npoints));
-      c.ok(H5Aread(a.attr.get(), H5T_NATIVE_DOUBLE, v.data()), obj, "cannot read attribute");
-      nlohmann::json jv = nlohmann::json::array();
-      for (double x : v) {
-        if (a.cls == H5T_INTEGER && std::fabs(x) < 9.2e18) jv.push_back(static_cast<int64_t>(x));
-        else if (a.cls == H5T_INTEGER) jv.push_back(x);  // beyond int64 (uint64): as double
-        else if (std::isfinite(x)) jv.push_back(x);
-        else jv.push_back(std::isnan(x) ? "nan" : (x > 0 ? "inf" : "-inf"));
-      }
-      const bool scalar = H5Sget_simple_extent_type(a.space.get()) == H5S_SCALAR;
-      attrs[utf8_or_replacement(name)] = scalar ? jv[0] : jv;
-    } else {
-      attrs[utf8_or_replacement(name)] = {{"shape", space_shape(a.space.get())}, {"dtype", dtype_name(a.type.get())}};
-    }
-  }
-  return attrs;
-}
-
-const char* filter_name(H5Z_filter_t f) {
-  switch (f) {
-    case H5Z_FILTER_DEFLATE: return "gzip";
-    case H5Z_FILTER_SHUFFLE: return "shuffle";
-    case H5Z_FILTER_FLETCHER32: return "fletcher32";
-    case H5Z_FILTER_SZIP: return "szip";
-    case H5Z_FILTER_NBIT: return "nbit";
-    case H5Z_FILTER_SCALEOFFSET: return "scaleoffset";
-    case 32000: return "lzf";
-    default: return nullptr;
-  }
-}
-
-struct SummaryBudget {
-  int nodes = 0;
-  bool truncated = false;
-};
-constexpr int kSummaryMaxNodes = 20000;
-constexpr int kSummaryMaxDepth = 32;
-
-nlohmann::json summarize(const Ctx& c, hid_t obj_id, const std::string& obj, int depth, SummaryBudget& b) {
-  nlohmann::json node;
-  H5I_type_t t = H5Iget_type(obj_id);
-  if (t == H5I_DATASET) {
-    node["type"] = "dataset";
-    Hid type = c.id(H5Dget_type(obj_id), H5Tclose, obj, "cannot read type");
-    Hid space = c.id(H5Dget_space(obj_id), H5Sclose, obj, "cannot read shape");
-    node["shape"] = space_shape(space.get());
-    node["dtype"] = dtype_name(type.get());
-    Hid dcpl = c.id(H5Dget_create_plist(obj_id), H5Pclose, obj, "cannot read properties");
-    if (H5Pget_layout(dcpl.get()) == H5D_CHUNKED) {
-      hsize_t chunk[H5S_MAX_RANK];
-      int r = H5Pget_chunk(dcpl.get(), H5S_MAX_RANK, chunk);
-      nlohmann::json ch = nlohmann::json::array();
-      for (int i = 0; i < r; ++i) ch.push_back(chunk[i]);
-      node["chunks"] = ch;
-    }
-    nlohmann::json filters = nlohmann::json::array();
-    int nf = H5Pget_nfilters(dcpl.get());
-    for (int i = 0; i < nf; ++i) {
-      unsigned flags = 0, cfg = 0;
-      size_t ncd = 0;
-      H5Z_filter_t f = H5Pget_filter2(dcpl.get(), static_cast<unsigned>(i), &flags, &ncd, nullptr, 0, nullptr, &cfg);
-      const char* fn = filter_name(f);
-      filters.push_back(fn != nullptr ? std::string(fn) : "filter " + std::to_string(f));
-    }
-    node["filters"] = filters;
-  } else if (t == H5I_GROUP) {
-    node["type"] = "group";
-    nlohmann::json mem = nlohmann::json::object();
-    if (depth >= kSummaryMaxDepth) {
-      b.truncated = true;
-    } else {
-      for (const Member& m : members(c, obj_id, obj)) {
-        if (++b.nodes > kSummaryMaxNodes) {
-          b.truncated = true;
-          break;
-        }
-        const std::string child = join(obj, m.name);
-        if (m.type != H5L_TYPE_HARD) {
-          mem[utf8_or_replacement(m.name)] = {{"type", link_kind(m.type)}};
-          continue;
-        }
-        Hid o = c.id(H5Oopen(obj_id, m.name.c_str(), H5P_DEFAULT), H5Oclose, child, "cannot open");
-        mem[utf8_or_replacement(m.name)] = summarize(c, o.get(), child, depth + 1, b);
-      }
-    }
-    node["members"] = mem;
-  } else {
-    node["type"] = t == H5I_DATATYPE ? "datatype" : "other";
-  }
-  node["attributes"] = summarize_attributes(c, obj_id, obj);
-  return node;
-}
-
 }  // namespace
 
 // ------------------------------------------------------------------------------------------ public
@@ -1160,15 +777,6 @@ Sequence read_store_sequence(const std::string& path, const std::string& id) {
     }
   }
   throw InputError(path, "no sequence '" + id + "' in the store");
-}
-
-nlohmann::json h5_summary(const std::string& path) {
-  Store st = open_hdf5(path);
-  SummaryBudget b;
-  Hid root = st.ctx.id(H5Gopen2(st.file.get(), "/", H5P_DEFAULT), H5Gclose, "/", "cannot open");
-  nlohmann::json j = summarize(st.ctx, root.get(), "/", 0, b);
-  if (b.truncated) j["truncated"] = true;
-  return j;
 }
 
 }  // namespace lipbench::io

@@ -20,7 +20,7 @@
 ///   Dataset d = read_store("d.h5");                         // everything, into memory
 ///   for (auto& id : store_sequence_ids("pred.h5"))           // or one sequence at a time
 ///     Sequence s = read_store_sequence("pred.h5", id);
-///   nlohmann::json tree = h5_summary("any.h5");              // for `lipbench inspect`
+///   nlohmann::json tree = h5_summary("any.h5");  // any HDF5 file, for `lipbench inspect` (h5summary.hpp)
 ///
 /// \note Sequence ids in a store are always "<subject>_<sentence>": a sequence whose `id` differs
 ///       is read back under that id.
@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "core/dataset.hpp"
+#include "io/h5summary.hpp"  // h5_summary, declared here before it had its own file
 
 namespace lipbench::io {
 
@@ -67,14 +68,5 @@ std::vector<std::string> store_sequence_ids(const std::string& path);
 /// Reads one sequence (checked as in read_store, V against the subject's template when present).
 /// \throw InputError when `id` is not in the store, else as read_store
 Sequence read_store_sequence(const std::string& path, const std::string& id);
-
-/// Generic key tree of any HDF5 file, for `lipbench inspect`:
-///   {"type": "group", "attributes": {...}, "members": {name: node, ...}}
-///   dataset nodes: {"type": "dataset", "shape": [...], "dtype": "float32", "chunks": [...],
-///                   "filters": ["shuffle", "gzip"], "attributes": {...}}
-///   links to elsewhere: {"type": "soft link" | "external link"} (not followed)
-/// Attribute values are given when small (strings, ≤ 16 numbers), else {"shape", "dtype"}.
-/// \throw InputError when `path` is not an HDF5 file, FormatError when it cannot be read.
-nlohmann::json h5_summary(const std::string& path);
 
 }  // namespace lipbench::io

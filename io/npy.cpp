@@ -12,6 +12,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/fd_io.hpp"
 #include "core/finite.hpp"
 #include "io/mapped_file.hpp"
 
@@ -264,44 +265,11 @@ size_t pread_full(int fd, uint8_t* p, size_t n, size_t off, const std::string& p
   return got;
 }
 
-void write_all(int fd, const uint8_t* p, size_t n, const std::string& path) {
-  while (n > 0) {
-    ssize_t w = ::write(fd, p, std::min<size_t>(n, size_t{1} << 30));
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      throw IOError(path, std::string("cannot write: ") + std::strerror(errno));
-    }
-    p += w;
-    n -= static_cast<size_t>(w);
-  }
-}
-
-std::string npy_header_bytes(const DType& dt, const std::vector<int64_t>& shape) {
-  std::string dict =
-      "{'descr': '" + dt.descr() + "', 'fortran_order': False, 'shape': " + format_shape(shape) + ", }";
-  // Like numpy: pad with spaces and end with '\n' so that the data starts at a multiple of 64.
-  bool v2 = dict.size() + 1 + 64 > 65535;
-  size_t prefix = v2 ? 12 : 10;
-  size_t pad = (64 - (prefix + dict.size() + 1) % 64) % 64;
-  std::string text = dict + std::string(pad, ' ') + "\n";
-  std::string out(reinterpret_cast<const char*>(kMagic), 6);
-  out += static_cast<char>(v2 ? 2 : 1);
-  out += '\0';
-  const size_t len = text.size();
-  out += static_cast<char>(len & 0xff);
-  out += static_cast<char>((len >> 8) & 0xff);
-  if (v2) {
-    out += static_cast<char>((len >> 16) & 0xff);
-    out += static_cast<char>((len >> 24) & 0xff);
-  }
-  return out + text;
-}
-
 void write_impl(const std::string& path, const DType& dt, const std::vector<int64_t>& shape, const void* data) {
   auto nb = shape_nbytes(shape, dt.itemsize);
   if (!nb) throw InputError(path, "cannot write an array of shape " + format_shape(shape));
   if (*nb > 0 && data == nullptr) throw InputError(path, "no data to write");
-  const std::string hdr = npy_header_bytes(dt, shape);
+  const std::string hdr = npy_header(dt, shape);
   AtomicFile out(path);  // removes the temporary file unless committed
   Fd f;
   f.fd = ::open(out.temp_path().c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
@@ -544,11 +512,38 @@ void write_npy(const std::string& path, const int16_t* data, const std::vector<i
   write_impl(path, DType{'<', 'i', 2}, shape, data);
 }
 
+std::string npy_wrap_header(const std::string& dict) {
+  // Spaces and a final '\n' so that the data starts at a multiple of 64 bytes (numpy's
+  // ARRAY_ALIGN, for memory mapping). Version 1.0 stores the text length in 2 bytes: numpy writes
+  // 1.0 whenever the padded text fits in them, else 2.0 (4 bytes; the prefix grows by 2, so the
+  // padding is computed again).
+  auto padded_len = [&](size_t prefix) { return dict.size() + 1 + (64 - (prefix + dict.size() + 1) % 64) % 64; };
+  const bool v2 = padded_len(10) > 65535;
+  const size_t len = padded_len(v2 ? 12 : 10);
+  std::string out(reinterpret_cast<const char*>(kMagic), 6);
+  out += static_cast<char>(v2 ? 2 : 1);
+  out += '\0';
+  out += static_cast<char>(len & 0xff);
+  out += static_cast<char>((len >> 8) & 0xff);
+  if (v2) {
+    out += static_cast<char>((len >> 16) & 0xff);
+    out += static_cast<char>((len >> 24) & 0xff);
+  }
+  out += dict;
+  out.append(len - dict.size() - 1, ' ');
+  return out + "\n";
+}
+
+std::string npy_header(const DType& dt, const std::vector<int64_t>& shape, bool fortran_order) {
+  return npy_wrap_header("{'descr': '" + dt.descr() + "', 'fortran_order': " + (fortran_order ? "True" : "False") +
+                         ", 'shape': " + format_shape(shape) + ", }");
+}
+
 std::string npy_bytes(const DType& dt, const std::vector<int64_t>& shape, const void* data) {
   auto nb = shape_nbytes(shape, dt.itemsize);
   if (!nb) throw InputError("", "cannot encode an array of shape " + format_shape(shape));
   if (*nb > 0 && data == nullptr) throw InputError("", "npy_bytes: no data");
-  std::string out = npy_header_bytes(dt, shape);
+  std::string out = npy_header(dt, shape);
   if (*nb > 0) out.append(static_cast<const char*>(data), *nb);
   return out;
 }

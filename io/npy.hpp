@@ -80,6 +80,18 @@ void write_npy(const std::string& path, const double* data, const std::vector<in
 void write_npy(const std::string& path, const int64_t* data, const std::vector<int64_t>& shape);
 void write_npy(const std::string& path, const int32_t* data, const std::vector<int64_t>& shape);
 void write_npy(const std::string& path, const int16_t* data, const std::vector<int64_t>& shape);
+/// The header of an npy file (magic, version, length, dict text, padding) for an array of `dt` and
+/// `shape`; the data follows it directly and starts at a multiple of 64 bytes:
+///   std::string h = npy_header(DType{'<', 'f', 4}, {T, V, 3});   // "\x93NUMPY\x01\x00v\x00{'descr': '<f4', ..."
+/// The dict text is the one numpy writes ("{'descr': '<f4', 'fortran_order': False, 'shape': (T, V, 3), }");
+/// numpy (≥ 1.24) adds 21 − digits(shape[0]) spare spaces behind it, so np.save's padding can be
+/// 64 bytes longer than this header; both are read by every numpy.
+std::string npy_header(const DType& dt, const std::vector<int64_t>& shape, bool fortran_order = false);
+/// Magic, version, length and padding around a header's dict text, as numpy's writer does:
+/// version 1.0 when the padded text fits its 2-byte length, else 2.0 (the v2 header exceeds
+/// 65535 bytes only for dict texts of about 64 KiB, which no numeric dtype and shape reach).
+/// Unlike numpy, a text that is already aligned gets no padding (numpy adds 64 spaces then).
+std::string npy_wrap_header(const std::string& dict);
 /// The bytes of an npy file (header + data, `data` in `dt`'s byte order, C order), for embedding
 /// in other containers. \throw InputError for a negative or overflowing shape.
 std::string npy_bytes(const DType& dt, const std::vector<int64_t>& shape, const void* data);

@@ -14,6 +14,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/fd_io.hpp"
 #include "io/mapped_file.hpp"
 
 namespace lipbench::io {
@@ -79,19 +80,6 @@ bool get_uint(const nlohmann::json& j, uint64_t& out) {
     return true;
   }
   return false;
-}
-
-void write_all(int fd, const void* data, size_t n, const std::string& path) {
-  const auto* p = static_cast<const char*>(data);
-  while (n > 0) {
-    ssize_t w = ::write(fd, p, n);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      throw IOError(path, std::string("cannot write: ") + std::strerror(errno));
-    }
-    p += w;
-    n -= static_cast<size_t>(w);
-  }
 }
 
 }  // namespace

@@ -17,6 +17,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/fd_io.hpp"
 #include "core/progress.hpp"
 #include "io/mesh.hpp"
 #include "io/ndarray.hpp"
@@ -134,39 +135,6 @@ std::string sentence_name(int n) {
 }
 
 double round6(double x) { return std::round(x * 1e6) / 1e6; }
-
-void write_all(int fd, const void* data, size_t n, const std::string& path) {
-  const char* p = static_cast<const char*>(data);
-  while (n > 0) {
-    const ssize_t w = ::write(fd, p, n);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      throw IOError(path, std::string("cannot write: ") + std::strerror(errno));
-    }
-    p += w;
-    n -= static_cast<size_t>(w);
-  }
-}
-
-/// The npy v1.0 header numpy writes for a C-order '<f4' array of `shape` (padded with spaces so
-/// that the data starts at a multiple of 64 bytes, ending in '\n').
-std::string npy_header_f4(const std::vector<int64_t>& shape) {
-  std::string dict = "{'descr': '<f4', 'fortran_order': False, 'shape': (";
-  for (size_t i = 0; i < shape.size(); ++i) dict += (i ? ", " : "") + std::to_string(shape[i]);
-  if (shape.size() == 1) dict += ",";
-  dict += "), }";
-  size_t total = 10 + dict.size() + 1;
-  const size_t padded = (total + 63) / 64 * 64;
-  dict.append(padded - total, ' ');
-  dict += '\n';
-  std::string h = "\x93NUMPY";
-  h += '\x01';
-  h += '\x00';
-  const uint16_t len = static_cast<uint16_t>(dict.size());
-  h += static_cast<char>(len & 0xff);
-  h += static_cast<char>(len >> 8);
-  return h + dict;
-}
 
 io::NdArray make_array(char kind, int itemsize, std::vector<int64_t> shape, const void* data, size_t nbytes) {
   io::DType dt;
@@ -335,7 +303,7 @@ SynthSummary generate_synth(const SynthOptions& opt) {
         if (fd >= 0) ::close(fd);
       }
     } closer{fd};
-    const std::string header = npy_header_f4({N, V, 3});
+    const std::string header = io::npy_header(io::DType{'<', 'f', 4}, {N, V, 3});
     write_all(fd, header.data(), header.size(), file("data_verts.npy"));
 
     Progress prog("synth: faces", N, opt.progress && Progress::default_enabled());
