@@ -3,6 +3,8 @@ add_library(lipbench_runner
   adapt.cpp
   config.cpp
   imitator.cpp
+  blas_threads.cpp
+  block_pool.cpp
   kernels.cpp
   motion_decoder.cpp
 )

@@ -2,18 +2,14 @@
 
 #include <cblas.h>
 #include <omp.h>
-#include <sys/mman.h>
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <cstdint>
 #include <cstring>
-#include <map>
-#include <mutex>
-#include <new>
-#include <unordered_map>
 #include <utility>
+
+#include "runner/blas_threads.hpp"
 
 namespace lipbench::runner {
 // The element-wise loops are compiled twice, for AVX2 and the x86-64 baseline, and the loader
@@ -25,8 +21,6 @@ namespace lipbench::runner {
 #define LIPBENCH_CLONES
 #endif
 
-extern "C" void openblas_set_num_threads(int);
-
 namespace {
 int g_threads = 1;
 // OpenBLAS stays single-threaded from the start (see set_kernel_threads): lipbench loads it on
@@ -37,135 +31,11 @@ int g_threads = 1;
 // Determinism: OpenBLAS's own threading gives results that depend on the thread count, so it is
 // kept single-threaded and a product is split into fixed column chunks (the same chunks for any
 // thread count); threads only decide who computes which chunk.
-namespace {
-// Debian's OpenBLAS 0.3.21 does not recognise AVX-512 AMD processors (Zen 4) and falls back to its
-// Haswell (AVX2) kernels; its SkylakeX kernels need exactly AVX-512 F/BW/DQ/VL. OpenBLAS is loaded
-// lazily (lazy/lazy.hpp), so the core type can still be chosen before its first call. A user's
-// own OPENBLAS_CORETYPE is respected.
-void choose_openblas_core() {
-  static const bool done = [] {
-    if (std::getenv("OPENBLAS_CORETYPE") == nullptr) {
-      __builtin_cpu_init();
-      if (__builtin_cpu_is("amd") && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-          __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl"))
-        ::setenv("OPENBLAS_CORETYPE", "SkylakeX", 0);
-    }
-    return true;
-  }();
-  (void)done;
-}
-}  // namespace
-
-namespace {
-constexpr size_t kHugeBlock = size_t(2) << 20, kMinPooled = size_t(256) << 10;
-
-// Large blocks freed by the runner, kept for reuse (see alloc_floats). A block is reused for a
-// request of its size rounded to 2 MiB up to an eighth (at least 2 MiB) more; a request that no
-// cached block fits releases them all before a fresh block is allocated, so cached blocks never
-// add to the peak; at most kMaxCached bytes are kept.
-class BlockPool {
- public:
-  /// A kept block for `rounded` bytes, or nullptr after releasing every kept block (none fits:
-  /// the caller allocates a fresh one, and blocks of sizes no longer asked for, an earlier
-  /// stage's, must not stay resident next to it and raise the peak).
-  void* take(size_t rounded) {
-    std::lock_guard<std::mutex> lock(m_);
-    auto it = free_.lower_bound(rounded);
-    if (it == free_.end() || it->first > rounded + std::max(kHugeBlock, rounded / 8)) {
-      release_locked();
-      return nullptr;
-    }
-    void* p = it->second;
-    live_[p] = it->first;
-    cached_ -= it->first;
-    free_.erase(it);
-    return p;
-  }
-  void drop_cached() noexcept {
-    std::lock_guard<std::mutex> lock(m_);
-    release_locked();
-  }
-  size_t cached() noexcept {
-    std::lock_guard<std::mutex> lock(m_);
-    return cached_;
-  }
-  void added(void* p, size_t rounded) {
-    std::lock_guard<std::mutex> lock(m_);
-    live_[p] = rounded;
-  }
-  /// False if `p` is not a pooled block (then it came from malloc).
-  bool give_back(void* p) noexcept {
-    std::lock_guard<std::mutex> lock(m_);
-    auto it = live_.find(p);
-    if (it == live_.end()) return false;
-    const size_t size = it->second;
-    live_.erase(it);
-    try {
-      if (cached_ + size <= kMaxCached) {
-        free_.emplace(size, p);
-        cached_ += size;
-        return true;
-      }
-    } catch (...) {  // no memory for the list entry: release the block instead
-    }
-    std::free(p);
-    return true;
-  }
-
- private:
-  void release_locked() noexcept {
-    for (auto& [size, p] : free_) std::free(p);
-    free_.clear();
-    cached_ = 0;
-  }
-  static constexpr size_t kMaxCached = size_t(256) << 20;
-  std::mutex m_;
-  std::unordered_map<void*, size_t> live_;
-  std::multimap<size_t, void*> free_;
-  size_t cached_ = 0;
-};
-
-BlockPool& block_pool() {
-  static BlockPool* pool = new BlockPool();  // never destroyed: buffers may outlive static destructors
-  return *pool;
-}
-}  // namespace
-
-float* alloc_floats(size_t n) {
-  const size_t bytes = std::max<size_t>(n, 1) * sizeof(float);
-  void* p = nullptr;
-  if (bytes >= kMinPooled) {
-    const size_t rounded = (bytes + kHugeBlock - 1) / kHugeBlock * kHugeBlock;
-    p = block_pool().take(rounded);
-    if (p) return static_cast<float*>(p);
-    p = std::aligned_alloc(kHugeBlock, rounded);
-    if (!p) throw std::bad_alloc();
-    ::madvise(p, rounded, MADV_HUGEPAGE);  // advice only: failure leaves 4 KiB pages
-    try {
-      block_pool().added(p, rounded);
-    } catch (...) {
-      std::free(p);
-      throw;
-    }
-    return static_cast<float*>(p);
-  }
-  p = std::malloc(bytes);
-  if (!p) throw std::bad_alloc();
-  return static_cast<float*>(p);
-}
-
-size_t cached_block_bytes() noexcept { return block_pool().cached(); }
-
-void release_cached_blocks() noexcept { block_pool().drop_cached(); }
-
-void free_floats(float* p) noexcept {
-  if (p != nullptr && !block_pool().give_back(p)) std::free(p);
-}
 
 void set_kernel_threads(int n) {
   choose_openblas_core();
   omp_set_max_active_levels(1);  // kernels called inside a parallel chunk loop run serially
-  openblas_set_num_threads(1);  // also done when OpenBLAS is loaded (lazy/openblas_loaded.cpp)
+  keep_openblas_single_threaded();
   g_threads = std::max(1, n);
 }
 
@@ -297,7 +167,8 @@ void conv1d_valid(const float* x, int L, int Cin, const float* Wp, int O, int K,
   }
   constexpr int kRows = 1024;
   // One grow-only im2col buffer per thread: the feature extractor calls this for every chunk and
-  // layer, and fresh memory costs more than the copy on a VM (bench/first_touch.cpp).
+  // layer, and faulting in fresh memory can cost more than the copy itself (bench/first_touch.cpp;
+  // the measured figures are in bench/RESULTS.md, section "Machine notes").
   // (A plain pointer: inside the parallel copy below, the name of a thread_local would mean each
   // worker's own buffer.)
   thread_local FloatBuffer col_buffer;

@@ -6,55 +6,14 @@
 /// OpenBLAS (cblas_sgemm); element-wise work is split over threads by rows, so every output
 /// element is computed the same way for any thread count (bit-identical results).
 #include <cstddef>
-#include <memory>
 #include <utility>
 #include <vector>
 
+// alloc_floats, free_floats, cached_block_bytes, release_cached_blocks and FloatBuffer, declared
+// here before the block pool had its own file: every caller of kernels.hpp still sees them.
+#include "runner/block_pool.hpp"
+
 namespace lipbench::runner {
-
-/// Memory for activations: blocks of 256 KiB and more are 2 MiB-aligned and advised as
-/// transparent huge pages (MADV_HUGEPAGE), because first-touch page faults dominate the cost of
-/// fresh activation memory on virtual machines (measured: ~36 µs per 4 KiB page on the
-/// development VM, bench/RESULTS.md); smaller ones come from malloc. Released with free_floats,
-/// which keeps large blocks (up to 256 MiB in all) and hands them out again to requests of about
-/// their size, so that a forward pass touches its activation memory once instead of once per
-/// layer; a request that none fits releases the kept blocks first, so they never raise the peak.
-/// Contents of a block from alloc_floats are unspecified (never assume zeros).
-float* alloc_floats(size_t n);
-void free_floats(float* p) noexcept;
-/// Bytes of freed blocks kept for reuse right now (diagnostics and tests).
-size_t cached_block_bytes() noexcept;
-/// Releases the kept blocks: called when a stage that used them is over and what comes next is
-/// allocated elsewhere (the runner's output vectors), so that they do not add to the peak.
-void release_cached_blocks() noexcept;
-
-/// A float buffer whose contents start uninitialised (no zero-fill pass over large activations).
-class FloatBuffer {
- public:
-  FloatBuffer() = default;
-  explicit FloatBuffer(size_t n) : p_(alloc_floats(n)), n_(n), cap_(n) {}
-  /// Grows (contents lost) when `n` exceeds the capacity; never shrinks.
-  void reserve_uninit(size_t n) {
-    if (n > cap_) {
-      p_.reset(alloc_floats(n));
-      cap_ = n;
-    }
-    n_ = n;
-  }
-  float& operator[](size_t i) noexcept { return p_.get()[i]; }
-  float operator[](size_t i) const noexcept { return p_.get()[i]; }
-  float* data() noexcept { return p_.get(); }
-  const float* data() const noexcept { return p_.get(); }
-  size_t size() const noexcept { return n_; }
-  std::vector<float> to_vector() const { return std::vector<float>(p_.get(), p_.get() + n_); }
-
- private:
-  struct Free {
-    void operator()(float* p) const noexcept { free_floats(p); }
-  };
-  std::unique_ptr<float, Free> p_;
-  size_t n_ = 0, cap_ = 0;
-};
 
 /// Threads for the element-wise kernels and OpenBLAS (≥ 1).
 void set_kernel_threads(int n);
