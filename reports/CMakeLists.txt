@@ -2,7 +2,13 @@ add_library(lipbench_reports
   evaluation.cpp
   tables.cpp
   compare.cpp
+  stats.cpp
+  escape.cpp
+  ablation_table.cpp
   report.cpp
+  render_md.cpp
+  render_html.cpp
+  render_tex.cpp
 )
 add_library(lipbench::reports ALIAS lipbench_reports)
 target_include_directories(lipbench_reports PUBLIC ${PROJECT_SOURCE_DIR})

@@ -1,6 +1,6 @@
 #pragma once
 /// \file headless.hpp
-/// An X display for VTK's offscreen rendering (DESIGN.md): VTK 9.1 on Debian renders through GLX
+/// An X display for VTK's offscreen rendering (docs/ARCHITECTURE.md): VTK 9.1 on Debian renders through GLX
 /// and crashes inside VTK when there is no X server. Before any VTK window is created, hold a
 /// HeadlessDisplay for the duration of the rendering:
 ///

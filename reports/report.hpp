@@ -12,11 +12,20 @@
 /// best value per column bold), published reference rows (marked "published, not re-measured"),
 /// optional 95 % bootstrap confidence intervals over sequences, per-subject means, the
 /// per-sequence table (collapsed), provenance of every number, and the images.
+/// build_report reads the inputs into a ReportModel (report_model.hpp) and renders it:
+/// render_md.cpp, render_html.cpp, render_tex.cpp; the ablation section comes from
+/// ablation_table.hpp, the confidence intervals from stats.hpp.
 #include <cstdint>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
+
+// Declared here before they had their own files, so that every user of report.hpp still sees
+// them: the ablation tables (AblationTable, ablation_markdown, ...), bootstrap_ci95, base64.
+#include "reports/ablation_table.hpp"
+#include "reports/escape.hpp"
+#include "reports/stats.hpp"
 
 namespace lipbench::reports {
 
@@ -49,37 +58,9 @@ std::string published_dir();
 /// \throw FormatError naming `path` for a file that is not a published-table JSON
 PublishedTable read_published_table(const nlohmann::json& j, const std::string& path);
 
-/// The seed's ablation layouts (`report --layout`): rows from result JSONs that carry
-///   "ablation": {"kind": "refs", "refs": N}          (Table 1: rows by number of reference sequences)
-///   "ablation": {"kind": "stages", "stage": S}       (Table 2: S = "initial" | "style" | "basis")
-/// as `lipbench ablate` writes them; columns Lip-Sync, Lip-max, L2^lip (= l2_lip_imitator, as the
-/// published tables map it) and L2^face, all mm, lower is better.
-struct AblationRow {
-  std::string label;   ///< "4 reference sequences", "after stage 1 (style code)"
-  int refs = 0;        ///< kind "refs"
-  std::string stage;   ///< kind "stages"
-  std::string source;  ///< the result file
-  std::map<std::string, double> values;  ///< metric → mm
-};
-
-struct AblationTable {
-  std::string layout;  ///< "ablation-refs" | "stages"
-  std::vector<AblationRow> rows;  ///< refs ascending / initial, style, basis
-};
-
-/// The four columns, in order: lip_sync, lip_max, l2_lip_imitator, l2_face.
-const std::vector<std::string>& ablation_metrics();
-
-/// \throw InputError("--layout", ...) for an unknown layout; FormatError naming the result file
-///        when it has no "ablation" field, the other kind, an unknown stage, a refs count < 1, a
-///        row that repeats another's (naming both files), or lacks one of the four metrics
+/// The ablation table of `report --layout` (ablation_table.hpp) from the report's inputs, rows
+/// sorted; the result paths are the rows' sources. \throw as build_ablation_table
 AblationTable ablation_table(const std::vector<ReportInput>& results, const std::string& layout);
-std::string ablation_markdown(const AblationTable& t);
-std::string ablation_html(const AblationTable& t);
-/// refs|stage,label,lip_sync_mm,lip_max_mm,l2_lip_imitator_mm,l2_face_mm,result (full precision)
-std::string ablation_csv(const AblationTable& t);
-/// booktabs table (needs \usepackage{booktabs})
-std::string ablation_latex(const AblationTable& t);
 
 struct ReportOptions {
   std::string title = "lipbench report";
@@ -103,12 +84,5 @@ struct ReportFiles {
 /// \throw FormatError naming the result file when a result lacks "metrics" or a numeric value;
 ///        InputError when an image cannot be read or is not a PNG; InputError for no results
 ReportFiles build_report(const std::vector<ReportInput>& results, const ReportOptions& opt);
-
-/// Percentile bootstrap 95 % CI of the mean of `values` (resampling sequences with replacement),
-/// deterministic for a seed. Returns {low, high}; {v, v} for a single value.
-std::pair<double, double> bootstrap_ci95(const std::vector<double>& values, int resamples, uint64_t seed);
-
-/// RFC 4648 base64 (for data URIs).
-std::string base64(const std::string& bytes);
 
 }  // namespace lipbench::reports

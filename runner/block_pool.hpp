@@ -17,10 +17,11 @@ namespace lipbench::runner {
 /// transparent huge pages (MADV_HUGEPAGE): the first touch of fresh memory costs one page fault
 /// per page, which can dominate the cost of an activation buffer where faults are expensive (under
 /// virtualisation), and a 2 MiB page takes one fault instead of 512 (the measured cost per fault
-/// is in bench/RESULTS.md, section "Machine notes"); smaller blocks come from malloc. Released with free_floats,
-/// which keeps large blocks (up to 256 MiB in all) and hands them out again to requests of about
-/// their size, so that a forward pass touches its activation memory once instead of once per
-/// layer; a request that none fits releases the kept blocks first, so they never raise the peak.
+/// is in bench/RESULTS.md, section "Machine notes"); smaller blocks come from malloc.
+/// Released with free_floats, which keeps large blocks (up to 256 MiB in all) and hands them out
+/// again to requests of about their size, so that a forward pass touches its activation memory
+/// once instead of once per layer; a request that none fits releases the kept blocks first, so
+/// they never raise the peak.
 /// Contents of a block from alloc_floats are unspecified (never assume zeros).
 float* alloc_floats(size_t n);
 void free_floats(float* p) noexcept;

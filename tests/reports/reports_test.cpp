@@ -483,8 +483,8 @@ TEST_CASE("report --layout stages: seed Table 2 rows (initial style, stage 1, st
   REQUIRE(rows.size() == 4);
   CHECK(rows[0][0] == "adaptation stage");
   CHECK(rows[1] == std::vector<std::string>{"initial style", "1.950", "4.800", "0.120", "0.850"});
-  CHECK(rows[2] == std::vector<std::string>{"after stage 1 (style code)", "1.810", "4.530", "0.120", "**0.790**"});
-  CHECK(rows[3] == std::vector<std::string>{"after stage 2 (motion basis)", "**1.440**", "**3.850**", "**0.100**", "0.890"});
+  CHECK(rows[2] == std::vector<std::string>{"after stage 1 (style)", "1.810", "4.530", "0.120", "**0.790**"});
+  CHECK(rows[3] == std::vector<std::string>{"after stage 2 (style + basis)", "**1.440**", "**3.850**", "**0.100**", "0.890"});
   auto csv = csv_rows(slurp(out + "/ablation.csv"));
   REQUIRE(csv.size() == 4);
   CHECK(csv[0][0] == "stage");

@@ -1,0 +1,79 @@
+#pragma once
+/// \file report_model.hpp
+/// What `build_report` renders, as plain data: the methods (rows) with their summary values and
+/// sequences, the metric columns, the best row per column, the bootstrap CIs, the per-subject
+/// means, the provenance lines, the published rows and the ablation table. build_report
+/// (report.cpp) reads the result JSONs into it; the renderers turn it into one markup each
+/// without computing anything: render_md.cpp, render_html.cpp, render_tex.cpp.
+///
+///   ReportModel m = ...;                            // report.cpp: report_model(results, opt)
+///   std::string md = render_markdown(m), html = render_html(m), tex = render_latex(m);
+#include <cstdint>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "reports/ablation_table.hpp"
+#include "reports/report.hpp"
+
+namespace lipbench::reports {
+
+/// One sequence of a method: its per-sequence metric values (metric → value in the metric's unit).
+struct ReportSequence {
+  std::string id, subject;
+  int64_t frames = 0, dropped = 0;
+  std::map<std::string, double> values;
+};
+
+/// One method (a row of the summary): a result file.
+struct ReportMethod {
+  std::string name;   ///< display name, made unique ("ridge (2)")
+  std::string path;   ///< the result file
+  const nlohmann::json* result = nullptr;  ///< its JSON (for metrics.json's unit/dialect fields)
+  std::map<std::string, double> summary;   ///< metric → value in the metric's unit
+  std::vector<ReportSequence> sequences;
+  /// (key, value) lines: result file, version, data, predictions, per-metric dialect, warnings
+  std::vector<std::pair<std::string, std::string>> provenance;
+};
+
+/// Mean of the per-sequence values of one subject's sequences, for one method.
+struct SubjectRow {
+  std::string method, subject;
+  size_t n = 0;                        ///< sequences
+  std::map<std::string, double> mean;  ///< metric → value (only metrics some sequence has)
+};
+
+/// A PNG to embed: caption, the file name the Markdown links, the bytes the HTML embeds.
+struct ReportFigure {
+  std::string caption, file_name, png;
+};
+
+struct ReportModel {
+  std::string title;
+  std::vector<std::string> metrics;    ///< columns: metric names in metric_table() order
+  std::vector<ReportMethod> methods;   ///< rows of the summary, in the order given
+  std::map<std::string, size_t> best;  ///< metric → index of the best method (only with ≥ 2 values)
+  /// method → metric → 95 % bootstrap CI {low, high} (mean-over-sequences metrics, ≥ 2 sequences)
+  std::map<std::string, std::map<std::string, std::pair<double, double>>> ci;
+  int bootstrap = 0;   ///< resamples behind `ci`
+  uint64_t seed = 0;   ///< their seed
+  std::vector<SubjectRow> subjects;
+  std::vector<PublishedTable> published;
+  std::optional<AblationTable> ablation;  ///< with a --layout
+  std::vector<ReportFigure> figures;
+
+  bool is_best(const std::string& metric, size_t row) const {
+    auto it = best.find(metric);
+    return it != best.end() && it->second == row;
+  }
+};
+
+std::string render_markdown(const ReportModel& m);
+std::string render_html(const ReportModel& m);
+/// The booktabs summary table (report.tex).
+std::string render_latex(const ReportModel& m);
+
+}  // namespace lipbench::reports
