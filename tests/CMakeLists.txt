@@ -27,7 +27,7 @@ function(lipbench_test name)
   catch_discover_tests(${name} PROPERTIES FIXTURES_REQUIRED fixtures LABELS ${name})
 endfunction()
 
-lipbench_test(test_core SOURCES core/sha256_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp)
+lipbench_test(test_core SOURCES core/sha256_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp core/fd_io_test.cpp)
 lipbench_test(test_io_npy LIBS lipbench::io SOURCES io/npy_test.cpp io/npz_test.cpp)
 lipbench_test(test_io_pickle LIBS lipbench::io SOURCES io/pickle_test.cpp)
 lipbench_test(test_io_audio_mesh LIBS lipbench::io SOURCES io/audio_test.cpp io/mesh_test.cpp)

@@ -611,3 +611,67 @@ TEST_CASE("map_npy walks a 2 GB (N, V, 3) float32 file with low peak RSS", "[.sl
   CHECK(inside_mapping_of(v.data, p));
   CHECK(peak2 < 500 * 1024);
 }
+
+// ------------------------------------------------------------------ npy_header / npy_wrap_header
+
+namespace {
+std::string file_bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  REQUIRE(f.good());
+  std::ostringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+}  // namespace
+
+TEST_CASE("npy_header: the header bytes of np.save", "[io][npy]") {
+  std::ifstream f(fx("headers.json"));
+  REQUIRE(f.good());
+  const nlohmann::json j = nlohmann::json::parse(f);
+  REQUIRE(j["saves"].size() == 7);
+  for (const auto& c : j["saves"]) {
+    INFO(c.dump());
+    const std::string want = file_bytes(fx(c["file"].get<std::string>()));
+    const std::string got =
+        npy_header(DType::parse(c["descr"].get<std::string>(), "x"), c["shape"].get<std::vector<int64_t>>(),
+                   c["fortran_order"].get<bool>());
+    REQUIRE(got.size() <= want.size());
+    CHECK(got == want.substr(0, got.size()));
+    CHECK(got.size() % 64 == 0);  // the data starts aligned
+    CHECK(got.back() == '\n');
+  }
+  // the header write_npy and npy_bytes put in front of the data
+  CHECK(npy_bytes(DType{'<', 'f', 4}, {3, 4}, std::vector<float>(12).data()).substr(0, 128) ==
+        npy_header(DType{'<', 'f', 4}, {3, 4}));
+}
+
+TEST_CASE("npy_wrap_header: version 1.0 up to numpy's limit, then 2.0, as numpy writes them", "[io][npy]") {
+  std::ifstream f(fx("headers.json"));
+  REQUIRE(f.good());
+  const nlohmann::json j = nlohmann::json::parse(f);
+  const std::string base = j["base"].get<std::string>();
+  int v1 = 0, v2 = 0;
+  for (const auto& c : j["wraps"]) {
+    const size_t n = c["dict_len"].get<size_t>();
+    INFO("dict text of " << n << " bytes");
+    const std::string got = npy_wrap_header(base + std::string(n - base.size(), ' '));
+    CHECK(got == file_bytes(fx(c["file"].get<std::string>())));
+    CHECK(static_cast<int>(static_cast<unsigned char>(got[6])) == c["version"].get<int>());
+    (c["version"].get<int>() == 1 ? v1 : v2)++;
+    // and lipbench's own reader takes it (the dict is a valid header for a (3,) float32), up to
+    // its header limit kMaxNpyHeaderLen (the version 2.0 ones are beyond it)
+    if (got.size() - 10 <= kMaxNpyHeaderLen) {
+      std::string file = got + std::string(12, '\0');
+      NpyHeader h = parse_npy_header(reinterpret_cast<const uint8_t*>(file.data()), file.size(), "wrap");
+      CHECK(h.shape == std::vector<int64_t>{3});
+      CHECK(h.data_offset == got.size());
+    }
+  }
+  CHECK(v1 == 5);  // both sides of the boundary are covered
+  CHECK(v2 == 4);
+  // 65525 bytes: numpy pads this already aligned text by 64 more spaces, which no longer fit in
+  // version 1.0; lipbench adds no padding and stays at 1.0 (65526 bytes of text, within the limit).
+  const std::string aligned = npy_wrap_header(base + std::string(65525 - base.size(), ' '));
+  CHECK(aligned[6] == 1);
+  CHECK(aligned.size() == 10 + 65526);
+}
