@@ -56,13 +56,6 @@ std::string row_header(const AblationTable& t, bool capital) {
   return capital ? "Adaptation stage" : "adaptation stage";
 }
 
-std::string csv_field(const std::string& x) {
-  if (x.find_first_of(",\"\n") == std::string::npos) return x;
-  std::string q = "\"";
-  for (char c : x) q += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return q + "\"";
-}
-
 }  // namespace
 
 const std::vector<AblationColumn>& ablation_columns() {

@@ -1,10 +1,12 @@
 #pragma once
 /// \file escape.hpp
-/// Text for the report's three markups, and base64 for the HTML's embedded images.
+/// Text for the report's three markups and its CSV files, and base64 for the HTML's embedded
+/// images.
 ///
 ///   html_escape("a<b")   // "a&lt;b"
 ///   md_escape("x|y")     // "x\|y" (a table cell)
 ///   tex_escape("l2_lip") // "l2\_lip"
+///   csv_field("a,b")     // "\"a,b\""
 ///   base64("foo")        // "Zm9v"
 #include <string>
 
@@ -16,6 +18,9 @@ std::string html_escape(const std::string& s);
 std::string md_escape(const std::string& s);
 /// LaTeX's special characters _ % & # $ ^ { } ~ \ as commands that print them.
 std::string tex_escape(const std::string& s);
+/// A CSV field (RFC 4180): as it is, or in double quotes with inner quotes doubled when it holds
+/// a comma, a quote or a newline.
+std::string csv_field(const std::string& s);
 /// RFC 4648 base64 with padding (for data URIs).
 std::string base64(const std::string& bytes);
 

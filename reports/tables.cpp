@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "metrics/evaluate.hpp"
+#include "reports/escape.hpp"
 
 namespace lipbench::reports {
 
@@ -75,16 +76,6 @@ std::string summary_text(const EvalOutcome& out) {
     s << line;
   }
   return s.str();
-}
-
-static std::string csv_field(const std::string& f) {
-  if (f.find_first_of(",\"\n") == std::string::npos) return f;
-  std::string q = "\"";
-  for (char c : f) {
-    if (c == '"') q += '"';
-    q += c;
-  }
-  return q + "\"";
 }
 
 static std::string csv_number(double v) {

@@ -9,6 +9,7 @@
 
 #include "core/error.hpp"
 #include "reports/ablation_table.hpp"
+#include "reports/escape.hpp"
 
 using namespace lipbench;
 using nlohmann::json;
@@ -160,4 +161,14 @@ TEST_CASE("ablation_label and the builder's errors", "[reports][ablation]") {
   json no_lip = refs4;
   no_lip["metrics"].erase("l2_face");
   CHECK_THROWS_AS(reports::build_ablation_table({{"r.json", &no_lip}}, "ablation-refs"), FormatError);
+}
+
+TEST_CASE("escape helpers of the report's markups and CSV files", "[reports][escape]") {
+  CHECK(reports::csv_field("plain") == "plain");
+  CHECK(reports::csv_field("a,b") == "\"a,b\"");
+  CHECK(reports::csv_field("say \"hi\"") == "\"say \"\"hi\"\"\"");
+  CHECK(reports::csv_field("two\nlines") == "\"two\nlines\"");
+  CHECK(reports::md_escape("a|b") == "a\\|b");
+  CHECK(reports::html_escape("<a href=\"x\">&</a>") == "&lt;a href=&quot;x&quot;&gt;&amp;&lt;/a&gt;");
+  CHECK(reports::tex_escape("l2_lip 5% #1 $x$ ^{}~\\") == "l2\\_lip 5\\% \\#1 \\$x\\$ \\^{}\\{\\}\\~{}\\textbackslash{}");
 }
