@@ -15,6 +15,7 @@
 #include "core/error.hpp"
 #include "io/mapped_file.hpp"
 #include "io/npy.hpp"
+#include "test_files.hpp"
 #include "test_util.hpp"
 
 using namespace lipbench;
@@ -614,24 +615,13 @@ TEST_CASE("map_npy walks a 2 GB (N, V, 3) float32 file with low peak RSS", "[.sl
 
 // ------------------------------------------------------------------ npy_header / npy_wrap_header
 
-namespace {
-std::string file_bytes(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  REQUIRE(f.good());
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-}  // namespace
-
 TEST_CASE("npy_header: the header bytes of np.save", "[io][npy]") {
-  std::ifstream f(fx("headers.json"));
-  REQUIRE(f.good());
-  const nlohmann::json j = nlohmann::json::parse(f);
+  const nlohmann::json j = test::read_json(fx("headers.json"));
   REQUIRE(j["saves"].size() == 7);
   for (const auto& c : j["saves"]) {
     INFO(c.dump());
-    const std::string want = file_bytes(fx(c["file"].get<std::string>()));
+    const std::string want = test::slurp(fx(c["file"].get<std::string>()));
+    REQUIRE(!want.empty());
     const std::string got =
         npy_header(DType::parse(c["descr"].get<std::string>(), "x"), c["shape"].get<std::vector<int64_t>>(),
                    c["fortran_order"].get<bool>());
@@ -646,16 +636,14 @@ TEST_CASE("npy_header: the header bytes of np.save", "[io][npy]") {
 }
 
 TEST_CASE("npy_wrap_header: version 1.0 up to numpy's limit, then 2.0, as numpy writes them", "[io][npy]") {
-  std::ifstream f(fx("headers.json"));
-  REQUIRE(f.good());
-  const nlohmann::json j = nlohmann::json::parse(f);
+  const nlohmann::json j = test::read_json(fx("headers.json"));
   const std::string base = j["base"].get<std::string>();
   int v1 = 0, v2 = 0;
   for (const auto& c : j["wraps"]) {
     const size_t n = c["dict_len"].get<size_t>();
     INFO("dict text of " << n << " bytes");
     const std::string got = npy_wrap_header(base + std::string(n - base.size(), ' '));
-    CHECK(got == file_bytes(fx(c["file"].get<std::string>())));
+    CHECK(got == test::slurp(fx(c["file"].get<std::string>())));
     CHECK(static_cast<int>(static_cast<unsigned char>(got[6])) == c["version"].get<int>());
     (c["version"].get<int>() == 1 ? v1 : v2)++;
     // and lipbench's own reader takes it (the dict is a valid header for a (3,) float32), up to
