@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <fstream>
 #include <memory>
+#include <vector>
 #include <nlohmann/json.hpp>
 
 #include "cli/commands.hpp"
@@ -16,20 +17,26 @@ namespace lipbench::cli {
 namespace {
 
 struct CompareArgs {
-  std::string base, now, tolerance = "2%", metrics, markdown;
-  bool per_sequence = false;
+  std::string base, now, tolerance = "1%", metrics, markdown, json;
+  bool per_sequence = false, strict_provenance = false, quiet = false;
 };
 
 void run_compare(const CompareArgs& a) {
+  // The Markdown goes to stdout unless an output file already goes there (or --quiet).
+  const bool output_on_stdout = check_stdout_outputs({{"--markdown", a.markdown}, {"--json", a.json}});
   reports::CompareOptions opt;
-  opt.tolerance = reports::parse_tolerance(a.tolerance);
+  opt.tolerance = reports::parse_tolerance_spec(a.tolerance);
   opt.per_sequence = a.per_sequence;
+  opt.strict_provenance = a.strict_provenance;
   if (!a.metrics.empty() && a.metrics != "all") opt.metrics = metrics::parse_metric_list(a.metrics);
   nlohmann::json b = io::read_json_file(a.base), n = io::read_json_file(a.now);
   reports::Comparison c = reports::compare_results(b, n, opt, a.base, a.now);
-  std::string md = reports::comparison_markdown(c);
-  if (!a.markdown.empty()) write_file_atomic(a.markdown, md);
-  std::fputs(md.c_str(), stdout);
+  const std::string md = reports::comparison_markdown(c);
+  OutputSet files;
+  if (!a.markdown.empty()) files.add(a.markdown, md);
+  if (!a.json.empty()) files.add(a.json, reports::comparison_json(c).dump(2) + "\n");
+  files.commit();
+  if (!a.quiet && !output_on_stdout) std::fputs(md.c_str(), stdout);
   if (c.regression) {
     std::fflush(stdout);
     std::fprintf(stderr, "lipbench compare: regression: %s\n", c.reasons.empty() ? "" : c.reasons.front().c_str());
@@ -44,10 +51,17 @@ void add_compare(CLI::App& app) {
   auto* c = app.add_subcommand("compare", "Compare two eval result JSONs; exit 1 when a metric got worse (CI regression check)");
   c->add_option("BASE", a->base, "Result JSON of the reference run")->required();
   c->add_option("NEW", a->now, "Result JSON of the new run")->required();
-  c->add_option("--tolerance", a->tolerance, "Allowed worsening: relative '2%' or absolute '0.01' (metric units)")->capture_default_str();
+  c->add_option("--tolerance", a->tolerance,
+                "Allowed worsening: '1%' (relative), '0.01' (absolute, each metric's unit), or per metric "
+                "'lip_max=0.05,lve_codetalker=2%' (others keep the default)")
+      ->capture_default_str();
   c->add_option("--metrics", a->metrics, "Compare only these metrics (comma list; default all of BASE)");
   c->add_flag("--per-sequence", a->per_sequence, "Also fail when any single sequence got worse beyond the tolerance");
-  c->add_option("--markdown", a->markdown, "Also write the Markdown summary here");
+  c->add_flag("--strict-provenance", a->strict_provenance,
+              "Exit 1 when any provenance field differs (data hash, region hash, dialect, version...)");
+  c->add_option("--markdown", a->markdown, "Also write the Markdown summary here ('-' = stdout)");
+  c->add_option("--json", a->json, "Also write the comparison as JSON here ('-' = stdout, instead of the Markdown)");
+  c->add_flag("--quiet", a->quiet, "No Markdown on stdout (the regression line still goes to stderr)");
   c->callback([a] { run_compare(*a); });
 }
 

@@ -1,5 +1,6 @@
 #include "reports/compare.hpp"
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
@@ -39,6 +40,49 @@ Tolerance parse_tolerance(const std::string& s) {
                                         s + "'");
   tol.value = tol.relative ? v / 100.0 : v;
   return tol;
+}
+
+const Tolerance& ToleranceSpec::of(const std::string& metric) const {
+  auto it = per_metric.find(metric);
+  return it != per_metric.end() ? it->second : fallback;
+}
+
+ToleranceSpec parse_tolerance_spec(const std::string& s) {
+  ToleranceSpec spec;
+  bool have_default = false;
+  size_t start = 0;
+  for (;;) {
+    const size_t comma = s.find(',', start);
+    const std::string item = s.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    const size_t eq = item.find('=');
+    if (eq == std::string::npos) {
+      if (have_default)
+        throw InputError("--tolerance", "two default tolerances in '" + s + "' (give one, plus METRIC=VALUE items)");
+      spec.fallback = parse_tolerance(item);
+      have_default = true;
+    } else {
+      std::string name = item.substr(0, eq);
+      while (!name.empty() && std::isspace(static_cast<unsigned char>(name.back()))) name.pop_back();
+      while (!name.empty() && std::isspace(static_cast<unsigned char>(name.front()))) name.erase(name.begin());
+      try {
+        metrics::metric_info(name);
+      } catch (const InputError&) {
+        throw InputError("--tolerance", "unknown metric '" + name + "' (valid: " + metrics::metric_names_text() + ")");
+      }
+      if (spec.per_metric.count(name)) throw InputError("--tolerance", "metric '" + name + "' is given twice");
+      spec.per_metric[name] = parse_tolerance(item.substr(eq + 1));
+    }
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return spec;
+}
+
+std::string tolerance_string(const Tolerance& t) {
+  char buf[64];
+  if (t.relative) std::snprintf(buf, sizeof buf, "%g%%", t.value * 100);
+  else std::snprintf(buf, sizeof buf, "%g", t.value);
+  return buf;
 }
 
 std::string method_name(const nlohmann::json& result) {
@@ -123,6 +167,7 @@ Change make_change(const std::string& metric, const std::string& seq, std::optio
   c.now = n;
   c.better = meta.better;
   c.unit = meta.unit;
+  c.tolerance = tol;
   if (b && n) {
     c.delta = *n - *b;
     c.relative = *b != 0 ? c.delta / std::fabs(*b) : 0;
@@ -133,16 +178,50 @@ Change make_change(const std::string& metric, const std::string& seq, std::optio
   return c;
 }
 
-std::string provenance_key(const nlohmann::json& m) {
-  nlohmann::json k;
-  for (const char* f : {"unit", "dialect", "aggregation", "alignment"})
-    if (m.contains(f)) k[f] = m[f];
-  if (m.contains("region") && m["region"].is_object() && m["region"].contains("sha256")) k["region"] = m["region"]["sha256"];
-  if (m.contains("lip_distance") && m["lip_distance"].is_object()) {
-    for (const char* f : {"kind", "upper", "lower"})
-      if (m["lip_distance"].contains(f)) k["lip_distance"][f] = m["lip_distance"][f];
+/// Fields that differ between runs that are equally comparable (see compare.hpp).
+bool ignored_field(const std::string& field, bool metric_block) {
+  if (field == "lipbench.command" || field == "data.path" || field == "pred.path") return true;
+  if (!metric_block) return false;
+  const size_t dot = field.find('.');
+  const std::string rest = dot == std::string::npos ? field : field.substr(dot + 1);
+  return rest == "value" || rest == "description" || rest == "region.source";
+}
+
+/// Appends every field of `a` and `b` below `prefix` whose values differ (objects key by key).
+void diff_fields(const std::string& prefix, const nlohmann::json* a, const nlohmann::json* b, bool metric_block,
+                 std::vector<ProvenanceChange>& out) {
+  if (ignored_field(prefix, metric_block)) return;
+  if (a && b && a->is_object() && b->is_object()) {
+    std::set<std::string> keys;
+    for (auto& [k, v] : a->items()) keys.insert(k);
+    for (auto& [k, v] : b->items()) keys.insert(k);
+    for (const auto& k : keys)
+      diff_fields(prefix + "." + k, a->contains(k) ? &(*a)[k] : nullptr, b->contains(k) ? &(*b)[k] : nullptr,
+                  metric_block, out);
+    return;
   }
-  return k.dump();
+  if (a && b && *a == *b) return;
+  if (!a && !b) return;
+  ProvenanceChange ch;
+  ch.field = prefix;
+  ch.in_base = a != nullptr;
+  ch.in_new = b != nullptr;
+  if (a) ch.base = *a;
+  if (b) ch.now = *b;
+  out.push_back(std::move(ch));
+}
+
+const nlohmann::json* member(const nlohmann::json& j, const std::string& k) {
+  return j.is_object() && j.contains(k) ? &j[k] : nullptr;
+}
+
+/// A provenance value for a message: strings bare, hashes shortened to 8 characters.
+std::string short_value(const nlohmann::json& v, bool present) {
+  if (!present) return "(absent)";
+  if (!v.is_string()) return v.dump();
+  std::string s = v.get<std::string>();
+  const bool hex = s.size() >= 32 && s.find_first_not_of("0123456789abcdef") == std::string::npos;
+  return hex ? s.substr(0, 8) + "…" : s;
 }
 
 std::string join(const std::vector<std::string>& v, size_t max_items = 10) {
@@ -161,7 +240,11 @@ Comparison compare_results(const nlohmann::json& base, const nlohmann::json& now
   Comparison c;
   c.base_name = method_name(base);
   c.new_name = method_name(now);
+  c.base_path = base_path;
+  c.new_path = new_path;
   c.tolerance = opt.tolerance;
+  for (const char* block : {"lipbench", "data", "pred"})
+    diff_fields(block, member(base, block), member(now, block), false, c.provenance_changes);
 
   std::vector<std::string> names;
   if (opt.metrics.empty()) {
@@ -188,7 +271,7 @@ Comparison compare_results(const nlohmann::json& base, const nlohmann::json& now
     std::optional<double> b = summary_value(base, n, base_path);
     std::optional<double> v;
     if (in_new) v = summary_value(now, n, new_path);
-    Change ch = make_change(n, "", b, v, meta, opt.tolerance);
+    Change ch = make_change(n, "", b, v, meta, opt.tolerance.of(n));
     if (ch.verdict == "worse") {
       c.regression = true;
       c.reasons.push_back(n + " got worse: " + format_value(*b) + " → " + format_value(*v) + " " + meta.unit);
@@ -196,9 +279,7 @@ Comparison compare_results(const nlohmann::json& base, const nlohmann::json& now
       c.regression = true;
       c.reasons.push_back(n + " is missing from " + new_path);
     }
-    if (in_new && provenance_key(bm) != provenance_key(now["metrics"][n]))
-      c.warnings.push_back(n + ": provenance differs (unit, dialect, aggregation, alignment, region hash or lip source) — "
-                               "the values may not be comparable");
+    if (in_new) diff_fields(n, &bm, &now["metrics"][n], true, c.provenance_changes);
     c.summary.push_back(std::move(ch));
   }
   if (opt.metrics.empty())
@@ -206,11 +287,24 @@ Comparison compare_results(const nlohmann::json& base, const nlohmann::json& now
       if (!base["metrics"].contains(k))
         c.warnings.push_back(k + " is only in " + new_path + " (not compared)");
 
-  auto data_hash = [](const nlohmann::json& j) {
-    return j.contains("data") && j["data"].is_object() && j["data"].contains("sha256") ? j["data"]["sha256"].dump() : "";
-  };
-  if (data_hash(base) != data_hash(now))
-    c.warnings.push_back("the ground-truth manifest hash (data.sha256) differs between the two runs");
+  if (!c.provenance_changes.empty()) {
+    c.warnings.push_back(provenance_text(c) + " — the values may not be comparable");
+    if (opt.strict_provenance) {
+      c.regression = true;
+      c.reasons.push_back(std::to_string(c.provenance_changes.size()) + " provenance fields differ (--strict-provenance)");
+    }
+  }
+  // One absolute number for metrics in mm and in m² is almost never what was meant: 0.01 is
+  // +1 % of a lip error in mm but many times a whole LVE in m² (a +77 % LVE would pass as "same").
+  if (!opt.tolerance.fallback.relative) {
+    std::set<std::string> units;
+    for (const auto& ch : c.summary)
+      if (!opt.tolerance.per_metric.count(ch.metric)) units.insert(ch.unit);
+    if (units.size() > 1)
+      c.warnings.push_back("--tolerance " + tolerance_string(opt.tolerance.fallback) +
+                           " is absolute, in each metric's own unit (" + join(std::vector<std::string>(units.begin(), units.end())) +
+                           "); use a percentage or METRIC=VALUE items");
+  }
 
   auto bs = sequence_values(base, base_path);
   auto ns = sequence_values(now, new_path);
@@ -227,7 +321,7 @@ Comparison compare_results(const nlohmann::json& base, const nlohmann::json& now
       std::optional<double> b, v;
       if (bv != row.end()) b = bv->second;
       if (nv != it->second.end()) v = nv->second;
-      Change ch = make_change(n, id, b, v, meta_of(n, &base["metrics"][n]), opt.tolerance);
+      Change ch = make_change(n, id, b, v, meta_of(n, &base["metrics"][n]), opt.tolerance.of(n));
       if (ch.verdict == "worse") ++c.sequences_worse;
       if (ch.verdict == "better") ++c.sequences_better;
       c.sequences.push_back(std::move(ch));
@@ -258,11 +352,24 @@ std::string signed_value(double v) {
 }
 
 std::string tolerance_text(const Tolerance& t) {
-  char buf[64];
-  if (t.relative) std::snprintf(buf, sizeof buf, "%g%% relative", t.value * 100);
-  else std::snprintf(buf, sizeof buf, "%g absolute", t.value);
-  return buf;
+  return tolerance_string(t) + (t.relative ? " relative" : " absolute");
 }
+
+std::string tolerance_text(const ToleranceSpec& t) {
+  std::string s = tolerance_text(t.fallback);
+  if (t.per_metric.empty()) return s;
+  s += "; ";
+  bool first = true;
+  for (const auto& [name, tol] : t.per_metric) {
+    s += (first ? "" : ", ") + name + " " + tolerance_text(tol);
+    first = false;
+  }
+  return s;
+}
+
+nlohmann::json tolerance_json(const Tolerance& t) { return tolerance_string(t); }
+
+nlohmann::json optional_json(const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(nullptr); }
 
 std::string verdict_cell(const std::string& v) {
   if (v == "worse") return "**worse** ✗";
@@ -319,6 +426,58 @@ std::string comparison_markdown(const Comparison& c, size_t max_rows) {
     }
   }
   return s.str();
+}
+
+std::string provenance_text(const Comparison& c) {
+  if (c.provenance_changes.empty()) return "";
+  // Group the same change of several metrics (one region file feeds six metrics): the fields
+  // are all named, the values once.
+  std::vector<std::pair<std::string, std::vector<std::string>>> groups;  // "(base … → new …)" → fields
+  for (const auto& ch : c.provenance_changes) {
+    const std::string values =
+        "(base " + short_value(ch.base, ch.in_base) + " → new " + short_value(ch.now, ch.in_new) + ")";
+    auto it = std::find_if(groups.begin(), groups.end(), [&](const auto& g) { return g.first == values; });
+    if (it == groups.end()) groups.push_back({values, {ch.field}});
+    else it->second.push_back(ch.field);
+  }
+  std::string s = "provenance differs: ";
+  for (size_t i = 0; i < groups.size(); ++i)
+    s += (i ? ", " : "") + join(groups[i].second, 100) + " " + groups[i].first;
+  return s;
+}
+
+nlohmann::json comparison_json(const Comparison& c) {
+  nlohmann::json j;
+  j["base"] = c.base_path;
+  j["new"] = c.new_path;
+  nlohmann::json per = nlohmann::json::object();
+  for (const auto& [name, t] : c.tolerance.per_metric) per[name] = tolerance_json(t);
+  j["tolerance"] = {{"default", tolerance_json(c.tolerance.fallback)}, {"per_metric", per}};
+  nlohmann::json ms = nlohmann::json::array();
+  for (const auto& ch : c.summary) {
+    const bool both = ch.base && ch.now;
+    ms.push_back({{"metric", ch.metric},
+                  {"unit", ch.unit},
+                  {"better", ch.better},
+                  {"base", optional_json(ch.base)},
+                  {"new", optional_json(ch.now)},
+                  {"delta", both ? nlohmann::json(ch.delta) : nlohmann::json(nullptr)},
+                  {"relative", both && *ch.base != 0 ? nlohmann::json(ch.relative) : nlohmann::json(nullptr)},
+                  {"tolerance", tolerance_json(ch.tolerance)},
+                  {"verdict", ch.verdict}});
+  }
+  j["metrics"] = ms;
+  nlohmann::json pc = nlohmann::json::array();
+  for (const auto& ch : c.provenance_changes) pc.push_back({{"field", ch.field}, {"base", ch.base}, {"new", ch.now}});
+  j["provenance_changes"] = pc;
+  j["regression"] = c.regression;
+  j["reasons"] = c.reasons;
+  j["warnings"] = c.warnings;
+  j["missing_sequences"] = c.missing_sequences;
+  j["new_sequences"] = c.new_sequences;
+  j["sequences_worse"] = c.sequences_worse;
+  j["sequences_better"] = c.sequences_better;
+  return j;
 }
 
 }  // namespace lipbench::reports

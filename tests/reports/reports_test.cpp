@@ -142,7 +142,8 @@ TEST_CASE("compare_results: verdicts by better direction and tolerance (hand-wor
     j["sequences"] = nlohmann::json::array();
     return j;
   };
-  reports::CompareOptions rel;  // 2 %
+  reports::CompareOptions rel;
+  rel.tolerance = reports::parse_tolerance_spec("2%");
   auto verdicts = [&](const nlohmann::json& b, const nlohmann::json& n, const reports::CompareOptions& o) {
     std::map<std::string, std::string> v;
     for (const auto& c : reports::compare_results(b, n, o).summary) v[c.metric] = c.verdict;
@@ -159,7 +160,7 @@ TEST_CASE("compare_results: verdicts by better direction and tolerance (hand-wor
   CHECK(verdicts(result(1, -0.5), result(1, 0.4), rel)["fdd_codetalker"] == "better");
   // absolute tolerance 0.01: 1.0 → 1.02 worse, 1.005 same
   reports::CompareOptions abs;
-  abs.tolerance = reports::parse_tolerance("0.01");
+  abs.tolerance = reports::parse_tolerance_spec("0.01");
   CHECK(verdicts(result(1.0, 0), result(1.02, 0), abs)["lip_max"] == "worse");
   CHECK(verdicts(result(1.0, 0), result(1.005, 0), abs)["lip_max"] == "same");
   auto c = reports::compare_results(result(1.0, -0.5), result(1.03, -0.5), rel);
@@ -246,6 +247,9 @@ TEST_CASE("compare CLI: bad input exits 2 with one line naming the file", "[repo
       {(dir / "nometrics.json") + " " + base, "nometrics.json: not a lipbench result JSON"},
       {base + " " + base + " --tolerance five", "--tolerance"},
       {base + " " + base + " --metrics nope", "unknown metric 'nope'"},
+      {base + " " + base + " --tolerance lip_maxx=1%", "--tolerance: unknown metric 'lip_maxx'"},
+      {base + " " + base + " --tolerance lip_max=fast", "--tolerance"},
+      {base + " " + base + " --json - --markdown -", "--json: only one output can be '-'"},
   };
   for (const auto& c : cases) {
     auto r = test::lipbench("compare " + c.args);
@@ -254,6 +258,149 @@ TEST_CASE("compare CLI: bad input exits 2 with one line naming the file", "[repo
     CHECK_THAT(r.err, Contains(c.expect));
     CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
   }
+}
+
+TEST_CASE("parse_tolerance_spec: a default and per-metric tolerances", "[reports][compare]") {
+  // the default of compare is 1 % relative
+  reports::CompareOptions def;
+  CHECK(def.tolerance.fallback.relative);
+  CHECK(def.tolerance.fallback.value == Approx(0.01));
+  auto t = reports::parse_tolerance_spec("lip_max=0.05, lve_codetalker = 2%");
+  CHECK(t.fallback.relative);
+  CHECK(t.fallback.value == Approx(0.01));
+  CHECK_FALSE(t.of("lip_max").relative);
+  CHECK(t.of("lip_max").value == Approx(0.05));
+  CHECK(t.of("lve_codetalker").relative);
+  CHECK(t.of("lve_codetalker").value == Approx(0.02));
+  CHECK(t.of("l2_face").value == Approx(0.01));  // not named: the default
+  t = reports::parse_tolerance_spec("3%,lip_max=0.1");
+  CHECK(t.fallback.value == Approx(0.03));
+  CHECK(t.of("lip_max").value == Approx(0.1));
+  t = reports::parse_tolerance_spec("0.01");  // a bare number stays absolute, as before
+  CHECK_FALSE(t.fallback.relative);
+  for (const char* bad : {"nope=1%", "1%,2%", "lip_max=1%,lip_max=2%", "lip_max=", "=1%", "lip_max=-1%"}) {
+    INFO(bad);
+    CHECK_THROWS_AS(reports::parse_tolerance_spec(bad), InputError);
+    CHECK_THROWS_WITH(reports::parse_tolerance_spec(bad), Contains("--tolerance"));
+  }
+  CHECK_THROWS_WITH(reports::parse_tolerance_spec("nope=1%"), Contains("unknown metric 'nope'"));
+}
+
+TEST_CASE("compare CLI: an LVE 76.75 % worse is a regression under the 1 % default, and per-metric tolerances", "[reports][compare][cli]") {
+  const std::string base = eval_result();
+  test::ScratchDir dir("cmp-lve");
+  nlohmann::json worse = read_json(base);
+  const double lve = worse["metrics"]["lve_codetalker"]["value"].get<double>();
+  REQUIRE(lve > 0);
+  REQUIRE(lve < 0.01);  // in m²: an absolute 0.01 would swallow any change
+  worse["metrics"]["lve_codetalker"]["value"] = lve * 1.7675;
+  write(dir / "worse.json", worse.dump(2));
+  const std::string args = "compare " + base + " " + (dir / "worse.json");
+
+  auto r = test::lipbench(args);
+  INFO(r.out << r.err);
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.err, Contains("lve_codetalker got worse"));
+  CHECK_THAT(r.out, Contains("+76.75%") && Contains("tolerance 1% relative"));
+  // its own tolerance accepts it; other metrics keep the 1 % default
+  auto ok = test::lipbench(args + " --tolerance lve_codetalker=80%");
+  INFO(ok.out << ok.err);
+  CHECK(ok.exit_code == 0);
+  CHECK_THAT(ok.out, Contains("lve_codetalker 80% relative"));
+  CHECK(test::lipbench(args + " --tolerance lve_codetalker=70%").exit_code == 1);
+  // an absolute bare number still means what it meant, but says it mixes units
+  auto a = test::lipbench(args + " --tolerance 0.01");
+  CHECK(a.exit_code == 0);
+  CHECK_THAT(a.out, Contains("--tolerance 0.01 is absolute") && Contains("m^2") && Contains("mm"));
+  // an absolute per-metric tolerance in the metric's unit: the change is 0.7675 × lve
+  auto num = [](double v) {
+    char b[40];
+    std::snprintf(b, sizeof b, "%.17g", v);
+    return std::string(b);
+  };
+  CHECK(test::lipbench(args + " --tolerance lve_codetalker=" + num(lve * 0.8)).exit_code == 0);
+  CHECK(test::lipbench(args + " --tolerance lve_codetalker=" + num(lve * 0.7)).exit_code == 1);
+
+  // --json: the comparison as JSON, on stdout with '-' (no Markdown then)
+  auto js = test::lipbench(args + " --json -");
+  CHECK(js.exit_code == 1);
+  nlohmann::json j = nlohmann::json::parse(js.out);  // throws (fails) if the Markdown were mixed in
+  CHECK(j["base"] == base);
+  CHECK(j["new"] == dir / "worse.json");
+  CHECK(j["regression"] == true);
+  CHECK(j["tolerance"]["default"] == "1%");
+  CHECK(j["provenance_changes"].empty());
+  bool found = false;
+  for (const auto& m : j["metrics"]) {
+    for (const char* k : {"metric", "unit", "better", "base", "new", "delta", "relative", "tolerance", "verdict"})
+      CHECK(m.contains(k));
+    if (m["metric"] != "lve_codetalker") {
+      CHECK(m["verdict"] == "same");
+      continue;
+    }
+    found = true;
+    CHECK(m["unit"] == "m^2");
+    CHECK(m["base"].get<double>() == lve);
+    CHECK(m["relative"].get<double>() == Approx(0.7675));
+    CHECK(m["delta"].get<double>() == Approx(lve * 0.7675));
+    CHECK(m["verdict"] == "worse");
+  }
+  CHECK(found);
+  // to a file, with the Markdown still on stdout
+  auto jf = test::lipbench(args + " --json " + (dir / "cmp.json") + " --tolerance lve_codetalker=80%");
+  CHECK(jf.exit_code == 0);
+  CHECK_THAT(jf.out, Contains("**OK**"));
+  auto j2 = read_json(dir / "cmp.json");
+  CHECK(j2["regression"] == false);
+  CHECK(j2["tolerance"]["per_metric"]["lve_codetalker"] == "80%");
+}
+
+TEST_CASE("compare CLI: each differing provenance field is named, and --strict-provenance fails on it", "[reports][compare][cli]") {
+  const std::string base = eval_result();
+  test::ScratchDir dir("cmp-prov");
+  const nlohmann::json j = read_json(base);
+  const std::string sha = j["metrics"]["lip_max"]["region"]["sha256"].get<std::string>();
+  REQUIRE(sha.size() == 64);
+
+  // volatile fields only (another folder, another command line): nothing to report, also strict
+  nlohmann::json moved = j;
+  moved["data"]["path"] = "/elsewhere/data";
+  moved["pred"]["path"] = "/elsewhere/pred";
+  moved["lipbench"]["command"] = "lipbench eval --other flags";
+  for (auto& [k, m] : moved["metrics"].items())
+    if (m.contains("region")) m["region"]["source"] = "/elsewhere/regions.json";
+  write(dir / "moved.json", moved.dump(2));
+  auto mv = test::lipbench("compare " + base + " " + (dir / "moved.json") + " --strict-provenance");
+  INFO(mv.out << mv.err);
+  CHECK(mv.exit_code == 0);
+  CHECK_THAT(mv.out, !Contains("provenance differs"));
+
+  // a different lip region (hash) and split: both named, with their values
+  nlohmann::json other = j;
+  const std::string new_sha = "9c01d2e3" + std::string(56, 'a');
+  other["metrics"]["lip_max"]["region"]["sha256"] = new_sha;
+  other["data"]["split"] = "val";
+  write(dir / "other.json", other.dump(2));
+  auto r = test::lipbench("compare " + base + " " + (dir / "other.json") + " --markdown " + (dir / "o.md"));
+  INFO(r.out << r.err);
+  CHECK(r.exit_code == 0);  // reported, not failed
+  const std::string expect_region = "lip_max.region.sha256 (base " + sha.substr(0, 8) + "… → new 9c01d2e3…)";
+  CHECK_THAT(r.out, Contains("provenance differs: ") && Contains(expect_region) &&
+                        Contains("data.split (base (absent) → new val)"));
+  CHECK_THAT(slurp(dir / "o.md"), Contains(expect_region));
+  CHECK_THAT(r.out, !Contains("l2_lip.region") && !Contains("data.path"));
+  auto s = test::lipbench("compare " + base + " " + (dir / "other.json") + " --strict-provenance --json " + (dir / "s.json"));
+  CHECK(s.exit_code == 1);
+  CHECK_THAT(s.err, Contains("provenance fields differ (--strict-provenance)"));
+  auto sj = read_json(dir / "s.json");
+  REQUIRE(sj["provenance_changes"].size() == 2);
+  CHECK(sj["provenance_changes"][0]["field"] == "data.split");
+  CHECK(sj["provenance_changes"][0]["base"].is_null());
+  CHECK(sj["provenance_changes"][0]["new"] == "val");
+  CHECK(sj["provenance_changes"][1]["field"] == "lip_max.region.sha256");
+  CHECK(sj["provenance_changes"][1]["base"] == sha);
+  CHECK(sj["provenance_changes"][1]["new"] == new_sha);
+  CHECK(sj["regression"] == true);
 }
 
 // ---------------------------------------------------------------- report
