@@ -20,6 +20,9 @@ struct EvalArgs {
 };
 
 void run_eval(EvalArgs& a) {
+  // Checked before the work: "-" twice is a usage error, and an output on stdout keeps the
+  // summary table off it (it would corrupt the JSON/CSV/Markdown a pipe reads there).
+  const bool output_on_stdout = check_stdout_outputs({{"--json", a.json}, {"--csv", a.csv}, {"--markdown", a.markdown}});
   a.r.progress = !a.quiet;
   a.r.command_line = g_command_line;
   pipeline::EvalRun run = pipeline::evaluate_predictions(a.r);
@@ -29,17 +32,12 @@ void run_eval(EvalArgs& a) {
   // Everything is computed before anything is written; the result files are written to temporary
   // files and renamed together, so a full disk, a read-only folder or a signal while writing
   // leaves every destination as it was (not a new JSON beside an old CSV).
-  std::vector<std::unique_ptr<AtomicFile>> files;
-  auto write = [&files](const std::string& path, const std::string& content) {
-    files.push_back(std::make_unique<AtomicFile>(path));
-    files.back()->write(content);
-  };
-  if (!a.json.empty()) write(a.json, run.json.dump(2) + "\n");
-  if (!a.csv.empty()) write(a.csv, reports::sequences_csv(out));
-  if (!a.markdown.empty()) write(a.markdown, reports::summary_markdown({{run.method, out.summary}}, out.metrics));
-  std::vector<AtomicFile*> all;
-  for (const auto& f : files) all.push_back(f.get());
-  commit_together(all);
+  OutputSet files;
+  if (!a.json.empty()) files.add(a.json, run.json.dump(2) + "\n");
+  if (!a.csv.empty()) files.add(a.csv, reports::sequences_csv(out));
+  if (!a.markdown.empty()) files.add(a.markdown, reports::summary_markdown({{run.method, out.summary}}, out.metrics));
+  files.commit();
+  if (a.quiet || output_on_stdout) return;
   std::printf("%zu sequences, %s\n%s", out.sequences.size(), out.alignment_policy.c_str(),
               reports::summary_text(out).c_str());
 }
@@ -62,10 +60,10 @@ void add_eval(CLI::App& app) {
   c->add_option("--lips-region", r.lips_region, "Name of the lip region in the regions file")->capture_default_str();
   c->add_option("--subject", r.subject, "Subject name of an external-sequence folder (default: the folder's name)");
   c->add_option("--threads", r.threads, "Worker threads (default: all cores); results are identical for any count");
-  c->add_option("--json", a->json, "Write the result JSON here");
-  c->add_option("--csv", a->csv, "Write one CSV row per sequence plus a summary row here");
-  c->add_option("--markdown", a->markdown, "Write the summary table (Markdown) here");
-  c->add_flag("--quiet", a->quiet, "No progress or notes on stderr");
+  c->add_option("--json", a->json, "Write the result JSON here ('-' = stdout)");
+  c->add_option("--csv", a->csv, "Write one CSV row per sequence plus a summary row here ('-' = stdout)");
+  c->add_option("--markdown", a->markdown, "Write the summary table (Markdown) here ('-' = stdout)");
+  c->add_flag("--quiet", a->quiet, "No summary on stdout, no progress or notes on stderr (warnings and errors still)");
   c->callback([a] { run_eval(*a); });
 }
 

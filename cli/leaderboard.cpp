@@ -25,13 +25,14 @@ void add_leaderboard(CLI::App& app) {
   c->add_option("--out", r.out, "Output folder: leaderboard.md/.csv/.json and <method>.json")->required();
   c->add_option("--metrics", r.metrics, "all, or a comma list of metric names")->capture_default_str();
   c->add_option("--threads", r.threads, "Evaluation threads (default: all cores); results identical for any count");
-  c->add_flag("--quiet", a->quiet, "No progress on stderr");
+  c->add_flag("--quiet", a->quiet, "No table on stdout, no progress or notes on stderr");
   c->callback([a] {
     a->r.methods = split_commas(a->methods);
     a->r.progress = !a->quiet;
     a->r.command_line = g_command_line;
     if (!a->quiet) a->r.on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
-    std::printf("%s", pipeline::run_leaderboard(a->r).markdown.c_str());
+    const std::string md = pipeline::run_leaderboard(a->r).markdown;
+    if (!a->quiet) std::printf("%s", md.c_str());
   });
 }
 

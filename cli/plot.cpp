@@ -24,7 +24,7 @@ struct PlotArgs {
   std::vector<std::string> preds;
   std::string sequence, out, svg, pdf, names, subject, csv, size;
   double range_max = 0, fps = 0;
-  bool dtw = false;
+  bool dtw = false, quiet = false;
 };
 
 void add_eval_like_options(CLI::App* c, PlotArgs& p) {
@@ -33,6 +33,7 @@ void add_eval_like_options(CLI::App* c, PlotArgs& p) {
   c->add_option("--condition", p.e.condition, "Which _condition_<name> file to use");
   c->add_option("--data-fps", p.e.data_fps, "Ground-truth frame rate (default: the layout's)");
   c->add_option("--pred-fps", p.e.pred_fps, "Prediction frame rate")->capture_default_str();
+  c->add_flag("--quiet", p.quiet, "No summary line on stdout, no notes on stderr");
 }
 
 void run_lip_distance(const PlotArgs& p) {
@@ -43,6 +44,7 @@ void run_lip_distance(const PlotArgs& p) {
   if (!p.csv.empty()) write_file_atomic(p.csv, pipeline::curves_csv(c));
   reports::HeadlessDisplay x;
   reports::render_line_chart(chart, p.out, p.svg.empty() ? p.pdf : p.svg);
+  if (p.quiet) return;
   std::printf("wrote %s%s (%zu frames at %g fps, %zu methods)\n", p.out.c_str(),
               p.svg.empty() && p.pdf.empty() ? "" : (" and " + (p.svg.empty() ? p.pdf : p.svg)).c_str(), c.gt.size(), c.fps,
               c.methods.size());
@@ -54,6 +56,7 @@ void run_heatmap(const PlotArgs& p) {
   h.range_max = p.range_max;
   reports::HeadlessDisplay x;
   reports::render_heatmap(h, p.out);
+  if (p.quiet) return;
   double mx = 0, mean = 0;
   for (double v : h.values) {
     mx = std::max(mx, v);
@@ -96,6 +99,7 @@ void run_video(const PlotArgs& p) {
   }
   reports::HeadlessDisplay x;
   reports::VideoResult r = reports::render_side_by_side_video(v, p.out);
+  if (p.quiet) return;
   for (const auto& n : r.notes) std::fprintf(stderr, "note: %s\n", n.c_str());
   if (v.audio_wav.empty())
     std::fprintf(stderr, "note: the data has no audio for '%s': %s has no sound\n", p.sequence.c_str(), r.path.c_str());

@@ -11,6 +11,7 @@ namespace lipbench::cli {
 
 void add_report(CLI::App& app) {
   auto a = std::make_shared<pipeline::ReportRequest>();
+  auto quiet = std::make_shared<bool>(false);
   auto* c = app.add_subcommand("report", "report.md, self-contained report.html, metrics.json (and report.tex) from eval results");
   c->add_option("--results", a->results, "Result JSONs of `lipbench eval --json`, one per method")->required()->expected(1, -1);
   c->add_option("--out", a->out, "Output folder")->required();
@@ -36,10 +37,12 @@ void add_report(CLI::App& app) {
   c->add_option("--condition", a->e.condition, "Which _condition_<name> file to use");
   c->add_option("--data-fps", a->e.data_fps, "Ground-truth frame rate (default: the layout's)");
   auto* pf = c->add_option("--pred-fps", a->e.pred_fps, "Prediction frame rate (default: the first result's pred.fps)");
-  c->callback([a, pf] {
+  c->add_flag("--quiet", *quiet, "No summary line on stdout, no notes on stderr");
+  c->callback([a, pf, quiet] {
     a->pred_fps_given = pf->count() > 0;
-    a->on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
+    if (!*quiet) a->on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
     const pipeline::ReportFolder f = pipeline::write_report_folder(*a);
+    if (*quiet) return;
     std::printf("wrote %s/report.md, report.html, metrics.json%s%s (%zu methods, %zu figures)\n", a->out.c_str(),
                 a->latex ? ", report.tex" : "", a->layout.empty() ? "" : ", ablation.csv, ablation.tex", f.methods,
                 f.figures);

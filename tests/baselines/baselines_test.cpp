@@ -369,7 +369,9 @@ void e2e_6() {
                            (r.dir / "pred_retrieval") + " --out " + out + " --quiet");
   INFO(lb.err);
   REQUIRE(lb.exit_code == 0);
-  CHECK(lb.out.find("lip_max (mm)") != std::string::npos);
+  CHECK(lb.out.empty());  // --quiet: the table is in leaderboard.md, not on stdout
+  std::ifstream md(out + "/leaderboard.md");
+  CHECK(std::string(std::istreambuf_iterator<char>(md), {}).find("lip_max (mm)") != std::string::npos);
   json j = read_json(out + "/leaderboard.json");
   REQUIRE(j.at("methods").size() == 3);
   CHECK(j.at("methods")[0].at("name") == "static");

@@ -68,7 +68,7 @@ TEST_CASE("eval matches the numpy reference for every metric, per sequence and a
   CHECK(csv.find("\nsummary,") != std::string::npos);
   std::string md = slurp(dir / "r.md");
   CHECK_THAT(md, Contains("lip_max (mm) ↓") && Contains("lve_codetalker (m^2) ↓") && Contains("| pred |"));
-  CHECK_THAT(r.out, Contains("lip_sync") && Contains("mm"));
+  CHECK(r.out.empty());  // --quiet: the summary table is not printed
 }
 
 TEST_CASE("eval is bit-identical for any thread count", "[cli][eval]") {
