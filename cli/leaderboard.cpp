@@ -28,7 +28,7 @@ void add_leaderboard(CLI::App& app) {
   add_prediction_options(c, r.predictions);  // for the given prediction folders, as in eval
   c->add_flag("--require-complete", r.predictions.require_complete,
               "Exit 2 when a method lacks a prediction for a sequence of the split (or has one without ground truth)");
-  c->add_flag("--quiet", a->quiet, "No progress on stderr");
+  c->add_flag("--quiet", a->quiet, "No table on stdout, no progress or notes on stderr");
   c->callback([a] {
     a->r.methods = split_commas(a->methods);
     a->r.progress = !a->quiet;

@@ -11,6 +11,7 @@ namespace lipbench::cli {
 
 void add_report(CLI::App& app) {
   auto a = std::make_shared<pipeline::ReportRequest>();
+  auto quiet = std::make_shared<bool>(false);
   auto* c = app.add_subcommand("report", "report.md, self-contained report.html, metrics.json (and report.tex) from eval results");
   c->add_option("--results", a->results, "Result JSONs of `lipbench eval --json`, one per method")->required()->expected(1, -1);
   c->add_option("--out", a->out, "Output folder")->required();
@@ -34,9 +35,11 @@ void add_report(CLI::App& app) {
   c->add_flag("!--no-dtw", a->dtw, "No DTW alignment lines in the plots");
   add_region_options(c, a->e);
   add_prediction_options(c, a->e);  // without --pred-fps, the first result's pred.fps
-  c->callback([a] {
-    a->on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
+  c->add_flag("--quiet", *quiet, "No summary line on stdout, no notes on stderr");
+  c->callback([a, quiet] {
+    if (!*quiet) a->on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
     const pipeline::ReportFolder f = pipeline::write_report_folder(*a);
+    if (*quiet) return;
     std::printf("wrote %s/report.md, report.html, metrics.json%s%s (%zu methods, %zu figures)\n", a->out.c_str(),
                 a->latex ? ", report.tex" : "", a->layout.empty() ? "" : ", ablation.csv, ablation.tex", f.methods,
                 f.figures);
