@@ -26,9 +26,10 @@ namespace {
 struct Sequence {
   static constexpr int64_t T = 120, V = 5023;
   std::vector<float> tmpl, gt, pred;
+  std::vector<double> tmpl64;  ///< tmpl widened, as Template::positions_f64 of a float32 file
   std::vector<int32_t> lips, upper;
 
-  Sequence() : tmpl(normal_values(size_t(V) * 3, 1, 0.05f)) {
+  Sequence() : tmpl(normal_values(size_t(V) * 3, 1, 0.05f)), tmpl64(tmpl.begin(), tmpl.end()) {
     const std::vector<float> motion = normal_values(size_t(T * V) * 3, 2, 1e-3f),
                              error = normal_values(size_t(T * V) * 3, 3, 1e-3f);
     gt.resize(motion.size());
@@ -96,7 +97,7 @@ void BM_sequence_scorer_all(benchmark::State& state) {
   settings.lips = &s.lips;
   settings.upper_face = &s.upper;
   settings.lip_pair = lipbench::LipPair{3533, 3509};
-  settings.template_positions = s.tmpl.data();
+  settings.template_positions = s.tmpl64.data();
   double lip_max = 0;
   timed_loop(state, &lip_max, [&] {
     mx::SequenceScorer scorer(Sequence::T, Sequence::V, settings);

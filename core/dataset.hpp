@@ -25,11 +25,26 @@ struct Sequence {
   std::string source;        ///< file the vertices came from (for error messages)
 };
 
-/// A subject's neutral mesh.
+/// A subject's neutral mesh, in two precisions.
+///
+///   const Template& t = d.templates.at(seq.subject);
+///   const std::vector<float>& f32 = t.positions;   // what the runner, baselines, adaptation read
+///   metrics::fdd(a.pred, a.gt, t.positions_f64.data(), upper.indices);  // the metrics: double
+///
+/// \note Why two: VOCASET's and FaceFormer's templates.pkl hold float64 arrays. FDD subtracts the
+///       template from every frame and takes the std over time of a squared distance, so rounding
+///       the template to float32 shifts it by ~1e-6 relative; the metrics read `positions_f64`.
+///       Everything that fed on the float template before (the runner, adaptation, baselines,
+///       heat maps) keeps reading `positions`, so their outputs are unchanged.
 struct Template {
   std::string subject;
-  int64_t vertices = 0;        ///< V
-  std::vector<float> positions;  ///< V×3 row-major, meters
+  int64_t vertices = 0;              ///< V
+  std::vector<float> positions;      ///< V×3 row-major, meters, rounded to float32
+  /// V×3 row-major, meters, as the file stores them: float64 values unrounded, float32 values
+  /// widened exactly (then double(positions[i]) == positions_f64[i]). Filled by every loader.
+  std::vector<double> positions_f64;
+  /// Sets positions_f64 to the exact widening of positions (for sources that store float32).
+  void widen_positions() { positions_f64.assign(positions.begin(), positions.end()); }
 };
 
 /// A named vertex set (e.g. FLAME "lips"). Indices are sorted and unique.

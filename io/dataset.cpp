@@ -57,8 +57,11 @@ std::map<std::string, Template> read_templates_pkl(const std::string& path) {
     t.subject = subject;
     t.vertices = V;
     t.positions = a.to_float();
-    for (float x : t.positions)
+    for (float x : t.positions)  // a non-finite float64 stays non-finite in float32
       if (!std::isfinite(x)) throw FormatError(path, "NaN/Inf in the template of '" + subject + "'");
+    // The file's own precision for the metrics (VOCASET/FaceFormer store float64); a float32
+    // array widens exactly.
+    t.positions_f64 = a.to_double();
     out.emplace(subject, std::move(t));
   }
   if (out.empty()) throw FormatError(path, "no templates in file");
@@ -273,6 +276,7 @@ Dataset load_external(const fs::path& dir, const LoadOptions& opt) {
   t.subject = subject;
   t.vertices = m.vertices();
   t.positions = m.positions;
+  t.widen_positions();  // mesh readers give float32
   d.faces = m.faces;
   const int64_t V = t.vertices;
   d.templates.emplace(subject, std::move(t));

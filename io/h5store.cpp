@@ -276,6 +276,14 @@ void check_writable(const std::string& path, const Dataset& d, const StoreWriteO
     if (!valid_name(name)) throw InputError(path, "split name '" + name + "' cannot be stored");
 }
 
+/// True when the template's positions_f64 holds values float32 cannot represent exactly.
+bool has_f64_digits(const Template& t) {
+  if (t.positions_f64.size() != t.positions.size()) return false;
+  for (size_t i = 0; i < t.positions.size(); ++i)
+    if (static_cast<double>(t.positions[i]) != t.positions_f64[i]) return true;
+  return false;
+}
+
 void write_sequence(const Ctx& c, hid_t subject_group, const Sequence& s, const std::string& subj_obj,
                     int level) {
   const std::string obj = join(subj_obj, s.sentence);
@@ -606,7 +614,14 @@ Template read_template(const Ctx& c, hid_t templates, const Member& m) {
   t.subject = m.name;
   t.vertices = static_cast<int64_t>(d.dims[0]);
   t.positions = read_floats(c, d, obj);
-  check_finite(c, t.positions, 0, obj, "coordinate");
+  check_finite(c, t.positions, 0, obj, "coordinate");  // a non-finite double is non-finite here too
+  if (H5Tget_size(d.type.get()) > sizeof(float)) {
+    // Stored wider than float32 (a float64 source template): keep it unrounded for the metrics.
+    t.positions_f64.resize(t.positions.size());
+    read_all(c, d, H5T_NATIVE_DOUBLE, t.positions_f64.data(), obj);
+  } else {
+    t.widen_positions();
+  }
   return t;
 }
 
@@ -1016,11 +1031,15 @@ void write_store(const std::string& path, const Dataset& d, const StoreWriteOpti
     if (!d.templates.empty()) {
       Hid g = make_group(c, root, "templates", "/templates");
       for (const auto& [subject, t] : d.templates) {
+        // float64 only when the source had digits float32 lacks, so that the store's FDD equals
+        // the source's; float32 sources are written as float32, as before.
+        const bool f64 = has_f64_digits(t);
         DatasetSpec s;
-        s.file_type = H5T_IEEE_F32LE;
-        s.mem_type = H5T_NATIVE_FLOAT;
+        s.file_type = f64 ? H5T_IEEE_F64LE : H5T_IEEE_F32LE;
+        s.mem_type = f64 ? H5T_NATIVE_DOUBLE : H5T_NATIVE_FLOAT;
         s.dims = {static_cast<hsize_t>(t.vertices), 3};
-        write_dataset(c, g.get(), subject, "/templates/" + subject, s, t.positions.data());
+        write_dataset(c, g.get(), subject, "/templates/" + subject, s,
+                      f64 ? static_cast<const void*>(t.positions_f64.data()) : t.positions.data());
       }
     }
     if (!d.regions.empty() || d.lip_pair || !d.regions_source.empty()) {

@@ -8,7 +8,7 @@
 ///   s.lips = &regions.at("lips").indices;              // sorted, unique
 ///   s.upper_face = &upper.indices;                     // forehead ∪ eye_region
 ///   s.lip_pair = LipPair{3533, 3509};
-///   s.template_positions = tmpl.positions.data();      // V×3, needed by FDD
+///   s.template_positions = tmpl.positions_f64.data();  // V×3 double, needed by FDD
 ///   std::vector<metrics::SequenceScore> scores;
 ///   for (auto& [id, seq] : sequences) {
 ///     metrics::AlignedPair a = metrics::align_frames(pred, 30, seq.vertices, 60);
@@ -40,7 +40,7 @@ struct ScoreSettings {
   std::optional<LipPair> lip_pair;                 ///< lip_sync / lip distance curves
   /// (upper, lower) barycentric landmarks; when set they are used instead of `lip_pair`.
   std::optional<std::pair<Landmark, Landmark>> lip_landmarks;
-  const float* template_positions = nullptr;       ///< V×3, meters, the subject's template; FDD
+  const double* template_positions = nullptr;      ///< V×3, meters, the subject's template in double; FDD
   bool keep_curves = false;                        ///< fill the per-frame curves of SequenceScore
 };
 

@@ -8,7 +8,7 @@
 
 namespace lipbench::metrics {
 
-FddAccumulator::FddAccumulator(const float* template_positions, const std::vector<int32_t>& upper)
+FddAccumulator::FddAccumulator(const double* template_positions, const std::vector<int32_t>& upper)
     : template_(template_positions), upper_(&upper) {
   const size_t n = upper.size();
   for (auto* v : {&shift_g_, &s1_g_, &s2_g_, &shift_p_, &s1_p_, &s2_p_, &m_g_, &m_p_}) v->assign(n, 0.0);
@@ -52,7 +52,7 @@ FddResult FddAccumulator::result() const {
   return r;
 }
 
-FddResult fdd(const VertexArray& pred, const VertexArray& gt, const float* template_positions,
+FddResult fdd(const VertexArray& pred, const VertexArray& gt, const double* template_positions,
               const std::vector<int32_t>& upper) {
   check_same_shape(pred, gt);
   check_template(template_positions, "fdd");

@@ -70,13 +70,13 @@ void squared_distances_velocity(const float* __restrict p, const float* __restri
 }
 
 LIPBENCH_KERNEL
-void template_squared_distances(const float* __restrict x, const float* __restrict tmpl,
+void template_squared_distances(const float* __restrict x, const double* __restrict tmpl,
                                 const int32_t* __restrict idx, size_t n, double* __restrict out) noexcept {
   for (size_t k = 0; k < n; ++k) {
     const int64_t b = 3 * static_cast<int64_t>(idx[k]);
-    const double dx = static_cast<double>(x[b]) - static_cast<double>(tmpl[b]);
-    const double dy = static_cast<double>(x[b + 1]) - static_cast<double>(tmpl[b + 1]);
-    const double dz = static_cast<double>(x[b + 2]) - static_cast<double>(tmpl[b + 2]);
+    const double dx = static_cast<double>(x[b]) - tmpl[b];
+    const double dy = static_cast<double>(x[b + 1]) - tmpl[b + 1];
+    const double dz = static_cast<double>(x[b + 2]) - tmpl[b + 2];
     out[k] = dx * dx + dy * dy + dz * dz;
   }
 }

@@ -24,7 +24,9 @@ void velocity_squared(const float* p, const float* g, int64_t vertices, double* 
 void squared_distances_velocity(const float* p, const float* g, int64_t vertices, double* sq, double* prev,
                                 double* vsq) noexcept;
 
-/// out[k] = ‖x[idx[k]] − tmpl[idx[k]]‖² for k < n (FDD's m_tv), double from float.
-void template_squared_distances(const float* x, const float* tmpl, const int32_t* idx, size_t n, double* out) noexcept;
+/// out[k] = ‖x[idx[k]] − tmpl[idx[k]]‖² for k < n (FDD's m_tv), in double.
+/// @param x     V×3 float frame, meters;  @param tmpl  V×3 template in double, meters (the file's
+///              own precision: a float64 template is not rounded to float32 first)
+void template_squared_distances(const float* x, const double* tmpl, const int32_t* idx, size_t n, double* out) noexcept;
 
 }  // namespace lipbench::metrics

@@ -30,7 +30,7 @@ void check_same_shape(const VertexArray& pred, const VertexArray& gt) {
   if (pred.vertices <= 0) throw InputError("", "no vertices to score");
 }
 
-void check_template(const float* positions, const char* what) {
+void check_template(const double* positions, const char* what) {
   if (positions == nullptr) throw InputError("", std::string(what) + " needs the subject's template mesh");
 }
 

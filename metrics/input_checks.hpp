@@ -18,7 +18,7 @@ void check_region(const std::vector<int32_t>& indices, int64_t vertices, const c
 /// \throw InputError "prediction has T_p frames x V_p vertices but ground truth has ... (align the frames first ...)"
 void check_same_shape(const VertexArray& pred, const VertexArray& gt);
 
-/// Checks that a template (V×3 floats, meters) was given. \throw InputError if `positions` is null
-void check_template(const float* positions, const char* what);
+/// Checks that a template (V×3 doubles, meters) was given. \throw InputError if `positions` is null
+void check_template(const double* positions, const char* what);
 
 }  // namespace lipbench::metrics

@@ -31,6 +31,11 @@ MetricValue lve_meshtalk_of(const SequenceTotals& t) {
 MetricValue fdd_codetalker_of(const SequenceTotals& t) { return value(t.fdd.fdd_codetalker_m2); }
 MetricValue fdd_abs_of(const SequenceTotals& t) { return value(t.fdd.fdd_abs_m2); }
 MetricValue mve_of(const SequenceTotals& t) { return value(t.errors.mve_m); }
+// FaceDiffuser pools every frame of every sequence (its "Mean Vertex Error"): the sequence gives
+// Σ_t mean_v e_tv and T; its own value is its mean, the same number as mve.
+MetricValue mve_pooled_of(const SequenceTotals& t) {
+  return MetricValue{t.errors.mve_m, t.errors.mve_sum_m, t.frames};
+}
 MetricValue velocity_error_of(const SequenceTotals& t) { return value(t.velocity_error_mm); }
 
 std::vector<MetricDescriptor> make_table() {
@@ -64,6 +69,9 @@ std::vector<MetricDescriptor> make_table() {
        "|fdd_codetalker| per sequence (ABS FDD)", kFdd, 1, fdd_abs_of},
       {"mve", "m", "facediffuser", A::kMeanOverSequences, R::kAllVertices, B::kLower,
        "mean over t and all V of |P - G|, meters", kAllVertexErrors, 1, mve_of},
+      {"mve_pooled", "m", "facediffuser", A::kPooledFrames, R::kAllVertices, B::kLower,
+       "mean over all frames of all sequences and all V of |P - G|, meters (FaceDiffuser's printed MVE)",
+       kAllVertexErrors, 1, mve_pooled_of},
       {"velocity_error", "mm/frame", "lipbench", A::kMeanOverSequences, R::kAllVertices, B::kLower,
        "mean over t >= 1 and all V of |(P_t - P_t-1) - (G_t - G_t-1)| * 1000, per frame at the aligned rate",
        kVelocity, 2, velocity_error_of},

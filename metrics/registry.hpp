@@ -51,7 +51,7 @@ const char* to_string(Better b) noexcept;
 
 /// Per-frame accumulators of the one-pass scorer; a descriptor ORs the ones it reads.
 enum Accumulator : unsigned {
-  kAllVertexErrors = 1u << 0,  ///< Σ_v ‖P−G‖ over all V per frame (l2_face, mve)
+  kAllVertexErrors = 1u << 0,  ///< Σ_v ‖P−G‖ over all V per frame (l2_face, mve, mve_pooled)
   kLipErrors = 1u << 1,        ///< max and Σ of ‖P−G‖ over L per frame (lip_max, l2_lip, lve)
   kMeshtalk = 1u << 2,         ///< max over L after centring each frame's lips (lve_meshtalk)
   kFdd = 1u << 3,              ///< per-vertex motion statistics against the template (FDD)
@@ -95,7 +95,7 @@ struct MetricDescriptor {
 using MetricInfo = MetricDescriptor;
 
 /// Every dialect, in report order: lip_sync, lip_max, l2_lip, l2_lip_imitator, l2_face,
-/// lve_codetalker, lve_meshtalk, fdd_codetalker, fdd_abs, mve, velocity_error.
+/// lve_codetalker, lve_meshtalk, fdd_codetalker, fdd_abs, mve, mve_pooled, velocity_error.
 const std::vector<MetricDescriptor>& metric_table();
 
 /// \throw InputError("--metrics", "unknown metric 'x' (valid: ...)") for an unknown name

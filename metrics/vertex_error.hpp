@@ -43,6 +43,7 @@ struct VertexErrors {
   double l2_lip_mm = 0;           ///< mean over t and v∈L of e_tv · 1000
   double l2_lip_imitator_mm = 0;  ///< Σ_t Σ_{v∈L} e_tv · 1000 / (T·V)
   double lve_sum_m2 = 0;          ///< Σ_t max over v∈L of e_tv² (for lve_codetalker pooling)
+  double mve_sum_m = 0;           ///< Σ_t mean over all V of e_tv, meters (for mve_pooled pooling)
   int64_t frames = 0;             ///< T
 };
 
@@ -69,6 +70,7 @@ class VertexErrorAccumulator {
     e.l2_lip_mm = lip_sum_ * 1000.0 / (T * L);
     e.l2_lip_imitator_mm = lip_sum_ * 1000.0 / (T * V);
     e.lve_sum_m2 = lve_sum_;
+    e.mve_sum_m = sum_all_ / V;
     return e;
   }
 

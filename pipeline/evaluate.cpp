@@ -248,7 +248,8 @@ EvalRun evaluate_predictions(const EvalRequest& a) {
     it.gt_source = s.source;
     it.pred_source = f.path;
     auto t = d.templates.find(s.subject);
-    it.template_positions = t != d.templates.end() ? t->second.positions.data() : nullptr;
+    it.template_positions =
+        t != d.templates.end() && !t->second.positions_f64.empty() ? t->second.positions_f64.data() : nullptr;
     // Not scanned at load: the scorer copies the frames out and checks them (reports/evaluation.cpp).
     it.load_pred = [&ps, f, V] { return io::load_prediction(ps, f, V, /*scan_finite=*/false); };
     if (needs(metrics::RegionKind::kUpperFace) && it.template_positions == nullptr && upper)

@@ -28,7 +28,7 @@ struct EvalItem {
   std::function<VertexArray()> load_pred;  ///< T_p×V×3, meters, at `pred_fps`; may throw lipbench::Error
   std::string gt_source;                 ///< file of the ground truth (for error messages)
   std::string pred_source;               ///< file of the prediction
-  const float* template_positions = nullptr;  ///< V×3 (FDD), may be null
+  const double* template_positions = nullptr;  ///< V×3, meters, Template::positions_f64 (FDD), may be null
 };
 
 struct EvalOptions {

@@ -32,11 +32,12 @@ lipbench_test(test_io_npy LIBS lipbench::io SOURCES io/npy_test.cpp io/npz_test.
 lipbench_test(test_io_pickle LIBS lipbench::io SOURCES io/pickle_test.cpp)
 lipbench_test(test_io_audio_mesh LIBS lipbench::io SOURCES io/audio_test.cpp io/mesh_test.cpp)
 lipbench_test(test_io_store LIBS lipbench::io SOURCES io/h5store_test.cpp io/safetensors_test.cpp)
-lipbench_test(test_metrics LIBS lipbench::metrics nlohmann_json::nlohmann_json SOURCES
+lipbench_test(test_metrics LIBS lipbench::metrics lipbench::io nlohmann_json::nlohmann_json SOURCES
   metrics/alignment_test.cpp
   metrics/dtw_test.cpp
   metrics/lip_distance_test.cpp
   metrics/dialects_test.cpp
+  metrics/fdd_precision_test.cpp
   metrics/numpy_crosscheck_test.cpp
   metrics/registry_test.cpp
 )

@@ -26,7 +26,7 @@ import os
 import numpy as np
 
 METRICS = ["lip_sync", "lip_max", "l2_lip", "l2_lip_imitator", "l2_face", "lve_codetalker",
-           "lve_meshtalk", "fdd_codetalker", "fdd_abs", "mve", "velocity_error"]
+           "lve_meshtalk", "fdd_codetalker", "fdd_abs", "mve", "mve_pooled", "velocity_error"]
 
 
 # ---------------------------------------------------------------- alignment
@@ -98,6 +98,45 @@ def lip_distance_landmarks(X, faces, lmk_face_idx, lmk_b_coords, upper=45, lower
     return np.linalg.norm(lm[:, upper] - lm[:, lower], axis=1) * 1000.0
 
 
+# ---------------------------------------------------------------- ports of the authors' code
+def codetalker_fdd(vertices_pred, vertices_gt, template, upper_map):
+    """gt_motion_std - pred_motion_std as CodeTalker's main/cal_metric.py computes it (repository
+    Doubiiu/CodeTalker, commit e687bbe64bb3553d5653041a9d80a62eae593ebf), step for step: motion =
+    vertices - template (numpy promotes float32 vertices and a float64 template to float64),
+    squared per coordinate, stacked vertex-major then transposed to (T, |U|, 3), summed over xyz,
+    population std over frames, mean over the upper-face vertices. vertices_*: (T, V, 3) as the
+    files give them; template: (V, 3) as the pickle gives it; upper_map: list of indices."""
+    V = template.reshape(-1, 3).shape[0]
+    motion_pred = vertices_pred - template.reshape(1, V, 3)
+    motion_gt = vertices_gt - template.reshape(1, V, 3)
+    L2_dis_upper = np.array([np.square(motion_gt[:, v, :]) for v in upper_map])
+    L2_dis_upper = np.transpose(L2_dis_upper, (1, 0, 2))
+    L2_dis_upper = np.sum(L2_dis_upper, axis=2)
+    L2_dis_upper = np.std(L2_dis_upper, axis=0)
+    gt_motion_std = np.mean(L2_dis_upper)
+    L2_dis_upper = np.array([np.square(motion_pred[:, v, :]) for v in upper_map])
+    L2_dis_upper = np.transpose(L2_dis_upper, (1, 0, 2))
+    L2_dis_upper = np.sum(L2_dis_upper, axis=2)
+    L2_dis_upper = np.std(L2_dis_upper, axis=0)
+    pred_motion_std = np.mean(L2_dis_upper)
+    return float(gt_motion_std - pred_motion_std)
+
+
+def facediffuser_mve(pairs):
+    """FaceDiffuser's printed "Mean Vertex Error" (evaluation/compute_objective_metrics.py,
+    repository uuembodiedsocialai/FaceDiffuser, commit 8d480dfc40df9af93b96cace5336b506f7b787bb):
+    the frames of every sequence are stacked, then one mean over all frames and vertices of
+    ‖G − P‖. pairs: [(P, G)] of (T_i, V, 3) arrays, already cut to a common length."""
+    vertices_gt_all, vertices_pred_all = [], []
+    for vertices_pred, vertices_gt in pairs:
+        vertices_gt_all.extend(list(vertices_gt))
+        vertices_pred_all.extend(list(vertices_pred))
+    vertices_gt_all = np.array(vertices_gt_all)
+    vertices_pred_all = np.array(vertices_pred_all)
+    distances = np.linalg.norm(vertices_gt_all - vertices_pred_all, axis=2)
+    return float(np.mean(distances))
+
+
 # ---------------------------------------------------------------- per-sequence metrics
 def sequence_metrics(P, G, L, U, template, lip_pair):
     """P, G: aligned (T, V, 3) float64 meters. L, U: de-duplicated index arrays."""
@@ -129,14 +168,17 @@ def sequence_metrics(P, G, L, U, template, lip_pair):
     m["fdd_codetalker"] = fdd
     m["fdd_abs"] = abs(fdd)
     m["mve"] = e.mean()
+    m["mve_pooled"] = facediffuser_mve([(P, G)])  # one sequence: its own frames pooled
     vel = np.linalg.norm(np.diff(P, axis=0) - np.diff(G, axis=0), axis=2)
     m["velocity_error"] = vel.mean() * 1000.0
     return {k: float(v) for k, v in m.items()}, lve_frames, e.mean(axis=0) * 1000.0, dG, dP
 
 
-def aggregate(per_seq, lve_frames_all):
+def aggregate(per_seq, lve_frames_all, aligned_pairs):
+    """aligned_pairs: [(P, G)] per sequence, as scored (FaceDiffuser's MVE pools their frames)."""
     out = {k: float(np.mean([s[k] for s in per_seq])) for k in METRICS}
     out["lve_codetalker"] = float(np.concatenate(lve_frames_all).mean())  # pooled frames
+    out["mve_pooled"] = facediffuser_mve(aligned_pairs)
     return out
 
 
@@ -164,7 +206,7 @@ def generate(outdir, seed):
 
     offsets = [-3, 5, 0, 1]  # strided gt shorter by 1, longer by 3, equal, longer by 1
     scales = [0.3, 1.6, 0.8, 0.4]  # predicted motion amplitude: FDD of both signs
-    seqs, per_seq, lve_all, curves = [], [], [], []
+    seqs, per_seq, lve_all, curves, pairs = [], [], [], [], []
     L = np.unique(lips_raw)
     U = np.unique(np.concatenate([forehead, eye_region]))
     os.makedirs(outdir, exist_ok=True)
@@ -195,6 +237,7 @@ def generate(outdir, seed):
                      "pred_frames": Tp, "gt_frames": Tg})
         per_seq.append(m)
         lve_all.append(lve_frames)
+        pairs.append((P, G))
         entry = {"id": seq_id, "frames": int(len(P)), "frames_dropped": int(dropped), "metrics": m,
                  "lip_sync_landmarks": m_lmk, "per_vertex_error_mm": pve.tolist(),
                  "lip_distance_gt": dG.tolist(), "lip_distance_pred": dP.tolist(),
@@ -210,7 +253,7 @@ def generate(outdir, seed):
                                "eye_region": [int(v) for v in eye_region]},
             "lip_pair": lip_pair, "faces": faces.tolist(),
             "lmk_face_idx": lmk_face_idx.tolist(), "lmk_b_coords": lmk_b_coords.tolist()}
-    agg = aggregate(per_seq, lve_all)
+    agg = aggregate(per_seq, lve_all, pairs)
     expected = {"metrics": METRICS, "sequences": curves, "aggregate": agg,
                 "lip_sync_landmarks_mean": float(np.mean([c["lip_sync_landmarks"] for c in curves])),
                 "lips_unique": L.tolist(), "upper_face_unique": U.tolist()}

@@ -4,6 +4,7 @@
 
 #include "core/error.hpp"
 #include "io/dataset.hpp"
+#include "io/h5store.hpp"
 #include "io/predictions.hpp"
 #include "test_util.hpp"
 
@@ -121,4 +122,63 @@ TEST_CASE("prediction folders: conditions and their selection", "[io][prediction
   CHECK_THROWS_WITH(io::select_predictions(ps, "X"), Contains("A_sentence02") && Contains("no prediction for condition 'X'"));
   test::ScratchDir empty("pred-empty");
   CHECK_THROWS_WITH(io::scan_predictions(empty.path.string()), Contains("no predictions"));
+}
+
+// Templates keep the file's precision (#14, item 8): float64 in the pickle stays float64 in
+// Template::positions_f64, float32 files widen exactly; `positions` is float32 as before.
+TEST_CASE("templates: float64 pickles stay double, float32 sources widen exactly", "[io][dataset][precision]") {
+  std::ifstream in(test::fixture("eval/fdd_f64/expected.json"));
+  const auto exp = nlohmann::json::parse(in);
+  io::LoadOptions opt;
+  opt.load_audio = false;
+  const Dataset d = io::load_dataset(test::fixture("eval/fdd_f64"), opt);
+  REQUIRE(d.templates.size() == 2);
+  for (const auto& [subject, first] : exp["templates_first"].items()) {
+    INFO(subject);
+    const Template& t = d.templates.at(subject);
+    REQUIRE(t.positions_f64.size() == t.positions.size());
+    REQUIRE(t.positions.size() == static_cast<size_t>(3 * t.vertices));
+    for (size_t i = 0; i < 6; ++i) {
+      CHECK(t.positions_f64[i] == first[i].get<double>());  // numpy's float64, bit for bit
+      CHECK(t.positions[i] == static_cast<float>(first[i].get<double>()));  // rounded as before
+      CHECK(static_cast<double>(t.positions[i]) != t.positions_f64[i]);  // the fixture uses all 53 bits
+    }
+  }
+  const Dataset d32 = io::load_dataset(test::fixture("eval/fdd_f32_templates"), opt);
+  for (const auto& [subject, t] : d32.templates) {
+    INFO(subject);
+    REQUIRE(t.positions_f64.size() == t.positions.size());
+    CHECK(t.positions == d.templates.at(subject).positions);
+    for (size_t i = 0; i < t.positions.size(); ++i) CHECK(t.positions_f64[i] == static_cast<double>(t.positions[i]));
+  }
+  io::LoadOptions ext;
+  ext.data_fps = 25;
+  const Dataset m = io::load_dataset(test::fixture("dataset/external/actor_a"), ext);
+  const Template& mt = m.templates.at("actor_a");
+  REQUIRE(mt.positions_f64.size() == mt.positions.size());
+  for (size_t i = 0; i < mt.positions.size(); ++i) CHECK(mt.positions_f64[i] == static_cast<double>(mt.positions[i]));
+}
+
+TEST_CASE("store: a float64 template survives write_store and read_store unrounded", "[io][h5][precision]") {
+  io::LoadOptions opt;
+  opt.load_audio = false;
+  const Dataset d = io::load_dataset(test::fixture("eval/fdd_f64"), opt);
+  const Dataset d32 = io::load_dataset(test::fixture("eval/fdd_f32_templates"), opt);
+  test::ScratchDir dir("store-f64");
+  io::write_store((dir / "f64.h5"), d);
+  io::write_store((dir / "f32.h5"), d32);
+  const Dataset back = io::read_store((dir / "f64.h5"));
+  const Dataset back32 = io::read_store((dir / "f32.h5"));
+  for (const auto& [subject, t] : d.templates) {
+    INFO(subject);
+    CHECK(back.templates.at(subject).positions_f64 == t.positions_f64);
+    CHECK(back.templates.at(subject).positions == t.positions);
+    CHECK(back32.templates.at(subject).positions == d32.templates.at(subject).positions);
+    CHECK(back32.templates.at(subject).positions_f64 == d32.templates.at(subject).positions_f64);
+  }
+  // The stored dtypes (libhdf5, via h5_summary): float64 only where the source had it.
+  const auto s64 = io::h5_summary((dir / "f64.h5")).dump();
+  const auto s32 = io::h5_summary((dir / "f32.h5")).dump();
+  CHECK_THAT(s64, Contains("float64"));
+  CHECK_THAT(s32, !Contains("float64"));
 }

@@ -35,7 +35,7 @@ VertexArray zeros(int64_t T, int64_t V) { return VertexArray::from_vector(std::v
 const std::vector<int32_t> kHandLips{0, 1};
 const std::vector<int32_t> kHandUpper{1, 2};
 // Template: v1 = (0, 0, 0.001), others 0.
-const std::vector<float> kHandTemplate{0, 0, 0, 0, 0, 0.001f, 0, 0, 0};
+const std::vector<double> kHandTemplate{0, 0, 0, 0, 0, 0.001, 0, 0, 0};
 
 ScoreSettings hand_settings() {
   ScoreSettings s;
@@ -69,7 +69,7 @@ struct RandomCase {
   VertexArray pred, gt;
   std::vector<int32_t> lips{1, 4, 5, 9, 13, 17};
   std::vector<int32_t> upper{0, 2, 3, 8, 11, 12, 19};
-  std::vector<float> tmpl;
+  std::vector<double> tmpl;  ///< on the float grid, as a float32 file's Template::positions_f64
   ScoreSettings settings() const {
     ScoreSettings s;
     s.metrics = parse_metric_list("all");
@@ -86,7 +86,8 @@ RandomCase random_case(unsigned seed) {
   RandomCase c;
   c.pred = random_grid(rng, 7, 20);
   c.gt = random_grid(rng, 7, 20);
-  c.tmpl = random_grid(rng, 1, 20).to_vector();
+  const std::vector<float> t = random_grid(rng, 1, 20).to_vector();
+  c.tmpl.assign(t.begin(), t.end());
   return c;
 }
 
@@ -171,9 +172,13 @@ TEST_CASE("hand case: the one-pass scorer", "[metrics][dialects][evaluate]") {
   ScoreSettings s = hand_settings();
   s.keep_curves = true;
   SequenceScore r = score_sequence(hand_pred(), zeros(2, 3), s);
-  REQUIRE(r.values.size() == 11);
+  REQUIRE(r.values.size() == 12);
   CHECK(r.values.at("l2_face") == Approx(17.0 / 6.0).epsilon(1e-6));
   CHECK(r.values.at("mve") == Approx(0.017 / 6.0).epsilon(1e-6));
+  // mve_pooled: per frame mean_v e = (0.005 + 0.002) / 3 and 0.010 / 3 -> Σ_t = 0.017 / 3 over 2 frames.
+  CHECK(r.values.at("mve_pooled") == Approx(0.017 / 6.0).epsilon(1e-6));
+  CHECK(r.pooled.at("mve_pooled").first == Approx(0.017 / 3.0).epsilon(1e-6));
+  CHECK(r.pooled.at("mve_pooled").second == 2);
   CHECK(r.values.at("lip_max") == Approx(7.5).epsilon(1e-6));
   CHECK(r.values.at("l2_lip") == Approx(3.75).epsilon(1e-6));
   CHECK(r.values.at("l2_lip_imitator") == Approx(2.5).epsilon(1e-6));
@@ -185,7 +190,7 @@ TEST_CASE("hand case: the one-pass scorer", "[metrics][dialects][evaluate]") {
   CHECK(r.values.at("lip_sync") == Approx(7.5).epsilon(1e-6));
   CHECK(r.pooled.at("lve_codetalker").first == Approx(1.25e-4).epsilon(1e-6));
   CHECK(r.pooled.at("lve_codetalker").second == 2);
-  CHECK(r.pooled.size() == 1);  // only the pooled dialect
+  CHECK(r.pooled.size() == 2);  // only the pooled dialects
   REQUIRE(r.lip_distance_gt.size() == 2);
   CHECK(r.lip_distance_gt[0] == 0.0);
   CHECK(r.lip_distance_pred[0] == Approx(5.0).epsilon(1e-6));
@@ -216,7 +221,7 @@ TEST_CASE("landmarks take precedence over the lip pair", "[metrics][dialects][ev
 TEST_CASE("identical inputs give 0 for every metric", "[metrics][dialects][properties]") {
   RandomCase c = random_case(7);
   SequenceScore r = score_sequence(c.gt, c.gt, c.settings());
-  REQUIRE(r.values.size() == 11);
+  REQUIRE(r.values.size() == 12);
   for (const auto& [name, v] : r.values) {
     INFO(name);
     CHECK(v == 0.0);
@@ -307,11 +312,12 @@ TEST_CASE("strided views score like contiguous copies", "[metrics][dialects][eva
 
 TEST_CASE("metric table, names and list parsing", "[metrics][evaluate]") {
   const auto& t = metric_table();
-  REQUIRE(t.size() == 11);
+  REQUIRE(t.size() == 12);
   std::vector<std::string> names;
   for (const auto& m : t) names.push_back(m.name);
   CHECK(names == std::vector<std::string>{"lip_sync", "lip_max", "l2_lip", "l2_lip_imitator", "l2_face", "lve_codetalker",
-                                          "lve_meshtalk", "fdd_codetalker", "fdd_abs", "mve", "velocity_error"});
+                                          "lve_meshtalk", "fdd_codetalker", "fdd_abs", "mve", "mve_pooled",
+                                          "velocity_error"});
   CHECK(metric_info("lip_max").unit == "mm");
   CHECK(metric_info("lip_max").dialect == "imitator");
   CHECK(metric_info("lve_codetalker").unit == "m^2");
@@ -349,6 +355,23 @@ TEST_CASE("metric table, names and list parsing", "[metrics][evaluate]") {
   CHECK_THROWS_WITH(parse_metric_list("lip_max,,l2_face"), Catch::Contains("empty name"));
   CHECK_THROWS_WITH(parse_metric_list("lip_max,nope"), Catch::Contains("unknown metric 'nope'"));
   CHECK_THROWS_AS(parse_metric_list("all,lip_max"), InputError);
+}
+
+TEST_CASE("aggregation: mve_pooled weighs every frame, mve every sequence", "[metrics][evaluate]") {
+  // Sequence A: 1 frame, every vertex off by 4 mm; sequence B: 3 frames, exact (V = 3 both).
+  const VertexArray a_gt = zeros(1, 3), b_gt = zeros(3, 3);
+  std::vector<float> off(9, 0.0f);
+  for (size_t v = 0; v < 3; ++v) off[3 * v + 2] = 0.004f;
+  const VertexArray a_pred = VertexArray::from_vector(off, 1, 3);
+  ScoreSettings s;
+  s.metrics = {"mve", "mve_pooled"};
+  const std::vector<SequenceScore> q{score_sequence(a_pred, a_gt, s), score_sequence(b_gt, b_gt, s)};
+  const auto agg = aggregate(q, s.metrics);
+  // mve: (0.004 + 0) / 2 sequences = 0.002 m. FaceDiffuser: 0.004 m over 1 of 4 frames = 0.001 m.
+  CHECK(agg.at("mve") == Approx(0.002).epsilon(1e-6));
+  CHECK(agg.at("mve_pooled") == Approx(0.001).epsilon(1e-6));
+  CHECK(q[0].values.at("mve_pooled") == q[0].values.at("mve"));  // per sequence the two agree
+  CHECK(q[1].pooled.at("mve_pooled") == std::pair<double, int64_t>{0.0, 3});
 }
 
 TEST_CASE("aggregation: mean over sequences, lve_codetalker pooled over frames", "[metrics][evaluate]") {

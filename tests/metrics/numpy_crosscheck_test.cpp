@@ -87,7 +87,8 @@ TEST_CASE("metrics agree with the independent numpy reference", "[metrics][numpy
   CHECK(upper.indices == expected.at("upper_face_unique").get<std::vector<int32_t>>());
   const auto pair_v = meta.at("lip_pair").get<std::vector<int32_t>>();
   const LipPair pair{pair_v.at(0), pair_v.at(1)};
-  const std::vector<float> tmpl = read_floats(dir / "template.bin", static_cast<size_t>(V * 3));
+  const std::vector<float> tmpl_f32 = read_floats(dir / "template.bin", static_cast<size_t>(V * 3));
+  const std::vector<double> tmpl(tmpl_f32.begin(), tmpl_f32.end());  // a float32 file, widened
 
   const auto faces = meta.at("faces").get<std::vector<std::array<int32_t, 3>>>();
   std::vector<double> b_coords;
@@ -176,11 +177,15 @@ TEST_CASE("metrics agree with the independent numpy reference", "[metrics][numpy
     INFO("aggregate " << name);
     CHECK_CLOSE(agg.at(name), value.get<double>());
   }
-  CHECK(agg.size() == 11);
+  CHECK(agg.size() == 12);
   CHECK_CLOSE(aggregate(scores_lmk, {"lip_sync"}).at("lip_sync"), expected.at("lip_sync_landmarks_mean").get<double>());
   // Pooling differs from the mean of the per-sequence values here (sequences have unequal lengths).
   double mean_lve = 0;
   for (const auto& q : scores) mean_lve += q.values.at("lve_codetalker");
   mean_lve /= static_cast<double>(scores.size());
   CHECK(!close(mean_lve, agg.at("lve_codetalker"), 1e-9));
+  // Likewise FaceDiffuser's pooled MVE against lipbench's mean over sequences (the numpy port of
+  // FaceDiffuser's code gave mve_pooled above; 4 sequences of 18 to 29 frames).
+  CHECK(!close(agg.at("mve"), agg.at("mve_pooled"), 1e-9));
+  CHECK_CLOSE(expected.at("aggregate").at("mve_pooled").get<double>(), agg.at("mve_pooled"));
 }
