@@ -88,7 +88,7 @@ void BM_squared_distances_velocity(benchmark::State& state) {
   report_bytes(state, Sequence::input_bytes());
 }
 
-// The whole scorer with all 11 metrics, as `lipbench eval` runs it per sequence (including
+// The whole scorer with every metric (--metrics all), as `lipbench eval` runs it per sequence (including
 // Lip-Sync's 120×120 DTW in finish()).
 void BM_sequence_scorer_all(benchmark::State& state) {
   const Sequence& s = sequence();

@@ -98,7 +98,7 @@ class SequenceScorer {
 
 /// Aggregates over sequences by each metric's Aggregation: a plain mean over sequences (in the
 /// given order), or pooled over all frames (Σ sum / Σ frames of SequenceScore::pooled), as
-/// CodeTalker pools `lve_codetalker`.
+/// CodeTalker pools `lve_codetalker` and FaceDiffuser its printed MVE (`mve_pooled`).
 /// \note Imitator's released code averages running means (a bug weighting early sequences
 ///       more); lipbench deliberately uses the plain mean (docs/METRICS.md).
 /// \throw InputError if `seqs` is empty, a name is unknown, or a sequence lacks a metric

@@ -1,8 +1,8 @@
 #pragma once
 /// \file vertex_error.hpp
 /// Metrics built on the per-vertex error e_tv = ‖P_tv − G_tv‖ (meters): Imitator's `l2_face`,
-/// `lip_max`, `l2_lip`, `l2_lip_imitator` (mm) and FaceFormer/FaceDiffuser's `mve` (m), plus the
-/// per-frame kernel they share with `lve_codetalker` and metrics::score_sequence.
+/// `lip_max`, `l2_lip`, `l2_lip_imitator` (mm) and FaceFormer/FaceDiffuser's `mve` and `mve_pooled`
+/// (m), plus the per-frame kernel they share with `lve_codetalker` and metrics::score_sequence.
 ///
 ///   metrics::VertexErrors e = metrics::vertex_errors(a.pred, a.gt, lips.indices);
 ///   double lip_max = e.lip_max_mm;   // mean over t of max over v∈L of e_tv · 1000
