@@ -8,7 +8,7 @@
 ///   s.lips = &regions.at("lips").indices;              // sorted, unique
 ///   s.upper_face = &upper.indices;                     // forehead ∪ eye_region
 ///   s.lip_pair = LipPair{3533, 3509};
-///   s.template_positions = tmpl.positions.data();      // V×3, needed by FDD
+///   s.template_positions = tmpl.positions_f64.data();  // V×3 double, needed by FDD
 ///   std::vector<metrics::SequenceScore> scores;
 ///   for (auto& [id, seq] : sequences) {
 ///     metrics::AlignedPair a = metrics::align_frames(pred, 30, seq.vertices, 60);
@@ -40,7 +40,7 @@ struct ScoreSettings {
   std::optional<LipPair> lip_pair;                 ///< lip_sync / lip distance curves
   /// (upper, lower) barycentric landmarks; when set they are used instead of `lip_pair`.
   std::optional<std::pair<Landmark, Landmark>> lip_landmarks;
-  const float* template_positions = nullptr;       ///< V×3, meters, the subject's template; FDD
+  const double* template_positions = nullptr;      ///< V×3, meters, the subject's template in double; FDD
   bool keep_curves = false;                        ///< fill the per-frame curves of SequenceScore
 };
 
@@ -98,7 +98,7 @@ class SequenceScorer {
 
 /// Aggregates over sequences by each metric's Aggregation: a plain mean over sequences (in the
 /// given order), or pooled over all frames (Σ sum / Σ frames of SequenceScore::pooled), as
-/// CodeTalker pools `lve_codetalker`.
+/// CodeTalker pools `lve_codetalker` and FaceDiffuser its printed MVE (`mve_pooled`).
 /// \note Imitator's released code averages running means (a bug weighting early sequences
 ///       more); lipbench deliberately uses the plain mean (docs/METRICS.md).
 /// \throw InputError if `seqs` is empty, a name is unknown, or a sequence lacks a metric

@@ -1,8 +1,8 @@
 #pragma once
 /// \file vertex_error.hpp
 /// Metrics built on the per-vertex error e_tv = ‖P_tv − G_tv‖ (meters): Imitator's `l2_face`,
-/// `lip_max`, `l2_lip`, `l2_lip_imitator` (mm) and FaceFormer/FaceDiffuser's `mve` (m), plus the
-/// per-frame kernel they share with `lve_codetalker` and metrics::score_sequence.
+/// `lip_max`, `l2_lip`, `l2_lip_imitator` (mm) and FaceFormer/FaceDiffuser's `mve` and `mve_pooled`
+/// (m), plus the per-frame kernel they share with `lve_codetalker` and metrics::score_sequence.
 ///
 ///   metrics::VertexErrors e = metrics::vertex_errors(a.pred, a.gt, lips.indices);
 ///   double lip_max = e.lip_max_mm;   // mean over t of max over v∈L of e_tv · 1000
@@ -43,6 +43,7 @@ struct VertexErrors {
   double l2_lip_mm = 0;           ///< mean over t and v∈L of e_tv · 1000
   double l2_lip_imitator_mm = 0;  ///< Σ_t Σ_{v∈L} e_tv · 1000 / (T·V)
   double lve_sum_m2 = 0;          ///< Σ_t max over v∈L of e_tv² (for lve_codetalker pooling)
+  double mve_sum_m = 0;           ///< Σ_t mean over all V of e_tv, meters (for mve_pooled pooling)
   int64_t frames = 0;             ///< T
 };
 
@@ -69,6 +70,7 @@ class VertexErrorAccumulator {
     e.l2_lip_mm = lip_sum_ * 1000.0 / (T * L);
     e.l2_lip_imitator_mm = lip_sum_ * 1000.0 / (T * V);
     e.lve_sum_m2 = lve_sum_;
+    e.mve_sum_m = sum_all_ / V;
     return e;
   }
 

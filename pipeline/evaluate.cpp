@@ -282,7 +282,7 @@ EvalRun evaluate_predictions(const EvalRequest& a) {
     it.pred_source = f.path;
     auto t = d.templates.find(s.subject);
     const Template* tmpl = t != d.templates.end() ? &t->second : nullptr;
-    it.template_positions = tmpl ? tmpl->positions.data() : nullptr;
+    it.template_positions = tmpl && !tmpl->positions_f64.empty() ? tmpl->positions_f64.data() : nullptr;
     // Loaded, converted and sanity-checked (pipeline/prediction_checks.hpp); a memory-mapped file is
     // not scanned at load: the scorer copies the frames out and checks them (reports/evaluation.cpp).
     it.load_pred = [&ps, f, V, &s, gt_fps = d.fps, tmpl, conventions] {
