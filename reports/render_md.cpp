@@ -63,7 +63,7 @@ std::string render_markdown(const ReportModel& m) {
   }
 
   md << "\n## Per subject\n\nMean of the per-sequence values over each subject's sequences "
-        "(for the pooled `lve_codetalker` this is a mean of per-sequence values, not the pooled value).\n\n";
+        "(for the pooled dialects, `lve_codetalker` and `mve_pooled`, this is a mean of per-sequence values, not the pooled value).\n\n";
   metric_table_header(md, "| method | subject | sequences |", "|---|---|---:|", metrics);
   for (const auto& r : m.subjects) {
     md << "| " << md_escape(r.method) << " | " << md_escape(r.subject) << " | " << r.n << " |";

@@ -33,7 +33,7 @@ TEST_CASE("eval matches the numpy reference for every metric, per sequence and a
   // The loops below check what expected.json lists, so first require that it lists everything:
   // the 11 metrics of tools/metrics_reference.py (METRICS) and the dataset fixture's 2 subjects ×
   // 2 sentences (tools/fixtures/dataset_fixtures.py). An empty file would otherwise pass.
-  REQUIRE(exp["summary"].size() == 11);
+  REQUIRE(exp["summary"].size() == 12);
   REQUIRE(exp["sequences"].size() == 4);
   for (auto& [name, v] : exp["summary"].items()) {
     INFO(name);
@@ -45,7 +45,7 @@ TEST_CASE("eval matches the numpy reference for every metric, per sequence and a
     const auto& e = exp["sequences"][s["id"].get<std::string>()];
     CHECK(s["frames"] == e["frames"]);
     CHECK(s["frames_dropped"] == e["frames_dropped"]);
-    REQUIRE(e["metrics"].size() == 11);
+    REQUIRE(e["metrics"].size() == 12);
     for (auto& [name, v] : e["metrics"].items()) {
       INFO(s["id"] << " " << name);
       CHECK(s["metrics"][name].get<double>() == Approx(v.get<double>()).epsilon(1e-6));

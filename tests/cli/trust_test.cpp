@@ -23,7 +23,7 @@ const std::string kTrust = test::fixture("trust");
 /// Every summary value of `json_path` equals `expected` (name → value) to `eps` relative.
 void check_summary(const std::string& json_path, const nlohmann::json& expected, double eps) {
   const auto j = test::read_json(json_path);
-  REQUIRE(expected.size() == 11);
+  REQUIRE(expected.size() == 12);  // every dialect of metrics/registry.cpp
   for (auto& [name, v] : expected.items()) {
     INFO(name);
     REQUIRE(j["metrics"].contains(name));
