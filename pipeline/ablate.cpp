@@ -22,6 +22,7 @@
 #include "pipeline/plot_data.hpp"
 #include "preprocess/output_folder.hpp"
 #include "preprocess/references.hpp"
+#include "reports/ablation_table.hpp"
 #include "reports/headless.hpp"
 #include "reports/plot.hpp"
 #include "runner/adapt.hpp"
@@ -42,10 +43,6 @@ struct Variant {
   std::vector<float> style;
   json log;           ///< adaptation log (stages, losses, references)
 };
-
-// Columns of the Imitator paper's tables, in its order (L2^lip is Imitator's l2_lip_imitator, METRICS.md).
-const std::vector<std::pair<std::string, std::string>> kColumns = {
-    {"lip_sync", "Lip-Sync"}, {"lip_max", "Lip-max"}, {"l2_lip_imitator", "L2^lip"}, {"l2_face", "L2^face"}};
 
 std::vector<int> parse_counts(const std::string& s, const char* flag) {
   std::vector<int> out;
@@ -79,71 +76,6 @@ Variant adapted(const runner::MotionDecoder& start, const runner::AdaptResult& r
   v.motion.final_bias = r.final_bias;
   v.style = r.style;
   return v;
-}
-
-std::string num(double v, int digits) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.*f", digits, v);
-  return b;
-}
-
-/// Table 1 / Table 2 in the Imitator paper's layout: md, csv, json, tex.
-std::string write_tables(const std::string& dir, const std::string& kind, const std::vector<Variant>& vars,
-                  const std::vector<json>& results, const json& provenance) {
-  const std::string head = kind == "refs" ? "Reference sequences" : "Adaptation stage";
-  std::string md = "| " + head + " |", sep = "|---|", csv = kind == "refs" ? "refs" : "stage";
-  std::string tex = "\\begin{tabular}{l" + std::string(kColumns.size(), 'r') + "}\n\\toprule\n" + head;
-  for (const auto& [m, title] : kColumns) {
-    md += " " + title + " ↓ (mm) |";
-    sep += "---|";
-    csv += "," + m + "_mm";
-    std::string t = title == "L2^lip" ? "$L_2^{lip}$" : title == "L2^face" ? "$L_2^{face}$" : title;
-    tex += " & " + t + " $\\downarrow$";
-  }
-  md += "\n" + sep + "\n";
-  csv += "\n";
-  tex += " \\\\\n\\midrule\n";
-  json rows = json::array();
-  // Best (lowest) value per column in bold.
-  std::map<std::string, double> best;
-  for (const auto& [m, t] : kColumns)
-    for (const json& r : results) {
-      const double v = r.at("metrics").at(m).at("value").get<double>();
-      if (!best.count(m) || v < best[m]) best[m] = v;
-    }
-  for (size_t i = 0; i < vars.size(); ++i) {
-    const json& r = results[i];
-    md += "| " + vars[i].label + " |";
-    csv += (kind == "refs" ? std::to_string(vars[i].ablation.at("refs").get<int>()) : vars[i].ablation.at("stage").get<std::string>());
-    tex += vars[i].label;
-    json values = json::object();
-    for (const auto& [m, t] : kColumns) {
-      const double v = r.at("metrics").at(m).at("value").get<double>();
-      const bool b = std::abs(v - best[m]) < 1e-12;
-      md += std::string(" ") + (b ? "**" : "") + num(v, 3) + (b ? "**" : "") + " |";
-      csv += "," + num(v, 6);
-      tex += std::string(" & ") + (b ? "\\textbf{" : "") + num(v, 3) + (b ? "}" : "");
-      values[m] = v;
-    }
-    md += "\n";
-    csv += "\n";
-    tex += " \\\\\n";
-    rows.push_back({{"label", vars[i].label}, {"ablation", vars[i].ablation}, {"values", values},
-                    {"sequences", r.at("sequences").size()}});
-  }
-  tex += "\\bottomrule\n\\end{tabular}\n";
-  md += "\nmm; " + std::to_string(results.front().at("sequences").size()) + " test sequences of " +
-        provenance.at("subject").get<std::string>() + "; L2^lip is `l2_lip_imitator` (METRICS.md). Best in bold.\n";
-  const std::string stem = dir + "/" + (kind == "refs" ? "table1" : "table2");
-  write_file_atomic(stem + ".md", md);
-  write_file_atomic(stem + ".csv", csv);
-  write_file_atomic(stem + ".tex", tex);
-  json j = {{"kind", kind}, {"columns", kColumns.size()}, {"rows", rows}, {"provenance", provenance}};
-  json cols = json::array();
-  for (const auto& [m, t] : kColumns) cols.push_back({{"metric", m}, {"title", t}, {"unit", "mm"}, {"better", "lower"}});
-  j["columns"] = cols;
-  write_file_atomic(stem + ".json", j.dump(1) + "\n");
-  return md;
 }
 
 }  // namespace
@@ -208,8 +140,8 @@ AblateResult run_ablate(const AblateRequest& a) {
       runner::AdaptResult r = runner::adapt(start, style0, refs, lip, base, progress("refs=" + std::to_string(n)));
       Variant v = adapted(start, r);
       v.key = "refs_" + std::to_string(n);
-      v.label = std::to_string(n) + (n == 1 ? " reference sequence" : " reference sequences");
       v.ablation = {{"kind", "refs"}, {"refs", n}};
+      v.label = reports::ablation_label(v.ablation);
       v.log = adaptation_log(r, refs);
       vars.push_back(std::move(v));
     }
@@ -218,8 +150,8 @@ AblateResult run_ablate(const AblateRequest& a) {
     init.motion = start;
     init.style = style0;
     init.key = "stage_initial";
-    init.label = "initial style";
     init.ablation = {{"kind", "stages"}, {"stage", "initial"}};
+    init.label = reports::ablation_label(init.ablation);
     init.log = {{"stages", json::array()}, {"references", json::array()}};
     vars.push_back(init);
     runner::AdaptSettings s1 = base, s2 = base;
@@ -230,15 +162,15 @@ AblateResult run_ablate(const AblateRequest& a) {
     runner::AdaptResult r1 = runner::adapt(start, style0, all_refs, lip, s1, progress("stages"));
     Variant v1 = adapted(start, r1);
     v1.key = "stage_style";
-    v1.label = "after stage 1 (style)";
     v1.ablation = {{"kind", "stages"}, {"stage", "style"}};
+    v1.label = reports::ablation_label(v1.ablation);
     v1.log = adaptation_log(r1, all_refs);
     // Stage 2 continues from stage 1's style with a fresh optimiser state, as one two-stage run.
     runner::AdaptResult r2 = runner::adapt(v1.motion, r1.style, all_refs, lip, s2, progress("stages"));
     Variant v2 = adapted(v1.motion, r2);
     v2.key = "stage_basis";
-    v2.label = "after stage 2 (style + basis)";
     v2.ablation = {{"kind", "stages"}, {"stage", "basis"}};
+    v2.label = reports::ablation_label(v2.ablation);
     json l2 = adaptation_log(r2, all_refs);
     l2["stages"].insert(l2["stages"].begin(), v1.log["stages"][0]);
     v2.log = l2;
@@ -318,7 +250,14 @@ AblateResult run_ablate(const AblateRequest& a) {
     write_file_atomic((tmp.path / "logs" / (v.key + ".log.json")).string(), log.dump(1) + "\n");
     results.push_back(std::move(r.json));
   }
-  const std::string table = write_tables(tmp.path.string(), a.kind, vars, results, provenance);
+  // Table 1 / Table 2 in the Imitator paper's layout (reports/ablation_table.hpp owns them).
+  const reports::AblationFiles tables = reports::ablation_table_files(a.kind, results, provenance);
+  const std::string stem = (tmp.path / (a.kind == "refs" ? "table1" : "table2")).string();
+  write_file_atomic(stem + ".md", tables.markdown);
+  write_file_atomic(stem + ".csv", tables.csv);
+  write_file_atomic(stem + ".tex", tables.latex);
+  write_file_atomic(stem + ".json", tables.json);
+  const std::string& table = tables.markdown;
 
   // Fig. 1 / Fig. 2: lip distance over one test sequence for every variant, ground truth in red.
   {

@@ -133,7 +133,9 @@ TEST_CASE("eval: bad input exits 2 with one line naming the file and leaves no o
       {"--pred " + e + "pred --metrics lip_maxx", "lip_maxx"},
       {"--pred " + e + "pred --lip-pair 3", "--lip-pair"},
       {"--pred " + e + "pred --lip-pair 3,500", "500"},
-      {"--pred " + e + "pred --pred-fps 25", "integer ratio"},
+      // 25 fps cannot be aligned with 60 fps ground truth; the frame count fits 30 fps.
+      {"--pred " + e + "pred --pred-fps 25", "try --pred-fps 30"},
+      {"--pred " + e + "pred --pred-fps 25 --no-sanity-checks", "integer ratio"},
   };
   for (const auto& c : cases) {
     test::ScratchDir dir("eval-bad");

@@ -100,7 +100,11 @@ with h5py.File(h5, "r") as f:
     check(n == sum(len(idx[k]) for k in idx), "sequence count")
     check(sorted(f["templates"].keys()) == sorted(tpl.keys()), "templates")
     for k in tpl:
-        check(np.array_equal(f["templates"][k][()], np.asarray(tpl[k]).astype(np.float32)), "template " + k)
+        # float64 when the pickle's values need it (templates keep their precision), else float32
+        exp = np.asarray(tpl[k])
+        want = exp if (exp.astype(np.float32).astype(exp.dtype) != exp).any() else exp.astype(np.float32)
+        got = f["templates"][k][()]
+        check(got.dtype == want.dtype and np.array_equal(got, want), "template " + k)
     rj = json.load(open(os.path.join(raw, "regions.json")))
     check(sorted(f["regions"].keys()) == sorted(rj["regions"].keys()), "region names")
     for k, ids in rj["regions"].items():
