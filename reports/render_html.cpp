@@ -46,7 +46,7 @@ std::string render_html(const ReportModel& m) {
   header_row(h, {"method"});
   for (size_t r = 0; r < m.methods.size(); ++r) {
     const ReportMethod& x = m.methods[r];
-    h << "<tr><td>" << html_escape(x.name) << "</td>";
+    h << "<tr><td>" << html_escape(m.row_name(r)) << " <span class=\"ci\">(" << x.sequences.size() << " seq.)</span></td>";
     for (const auto& n : metrics) {
       auto it = x.summary.find(n);
       h << "<td class=\"num" << (m.is_best(n, r) ? " best" : "") << "\">"
@@ -69,6 +69,7 @@ std::string render_html(const ReportModel& m) {
       h << "</tr>\n";
     }
   h << "</table>\n";
+  if (!m.coverage_note.empty()) h << "<p class=\"note\">" << html_escape(m.coverage_note) << "</p>\n";
   if (!m.ci.empty())
     h << "<p class=\"note\">Brackets: 95 % percentile-bootstrap confidence interval of the mean over sequences ("
       << m.bootstrap << " resamples, seed " << m.seed << ").</p>\n";

@@ -28,13 +28,15 @@ std::string render_markdown(const ReportModel& m) {
   std::ostringstream md;
   md << "# " << m.title << "\n\n";
   md << "Methods: ";
-  for (size_t i = 0; i < m.methods.size(); ++i) md << (i ? ", " : "") << "`" << m.methods[i].name << "`";
+  for (size_t i = 0; i < m.methods.size(); ++i)
+    md << (i ? ", " : "") << "`" << m.methods[i].name << "` (" << m.methods[i].sequences.size() << " sequences)";
   md << ". ↓ lower is better, →0 closer to zero is better; best value per column in bold.\n\n";
   if (m.ablation) md << "## " << ablation_caption(*m.ablation) << "\n\n" << ablation_markdown(*m.ablation) << '\n';
   md << "## Summary\n\n";
   std::vector<MethodSummary> ms;
-  for (const auto& x : m.methods) ms.emplace_back(x.name, x.summary);
+  for (size_t i = 0; i < m.methods.size(); ++i) ms.emplace_back(m.row_name(i), m.methods[i].summary);
   md << summary_markdown(ms, metrics);
+  if (!m.coverage_note.empty()) md << '\n' << m.coverage_note << '\n';
   for (const auto& t : m.published) {
     md << "\n### Published reference: " << t.title << " — published, not re-measured\n\n";
     if (!t.source.empty()) md << "Source: " << t.source << ". ";

@@ -194,6 +194,30 @@ ReportModel report_model(const std::vector<ReportInput>& results, const ReportOp
       }
     methods.push_back(std::move(m));
   }
+  // Methods scored on different sets of sequences are marked: a mean over 10 sequences does not
+  // rank against a mean over 12.
+  {
+    std::vector<std::set<std::string>> sets;
+    for (const auto& m : methods) {
+      std::set<std::string> ids;
+      for (const auto& q : m.sequences) ids.insert(q.id);
+      sets.push_back(std::move(ids));
+    }
+    size_t largest = 0;
+    for (size_t i = 1; i < sets.size(); ++i)
+      if (sets[i].size() > sets[largest].size()) largest = i;
+    model.different_set.assign(methods.size(), false);
+    std::string list;
+    for (size_t i = 0; i < sets.size(); ++i) {
+      if (sets[i] == sets[largest]) continue;
+      model.different_set[i] = true;
+      list += (list.empty() ? "" : ", ") + methods[i].name + " " + std::to_string(sets[i].size());
+    }
+    if (!list.empty())
+      model.coverage_note = "† scored on a different set of sequences than " + methods[largest].name + " (" +
+                            std::to_string(sets[largest].size()) + " sequences): " + list +
+                            " — their means are not comparable.";
+  }
   // Metric columns: report order of metric_table(), only those some result has.
   auto& metrics = model.metrics;
   for (const auto& info : metrics::metric_table())

@@ -64,6 +64,15 @@ struct ReportModel {
   std::vector<PublishedTable> published;
   std::optional<AblationTable> ablation;  ///< with a --layout
   std::vector<ReportFigure> figures;
+  /// Methods scored on a different set of sequences than the method with the most (marked †
+  /// in the summary): their means are not comparable. `coverage_note` explains it ("" when all agree).
+  std::vector<bool> different_set;
+  std::string coverage_note;
+
+  /// The summary's row name: the method's name, with " †" when it was scored on a different set.
+  std::string row_name(size_t row) const {
+    return methods[row].name + (row < different_set.size() && different_set[row] ? " †" : "");
+  }
 
   bool is_best(const std::string& metric, size_t row) const {
     auto it = best.find(metric);

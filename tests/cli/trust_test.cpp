@@ -207,3 +207,51 @@ TEST_CASE("trust: plot refuses millimetres like eval", "[cli][trust][plot]") {
   CHECK_THAT(r.err, Contains("looks like millimetres"));
   CHECK_FALSE(fs::exists(dir / "p.png"));
 }
+
+TEST_CASE("trust: --condition all scores every condition, each pair weighing the same", "[cli][trust]") {
+  test::ScratchDir dir("trust-conditions");
+  const std::string pred = test::fixture("eval/conditions");
+  auto r = test::lipbench("eval --data " + kData + " --pred " + pred + " --quiet");
+  CHECK(r.exit_code == 2);  // two conditions and no --condition
+  CHECK_THAT(r.err, Contains("--condition"));
+  r = test::lipbench("eval --data " + kData + " --pred " + pred + " --condition all --json " + (dir / "all.json") + " --quiet");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  r = test::lipbench("eval --data " + kData + " --pred " + pred + " --condition FaceTalk_170904_00128_TA --json " +
+                     (dir / "one.json") + " --quiet");
+  REQUIRE(r.exit_code == 0);
+  const auto all = test::read_json(dir / "all.json"), one = test::read_json(dir / "one.json");
+  // The fixture writes the same array under both conditions: the mean over the two pairs is the
+  // value of either one.
+  REQUIRE(all["sequences"].size() == 2);
+  CHECK(all["sequences"][0]["condition"] == "FaceTalk_170728_03272_TA");
+  CHECK(all["sequences"][1]["condition"] == "FaceTalk_170904_00128_TA");
+  CHECK(all["pred"]["condition"] == "all");
+  CHECK(all["pred"]["conditions"] == nlohmann::json::array({"FaceTalk_170728_03272_TA", "FaceTalk_170904_00128_TA"}));
+  REQUIRE(one["metrics"].size() == 12);
+  for (auto& [name, m] : one["metrics"].items()) {
+    INFO(name);
+    CHECK(all["metrics"][name]["value"].get<double>() == Approx(m["value"].get<double>()).epsilon(1e-12));
+  }
+}
+
+TEST_CASE("trust: report gives each method's sequence count and marks methods scored on a different set",
+          "[cli][trust][report]") {
+  test::ScratchDir dir("trust-report");
+  const std::string data = data_with_split(dir);
+  auto r = test::lipbench("eval --data " + data + " --pred " + test::fixture("eval/pred") + " --split test --json " +
+                          (dir / "full.json") + " --quiet");
+  REQUIRE(r.exit_code == 0);
+  r = test::lipbench("eval --data " + data + " --pred " + kTrust + "/incomplete --split test --json " + (dir / "part.json") +
+                     " --quiet");
+  REQUIRE(r.exit_code == 0);
+  r = test::lipbench("report --results " + (dir / "full.json") + " " + (dir / "part.json") + " --bootstrap 0 --out " +
+                     (dir / "rep"));
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const std::string md = test::slurp(dir / "rep/report.md");
+  CHECK_THAT(md, Contains("`pred` (4 sequences)") && Contains("`incomplete` (3 sequences)"));
+  CHECK_THAT(md, Contains("| incomplete † |") &&
+                     Contains("† scored on a different set of sequences than pred (4 sequences): incomplete 3"));
+  CHECK_THAT(test::slurp(dir / "rep/report.html"), Contains("scored on a different set of sequences"));
+}
