@@ -623,6 +623,10 @@ void write_mesh(const std::string& path, const Mesh& m) {
 
 bool is_mesh_file(const std::string& path) { return kind_of(path) != Kind::Unknown; }
 
+bool frame_number(const std::string& path, std::string& digits) {
+  return last_number(fs::path(path).stem().string(), digits);
+}
+
 std::vector<std::string> list_frame_files(const std::string& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw InputError(dir, "not a directory");

@@ -59,5 +59,9 @@ bool is_mesh_file(const std::string& path);
 /// a number come first, by name. Other files are ignored.
 /// \throw InputError when `dir` is not a directory or holds no mesh file.
 std::vector<std::string> list_frame_files(const std::string& dir);
+/// The frame number list_frame_files sorts `path` by: the last run of digits in the file name's
+/// stem, leading zeros removed ("frame_0009.obj" → "9", "000.ply" → "", "frame_12b.off" → "12").
+/// \return false when the stem has no digit (`digits` untouched).
+bool frame_number(const std::string& path, std::string& digits);
 
 }  // namespace lipbench::io

@@ -6,10 +6,93 @@
 
 #include "core/error.hpp"
 #include "io/h5store.hpp"
+#include "io/mesh.hpp"
 #include "io/npy.hpp"
 
 namespace lipbench::io {
 namespace fs = std::filesystem;
+
+namespace {
+
+// A folder of a million frames is ~9 hours at 30 fps; more is a wrong --pred, not a sequence.
+constexpr size_t kMaxMeshFrames = 1000000;
+
+/// "<id>[_condition_<name>]" → id and condition.
+PredictionFile named(const std::string& stem, const std::string& path, bool meshes) {
+  PredictionFile pf;
+  pf.path = path;
+  pf.meshes = meshes;
+  auto k = stem.find("_condition_");
+  if (k != std::string::npos) {
+    pf.id = stem.substr(0, k);
+    pf.condition = stem.substr(k + 11);
+  } else {
+    pf.id = stem;
+  }
+  return pf;
+}
+
+bool holds_mesh_file(const fs::path& dir) {
+  std::error_code ec;
+  fs::directory_iterator it(dir, ec), end;
+  for (; !ec && it != end; it.increment(ec)) {
+    std::error_code ec2;
+    if (it->is_regular_file(ec2) && is_mesh_file(it->path().string())) return true;
+  }
+  return false;
+}
+
+/// The frame files of a mesh-folder prediction in frame order, refusing names that leave the
+/// order ambiguous (no number, or two files with one number).
+std::vector<std::string> ordered_frames(const std::string& dir) {
+  std::vector<std::string> frames = list_frame_files(dir);
+  if (frames.size() > kMaxMeshFrames)
+    throw InputError(dir, "holds " + std::to_string(frames.size()) + " mesh files; a sequence has at most " +
+                              std::to_string(kMaxMeshFrames) + " frames");
+  std::string prev, digits;
+  for (size_t t = 0; t < frames.size(); ++t) {
+    const std::string name = fs::path(frames[t]).filename().string();
+    if (!frame_number(frames[t], digits))
+      throw InputError(dir, "mesh file '" + name + "' has no frame number in its name (name the frames frame_0.obj, "
+                            "frame_1.obj, ...; they are read in numeric order)");
+    // list_frame_files sorts by number, so files sharing a number are neighbours.
+    if (t > 0 && digits == prev)
+      throw InputError(dir, "mesh files '" + fs::path(frames[t - 1]).filename().string() + "' and '" + name +
+                                "' have the same frame number " + (digits.empty() ? "0" : digits));
+    if (fs::path(name).extension() == ".stl" || fs::path(name).extension() == ".STL")
+      throw InputError(frames[t], "STL frames are not read: STL merges identical corner points, so its vertices are "
+                                  "not in the template's order; write .obj, .ply or .off");
+    prev = digits;
+  }
+  return frames;
+}
+
+VertexArray load_mesh_frames(const std::string& dir, int64_t expected_vertices) {
+  const std::vector<std::string> frames = ordered_frames(dir);
+  std::vector<float> buf;
+  int64_t V = 0;
+  for (size_t t = 0; t < frames.size(); ++t) {
+    std::vector<float> pos = read_mesh_positions(frames[t]);  // NaN/Inf → FormatError naming the file
+    const auto v = static_cast<int64_t>(pos.size() / 3);
+    if (t == 0) {
+      V = v;
+      if (expected_vertices > 0 && V != expected_vertices)
+        throw FormatError(frames[t], "frame 0 has " + std::to_string(V) + " vertices, expected " +
+                                         std::to_string(expected_vertices));
+      // Reserve up to 256 MiB from the first frame; larger sequences grow as they are read, so a
+      // huge folder of small files cannot make one giant allocation up front.
+      buf.reserve(std::min(frames.size() * pos.size(), size_t{1} << 26));
+    } else if (v != V) {
+      throw FormatError(frames[t], "frame " + std::to_string(t) + " has " + std::to_string(v) + " vertices, but frame 0 (" +
+                                       fs::path(frames[0]).filename().string() + ") has " + std::to_string(V) +
+                                       "; every frame of a sequence must have the same vertices");
+    }
+    buf.insert(buf.end(), pos.begin(), pos.end());
+  }
+  return VertexArray::from_vector(std::move(buf), static_cast<int64_t>(frames.size()), V);
+}
+
+}  // namespace
 
 PredictionSet scan_predictions(const std::string& path) {
   PredictionSet ps;
@@ -24,27 +107,34 @@ PredictionSet scan_predictions(const std::string& path) {
     return ps;
   }
   if (!fs::is_directory(path, ec)) throw InputError(path, "prediction folder not found");
-  ps.kind = "folder";
-  std::vector<fs::path> files;
+  std::vector<fs::path> files, mesh_dirs;
   for (const auto& e : fs::directory_iterator(path)) {
-    if (e.is_regular_file() && e.path().extension() == ".npy") files.push_back(e.path());
+    std::error_code ec2;
+    if (e.is_regular_file(ec2) && e.path().extension() == ".npy") files.push_back(e.path());
+    else if (e.is_directory(ec2) && holds_mesh_file(e.path())) mesh_dirs.push_back(e.path());
     else ps.ignored.push_back(e.path().filename().string());
   }
   std::sort(files.begin(), files.end());
+  std::sort(mesh_dirs.begin(), mesh_dirs.end());
+  ps.kind = mesh_dirs.empty() ? "folder" : files.empty() ? "meshes" : "folder+meshes";
   for (const auto& f : files) {
-    std::string stem = f.stem().string();
-    PredictionFile pf;
-    pf.path = f.string();
-    auto k = stem.find("_condition_");
-    if (k != std::string::npos) {
-      pf.id = stem.substr(0, k);
-      pf.condition = stem.substr(k + 11);
-    } else {
-      pf.id = stem;
-    }
+    PredictionFile pf = named(f.stem().string(), f.string(), false);
     ps.by_id[pf.id].push_back(pf);
   }
-  if (ps.by_id.empty()) throw InputError(path, "no predictions (<subject>_<sentence>[_condition_<name>].npy) in the folder");
+  for (const auto& d : mesh_dirs) {
+    PredictionFile pf = named(d.filename().string(), d.string(), true);
+    auto& same_id = ps.by_id[pf.id];
+    // The same sequence twice would be scored from whichever came first: refuse rather than guess.
+    for (const auto& other : same_id)
+      if (other.condition == pf.condition)
+        throw InputError(path, "sequence '" + d.filename().string() + "' is given twice, as " +
+                                   fs::path(other.path).filename().string() + " and as the mesh folder " +
+                                   d.filename().string() + "/: remove one");
+    same_id.push_back(pf);
+  }
+  if (ps.by_id.empty())
+    throw InputError(path, "no predictions (<subject>_<sentence>[_condition_<name>].npy, or such a folder of per-frame "
+                           "meshes) in the folder");
   return ps;
 }
 
@@ -83,6 +173,7 @@ VertexArray load_prediction(const PredictionSet& ps, const PredictionFile& f, in
     if (fps) *fps = s.fps;
     return s.vertices;
   }
+  if (f.meshes) return load_mesh_frames(f.path, expected_vertices);
   return load_vertices_npy(f.path, expected_vertices, scan_finite);
 }
 

@@ -21,6 +21,7 @@ MODULES = [
     "dataset_fixtures",
     "eval_fixtures",
     "trust_fixtures",
+    "mesh_pred_fixtures",
     "imitator_fixtures",
     "adapt_fixtures",
 ]
