@@ -100,7 +100,8 @@ PredictionSet scan_predictions(const std::string& path) {
   std::error_code ec;
   if (fs::is_regular_file(path, ec)) {
     if (!is_store(path))
-      throw InputError(path, "predictions must be a folder of .npy files or a lipbench .h5 store");
+      throw InputError(path,
+                       "predictions must be a folder (of .npy files and/or per-frame mesh folders) or a lipbench .h5 store");
     ps.kind = "h5";
     for (const auto& id : store_sequence_ids(path)) ps.by_id[id].push_back({id, "", path});
     if (ps.by_id.empty()) throw InputError(path, "the prediction store holds no sequences");
