@@ -1,4 +1,5 @@
-// `lipbench inspect FILE [--json]`: what is in an npy/npz/pkl/h5/safetensors/audio/mesh file.
+// `lipbench inspect FILE|FOLDER [--json] [--full]`: what is in an npy/npz/pkl/json/h5/safetensors/audio/mesh
+// file, or what lipbench sees in a dataset or prediction folder (pipeline/inspect.hpp).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -11,12 +12,15 @@
 #include "core/error.hpp"
 #include "io/audio.hpp"
 #include "io/h5store.hpp"
+#include "io/json_file.hpp"
 #include "io/mapped_file.hpp"
 #include "io/mesh.hpp"
 #include "io/npy.hpp"
 #include "io/npz.hpp"
 #include "io/pickle.hpp"
 #include "io/safetensors.hpp"
+#include "pipeline/inspect.hpp"
+#include "reports/compare.hpp"
 
 namespace lipbench::cli {
 namespace {
@@ -71,27 +75,48 @@ json array_json(const io::NdArray& a, const io::MappedFile* map = nullptr) {
   return j;
 }
 
-json pickle_json(const io::PyValue& v, int depth) {
-  constexpr size_t kMaxItems = 12;
+/// How much of a long container `inspect` shows: without --full, the first kShownItems entries of
+/// every dict/list at every nesting level (then "… N more") and kShownDepth levels, so that
+/// subj_seq_to_idx.pkl (subject → sentence → frame → row, ~100k entries) stays a screenful.
+struct Limits {
+  bool full = false;
+  static constexpr size_t kShownItems = 10;
+  static constexpr int kShownDepth = 4;
+  static constexpr size_t kShownChars = 80;
+  size_t items(size_t n) const { return full ? n : std::min(n, kShownItems); }
+  bool descend(int depth) const { return full || depth < kShownDepth; }
+};
+
+std::string pickle_key(const io::PyValue& k) {
+  if (k.is_str()) return k.as_str();
+  if (k.is_int()) return std::to_string(k.as_int());
+  return "<" + k.kind_name() + ">";
+}
+
+json pickle_json(const io::PyValue& v, int depth, const Limits& lim) {
   if (v.is_array()) {
     json j = array_json(v.as_array());
     j["type"] = "ndarray";
     return j;
   }
   if (v.is_dict()) {
+    const auto& d = v.as_dict();
     json j;
     j["type"] = "dict";
-    j["len"] = v.as_dict().size();
-    if (depth < 4) {
+    j["len"] = d.size();
+    if (lim.descend(depth)) {
       json items = json::object();
+      const size_t shown = lim.items(d.size());
       size_t n = 0;
-      for (const auto& [k, val] : v.as_dict()) {
-        if (n++ == kMaxItems) break;
-        std::string key = k.is_str() ? k.as_str() : k.is_int() ? std::to_string(k.as_int()) : "<" + k.kind_name() + ">";
-        items[key] = pickle_json(val, depth + 1);
+      for (const auto& [k, val] : d) {
+        if (n++ == shown) break;
+        items[pickle_key(k)] = pickle_json(val, depth + 1, lim);
       }
       j["items"] = items;
-      if (v.as_dict().size() > kMaxItems) j["truncated"] = true;
+      if (d.size() > shown) {
+        j["truncated"] = true;
+        j["more"] = d.size() - shown;
+      }
     }
     return j;
   }
@@ -100,15 +125,116 @@ json pickle_json(const io::PyValue& v, int depth) {
     json j;
     j["type"] = v.kind_name();
     j["len"] = items.size();
-    if (depth < 4 && !items.empty()) j["first"] = pickle_json(items.front(), depth + 1);
+    if (lim.descend(depth) && !items.empty()) {
+      j["first"] = pickle_json(items.front(), depth + 1, lim);  // kept for scripts written before "items"
+      json shown_items = json::array();
+      const size_t shown = lim.items(items.size());
+      for (size_t i = 0; i < shown; ++i) shown_items.push_back(pickle_json(items[i], depth + 1, lim));
+      j["items"] = shown_items;
+      if (items.size() > shown) {
+        j["truncated"] = true;
+        j["more"] = items.size() - shown;
+      }
+    }
     return j;
   }
-  if (v.is_str()) return json{{"type", "str"}, {"value", v.as_str().substr(0, 80)}};
+  if (v.is_str()) {
+    const std::string& str = v.as_str();
+    json j{{"type", "str"}, {"value", lim.full ? str : str.substr(0, Limits::kShownChars)}};
+    if (!lim.full && str.size() > Limits::kShownChars) j["len"] = str.size();
+    return j;
+  }
   if (v.is_bytes()) return json{{"type", "bytes"}, {"len", v.as_bytes().size()}};
   if (v.is_int()) return json{{"type", "int"}, {"value", v.as_int()}};
   if (v.is_float()) return json{{"type", "float"}, {"value", v.as_float()}};
   if (v.is_bool()) return json{{"type", "bool"}, {"value", v.as_bool()}};
   return json{{"type", "None"}};
+}
+
+const char* json_type_name(const json& v) {
+  switch (v.type()) {
+    case json::value_t::object: return "object";
+    case json::value_t::array: return "array";
+    case json::value_t::string: return "string";
+    case json::value_t::boolean: return "bool";
+    case json::value_t::null: return "null";
+    case json::value_t::number_float: return "number";
+    default: return "integer";
+  }
+}
+
+/// A JSON value in one line: its type, and its size for containers or its value for scalars.
+json json_member(const json& v) {
+  json m{{"type", json_type_name(v)}};
+  if (v.is_object() || v.is_array()) m["size"] = v.size();
+  else if (v.is_string()) m["value"] = v.get<std::string>().substr(0, Limits::kShownChars);
+  else m["value"] = v;
+  return m;
+}
+
+const json* member(const json& j, const char* a, const char* b = nullptr) {
+  if (!j.is_object() || !j.contains(a)) return nullptr;
+  const json* p = &j[a];
+  if (b) {
+    if (!p->is_object() || !p->contains(b)) return nullptr;
+    p = &(*p)[b];
+  }
+  return p;
+}
+
+/// A lipbench result JSON (`eval --json`, recognised by its "lipbench" and "metrics" keys) in the
+/// terms a user compares runs by; anything else as its top-level keys with types and sizes.
+json json_file_summary(const std::string& path, const Limits& lim) {
+  const json doc = io::read_json_file(path);
+  json j;
+  if (doc.is_object() && doc.contains("lipbench") && doc.contains("metrics") && doc["metrics"].is_object()) {
+    j["type"] = "lipbench-result";
+    const json* version = member(doc, "lipbench", "version");
+    j["lipbench_version"] = version ? *version : json(nullptr);
+    j["method"] = doc.contains("method") && doc["method"].is_string() ? doc["method"].get<std::string>()
+                                                                       : reports::method_name(doc);
+    const json* data = member(doc, "data", "path");
+    j["data"] = data ? *data : json(nullptr);
+    const json* layout = member(doc, "data", "layout");
+    if (layout) j["layout"] = *layout;
+    const json* split = member(doc, "coverage", "split");
+    j["split"] = split ? *split : json(nullptr);
+    json metrics = json::object();
+    for (const auto& [name, m] : doc["metrics"].items()) {
+      const json* value = member(m, "value");
+      const json* unit = member(m, "unit");
+      metrics[name] = {{"value", value ? *value : json(nullptr)}, {"unit", unit ? *unit : json("")}};
+    }
+    j["metrics"] = metrics;
+    const json* seqs = member(doc, "sequences");
+    j["sequences"] = seqs && seqs->is_array() ? json(seqs->size()) : json(nullptr);
+    const json* warnings = member(doc, "warnings");
+    j["warnings"] = warnings && warnings->is_array() ? warnings->size() : 0;
+    return j;
+  }
+  j["type"] = "json";
+  j["top_level"] = json_type_name(doc);
+  if (doc.is_object()) {
+    json keys = json::object();
+    const size_t shown = lim.items(doc.size());
+    size_t n = 0;
+    for (const auto& [k, v] : doc.items()) {
+      if (n++ == shown) break;
+      keys[k] = json_member(v);
+    }
+    j["len"] = doc.size();
+    j["keys"] = keys;
+    if (doc.size() > shown) j["more"] = doc.size() - shown;
+  } else if (doc.is_array()) {
+    j["len"] = doc.size();
+    json items = json::array();
+    for (size_t i = 0; i < lim.items(doc.size()); ++i) items.push_back(json_member(doc[i]));
+    j["items"] = items;
+    if (doc.size() > lim.items(doc.size())) j["more"] = doc.size() - lim.items(doc.size());
+  } else {
+    j["value"] = doc;
+  }
+  return j;
 }
 
 bool starts_with_bytes(const std::string& path, const std::string& magic) {
@@ -118,7 +244,7 @@ bool starts_with_bytes(const std::string& path, const std::string& magic) {
   return in.gcount() == static_cast<std::streamsize>(magic.size()) && buf == magic;
 }
 
-json inspect_file(const std::string& path) {
+json inspect_file(const std::string& path, const Limits& lim) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw InputError(path, "no such file");
   const std::string ext = lower_ext(path);
@@ -136,7 +262,10 @@ json inspect_file(const std::string& path) {
     j["arrays"] = members;
   } else if (ext == ".pkl" || ext == ".pickle") {
     j["type"] = "pickle";
-    j["content"] = pickle_json(io::read_pickle(path), 0);
+    j["content"] = pickle_json(io::read_pickle(path), 0, lim);
+  } else if (ext == ".json") {
+    json summary = json_file_summary(path, lim);
+    for (auto& [k, v] : summary.items()) j[k] = v;
   } else if (ext == ".h5" || ext == ".hdf5" || starts_with_bytes(path, "\x89HDF\r\n\x1a\n")) {
     j["type"] = io::is_store(path) ? "lipbench-store" : "hdf5";
     j["tree"] = io::h5_summary(path);
@@ -176,13 +305,57 @@ json inspect_file(const std::string& path) {
   return j;
 }
 
+std::string scalar_text(const json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); }
+
+void print_tree(const json& j, const std::string& indent);
+
+/// One pickle node: a header line after `label`, then its entries indented, then "… N more".
+void print_pickle(const std::string& label, const json& node, const std::string& indent) {
+  const std::string type = node.value("type", "");
+  if (type == "dict" || type == "list" || type == "tuple") {
+    std::printf("%s%s%s (%s entries)\n", indent.c_str(), label.c_str(), type.c_str(), node["len"].dump().c_str());
+    if (node.contains("items")) {
+      const json& items = node["items"];
+      if (items.is_object())
+        for (const auto& [k, v] : items.items()) print_pickle(k + ": ", v, indent + "  ");
+      else
+        for (size_t i = 0; i < items.size(); ++i) print_pickle("[" + std::to_string(i) + "]: ", items[i], indent + "  ");
+    }
+    if (node.contains("more")) std::printf("%s  … %s more\n", indent.c_str(), node["more"].dump().c_str());
+    return;
+  }
+  if (type == "ndarray") {
+    std::printf("%s%sndarray %s shape %s", indent.c_str(), label.c_str(), node["dtype"].get<std::string>().c_str(),
+                node["shape"].dump().c_str());
+    for (const char* k : {"min", "max", "mean", "nan_or_inf"})
+      if (node.contains(k)) std::printf(" %s %s", k, node[k].dump().c_str());
+    std::printf("\n");
+    return;
+  }
+  std::printf("%s%s%s", indent.c_str(), label.c_str(), type.c_str());
+  if (node.contains("value")) std::printf(" %s", node["value"].dump().c_str());
+  if (type == "bytes" || (type == "str" && node.contains("len"))) std::printf(" (%s bytes)", node["len"].dump().c_str());
+  std::printf("\n");
+}
+
 void print_tree(const json& j, const std::string& indent) {
   for (auto it = j.begin(); it != j.end(); ++it) {
-    if (it.value().is_object()) {
-      std::printf("%s%s:\n", indent.c_str(), it.key().c_str());
-      print_tree(it.value(), indent + "  ");
+    const json& v = it.value();
+    const std::string key = j.is_array() ? "[" + std::to_string(std::distance(j.begin(), it)) + "]" : it.key();
+    if (!j.is_array() && key == "content" && v.is_object() && v.contains("type")) {
+      print_pickle("content: ", v, indent);
+    } else if (!j.is_array() && key == "more" && v.is_number()) {
+      std::printf("%s… %s more\n", indent.c_str(), v.dump().c_str());
+    } else if (v.is_object() && v.size() == 2 && v.contains("value") && v.contains("unit")) {
+      std::printf("%s%s: %s %s\n", indent.c_str(), key.c_str(), v["value"].dump().c_str(), scalar_text(v["unit"]).c_str());
+    } else if (v.is_object() && v.contains("type") && (v.contains("size") || v.contains("value")) && v.size() == 2) {
+      std::printf("%s%s: %s %s\n", indent.c_str(), key.c_str(), scalar_text(v["type"]).c_str(),
+                  v.contains("size") ? ("(" + v["size"].dump() + ")").c_str() : v["value"].dump().c_str());
+    } else if ((v.is_object() && !v.empty()) || (v.is_array() && !v.empty() && v.front().is_object())) {
+      std::printf("%s%s:\n", indent.c_str(), key.c_str());
+      print_tree(v, indent + "  ");
     } else {
-      std::printf("%s%s: %s\n", indent.c_str(), it.key().c_str(), it.value().dump().c_str());
+      std::printf("%s%s: %s\n", indent.c_str(), key.c_str(), v.dump().c_str());
     }
   }
 }
@@ -192,11 +365,18 @@ void print_tree(const json& j, const std::string& indent) {
 void add_inspect(CLI::App& app) {
   auto file = std::make_shared<std::string>();
   auto as_json = std::make_shared<bool>(false);
-  auto* c = app.add_subcommand("inspect", "Show what is in an npy/npz/pkl/h5/safetensors/wav/mesh file");
-  c->add_option("FILE", *file, "The file")->required();
+  auto full = std::make_shared<bool>(false);
+  auto* c = app.add_subcommand("inspect",
+                               "Show what is in an npy/npz/pkl/json/h5/safetensors/wav/mesh file, or what lipbench sees "
+                               "in a dataset or prediction folder");
+  c->add_option("FILE", *file, "The file or folder")->required();
   c->add_flag("--json", *as_json, "Print JSON instead of an indented summary");
-  c->callback([file, as_json] {
-    json j = inspect_file(*file);
+  c->add_flag("--full", *full, "Show every entry of long pickles and JSON files (default: the first 10 of each)");
+  c->callback([file, as_json, full] {
+    Limits lim;
+    lim.full = *full;
+    std::error_code ec;
+    json j = std::filesystem::is_directory(*file, ec) ? pipeline::inspect_folder(*file) : inspect_file(*file, lim);
     if (*as_json) std::printf("%s\n", j.dump(2).c_str());
     else print_tree(j, "");
   });

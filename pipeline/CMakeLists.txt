@@ -8,6 +8,7 @@ add_library(lipbench_pipeline
   ablate.cpp
   report.cpp
   prediction_checks.cpp
+  inspect.cpp
 )
 add_library(lipbench::pipeline ALIAS lipbench_pipeline)
 target_include_directories(lipbench_pipeline PUBLIC ${PROJECT_SOURCE_DIR})

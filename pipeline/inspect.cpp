@@ -1,0 +1,156 @@
+#include "pipeline/inspect.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <vector>
+
+#include "core/dataset.hpp"
+#include "core/error.hpp"
+#include "io/dataset.hpp"
+#include "io/npy.hpp"
+#include "io/predictions.hpp"
+
+namespace lipbench::pipeline {
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+bool is_file(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_regular_file(p, ec);
+}
+
+// Audio is not loaded (a raw VOCASET's raw_audio_fixed.pkl is GBs); instead the files the loaders
+// would read are looked for, by the same names as io/dataset.cpp uses.
+json audio_presence(const Dataset& d, const std::string& path) {
+  const fs::path dir(path);
+  if (d.layout == "vocaset_raw") {
+    const bool present = is_file(dir / "raw_audio_fixed.pkl");
+    return {{"present", present}, {"source", present ? json((dir / "raw_audio_fixed.pkl").string()) : json(nullptr)}};
+  }
+  const fs::path wav_dir = d.layout == "faceformer" ? dir / "wav" : dir;
+  int64_t n = 0;
+  for (const auto& [id, s] : d.sequences) n += is_file(wav_dir / (id + ".wav")) ? 1 : 0;
+  return {{"present", n > 0}, {"sequences_with_audio", n}, {"source", wav_dir.string()}};
+}
+
+json dataset_summary(const std::string& path) {
+  io::LoadOptions opt;
+  opt.load_audio = false;
+  opt.verify_finite = false;
+  const std::string layout = io::detect_layout(path);
+  // External sequences do not record their frame rate; any positive value lets them load (the
+  // frame rate is not used here) and the summary reports null rather than a made-up number.
+  if (layout == "external") opt.data_fps = 1;
+  const Dataset d = io::load_dataset(path, opt);
+
+  json j;
+  j["kind"] = "dataset";
+  j["path"] = path;
+  j["layout"] = d.layout;
+  j["fps"] = layout == "external" ? json(nullptr) : json(d.fps);
+  if (layout == "external") j["fps_note"] = "not recorded in the files; pass --data-fps to eval";
+  int64_t V = 0, frames = 0;
+  std::set<std::string> subjects;
+  for (const auto& [id, s] : d.sequences) {
+    subjects.insert(s.subject);
+    frames += s.vertices.frames;
+    if (V == 0) V = s.vertices.vertices;
+  }
+  if (V == 0 && !d.templates.empty()) V = d.templates.begin()->second.vertices;
+  j["vertices"] = V;
+  j["subjects"] = json(std::vector<std::string>(subjects.begin(), subjects.end()));
+  j["sequences"] = d.sequences.size();
+  j["frames"] = frames;
+  json templates = json::array();
+  for (const auto& [subject, t] : d.templates) templates.push_back(subject);
+  j["templates"] = templates;
+  json regions = json::object();
+  for (const auto& [name, r] : d.regions) regions[name] = r.indices.size();
+  j["regions"] = regions;
+  j["regions_source"] = d.regions_source.empty() ? json(nullptr) : json(d.regions_source);
+  j["lip_pair"] = d.lip_pair ? json{{"upper", d.lip_pair->upper}, {"lower", d.lip_pair->lower}} : json(nullptr);
+  json splits = json::object();
+  for (const auto& [name, ids] : d.splits) splits[name] = ids.size();
+  j["splits"] = splits;
+  j["audio"] = audio_presence(d, path);
+  return j;
+}
+
+// Header only: the first 64 KiB hold any npy header (numpy pads it to 64-byte multiples, and
+// headers of vertex arrays are well under 1 KiB); the data is never read.
+json npy_header_summary(const std::string& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw InputError(file, "cannot open");
+  std::vector<uint8_t> buf(64 * 1024);
+  in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+  const auto got = static_cast<size_t>(in.gcount());
+  std::error_code ec;
+  const auto total = static_cast<size_t>(fs::file_size(file, ec));
+  const io::NpyHeader h = io::parse_npy_header(buf.data(), got, total, file);
+  json j;
+  j["file"] = fs::path(file).filename().string();
+  j["dtype"] = h.dtype.descr();
+  j["shape"] = h.shape;
+  // (T, V·3) or (T, V, 3), as io::load_prediction accepts them.
+  if (h.shape.size() == 2 && h.shape[1] % 3 == 0) {
+    j["frames"] = h.shape[0];
+    j["vertices"] = h.shape[1] / 3;
+  } else if (h.shape.size() == 3 && h.shape[2] == 3) {
+    j["frames"] = h.shape[0];
+    j["vertices"] = h.shape[1];
+  } else {
+    j["frames"] = nullptr;
+    j["vertices"] = nullptr;
+    j["note"] = "not (T, V*3) or (T, V, 3): eval will reject it";
+  }
+  return j;
+}
+
+json predictions_summary(const io::PredictionSet& ps, const InspectFolderOptions& opt) {
+  json j;
+  j["kind"] = "predictions";
+  j["path"] = ps.path;
+  j["sequences"] = ps.by_id.size();
+  std::set<std::string> conditions;
+  size_t files = 0;
+  std::vector<const io::PredictionFile*> all;
+  for (const auto& [id, fs_] : ps.by_id)
+    for (const auto& f : fs_) {
+      ++files;
+      if (!f.condition.empty()) conditions.insert(f.condition);
+      all.push_back(&f);
+    }
+  j["files"] = files;
+  j["conditions"] = json(std::vector<std::string>(conditions.begin(), conditions.end()));
+  j["ignored"] = ps.ignored.size();
+  json samples = json::array();
+  for (size_t i = 0; i < all.size() && static_cast<int>(i) < opt.sample_files; ++i)
+    samples.push_back(npy_header_summary(all[i]->path));
+  j["samples"] = samples;
+  return j;
+}
+
+}  // namespace
+
+json inspect_folder(const std::string& path, const InspectFolderOptions& opt) {
+  std::error_code ec;
+  if (!fs::is_directory(path, ec)) throw InputError(path, "no such folder");
+  try {
+    io::detect_layout(path);
+  } catch (const InputError& layout_error) {
+    // Not a dataset: a prediction folder, else the dataset error (what was found, what was
+    // expected), which names more possibilities than the prediction scanner's.
+    io::PredictionSet ps;
+    try {
+      ps = io::scan_predictions(path);
+    } catch (const InputError&) {
+      throw layout_error;
+    }
+    return predictions_summary(ps, opt);
+  }
+  return dataset_summary(path);
+}
+
+}  // namespace lipbench::pipeline
