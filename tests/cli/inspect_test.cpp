@@ -82,15 +82,27 @@ std::string numpy_shape(const std::string& path) {
   REQUIRE(r.exit_code == 0);
   return r.out.substr(0, r.out.find('\n'));
 }
+
+/// `lipbench inspect --json ARGS`, required to succeed, parsed.
+nlohmann::json inspect_json(const std::string& args) {
+  auto r = test::lipbench("inspect --json " + args);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  return nlohmann::json::parse(r.out);
+}
+
+/// Total frames of the dataset fixture's sequences, as the writer recorded them (numpy's T).
+int64_t expected_frames(const nlohmann::json& exp) {
+  int64_t frames = 0;
+  for (const auto& [id, s] : exp["sequences"].items()) frames += s["T"].get<int64_t>();
+  return frames;
+}
 }  // namespace
 
 TEST_CASE("inspect on a FaceFormer folder says layout, subjects, sequences, fps, V, regions", "[cli][inspect]") {
   const std::string dir = test::fixture("dataset/faceformer");
   test::require_fixture(dir + "/vertices_npy");
-  auto r = test::lipbench("inspect --json " + dir);
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  auto j = nlohmann::json::parse(r.out);
+  auto j = inspect_json(dir);
   CHECK(j["kind"] == "dataset");
   CHECK(j["layout"] == "faceformer");
   const auto files = npy_files(dir + "/vertices_npy");
@@ -103,8 +115,7 @@ TEST_CASE("inspect on a FaceFormer folder says layout, subjects, sequences, fps,
   CHECK(j["fps"] == 60.0);  // FaceFormer's layout stores VOCASET's 60 fps
   auto exp = test::read_json(test::fixture("dataset/expected.json"));
   CHECK(j["vertices"] == exp["V"]);
-  int64_t frames = 0;
-  for (const auto& [id, s] : exp["sequences"].items()) frames += s["T"].get<int64_t>();
+  const int64_t frames = expected_frames(exp);
   CHECK(j["frames"] == frames);
   // regions.json as the fixture wrote it: sizes are the unique indices, the lip pair as written.
   auto reg = test::read_json(dir + "/regions.json");
@@ -129,17 +140,13 @@ TEST_CASE("inspect on a FaceFormer folder says layout, subjects, sequences, fps,
 TEST_CASE("inspect on a raw VOCASET folder", "[cli][inspect]") {
   const std::string dir = test::fixture("dataset/raw");
   test::require_fixture(dir + "/data_verts.npy");
-  auto r = test::lipbench("inspect --json " + dir);
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  auto j = nlohmann::json::parse(r.out);
+  auto j = inspect_json(dir);
   auto exp = test::read_json(test::fixture("dataset/expected.json"));
   CHECK(j["layout"] == "vocaset_raw");
   CHECK(j["sequences"] == exp["sequences"].size());
   CHECK(j["fps"] == 60.0);
   CHECK(j["vertices"] == exp["V"]);
-  int64_t frames = 0;
-  for (const auto& [id, s] : exp["sequences"].items()) frames += s["T"].get<int64_t>();
+  const int64_t frames = expected_frames(exp);
   CHECK(j["frames"] == frames);
   // data_verts.npy holds every frame of every sequence, one row each
   CHECK(numpy_shape(dir + "/data_verts.npy") == std::to_string(frames) + "," + exp["V"].dump() + ",3");
@@ -150,10 +157,7 @@ TEST_CASE("inspect on a raw VOCASET folder", "[cli][inspect]") {
 TEST_CASE("inspect on external sequences reports no frame rate instead of inventing one", "[cli][inspect]") {
   const std::string dir = test::fixture("dataset/external/actor_a");
   test::require_fixture(dir + "/template.obj");
-  auto r = test::lipbench("inspect --json " + dir);
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  auto j = nlohmann::json::parse(r.out);
+  auto j = inspect_json(dir);
   CHECK(j["layout"] == "external");
   CHECK(j["fps"].is_null());
   CHECK(j["sequences"] == 2);  // take1/ (12 .obj frames) and take2.npy
@@ -163,10 +167,7 @@ TEST_CASE("inspect on external sequences reports no frame rate instead of invent
 TEST_CASE("inspect on a prediction folder: ids, conditions, shapes from the headers", "[cli][inspect]") {
   const std::string pred = test::fixture("eval/pred");
   test::require_fixture(pred);
-  auto r = test::lipbench("inspect --json " + pred);
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  auto j = nlohmann::json::parse(r.out);
+  auto j = inspect_json(pred);
   const auto files = npy_files(pred);
   REQUIRE(!files.empty());
   CHECK(j["kind"] == "predictions");
@@ -189,9 +190,7 @@ TEST_CASE("inspect on a prediction folder: ids, conditions, shapes from the head
   }
 
   const std::string cond = test::fixture("eval/conditions");
-  auto c = test::lipbench("inspect --json " + cond);
-  REQUIRE(c.exit_code == 0);
-  auto cj = nlohmann::json::parse(c.out);
+  auto cj = inspect_json(cond);
   std::set<std::string> conditions, ids;
   for (const auto& f : npy_files(cond)) {
     const auto at = f.find("_condition_");
@@ -219,10 +218,7 @@ TEST_CASE("inspect summarises a lipbench result JSON and shows a plain JSON's ke
                            " --quiet --json " + (dir / "r.json"));
   INFO(ev.err);
   REQUIRE(ev.exit_code == 0);
-  auto r = test::lipbench("inspect --json " + (dir / "r.json"));
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  auto j = nlohmann::json::parse(r.out);
+  auto j = inspect_json(dir / "r.json");
   auto exp = test::read_json(test::fixture("eval/expected.json"));  // numpy's values
   CHECK(j["type"] == "lipbench-result");
   CHECK(j["method"] == "pred");
