@@ -66,7 +66,7 @@ TEST_CASE("mesh-folder predictions load as the .npy predictions, in numeric fram
   }
 }
 
-TEST_CASE("a folder may mix .npy files and mesh folders; one id given both ways is refused", "[io][predictions][meshes]") {
+TEST_CASE("a folder may mix .npy files and mesh folders, one id given both ways is refused", "[io][predictions][meshes]") {
   const io::PredictionSet ps = io::scan_predictions(kRoot + "/mixed");
   CHECK(ps.kind == "folder+meshes");
   REQUIRE(ps.by_id.size() == 4);
