@@ -243,6 +243,12 @@ AblateResult run_ablate(const AblateRequest& a) {
     r.json["ablation"] = v.ablation;
     r.json["method"] = v.label;
     r.json["pred"]["path"] = (fs::path(a.out) / "pred" / v.key).string();
+    // The predictions were scored in the temporary folder; name them where they end up.
+    const std::string tmp_prefix = tmp.path.string(), final_prefix = fs::path(a.out).string();
+    for (auto& q : r.json["sequences"]) {
+      const std::string f = q.value("pred_file", "");
+      if (f.rfind(tmp_prefix, 0) == 0) q["pred_file"] = final_prefix + f.substr(tmp_prefix.size());
+    }
     write_file_atomic((tmp.path / "results" / (v.key + ".json")).string(), r.json.dump(1) + "\n");
     json log = v.log;
     log["ablation"] = v.ablation;

@@ -111,6 +111,10 @@ TEST_CASE("ablate stages: Table 2 rows equal the per-variant eval results, figur
     CHECK(t["rows"][i]["ablation"]["stage"] == stages[i]);
     for (const std::string m : {"lip_sync", "lip_max", "l2_lip_imitator", "l2_face"})
       CHECK(t["rows"][i]["values"][m].get<double>() == res.at("metrics").at(m).at("value").get<double>());
+    // Every prediction file the result names exists where the output folder put it (not in the
+    // temporary folder it was scored in).
+    REQUIRE(res.at("sequences").size() > 0);
+    for (const auto& q : res["sequences"]) CHECK(std::filesystem::exists(q.at("pred_file").get<std::string>()));
   }
   // The initial style is the unadapted model: its predictions equal `lipbench run`'s for condition 2.
   size_t initial_files = 0;
