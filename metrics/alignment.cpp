@@ -16,12 +16,6 @@ std::string fps_text(double fps) {
   return s.str();
 }
 
-/// The integer k with |ratio − k| ≤ 1e-9 and k ≥ 1, or 0 when there is none.
-int64_t integer_ratio(double ratio) {
-  const double k = std::round(ratio);
-  if (k < 1.0 || std::abs(ratio - k) > 1e-9) return 0;
-  return static_cast<int64_t>(k);
-}
 
 void check_rates(double pred_fps, double gt_fps) {
   if (!(std::isfinite(pred_fps) && pred_fps > 0))
@@ -31,6 +25,12 @@ void check_rates(double pred_fps, double gt_fps) {
 }
 
 }  // namespace
+
+int64_t integer_ratio(double ratio) noexcept {
+  const double k = std::round(ratio);
+  if (!(k >= 1.0) || std::abs(ratio - k) > 1e-9) return 0;
+  return static_cast<int64_t>(k);
+}
 
 AlignmentPlan plan_alignment(int64_t pred_frames, double pred_fps, int64_t gt_frames, double gt_fps) {
   check_rates(pred_fps, gt_fps);

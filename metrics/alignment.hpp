@@ -42,6 +42,10 @@ struct AlignmentPlan {
 /// same errors).
 AlignmentPlan plan_alignment(int64_t pred_frames, double pred_fps, int64_t gt_frames, double gt_fps);
 
+/// The integer k ≥ 1 with |ratio − k| ≤ 1e-9, or 0 when there is none (the frame-rate ratio test
+/// of every alignment).
+int64_t integer_ratio(double ratio) noexcept;
+
 /// The k of gt[::k] that brings ground truth at `gt_fps` to `pred_fps` (60 → 30: 2; 30 → 30: 1).
 /// \throw InputError when gt_fps / pred_fps is not an integer ≥ 1 (or a rate is not positive)
 int64_t ground_truth_stride(double pred_fps, double gt_fps);

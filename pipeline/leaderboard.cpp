@@ -162,24 +162,16 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     results.emplace_back(name, std::move(run.json));
     sets.push_back(std::move(ids));
   }
-  // Methods scored on a different set of sequences than the largest one are marked (†): their
-  // means are not comparable with the others'.
-  size_t largest = 0;
-  for (size_t i = 1; i < sets.size(); ++i)
-    if (sets[i].size() > sets[largest].size()) largest = i;
-  std::string footnote;
+  // Methods scored on a different set of sequences than the largest one are marked (†).
+  std::vector<std::string> names;
+  for (const auto& r : rows) names.push_back(r.first);
+  const reports::SequenceSetMarks marks = reports::sequence_set_marks(names, sets);
   std::vector<reports::MethodSummary> shown = rows;
   for (size_t i = 0; i < sets.size(); ++i) {
-    const bool same = sets[i] == sets[largest];
-    methods_json[i]["same_sequences"] = same;
-    if (same) continue;
-    shown[i].first += " †";
-    footnote += (footnote.empty() ? "" : ", ") + rows[i].first + " " + std::to_string(sets[i].size());
+    methods_json[i]["same_sequences"] = !marks.different[i];
+    if (marks.different[i]) shown[i].first += " †";
   }
-  if (!footnote.empty())
-    footnote = "\n† scored on a different set of sequences than " + rows[largest].first + " (" +
-               std::to_string(sets[largest].size()) + " sequences): " + footnote +
-               " — their means are not comparable.\n";
+  const std::string footnote = marks.note.empty() ? "" : "\n" + marks.note + "\n";
   // Best per metric, by the metric's own direction.
   json best = json::object();
   for (const auto& metric : metric_names) {

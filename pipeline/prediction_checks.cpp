@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "metrics/alignment.hpp"
 #include "pipeline/evaluate.hpp"
 
 namespace lipbench::pipeline {
@@ -50,9 +51,8 @@ double rms_difference(const float* a, const float* b, const float* t, int64_t V)
 
 /// Frames the ground truth (T_g at gt_fps) has at `fps`, when the rates are in an integer ratio.
 double frames_at(int64_t gt_frames, double gt_fps, double fps) {
-  const double r = gt_fps / fps;
-  const double k = std::round(r);
-  if (k >= 1 && std::abs(r - k) < 1e-9) return std::ceil(static_cast<double>(gt_frames) / k);
+  if (const int64_t k = metrics::integer_ratio(gt_fps / fps); k >= 1)
+    return static_cast<double>((gt_frames + k - 1) / k);  // gt[::k], as the alignment strides it
   return static_cast<double>(gt_frames) * fps / gt_fps;
 }
 
@@ -135,7 +135,7 @@ CheckedPrediction load_checked_prediction(const io::PredictionSet& ps, const io:
   const std::string name = f.path == ps.path ? ps.path + ":" + f.id : f.path;
   double file_fps = 0;
   CheckedPrediction out;
-  out.vertices = io::load_prediction(ps, f, vertices, scan_finite || c.to_metres != 1.0 || c.offsets, &file_fps);
+  out.vertices = io::load_prediction(ps, f, vertices, scan_finite, &file_fps);
   out.fps = c.fps;
   if (file_fps > 0) {
     if (c.fps_given && std::abs(file_fps - c.fps) > 1e-9)

@@ -167,7 +167,7 @@ EvalOutcome evaluate(const std::vector<EvalItem>& items, const metrics::ScoreSet
     if (s.frames_dropped > 2) {
       // Which side is longer after alignment, and by how much (both at the common rate).
       const int64_t gt_aligned = (s.gt_frames + s.gt_stride - 1) / s.gt_stride;
-      const bool pred_longer = s.frames < gt_aligned ? false : true;
+      const bool pred_longer = s.frames >= gt_aligned;
       char rates[160];
       std::snprintf(rates, sizeof rates, "gt %lld frames at %g fps → %lld; pred %lld frames at %g fps",
                     static_cast<long long>(s.gt_frames), opt.gt_fps, static_cast<long long>(gt_aligned),

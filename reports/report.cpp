@@ -13,6 +13,7 @@
 #include "reports/compare.hpp"
 #include "reports/report_model.hpp"
 #include "reports/stats.hpp"
+#include "reports/tables.hpp"
 
 namespace lipbench::reports {
 
@@ -197,26 +198,17 @@ ReportModel report_model(const std::vector<ReportInput>& results, const ReportOp
   // Methods scored on different sets of sequences are marked: a mean over 10 sequences does not
   // rank against a mean over 12.
   {
+    std::vector<std::string> names;
     std::vector<std::set<std::string>> sets;
     for (const auto& m : methods) {
+      names.push_back(m.name);
       std::set<std::string> ids;
       for (const auto& q : m.sequences) ids.insert(q.id);
       sets.push_back(std::move(ids));
     }
-    size_t largest = 0;
-    for (size_t i = 1; i < sets.size(); ++i)
-      if (sets[i].size() > sets[largest].size()) largest = i;
-    model.different_set.assign(methods.size(), false);
-    std::string list;
-    for (size_t i = 0; i < sets.size(); ++i) {
-      if (sets[i] == sets[largest]) continue;
-      model.different_set[i] = true;
-      list += (list.empty() ? "" : ", ") + methods[i].name + " " + std::to_string(sets[i].size());
-    }
-    if (!list.empty())
-      model.coverage_note = "† scored on a different set of sequences than " + methods[largest].name + " (" +
-                            std::to_string(sets[largest].size()) + " sequences): " + list +
-                            " — their means are not comparable.";
+    SequenceSetMarks marks = sequence_set_marks(names, sets);
+    model.different_set = std::move(marks.different);
+    model.coverage_note = std::move(marks.note);
   }
   // Metric columns: report order of metric_table(), only those some result has.
   auto& metrics = model.metrics;

@@ -111,4 +111,22 @@ std::string sequences_csv(const EvalOutcome& out) {
   return s.str();
 }
 
+SequenceSetMarks sequence_set_marks(const std::vector<std::string>& names, const std::vector<std::set<std::string>>& sets) {
+  SequenceSetMarks m;
+  m.different.assign(sets.size(), false);
+  size_t largest = 0;
+  for (size_t i = 1; i < sets.size(); ++i)
+    if (sets[i].size() > sets[largest].size()) largest = i;
+  std::string list;
+  for (size_t i = 0; i < sets.size(); ++i) {
+    if (sets[i] == sets[largest]) continue;
+    m.different[i] = true;
+    list += (list.empty() ? "" : ", ") + names[i] + " " + std::to_string(sets[i].size());
+  }
+  if (!list.empty())
+    m.note = "† scored on a different set of sequences than " + names[largest] + " (" +
+             std::to_string(sets[largest].size()) + " sequences): " + list + " — their means are not comparable.";
+  return m;
+}
+
 }  // namespace lipbench::reports

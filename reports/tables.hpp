@@ -5,6 +5,7 @@
 ///
 ///   std::string md = summary_markdown({{"ridge", out.summary}}, out.metrics);
 #include <map>
+#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -23,6 +24,15 @@ std::string format_value(double v);
 /// Markdown table, methods as rows, metrics as columns; with several methods the best value per
 /// column is bold.
 std::string summary_markdown(const std::vector<MethodSummary>& methods, const std::vector<std::string>& metrics);
+/// Methods scored on a different set of sequences than the method with the most sequences: their
+/// means do not rank against the others' (leaderboard, report).
+struct SequenceSetMarks {
+  std::vector<bool> different;  ///< per method: its set differs from the largest one (shown with " †")
+  std::string note;             ///< "† scored on a different set of sequences than …" ("" when all agree)
+};
+/// @param names  method names; @param sets  the sequence ids each method was scored on
+SequenceSetMarks sequence_set_marks(const std::vector<std::string>& names, const std::vector<std::set<std::string>>& sets);
+
 /// Plain text for the terminal: one metric per line with value, unit, dialect, aggregation.
 std::string summary_text(const EvalOutcome& out);
 /// CSV: header id,subject,frames,frames_dropped,<metric>...; one row per sequence; last row "summary".
