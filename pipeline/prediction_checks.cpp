@@ -63,7 +63,7 @@ void check_scale(const VertexArray& pred, const VertexArray& gt, const Template*
   const FrameShape p = shape_of(pred.frame(0), V), g = shape_of(gt.frame(0), V);
   if (!(g.scale > 0) || !std::isfinite(p.scale)) return;
   const double ratio = p.scale / g.scale;
-  const std::string times = num(ratio) + "× the ground truth's scale";
+  const std::string times = num(ratio, ratio >= 100 ? "%.0f" : "%.3g") + "× the ground truth's scale";  // 999×, not 1e+03×
   const bool has_template = tmpl && tmpl->vertices == V && tmpl->positions.size() == static_cast<size_t>(3 * V);
   if (!c.offsets && c.units == "m" && has_template && ratio < 0.5) {
     const double plain = rms_difference(pred.frame(0), gt.frame(0), nullptr, V);
