@@ -80,7 +80,10 @@ TEST_CASE("reliability: interrupt: run --data --force keeps the previous predict
 TEST_CASE("reliability: interrupt: run --audio keeps the previous prediction file", "[reliability][interrupt]") {
   const std::string mini = synth_dataset("mini");
   test::ScratchDir dir("int-run-single");
-  write_wav(dir / "long.wav", 60.0);  // a minute of audio: seconds of forward pass
+  // Four minutes of audio: about 5 s of forward pass on one thread of a 2-core machine (the
+  // attention is quadratic in length), so the signal at 0.5 s of CPU time has a wide margin also
+  // on a faster machine (one minute took 0.55 s here, and a CI machine finished it first).
+  write_wav(dir / "long.wav", 240.0);
   fs::create_directories(dir.path / "out");
   std::ofstream(dir / "out/p.npy") << "previous prediction";
   const std::vector<std::string> args = {"run", "--model", kTinyModel, "--audio", dir / "long.wav", "--template",
@@ -113,7 +116,7 @@ TEST_CASE("reliability: interrupt: a second signal stops at once and still remov
   // the runner reach a check in between, the first one's orderly exit (130) is just as clean.
   const std::string mini = synth_dataset("mini");
   test::ScratchDir dir("int-twice");
-  write_wav(dir / "long.wav", 60.0);
+  write_wav(dir / "long.wav", 240.0);  // see the single-file test
   fs::create_directories(dir.path / "out");
   std::ofstream(dir / "out/p.npy") << "previous prediction";
   const auto before = snapshot(dir.path / "out");
