@@ -1,6 +1,8 @@
 // `lipbench adapt`: style adaptation of an Imitator model to a new speaker (docs/ADAPT.md). The
 // work is pipeline::adapt_model; the options are shared with `lipbench ablate`.
+#include <cmath>
 #include <cstdio>
+#include <string>
 #include <memory>
 
 #include "cli/commands.hpp"
@@ -28,7 +30,24 @@ void add_adapt_options(CLI::App* c, pipeline::AdaptRequest& a, bool adapt_only) 
       ->capture_default_str();
   c->add_option("--condition", a.condition, "Training-subject condition whose style is the start (and is replaced)")
       ->capture_default_str();
-  c->add_option("--order", a.order, "Reference order per epoch: given | shuffle (seeded)")->capture_default_str();
+  c->add_option("--protocol", a.protocol,
+                 "official (the official Imitator code: ground-truth-length features, shuffled order, best-validation "
+                 "epoch, stage-2 features recomputed) | lipbench (eval's alignment, given order, last epoch)")
+      ->capture_default_str();
+  c->add_option("--order", a.order, "Reference order per epoch: given | shuffle (seeded by --seed); default: the protocol's "
+                                    "(official: shuffle, lipbench: given)");
+  c->add_option("--select", a.select, "State a stage ends in: best-val (lowest validation loss) | last; default: the "
+                                      "protocol's (official: best-val, lipbench: last)");
+  c->add_option("--val-sentences", a.val_sentences,
+                "Validation sentences: auto (split adapt_val, else the two highest-numbered adaptation sentences: "
+                "VOCASET 19,20) | none | sentence19,sentence20,..; default: official auto, lipbench none");
+  c->add_option("--val-every", a.val_every, "Validate every N-th epoch (default: official 2, lipbench 1)");
+  c->add_option("--patience", a.patience,
+                "Early stopping after N validations without a new best, 0 = never (default: official 50, lipbench 0)");
+  c->add_option("--cache-dropout", a.cache_dropout,
+                "Dropout probability while the reference features are cached (the official code's train-mode quirk; "
+                "seeded by --seed; default 0 = off)")
+      ->capture_default_str();
   c->add_option("--threads", a.threads, "Threads (default: all cores; results are identical for every count)");
   if (adapt_only) {
     c->add_option("--out", a.out, "Adapted model file to write (.safetensors); the log goes to <out>.log.json")
@@ -51,10 +70,16 @@ void add_adapt(CLI::App& app) {
     const pipeline::AdaptOutcome o = pipeline::adapt_model(a->r);
     pipeline::write_adapted_model(o, a->r.out);
     if (a->quiet) return;
-    for (const runner::AdaptStage& sr : o.stages)
-      if (!sr.losses.empty())
-        std::fprintf(stderr, "adapt: stage %s: %zu epochs, loss %s → %s\n", sr.name.c_str(), sr.losses.size(),
-                     pipeline::fmt_loss(sr.losses.front()).c_str(), pipeline::fmt_loss(sr.losses.back()).c_str());
+    for (const runner::AdaptStage& sr : o.stages) {
+      if (sr.losses.empty()) continue;
+      std::string kept;
+      if (!std::isnan(sr.val_start))
+        kept = ", validation loss " + pipeline::fmt_loss(sr.val_start) + " at the start, kept " +
+               (sr.selected_epoch == 0 ? std::string("the start") : "epoch " + std::to_string(sr.selected_epoch));
+      std::fprintf(stderr, "adapt: stage %s: %d epochs, loss %s → %s%s\n", sr.name.c_str(), sr.epochs_run,
+                   pipeline::fmt_loss(sr.losses.front()).c_str(), pipeline::fmt_loss(sr.losses.back()).c_str(),
+                   kept.c_str());
+    }
     std::printf("adapted %s on %zu reference sequences → %s\n", a->r.model.c_str(), o.references, a->r.out.c_str());
   });
 }

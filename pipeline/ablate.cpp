@@ -61,15 +61,7 @@ std::vector<int> parse_counts(const std::string& s, const char* flag) {
   return out;
 }
 
-json adaptation_log(const runner::AdaptResult& r, const std::vector<runner::AdaptSequence>& refs) {
-  json stages = json::array();
-  for (const runner::AdaptStage& s : r.stages) stages.push_back({{"name", s.name}, {"losses", s.losses}});
-  json ids = json::array();
-  for (const auto& q : refs) ids.push_back(q.id);
-  return {{"stages", stages}, {"references", ids}};
-}
-
-Variant adapted(const runner::MotionDecoder& start, const runner::AdaptResult& r) {
+Variant adapted(const runner::MotionDecoder& start, const runner::AdaptState& r) {
   Variant v;
   v.motion = start;
   v.motion.final_weight = r.final_weight;
@@ -81,8 +73,8 @@ Variant adapted(const runner::MotionDecoder& start, const runner::AdaptResult& r
 }  // namespace
 
 AblateResult run_ablate(const AblateRequest& a) {
-  const AdaptRequest& aa = a.adapt;
-  const runner::AdaptSettings base = settings_from(aa);
+  const AdaptRequest aa = with_protocol_defaults(a.adapt);
+  runner::AdaptSettings base = settings_from(aa);
   if (aa.data.empty()) throw InputError("--data", "is required");
   if (aa.subject.empty()) throw InputError("--subject", "is required");
   std::vector<int> counts = a.kind == "refs" ? parse_counts(a.refs_list, "--refs") : std::vector<int>{a.stage_refs};
@@ -113,36 +105,58 @@ AblateResult run_ablate(const AblateRequest& a) {
   const std::string figure_seq = a.sequence.empty() ? tests.front() : a.sequence;
   if (std::find(tests.begin(), tests.end(), figure_seq) == tests.end())
     throw InputError("--sequence", "'" + figure_seq + "' is not one of the subject's test sequences");
-  // Reference draw: the largest N; smaller N are its prefixes (preprocess/references.hpp).
+  // Validation sequences (held out of the draw), then the reference draw: the largest N; smaller
+  // N are its prefixes (preprocess/references.hpp).
+  std::string val_source = "none";
+  const std::vector<std::string> val_ids = validation_ids(aa, d, &val_source);
+  for (const std::string& id : val_ids)
+    if (std::find(tests.begin(), tests.end(), id) != tests.end())
+      throw InputError("--val-sentences", "validation sequence " + id + " is also a test sequence");
   const int nmax = *std::max_element(counts.begin(), counts.end());
-  preprocess::ReferenceSelection sel = preprocess::select_reference_set(d, aa.subject, nmax, aa.seed);
+  preprocess::ReferenceSelection sel = preprocess::select_reference_set(d, aa.subject, nmax, aa.seed, "adapt", val_ids);
   for (const std::string& id : sel.ids)
     if (std::find(tests.begin(), tests.end(), id) != tests.end())
       throw InputError(aa.data, "reference " + id + " is also a test sequence");
 
   const std::vector<float> style0 = start.style_for_condition(aa.condition);
-  std::vector<runner::AdaptSequence> all_refs = dataset_references(aa, model, d, sel.ids);
+  std::vector<runner::AdaptSequence> all_refs = dataset_references(aa, model, d, sel.ids, nullptr, aa.cache_dropout, 0);
+  const std::vector<runner::AdaptSequence> val = dataset_references(aa, model, d, val_ids, nullptr, 0, 0);
+  if (val.empty() && base.select == "best-val") {
+    if (aa.val_sentences != "auto")
+      throw InputError("--val-sentences", "selection 'best-val' needs validation sentences (or pass --select last)");
+    base.select = "last";
+  }
+  const runner::StageHook hook = feature_recompute_hook(aa, model, d);
 
   std::vector<Variant> vars;
   const bool progress_on = aa.progress && Progress::default_enabled();
   auto progress = [&](const std::string& what) {
-    return [what, progress_on, bar = std::shared_ptr<Progress>()](const std::string& stage, int epoch, int epochs, double loss) mutable {
+    return [what, progress_on, bar = std::shared_ptr<Progress>()](const runner::EpochReport& e) mutable {
       check_interrupted();
-      if (epoch == 1) bar = std::make_shared<Progress>(what + " " + stage, epochs, progress_on);
-      bar->set_status("loss " + fmt_loss(loss));
+      if (e.epoch == 1) bar = std::make_shared<Progress>(what + " " + e.stage, e.epochs, progress_on);
+      bar->set_status("loss " + fmt_loss(e.loss) + (std::isnan(e.val_loss) ? "" : ", val " + fmt_loss(e.val_loss)));
       bar->tick();
-      if (epoch == epochs) bar->done();
+      if (e.last) bar->done();
     };
+  };
+  auto log_of = [&](const runner::AdaptResult& r, const std::vector<runner::AdaptSequence>& refs, size_t nstages) {
+    runner::AdaptResult part = r;
+    part.stages.resize(std::min(nstages, part.stages.size()));
+    json l = adaptation_record(part, refs, val_ids);
+    l["validation_source"] = val_source;
+    l["settings"] = settings_record(aa, base, lip.size());
+    return l;
   };
   if (a.kind == "refs") {
     for (int n : counts) {
       std::vector<runner::AdaptSequence> refs(all_refs.begin(), all_refs.begin() + n);
-      runner::AdaptResult r = runner::adapt(start, style0, refs, lip, base, progress("refs=" + std::to_string(n)));
-      Variant v = adapted(start, r);
+      runner::AdaptResult r =
+          runner::adapt(start, style0, refs, lip, base, progress("refs=" + std::to_string(n)), val, hook);
+      Variant v = adapted(start, r.stages.back().state);
       v.key = "refs_" + std::to_string(n);
       v.ablation = {{"kind", "refs"}, {"refs", n}};
       v.label = reports::ablation_label(v.ablation);
-      v.log = adaptation_log(r, refs);
+      v.log = log_of(r, refs, r.stages.size());
       vars.push_back(std::move(v));
     }
   } else {
@@ -154,26 +168,18 @@ AblateResult run_ablate(const AblateRequest& a) {
     init.label = reports::ablation_label(init.ablation);
     init.log = {{"stages", json::array()}, {"references", json::array()}};
     vars.push_back(init);
-    runner::AdaptSettings s1 = base, s2 = base;
-    s1.stages = {"style"};
-    s1.epochs = {base.epochs[0]};
-    s2.stages = {"basis"};
-    s2.epochs = {base.epochs[1]};
-    runner::AdaptResult r1 = runner::adapt(start, style0, all_refs, lip, s1, progress("stages"));
-    Variant v1 = adapted(start, r1);
+    // One two-stage run (as `lipbench adapt`); the rows are the states its stages end in.
+    runner::AdaptResult r = runner::adapt(start, style0, all_refs, lip, base, progress("stages"), val, hook);
+    Variant v1 = adapted(start, r.stages[0].state);
     v1.key = "stage_style";
     v1.ablation = {{"kind", "stages"}, {"stage", "style"}};
     v1.label = reports::ablation_label(v1.ablation);
-    v1.log = adaptation_log(r1, all_refs);
-    // Stage 2 continues from stage 1's style with a fresh optimiser state, as one two-stage run.
-    runner::AdaptResult r2 = runner::adapt(v1.motion, r1.style, all_refs, lip, s2, progress("stages"));
-    Variant v2 = adapted(v1.motion, r2);
+    v1.log = log_of(r, all_refs, 1);
+    Variant v2 = adapted(start, r.stages[1].state);
     v2.key = "stage_basis";
     v2.ablation = {{"kind", "stages"}, {"stage", "basis"}};
     v2.label = reports::ablation_label(v2.ablation);
-    json l2 = adaptation_log(r2, all_refs);
-    l2["stages"].insert(l2["stages"].begin(), v1.log["stages"][0]);
-    v2.log = l2;
+    v2.log = log_of(r, all_refs, 2);
     vars.push_back(std::move(v1));
     vars.push_back(std::move(v2));
   }
@@ -219,14 +225,20 @@ AblateResult run_ablate(const AblateRequest& a) {
                      {"condition", aa.condition},
                      {"selection", sel.to_json()},
                      {"test_sequences", tests},
+                     {"validation", val_ids},
                      {"settings",
-                      {{"epochs", base.epochs},
+                      {{"protocol", aa.protocol},
+                       {"epochs", base.epochs},
                        {"lr", base.lr},
                        {"basis_lr", base.basis_lr > 0 ? base.basis_lr : base.lr},
                        {"lambda_mse", base.lambda_mse},
                        {"lambda_vel", base.lambda_vel},
                        {"lambda_lip", base.lambda_lip},
                        {"order", base.order},
+                       {"select", base.select},
+                       {"val_every", base.val_every},
+                       {"patience", base.patience},
+                       {"cache_dropout", aa.cache_dropout},
                        {"seed", aa.seed}}},
                      {"lipbench", {{"version", kVersion}, {"command", aa.command_line}}}};
   std::vector<json> results;

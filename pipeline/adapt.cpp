@@ -1,5 +1,6 @@
 #include "pipeline/adapt.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -48,7 +49,23 @@ std::string fmt_loss(double v) {
   return buf;
 }
 
-runner::AdaptSettings settings_from(const AdaptRequest& a) {
+AdaptRequest with_protocol_defaults(const AdaptRequest& in) {
+  AdaptRequest a = in;
+  const bool official = a.protocol == "official";
+  if (!official && a.protocol != "lipbench")
+    throw InputError("--protocol", "unknown protocol '" + a.protocol + "' (valid: official, lipbench)");
+  // The official configuration (docs/ADAPT.md "The official protocol"): cfg/style_adaption/*.yaml
+  // and main.py of github.com/bala1144/Imitator.
+  if (a.order.empty()) a.order = official ? "shuffle" : "given";
+  if (a.select.empty()) a.select = official ? "best-val" : "last";
+  if (a.val_every <= 0) a.val_every = official ? 2 : 1;
+  if (a.patience < 0) a.patience = official ? 50 : 0;
+  if (a.val_sentences.empty()) a.val_sentences = official ? "auto" : "none";
+  return a;
+}
+
+runner::AdaptSettings settings_from(const AdaptRequest& in) {
+  const AdaptRequest a = with_protocol_defaults(in);
   runner::AdaptSettings s;
   s.stages = split_commas(a.stages);
   s.epochs = parse_epochs(a.epochs);
@@ -59,8 +76,15 @@ runner::AdaptSettings settings_from(const AdaptRequest& a) {
   s.lambda_lip = a.lambda_lip;
   s.order = a.order;
   s.seed = a.seed;
+  s.select = a.select;
+  s.val_every = a.val_every;
+  s.patience = a.patience;
   s.threads = a.threads > 0 ? a.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   s.validate();
+  if (!(a.cache_dropout >= 0 && a.cache_dropout < 1))
+    throw InputError("--cache-dropout", "must be in [0, 1), got " + std::to_string(a.cache_dropout));
+  if (a.cache_dropout > 0 && a.protocol != "official")
+    throw InputError("--cache-dropout", "is part of the official protocol (pass --protocol official)");
   return s;
 }
 
@@ -118,8 +142,26 @@ std::vector<runner::AdaptSequence> read_features_npz(const std::string& path, co
 
 }  // namespace
 
-std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& a, const runner::ImitatorModel& model,
-                                                      const Dataset& d, const std::vector<std::string>& ids) {
+namespace {
+
+// The dropout seed of one sequence's features: a.seed, the stage and the id through FNV-1a and
+// splitmix64 (the same draw for the same sequence whatever else is adapted with it).
+uint64_t feature_seed(uint64_t seed, int stage, const std::string& id) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : id) h = (h ^ c) * 1099511628211ull;
+  uint64_t z = seed ^ (h + 0x9E3779B97F4A7C15ull * static_cast<uint64_t>(stage + 1));
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+}  // namespace
+
+std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& in, const runner::ImitatorModel& model,
+                                                      const Dataset& d, const std::vector<std::string>& ids,
+                                                      const std::vector<float>* style, double dropout, int stage) {
+  const AdaptRequest a = with_protocol_defaults(in);
+  const bool official = a.protocol == "official";
   const runner::MotionDecoder& m = model.motion();
   auto tp = d.templates.find(a.subject);
   if (tp == d.templates.end()) throw InputError(a.data, "no template for subject '" + a.subject + "'");
@@ -130,7 +172,7 @@ std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& a, con
   const double model_fps = model.config().output_fps;
   const std::string fps_error = "ground truth at " + std::to_string(d.fps) + " fps is not an integer multiple of the model's " +
                                 std::to_string(model_fps) + " fps";
-  const std::vector<float> style0 = m.style_for_condition(a.condition);
+  const std::vector<float> style0 = style ? *style : m.style_for_condition(a.condition);
   std::vector<runner::AdaptSequence> refs;
   Progress p("features", static_cast<int64_t>(ids.size()));
   for (const std::string& id : ids) {
@@ -138,25 +180,52 @@ std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& a, con
     const Sequence& seq = d.sequences.at(id);
     if (seq.audio.empty() || seq.sample_rate <= 0)
       throw InputError(seq.source.empty() ? id : seq.source, "sequence '" + id + "' has no audio");
-    const std::vector<float> audio = io::resample_samples(seq.audio, seq.sample_rate, 16000);
-    runner::AdaptSequence r;
-    r.id = id;
-    // Features of the generalized model with the start condition (its style is token 0 of the
-    // decoder for first_token "style" models; ignored otherwise).
-    r.features = model.viseme_features(audio.data(), audio.size(), nullptr, style0.data());
-    const int64_t t30 = static_cast<int64_t>(r.features.size()) / m.feature_dim;
     if (seq.vertices.vertices * 3 != m.vertice_dim)
       throw InputError(seq.source, "has " + std::to_string(seq.vertices.vertices) + " vertices, expected " +
                                        std::to_string(m.vertice_dim / 3));
-    // Features and ground truth aligned as the evaluation aligns (gt[::k], both cut to the shorter).
-    metrics::AlignmentPlan plan;
+    const std::vector<float> audio = io::resample_samples(seq.audio, seq.sample_rate, 16000);
+    int64_t stride = 0;
     try {
-      plan = metrics::plan_alignment(t30, model_fps, seq.vertices.frames, d.fps);
+      stride = metrics::ground_truth_stride(model_fps, d.fps);
     } catch (const InputError&) {
       throw InputError(a.data, fps_error);
     }
-    if (plan.pred_stride != 1) throw InputError(a.data, fps_error);
-    const int64_t stride = plan.gt_stride, T = plan.frames;
+    const int64_t gt30 = (seq.vertices.frames + stride - 1) / stride;  // G[::stride]
+    const int natural = model.output_frames(audio.size());
+    runner::AdaptSequence r;
+    r.id = id;
+    r.reference_frames = static_cast<int>(gt30);
+    // Features of the generalized model with the start condition (its style is token 0 of the
+    // decoder for first_token "style" models; ignored otherwise).
+    runner::FeatureOptions fo;
+    fo.style_token = style0.data();
+    if (official) {
+      // nn_model.style_forward: the features interpolated to the ground truth's frame count.
+      const int64_t tol = std::max<int64_t>(3, natural / 10);
+      if (std::llabs(gt30 - natural) > tol)
+        throw InputError(seq.source.empty() ? id : seq.source,
+                         "ground truth has " + std::to_string(gt30) + " frames at " + std::to_string(model_fps) +
+                             " fps but the audio gives " + std::to_string(natural) +
+                             ": audio and motion do not fit (wrong --data fps, or a mismatched recording)");
+      fo.frames = static_cast<int>(gt30);
+      fo.dropout = dropout;
+      fo.seed = feature_seed(a.seed, stage, id);
+    }
+    r.features = model.viseme_features(audio.data(), audio.size(), fo);
+    const int64_t tf = static_cast<int64_t>(r.features.size()) / m.feature_dim;
+    r.feature_frames = static_cast<int>(tf);
+    int64_t T = tf;
+    if (!official) {
+      // Features and ground truth aligned as the evaluation aligns (gt[::k], both cut to the shorter).
+      metrics::AlignmentPlan plan;
+      try {
+        plan = metrics::plan_alignment(tf, model_fps, seq.vertices.frames, d.fps);
+      } catch (const InputError&) {
+        throw InputError(a.data, fps_error);
+      }
+      if (plan.pred_stride != 1 || plan.gt_stride != stride) throw InputError(a.data, fps_error);
+      T = plan.frames;
+    }
     if (T < 2) throw InputError(seq.source, "fewer than 2 aligned frames for adaptation");
     r.frames = static_cast<int>(T);
     r.features.resize(static_cast<size_t>(T * m.feature_dim));
@@ -173,9 +242,147 @@ std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& a, con
   return refs;
 }
 
-AdaptOutcome adapt_model(const AdaptRequest& a) {
+runner::StageHook feature_recompute_hook(const AdaptRequest& in, const runner::ImitatorModel& model, const Dataset& d) {
+  const AdaptRequest a = with_protocol_defaults(in);
+  if (a.protocol != "official" || !model.features_depend_on_style()) return {};
+  return [a, &model, &d](size_t stage, const runner::AdaptState& state, std::vector<runner::AdaptSequence>& refs,
+                         std::vector<runner::AdaptSequence>& val) {
+    auto redo = [&](std::vector<runner::AdaptSequence>& seqs, double dropout) {
+      std::vector<std::string> ids;
+      for (const auto& r : seqs) ids.push_back(r.id);
+      std::vector<runner::AdaptSequence> fresh =
+          dataset_references(a, model, d, ids, &state.style, dropout, static_cast<int>(stage));
+      for (size_t k = 0; k < seqs.size(); ++k) seqs[k].features = std::move(fresh[k].features);
+    };
+    redo(refs, a.cache_dropout);
+    redo(val, 0);  // validation runs in eval mode in the official code: no dropout
+  };
+}
+
+std::vector<std::string> validation_ids(const AdaptRequest& in, const Dataset& d, std::string* source) {
+  const AdaptRequest a = with_protocol_defaults(in);
+  std::vector<std::string> out;
+  auto say = [&](const std::string& s) {
+    if (source) *source = s;
+  };
+  if (a.val_sentences == "none") {
+    say("none");
+    return out;
+  }
+  if (a.val_sentences != "auto") {
+    for (const std::string& sn : split_commas(a.val_sentences)) {
+      const std::string id = a.subject + "_" + sn;
+      if (!d.sequences.count(id)) throw InputError("--val-sentences", "no sequence '" + id + "' in " + a.data);
+      out.push_back(id);
+    }
+    if (out.empty()) throw InputError("--val-sentences", "no sentences given (or 'auto', 'none')");
+    say("--val-sentences");
+    return out;
+  }
+  if (auto it = d.splits.find("adapt_val"); it != d.splits.end())
+    for (const std::string& id : it->second)
+      if (d.sequences.count(id) && d.sequences.at(id).subject == a.subject) out.push_back(id);
+  if (!out.empty()) {
+    say("split 'adapt_val'");
+    return out;
+  }
+  std::string src;
+  const std::vector<std::string> cand = preprocess::reference_candidates(d, a.subject, "adapt", &src);
+  if (cand.size() < 3) {
+    say("none: the subject has fewer than 3 adaptation sequences");
+    return out;
+  }
+  out.assign(cand.end() - 2, cand.end());  // ids sort by sentence: the two highest-numbered
+  say("the two highest-numbered of the adaptation sequences (" + src + ")");
+  return out;
+}
+
+std::vector<std::string> reference_ids(const AdaptRequest& a, const Dataset& d, const std::vector<std::string>& val,
+                                       nlohmann::json* selection) {
+  std::vector<std::string> ids;
+  if (a.refs > 0) {
+    preprocess::ReferenceSelection r = preprocess::select_reference_set(d, a.subject, a.refs, a.seed, "adapt", val);
+    ids = r.ids;
+    if (selection) *selection = r.to_json();
+    return ids;
+  }
+  for (const std::string& sn : split_commas(a.ref_sentences)) {
+    const std::string id = a.subject + "_" + sn;
+    if (!d.sequences.count(id)) throw InputError(a.data, "no sequence '" + id + "'");
+    if (std::find(val.begin(), val.end(), id) != val.end())
+      throw InputError("--ref-sentences", id + " is also a validation sequence (see --val-sentences)");
+    ids.push_back(id);
+  }
+  if (ids.empty()) throw InputError("--ref-sentences", "no sentences given");
+  return ids;
+}
+
+json adaptation_record(const runner::AdaptResult& r, const std::vector<runner::AdaptSequence>& refs,
+                       const std::vector<std::string>& val_ids) {
+  json log;
+  json stages = json::array();
+  for (const runner::AdaptStage& sr : r.stages) {
+    json st = {{"name", sr.name}, {"losses", sr.losses}};
+    if (!val_ids.empty()) {
+      json v = json::array();
+      for (double x : sr.val_losses) v.push_back(std::isnan(x) ? json(nullptr) : json(x));
+      st["val_losses"] = v;
+      st["val_loss_start"] = sr.val_start;
+    }
+    st["selected_epoch"] = sr.selected_epoch;
+    st["epochs_run"] = sr.epochs_run;
+    stages.push_back(st);
+  }
+  log["stages"] = stages;
+  json ids = json::array(), frames = json::array(), ff = json::array(), used = json::array();
+  for (const auto& q : refs) {
+    ids.push_back(q.id);
+    frames.push_back(q.reference_frames > 0 ? q.reference_frames : q.frames);
+    ff.push_back(q.feature_frames > 0 ? q.feature_frames : q.frames);
+    used.push_back(q.frames);
+  }
+  log["references"] = ids;
+  log["reference_frames"] = frames;
+  log["feature_frames"] = ff;
+  log["trained_frames"] = used;
+  log["validation"] = val_ids;
+  return log;
+}
+
+json settings_record(const AdaptRequest& in, const runner::AdaptSettings& s, size_t lip_vertices) {
+  const AdaptRequest a = with_protocol_defaults(in);
+  return {{"model", a.model},
+          {"data", a.data},
+          {"subject", a.subject},
+          {"refs", a.refs},
+          {"seed", a.seed},
+          {"ref_sentences", split_commas(a.ref_sentences)},
+          {"features_npz", a.features_npz},
+          {"protocol", a.protocol},
+          {"stages", s.stages},
+          {"epochs", s.epochs},
+          {"lr", s.lr},
+          {"basis_lr", s.basis_lr > 0 ? s.basis_lr : s.lr},
+          {"adam", {{"beta1", s.beta1}, {"beta2", s.beta2}, {"eps", s.eps}}},
+          {"lambda_mse", s.lambda_mse},
+          {"lambda_vel", s.lambda_vel},
+          {"lambda_lip", s.lambda_lip},
+          {"lip_vertices", lip_vertices},
+          {"condition", a.condition},
+          {"order", s.order},
+          {"order_seed", s.seed},
+          {"select", s.select},
+          {"val_sentences", a.val_sentences},
+          {"val_every", s.val_every},
+          {"patience", s.patience},
+          {"cache_dropout", a.cache_dropout},
+          {"threads", s.threads}};
+}
+
+AdaptOutcome adapt_model(const AdaptRequest& in) {
   // Everything cheap is checked before the model, the data and the long loop.
-  const runner::AdaptSettings s = settings_from(a);
+  const runner::AdaptSettings s = settings_from(in);
+  const AdaptRequest a = with_protocol_defaults(in);
   const bool features_mode = !a.features_npz.empty();
   if (!features_mode) {
     if (a.data.empty()) throw InputError("--data", "is required");
@@ -190,14 +397,20 @@ AdaptOutcome adapt_model(const AdaptRequest& a) {
   }
   const io::SafeTensors st = io::SafeTensors::open(a.model);
 
-  std::vector<runner::AdaptSequence> refs;
+  std::vector<runner::AdaptSequence> refs, val;
+  std::vector<std::string> val_ids;
+  std::string val_source = "none";
   std::vector<int32_t> lip;
   runner::MotionDecoder start;
   json selection;
   std::unique_ptr<runner::ImitatorModel> model;
+  std::unique_ptr<Dataset> d;
+  runner::StageHook hook;
+  runner::AdaptSettings run_settings = s;
   if (features_mode) {
     start = runner::read_motion_decoder(st, leaky_slope_of(st));
     refs = read_features_npz(a.features_npz, start, lip);
+    if (run_settings.select == "best-val") run_settings.select = "last";  // no validation sequences here
   } else {
     runner::set_runner_threads(s.threads);
     model = std::make_unique<runner::ImitatorModel>(runner::ImitatorModel::load(a.model));
@@ -205,36 +418,34 @@ AdaptOutcome adapt_model(const AdaptRequest& a) {
     io::LoadOptions lo;
     lo.load_audio = true;
     lo.load_regions = a.lambda_lip > 0;
-    Dataset d = io::load_dataset(a.data, lo);
-    std::vector<std::string> ids;
-    if (a.refs > 0) {
-      preprocess::ReferenceSelection r = preprocess::select_reference_set(d, a.subject, a.refs, a.seed);
-      ids = r.ids;
-      selection = r.to_json();
-    } else {
-      for (const std::string& sn : split_commas(a.ref_sentences)) {
-        const std::string id = a.subject + "_" + sn;
-        if (!d.sequences.count(id)) throw InputError(a.data, "no sequence '" + id + "'");
-        ids.push_back(id);
-      }
-      if (ids.empty()) throw InputError("--ref-sentences", "no sentences given");
+    d = std::make_unique<Dataset>(io::load_dataset(a.data, lo));
+    val_ids = validation_ids(a, *d, &val_source);
+    const std::vector<std::string> ids = reference_ids(a, *d, val_ids, &selection);
+    lip = adaptation_lip_region(a, *d);
+    refs = dataset_references(a, *model, *d, ids, nullptr, a.cache_dropout, 0);
+    val = dataset_references(a, *model, *d, val_ids, nullptr, 0, 0);
+    if (val.empty() && run_settings.select == "best-val") {
+      if (a.val_sentences != "auto")
+        throw InputError("--val-sentences", "selection 'best-val' needs validation sentences (or pass --select last)");
+      run_settings.select = "last";  // "auto" found none: documented fallback, recorded in the log
     }
-    lip = adaptation_lip_region(a, d);
-    refs = dataset_references(a, *model, d, ids);
+    hook = feature_recompute_hook(a, *model, *d);
   }
   const std::vector<float> style0 = start.style_for_condition(a.condition);
 
   std::unique_ptr<Progress> bar;
-  runner::AdaptResult res = runner::adapt(start, style0, refs, lip, s,
-                                          [&](const std::string& stage, int epoch, int epochs, double loss) {
+  runner::AdaptResult res = runner::adapt(start, style0, refs, lip, run_settings,
+                                          [&](const runner::EpochReport& e) {
                                             check_interrupted();
-                                            if (epoch == 1)
-                                              bar = std::make_unique<Progress>("adapt " + stage, epochs,
+                                            if (e.epoch == 1)
+                                              bar = std::make_unique<Progress>("adapt " + e.stage, e.epochs,
                                                                                a.progress && Progress::default_enabled());
-                                            bar->set_status("loss " + fmt_loss(loss));
+                                            bar->set_status("loss " + fmt_loss(e.loss) +
+                                                            (std::isnan(e.val_loss) ? "" : ", val " + fmt_loss(e.val_loss)));
                                             bar->tick();
-                                            if (epoch == epochs) bar->done();
-                                          });
+                                            if (e.last) bar->done();
+                                          },
+                                          val, hook);
 
   // The output model: every tensor of the input, obj_vector's column `condition` = adapted style,
   // final_out_layer = refined basis; metadata kept plus provenance.
@@ -256,37 +467,10 @@ AdaptOutcome adapt_model(const AdaptRequest& a) {
   meta["subject"] = a.subject;
   meta["adapted_condition"] = std::to_string(a.condition);
 
-  json log;
-  json stages = json::array();
-  for (const runner::AdaptStage& sr : res.stages) stages.push_back({{"name", sr.name}, {"losses", sr.losses}});
-  log["stages"] = stages;
-  json ids = json::array(), frames = json::array();
-  for (const auto& r : refs) {
-    ids.push_back(r.id);
-    frames.push_back(r.frames);
-  }
-  log["references"] = ids;
-  log["reference_frames"] = frames;
+  json log = adaptation_record(res, refs, val_ids);
   if (!selection.is_null()) log["selection"] = selection;
-  log["settings"] = {{"model", a.model},
-                     {"data", a.data},
-                     {"subject", a.subject},
-                     {"refs", a.refs},
-                     {"seed", a.seed},
-                     {"ref_sentences", split_commas(a.ref_sentences)},
-                     {"features_npz", a.features_npz},
-                     {"stages", s.stages},
-                     {"epochs", s.epochs},
-                     {"lr", s.lr},
-                     {"basis_lr", s.basis_lr > 0 ? s.basis_lr : s.lr},
-                     {"adam", {{"beta1", s.beta1}, {"beta2", s.beta2}, {"eps", s.eps}}},
-                     {"lambda_mse", s.lambda_mse},
-                     {"lambda_vel", s.lambda_vel},
-                     {"lambda_lip", s.lambda_lip},
-                     {"lip_vertices", lip.size()},
-                     {"condition", a.condition},
-                     {"order", s.order},
-                     {"threads", s.threads}};
+  log["validation_source"] = val_source;
+  log["settings"] = settings_record(a, run_settings, lip.size());
   log["lipbench"] = {{"version", kVersion}, {"command", a.command_line}};
 
   AdaptOutcome o;

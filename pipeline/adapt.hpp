@@ -28,7 +28,15 @@ struct AdaptRequest {
   std::string model, data, subject, ref_sentences, out, features_npz;
   int refs = 0;
   uint64_t seed = 0;
-  std::string stages = "style,basis", epochs = "300,300", order = "given";
+  /// "official" (the official Imitator code's protocol, docs/ADAPT.md) or "lipbench" (the
+  /// protocol of lipbench 0.1: eval's frame alignment, given order, last epoch, no validation).
+  std::string protocol = "official";
+  std::string stages = "style,basis", epochs = "300,300";
+  // Empty / negative = the protocol's default (official: shuffle, best-val, every 2nd epoch,
+  // patience 50, validation sentences "auto"; lipbench: given, last, none).
+  std::string order, select, val_sentences;
+  int val_every = 0, patience = -1;
+  double cache_dropout = 0;  ///< train-mode dropout while the reference features are cached (official quirk), [0, 1)
   double lr = 1e-4, basis_lr = 0, lambda_mse = 1, lambda_vel = 10, lambda_lip = 0;
   int condition = 2;
   int threads = 0;  ///< 0 = all cores
@@ -36,8 +44,26 @@ struct AdaptRequest {
   std::string command_line;  ///< recorded in the log
 };
 
-/// Parses --stages/--epochs and checks every setting. \throw InputError naming the option
+/// Parses --stages/--epochs, fills in the protocol's defaults and checks every setting.
+/// \throw InputError naming the option
 runner::AdaptSettings settings_from(const AdaptRequest& a);
+
+/// The protocol's defaults filled in: order, select, val_every, patience, val_sentences.
+/// \throw InputError("--protocol", ...) for an unknown protocol
+AdaptRequest with_protocol_defaults(const AdaptRequest& a);
+
+/// The subject's validation sequences (`a` with protocol defaults). "none" (or "" under the
+/// lipbench protocol) → none; a list "sentence19,sentence20" → those; "auto" → the subject's
+/// sequences in the split 'adapt_val' if the data defines it, else the two highest-numbered of its
+/// adaptation candidates (preprocess/references.hpp) when it has at least 3 (VOCASET: sentences 19
+/// and 20, as the official configuration), else none. `source` says which rule applied.
+/// \throw InputError naming --val-sentences (unknown sequence, also a reference)
+std::vector<std::string> validation_ids(const AdaptRequest& a, const Dataset& d, std::string* source = nullptr);
+
+/// The references drawn or given by `a` (--refs / --ref-sentences), never one of `val`.
+/// `selection` receives the draw's record (--refs only).
+std::vector<std::string> reference_ids(const AdaptRequest& a, const Dataset& d, const std::vector<std::string>& val,
+                                       nlohmann::json* selection = nullptr);
 
 /// A loss for progress lines and summaries ("%.6g").
 std::string fmt_loss(double v);
@@ -47,8 +73,30 @@ std::string fmt_loss(double v);
 /// both truncated to the shorter (metrics::plan_alignment, as eval aligns); offsets = vertices −
 /// the subject's template.
 /// \throw InputError (no template, vertex count mismatch, no audio, < 2 frames, fps not a multiple)
+///
+/// Under the official protocol (`a` with protocol defaults) the features are instead interpolated
+/// to exactly the ground truth's frame count at 30 fps (nn_model.style_forward's frame_num), no
+/// truncation; a length that differs by more than max(3, 10 %) from the audio's is refused.
+/// `style` is the decoder's token 0 for first_token "style" models (default: the start
+/// condition's); `dropout` > 0 computes the features with train-mode dropout (--cache-dropout),
+/// seeded per sequence from a.seed, `stage` and the id.
 std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& a, const runner::ImitatorModel& model,
-                                                      const Dataset& d, const std::vector<std::string>& ids);
+                                                      const Dataset& d, const std::vector<std::string>& ids,
+                                                      const std::vector<float>* style = nullptr, double dropout = 0,
+                                                      int stage = 0);
+
+/// The stage hook of the official protocol: for a model whose features depend on the style,
+/// recomputes the features of the references and validation sequences with the previous stage's
+/// style (each stage of the official code is its own run); empty otherwise.
+runner::StageHook feature_recompute_hook(const AdaptRequest& a, const runner::ImitatorModel& model, const Dataset& d);
+
+/// The log's record of one adaptation: stages (losses, val_losses, selected_epoch, epochs_run),
+/// references, reference_frames (ground truth at 30 fps), feature_frames, validation ids.
+nlohmann::json adaptation_record(const runner::AdaptResult& r, const std::vector<runner::AdaptSequence>& refs,
+                                 const std::vector<std::string>& val_ids);
+
+/// The log's "settings": every option as used (protocol defaults filled in).
+nlohmann::json settings_record(const AdaptRequest& a, const runner::AdaptSettings& s, size_t lip_vertices);
 
 /// An adapted model, ready to be written.
 struct AdaptOutcome {

@@ -7,39 +7,59 @@
 
 namespace lipbench::preprocess {
 
-ReferenceSelection select_reference_set(const Dataset& d, const std::string& subject, int n, uint64_t seed,
-                                        const std::string& split) {
-  if (n < 1) throw InputError(d.path, "the number of reference sequences must be at least 1, got " + std::to_string(n));
+std::vector<std::string> reference_candidates(const Dataset& d, const std::string& subject, const std::string& split,
+                                              std::string* source) {
   std::vector<std::string> mine;  // sorted: d.sequences is a map by id
   for (const auto& [id, s] : d.sequences)
     if (s.subject == subject) mine.push_back(id);
   if (mine.empty()) throw InputError(d.path, "subject '" + subject + "' has no sequences in the dataset");
+  std::vector<std::string> cand;
+  std::string src;
+  if (auto it = d.splits.find(split); it != d.splits.end())
+    for (const auto& id : mine)
+      if (it->second.count(id)) cand.push_back(id);
+  if (!cand.empty()) {
+    src = "split '" + split + "'";
+  } else {
+    auto test = d.splits.find("test");
+    for (const auto& id : mine)
+      if (test == d.splits.end() || !test->second.count(id)) cand.push_back(id);
+    src = test == d.splits.end() ? "fallback: all of the subject's sequences (no split '" + split + "')"
+                                 : "fallback: the subject's sequences not in split 'test'";
+  }
+  if (cand.empty())
+    throw InputError(d.path, "subject '" + subject + "' has no sequences in split '" + split +
+                                 "' and all of its sequences are in split 'test'");
+  if (source) *source = src;
+  return cand;
+}
 
+ReferenceSelection select_reference_set(const Dataset& d, const std::string& subject, int n, uint64_t seed,
+                                        const std::string& split, const std::vector<std::string>& exclude) {
+  if (n < 1) throw InputError(d.path, "the number of reference sequences must be at least 1, got " + std::to_string(n));
   ReferenceSelection r;
   r.subject = subject;
   r.n = n;
   r.seed = seed;
   r.split = split;
-  std::vector<std::string> cand;
-  if (auto it = d.splits.find(split); it != d.splits.end())
-    for (const auto& id : mine)
-      if (it->second.count(id)) cand.push_back(id);
-  if (!cand.empty()) {
-    r.source = "split '" + split + "'";
-  } else {
-    auto test = d.splits.find("test");
-    for (const auto& id : mine)
-      if (test == d.splits.end() || !test->second.count(id)) cand.push_back(id);
-    r.source = test == d.splits.end() ? "fallback: all of the subject's sequences (no split '" + split + "')"
-                                      : "fallback: the subject's sequences not in split 'test'";
+  std::vector<std::string> cand = reference_candidates(d, subject, split, &r.source);
+  for (const std::string& x : exclude) {
+    auto it = std::find(cand.begin(), cand.end(), x);
+    if (it != cand.end()) {
+      cand.erase(it);
+      r.excluded.push_back(x);
+    }
   }
   r.available = static_cast<int>(cand.size());
-  if (cand.empty())
-    throw InputError(d.path, "subject '" + subject + "' has no sequences in split '" + split +
-                                 "' and all of its sequences are in split 'test'");
-  if (n > r.available)
+  if (n > r.available) {
+    std::string held;
+    for (const std::string& x : r.excluded) held += (held.empty() ? "" : ", ") + x;
     throw InputError(d.path, "asked for " + std::to_string(n) + " reference sequences of '" + subject + "' but there are only " +
-                                 std::to_string(r.available) + " (" + r.source + ")");
+                                 std::to_string(r.available) + " (" + r.source + ")" +
+                                 (held.empty() ? std::string()
+                                               : " besides the validation sequences " + held +
+                                                     " (pass fewer --refs, other --val-sentences, or --val-sentences none)"));
+  }
 
   Rng rng = Rng::derive(seed, "references:" + subject);
   const int m = r.available;
@@ -58,8 +78,10 @@ std::vector<std::string> select_references(const Dataset& d, const std::string& 
 }
 
 nlohmann::json ReferenceSelection::to_json() const {
-  return {{"subject", subject}, {"n", n},           {"seed", seed},          {"split", split},
-          {"source", source},   {"available", available}, {"ids", ids}};
+  nlohmann::json j = {{"subject", subject}, {"n", n},           {"seed", seed},          {"split", split},
+                      {"source", source},   {"available", available}, {"ids", ids}};
+  if (!excluded.empty()) j["excluded"] = excluded;
+  return j;
 }
 
 }  // namespace lipbench::preprocess

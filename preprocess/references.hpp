@@ -34,14 +34,21 @@ struct ReferenceSelection {
   std::string source;       ///< "split 'adapt'" or "fallback: not in split 'test'" / "fallback: all"
   int available = 0;        ///< number of candidates
   std::vector<std::string> ids;  ///< n ids, in draw order
-  /// {"subject", "n", "seed", "split", "source", "available", "ids"}
+  std::vector<std::string> excluded;  ///< candidates held out before the draw (validation sequences)
+  /// {"subject", "n", "seed", "split", "source", "available", "ids"} (+ "excluded" when any)
   nlohmann::json to_json() const;
 };
 
 /// \throw InputError(d.path, ...) when `n` < 1, the subject has no sequences in the dataset, or `n`
 ///        exceeds the candidates ("... has only 3 sequences in split 'adapt' ...").
+/// `exclude`: ids removed from the candidates before the draw (the validation sequences).
 ReferenceSelection select_reference_set(const Dataset& d, const std::string& subject, int n, uint64_t seed,
-                                        const std::string& split = "adapt");
+                                        const std::string& split = "adapt", const std::vector<std::string>& exclude = {});
+
+/// The candidates of the draw (sorted ids) and the rule that gave them (`source`).
+/// \throw InputError(d.path, ...) when the subject has no sequences or none outside 'test'
+std::vector<std::string> reference_candidates(const Dataset& d, const std::string& subject, const std::string& split,
+                                              std::string* source = nullptr);
 
 /// The ids of select_reference_set.
 std::vector<std::string> select_references(const Dataset& d, const std::string& subject, int n, uint64_t seed,

@@ -89,8 +89,11 @@ SynthPreset synth_preset(const std::string& name) {
     p.split_sentences = {{"train", {1, 2}}, {"val", {21, 21}}, {"test", {21, 21}}, {"adapt", {1, 2}}};
   } else if (name == "mini") {
     p.vertices = 1000;
-    p.groups = {{"train", 4, range(1, 10)}, {"val", 1, range(21, 25)}, {"test", 1, range(1, 26)}};
-    p.split_sentences = {{"train", {1, 10}}, {"val", {21, 25}}, {"test", {21, 26}}, {"adapt", {1, 20}}};
+    // The test subject also says sentences 27 and 28, its adaptation validation sentences
+    // (split adapt_val), so that all 20 adaptation sentences can be references (Table 1's 20).
+    p.groups = {{"train", 4, range(1, 10)}, {"val", 1, range(21, 25)}, {"test", 1, range(1, 28)}};
+    p.split_sentences = {
+        {"train", {1, 10}}, {"val", {21, 25}}, {"test", {21, 26}}, {"adapt", {1, 20}}, {"adapt_val", {27, 28}}};
   } else if (name == "full") {
     p.vertices = 5023;
     p.groups = {{"train", 8, range(1, 40)}, {"val", 2, range(1, 40)}, {"test", 2, range(1, 40)}};
@@ -413,8 +416,10 @@ SynthSummary generate_synth(const SynthOptions& opt) {
   // ---- JSON side files ----
   {
     ordered_json splits = ordered_json::object();
-    for (const char* split : {"train", "val", "test", "adapt"}) {
-      const std::string want = std::string(split) == "adapt" ? "test" : split;
+    for (const char* split : {"train", "val", "test", "adapt", "adapt_val"}) {
+      if (!preset.split_sentences.count(split)) continue;
+      const std::string sp = split;
+      const std::string want = sp == "adapt" || sp == "adapt_val" ? "test" : sp;
       ordered_json names = ordered_json::array();
       for (const auto& s : subjects)
         if (s.split == want) names.push_back(s.name);

@@ -42,12 +42,13 @@ struct SynthPreset {
   std::string name;
   int64_t vertices = 0;  ///< V of the head mesh
   std::vector<SynthGroup> groups;
-  /// splits.json: split name → [first, last] sentence number; "adapt" covers the test subjects.
+  /// splits.json: split name → [first, last] sentence number; "adapt" (the adaptation sentences)
+  /// and "adapt_val" (their validation sentences, optional) cover the test subjects.
   std::map<std::string, std::array<int, 2>> split_sentences;
 };
 
 /// "tiny" (2 train × 2 sentences, 1 val × 1, 1 test × 3; V = 400; for tests), "mini" (4 × 10,
-/// 1 × 5, 1 × 26; V = 1000; the demo), "full" (8 × 40, 2 × 40, 2 × 40; V = 5023; VOCASET's scale).
+/// 1 × 5, 1 × 28; V = 1000; the demo), "full" (8 × 40, 2 × 40, 2 × 40; V = 5023; VOCASET's scale).
 /// \throw InputError("--preset", ...) for another name.
 SynthPreset synth_preset(const std::string& name);
 

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <set>
 #include <thread>
 
@@ -129,16 +130,8 @@ std::vector<double> lip_column_weights(const std::vector<int32_t>& lip, int D) {
   return w;
 }
 
-void check_inputs(const MotionDecoder& m, const std::vector<AdaptSequence>& refs, const std::vector<int32_t>& lip,
-                  const AdaptSettings& s) {
-  s.validate();
+void check_sequences(const MotionDecoder& m, const std::vector<AdaptSequence>& refs) {
   const int fd = m.feature_dim, D = m.vertice_dim;
-  if (fd <= 0 || D <= 0 || m.final_weight.size() != zu(D) * zu(fd) || m.final_bias.size() != zu(D))
-    throw InputError("", "motion decoder: final_out_layer does not match feature_dim / vertice_dim");
-  for (int l = 0; l < 4; ++l)
-    if (m.weight[zu(l)].size() != zu(fd) * zu(fd) || m.bias[zu(l)].size() != zu(fd))
-      throw InputError("", "motion decoder: decoder layer " + std::to_string(l) + " does not match feature_dim");
-  if (refs.empty()) throw InputError("", "adaptation needs at least one reference sequence");
   for (const AdaptSequence& r : refs) {
     const std::string name = r.id.empty() ? std::string("reference sequence") : r.id;
     if (r.frames < 2)
@@ -154,6 +147,19 @@ void check_inputs(const MotionDecoder& m, const std::vector<AdaptSequence>& refs
     for (float v : r.offsets)
       if (!std::isfinite(v)) throw InputError(name, "NaN/Inf in the ground-truth offsets");
   }
+}
+
+void check_inputs(const MotionDecoder& m, const std::vector<AdaptSequence>& refs, const std::vector<int32_t>& lip,
+                  const AdaptSettings& s) {
+  s.validate();
+  const int fd = m.feature_dim, D = m.vertice_dim;
+  if (fd <= 0 || D <= 0 || m.final_weight.size() != zu(D) * zu(fd) || m.final_bias.size() != zu(D))
+    throw InputError("", "motion decoder: final_out_layer does not match feature_dim / vertice_dim");
+  for (int l = 0; l < 4; ++l)
+    if (m.weight[zu(l)].size() != zu(fd) * zu(fd) || m.bias[zu(l)].size() != zu(fd))
+      throw InputError("", "motion decoder: decoder layer " + std::to_string(l) + " does not match feature_dim");
+  if (refs.empty()) throw InputError("", "adaptation needs at least one reference sequence");
+  check_sequences(m, refs);
   if (D % 3 != 0) throw InputError("", "vertice_dim " + std::to_string(D) + " is not a multiple of 3");
   for (int32_t v : lip)
     if (v < 0 || int64_t(v) * 3 >= D)
@@ -470,6 +476,12 @@ void AdaptSettings::validate() const {
     throw InputError("--lambda-mse", "all loss weights are 0: nothing to optimise");
   if (order != "given" && order != "shuffle")
     throw InputError("--order", "unknown order '" + order + "' (valid: given, shuffle)");
+  if (select != "last" && select != "best-val")
+    throw InputError("--select", "unknown selection '" + select + "' (valid: best-val, last)");
+  if (val_every < 1 || val_every > 10'000'000)
+    throw InputError("--val-every", "must be ≥ 1, got " + std::to_string(val_every));
+  if (patience < 0 || patience > 10'000'000)
+    throw InputError("--patience", "must be ≥ 0 (0 = no early stopping), got " + std::to_string(patience));
   if (threads < 1 || threads > 1024) throw InputError("--threads", "must be in [1, 1024], got " + std::to_string(threads));
 }
 
@@ -578,13 +590,18 @@ AdaptLoss adapt_loss_basis(const MotionDecoder& m, const double* style, const Ad
   return L;
 }
 
-AdaptResult adapt(const MotionDecoder& start, const std::vector<float>& style0, const std::vector<AdaptSequence>& refs,
-                  const std::vector<int32_t>& lip_vertices, const AdaptSettings& s, const AdaptCallback& callback) {
-  check_inputs(start, refs, lip_vertices, s);
+AdaptResult adapt(const MotionDecoder& start, const std::vector<float>& style0, const std::vector<AdaptSequence>& refs_in,
+                  const std::vector<int32_t>& lip_vertices, const AdaptSettings& s, const AdaptCallback& callback,
+                  const std::vector<AdaptSequence>& val_in, const StageHook& before_stage) {
+  check_inputs(start, refs_in, lip_vertices, s);
+  check_sequences(start, val_in);
+  if (s.select == "best-val" && val_in.empty())
+    throw InputError("--val-sentences", "selection 'best-val' needs validation sequences (or pass --select last)");
   const int fd = start.feature_dim, D = start.vertice_dim;
   if (style0.size() != zu(fd))
     throw InputError("", "start style has " + std::to_string(style0.size()) + " values, expected " + std::to_string(fd));
   const BlasSingleThread blas_single;
+  std::vector<AdaptSequence> refs = refs_in, val = val_in;  // the hook may replace their features
   MotionDecoder m = start;  // final_weight / final_bias are updated in place
   std::vector<float> style = style0;
   const bool use_lip = s.lambda_lip > 0;
@@ -592,7 +609,8 @@ AdaptResult adapt(const MotionDecoder& start, const std::vector<float>& style0, 
   const size_t nlip = use_lip ? lip_vertices.size() : 0;
   const int n = static_cast<int>(refs.size());
   const std::vector<std::vector<int>> orders = epoch_orders(s, n);
-  size_t order_index = 0;
+  size_t order_base = 0;  // epochs planned by the earlier stages: early stopping does not shift the orders
+  const double nan = std::numeric_limits<double>::quiet_NaN();
   AdaptResult res;
   BasisWork work;
   Vec gs(zu(fd));
@@ -600,24 +618,55 @@ AdaptResult adapt(const MotionDecoder& start, const std::vector<float>& style0, 
   for (size_t st = 0; st < s.stages.size(); ++st) {
     const std::string& name = s.stages[st];
     const int epochs = s.epochs[st];
+    if (st > 0 && before_stage) {
+      before_stage(st, res.stages.back().state, refs, val);
+      for (size_t k = 0; k < refs.size(); ++k)
+        if (refs[k].frames != refs_in[k].frames) throw InputError(refs[k].id, "stage hook changed the frame count");
+      for (size_t k = 0; k < val.size(); ++k)
+        if (val[k].frames != val_in[k].frames) throw InputError(val[k].id, "stage hook changed the frame count");
+      check_sequences(m, refs);
+      check_sequences(m, val);
+    }
     AdaptStage stage;
     stage.name = name;
     Adam a_style, a_w, a_b;  // fresh state per stage
     a_style.reset(zu(fd));
-    std::vector<StylePre> pre;
+    std::vector<StylePre> pre, pre_val;
     if (name == "style") {
       const Vec Wd(m.final_weight.begin(), m.final_weight.end());
       for (const AdaptSequence& r : refs) {
         check_interrupted();
         pre.push_back(style_precompute(m, Wd, r, lipw));
       }
+      for (const AdaptSequence& r : val) {
+        check_interrupted();
+        pre_val.push_back(style_precompute(m, Wd, r, lipw));
+      }
     } else {
       a_w.reset(zu(D) * zu(fd));
       a_b.reset(zu(D));
     }
+    // The validation loss: the same per-sequence loss, mean over the validation sequences.
+    auto validate = [&]() {
+      if (val.empty()) return nan;
+      for (int i = 0; i < fd; ++i) sd[zu(i)] = style[zu(i)];
+      double sum = 0;
+      for (size_t k = 0; k < val.size(); ++k) {
+        check_interrupted();
+        sum += name == "style" ? style_loss_fast(m, pre_val[k], val[k], sd.data(), s, nlip, nullptr).total
+                               : basis_loss(m, val[k], sd.data(), s, lipw, nlip, s.threads, work, nullptr, false).total;
+      }
+      return sum / static_cast<double>(val.size());
+    };
+    const bool select_best = s.select == "best-val";
+    stage.val_start = validate();
+    double best = stage.val_start;
+    int since_best = 0;
+    AdaptState kept;  // the best state so far (select_best)
+    if (select_best) kept = {style, m.final_weight, m.final_bias};
     for (int e = 0; e < epochs; ++e) {
       double sum = 0;
-      for (int idx : orders[order_index]) {
+      for (int idx : orders[order_base + zu(e)]) {
         check_interrupted();
         const AdaptSequence& r = refs[zu(idx)];
         for (int i = 0; i < fd; ++i) sd[zu(i)] = style[zu(i)];
@@ -639,11 +688,36 @@ AdaptResult adapt(const MotionDecoder& start, const std::vector<float>& style0, 
           adam_range(a_b, kb, m.final_bias.data(), work.gb.data(), 0, zu(D));
         }
       }
-      ++order_index;
       const double mean = sum / n;
       stage.losses.push_back(mean);
-      if (callback) callback(name, e + 1, epochs, mean);
+      stage.epochs_run = e + 1;
+      double v = nan;
+      bool stop = false;
+      if (!val.empty() && (e + 1) % s.val_every == 0) {
+        v = validate();
+        if (v < best || std::isnan(best)) {  // strictly lower (Lightning's torch.lt for mode "min")
+          best = v;
+          since_best = 0;
+          stage.selected_epoch = e + 1;
+          if (select_best) kept = {style, m.final_weight, m.final_bias};
+        } else {
+          ++since_best;
+          stop = s.patience > 0 && since_best >= s.patience;
+        }
+      }
+      stage.val_losses.push_back(v);
+      if (callback) callback(EpochReport{name, e + 1, epochs, mean, v, stop || e + 1 == epochs});
+      if (stop) break;
     }
+    order_base += zu(epochs);
+    if (select_best) {
+      style = kept.style;
+      m.final_weight = kept.final_weight;
+      m.final_bias = kept.final_bias;
+    } else {
+      stage.selected_epoch = stage.epochs_run;
+    }
+    stage.state = {style, m.final_weight, m.final_bias};
     res.stages.push_back(std::move(stage));
   }
   res.style = std::move(style);

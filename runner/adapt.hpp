@@ -35,6 +35,9 @@ struct AdaptSequence {
   int frames = 0;                ///< T ≥ 2
   std::vector<float> features;   ///< T × feature_dim viseme features (before the style is added)
   std::vector<float> offsets;    ///< T × vertice_dim ground-truth offsets (vertices − template), meters
+  // Provenance for the log (not used by adapt): the ground truth's frames at the motion rate and
+  // the feature extractor's frames before any truncation (0 = unknown).
+  int reference_frames = 0, feature_frames = 0;
 };
 
 struct AdaptSettings {
@@ -46,14 +49,34 @@ struct AdaptSettings {
   double lambda_mse = 1, lambda_vel = 10, lambda_lip = 0;
   std::string order = "given";  ///< "given" | "shuffle"
   uint64_t seed = 0;            ///< of the shuffle
+  /// Which state a stage ends in: "last" (its last epoch) or "best-val" (the lowest validation
+  /// loss among the stage's start and its validated epochs; ties keep the earlier; needs
+  /// validation sequences). The next stage starts from it.
+  std::string select = "last";
+  int val_every = 1;  ///< validate after every val_every-th epoch of a stage (and at its start), ≥ 1
+  /// Early stopping: a stage ends after `patience` validations in a row without a new best
+  /// (Lightning's EarlyStopping counting, min_delta 0); 0 = never. Only with validation sequences.
+  int patience = 0;
   int threads = 1;              ///< OpenBLAS and the engine's own loops
   /// \throw InputError("--epochs", "2 stages (style,basis) but 3 epoch counts"), "--lr", "--stages"...
   void validate() const;
 };
 
+/// The adapted parameters: style (feature_dim), final weight (vertice_dim × feature_dim) and bias.
+struct AdaptState {
+  std::vector<float> style, final_weight, final_bias;
+};
+
 struct AdaptStage {
   std::string name;
-  std::vector<double> losses;  ///< per epoch: mean over its steps of the loss before each step
+  std::vector<double> losses;  ///< per epoch run: mean over its steps of the loss before each step
+  /// Per epoch run: mean loss over the validation sequences after that epoch; NaN where the epoch
+  /// was not validated (or there are no validation sequences).
+  std::vector<double> val_losses;
+  double val_start = 0;    ///< validation loss at the stage's start (NaN without validation sequences)
+  int epochs_run = 0;      ///< < the planned count when early stopping ended the stage
+  int selected_epoch = 0;  ///< 1-based epoch whose state the stage ends in; 0 = its starting point
+  AdaptState state;        ///< the state the stage ends in (the next stage's start)
 };
 
 struct AdaptResult {
@@ -63,16 +86,31 @@ struct AdaptResult {
   std::vector<AdaptStage> stages;
 };
 
-/// Called after every epoch (1-based `epoch` of `epochs`) with that epoch's mean loss; may throw
-/// (e.g. check_interrupted()) to abort.
-using AdaptCallback = std::function<void(const std::string& stage, int epoch, int epochs, double loss)>;
+/// What the callback sees after every epoch.
+struct EpochReport {
+  const std::string& stage;
+  int epoch = 0, epochs = 0;  ///< 1-based epoch of the planned count
+  double loss = 0;            ///< the epoch's mean training loss
+  double val_loss = 0;        ///< NaN when the epoch was not validated
+  bool last = false;          ///< the stage's last epoch (planned count reached or early stop)
+};
+/// Called after every epoch; may throw (e.g. check_interrupted()) to abort.
+using AdaptCallback = std::function<void(const EpochReport&)>;
+
+/// Called before stage `stage` (≥ 1) with the state the previous stage ended in. It may replace
+/// the viseme features of the reference and validation sequences (same frame counts), e.g. for a
+/// model whose decoder sees the style (the official code recomputes them for its stage 2).
+using StageHook = std::function<void(size_t stage, const AdaptState& state, std::vector<AdaptSequence>& refs,
+                                     std::vector<AdaptSequence>& val)>;
 
 /// Runs the stages from `start` and `style0` (feature_dim). `lip_vertices`: vertex indices of the
-/// lip region (needed when lambda_lip > 0, indices in [0, vertice_dim/3)).
+/// lip region (needed when lambda_lip > 0, indices in [0, vertice_dim/3)). `val`: validation
+/// sequences (the loss is evaluated, never trained on), needed by select "best-val".
 /// \throw InputError for inconsistent inputs (sizes, T < 2, no sequences, bad lip indices) or settings.
 AdaptResult adapt(const MotionDecoder& start, const std::vector<float>& style0, const std::vector<AdaptSequence>& refs,
                   const std::vector<int32_t>& lip_vertices, const AdaptSettings& settings,
-                  const AdaptCallback& callback = {});
+                  const AdaptCallback& callback = {}, const std::vector<AdaptSequence>& val = {},
+                  const StageHook& before_stage = {});
 
 /// The reference order of every epoch: `order` "given" → 0..n−1; "shuffle" → Fisher–Yates with
 /// splitmix64 (docs/ADAPT.md): one generator seeded with `seed` for the whole run, stages in

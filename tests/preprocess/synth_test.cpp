@@ -289,7 +289,7 @@ TEST_CASE("synth presets: sizes and split rules of the issue", "[synth]") {
   };
   CHECK(count(mini, "train") == std::make_pair(4, 10));
   CHECK(count(mini, "val") == std::make_pair(1, 5));
-  CHECK(count(mini, "test") == std::make_pair(1, 26));
+  CHECK(count(mini, "test") == std::make_pair(1, 28));
   CHECK(count(full, "train") == std::make_pair(8, 40));
   CHECK(count(full, "val") == std::make_pair(2, 40));
   CHECK(count(full, "test") == std::make_pair(2, 40));
@@ -299,6 +299,8 @@ TEST_CASE("synth presets: sizes and split rules of the issue", "[synth]") {
   CHECK(full.split_sentences.at("val") == std::array<int, 2>{21, 40});
   CHECK(mini.split_sentences.at("test") == std::array<int, 2>{21, 26});
   CHECK(mini.split_sentences.at("adapt") == std::array<int, 2>{1, 20});
+  CHECK(mini.split_sentences.at("adapt_val") == std::array<int, 2>{27, 28});
+  CHECK_FALSE(full.split_sentences.count("adapt_val"));  // VOCASET's rule: sentences 19 and 20
   CHECK_THROWS_AS(synth_preset("medium"), InputError);
   CHECK(harvard_sentences().size() >= 40);
 }

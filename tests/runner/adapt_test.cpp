@@ -532,3 +532,187 @@ TEST_CASE("lipbench adapt: Ctrl-C leaves no model and no log", "[adapt][cli]") {
   CHECK(r.err.find("interrupted") != std::string::npos);
   CHECK(std::filesystem::is_empty(tmp.path));
 }
+
+// ---- Validation, best-validation selection, early stopping, the stage hook ----
+
+namespace {
+
+// The validation loss of a state, by the plain double-precision path (independent of the fast
+// stage-1 path and of the basis stage's sgemm blocks): mean over the sequences.
+double reference_val_loss(const MotionDecoder& m, const std::vector<float>& style, const std::vector<float>& W,
+                          const std::vector<float>& b, const std::vector<AdaptSequence>& val, const AdaptSettings& s) {
+  const std::vector<double> sd = to_d(style), Wd = to_d(W), bd = to_d(b);
+  double sum = 0;
+  for (const AdaptSequence& q : val) sum += runner::adapt_loss_reference(m, sd.data(), Wd.data(), bd.data(), q, {}, s, nullptr).total;
+  return sum / double(val.size());
+}
+
+std::vector<AdaptSequence> validation_set(const Case& like, uint32_t seed) {
+  Case v = random_case(like.m.feature_dim, like.m.vertice_dim / 3, {6, 8}, seed);
+  for (auto& q : v.refs) q.id = "val_" + q.id;
+  return v.refs;
+}
+
+}  // namespace
+
+TEST_CASE("adapt: validation losses per epoch equal the plain loss of each epoch's state", "[adapt][select]") {
+  Case c = random_case(5, 4, {6, 7}, 21);
+  const std::vector<AdaptSequence> val = validation_set(c, 22);
+  AdaptSettings s;
+  s.lr = 3e-2;  // large steps: a validation curve that is not monotone
+  s.stages = {"style", "basis"};
+  s.epochs = {8, 6};
+  const auto r = runner::adapt(c.m, c.style0, c.refs, {}, s, {}, val);
+  REQUIRE(r.stages.size() == 2);
+  // The states after k epochs, from runs that stop there (select "last"): stage 1 alone with k
+  // epochs, then stage 2 with k epochs after the full stage 1.
+  for (size_t st = 0; st < 2; ++st) {
+    const AdaptSettings& base = s;
+    REQUIRE(r.stages[st].val_losses.size() == size_t(s.epochs[st]));
+    for (int k = 0; k <= s.epochs[st]; ++k) {
+      AdaptSettings sk = base;
+      sk.epochs[st] = k;
+      if (st == 0) {
+        sk.stages = {"style"};
+        sk.epochs = {k};
+      }
+      const auto rk = runner::adapt(c.m, c.style0, c.refs, {}, sk);
+      const double want = reference_val_loss(c.m, rk.style, rk.final_weight, rk.final_bias, val, s);
+      const double got = k == 0 ? r.stages[st].val_start : r.stages[st].val_losses[size_t(k - 1)];
+      INFO("stage " << st << " epoch " << k);
+      // Stage 1 evaluates in double throughout; stage 2's prediction goes through float sgemm.
+      CHECK(got == Approx(want).epsilon(st == 0 ? 1e-9 : 1e-5));
+    }
+  }
+}
+
+TEST_CASE("adapt: best-val keeps the state of the lowest validation loss, the next stage starts from it", "[adapt][select]") {
+  Case c = random_case(5, 4, {6, 7, 5}, 31);
+  const std::vector<AdaptSequence> val = validation_set(c, 32);
+  AdaptSettings s;
+  s.lr = 3e-2;
+  s.epochs = {10, 10};
+  s.select = "best-val";
+  const auto r = runner::adapt(c.m, c.style0, c.refs, {}, s, {}, val);
+  // Expected selection from the logged curve, worked independently: argmin over the start and the
+  // epochs, the earliest on ties.
+  const auto argmin = [](const runner::AdaptStage& st) {
+    int best = 0;
+    double v = st.val_start;
+    for (size_t k = 0; k < st.val_losses.size(); ++k)
+      if (st.val_losses[k] < v) {
+        v = st.val_losses[k];
+        best = int(k) + 1;
+      }
+    return best;
+  };
+  const int e1 = argmin(r.stages[0]), e2 = argmin(r.stages[1]);
+  CHECK(r.stages[0].selected_epoch == e1);
+  CHECK(r.stages[1].selected_epoch == e2);
+  // The same result from "last" runs stopped at the selected epochs (given order: the epochs of a
+  // stage do not depend on where the previous one stopped).
+  AdaptSettings s1 = s;
+  s1.select = "last";
+  s1.stages = {"style"};
+  s1.epochs = {e1};
+  const auto a = runner::adapt(c.m, c.style0, c.refs, {}, s1);
+  CHECK(r.stages[0].state.style == a.style);
+  AdaptSettings s2 = s1;
+  s2.stages = {"basis"};
+  s2.epochs = {e2};
+  const auto b = runner::adapt(c.m, a.style, c.refs, {}, s2);
+  CHECK(r.style == b.style);
+  CHECK(r.final_weight == b.final_weight);
+  CHECK(r.final_bias == b.final_bias);
+  // The run is meaningful: some epoch beat the start in at least one stage, and the selected
+  // state is not simply the last one in at least one stage of this curve.
+  CHECK((e1 > 0 || e2 > 0));
+  CHECK((e1 != 10 || e2 != 10));
+}
+
+TEST_CASE("adapt: early stopping after patience validations without a new best, every val_every epochs", "[adapt][select]") {
+  Case c = random_case(5, 4, {6, 7}, 41);
+  const std::vector<AdaptSequence> val = validation_set(c, 42);
+  AdaptSettings s;
+  s.lr = 3e-2;
+  s.stages = {"style"};
+  s.epochs = {40};
+  s.val_every = 2;
+  const auto full = runner::adapt(c.m, c.style0, c.refs, {}, s, {}, val);
+  const auto& v = full.stages[0].val_losses;
+  for (size_t k = 0; k < v.size(); ++k) CHECK(std::isnan(v[k]) == ((k + 1) % 2 != 0));
+  for (int patience : {1, 2, 3}) {
+    // Lightning's EarlyStopping, worked on the logged curve: count validations since the best.
+    double best = full.stages[0].val_start;
+    int wait = 0, stop_at = 40;
+    for (int e = 2; e <= 40; e += 2) {
+      const double x = v[size_t(e - 1)];
+      if (x < best) {
+        best = x;
+        wait = 0;
+      } else if (++wait >= patience) {
+        stop_at = e;
+        break;
+      }
+    }
+    AdaptSettings sp = s;
+    sp.patience = patience;
+    sp.select = "best-val";
+    const auto r = runner::adapt(c.m, c.style0, c.refs, {}, sp, {}, val);
+    INFO("patience " << patience);
+    CHECK(r.stages[0].epochs_run == stop_at);
+    CHECK(r.stages[0].losses.size() == size_t(stop_at));
+  }
+}
+
+TEST_CASE("adapt: the stage hook sees the previous stage's state and its features are used", "[adapt][select]") {
+  Case c = random_case(5, 4, {6, 7}, 51);
+  AdaptSettings s;
+  s.lr = 1e-2;
+  s.epochs = {3, 3};
+  int calls = 0;
+  std::vector<float> seen_style;
+  const Case other = random_case(5, 4, {6, 7}, 52);  // replacement features, same frame counts
+  const auto r = runner::adapt(c.m, c.style0, c.refs, {}, s, {}, {},
+                               [&](size_t stage, const runner::AdaptState& st, std::vector<AdaptSequence>& refs,
+                                   std::vector<AdaptSequence>&) {
+                                 ++calls;
+                                 CHECK(stage == 1);
+                                 seen_style = st.style;
+                                 for (size_t k = 0; k < refs.size(); ++k) refs[k].features = other.refs[k].features;
+                               });
+  CHECK(calls == 1);
+  AdaptSettings s1 = s, s2 = s;
+  s1.stages = {"style"};
+  s1.epochs = {3};
+  s2.stages = {"basis"};
+  s2.epochs = {3};
+  const auto a = runner::adapt(c.m, c.style0, c.refs, {}, s1);
+  CHECK(seen_style == a.style);
+  std::vector<AdaptSequence> swapped = c.refs;
+  for (size_t k = 0; k < swapped.size(); ++k) swapped[k].features = other.refs[k].features;
+  const auto b = runner::adapt(c.m, a.style, swapped, {}, s2);
+  CHECK(r.final_weight == b.final_weight);
+  CHECK(r.style == b.style);
+  // A hook that changes a frame count is refused.
+  CHECK_THROWS_AS(runner::adapt(c.m, c.style0, c.refs, {}, s, {}, {},
+                                [&](size_t, const runner::AdaptState&, std::vector<AdaptSequence>& refs,
+                                    std::vector<AdaptSequence>&) { refs[0].frames = 5; }),
+                  InputError);
+}
+
+TEST_CASE("adapt: selection settings are checked", "[adapt][select]") {
+  Case c = random_case(4, 3, {5}, 61);
+  AdaptSettings s;
+  s.select = "best-val";
+  CHECK_THAT(test::catch_error([&] { runner::adapt(c.m, c.style0, c.refs, {}, s); }).what,
+             Catch::Contains("--val-sentences") && Catch::Contains("--select last"));
+  s.select = "best";
+  CHECK_THAT(test::catch_error([&] { s.validate(); }).what, Catch::Contains("--select") && Catch::Contains("best-val, last"));
+  s.select = "last";
+  s.val_every = 0;
+  CHECK_THAT(test::catch_error([&] { s.validate(); }).what, Catch::Contains("--val-every"));
+  s.val_every = 1;
+  s.patience = -1;
+  CHECK_THAT(test::catch_error([&] { s.validate(); }).what, Catch::Contains("--patience"));
+}
