@@ -79,9 +79,26 @@ def read_safetensors(path):
 
 def adapt(decoder, style0, seqs, lip, stages=("style", "basis"), epochs=(300, 300), lr=1e-4, betas=(0.9, 0.999),
           eps=1e-8, lambda_mse=1.0, lambda_vel=10.0, lambda_lip=0.0, order="given", seed=0, slope=0.01,
-          dtype="float32", threads=1):
+          dtype="float32", threads=1, val=None, select="last", val_every=1, patience=0, before_stage=None,
+          orders=None):
     """decoder: dict of DECODER_NAMES → arrays; style0 (fd,); seqs: list of (features T×fd, offsets T×D);
-    lip: vertex indices or None. Returns dict with style, final_weight, final_bias, losses {stage: [..]}."""
+    lip: vertex indices or None. Returns dict with style, final_weight, final_bias, losses {stage: [..]}.
+
+    The official protocol's parts (docs/ADAPT.md "The official protocol"), written from the
+    official code's behaviour, not from lipbench's:
+      val           list of (features, offsets): the validation loss (the same loss, no gradient,
+                    mean over the sequences) at each stage's start and after every val_every-th epoch
+                    (Lightning's check_val_every_n_epoch)
+      select        "best-val": a stage ends in the state with the lowest validation loss (strictly
+                    lower replaces, as ModelCheckpoint's torch.lt for mode "min"; the start counts);
+                    the next stage starts from it (the official stage 2 initialises from the stage-1
+                    checkpoint)
+      patience      EarlyStopping: stop a stage after `patience` validations without a new best (0: never)
+      before_stage  callable(stage_index, style numpy) → (new feats list, new val feats list) or None:
+                    the features recomputed for the next run (official stage 2 is a new run)
+      orders        optional list of per-epoch permutations (the epochs of all stages in order)
+    Returns also val_losses {stage: [float or None per epoch]}, val_start {stage}, selected {stage},
+    epochs_run {stage}."""
     import torch
     import torch.nn.functional as F
 
@@ -109,10 +126,27 @@ def adapt(decoder, style0, seqs, lip, stages=("style", "basis"), epochs=(300, 30
             L = L + lambda_lip * mse(pred.view(Tn, -1, 3)[:, lip_t], y.view(Tn, -1, 3)[:, lip_t])
         return L
 
-    orders = epoch_orders(stages, epochs, order, seed, len(seqs))
+    if orders is None:
+        orders = epoch_orders(stages, epochs, order, seed, len(seqs))
+    val = val or []
+    vfeats = [T_(f) for f, _ in val]
+    vtargets = [T_(y) for _, y in val]
+
+    def val_loss():
+        if not val:
+            return None
+        with torch.no_grad():
+            return sum(float(seq_loss(x, y).item()) for x, y in zip(vfeats, vtargets)) / len(val)
+
     k = 0
-    losses = {}
-    for stage, ep in zip(stages, epochs):
+    losses, val_losses, val_start, selected, epochs_run = {}, {}, {}, {}, {}
+    for si, (stage, ep) in enumerate(zip(stages, epochs)):
+        if si > 0 and before_stage is not None:
+            new = before_stage(si, style.detach().numpy().astype(np.float64))
+            if new is not None:
+                nf, nvf = new
+                feats = [T_(f) for f in nf]
+                vfeats = [T_(f) for f in nvf]
         if stage == "style":
             W.requires_grad_(False)
             b.requires_grad_(False)
@@ -124,18 +158,47 @@ def adapt(decoder, style0, seqs, lip, stages=("style", "basis"), epochs=(300, 30
         else:
             raise ValueError(f"unknown stage {stage!r}")
         opt = torch.optim.Adam(params, lr=lr, betas=betas, eps=eps)  # fresh state per stage
-        losses[stage] = []
-        for _ in range(ep):
+        losses[stage], val_losses[stage] = [], []
+        best = val_loss()
+        val_start[stage] = best
+        kept = (style.detach().clone(), W.detach().clone(), b.detach().clone())
+        selected[stage], wait, run = 0, 0, 0
+        for e in range(ep):
             total = 0.0
-            for i in orders[k]:
+            for i in orders[k + e]:
                 opt.zero_grad()
                 L = seq_loss(feats[i], targets[i])
                 L.backward()
                 opt.step()
                 total += float(L.item())
-            k += 1
             losses[stage].append(total / len(seqs))
+            run = e + 1
+            v, stop = None, False
+            if val and (e + 1) % val_every == 0:
+                v = val_loss()
+                if v < best:
+                    best, wait, selected[stage] = v, 0, e + 1
+                    kept = (style.detach().clone(), W.detach().clone(), b.detach().clone())
+                else:
+                    wait += 1
+                    stop = patience > 0 and wait >= patience
+            val_losses[stage].append(v)
+            if stop:
+                break
+        k += ep  # the orders of a stage do not depend on where the previous one stopped
+        epochs_run[stage] = run
+        if select == "best-val":
+            with torch.no_grad():
+                style.copy_(kept[0])
+                W.copy_(kept[1])
+                b.copy_(kept[2])
+        else:
+            selected[stage] = run
     return {
+        "val_losses": val_losses,
+        "val_start": val_start,
+        "selected": selected,
+        "epochs_run": epochs_run,
         "style": style.detach().numpy().astype(np.float64),
         "final_weight": W.detach().numpy().astype(np.float64),
         "final_bias": b.detach().numpy().astype(np.float64),
