@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cmath>
@@ -94,8 +95,10 @@ struct ImitatorModel::Impl {
     return std::vector<float>(p, p + st.at(name).numel());
   }
 
-  void encode_audio(const float* audio, size_t n, Trace* trace, std::vector<float>& memory, int& t30) const;
+  void encode_audio(const float* audio, size_t n, int frames, Trace* trace, std::vector<float>& memory, int& t30) const;
   void decode(const std::vector<float>& memory, int T, const float* style_token, std::vector<float>& viseme) const;
+  void decode_dropout(const std::vector<float>& memory, int T, const float* style_token, double p, uint64_t seed,
+                      std::vector<uint8_t>* keep_log, std::vector<float>& viseme) const;
 };
 
 ImitatorModel::ImitatorModel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -254,11 +257,13 @@ int motion_frames(const ImitatorConfig& c, int t50) {
 
 int ImitatorModel::output_frames(size_t n) const noexcept { return motion_frames(impl_->config, cnn_frames(impl_->config, n)); }
 
-void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, Trace* trace, std::vector<float>& memory,
-                                       int& t30) const {
+void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, int frames, Trace* trace,
+                                       std::vector<float>& memory, int& t30) const {
   const ImitatorConfig& c = config;
   const int t50 = cnn_frames(c, n);
-  t30 = motion_frames(c, t50);
+  // frames > 0: style_forward's linear_interpolation(..., output_len=frame_num), the same
+  // F.interpolate(align_corners=True) to a given length instead of int(T50/50·30).
+  t30 = frames > 0 && t50 >= 1 ? frames : motion_frames(c, t50);
   if (t50 < 1 || t30 < 1)
     throw InputError(path, "audio of " + std::to_string(n) + " samples (" + std::to_string(static_cast<double>(n) / 16000.0) +
                                " s at 16 kHz) is too short: the model needs at least one output frame");
@@ -436,19 +441,180 @@ void ImitatorModel::Impl::decode(const std::vector<float>& memory, int T, const 
   }
 }
 
+namespace {
+
+/// The dropout masks' generator: xoshiro256** with its state filled by four splitmix64 draws
+/// from the seed (the generator of preprocess/synth.hpp's Rng, which runner/ may not include).
+class DropoutRng {
+ public:
+  explicit DropoutRng(uint64_t seed) {
+    for (uint64_t& w : s_) w = splitmix(seed);
+  }
+  /// Uniform in [0, 1): the top 53 bits of the next draw × 2⁻⁵³.
+  double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
+
+ private:
+  static uint64_t splitmix(uint64_t& x) {
+    uint64_t z = (x += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+  uint64_t next() {
+    const uint64_t r = rotl(s_[1] * 5, 7) * 9, t = s_[1] << 17;
+    s_[2] ^= s_[0];
+    s_[3] ^= s_[1];
+    s_[1] ^= s_[2];
+    s_[0] ^= s_[3];
+    s_[2] ^= t;
+    s_[3] = rotl(s_[3], 45);
+    return r;
+  }
+  uint64_t s_[4];
+};
+
+/// Inverted dropout as PyTorch's: an element is kept with probability 1 − p (u ≥ p) and scaled
+/// by 1/(1 − p), else zeroed. Every flag is appended to `log` when given.
+struct Dropout {
+  DropoutRng rng;
+  double p;
+  float scale;
+  std::vector<uint8_t>* log;
+  bool keep() {
+    const bool k = rng.uniform() >= p;
+    if (log) log->push_back(k ? 1 : 0);
+    return k;
+  }
+  /// x[i] *= keep ? scale : 0, for i in [0, n), in index order.
+  void apply(float* x, size_t n) {
+    for (size_t i = 0; i < n; ++i) x[i] = keep() ? x[i] * scale : 0.0f;
+  }
+};
+
+}  // namespace
+
+// Dropout mode: the official loop, not the key/value cache. At step i the decoder re-runs over
+// the whole prefix of i + 1 tokens with fresh masks (so the keys and values of earlier positions
+// change from step to step and cannot be cached); token i + 1 is the last row of step i's output,
+// and the features are the whole output of the last step. Masks are drawn in the order PyTorch
+// applies them (docs/MODEL.md "Draw order"); attention weights that are exactly zero (above the
+// causal diagonal; every cross-attention column but [r, r]) get no draw, since any mask leaves them 0.
+void ImitatorModel::Impl::decode_dropout(const std::vector<float>& memory, int T, const float* style_token, double p,
+                                         uint64_t seed, std::vector<uint8_t>* keep_log,
+                                         std::vector<float>& viseme) const {
+  const ImitatorConfig& c = config;
+  const int D = c.feature_dim, nh = c.decoder_heads, hd = D / nh, F = c.decoder_ffn;
+  const float qscale = 1.0f / std::sqrt(static_cast<float>(hd));
+  const size_t nl = dec.size();
+  Dropout drop{DropoutRng(seed), p, static_cast<float>(1.0 / (1.0 - p)), keep_log};
+  // Cross-attention row r attends to memory row r alone (softmax weight exactly 1), so before its
+  // dropout it is v_proj(memory_r); the weight's dropout scales each head's block by 0 or 1/(1 − p).
+  std::vector<std::vector<float>> vproj(nl, std::vector<float>(sz(T, D)));
+  for (size_t l = 0; l < nl; ++l)
+    linear(memory.data(), T, D, dec[l].ca_w + sz(2 * D, D), dec[l].ca_b + 2 * D, D, vproj[l].data());
+  const bool sinusoidal = c.positional_encoding == "sinusoidal";
+  std::vector<float> tokens(sz(T, D), 0.0f);  // row r ≥ 1: the output row of step r − 1
+  std::vector<float> x(sz(T, D)), qkv(sz(T, 3 * D)), att(sz(T, D)), tmp(sz(T, D)), hid(sz(T, F)),
+      scores(static_cast<size_t>(T));
+  for (int i = 0; i < T; ++i) {
+    const int n = i + 1;
+    // Token 0: zeros at step 0; the style token from step 1 on in first_token "style".
+    const float* tok0 = style_token && i > 0 ? style_token : tokens.data();
+    for (int r = 0; r < n; ++r) {
+      const float* tok = r == 0 ? tok0 : tokens.data() + sz(r, D);
+      float* xr = x.data() + sz(r, D);
+      const int pos = sinusoidal ? r : 0;
+      for (int e = 0; e < D; e += 2) {
+        const float div = std::exp(static_cast<float>(e) * (-std::log(10000.0f) / static_cast<float>(D)));
+        const float arg = static_cast<float>(pos) * div;
+        xr[e] = tok[e] + std::sin(arg);
+        if (e + 1 < D) xr[e + 1] = tok[e + 1] + std::cos(arg);
+      }
+    }
+    drop.apply(x.data(), sz(n, D));  // PositionalEncoding's dropout
+    for (size_t l = 0; l < nl; ++l) {
+      const DecoderLayer& d = dec[l];
+      linear(x.data(), n, D, d.sa_w, d.sa_b, 3 * D, qkv.data());
+      for (int h = 0; h < nh; ++h)
+        for (int r = 0; r < n; ++r) {
+          const float* qh = qkv.data() + sz(r, 3 * D) + h * hd;
+          for (int j = 0; j <= r; ++j) {
+            const float* kj = qkv.data() + sz(j, 3 * D) + D + h * hd;
+            float s = 0.0f;
+            for (int e = 0; e < hd; ++e) s += (qh[e] * qscale) * kj[e];
+            scores[static_cast<size_t>(j)] = s;
+          }
+          softmax_row(scores.data(), r + 1);
+          drop.apply(scores.data(), static_cast<size_t>(r + 1));  // self-attention weights
+          float* ar = att.data() + sz(r, D) + h * hd;
+          for (int e = 0; e < hd; ++e) {
+            float s = 0.0f;
+            for (int j = 0; j <= r; ++j) s += scores[static_cast<size_t>(j)] * qkv[sz(j, 3 * D) + 2 * D + h * hd + e];
+            ar[e] = s;
+          }
+        }
+      linear(att.data(), n, D, d.sa_ow, d.sa_ob, D, tmp.data());
+      drop.apply(tmp.data(), sz(n, D));  // dropout1
+      add_inplace(x.data(), tmp.data(), sz(n, D));
+      layer_norm_rows(x.data(), n, D, d.n1_w, d.n1_b, kEps, x.data());
+      for (int h = 0; h < nh; ++h)
+        for (int r = 0; r < n; ++r) {
+          const float w = drop.keep() ? drop.scale : 0.0f;  // cross-attention weight [h, r, r]
+          const float* v = vproj[l].data() + sz(r, D) + h * hd;
+          float* ar = att.data() + sz(r, D) + h * hd;
+          for (int e = 0; e < hd; ++e) ar[e] = w * v[e];
+        }
+      linear(att.data(), n, D, d.ca_ow, d.ca_ob, D, tmp.data());
+      drop.apply(tmp.data(), sz(n, D));  // dropout2
+      add_inplace(x.data(), tmp.data(), sz(n, D));
+      layer_norm_rows(x.data(), n, D, d.n2_w, d.n2_b, kEps, x.data());
+      linear(x.data(), n, D, d.l1_w, d.l1_b, F, hid.data());
+      relu(hid.data(), sz(n, F));
+      drop.apply(hid.data(), sz(n, F));  // dropout (between the feed-forward linears)
+      linear(hid.data(), n, F, d.l2_w, d.l2_b, D, tmp.data());
+      drop.apply(tmp.data(), sz(n, D));  // dropout3
+      add_inplace(x.data(), tmp.data(), sz(n, D));
+      layer_norm_rows(x.data(), n, D, d.n3_w, d.n3_b, kEps, x.data());
+    }
+    if (n < T) std::memcpy(tokens.data() + sz(n, D), x.data() + sz(i, D), sizeof(float) * static_cast<size_t>(D));
+    if ((i & 15) == 0) check_interrupted();
+  }
+  viseme = std::move(x);
+}
+
 bool ImitatorModel::features_depend_on_style() const noexcept { return impl_->config.first_token == "style"; }
 
 std::vector<float> ImitatorModel::viseme_features(const float* audio, size_t n, Trace* trace,
                                                   const float* style_token) const {
+  FeatureOptions o;
+  o.style_token = style_token;
+  return viseme_features(audio, n, o, trace);
+}
+
+std::vector<float> ImitatorModel::viseme_features(const float* audio, size_t n, const FeatureOptions& o,
+                                                  Trace* trace) const {
+  if (o.frames < 0)
+    throw InputError(impl_->path, "viseme features: option frames is " + std::to_string(o.frames) +
+                                      " (must be 0 for int(T50/50·30) frames, or the number of 30 fps frames)");
+  if (!(o.dropout >= 0.0 && o.dropout < 1.0))
+    throw InputError(impl_->path, "viseme features: option dropout is " + std::to_string(o.dropout) +
+                                      " (must be a probability in [0, 1); 0 = off)");
   const bool style = features_depend_on_style();
-  if (style && !style_token)
+  if (style && !o.style_token)
     throw InputError(impl_->path, "this model's decoder starts from the style token (config first_token \"style\"): "
                                   "viseme features need the condition's style");
   std::vector<float> memory, viseme;
   int T = 0;
-  impl_->encode_audio(audio, n, trace, memory, T);
+  impl_->encode_audio(audio, n, o.frames, trace, memory, T);
   StageClock clock;
-  impl_->decode(memory, T, style ? style_token : nullptr, viseme);
+  if (o.dropout > 0.0) {
+    std::vector<uint8_t>* log = trace && trace->record_dropout ? &trace->dropout_keep : nullptr;
+    if (log) log->clear();
+    impl_->decode_dropout(memory, T, style ? o.style_token : nullptr, o.dropout, o.seed, log, viseme);
+  } else {
+    impl_->decode(memory, T, style ? o.style_token : nullptr, viseme);
+  }
   clock.lap("viseme decoder");
   // The activation blocks are not needed again in this pass; the motion decoder's output (T·V·3
   // floats, 1 GB for 10 minutes at V = 5023) is a vector, so kept blocks would only add to the peak.

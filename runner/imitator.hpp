@@ -7,7 +7,17 @@
 ///   ImitatorModel m = ImitatorModel::load("imitator.safetensors");
 ///   std::vector<float> feats = m.viseme_features(audio.data(), audio.size());   // T30 × 64
 ///   std::vector<float> verts = m.predict(audio.data(), audio.size(), template_xyz, 2);
+///
+///   // The official adaptation protocol (docs/MODEL.md "Feature options"): exactly the reference's
+///   // frame count, and the train-mode dropout under which the official code caches the features.
+///   FeatureOptions o;
+///   o.style_token = style.data();   // when features_depend_on_style()
+///   o.frames = reference_frames;    // the ground truth's 30 fps frame count
+///   o.dropout = 0.1;                // nn.Dropout / MultiheadAttention p of the released decoder
+///   o.seed = 7;
+///   std::vector<float> cached = m.viseme_features(audio.data(), audio.size(), o);  // frames × 64
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -25,7 +35,33 @@ struct Trace {
   std::vector<float> memory;    ///< T30 × feature_dim, after audio_feature_map
   std::vector<float> viseme;    ///< T30 × feature_dim, decoder outputs (before style)
   int t50 = 0;
-  int t30 = 0;
+  int t30 = 0;  ///< output frames: int(T50/50·30), or FeatureOptions::frames when that is > 0
+  /// Set to true before the call to record the dropout masks of a FeatureOptions::dropout > 0 pass
+  /// in `dropout_keep` (off by default: T30 = 300 at feature_dim 64 draws about 35 million flags).
+  bool record_dropout = false;
+  /// Every keep flag drawn (1 kept, 0 dropped), in draw order (docs/MODEL.md "Draw order").
+  std::vector<uint8_t> dropout_keep;
+};
+
+/// Options of ImitatorModel::viseme_features beyond the audio (docs/MODEL.md "Feature options").
+/// The defaults give the features of the official `predict` (bit-identical to the two-argument
+/// form); `frames` and `dropout` reproduce the official adaptation's `style_forward`.
+struct FeatureOptions {
+  /// feature_dim floats: the decoder's token 0 after the first step when the config's first_token
+  /// is "style" (required then; ignored for "zeros"). Not owned.
+  const float* style_token = nullptr;
+  /// 0: T30 = int(T50/50·30) output frames (FaceFormer's rule, the official predict); > 0: the CNN
+  /// features are interpolated to exactly `frames` 30 fps frames and the decoder runs `frames`
+  /// steps (style_forward's frame_num = the reference's ground-truth frame count). < 0: InputError.
+  int frames = 0;
+  /// Train-mode (inverted) dropout probability in the viseme decoder, in [0, 1): the positional
+  /// encoding's dropout and, in every decoder layer, the self- and cross-attention weights,
+  /// dropout1/2/3 and the feed-forward dropout. 0 = off (bit-identical to no options). The audio
+  /// encoder (wav2vec 2.0) stays in eval mode either way (docs/MODEL.md says why).
+  double dropout = 0;
+  /// Seed of the dropout masks (xoshiro256** seeded through splitmix64; unused when dropout = 0).
+  /// The same seed gives the same features for every thread count.
+  uint64_t seed = 0;
 };
 
 class ImitatorModel {
@@ -51,6 +87,11 @@ class ImitatorModel {
   /// for "zeros". \throw InputError when the audio is too short or the style token is missing.
   std::vector<float> viseme_features(const float* audio, size_t n, Trace* trace = nullptr,
                                      const float* style_token = nullptr) const;
+  /// The same with options: returns frames × feature_dim features (frames = o.frames when > 0,
+  /// else T30). \throw InputError naming the option when o.frames < 0 or o.dropout is outside
+  /// [0, 1), as above for short audio or a missing style token.
+  std::vector<float> viseme_features(const float* audio, size_t n, const FeatureOptions& o,
+                                     Trace* trace = nullptr) const;
   /// Whether viseme_features needs the style token (config first_token "style").
   bool features_depend_on_style() const noexcept;
   /// Vertices (T30 × vertice_dim) = template (vertice_dim) + motion offsets for `condition`.

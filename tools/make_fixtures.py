@@ -23,6 +23,7 @@ MODULES = [
     "trust_fixtures",
     "mesh_pred_fixtures",
     "imitator_fixtures",
+    "imitator_feature_fixtures",
     "adapt_fixtures",
 ]
 

@@ -32,6 +32,12 @@ code the released checkpoint was trained with, token 0 is zeros
 at step 0 and obj_vector(one_hot) (+ the positional term) from step 1 on, so the final viseme row 0
 comes from the style token (unless T30 = 1). forward(..., first_token=None) follows the config.
     reference_imitator.py check        # naive loop vs KV-cache decoder, T50/T30 arithmetic
+    reference_imitator.py features --model M --audio A.npy --condition C --out F.npy
+                              [--frames N] [--dropout P --keep FLAGS.u8]
+        viseme features with the official style_forward's options: --frames = output_len (the
+        CNN features interpolated to exactly N frames, N decoder steps); --dropout with the keep
+        flags lipbench drew (runner Trace::dropout_keep, one byte each) replays exactly those masks
+        in the train-mode decoder (DropoutReplay).
 """
 import argparse
 import copy
@@ -364,14 +370,120 @@ def build_model(config, seed=0):
 
 # ----------------------------------------------------------------------------------------------
 # Forward (naive released-code loop)
-def run_decoder_naive(model, memory, first_token=None):
+class DropoutReplay:
+    """Train-mode dropout in the viseme decoder with given masks (the exact check of lipbench's
+    FeatureOptions::dropout, docs/MODEL.md "Draw order").
+
+    While active, the decoder's dropout modules (dropout, dropout1/2/3) have p, its two
+    nn.MultiheadAttention modules have dropout p and are in train mode, and
+    torch.nn.functional.dropout -- what nn.Dropout and F.multi_head_attention_forward's attention-
+    weight dropout both call -- is replaced by one that multiplies by keep / (1 - p) (as ATen's
+    dropout: noise = bernoulli(1 - p).div_(1 - p); input * noise) with the next mask from `keep`.
+    The flags are consumed in PyTorch's call order: per step (n = prefix length) the positional
+    encoding's (1, n, F); per layer the self-attention weights (heads, n, n) -- flags only for
+    columns j <= r, row-major per head --, dropout1 (1, n, F), the cross-attention weights
+    (heads, n, T) -- flags only at [h, r, r] --, dropout2 (1, n, F), the feed-forward dropout
+    (1, n, ffn), dropout3 (1, n, F). Entries without a flag multiply an exactly-zero weight and
+    get 1. Every call's shape is checked, and `done()` checks that every flag was used.
+    """
+
+    def __init__(self, p, keep, cfg):
+        self.p = float(p)
+        self.keep = np.asarray(keep, np.uint8).reshape(-1)
+        self.pos = 0
+        self.calls = 0
+        self.L = cfg["decoder_layers"]
+        self.heads = cfg["decoder_heads"]
+
+    def _take(self, k):
+        if self.pos + k > self.keep.size:
+            raise ValueError("DropoutReplay: %d flags given, more needed" % self.keep.size)
+        out = self.keep[self.pos:self.pos + k]
+        self.pos += k
+        return torch.from_numpy(out.astype(np.float32))
+
+    def _mask(self, shape):
+        per_step = 1 + 6 * self.L
+        kind = self.calls % per_step
+        self.calls += 1
+        kind = "ppe" if kind == 0 else ("sa", "d1", "ca", "d2", "ff", "d3")[(kind - 1) % 6]
+        if kind in ("sa", "ca"):
+            h, n, m = shape
+            if h != self.heads:
+                raise ValueError("DropoutReplay: %s weights of shape %s" % (kind, tuple(shape)))
+            mask = torch.ones(h, n, m)
+            for hh in range(h):
+                for r in range(n):
+                    if kind == "sa":
+                        mask[hh, r, :r + 1] = self._take(r + 1)
+                    else:
+                        mask[hh, r, r] = self._take(1)[0]
+            return mask
+        if len(shape) != 3 or shape[0] != 1:
+            raise ValueError("DropoutReplay: %s input of shape %s" % (kind, tuple(shape)))
+        return self._take(int(np.prod(shape))).reshape(tuple(shape))
+
+    def done(self):
+        return self.pos == self.keep.size
+
+    class _Active:
+        def __init__(self, replay, model):
+            self.r, self.model = replay, model
+
+        def __enter__(self):
+            r = self.r
+            self.saved = F.dropout
+            dec = self.model.transformer_decoder
+
+            def replayed(input, p=0.5, training=True, inplace=False):
+                if not training or p == 0.0:
+                    return input
+                if abs(p - r.p) > 1e-12:
+                    raise ValueError("DropoutReplay: dropout p %g, expected %g" % (p, r.p))
+                noise = r._mask(input.shape).to(input.dtype).div_(1 - p)
+                return input * noise
+
+            F.dropout = replayed  # nn.Dropout and multi_head_attention_forward look it up here
+            for layer in dec.layers:
+                for m in (layer.dropout, layer.dropout1, layer.dropout2, layer.dropout3):
+                    m.p = r.p
+                layer.self_attn.dropout = r.p
+                layer.multihead_attn.dropout = r.p
+            dec.train()
+            return self
+
+        def __exit__(self, *exc):
+            F.dropout = self.saved
+            dec = self.model.transformer_decoder
+            for layer in dec.layers:
+                for m in (layer.dropout, layer.dropout1, layer.dropout2, layer.dropout3):
+                    m.p = 0.0
+                layer.self_attn.dropout = 0.0
+                layer.multihead_attn.dropout = 0.0
+            dec.eval()
+            return False
+
+    def active(self, model):
+        return DropoutReplay._Active(self, model)
+
+
+def run_decoder_naive(model, memory, first_token=None, replay=None):
     """memory (1, T, F) → viseme features (T, F): the released loop, re-running over the prefix.
 
     first_token (None = the model config's "first_token"):
     "zeros": token 0 is zeros at every step (the official code since its style-leak fix).
     "style": the released code's quirk (token 0 becomes obj_vector(one_hot) from step 1 on, so the
     final row 0 comes from the style token unless T30 = 1); needs model._style set by the caller.
+    replay (a DropoutReplay or None): run the decoder in train mode with dropout p, the masks
+    taken from the replay's keep flags (see DropoutReplay); None = eval mode, no dropout.
     """
+    if replay is not None:
+        with replay.active(model):
+            return _run_decoder_loop(model, memory, first_token, replay)
+    return _run_decoder_loop(model, memory, first_token, None)
+
+
+def _run_decoder_loop(model, memory, first_token, replay):
     cfg = model.cfg
     if first_token is None:
         first_token = cfg["first_token"]
@@ -388,6 +500,8 @@ def run_decoder_naive(model, memory, first_token=None):
         if first_token == "style" and i > 0:
             inp[:, 0] = model._style
         inp = inp + pe[:n].unsqueeze(0)
+        if replay is not None:  # the official PositionalEncoding: dropout(x + pe)
+            inp = F.dropout(inp, p=replay.p, training=True)
         tgt_mask = torch.full((n, n), float("-inf")).triu(1)
         mem_mask = torch.full((n, t30), float("-inf"))
         idx = torch.arange(n)
@@ -398,9 +512,15 @@ def run_decoder_naive(model, memory, first_token=None):
 
 
 @torch.no_grad()
-def forward(model, audio, condition, template, trace=True, first_token=None):
+def forward(model, audio, condition, template, trace=True, first_token=None, output_len=None, replay=None):
     """audio: float32 mono 16 kHz (not normalised); template (V, 3) or (V·3,).
     first_token: None = the model config's "first_token" ("zeros" | "style"); a value overrides it.
+    output_len: None = T30 = int(T50/50·30) frames (the official predict); a number = the official
+    style_forward's frame_num: wav2vec.py's linear_interpolation(hidden_states, 50, 30,
+    output_len=frame_num) interpolates the CNN features to exactly that many frames and the decoder
+    loop runs frame_num steps (bala1144/Imitator imitator/models/nn_model.py style_forward,
+    commits f7bfa82 / 034e07d).
+    replay: a DropoutReplay (train-mode dropout in the viseme decoder with given masks) or None.
 
     Returns dict of float32 numpy arrays: cnn (T50×C), interp (T30×C), encoder (T30×H),
     memory (T30×F), viseme (T30×F), vertices (T30×V·3), plus t50, t30.
@@ -413,7 +533,7 @@ def forward(model, audio, condition, template, trace=True, first_token=None):
     t50 = cnn.shape[2]
     if cnn_frames(x.shape[-1], cfg) != t50:
         raise AssertionError("T50 arithmetic disagrees with the convolutions")
-    t30 = motion_frames(t50, cfg)
+    t30 = motion_frames(t50, cfg) if output_len is None else int(output_len)
     if t50 < 1 or t30 < 1:
         raise ValueError("audio too short: %d samples give %d output frames" % (x.shape[-1], t30))
     interp = F.interpolate(cnn, size=t30, mode="linear", align_corners=True)  # (1, C, T30)
@@ -424,7 +544,9 @@ def forward(model, audio, condition, template, trace=True, first_token=None):
     onehot[0, int(condition)] = 1.0
     style = model.obj_vector(onehot)  # (1, F)
     model._style = style
-    viseme = run_decoder_naive(model, memory, first_token)
+    viseme = run_decoder_naive(model, memory, first_token, replay)
+    if replay is not None and not replay.done():
+        raise ValueError("DropoutReplay: %d of %d flags used" % (replay.pos, replay.keep.size))
     offsets = model.vertice_map_r(viseme + style)
     tmpl = torch.from_numpy(np.asarray(template, np.float32).reshape(1, -1))
     verts = offsets + tmpl
@@ -749,6 +871,14 @@ def main():
     u.add_argument("--time", action="store_true", help="print the forward time")
     u.add_argument("--first-token", choices=FIRST_TOKEN_MODES,
                    help="override the model config's first_token")
+    fe = sub.add_parser("features", help="viseme features of one sequence (the official style_forward options)")
+    fe.add_argument("--model", required=True)
+    fe.add_argument("--audio", required=True, help=".npy float32 16 kHz")
+    fe.add_argument("--condition", type=int, default=0, help="the style (first_token style)")
+    fe.add_argument("--frames", type=int, help="output_len (style_forward's frame_num); default T30")
+    fe.add_argument("--dropout", type=float, default=0.0, help="train-mode dropout p in the viseme decoder")
+    fe.add_argument("--keep", help="the keep flags, one byte each (0/1), in lipbench's draw order")
+    fe.add_argument("--out", required=True, help="features (frames, feature_dim) float32 .npy")
     sub.add_parser("check", help="naive loop vs KV cache, T50/T30 arithmetic")
     a = ap.parse_args()
     if a.cmd == "random":
@@ -781,6 +911,19 @@ def main():
                 np.save(os.path.join(a.trace, k + ".npy"), res[k])
         if a.time:
             print("forward: %.3f s (T50 %d, T30 %d, %d threads)" % (dt, res["t50"], res["t30"], a.threads))
+    elif a.cmd == "features":
+        torch.set_num_threads(1)
+        m = load_model(a.model)
+        audio = np.load(a.audio).astype(np.float32)
+        replay = None
+        if a.dropout > 0:
+            if not a.keep:
+                sys.exit("features: --dropout needs --keep (the masks to replay)")
+            replay = DropoutReplay(a.dropout, np.fromfile(a.keep, np.uint8), m.cfg)
+        v = m.cfg["vertice_dim"] // 3
+        res = forward(m, audio, a.condition, np.zeros((v, 3), np.float32), trace=True,
+                      output_len=a.frames, replay=replay)
+        np.save(a.out, res["viseme"].astype(np.float32))
     elif a.cmd == "check":
         ok = self_check()
         print("OK" if ok else "FAILED")
