@@ -4,7 +4,7 @@
 Written from docs/MODEL.md with PyTorch's own building blocks: nn.Conv1d, nn.GroupNorm(C, C),
 exact GELU, F.interpolate(mode="linear", align_corners=True), nn.LayerNorm,
 torch.nn.utils.weight_norm(conv, dim=2), nn.TransformerDecoderLayer (batch_first, post-LN, ReLU,
-dropout 0) and the released code's NAIVE autoregressive loop: at step t the decoder re-runs over the
+dropout 0; train mode with given masks through DropoutReplay) and the released code's NAIVE autoregressive loop: at step t the decoder re-runs over the
 whole prefix of t+1 tokens, with a causal tgt_mask (-inf above the diagonal) and a (t+1)×T30
 memory_mask that is -inf everywhere but [j, j]. State-dict names are the official ones (the released
 checkpoint's names without the `nn_model.` prefix), so `model.state_dict()` is what a lipbench model
@@ -846,6 +846,13 @@ def self_check(verbose=True):
         print("T30 = 1 (%d samples → T50 %d, T30 %d): style == zeros, naive vs cached max|Δ| = %.3g"
               % (n1, e1[0], e1[1], d1))
     ok &= single_ok
+    # output_len = T30 is the default length; another length gives that many rows.
+    same = forward(model, audio, 1, tmpl, output_len=motion_frames(cnn_frames(audio.size, cfg), cfg))["viseme"]
+    longer = forward(model, audio, 1, tmpl, output_len=by_cfg.shape[0] + 4)["viseme"]
+    len_ok = np.array_equal(same, by_cfg) and longer.shape == (by_cfg.shape[0] + 4, cfg["feature_dim"])
+    if verbose:
+        print("output_len = T30 equals the default, T30 + 4 gives T30 + 4 rows: %s" % len_ok)
+    ok &= len_ok
     return ok
 
 
