@@ -18,11 +18,14 @@ py=/usr/bin/python3
 [[ -f $work/features.npz ]] || $py "$here/make_adapt_bench.py" "$work"
 
 t0=$(date +%s.%N)
+# The official protocol's defaults: seeded shuffle, validation every 2nd epoch on the 2 held-out
+# sequences, best-validation selection, patience 50 (docs/ADAPT.md); the replay does the same.
 LIPBENCH_NO_PROGRESS=1 "$bin" adapt --model "$work/decoder.safetensors" --features-npz "$work/features.npz" \
-  --epochs "$epochs" --threads "$threads" --quiet --out "$work/lipbench.safetensors"
+  --protocol official --epochs "$epochs" --threads "$threads" --quiet --out "$work/lipbench.safetensors"
 t1=$(date +%s.%N)
 OMP_NUM_THREADS=$threads $py "$root/tools/reference_adapt.py" --model "$work/decoder.safetensors" \
   --features "$work/features.npz" --epochs "$epochs" --threads "$threads" --dtype float32 \
+  --order shuffle --seed 0 --select best-val --val-every 2 --patience 50 \
   --out "$work/torch.npz" --json "$work/torch.json" 2>/dev/null
 t2=$(date +%s.%N)
 $py - "$work" "$t0" "$t1" "$t2" "$epochs" "$threads" <<'PY'
@@ -44,7 +47,8 @@ print("max rel diff vs PyTorch float32: style %.2e, final W %.2e, final b %.2e" 
     rel(a["obj_vector.weight"][:, 2], z["style"]), rel(a["vertice_map_r.final_out_layer.weight"], z["final_weight"]),
     rel(a["vertice_map_r.final_out_layer.bias"], z["final_bias"])))
 for s_lb, s_pt in zip(lb_log["stages"], pt_log["stages"]):
-    print(f"stage {s_lb['name']}: loss {s_lb['losses'][0]:.6g} -> {s_lb['losses'][-1]:.6g} (PyTorch {s_pt['losses'][0]:.6g} -> {s_pt['losses'][-1]:.6g})")
+    print(f"stage {s_lb['name']}: loss {s_lb['losses'][0]:.6g} -> {s_lb['losses'][-1]:.6g} (PyTorch {s_pt['losses'][0]:.6g} -> {s_pt['losses'][-1]:.6g});"
+          f" kept epoch {s_lb['selected_epoch']} of {s_lb['epochs_run']} (PyTorch {s_pt['selected_epoch']} of {s_pt['epochs_run']})")
 T, fd, D, n = 120, 64, 15069, 4
 hid = 2 * 4 * T * fd * fd  # 4 hidden layers, one direction
 lin = 2 * T * fd * D      # one T × fd × D product

@@ -2,7 +2,7 @@
 """Inputs of bench/adapt_bench.sh: a full-size motion decoder (feature_dim 64, V = 5023 → 15069
 outputs, random weights at the scale of a trained model) as a lipbench model file holding only the
 motion-decoder tensors, and 4 reference sequences of 4 s (120 frames at 30 fps): viseme features
-and aligned ground-truth offsets (meters), as the npz that `lipbench adapt --features-npz` and
+and aligned ground-truth offsets (meters), plus 2 validation sequences of the same size, as the npz that `lipbench adapt --features-npz` and
 tools/reference_adapt.py --features read.
     make_adapt_bench.py WORK_DIR
 """
@@ -19,7 +19,7 @@ import adapt_fixtures  # noqa: E402  (its safetensors writer and target generato
 def main():
     work = sys.argv[1]
     os.makedirs(work, exist_ok=True)
-    fd, V, frames = 64, 5023, [120, 120, 120, 120]
+    fd, V, frames = 64, 5023, [120, 120, 120, 120, 120, 120]  # 4 references + 2 validation sequences
     dec, obj, style0, seqs = adapt_fixtures.make_case(2024, fd, V, frames)
     tensors = dict(dec)
     tensors["obj_vector.weight"] = obj
@@ -27,9 +27,12 @@ def main():
     adapt_fixtures.write_safetensors(os.path.join(work, "decoder.safetensors"), tensors,
                                      {"format": "lipbench-imitator-v1", "config": json.dumps(cfg)})
     feats = {}
-    for i, (X, Y) in enumerate(seqs):
+    for i, (X, Y) in enumerate(seqs[:4]):
         feats[f"features_{i}"] = X
         feats[f"offsets_{i}"] = Y
+    for i, (X, Y) in enumerate(seqs[4:]):  # the official protocol's held-out sentences (19, 20)
+        feats[f"val_features_{i}"] = X
+        feats[f"val_offsets_{i}"] = Y
     np.savez(os.path.join(work, "features.npz"), **feats)
     print("wrote", work)
 

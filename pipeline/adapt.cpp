@@ -103,14 +103,14 @@ float leaky_slope_of(const io::SafeTensors& st) {
 // The hidden bench/test mode: features and aligned offsets given in an npz (features_<i> T×fd,
 // offsets_<i> T×D or T×V×3, optional `lip`), the motion decoder read from the model file directly.
 std::vector<runner::AdaptSequence> read_features_npz(const std::string& path, const runner::MotionDecoder& m,
-                                                     std::vector<int32_t>& lip) {
+                                                     std::vector<int32_t>& lip, const std::string& prefix = "") {
   auto arrs = io::read_npz(path);
   std::vector<runner::AdaptSequence> refs;
   for (int i = 0;; ++i) {
-    auto f = arrs.find("features_" + std::to_string(i));
+    auto f = arrs.find(prefix + "features_" + std::to_string(i));
     if (f == arrs.end()) break;
-    auto o = arrs.find("offsets_" + std::to_string(i));
-    if (o == arrs.end()) throw FormatError(path, "member 'offsets_" + std::to_string(i) + "' is missing");
+    auto o = arrs.find(prefix + "offsets_" + std::to_string(i));
+    if (o == arrs.end()) throw FormatError(path, "member '" + prefix + "offsets_" + std::to_string(i) + "' is missing");
     const auto& fs = f->second.shape;
     const auto& os = o->second.shape;
     if (fs.size() != 2 || fs[1] != m.feature_dim)
@@ -122,7 +122,7 @@ std::vector<runner::AdaptSequence> read_features_npz(const std::string& path, co
                                   ", expected (T, " + std::to_string(m.vertice_dim) + ")");
     const int64_t T = std::min(fs[0], os[0]);
     runner::AdaptSequence r;
-    r.id = "features_" + std::to_string(i);
+    r.id = prefix + "features_" + std::to_string(i);
     r.frames = static_cast<int>(T);
     std::vector<float> fv = f->second.to_float(), ov = o->second.to_float();
     fv.resize(static_cast<size_t>(T) * static_cast<size_t>(m.feature_dim));
@@ -131,6 +131,7 @@ std::vector<runner::AdaptSequence> read_features_npz(const std::string& path, co
     r.offsets = std::move(ov);
     refs.push_back(std::move(r));
   }
+  if (!prefix.empty()) return refs;  // validation sequences: optional
   if (refs.empty()) throw FormatError(path, "no member 'features_0'");
   if (auto l = arrs.find("lip"); l != arrs.end())
     for (int64_t v : l->second.to_int64()) {
@@ -410,7 +411,11 @@ AdaptOutcome adapt_model(const AdaptRequest& in) {
   if (features_mode) {
     start = runner::read_motion_decoder(st, leaky_slope_of(st));
     refs = read_features_npz(a.features_npz, start, lip);
-    if (run_settings.select == "best-val") run_settings.select = "last";  // no validation sequences here
+    std::vector<int32_t> unused;
+    val = read_features_npz(a.features_npz, start, unused, "val_");
+    for (const auto& q : val) val_ids.push_back(q.id);
+    val_source = val.empty() ? "none" : "--features-npz val_features_<i>";
+    if (val.empty() && run_settings.select == "best-val") run_settings.select = "last";
   } else {
     runner::set_runner_threads(s.threads);
     model = std::make_unique<runner::ImitatorModel>(runner::ImitatorModel::load(a.model));

@@ -16,7 +16,9 @@ Inputs
   --decoder D.npz                         or: the same tensors under their official names plus
                                           `style` (feature_dim) and optionally `leaky_slope`
   --features F.npz                        features_<i> (T_i × fd) and offsets_<i> (T_i × V·3, aligned,
-                                          meters) for i = 0, 1, …; optional `lip` (vertex indices)
+                                          meters) for i = 0, 1, …; optional `lip` (vertex indices);
+                                          optional val_features_<i> / val_offsets_<i>: validation
+                                          sequences (--select best-val, --val-every, --patience)
 Outputs
   --out R.npz   style, final_weight, final_bias, losses_<stage> (float64 per epoch)
   --json R.json {"stages": [{"name", "losses"}], "seconds": wall time of the adaptation, "threads"}
@@ -206,11 +208,11 @@ def adapt(decoder, style0, seqs, lip, stages=("style", "basis"), epochs=(300, 30
     }
 
 
-def load_features(path):
+def load_features(path, prefix=""):
     z = np.load(path)
     seqs, i = [], 0
-    while f"features_{i}" in z.files:
-        seqs.append((z[f"features_{i}"], z[f"offsets_{i}"]))
+    while f"{prefix}features_{i}" in z.files:
+        seqs.append((z[f"{prefix}features_{i}"], z[f"{prefix}offsets_{i}"]))
         i += 1
     lip = z["lip"] if "lip" in z.files else None
     return seqs, lip
@@ -232,6 +234,10 @@ def main():
     ap.add_argument("--lambda-vel", type=float, default=10.0)
     ap.add_argument("--lambda-lip", type=float, default=0.0)
     ap.add_argument("--order", default="given", choices=["given", "shuffle"])
+    ap.add_argument("--select", default="last", choices=["last", "best-val"],
+                    help="best-val needs val_features_<i> / val_offsets_<i> in --features")
+    ap.add_argument("--val-every", type=int, default=1)
+    ap.add_argument("--patience", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--dtype", default="float32", choices=["float32", "float64"])
@@ -250,19 +256,22 @@ def main():
         if "leaky_slope" in z.files:
             slope = float(z["leaky_slope"])
     seqs, lip = load_features(a.features)
+    val, _ = load_features(a.features, "val_")
     stages = a.stages.split(",")
     epochs = [int(e) for e in a.epochs.split(",")]
     if len(stages) != len(epochs):
         sys.exit("--epochs needs one count per stage")
     t0 = time.perf_counter()
     r = adapt(decoder, style0, seqs, lip, stages, epochs, a.lr, (0.9, 0.999), 1e-8, a.lambda_mse, a.lambda_vel,
-              a.lambda_lip, a.order, a.seed, slope, a.dtype, a.threads)
+              a.lambda_lip, a.order, a.seed, slope, a.dtype, a.threads, val=val, select=a.select,
+              val_every=a.val_every, patience=a.patience)
     secs = time.perf_counter() - t0
     if a.out:
         np.savez(a.out, style=r["style"], final_weight=r["final_weight"], final_bias=r["final_bias"],
                  **{f"losses_{k}": np.asarray(v) for k, v in r["losses"].items()})
-    doc = {"stages": [{"name": s, "losses": r["losses"][s]} for s in stages], "seconds": secs, "threads": a.threads,
-           "dtype": a.dtype}
+    doc = {"stages": [{"name": s, "losses": r["losses"][s], "val_losses": r["val_losses"][s],
+                       "selected_epoch": r["selected"][s], "epochs_run": r["epochs_run"][s]} for s in stages],
+           "seconds": secs, "threads": a.threads, "dtype": a.dtype}
     if a.json:
         with open(a.json, "w") as f:
             json.dump(doc, f)

@@ -406,7 +406,7 @@ TEST_CASE("lipbench adapt --features-npz writes the PyTorch-agreeing model and t
   Case c = load_case("basic");
   const std::string out = tmp / "adapted.safetensors";
   auto r = test::lipbench("adapt --model " + dir + "/model.safetensors --features-npz " + dir +
-                          "/features.npz --stages style,basis --epochs 20,20 --lr 1e-4 --threads 2 --out " + out);
+                          "/features.npz --protocol lipbench --stages style,basis --epochs 20,20 --lr 1e-4 --threads 2 --out " + out);
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   const io::SafeTensors in = io::SafeTensors::open(dir + "/model.safetensors");
@@ -445,7 +445,7 @@ TEST_CASE("lipbench adapt --features-npz writes the PyTorch-agreeing model and t
 TEST_CASE("lipbench adapt: bad arguments exit 2 with one line naming the problem", "[adapt][cli]") {
   test::ScratchDir tmp("adapt-bad");
   const std::string dir = test::fixture("adapt/basic");
-  const std::string base = "adapt --model " + dir + "/model.safetensors --features-npz " + dir + "/features.npz --out " +
+  const std::string base = "adapt --protocol lipbench --model " + dir + "/model.safetensors --features-npz " + dir + "/features.npz --out " +
                            (tmp / "a.safetensors");
   auto r = test::lipbench(base + " --epochs 1,2,3");
   CHECK(r.exit_code == 2);
@@ -488,7 +488,7 @@ TEST_CASE("lipbench adapt on a dataset with the Imitator runner", "[adapt][cli]"
   const std::string out = tmp / "a.safetensors";
   auto r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
                           "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03"
-                          " --epochs 5,5 --lr 1e-3 --condition 2 --threads 2 --out " + out);
+                          " --protocol lipbench --epochs 5,5 --lr 1e-3 --condition 2 --threads 2 --out " + out);
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   auto want = io::read_npz(dir + "/expected.npz");
@@ -509,7 +509,7 @@ TEST_CASE("lipbench adapt on a dataset with the Imitator runner", "[adapt][cli]"
 
   // --refs N draws from the subject's sequences with the seed (preprocess/references.hpp).
   r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
-                     "/data --subject FaceTalk_170731_00024_TA --refs 2 --seed 3 --epochs 1,1 --quiet --out " + out);
+                     "/data --subject FaceTalk_170731_00024_TA --refs 2 --seed 3 --epochs 1,1 --protocol lipbench --quiet --out " + out);
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   const nlohmann::json log2 = test::read_json(out + ".log.json");
@@ -715,4 +715,89 @@ TEST_CASE("adapt: selection settings are checked", "[adapt][select]") {
   s.val_every = 1;
   s.patience = -1;
   CHECK_THAT(test::catch_error([&] { s.validate(); }).what, Catch::Contains("--patience"));
+}
+
+TEST_CASE("lipbench adapt --protocol official equals the PyTorch replay of the official code", "[adapt][cli][official]") {
+  // adapt/dataset_official (tools/fixtures/adapt_fixtures.py): a first_token "style" model, 60 fps
+  // ground truth with T30 + 1 frames at 30 fps; the replay (tools/reference_adapt.py with
+  // tools/reference_imitator.py's features) interpolates the features to the ground truth's
+  // length, shuffles with the seed, validates every 2nd epoch, keeps the best-validation state
+  // (patience 2) and recomputes stage 2's features with stage 1's selected style.
+  const std::string dir = test::fixture("adapt/dataset_official");
+  test::require_fixture(dir + "/expected.json");
+  const nlohmann::json want = test::read_json(dir + "/expected.json");
+  test::ScratchDir tmp("adapt-official");
+  const std::string out = tmp / "a.safetensors";
+  auto r = test::lipbench("adapt --protocol official --model " + dir + "/model.safetensors --data " + dir +
+                          "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03,sentence04"
+                          " --val-sentences sentence02 --epochs 8,8 --lr 1e-3 --seed 5 --patience 2 --condition 2"
+                          " --threads 2 --out " + out);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const nlohmann::json log = test::read_json(out + ".log.json");
+  // (a) ground-truth-length features: the fixture's ground truth is one frame longer than the audio's.
+  CHECK(log["reference_frames"] == want["reference_frames"]);
+  CHECK(log["feature_frames"] == want["reference_frames"]);
+  CHECK(want["reference_frames"] != want["natural_frames"]);
+  CHECK(log["settings"]["protocol"] == "official");
+  CHECK(log["settings"]["order"] == "shuffle");
+  CHECK(log["settings"]["order_seed"] == 5);
+  CHECK(log["settings"]["select"] == "best-val");
+  CHECK(log["settings"]["val_every"] == 2);
+  CHECK(log["validation"] == nlohmann::json({"FaceTalk_170731_00024_TA_sentence02"}));
+  for (size_t k = 0; k < 2; ++k) {
+    INFO("stage " << k);
+    const auto& ws = want["stages"][k];
+    const auto& gs = log["stages"][k];
+    CHECK(gs["selected_epoch"] == ws["selected_epoch"]);
+    CHECK(gs["epochs_run"] == ws["epochs_run"]);
+    CHECK(rel_diff(gs["losses"].get<std::vector<double>>(), ws["losses"].get<std::vector<double>>()) < 1e-3);
+    REQUIRE(gs["val_losses"].size() == ws["val_losses"].size());
+    for (size_t e = 0; e < ws["val_losses"].size(); ++e) {
+      CHECK(gs["val_losses"][e].is_null() == ws["val_losses"][e].is_null());
+      if (!ws["val_losses"][e].is_null())
+        CHECK(gs["val_losses"][e].get<double>() == Approx(ws["val_losses"][e].get<double>()).epsilon(1e-3));
+    }
+    CHECK(gs["val_loss_start"].get<double>() == Approx(ws["val_start"].get<double>()).epsilon(1e-3));
+  }
+  auto exp = io::read_npz(dir + "/expected.npz");
+  const io::SafeTensors st = io::SafeTensors::open(out);
+  const auto obj = tensor(st, "obj_vector.weight");
+  const int64_t fd = st.at("obj_vector.weight").shape[0], nc = st.at("obj_vector.weight").shape[1];
+  std::vector<double> style;
+  for (int64_t i = 0; i < fd; ++i) style.push_back(obj[size_t(i * nc + 2)]);
+  // The runner's features match PyTorch's to ~1e-5 (the same bound as the lipbench-protocol test).
+  CHECK(rel_diff(style, exp.at("style").to_double()) < 1e-3);
+  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.weight")), exp.at("final_weight").to_double()) < 1e-3);
+  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.bias")), exp.at("final_bias").to_double()) < 1e-3);
+
+  // The lipbench protocol on the same data differs (truncated features, given order, last epoch).
+  const std::string out2 = tmp / "b.safetensors";
+  r = test::lipbench("adapt --protocol lipbench --model " + dir + "/model.safetensors --data " + dir +
+                     "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03,sentence04"
+                     " --epochs 8,8 --lr 1e-3 --quiet --out " + out2);
+  REQUIRE(r.exit_code == 0);
+  const nlohmann::json log2 = test::read_json(out2 + ".log.json");
+  CHECK(log2["settings"]["protocol"] == "lipbench");
+  CHECK(log2["feature_frames"] == want["natural_frames"]);
+  CHECK(log2["trained_frames"] == want["natural_frames"]);
+  CHECK(log2["stages"][1]["selected_epoch"] == 8);
+  CHECK(log2["validation"].empty());
+
+  // Validation sentences that are also references, or unknown, are refused naming the flag.
+  r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
+                     "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence02"
+                     " --val-sentences sentence02 --out " + out2);
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Catch::Contains("--ref-sentences") && Catch::Contains("validation"));
+  r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
+                     "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01 --val-sentences sentence09 --out " + out2);
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Catch::Contains("--val-sentences") && Catch::Contains("sentence09"));
+  // --refs N under the official protocol: the auto validation sentences (here the two highest of
+  // the four) are held out of the draw, and a draw that cannot fit says so.
+  r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
+                     "/data --subject FaceTalk_170731_00024_TA --refs 3 --out " + out2);
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Catch::Contains("besides the validation sequences") && Catch::Contains("--val-sentences none"));
 }
