@@ -17,6 +17,7 @@
 #include "io/mesh.hpp"
 #include "io/npy.hpp"
 #include "pipeline/evaluate.hpp"
+#include "pipeline/run_provenance.hpp"
 #include "preprocess/output_folder.hpp"
 #include "runner/imitator.hpp"
 
@@ -115,7 +116,7 @@ std::vector<float> predict_weights(const runner::ImitatorModel& m, const std::ve
   return md.vertices(m.viseme_features(audio.data(), audio.size(), nullptr, style.data()), style.data(), templ.data());
 }
 
-void run_single(const RunArgs& a, const runner::ImitatorModel& m, const std::vector<float>& w) {
+void run_single(const RunArgs& a, const runner::ImitatorModel& m, const std::vector<float>& w, const nlohmann::json& rec) {
   if (a.audio.empty() || a.templ.empty())
     throw InputError("lipbench run", "give --audio A.wav and --template T.npy (or --data D for a whole split)");
   const int vd = m.config().vertice_dim;
@@ -126,13 +127,24 @@ void run_single(const RunArgs& a, const runner::ImitatorModel& m, const std::vec
     throw InputError(a.audio, "audio of " + std::to_string(au.duration()) + " s is too short for one output frame");
   std::vector<float> out = predict_weights(m, x, templ, w);
   const int64_t T = static_cast<int64_t>(out.size()) / vd;
-  io::write_npy(a.out, out.data(), {T, vd});
+  // The prediction and its sidecar P.npy.run.json are committed as a set: an interrupted or failed
+  // run leaves neither, and a prediction is never left beside the record of an earlier run. An
+  // output that is a stream ("-", a pipe, /dev/stdout) has no place for a sidecar: none is written.
+  AtomicFile npy(a.out);
+  io::write_npy(npy.temp_path(), out.data(), {T, vd});
+  if (npy.streams()) {
+    npy.commit();
+  } else {
+    AtomicFile side(pipeline::run_record_path(a.out, false));
+    side.write(rec.dump(2) + "\n");
+    commit_together({&npy, &side});
+  }
   if (!a.quiet)
     std::printf("predicted %lld frames (30 fps) from %.2f s of audio → %s\n", static_cast<long long>(T), au.duration(),
                 a.out.c_str());
 }
 
-void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::vector<float>& w) {
+void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::vector<float>& w, nlohmann::json rec) {
   const auto t0 = std::chrono::steady_clock::now();
   io::LoadOptions lo;
   lo.load_audio = true;
@@ -176,6 +188,14 @@ void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::ve
     bar.tick();
   }
   bar.done();
+  // DIR/run.json: inside the folder, so that it moves (and is replaced) with the predictions it
+  // describes; every reader of prediction folders takes only .npy files and mesh sub-folders.
+  rec["inputs"]["sequences"] = ids.size();
+  try {
+    write_file_atomic(pipeline::run_record_path(tmp.path.string(), true), rec.dump(2) + "\n");
+  } catch (const IOError& e) {
+    throw IOError(pipeline::run_record_path(a.out, true), e.reason());
+  }
   check_interrupted();
   preprocess::move_folder_into_place(tmp, a.out, a.force);
   if (!a.quiet)
@@ -189,12 +209,22 @@ void run_run(const RunArgs& a) {
   runner::ImitatorModel m = runner::ImitatorModel::load(a.model);
   std::string label;
   std::vector<float> w = style_weights(a, m.config().num_identity_classes, label);
+  if (!a.data.empty() && (!a.audio.empty() || !a.templ.empty()))
+    throw InputError("lipbench run", "--data runs a whole split; do not combine it with --audio/--template");
+  // The provenance record (pipeline/run_provenance.hpp), hashed now: the file just loaded, not
+  // whatever may replace it while the predictions are computed.
+  pipeline::RunRecordRequest q;
+  q.model = a.model;
+  q.first_token = m.config().first_token;
+  q.command_line = g_command_line;
+  q.style = label;
+  q.inputs = a.data.empty() ? nlohmann::json{{"audio", a.audio}, {"template", a.templ}}
+                            : nlohmann::json{{"data", a.data}, {"split", a.split}};
+  nlohmann::json rec = pipeline::run_record(q);
   if (!a.data.empty()) {
-    if (!a.audio.empty() || !a.templ.empty())
-      throw InputError("lipbench run", "--data runs a whole split; do not combine it with --audio/--template");
-    run_dataset(a, m, w);
+    run_dataset(a, m, w, std::move(rec));
   } else {
-    run_single(a, m, w);
+    run_single(a, m, w, rec);
   }
 }
 

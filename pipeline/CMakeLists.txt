@@ -10,6 +10,7 @@ add_library(lipbench_pipeline
   prediction_checks.cpp
   inspect.cpp
   inspect_file.cpp
+  run_provenance.cpp
 )
 add_library(lipbench::pipeline ALIAS lipbench_pipeline)
 target_include_directories(lipbench_pipeline PUBLIC ${PROJECT_SOURCE_DIR})

@@ -18,6 +18,7 @@
 #include "metrics/evaluate.hpp"
 #include "metrics/lip_distance.hpp"
 #include "pipeline/prediction_checks.hpp"
+#include "pipeline/run_provenance.hpp"
 
 namespace lipbench::pipeline {
 namespace {
@@ -329,6 +330,9 @@ EvalRun evaluate_predictions(const EvalRequest& a) {
                           {"scored", out.sequences.size()},
                           {"missing", run.missing.size()},
                           {"unmatched", run.unmatched.size()}};
+  // Which model (and which Imitator code version) made the predictions, when `lipbench run` did
+  // (pipeline/run_provenance.hpp); absent otherwise, so other methods' results are unchanged.
+  if (auto pp = prediction_provenance(a.pred, &run.notes)) run.json["prediction_provenance"] = std::move(*pp);
   run.json["warnings"] = run.warnings;
   run.method = std::filesystem::path(a.pred).filename().string();
   if (run.method.empty()) run.method = std::filesystem::path(a.pred).parent_path().filename().string();

@@ -3,8 +3,8 @@
 F32, __metadata__ {"format": "lipbench-imitator-v1", "config": JSON}).
 
     export_imitator.py --ckpt epoch=NN.ckpt --config configs/*.yaml [--config more.yaml]
-                       [--wav2vec-config wav2vec2-base-960h/config.json] [--set key=value ...]
-                       [--parametrized] --out imitator.safetensors
+                       [--wav2vec-config wav2vec2-base-960h/config.json] [--first-token style|zeros]
+                       [--set key=value ...] [--parametrized] --out imitator.safetensors
 
 Input layout (facts from the released code, github.com/bala1144/Imitator):
 - The checkpoint is a PyTorch-Lightning file whose "state_dict" holds the network as `nn_model.*`
@@ -22,13 +22,17 @@ Input layout (facts from the released code, github.com/bala1144/Imitator):
   --wav2vec-config (HuggingFace config.json keys conv_stride, num_attention_heads) or default to
   wav2vec2-base's [5,2,2,2,2,2,2] and hidden_size/64. decoder_heads defaults to 4 (hard-coded in
   the released code), positional_encoding to "imitator-constant" (what the released code computes).
-- first_token defaults to "style": the released decoder loop starts from a zero token but, from the
-  second step on, token 0 is the style vector obj_vector(one_hot) (+ the positional term), so the
-  final viseme row 0 comes from the style token. That is what the released code computes with a
-  released checkpoint (docs/MODEL.md "The official code": the checkpoint predates the style-leak
-  fix); --set first_token=zeros gives the fixed code's zero token at every step instead.
-  --set key=value overrides anything (JSON values: --set num_heads=4, --set conv_stride=[5,2,2],
-  --set first_token=zeros).
+- first_token (decoder token 0; docs/MODEL.md "The official code") defaults to "style": the
+  released decoder loop starts from a zero token but, from the second step on, token 0 is the style
+  vector obj_vector(one_hot) (+ the positional term), so the final viseme row 0 comes from the
+  style token. That is what the code at 034e07d computes with the released checkpoint, which
+  predates the style-leak fix f7bfa82 (April 2024). `--first-token zeros` writes the code at HEAD
+  instead (f7bfa82: a zero token at every step); `--first-token style` states the default
+  explicitly. The same checkpoint gives different predictions in the two modes, so the exporter
+  prints which one it wrote and why (one line "first_token: MODE (reason)"), and `lipbench run`
+  records it with every prediction (run.json, docs/CLI.md).
+  --set key=value overrides anything (JSON values: --set num_heads=4, --set conv_stride=[5,2,2]);
+  --set first_token=zeros is the same as --first-token zeros (both given and different: error).
 
 Errors: one line "file: reason" on stderr, exit 2 (missing tensor, wrong shape, bad yaml, ...).
 """
@@ -241,14 +245,32 @@ def convert(sd, cfg, ckpt_path, parametrized=False):
     return {k: out[k] for k in sorted(out)}
 
 
+FIRST_TOKEN_REASONS = {
+    ("style", "default"): "the released checkpoint predates the style-leak fix f7bfa82; "
+                          "pass --first-token zeros for the code at HEAD",
+    ("style", "chosen"): "the code at 034e07d, which the released checkpoint was trained with",
+    ("zeros", "chosen"): "the code at HEAD f7bfa82, after the style-leak fix; the released "
+                         "checkpoint was trained before it, with the style token",
+}
+
+
+def first_token_message(mode, chosen):
+    """The one line naming the first_token mode written and why (chosen: given on the command line)."""
+    return "first_token: %s (%s)" % (mode, FIRST_TOKEN_REASONS[(mode, "chosen" if chosen else "default")])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--ckpt", required=True)
     ap.add_argument("--config", action="append", default=[], help="yaml (repeatable, merged in order)")
     ap.add_argument("--wav2vec-config", help="HuggingFace wav2vec2 config.json")
+    ap.add_argument("--first-token", choices=["style", "zeros"],
+                    help="decoder token 0: style (default; the code at 034e07d, which the released "
+                         "checkpoint predates the fix of) or zeros (the code at HEAD f7bfa82, after "
+                         "the style-leak fix)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override a config key (JSON value or bare string), e.g. first_token=zeros "
-                         "(default style, the released code's behaviour) or num_heads=4")
+                    help="override a config key (JSON value or bare string), e.g. num_heads=4 or "
+                         "first_token=zeros (same as --first-token zeros)")
     ap.add_argument("--parametrized", action="store_true",
                     help="write parametrizations.weight.original0/1 instead of weight_g/weight_v")
     ap.add_argument("--out", required=True)
@@ -265,6 +287,7 @@ def main(argv=None):
                 _fail(a.wav2vec_config, "cannot read a JSON config (%s)" % e)
         sd = load_state_dict(a.ckpt)
         cfg = infer_config(sd, params, w2v, a.ckpt, a.config[-1] if a.config else a.ckpt)
+        set_first_token = None
         for s in a.set:
             if "=" not in s:
                 _fail("--set", "expected KEY=VALUE, got %r" % s)
@@ -275,6 +298,12 @@ def main(argv=None):
                 cfg[key] = json.loads(val)
             except ValueError:
                 cfg[key] = val
+            if key == "first_token":
+                set_first_token = cfg[key]
+        if a.first_token is not None:
+            if set_first_token is not None and set_first_token != a.first_token:
+                _fail("--first-token", "%s disagrees with --set first_token=%s" % (a.first_token, set_first_token))
+            cfg["first_token"] = a.first_token
         try:
             cfg = ri.check_config(cfg)
         except ValueError as e:
@@ -287,6 +316,7 @@ def main(argv=None):
     except ExportError as e:
         print(str(e), file=sys.stderr)
         return 2
+    print(first_token_message(cfg["first_token"], a.first_token is not None or set_first_token is not None))
     print("wrote %s: %d tensors, config %s" % (a.out, len(tensors), json.dumps(cfg)))
     return 0
 
