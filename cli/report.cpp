@@ -39,6 +39,7 @@ void add_report(CLI::App& app) {
   c->callback([a, quiet] {
     if (!*quiet) a->on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
     const pipeline::ReportFolder f = pipeline::write_report_folder(*a);
+    for (const auto& w : f.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
     if (*quiet) return;
     std::printf("wrote %s/report.md, report.html, metrics.json%s%s (%zu methods, %zu figures)\n", a->out.c_str(),
                 a->latex ? ", report.tex" : "", a->layout.empty() ? "" : ", ablation.csv, ablation.tex", f.methods,

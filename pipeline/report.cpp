@@ -167,6 +167,7 @@ ReportFolder write_report_folder(ReportRequest a) {
   ReportFolder r;
   r.methods = inputs.size();
   r.figures = opt.images.size();
+  r.warnings = f.warnings;
   return r;
 }
 

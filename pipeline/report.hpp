@@ -38,6 +38,7 @@ struct ReportRequest {
 struct ReportFolder {
   size_t methods = 0;  ///< results in the tables
   size_t figures = 0;  ///< figures in the report
+  std::vector<std::string> warnings;  ///< e.g. the methods' models differ in first_token (reports::ReportFiles)
 };
 
 /// \throw InputError / FormatError naming the file or flag

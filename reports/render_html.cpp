@@ -70,6 +70,22 @@ std::string render_html(const ReportModel& m) {
     }
   h << "</table>\n";
   if (!m.coverage_note.empty()) h << "<p class=\"note\">" << html_escape(m.coverage_note) << "</p>\n";
+  // The notes quote method names in Markdown backticks; HTML shows them as <code>.
+  auto code_spans = [](const std::string& s) {
+    std::string o;
+    bool open = false;
+    for (char c : s) {
+      if (c == '`') {
+        o += open ? "</code>" : "<code>";
+        open = !open;
+      } else {
+        o += html_escape(std::string(1, c));
+      }
+    }
+    return o + (open ? "</code>" : "");
+  };
+  if (!m.model_note.empty()) h << "<p class=\"note\">" << code_spans(m.model_note) << "</p>\n";
+  if (!m.first_token_note.empty()) h << "<p class=\"note\"><strong>" << code_spans(m.first_token_note) << "</strong></p>\n";
   if (!m.ci.empty())
     h << "<p class=\"note\">Brackets: 95 % percentile-bootstrap confidence interval of the mean over sequences ("
       << m.bootstrap << " resamples, seed " << m.seed << ").</p>\n";

@@ -37,6 +37,8 @@ std::string render_markdown(const ReportModel& m) {
   for (size_t i = 0; i < m.methods.size(); ++i) ms.emplace_back(m.row_name(i), m.methods[i].summary);
   md << summary_markdown(ms, metrics);
   if (!m.coverage_note.empty()) md << '\n' << m.coverage_note << '\n';
+  if (!m.model_note.empty()) md << '\n' << m.model_note << '\n';
+  if (!m.first_token_note.empty()) md << "\n**" << m.first_token_note << "**\n";
   for (const auto& t : m.published) {
     md << "\n### Published reference: " << t.title << " — published, not re-measured\n\n";
     if (!t.source.empty()) md << "Source: " << t.source << ". ";

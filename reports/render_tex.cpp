@@ -40,6 +40,15 @@ std::string render_latex(const ReportModel& m) {
       }
   }
   t << "\\bottomrule\n\\end{tabular}\n";
+  // The models behind the rows as comments: the tabular is \input into a paper's table, where a
+  // SHA-256 has no place, but the file should still say where its numbers came from.
+  auto comment = [&](std::string s) {
+    for (char& c : s)
+      if (c == '\n' || c == '\r') c = ' ';  // a line break would end the comment
+    t << "% " << s << '\n';
+  };
+  if (!m.model_note.empty()) comment(m.model_note);
+  if (!m.first_token_note.empty()) comment(m.first_token_note);
   return t.str();
 }
 

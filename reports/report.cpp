@@ -115,6 +115,8 @@ std::vector<std::pair<std::string, std::string>> provenance_of(const ReportMetho
     p.emplace_back("predictions", json_scalar(q, "path") + " (" + json_scalar(q, "kind") + ", " + json_scalar(q, "fps") +
                                       " fps, condition " + json_scalar(q, "condition") + ")");
   }
+  if (!m.first_token.empty())
+    p.emplace_back("model", m.model + " (first_token " + m.first_token + ", sha256 " + m.model_sha256 + ")");
   int64_t frames = 0, dropped = 0, max_dropped = 0;
   for (const auto& s : m.sequences) {
     frames += s.frames;
@@ -148,6 +150,38 @@ std::vector<std::pair<std::string, std::string>> provenance_of(const ReportMetho
   if (j.contains("warnings") && j["warnings"].is_array())
     for (const auto& w : j["warnings"]) p.emplace_back("warning", w.is_string() ? w.get<std::string>() : w.dump());
   return p;
+}
+
+/// The model lines of the summary (ReportModel::model_note, first_token_note).
+void model_notes(ReportModel& model) {
+  std::map<std::string, std::vector<std::string>> by_token;  // first_token → methods
+  std::string line;
+  for (const auto& m : model.methods) {
+    if (m.first_token.empty()) continue;
+    by_token[m.first_token].push_back(m.name);
+    line += (line.empty() ? "" : "; ") + ("`" + m.name + "` first_token " + m.first_token + ", sha256 " +
+                                          m.model_sha256.substr(0, 12));
+  }
+  if (line.empty()) return;
+  std::vector<std::string> unknown;
+  for (const auto& m : model.methods)
+    if (m.first_token.empty()) unknown.push_back("`" + m.name + "`");
+  model.model_note = "Models (from the predictions' run.json): " + line;
+  if (!unknown.empty()) {
+    model.model_note += "; not recorded for ";
+    for (size_t i = 0; i < unknown.size(); ++i) model.model_note += (i ? ", " : "") + unknown[i];
+  }
+  model.model_note += ".";
+  if (by_token.size() < 2) return;
+  std::string groups;
+  for (const auto& [token, names] : by_token) {
+    groups += (groups.empty() ? "" : "; ") + token + ": ";
+    for (size_t i = 0; i < names.size(); ++i) groups += (i ? ", " : "") + ("`" + names[i] + "`");
+  }
+  model.first_token_note = "Warning: these methods come from models with different first_token (" + groups +
+                           "): the two versions of the official Imitator code predict differently from the same "
+                           "checkpoint (docs/MODEL.md \"The official code\"), so the rows differ in code version, "
+                           "not only in model.";
 }
 
 std::string read_binary(const std::string& path) {
@@ -193,6 +227,12 @@ ReportModel report_model(const std::vector<ReportInput>& results, const ReportOp
             if (v.is_number()) q.values[k] = v.get<double>();
         m.sequences.push_back(std::move(q));
       }
+    if (r.result.contains("prediction_provenance") && r.result["prediction_provenance"].is_object()) {
+      const auto& pp = r.result["prediction_provenance"];
+      m.first_token = json_scalar(pp, "first_token");
+      m.model_sha256 = json_scalar(pp, "model_sha256");
+      m.model = json_scalar(pp, "model");
+    }
     methods.push_back(std::move(m));
   }
   // Methods scored on different sets of sequences are marked: a mean over 10 sequences does not
@@ -260,6 +300,7 @@ ReportModel report_model(const std::vector<ReportInput>& results, const ReportOp
     }
   }
   for (auto& m : methods) m.provenance = provenance_of(m, metrics);
+  model_notes(model);
   model.published = opt.published;
   if (!opt.layout.empty()) model.ablation = ablation_table(results, opt.layout);
   for (const auto& im : opt.images) {
@@ -291,6 +332,9 @@ ReportFiles build_report(const std::vector<ReportInput>& results, const ReportOp
                                  {"better", mm.value("better", std::string(metrics::to_string(info.better)))}};
     }
 
+  // The command prints "warning: ..." itself.
+  const std::string prefix = "Warning: ";
+  if (!model.first_token_note.empty()) f.warnings.push_back(model.first_token_note.substr(prefix.size()));
   f.markdown = render_markdown(model);
   f.html = render_html(model);
   if (opt.latex) f.latex = render_latex(model);

@@ -78,6 +78,9 @@ struct ReportFiles {
   std::string latex;       ///< empty unless ReportOptions::latex
   std::string ablation_csv, ablation_latex;  ///< empty unless ReportOptions::layout
   nlohmann::json metrics;  ///< method → metric → {"value", "unit", "dialect", "aggregation", "better"}
+  /// What the reader of the report should look at, also for the command to print: the methods'
+  /// models differ in first_token (ReportModel::first_token_note).
+  std::vector<std::string> warnings;
 };
 
 /// Builds every report file in memory (reads the image files to embed them).

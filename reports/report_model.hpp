@@ -37,6 +37,9 @@ struct ReportMethod {
   std::vector<ReportSequence> sequences;
   /// (key, value) lines: result file, version, data, predictions, per-metric dialect, warnings
   std::vector<std::pair<std::string, std::string>> provenance;
+  /// The model behind the predictions, from the result's "prediction_provenance" (predictions
+  /// made by `lipbench run`); all empty when the result has none.
+  std::string first_token, model_sha256, model;
 };
 
 /// Mean of the per-sequence values of one subject's sequences, for one method.
@@ -68,6 +71,10 @@ struct ReportModel {
   /// in the summary): their means are not comparable. `coverage_note` explains it ("" when all agree).
   std::vector<bool> different_set;
   std::string coverage_note;
+  /// "Models: `a` first_token style, sha256 0123456789ab; ..." when some result records its model
+  /// (prediction_provenance), else "". `first_token_note` flags methods whose models differ in
+  /// first_token (two versions of the Imitator code, docs/MODEL.md), else "".
+  std::string model_note, first_token_note;
 
   /// The summary's row name: the method's name, with " †" when it was scored on a different set.
   std::string row_name(size_t row) const {
