@@ -49,7 +49,15 @@ TEST_CASE("reliability: determinism: run --data repeated, then eval repeated and
   // run --data: two runs with 2 threads (1 vs 2 threads: tests/runner/tiny_model_test.cpp).
   for (const std::string name : {"pred_a", "pred_b"})
     ok("run --model " + kTinyModel + " --data " + mini + " --split test --threads 2 --quiet --out " + dir / name);
-  const auto a = folder(dir / "pred_a"), b = folder(dir / "pred_b");
+  auto a = folder(dir / "pred_a"), b = folder(dir / "pred_b");
+  // run.json, the provenance record, names the command (its output folder differs): equal but for it.
+  REQUIRE(a.count("run.json") == 1);
+  REQUIRE(b.count("run.json") == 1);
+  const std::vector<std::vector<std::string>> run_command = {{"lipbench", "command"}};
+  CHECK(without(nlohmann::json::parse(a["run.json"]), run_command).dump() ==
+        without(nlohmann::json::parse(b["run.json"]), run_command).dump());
+  a.erase("run.json");
+  b.erase("run.json");
   CHECK(a.size() == 6);  // the mini test split
   CHECK(a == b);
 

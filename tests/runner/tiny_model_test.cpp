@@ -67,6 +67,9 @@ TEST_CASE("run --data writes one file per sequence, identical for 1 and 2 thread
   REQUIRE(one.exit_code == 0);
   size_t n = 0;
   for (const auto& e : std::filesystem::directory_iterator(r.dir / "pred_imitator")) {
+    // run.json, the run's provenance record, names its own command line (threads, output folder);
+    // its content is tested in tests/cli/provenance_test.cpp.
+    if (e.path().filename() == "run.json") continue;
     ++n;
     const std::string other = r.dir / ("pred_t1/" + e.path().filename().string());
     REQUIRE(std::filesystem::exists(other));
