@@ -31,11 +31,18 @@ results=()
 for m in static mean ridge retrieval imitator_tiny; do results+=("$out/leaderboard/$m.json"); done
 seq=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['id'])" "${results[0]}")
 subject=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['subject'])" "${results[0]}")
-say "6/7 style adaptation, the Imitator paper's Table 2 protocol (lipbench ablate stages)"
-"$bin" ablate stages --model "$model" --data "$out/data" --subject "$subject" --refs 4 --basis-lr 1e-5 \
+say "6/7 style adaptation with the seed's settings and the official protocol (lipbench ablate stages, ablate refs)"
+# Adam lr 1e-4 for both stages, up to 300 + 300 epochs, --protocol official (all defaults).
+"$bin" ablate stages --model "$model" --data "$out/data" --subject "$subject" --refs 4 \
   --out "$out/ablation_stages" --force --quiet >/dev/null
+"$bin" ablate refs --model "$model" --data "$out/data" --subject "$subject" --refs 1,4,10,20 \
+  --out "$out/ablation_refs" --force --quiet >/dev/null
 "$bin" report --results "$out"/ablation_stages/results/stage_{initial,style,basis}.json --layout ablation-stages \
   --out "$out/ablation" --title "lipbench demo: adaptation stages (seed Table 2 protocol)" >/dev/null
+say "Table 2 (adaptation stages, 4 references):"
+cat "$out/ablation_stages/table2.md"
+say "Table 1 (number of reference sequences):"
+cat "$out/ablation_refs/table1.md"
 say "7/7 plots and report"
 for m in static mean ridge retrieval imitator_tiny; do
   pred=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['pred']['path'])" "$out/leaderboard/$m.json")
@@ -49,4 +56,4 @@ ridge=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))
 "$bin" report --results "${results[@]}" --out "$out" --title "lipbench demo: baselines and the tiny Imitator on the synthetic mini set"
 say "done in $(( $(date +%s) - start )) s"
 say "report: $out/report.html (also report.md, metrics.json, lip_distance_*.png, heatmap_ridge.png, video_ridge.mp4)"
-say "adaptation: $out/ablation_stages/table2.md, figure2.png; report $out/ablation/report.html"
+say "adaptation: $out/ablation_stages/table2.md, figure2.png; $out/ablation_refs/table1.md, figure1.png; report $out/ablation/report.html"
