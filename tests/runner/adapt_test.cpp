@@ -9,6 +9,7 @@
 #include <fstream>
 #include <random>
 
+#include "io/npy.hpp"
 #include "io/npz.hpp"
 #include "io/safetensors.hpp"
 #include "runner/adapt.hpp"
@@ -800,4 +801,58 @@ TEST_CASE("lipbench adapt --protocol official equals the PyTorch replay of the o
                      "/data --subject FaceTalk_170731_00024_TA --refs 3 --out " + out2);
   CHECK(r.exit_code == 2);
   CHECK_THAT(r.err, Catch::Contains("besides the validation sequences") && Catch::Contains("--val-sentences none"));
+}
+
+TEST_CASE("lipbench adapt --cache-dropout: seeded, recorded, official protocol only", "[adapt][cli][official]") {
+  const std::string dir = test::fixture("adapt/dataset_official");
+  test::require_fixture(dir + "/model.safetensors");
+  test::ScratchDir tmp("adapt-dropout");
+  const std::string base = "adapt --model " + dir + "/model.safetensors --data " + dir +
+                           "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03"
+                           " --val-sentences sentence02 --epochs 4,4 --lr 1e-3 --quiet";
+  auto run = [&](const std::string& extra, const std::string& out) {
+    auto r = test::lipbench(base + extra + " --out " + (tmp / out));
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    return test::slurp(tmp / out);
+  };
+  const std::string off = run("", "off.safetensors");
+  const std::string a = run(" --cache-dropout 0.1 --seed 3", "a.safetensors");
+  const std::string b = run(" --cache-dropout 0.1 --seed 3", "b.safetensors");
+  const std::string c = run(" --cache-dropout 0.1 --seed 4", "c.safetensors");
+  CHECK(a == b);    // the same seed: the same masks, the same model
+  CHECK(a != off);  // dropout changed the cached features
+  CHECK(a != c);    // another seed, other masks
+  CHECK(test::read_json(tmp / "a.safetensors.log.json")["settings"]["cache_dropout"] == 0.1);
+  // Only the official protocol has the quirk; a probability outside [0, 1) is refused.
+  auto r = test::lipbench(base + " --protocol lipbench --cache-dropout 0.1 --out " + (tmp / "x.safetensors"));
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Catch::Contains("--cache-dropout") && Catch::Contains("--protocol official"));
+  r = test::lipbench(base + " --cache-dropout 1 --out " + (tmp / "x.safetensors"));
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Catch::Contains("--cache-dropout: must be in [0, 1)"));
+  CHECK_FALSE(std::filesystem::exists(tmp / "x.safetensors"));
+}
+
+TEST_CASE("lipbench adapt --protocol official refuses ground truth that cannot belong to the audio", "[adapt][cli][official]") {
+  const std::string dir = test::fixture("adapt/dataset_official");
+  test::require_fixture(dir + "/model.safetensors");
+  test::ScratchDir tmp("adapt-mismatch");
+  std::filesystem::copy(dir + "/data", tmp / "data", std::filesystem::copy_options::recursive);
+  // sentence03's motion replaced by one twice as long (60 fps frames): the features would be
+  // stretched over a motion that is not the recording's.
+  const std::string f = tmp / "data/vertices_npy/FaceTalk_170731_00024_TA_sentence03.npy";
+  const io::NdArray g = io::read_npy(f);
+  const std::vector<float> v = g.to_float();
+  std::vector<float> twice(v);
+  twice.insert(twice.end(), v.begin(), v.end());
+  std::vector<int64_t> shape = g.shape;
+  shape[0] *= 2;
+  io::write_npy(f, twice.data(), shape);
+  auto r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + (tmp / "data") +
+                          " --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03"
+                          " --val-sentences sentence02 --epochs 1,1 --quiet --out " + (tmp / "a.safetensors"));
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Catch::Contains("sentence03") && Catch::Contains("audio and motion do not fit"));
+  CHECK_FALSE(std::filesystem::exists(tmp / "a.safetensors"));
 }
