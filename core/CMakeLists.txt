@@ -3,6 +3,7 @@ add_library(lipbench_core
   fd_io.cpp
   progress.cpp
   region.cpp
+  rng.cpp
   sha256.cpp
   strings.cpp
   vertex_array.cpp

@@ -10,6 +10,7 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/progress.hpp"
+#include "core/rng.hpp"
 #include "core/strings.hpp"
 #include "core/version.hpp"
 #include "io/audio.hpp"
@@ -145,15 +146,10 @@ std::vector<runner::AdaptSequence> read_features_npz(const std::string& path, co
 
 namespace {
 
-// The dropout seed of one sequence's features: a.seed, the stage and the id through FNV-1a and
-// splitmix64 (the same draw for the same sequence whatever else is adapted with it).
+// The dropout seed of one sequence's features: from a.seed, the stage and the id (the same draw
+// for the same sequence whatever else is adapted with it).
 uint64_t feature_seed(uint64_t seed, int stage, const std::string& id) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : id) h = (h ^ c) * 1099511628211ull;
-  uint64_t z = seed ^ (h + 0x9E3779B97F4A7C15ull * static_cast<uint64_t>(stage + 1));
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
+  return Rng::derive(seed, "cache-dropout " + std::to_string(stage) + " " + id).next();
 }
 
 }  // namespace

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "core/dataset.hpp"
+#include "core/rng.hpp"
 
 namespace lipbench::preprocess {
 
@@ -84,22 +85,8 @@ SynthSummary generate_synth(const SynthOptions& opt);
 // Building blocks (used by the generator; exposed for tests and for users who want the pieces)
 // ---------------------------------------------------------------------------------------------
 
-/// Deterministic PRNG: xoshiro256** seeded through splitmix64. Same sequence on every platform.
-class Rng {
- public:
-  explicit Rng(uint64_t seed);
-  uint64_t next();
-  double uniform();                    ///< [0, 1), 53 random bits
-  double uniform(double lo, double hi);
-  double normal();                     ///< standard normal (Box–Muller)
-  int below(int n);                    ///< [0, n)
-  /// An independent stream for a named purpose (e.g. "subject 3 style"), so that adding draws in
-  /// one place does not shift the others.
-  static Rng derive(uint64_t seed, const std::string& purpose);
-
- private:
-  uint64_t s_[4];
-};
+/// Deterministic PRNG: lipbench's xoshiro256** seeded through splitmix64 (core/rng.hpp).
+using Rng = lipbench::Rng;
 
 /// The sentence texts: Harvard sentences lists 1–8 (IEEE 1969, public domain), 80 of them.
 const std::vector<std::string>& harvard_sentences();

@@ -11,6 +11,7 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/finite.hpp"
+#include "core/rng.hpp"
 #include "io/safetensors.hpp"
 #include "runner/kernels.hpp"
 
@@ -443,41 +444,10 @@ void ImitatorModel::Impl::decode(const std::vector<float>& memory, int T, const 
 
 namespace {
 
-/// The dropout masks' generator: xoshiro256** with its state filled by four splitmix64 draws
-/// from the seed (the generator of preprocess/synth.hpp's Rng, which runner/ may not include).
-class DropoutRng {
- public:
-  explicit DropoutRng(uint64_t seed) {
-    for (uint64_t& w : s_) w = splitmix(seed);
-  }
-  /// Uniform in [0, 1): the top 53 bits of the next draw × 2⁻⁵³.
-  double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
-
- private:
-  static uint64_t splitmix(uint64_t& x) {
-    uint64_t z = (x += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-  static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
-  uint64_t next() {
-    const uint64_t r = rotl(s_[1] * 5, 7) * 9, t = s_[1] << 17;
-    s_[2] ^= s_[0];
-    s_[3] ^= s_[1];
-    s_[1] ^= s_[2];
-    s_[0] ^= s_[3];
-    s_[2] ^= t;
-    s_[3] = rotl(s_[3], 45);
-    return r;
-  }
-  uint64_t s_[4];
-};
-
 /// Inverted dropout as PyTorch's: an element is kept with probability 1 − p (u ≥ p) and scaled
 /// by 1/(1 − p), else zeroed. Every flag is appended to `log` when given.
 struct Dropout {
-  DropoutRng rng;
+  Rng rng;  // the masks' generator (core/rng.hpp)
   double p;
   float scale;
   std::vector<uint8_t>* log;
@@ -507,7 +477,7 @@ void ImitatorModel::Impl::decode_dropout(const std::vector<float>& memory, int T
   const int D = c.feature_dim, nh = c.decoder_heads, hd = D / nh, F = c.decoder_ffn;
   const float qscale = 1.0f / std::sqrt(static_cast<float>(hd));
   const size_t nl = dec.size();
-  Dropout drop{DropoutRng(seed), p, static_cast<float>(1.0 / (1.0 - p)), keep_log};
+  Dropout drop{Rng(seed), p, static_cast<float>(1.0 / (1.0 - p)), keep_log};
   // Cross-attention row r attends to memory row r alone (softmax weight exactly 1), so before its
   // dropout it is v_proj(memory_r); the weight's dropout scales each head's block by 0 or 1/(1 − p).
   std::vector<std::vector<float>> vproj(nl, std::vector<float>(sz(T, D)));
