@@ -13,7 +13,7 @@
 /// none of the subject's sequences, the fallback is the subject's sequences that are not in the
 /// "test" split (all of them when there is no test split); `source` records which rule applied.
 /// \note The draw: candidates sorted by id, then a partial Fisher–Yates shuffle with
-/// `Rng::derive(seed, "references:" + subject)` (preprocess/synth.hpp: xoshiro256** seeded through
+/// `Rng::derive(seed, "references:" + subject)` (core/rng.hpp: xoshiro256** seeded through
 /// splitmix64, identical on every platform): for i = 0 … n−1, j = i + below(m − i), swap(i, j); the
 /// first n in that order. Consequences: the same (dataset, subject, seed) gives the same ids;
 /// a larger n extends a smaller one (the first n of a draw of n' > n are the draw of n).
