@@ -16,6 +16,7 @@ option(LIPBENCH_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitiz
 option(LIPBENCH_TESTS "Build the tests" ON)
 option(LIPBENCH_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; see bench/fuzz.sh)" OFF)
 option(LIPBENCH_BENCH "Build the Google Benchmark programs in bench/ (see bench/run_benchmarks.sh)" OFF)
+option(LIPBENCH_PYTHON_MODULE "Build the Python module build/python/lipbench (docs/PYTHON.md)" ON)
 
 if(LIPBENCH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
@@ -67,6 +68,9 @@ add_subdirectory(runner)
 add_subdirectory(reports)
 add_subdirectory(pipeline)  # multi-step jobs under the commands
 add_subdirectory(cli)
+if(LIPBENCH_PYTHON_MODULE)
+  add_subdirectory(python)  # `import lipbench` (docs/PYTHON.md); after every library it binds
+endif()
 
 if(LIPBENCH_TESTS)
   enable_testing()

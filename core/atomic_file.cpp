@@ -371,4 +371,8 @@ void check_interrupted() {
   if (g_interrupted.load()) throw Interrupted();
 }
 
+void request_interrupt() noexcept { g_interrupted.store(true); }
+
+void clear_interrupt() noexcept { g_interrupted.store(false); }
+
 }  // namespace lipbench

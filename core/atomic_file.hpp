@@ -110,5 +110,11 @@ void install_interrupt_handlers();
 bool interrupted() noexcept;
 /// \throw Interrupted when a signal arrived; call it in long loops.
 void check_interrupted();
+/// Sets the flag check_interrupted() reads, without the cleanup or the exit on a second signal
+/// of install_interrupt_handlers(): for hosts with their own signal handling (the Python module
+/// maps Ctrl-C to KeyboardInterrupt and must not exit the interpreter). Async-signal-safe.
+void request_interrupt() noexcept;
+/// Clears the flag (after the host has reported the interrupt), so the next call runs.
+void clear_interrupt() noexcept;
 
 }  // namespace lipbench

@@ -57,3 +57,16 @@ lipbench_test(test_reports LIBS lipbench::reports lipbench::render lipbench::io 
 lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/kernels_test.cpp runner/imitator_test.cpp runner/tiny_model_test.cpp runner/features_test.cpp)
 lipbench_test(test_adapt LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/adapt_test.cpp)
 lipbench_test(test_reliability LIBS nlohmann_json::nlohmann_json SOURCES reliability/determinism_test.cpp reliability/interrupt_test.cpp reliability/fault_test.cpp)
+
+# The Python module (python/, docs/PYTHON.md): pytest files run with the system Python against
+# build/python and the lipbench executable of this tree. Label `python`, so the sanitized pass of
+# run.sh (which selects its labels) leaves them out: an ASan-instrumented extension cannot be
+# loaded into an uninstrumented interpreter.
+if(LIPBENCH_PYTHON_MODULE)
+  foreach(f eval score scorer imitator_read)
+    add_test(NAME python_${f}
+      COMMAND ${LIPBENCH_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
+    set_tests_properties(python_${f} PROPERTIES LABELS python
+      ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;LIPBENCH_BIN=${PROJECT_BINARY_DIR}/bin/lipbench;PYTHONDONTWRITEBYTECODE=1")
+  endforeach()
+endif()

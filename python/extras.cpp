@@ -1,0 +1,212 @@
+#include "python/extras.hpp"
+
+#include <pybind11/numpy.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "io/audio.hpp"
+#include "io/dataset.hpp"
+#include "io/mesh.hpp"
+#include "io/npy.hpp"
+#include "io/npz.hpp"
+#include "io/pickle.hpp"
+#include "io/safetensors.hpp"
+#include "python/arrays.hpp"
+#include "runner/imitator.hpp"
+
+namespace lipbench::python {
+namespace {
+
+/// A float vector handed to numpy without a copy: the array owns it through a capsule.
+py::array_t<float> float_array(std::vector<float>&& v, std::vector<py::ssize_t> shape) {
+  auto* owned = new std::vector<float>(std::move(v));
+  py::capsule free_it(owned, [](void* p) { delete static_cast<std::vector<float>*>(p); });
+  return py::array_t<float>(shape, owned->data(), free_it);
+}
+
+std::string fspath(const py::object& o) { return py::str(py::module_::import("os").attr("fspath")(o)).cast<std::string>(); }
+
+// ---- Imitator ----------------------------------------------------------------------------------
+class Imitator {
+ public:
+  explicit Imitator(const std::string& path) : m_(std::make_unique<runner::ImitatorModel>(runner::ImitatorModel::load(path))) {}
+
+  /// The same steps as `lipbench run --audio A --template T --condition C` (cli/run.cpp): audio
+  /// mono at 16 kHz (resampled with lipbench's resampler when `sample_rate` differs), the one-hot
+  /// style of `condition`, features, motion decoder, template added.
+  py::array_t<float> predict(py::object audio, py::object templ, int condition, int sample_rate) {
+    const int vd = m_->config().vertice_dim;
+    const int classes = m_->config().num_identity_classes;
+    if (condition < 0 || condition >= classes)
+      throw InputError("condition", std::to_string(condition) + " is outside the model's " + std::to_string(classes) +
+                                        " identity classes (0.." + std::to_string(classes - 1) + ")");
+    std::vector<float> x;
+    std::string source = "audio";
+    if (py::isinstance<py::str>(audio) || py::hasattr(audio, "__fspath__")) {
+      source = fspath(audio);
+      io::Audio au = io::read_audio(source);
+      x = std::move(au.samples);
+      sample_rate = au.sample_rate;
+    } else {
+      auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(audio);
+      if (!a) throw InputError("audio", "expected a 1-D float array of samples or a file path");
+      if (a.ndim() != 1) throw InputError("audio", "expected a 1-D array of mono samples, got " + std::to_string(a.ndim()) + " dimensions");
+      x.assign(a.data(), a.data() + a.size());
+      for (float v : x)
+        if (!std::isfinite(v)) throw InputError("audio", "holds NaN or Inf");
+    }
+    std::vector<float> t;
+    if (py::isinstance<py::str>(templ) || py::hasattr(templ, "__fspath__")) {
+      const std::string p = fspath(templ);
+      t = io::is_mesh_file(p) ? io::read_mesh_positions(p) : io::read_npy(p).to_float();
+      if (static_cast<int>(t.size()) != vd)
+        throw InputError(p, "template has " + std::to_string(t.size() / 3) + " vertices but the model predicts " + std::to_string(vd / 3));
+    } else {
+      t = template_from(templ, vd / 3, "template").positions;
+    }
+    std::vector<float> out = run_released([&] {
+      if (sample_rate != 16000) {
+        try {
+          x = io::resample_samples(x, sample_rate, 16000);
+        } catch (const InputError& e) {
+          throw InputError(source, e.what());
+        }
+      }
+      if (m_->output_frames(x.size()) < 1) throw InputError(source, "audio is too short for one output frame");
+      std::vector<float> w(static_cast<size_t>(classes), 0.0f);
+      w[static_cast<size_t>(condition)] = 1.0f;
+      const runner::MotionDecoder& md = m_->motion();
+      std::vector<float> style = md.style_for_weights(w);
+      return md.vertices(m_->viseme_features(x.data(), x.size(), nullptr, style.data()), style.data(), t.data());
+    });
+    const auto T = static_cast<py::ssize_t>(out.size() / static_cast<size_t>(vd));
+    return float_array(std::move(out), {T, vd});
+  }
+
+  py::object config() const { return to_python(nlohmann::json::parse(m_->config().to_json())); }
+  std::string path() const { return m_->path(); }
+
+ private:
+  std::unique_ptr<runner::ImitatorModel> m_;
+};
+
+// ---- read ----------------------------------------------------------------------------------------
+py::array ndarray(const io::NdArray& a) {
+  std::vector<py::ssize_t> shape(a.shape.begin(), a.shape.end());
+  py::dtype dt(a.dtype.descr());
+  if (a.fortran_order) {  // a C-order array of the reversed shape, transposed: the same F-order array
+    std::vector<py::ssize_t> rev(shape.rbegin(), shape.rend());
+    py::array c(dt, rev);
+    if (static_cast<size_t>(c.nbytes()) != a.nbytes) throw FormatError(a.source, "array data does not match its shape");
+    std::memcpy(c.mutable_data(), a.bytes, a.nbytes);
+    return c.attr("T");
+  }
+  py::array c(dt, shape);
+  if (static_cast<size_t>(c.nbytes()) != a.nbytes) throw FormatError(a.source, "array data does not match its shape");
+  std::memcpy(c.mutable_data(), a.bytes, a.nbytes);
+  return c;
+}
+
+py::object pyvalue(const io::PyValue& v) {
+  if (v.is_none()) return py::none();
+  if (v.is_bool()) return py::bool_(v.as_bool());
+  if (v.is_int()) return py::int_(v.as_int());
+  if (v.is_float()) return py::float_(v.as_float());
+  if (v.is_str()) return py::str(v.as_str());
+  if (v.is_bytes()) return py::bytes(v.as_bytes());
+  if (v.is_array()) return ndarray(v.as_array());
+  if (v.is_list()) {
+    py::list l;
+    for (const auto& e : v.as_list()) l.append(pyvalue(e));
+    return std::move(l);
+  }
+  if (v.is_tuple()) {
+    py::list l;
+    for (const auto& e : v.as_tuple()) l.append(pyvalue(e));
+    return py::tuple(l);
+  }
+  py::dict d;
+  for (const auto& [k, e] : v.as_dict()) d[pyvalue(k)] = pyvalue(e);
+  return std::move(d);
+}
+
+py::object safetensors(const std::string& path) {
+  io::SafeTensors st = io::SafeTensors::open(path);
+  py::dict d;
+  static const std::map<std::string, std::string> kDescr = {{"F32", "<f4"}, {"F64", "<f8"}, {"F16", "<f2"}, {"I64", "<i8"},
+                                                            {"I32", "<i4"}, {"I16", "<i2"}, {"I8", "|i1"},  {"U8", "|u1"},
+                                                            {"BOOL", "|b1"}};
+  for (const auto& [name, t] : st.tensors()) {
+    std::vector<py::ssize_t> shape(t.shape.begin(), t.shape.end());
+    auto it = kDescr.find(t.dtype);
+    if (it == kDescr.end()) {  // BF16: no numpy dtype; widened exactly to float32
+      d[py::str(name)] = float_array(t.to_float(), shape);
+      continue;
+    }
+    py::array a(py::dtype(it->second), shape);
+    if (static_cast<size_t>(a.nbytes()) != t.nbytes) throw FormatError(path, "tensor '" + name + "' does not match its shape");
+    std::memcpy(a.mutable_data(), t.data, t.nbytes);
+    d[py::str(name)] = a;
+  }
+  return std::move(d);
+}
+
+py::object read(py::object path_obj) {
+  const std::string path = fspath(path_obj);
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (!std::filesystem::exists(path)) throw InputError(path, "no such file");
+  if (ext == ".npy") return ndarray(io::read_npy(path));
+  if (ext == ".npz") {
+    py::dict d;
+    for (const auto& [k, a] : io::read_npz(path)) d[py::str(k)] = ndarray(a);
+    return std::move(d);
+  }
+  if (ext == ".pkl" || ext == ".pickle") return pyvalue(io::read_pickle(path));
+  if (ext == ".safetensors") return safetensors(path);
+  if (io::is_mesh_file(path)) {
+    io::Mesh mesh = io::read_mesh(path);
+    const auto V = static_cast<py::ssize_t>(mesh.vertices());
+    const auto F = static_cast<py::ssize_t>(mesh.faces.size());
+    py::array_t<int32_t> faces({F, py::ssize_t{3}});
+    if (F) std::memcpy(faces.mutable_data(), mesh.faces.data(), mesh.faces.size() * sizeof(mesh.faces[0]));
+    py::dict d;
+    d["vertices"] = float_array(std::move(mesh.positions), {V, 3});
+    d["faces"] = faces;
+    return std::move(d);
+  }
+  if (ext == ".wav" || ext == ".flac" || ext == ".ogg") {
+    io::Audio au = io::read_audio(path);
+    const auto n = static_cast<py::ssize_t>(au.samples.size());
+    py::dict d;
+    d["samples"] = float_array(std::move(au.samples), {n});
+    d["sample_rate"] = au.sample_rate;
+    return std::move(d);
+  }
+  throw InputError(path, "unknown file type '" + ext + "' (read takes .npy, .npz, .pkl, .safetensors, .obj/.ply meshes, .wav/.flac/.ogg)");
+}
+
+}  // namespace
+
+void bind_imitator(py::module_& m) {
+  py::class_<Imitator>(m, "Imitator")
+      .def(py::init([](py::object path) { return std::make_unique<Imitator>(fspath(path)); }), py::arg("path"))
+      .def("predict", &Imitator::predict, py::arg("audio"), py::arg("template"), py::kw_only(), py::arg("condition") = 2,
+           py::arg("sample_rate") = 16000)
+      .def_property_readonly("config", &Imitator::config)
+      .def_property_readonly("path", &Imitator::path);
+}
+
+void bind_readers(py::module_& m) { m.def("read", &read, py::arg("path")); }
+
+}  // namespace lipbench::python

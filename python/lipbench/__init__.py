@@ -1,0 +1,60 @@
+"""lipbench from Python: the same evaluation as the `lipbench` executable, in-process.
+
+    import lipbench
+    result = lipbench.eval("data/vocaset", "out/faceformer", split="test")   # = `lipbench eval --json`
+    result["metrics"]["lip_max"]["value"]                                    # mm
+
+    scores = lipbench.score(gt, pred, regions={"lips": lips_idx})            # one sequence, {metric: value}
+
+    s = lipbench.Scorer(regions={"lips": lips_idx})
+    for seq_id, gt, pred in batches:
+        s.add(gt, pred, sequence_id=seq_id)
+    s.result()                                                               # the eval dict
+
+Arrays are (T, V*3) or (T, V, 3), metres, float32 (borrowed without a copy when contiguous) or
+float64, numpy or anything numpy.asarray accepts (a CPU torch tensor). docs/PYTHON.md has the
+details. Errors are lipbench.Error subclasses that are also the built-in exception a Python
+caller expects: InputError / FormatError are ValueError, IOError is OSError, a missing file is
+FileNotFoundError; the message is the one line the CLI prints.
+"""
+import builtins as _builtins
+
+
+class Error(Exception):
+    """Base of lipbench's errors. `file` is the file (or argument) the error is about, `reason` the rest."""
+
+    file = ""
+    reason = ""
+
+
+class InputError(Error, ValueError):
+    """Bad arguments or unusable input (wrong shape, unknown metric, inconsistent files)."""
+
+
+class FormatError(InputError):
+    """Malformed data inside a file or array (truncated, lying header, NaN/Inf in vertices)."""
+
+
+class IOError(Error, _builtins.OSError):  # noqa: A001 - lipbench.IOError mirrors lipbench::IOError
+    """Operating-system failures while reading or writing."""
+
+
+class FileNotFound(InputError, _builtins.FileNotFoundError):
+    """An input file or folder that does not exist."""
+
+
+from ._lipbench import __version__, _set_error_classes, eval, score, Scorer  # noqa: E402
+
+_set_error_classes(Error, InputError, FormatError, IOError, FileNotFound)
+
+try:  # added in later steps of the module; absent in builds that predate them
+    from ._lipbench import Imitator  # noqa: F401
+except ImportError:
+    pass
+try:
+    from ._lipbench import read  # noqa: F401
+except ImportError:
+    pass
+
+__all__ = ["Error", "InputError", "FormatError", "IOError", "FileNotFound", "eval", "score", "Scorer",
+           "Imitator", "read", "__version__"]

@@ -1,0 +1,398 @@
+// The Python module `lipbench` (docs/PYTHON.md): eval / score / Scorer over the same pipeline and
+// metrics code as the `lipbench` executable, Imitator inference and the file readers. Errors are
+// lipbench's typed errors turned into the exception classes of lipbench/__init__.py; long calls
+// release the GIL and turn Ctrl-C into KeyboardInterrupt.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <csignal>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/version.hpp"
+#include "io/regions.hpp"
+#include "metrics/lip_distance.hpp"
+#include "metrics/registry.hpp"
+#include "pipeline/evaluate.hpp"
+#include "pipeline/prediction_checks.hpp"
+#include "python/arrays.hpp"
+#include "python/extras.hpp"
+#include "reports/evaluation.hpp"
+#include "runner/imitator.hpp"
+
+namespace lipbench::python {
+namespace {
+
+// ---- errors ----------------------------------------------------------------------------------
+// The classes live in lipbench/__init__.py (they need multiple inheritance from ValueError /
+// OSError, simplest in Python) and are handed over once at import; held for the process's life.
+struct ErrorClasses {
+  PyObject* error = nullptr;
+  PyObject* input = nullptr;
+  PyObject* format = nullptr;
+  PyObject* io = nullptr;
+  PyObject* not_found = nullptr;
+} g_errors;
+
+void set_error_classes(py::object error, py::object input, py::object format, py::object io, py::object not_found) {
+  for (PyObject** slot : {&g_errors.error, &g_errors.input, &g_errors.format, &g_errors.io, &g_errors.not_found})
+    Py_XDECREF(*slot);
+  g_errors = {error.release().ptr(), input.release().ptr(), format.release().ptr(), io.release().ptr(),
+              not_found.release().ptr()};
+}
+
+/// An InputError about a path that does not exist is the "missing file" case: the CLI's message
+/// ("no such file" / "does not exist") with FileNotFoundError as well as lipbench.InputError.
+bool about_missing_file(const Error& e) {
+  const std::string& f = e.file();
+  if (f.empty() || f.rfind("--", 0) == 0) return false;
+  std::error_code ec;
+  return !std::filesystem::exists(f, ec);
+}
+
+void raise(PyObject* cls, const Error& e) {
+  if (!cls) {  // the package's __init__ did not run (the extension imported alone)
+    PyErr_SetString(PyExc_RuntimeError, e.what());
+    return;
+  }
+  py::object exc = py::reinterpret_borrow<py::object>(cls)(e.what());
+  exc.attr("file") = e.file();
+  exc.attr("reason") = e.reason();
+  PyErr_SetObject(cls, exc.ptr());
+}
+
+void translate(std::exception_ptr p) {
+  try {
+    if (p) std::rethrow_exception(p);
+  } catch (const Interrupted&) {
+    clear_interrupt();
+    PyErr_SetNone(PyExc_KeyboardInterrupt);
+  } catch (const IOError& e) {
+    raise(g_errors.io, e);
+  } catch (const FormatError& e) {
+    raise(g_errors.format, e);
+  } catch (const InputError& e) {
+    raise(about_missing_file(e) ? g_errors.not_found : g_errors.input, e);
+  } catch (const Error& e) {
+    raise(g_errors.error, e);
+  }
+}
+
+// ---- eval ----------------------------------------------------------------------------------------
+std::string comma_list(const py::object& o, const std::string& flag) {
+  if (o.is_none()) return "";
+  if (py::isinstance<py::str>(o)) return o.cast<std::string>();
+  std::string out;
+  try {
+    for (py::handle h : o) out += (out.empty() ? "" : ",") + py::str(h).cast<std::string>();
+  } catch (py::error_already_set&) {
+    throw InputError(flag, "expected a string or a list");
+  }
+  return out;
+}
+
+std::string path_text(const py::object& o) {
+  if (o.is_none()) return "";
+  return py::str(py::module_::import("os").attr("fspath")(o)).cast<std::string>();
+}
+
+py::object eval(py::object data, py::object pred, py::object split, py::object regions, py::object metrics,
+                py::object lip_pair, std::optional<double> pred_fps, std::optional<double> data_fps,
+                py::object condition, py::object landmarks, py::object mesh, std::string pred_units,
+                bool pred_offsets, bool sanity_checks, bool require_complete, int threads, py::object subject) {
+  pipeline::EvalRequest r;
+  r.data = path_text(data);
+  r.pred = path_text(pred);
+  r.split = split.is_none() ? "" : split.cast<std::string>();
+  r.regions = path_text(regions);
+  if (!metrics.is_none()) r.metrics = comma_list(metrics, "metrics");
+  r.lip_pair = comma_list(lip_pair, "lip_pair");
+  if (pred_fps) {
+    r.pred_fps = *pred_fps;
+    r.pred_fps_given = true;
+  }
+  if (data_fps) r.data_fps = *data_fps;
+  r.condition = condition.is_none() ? "" : py::str(condition).cast<std::string>();
+  r.landmarks = path_text(landmarks);
+  r.mesh = path_text(mesh);
+  r.pred_units = pred_units;
+  r.pred_offsets = pred_offsets;
+  r.no_sanity_checks = !sanity_checks;
+  r.require_complete = require_complete;
+  r.threads = threads;
+  r.subject = subject.is_none() ? "" : subject.cast<std::string>();
+  r.progress = false;
+  r.command_line = "lipbench.eval(data=" + r.data + ", pred=" + r.pred + ")";
+  pipeline::EvalRun run = run_released([&] { return pipeline::evaluate_predictions(r); });
+  return to_python(run.json);
+}
+
+// ---- score / Scorer ------------------------------------------------------------------------------
+/// What score() and Scorer share: the settings, the regions and lip pair they point into, and
+/// the provenance the result JSON records. Built for the V of the first sequence.
+struct ScoreSetup {
+  int64_t vertices = 0;
+  std::vector<std::string> names;
+  std::optional<Region> lips, upper;
+  std::optional<Template> tmpl;
+  metrics::ScoreSettings settings;
+  reports::Provenance prov;
+  double gt_fps = 30, pred_fps = 30;
+  pipeline::PredictionConventions conventions;
+};
+
+struct ScoreArgs {
+  py::object templ, regions, metrics, lip_pair;
+  double gt_fps = 30, pred_fps = 30;
+  bool sanity_checks = true;
+  std::string lips_region = "lips";
+  std::vector<std::string> upper_face{"forehead", "eye_region"};
+};
+
+std::unique_ptr<ScoreSetup> make_setup(const ScoreArgs& a, int64_t V) {
+  auto s = std::make_unique<ScoreSetup>();
+  s->vertices = V;
+  s->gt_fps = a.gt_fps;
+  s->pred_fps = a.pred_fps;
+  s->conventions.fps = a.pred_fps;
+  s->conventions.fps_given = true;
+  s->conventions.checks = a.sanity_checks;
+  if (!a.templ.is_none()) s->tmpl = template_from(a.templ, V, "template");
+
+  io::RegionSet rs;
+  rs.source = "regions";
+  if (!a.regions.is_none()) {
+    if (!py::isinstance<py::dict>(a.regions)) throw InputError("regions", "expected a dict name → index array");
+    for (auto [k, v] : py::reinterpret_borrow<py::dict>(a.regions)) {
+      const std::string name = py::str(k).cast<std::string>();
+      rs.regions[name] = Region::from_indices(name, index_list(v, "regions['" + name + "']"), "regions");
+    }
+    io::check_regions(rs, V);
+  }
+  const bool have_upper = std::all_of(a.upper_face.begin(), a.upper_face.end(),
+                                      [&](const std::string& n) { return rs.regions.count(n) > 0; });
+  const bool default_pair = a.lip_pair.is_none();
+  std::optional<LipPair> pair;
+  std::string pair_source;
+  if (!default_pair) {
+    std::vector<int64_t> p = index_list(py::module_::import("numpy").attr("asarray")(a.lip_pair), "lip_pair");
+    if (p.size() != 2) throw InputError("lip_pair", "expected (upper, lower)");
+    if (p[0] < 0 || p[1] < 0 || p[0] >= V || p[1] >= V)
+      throw InputError("lip_pair", "lip pair " + std::to_string(p[0]) + "," + std::to_string(p[1]) + " outside [0, " +
+                                       std::to_string(V) + ")");
+    pair = LipPair{static_cast<int32_t>(p[0]), static_cast<int32_t>(p[1])};
+    pair_source = "lip_pair";
+  } else if (V == 5023) {
+    pair = LipPair{metrics::kFlameUpperLipVertex, metrics::kFlameLowerLipVertex};
+    pair_source = "FLAME default (3533/3509)";
+  }
+
+  if (a.metrics.is_none()) {
+    // Every metric whose inputs were given (eval's "all" also skips FDD without upper-face regions).
+    for (const auto& m : metrics::metric_table()) {
+      const bool ok = m.region == metrics::RegionKind::kLips         ? rs.regions.count(a.lips_region) > 0
+                      : m.region == metrics::RegionKind::kUpperFace  ? have_upper && s->tmpl.has_value()
+                      : m.region == metrics::RegionKind::kLipPair    ? pair.has_value()
+                                                                      : true;
+      if (ok) s->names.push_back(m.name);
+    }
+  } else {
+    s->names = metrics::parse_metric_list(comma_list(a.metrics, "metrics"));
+  }
+  auto needs = [&](metrics::RegionKind k) {
+    return std::any_of(s->names.begin(), s->names.end(), [&](const std::string& n) { return metrics::metric_info(n).region == k; });
+  };
+  if (needs(metrics::RegionKind::kLips)) {
+    s->lips = rs.at(a.lips_region);
+    s->prov.regions["lips"] = reports::region_json(*s->lips);
+  }
+  if (needs(metrics::RegionKind::kUpperFace)) {
+    s->upper = io::region_union(rs, a.upper_face);
+    s->prov.regions["upper_face"] = reports::region_json(*s->upper);
+    if (!s->tmpl) throw InputError("template", "FDD metrics need the subject's template (template=)");
+  }
+  if (needs(metrics::RegionKind::kLipPair) && !pair)
+    throw InputError("lip_pair", "the mesh has " + std::to_string(V) + " vertices (not FLAME's 5023); pass lip_pair=(upper, lower)");
+  for (const auto& n : s->names) {
+    const metrics::RegionKind k = metrics::metric_info(n).region;
+    if (k == metrics::RegionKind::kLips || k == metrics::RegionKind::kUpperFace) s->prov.metric_region[n] = metrics::to_string(k);
+  }
+  s->settings.metrics = s->names;
+  if (s->lips) s->settings.lips = &s->lips->indices;
+  if (s->upper) s->settings.upper_face = &s->upper->indices;
+  if (needs(metrics::RegionKind::kLipPair)) {
+    s->settings.lip_pair = pair;
+    s->prov.lip_source = {{"kind", "vertex_pair"}, {"upper", pair->upper}, {"lower", pair->lower}, {"source", pair_source}};
+  }
+  return s;
+}
+
+/// Scores one (gt, pred) pair through reports::evaluate, the code path of `lipbench eval`: the
+/// sanity checks of pipeline/prediction_checks.hpp, NaN/Inf checks, alignment, the one-pass scorer.
+reports::EvalOutcome score_pair(const ScoreSetup& s, const HeldVertices& gt, const HeldVertices& pred,
+                                const std::string& id, const std::string& subject, const Template* tmpl) {
+  if (gt.view.vertices != s.vertices)
+    throw InputError("gt", "has " + std::to_string(gt.view.vertices) + " vertices; expected " + std::to_string(s.vertices));
+  if (pred.view.vertices != gt.view.vertices)
+    throw InputError("pred", "has " + std::to_string(pred.view.vertices) + " vertices, gt has " +
+                                 std::to_string(gt.view.vertices));
+  std::vector<reports::EvalItem> items(1);
+  reports::EvalItem& it = items[0];
+  it.id = id;
+  it.subject = subject;
+  it.gt = gt.view;
+  it.gt_source = "gt";
+  it.pred_source = "pred";
+  it.template_positions = tmpl ? tmpl->positions_f64.data() : nullptr;
+  it.load_pred = [&] {
+    if (s.conventions.checks)
+      pipeline::check_prediction(pred.view, s.pred_fps, gt.view, s.gt_fps, tmpl, s.conventions, "pred");
+    return reports::LoadedPrediction{pred.view, s.pred_fps};
+  };
+  reports::EvalOptions eo;
+  eo.gt_fps = s.gt_fps;
+  eo.pred_fps = s.pred_fps;
+  eo.threads = 1;
+  eo.progress = false;
+  return reports::evaluate(items, s.settings, eo);
+}
+
+py::dict values_dict(const metrics::SequenceScore& sc, const std::vector<std::string>& names) {
+  py::dict d;
+  for (const auto& n : names)
+    if (auto it = sc.values.find(n); it != sc.values.end()) d[py::str(n)] = it->second;
+  return d;
+}
+
+ScoreArgs score_args(py::object templ, py::object regions, py::object metrics, double gt_fps, double pred_fps,
+                     py::object lip_pair, bool sanity_checks) {
+  ScoreArgs a;
+  a.templ = std::move(templ);
+  a.regions = std::move(regions);
+  a.metrics = std::move(metrics);
+  a.lip_pair = std::move(lip_pair);
+  a.gt_fps = gt_fps;
+  a.pred_fps = pred_fps;
+  a.sanity_checks = sanity_checks;
+  return a;
+}
+
+py::dict score(py::object gt, py::object pred, py::object templ, py::object regions, py::object metrics,
+               double gt_fps, double pred_fps, py::object lip_pair, bool sanity_checks) {
+  HeldVertices g = held_vertices(gt, "gt");
+  HeldVertices p = held_vertices(pred, "pred");
+  std::unique_ptr<ScoreSetup> s =
+      make_setup(score_args(std::move(templ), std::move(regions), std::move(metrics), gt_fps, pred_fps, std::move(lip_pair), sanity_checks),
+                 g.view.vertices);
+  const Template* t = s->tmpl ? &*s->tmpl : nullptr;
+  reports::EvalOutcome out = run_released([&] { return score_pair(*s, g, p, "sequence", "", t); });
+  return values_dict(out.sequences.at(0).score, s->names);
+}
+
+/// Accumulates sequences; result() is the result JSON of `lipbench eval` over them.
+class Scorer {
+ public:
+  Scorer(ScoreArgs a) : args_(std::move(a)) {}
+
+  py::dict add(py::object gt, py::object pred, py::object sequence_id, std::string subject, py::object templ) {
+    HeldVertices g = held_vertices(gt, "gt");
+    HeldVertices p = held_vertices(pred, "pred");
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!setup_) setup_ = make_setup(args_, g.view.vertices);
+    const std::string id = sequence_id.is_none() ? "sequence_" + std::to_string(outcome_.sequences.size())
+                                                 : py::str(sequence_id).cast<std::string>();
+    if (!ids_.insert(id).second) throw InputError("sequence_id", "'" + id + "' was already added");
+    std::optional<Template> own;
+    if (!templ.is_none()) own = template_from(templ, setup_->vertices, "template");
+    const Template* t = own ? &*own : setup_->tmpl ? &*setup_->tmpl : nullptr;
+    if (setup_->upper && !t) throw InputError("template", "FDD metrics need the subject's template (template=)");
+    reports::EvalOutcome one;
+    try {
+      one = run_released([&] { return score_pair(*setup_, g, p, id, subject, t); });
+    } catch (...) {
+      ids_.erase(id);
+      throw;
+    }
+    if (outcome_.alignment_policy.empty()) outcome_.alignment_policy = one.alignment_policy;
+    outcome_.warnings.insert(outcome_.warnings.end(), one.warnings.begin(), one.warnings.end());
+    outcome_.sequences.push_back(std::move(one.sequences.at(0)));
+    return values_dict(outcome_.sequences.back().score, setup_->names);
+  }
+
+  py::object result() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!setup_ || outcome_.sequences.empty()) throw InputError("Scorer", "no sequences were added");
+    reports::EvalOutcome out = outcome_;
+    out.metrics = setup_->names;
+    std::vector<metrics::SequenceScore> scores;
+    for (const auto& q : out.sequences) scores.push_back(q.score);
+    out.summary = metrics::aggregate(scores, out.metrics);
+    reports::Provenance prov = setup_->prov;
+    prov.command = "lipbench.Scorer";
+    prov.data = {{"path", nullptr}, {"layout", "arrays"}, {"fps", setup_->gt_fps}};
+    prov.pred = {{"path", nullptr},        {"fps", setup_->pred_fps},          {"condition", nullptr}, {"kind", "arrays"},
+                 {"units", "m"},           {"offsets", false},                 {"sanity_checks", setup_->conventions.checks}};
+    nlohmann::json j = reports::result_json(out, prov);
+    j["missing"] = nlohmann::json::array();
+    j["unmatched"] = nlohmann::json::array();
+    j["coverage"] = {{"split", nullptr}, {"expected", nullptr}, {"scored", out.sequences.size()}, {"missing", 0}, {"unmatched", 0}};
+    return to_python(j);
+  }
+
+  size_t size() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return outcome_.sequences.size();
+  }
+
+ private:
+  ScoreArgs args_;
+  std::mutex mutex_;
+  std::unique_ptr<ScoreSetup> setup_;
+  reports::EvalOutcome outcome_;
+  std::set<std::string> ids_;
+};
+
+}  // namespace
+}  // namespace lipbench::python
+
+PYBIND11_MODULE(_lipbench, m) {
+  using namespace lipbench::python;
+  namespace py = pybind11;
+  m.doc() = "lipbench's C++ core; import the package `lipbench`, not this module (docs/PYTHON.md)";
+  m.attr("__version__") = lipbench::kVersion;
+  py::register_exception_translator(translate);
+  m.def("_set_error_classes", &set_error_classes);
+  m.def("eval", &eval, py::arg("data"), py::arg("pred"), py::kw_only(), py::arg("split") = py::none(),
+        py::arg("regions") = py::none(), py::arg("metrics") = py::none(), py::arg("lip_pair") = py::none(),
+        py::arg("pred_fps") = py::none(), py::arg("data_fps") = py::none(), py::arg("condition") = py::none(),
+        py::arg("landmarks") = py::none(), py::arg("mesh") = py::none(), py::arg("pred_units") = "m",
+        py::arg("pred_offsets") = false, py::arg("sanity_checks") = true, py::arg("require_complete") = false,
+        py::arg("threads") = 0, py::arg("subject") = py::none());
+  m.def("score", &score, py::arg("gt"), py::arg("pred"), py::kw_only(), py::arg("template") = py::none(),
+        py::arg("regions") = py::none(), py::arg("metrics") = py::none(), py::arg("gt_fps") = 30.0,
+        py::arg("pred_fps") = 30.0, py::arg("lip_pair") = py::none(), py::arg("sanity_checks") = true);
+  py::class_<Scorer>(m, "Scorer")
+      .def(py::init([](py::object templ, py::object regions, py::object metrics, double gt_fps, double pred_fps,
+                       py::object lip_pair, bool sanity_checks) {
+             return std::make_unique<Scorer>(score_args(std::move(templ), std::move(regions), std::move(metrics), gt_fps,
+                                                        pred_fps, std::move(lip_pair), sanity_checks));
+           }),
+           py::kw_only(), py::arg("template") = py::none(), py::arg("regions") = py::none(),
+           py::arg("metrics") = py::none(), py::arg("gt_fps") = 30.0, py::arg("pred_fps") = 30.0,
+           py::arg("lip_pair") = py::none(), py::arg("sanity_checks") = true)
+      .def("add", &Scorer::add, py::arg("gt"), py::arg("pred"), py::kw_only(), py::arg("sequence_id") = py::none(),
+           py::arg("subject") = "", py::arg("template") = py::none())
+      .def("result", &Scorer::result)
+      .def("__len__", &Scorer::size);
+  bind_imitator(m);
+  bind_readers(m);
+}
