@@ -133,13 +133,13 @@ py::object to_python(const nlohmann::json& j) {
     case nlohmann::json::value_t::object: {
       py::dict d;
       for (auto it = j.begin(); it != j.end(); ++it) d[py::str(it.key())] = to_python(it.value());
-      return std::move(d);
+      return d;
     }
     case nlohmann::json::value_t::array: {
       py::list l(j.size());
       size_t i = 0;
       for (const auto& v : j) l[i++] = to_python(v);
-      return std::move(l);
+      return l;
     }
     case nlohmann::json::value_t::string: return py::str(j.get_ref<const std::string&>());
     case nlohmann::json::value_t::boolean: return py::bool_(j.get<bool>());

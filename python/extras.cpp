@@ -128,7 +128,7 @@ py::object pyvalue(const io::PyValue& v) {
   if (v.is_list()) {
     py::list l;
     for (const auto& e : v.as_list()) l.append(pyvalue(e));
-    return std::move(l);
+    return l;
   }
   if (v.is_tuple()) {
     py::list l;
@@ -137,7 +137,7 @@ py::object pyvalue(const io::PyValue& v) {
   }
   py::dict d;
   for (const auto& [k, e] : v.as_dict()) d[pyvalue(k)] = pyvalue(e);
-  return std::move(d);
+  return d;
 }
 
 py::object safetensors(const std::string& path) {
@@ -158,7 +158,7 @@ py::object safetensors(const std::string& path) {
     std::memcpy(a.mutable_data(), t.data, t.nbytes);
     d[py::str(name)] = a;
   }
-  return std::move(d);
+  return d;
 }
 
 py::object read(py::object path_obj) {
@@ -170,7 +170,7 @@ py::object read(py::object path_obj) {
   if (ext == ".npz") {
     py::dict d;
     for (const auto& [k, a] : io::read_npz(path)) d[py::str(k)] = ndarray(a);
-    return std::move(d);
+    return d;
   }
   if (ext == ".pkl" || ext == ".pickle") return pyvalue(io::read_pickle(path));
   if (ext == ".safetensors") return safetensors(path);
@@ -183,7 +183,7 @@ py::object read(py::object path_obj) {
     py::dict d;
     d["vertices"] = float_array(std::move(mesh.positions), {V, 3});
     d["faces"] = faces;
-    return std::move(d);
+    return d;
   }
   if (ext == ".wav" || ext == ".flac" || ext == ".ogg") {
     io::Audio au = io::read_audio(path);
@@ -191,7 +191,7 @@ py::object read(py::object path_obj) {
     py::dict d;
     d["samples"] = float_array(std::move(au.samples), {n});
     d["sample_rate"] = au.sample_rate;
-    return std::move(d);
+    return d;
   }
   throw InputError(path, "unknown file type '" + ext + "' (read takes .npy, .npz, .pkl, .safetensors, .obj/.ply meshes, .wav/.flac/.ogg)");
 }

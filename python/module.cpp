@@ -158,7 +158,9 @@ struct ScoreArgs {
   std::vector<std::string> upper_face{"forehead", "eye_region"};
 };
 
-std::unique_ptr<ScoreSetup> make_setup(const ScoreArgs& a, int64_t V) {
+/// `per_sequence_template`: a template comes with each sequence (Scorer.add(template=...)), so
+/// metrics=None includes FDD without a shared one.
+std::unique_ptr<ScoreSetup> make_setup(const ScoreArgs& a, int64_t V, bool per_sequence_template = false) {
   auto s = std::make_unique<ScoreSetup>();
   s->vertices = V;
   s->gt_fps = a.gt_fps;
@@ -200,7 +202,7 @@ std::unique_ptr<ScoreSetup> make_setup(const ScoreArgs& a, int64_t V) {
     // Every metric whose inputs were given (eval's "all" also skips FDD without upper-face regions).
     for (const auto& m : metrics::metric_table()) {
       const bool ok = m.region == metrics::RegionKind::kLips         ? rs.regions.count(a.lips_region) > 0
-                      : m.region == metrics::RegionKind::kUpperFace  ? have_upper && s->tmpl.has_value()
+                      : m.region == metrics::RegionKind::kUpperFace  ? have_upper && (s->tmpl.has_value() || per_sequence_template)
                       : m.region == metrics::RegionKind::kLipPair    ? pair.has_value()
                                                                       : true;
       if (ok) s->names.push_back(m.name);
@@ -218,7 +220,8 @@ std::unique_ptr<ScoreSetup> make_setup(const ScoreArgs& a, int64_t V) {
   if (needs(metrics::RegionKind::kUpperFace)) {
     s->upper = io::region_union(rs, a.upper_face);
     s->prov.regions["upper_face"] = reports::region_json(*s->upper);
-    if (!s->tmpl) throw InputError("template", "FDD metrics need the subject's template (template=)");
+    if (!s->tmpl && !per_sequence_template)
+      throw InputError("template", "FDD metrics need the subject's template (template=)");
   }
   if (needs(metrics::RegionKind::kLipPair) && !pair)
     throw InputError("lip_pair", "the mesh has " + std::to_string(V) + " vertices (not FLAME's 5023); pass lip_pair=(upper, lower)");
@@ -307,7 +310,7 @@ class Scorer {
     HeldVertices g = held_vertices(gt, "gt");
     HeldVertices p = held_vertices(pred, "pred");
     std::lock_guard<std::mutex> lock(mutex_);
-    if (!setup_) setup_ = make_setup(args_, g.view.vertices);
+    if (!setup_) setup_ = make_setup(args_, g.view.vertices, !templ.is_none());
     const std::string id = sequence_id.is_none() ? "sequence_" + std::to_string(outcome_.sequences.size())
                                                  : py::str(sequence_id).cast<std::string>();
     if (!ids_.insert(id).second) throw InputError("sequence_id", "'" + id + "' was already added");

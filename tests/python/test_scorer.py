@@ -22,8 +22,12 @@ def test_scorer_result_equals_cli(tiny):
     assert list(r["metrics"]) == list(cli["metrics"])
     for m, v in cli["metrics"].items():
         assert r["metrics"][m]["value"] == pytest.approx(v["value"], rel=1e-12, abs=1e-15), m
-        for key in ("unit", "dialect", "aggregation", "region", "alignment"):
+        for key in ("unit", "dialect", "aggregation", "alignment", "better"):
             assert r["metrics"][m].get(key) == v.get(key), (m, key)
+        if "region" in v:  # the same indices (size, hash); only "source" differs: a file vs arrays
+            drop = lambda d: {k: x for k, x in d.items() if k != "source"}  # noqa: E731
+            assert drop(r["metrics"][m]["region"]) == drop(v["region"]), m
+            assert r["metrics"][m]["region"]["source"] == "regions"
     assert [q["id"] for q in r["sequences"]] == [q["id"] for q in cli["sequences"]]
     for a, b in zip(r["sequences"], cli["sequences"]):
         assert a["frames"] == b["frames"] and a["frames_dropped"] == b["frames_dropped"]
