@@ -68,7 +68,11 @@ add_subdirectory(runner)
 add_subdirectory(reports)
 add_subdirectory(pipeline)  # multi-step jobs under the commands
 add_subdirectory(cli)
-if(LIPBENCH_PYTHON_MODULE)
+# Not in sanitized or fuzzing trees: an ASan-instrumented extension cannot be loaded into the
+# uninstrumented system interpreter (and run.sh's sanitized pass does not select it).
+set(LIPBENCH_BUILD_PYTHON OFF)
+if(LIPBENCH_PYTHON_MODULE AND NOT LIPBENCH_SANITIZE AND NOT LIPBENCH_FUZZ)
+  set(LIPBENCH_BUILD_PYTHON ON)
   add_subdirectory(python)  # `import lipbench` (docs/PYTHON.md); after every library it binds
 endif()
 

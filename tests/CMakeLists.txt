@@ -62,7 +62,7 @@ lipbench_test(test_reliability LIBS nlohmann_json::nlohmann_json SOURCES reliabi
 # build/python and the lipbench executable of this tree. Label `python`, so the sanitized pass of
 # run.sh (which selects its labels) leaves them out: an ASan-instrumented extension cannot be
 # loaded into an uninstrumented interpreter.
-if(LIPBENCH_PYTHON_MODULE)
+if(LIPBENCH_BUILD_PYTHON)
   foreach(f eval score scorer imitator_read)
     add_test(NAME python_${f}
       COMMAND ${LIPBENCH_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
