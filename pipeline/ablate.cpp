@@ -226,20 +226,7 @@ AblateResult run_ablate(const AblateRequest& a) {
                      {"selection", sel.to_json()},
                      {"test_sequences", tests},
                      {"validation", val_ids},
-                     {"settings",
-                      {{"protocol", aa.protocol},
-                       {"epochs", base.epochs},
-                       {"lr", base.lr},
-                       {"basis_lr", base.basis_lr > 0 ? base.basis_lr : base.lr},
-                       {"lambda_mse", base.lambda_mse},
-                       {"lambda_vel", base.lambda_vel},
-                       {"lambda_lip", base.lambda_lip},
-                       {"order", base.order},
-                       {"select", base.select},
-                       {"val_every", base.val_every},
-                       {"patience", base.patience},
-                       {"cache_dropout", aa.cache_dropout},
-                       {"seed", aa.seed}}},
+                     {"settings", settings_record(aa, base, lip.size())},
                      {"lipbench", {{"version", kVersion}, {"command", aa.command_line}}}};
   std::vector<json> results;
   for (const Variant& v : vars) {

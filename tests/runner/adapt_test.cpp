@@ -477,6 +477,24 @@ TEST_CASE("lipbench adapt: bad arguments exit 2 with one line naming the problem
   CHECK(std::filesystem::is_empty(tmp.path));
 }
 
+namespace {
+
+// The adapted model file `out` against the replay's style / final_weight / final_bias (max
+// relative difference below `tol`); the style is obj_vector's column `condition`.
+void check_adapted_model(const std::string& out, const std::map<std::string, io::NdArray>& want, int64_t condition,
+                         double tol) {
+  const io::SafeTensors st = io::SafeTensors::open(out);
+  const auto obj = tensor(st, "obj_vector.weight");
+  const int64_t fd = st.at("obj_vector.weight").shape[0], nc = st.at("obj_vector.weight").shape[1];
+  std::vector<double> style;
+  for (int64_t i = 0; i < fd; ++i) style.push_back(obj[size_t(i * nc + condition)]);
+  CHECK(rel_diff(style, want.at("style").to_double()) < tol);
+  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.weight")), want.at("final_weight").to_double()) < tol);
+  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.bias")), want.at("final_bias").to_double()) < tol);
+}
+
+}  // namespace
+
 TEST_CASE("lipbench adapt on a dataset with the Imitator runner", "[adapt][cli]") {
   // adapt/dataset: a tiny Imitator model (tools/reference_imitator.py) and a FaceFormer-layout
   // folder whose 60 fps ground truth is the model's own output for another condition; expected =
@@ -493,17 +511,10 @@ TEST_CASE("lipbench adapt on a dataset with the Imitator runner", "[adapt][cli]"
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   auto want = io::read_npz(dir + "/expected.npz");
-  const io::SafeTensors st = io::SafeTensors::open(out);
-  const auto obj = tensor(st, "obj_vector.weight");
-  const int64_t fd = st.at("obj_vector.weight").shape[0], nc = st.at("obj_vector.weight").shape[1];
-  std::vector<double> style;
-  for (int64_t i = 0; i < fd; ++i) style.push_back(obj[size_t(i * nc + 2)]);
   // The runner's viseme features match PyTorch's to ~1e-5, hence a looser bound than the
   // features-given tests.
-  CHECK(rel_diff(style, want.at("style").to_double()) < 1e-3);
-  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.weight")), want.at("final_weight").to_double()) < 1e-3);
-  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.bias")), want.at("final_bias").to_double()) < 1e-3);
-  CHECK(st.metadata().at("subject") == "FaceTalk_170731_00024_TA");
+  check_adapted_model(out, want, 2, 1e-3);
+  CHECK(io::SafeTensors::open(out).metadata().at("subject") == "FaceTalk_170731_00024_TA");
   const nlohmann::json log = test::read_json(out + ".log.json");
   CHECK(log["references"] == nlohmann::json({"FaceTalk_170731_00024_TA_sentence01", "FaceTalk_170731_00024_TA_sentence03"}));
   CHECK(rel_diff(log["stages"][0]["losses"].get<std::vector<double>>(), want.at("losses_style").to_double()) < 1e-3);
@@ -761,16 +772,8 @@ TEST_CASE("lipbench adapt --protocol official equals the PyTorch replay of the o
     }
     CHECK(gs["val_loss_start"].get<double>() == Approx(ws["val_start"].get<double>()).epsilon(1e-3));
   }
-  auto exp = io::read_npz(dir + "/expected.npz");
-  const io::SafeTensors st = io::SafeTensors::open(out);
-  const auto obj = tensor(st, "obj_vector.weight");
-  const int64_t fd = st.at("obj_vector.weight").shape[0], nc = st.at("obj_vector.weight").shape[1];
-  std::vector<double> style;
-  for (int64_t i = 0; i < fd; ++i) style.push_back(obj[size_t(i * nc + 2)]);
   // The runner's features match PyTorch's to ~1e-5 (the same bound as the lipbench-protocol test).
-  CHECK(rel_diff(style, exp.at("style").to_double()) < 1e-3);
-  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.weight")), exp.at("final_weight").to_double()) < 1e-3);
-  CHECK(rel_diff(to_d(tensor(st, "vertice_map_r.final_out_layer.bias")), exp.at("final_bias").to_double()) < 1e-3);
+  check_adapted_model(out, io::read_npz(dir + "/expected.npz"), 2, 1e-3);
 
   // The lipbench protocol on the same data differs (truncated features, given order, last epoch).
   const std::string out2 = tmp / "b.safetensors";
