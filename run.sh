@@ -21,7 +21,7 @@ PACKAGES=(
   libopencv-dev libvtk9-dev mpi-default-dev nlohmann-json3-dev catch2 libcli11-dev
   libopenblas-dev libespeak-ng-dev espeak-ng-data libbenchmark-dev xvfb
   python3 python3-numpy python3-h5py python3-torch python3-yaml
-  pybind11-dev python3-pybind11 python3-pytest
+  python3-dev pybind11-dev python3-pybind11 python3-pytest
 )
 
 install_packages() {
