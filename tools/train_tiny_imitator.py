@@ -5,14 +5,25 @@ dataset's train split (the synthetic `mini` set), CPU only, and exports it as a 
     lipbench synth --preset mini --out RAW && lipbench preprocess vocaset --raw RAW --out DATA
     train_tiny_imitator.py --data DATA --out tools/models/imitator_tiny.safetensors \
         [--seed 7] [--epochs 30] [--threads 1] [--max-minutes 12] [--pred-dir DIR --pred-split test]
+        [--w-style W] [--val-every N] [--aug-speed 0.9,0.95,1.05,1.1 --aug-prob P] [--feat-dropout P]
+    (the committed model's command: tools/models/README.md)
 
 - Training is autoregressive (as the released generalized training, train_teacher_forcing False):
   the decoder consumes its own outputs; a differentiable key/value-cached decoder (equal to the
   naive loop, checked before training) makes it affordable.
 - Loss (seed, generalized training): MSE + 10·velocity MSE + 5·lip-vertex MSE, ground truth
-  vertices_npy[::2] (60 → 30 fps) truncated to the prediction's length (both cut to the shorter).
-  Losses are printed in mm² (offsets are computed internally in mm; the 1e-3 is folded into
-  final_out_layer at export, so the exported model predicts meters).
+  vertices_npy[::2] (60 → 30 fps) truncated to the prediction's length (both cut to the shorter),
+  + --w-style × the spread of the style vectors (an unseen speaker is run with one training
+  subject's style: condition 2 by default; a small spread keeps that style close to the average).
+  Losses are printed in mm² (offsets are computed internally in mm; at export the 1e-3 is folded
+  into the last hidden layer of the motion decoder (--basis-scale), so the exported model predicts
+  meters and its basis keeps the trained weights' scale).
+- Regularisation (training only, the exported architecture is unchanged): speed perturbation
+  (--aug-speed: the audio resampled so it plays r times faster, the targets interpolated to the new
+  timing) and dropout on the audio features (--feat-dropout).
+- Model selection (--val-every): the val split (an unseen subject, run with --pred-condition) is
+  scored every N epochs (lip_max + lip_sync, as lipbench eval computes them); the best state is
+  exported. The val subject is never trained on.
 - Condition one-hot = the subject's index in splits.json's train-subject list.
 - Audio: the wav resampled to 16 kHz (reference_imitator.resample), normalised per utterance.
 - With --pred-dir the exported model is reloaded and the split's predictions are written with the
@@ -51,20 +62,33 @@ def split_ids(data, split):
     return sp["subjects"], ids
 
 
-def load_audio(data, seq_id):
+def load_audio(data, seq_id, speed=1.0):
+    """16 kHz audio; speed r ≠ 1 plays the recording r times faster (pitch shifts with it)."""
     x, sr = ri.read_wav(os.path.join(data, "wav", seq_id + ".wav"))
-    return ri.resample(x, sr, 16000)
+    return ri.resample(x, sr * speed, 16000)
 
 
-def encode(model, audio):
-    """Differentiable audio encoder → memory (1, T30, F)."""
+def speed_targets(gt60, speed):
+    """Offsets at 30 fps for audio played `speed` times faster: frame k ↔ 60 fps index 2·k·speed,
+    linear interpolation (speed 1 = gt60[::2])."""
+    n = int((gt60.shape[0] - 1) / (2.0 * speed)) + 1
+    t = np.arange(n) * 2.0 * speed
+    i0 = np.minimum(np.floor(t).astype(np.int64), gt60.shape[0] - 1)
+    i1 = np.minimum(i0 + 1, gt60.shape[0] - 1)
+    w = (t - i0)[:, None].astype(np.float32)
+    return gt60[i0] * (1 - w) + gt60[i1] * w
+
+
+def encode(model, audio, feat_dropout=0.0):
+    """Differentiable audio encoder → memory (1, T30, F); feat_dropout: training-only dropout on it."""
     x = torch.from_numpy(ri.normalise_audio(audio)).view(1, 1, -1)
     ae = model.audio_encoder
     cnn = ae.feature_extractor(x)
     t30 = ri.motion_frames(cnn.shape[2], model.cfg)
     interp = F.interpolate(cnn, size=t30, mode="linear", align_corners=True)
     enc = ae.encoder(ae.feature_projection(interp.transpose(1, 2)))
-    return model.audio_feature_map(enc)
+    mem = model.audio_feature_map(enc)
+    return F.dropout(mem, feat_dropout) if feat_dropout > 0 else mem
 
 
 def decode_cached(model, memory):
@@ -121,6 +145,28 @@ def main():
                     help="safety stop (a cut run is not reproducible: the defaults finish in ~5 min)")
     ap.add_argument("--w-vel", type=float, default=10.0)
     ap.add_argument("--w-lip", type=float, default=5.0)
+    ap.add_argument("--w-style", type=float, default=0.0,
+                    help="penalty on the spread of the style vectors (obj_vector columns minus their mean, "
+                         "squared norm, mean over classes): an unseen speaker is run with one training "
+                         "subject's style, so the subject-specific part is kept small")
+    ap.add_argument("--val-every", type=int, default=0,
+                    help="every N epochs score the val split (unseen subject, --pred-condition) and keep "
+                         "the best state (model selection only; 0 = the last epoch)")
+    ap.add_argument("--val-metric", choices=["lip_max+lip_sync", "lip_max"], default="lip_max+lip_sync",
+                    help="what --val-every selects on (mm, lower is better)")
+    ap.add_argument("--basis-scale", type=float, default=1e-3,
+                    help="export reparametrisation c (the same function, LeakyReLU is positively "
+                         "homogeneous): the last hidden layer ×c, final_out_layer weight ×1e-3/c. The "
+                         "default 1e-3 folds the mm → m factor into the hidden layer, so the basis keeps "
+                         "the trained mm-scale weights and Adam's fixed step (adapt lr 1e-4) is small "
+                         "relative to them; 1 = the old export (basis weights ~4e-6, step ≫ weight)")
+    ap.add_argument("--aug-speed", default="",
+                    help="speed perturbation: comma-separated factors (e.g. 0.9,0.95,1.05,1.1); each step "
+                         "uses one of them with probability --aug-prob (audio resampled, targets "
+                         "interpolated to the new timing)")
+    ap.add_argument("--aug-prob", type=float, default=0.5)
+    ap.add_argument("--feat-dropout", type=float, default=0.0,
+                    help="training-only dropout on the audio features (decoder memory)")
     ap.add_argument("--pred-dir")
     ap.add_argument("--pred-split", default="test")
     ap.add_argument("--pred-condition", type=int, default=2)
@@ -140,6 +186,7 @@ def main():
     cfg = ri.check_config(dict(MINI, num_identity_classes=len(subjects), vertice_dim=V * 3))
     print("config:", json.dumps(cfg))
 
+    speeds = [float(v) for v in a.aug_speed.split(",") if v.strip()]
     seqs = []
     for subj, sid in train:
         audio = load_audio(a.data, sid)
@@ -147,8 +194,55 @@ def main():
         off = (gt - templates[subj].reshape(1, -1).astype(np.float32)) * 1000.0  # mm
         oh = torch.zeros(1, len(subjects))
         oh[0, subjects.index(subj)] = 1.0
-        seqs.append((sid, audio, torch.from_numpy(off), oh))
+        variants = [(audio, torch.from_numpy(off))]
+        gt60 = np.load(os.path.join(a.data, "vertices_npy", sid + ".npy")).astype(np.float32)
+        for r in speeds:
+            o = (speed_targets(gt60, r) - templates[subj].reshape(1, -1).astype(np.float32)) * 1000.0
+            variants.append((load_audio(a.data, sid, r), torch.from_numpy(o)))
+        seqs.append((sid, audio, torch.from_numpy(off), oh, variants))
     print("train sequences: %d (%s)" % (len(seqs), ", ".join(subjects)))
+    vals = []
+    if a.val_every > 0:
+        _, val_ids = split_ids(a.data, "val")
+        for subj, sid in val_ids:
+            gt = np.load(os.path.join(a.data, "vertices_npy", sid + ".npy")).astype(np.float32)[::2]
+            off = (gt - templates[subj].reshape(1, -1).astype(np.float32)) * 1000.0
+            vals.append((sid, load_audio(a.data, sid), torch.from_numpy(off)))
+        val_subj = val_ids[0][0]
+        print("val sequences: %d (condition %d, model selection only)" % (len(vals), a.pred_condition))
+    val_oh = torch.zeros(1, len(subjects))
+    val_oh[0, a.pred_condition] = 1.0
+
+    with open(os.path.join(a.data, "regions.json")) as fh:
+        pair = json.load(fh).get("lip_pair")
+
+    def lip_sync(g, p):
+        """lipbench eval's lip_sync (docs/METRICS.md): DTW_L1 of the lip-distance curves / T_G."""
+        dg = np.linalg.norm(g[:, pair["upper"]] - g[:, pair["lower"]], axis=1)
+        dp = np.linalg.norm(p[:, pair["upper"]] - p[:, pair["lower"]], axis=1)
+        D = np.full((len(dg) + 1, len(dp) + 1), np.inf)
+        D[0, 0] = 0.0
+        for i in range(1, len(dg) + 1):
+            c = np.abs(dg[i - 1] - dp)
+            row, prev = D[i], D[i - 1]
+            for j in range(1, len(dp) + 1):
+                row[j] = c[j - 1] + min(prev[j - 1], prev[j], row[j - 1])
+        return D[-1, -1] / len(dg)
+
+    def val_score():
+        """(lip_max + lip_sync, lip_max, lip_sync) of the val split in mm (templates cancel in the lip
+        distance: offsets are compared), means over sequences."""
+        lm, ls = [], []
+        with torch.no_grad():
+            for sid, audio, off in vals:
+                pred = predict_mm(model, encode(model, audio), val_oh)
+                n = min(pred.shape[0], off.shape[0])
+                e = (pred[:n] - off[:n]).view(n, -1, 3)[:, torch.from_numpy(lips)]
+                lm.append(e.norm(dim=2).max(1).values.mean().item())
+                tpl = torch.from_numpy(templates[val_subj].reshape(-1, 3).astype(np.float32) * 1000.0)
+                ls.append(lip_sync((off.view(off.shape[0], -1, 3) + tpl).numpy(),
+                                   (pred.view(pred.shape[0], -1, 3) + tpl).numpy()) if pair else 0.0)
+        return float(np.mean(lm) + np.mean(ls)), float(np.mean(lm)), float(np.mean(ls))
 
     model = ri.Imitator(cfg)
     with torch.no_grad():  # released init of the motion decoder: zero final layer; bias = mean offset
@@ -171,18 +265,24 @@ def main():
         opt, lambda s: min(1.0, (s + 1) / 50) * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, s / total_steps)))))
     t0 = time.time()
     hist = []
+    best = None
     for ep in range(a.epochs):
         order = rng.permutation(len(seqs))
         acc = np.zeros(4)
         for j in order:
-            sid, audio, off, oh = seqs[j]
-            pred = predict_mm(model, encode(model, audio), oh)
+            sid, audio, off, oh, variants = seqs[j]
+            if speeds and rng.random() < a.aug_prob:
+                audio, off = variants[1 + int(rng.integers(len(speeds)))]
+            pred = predict_mm(model, encode(model, audio, a.feat_dropout), oh)
             n = min(pred.shape[0], off.shape[0])
             p, y = pred[:n], off[:n]
             l_mse = F.mse_loss(p, y)
             l_vel = F.mse_loss(p[1:] - p[:-1], y[1:] - y[:-1])
             l_lip = F.mse_loss(p[:, lip_cols], y[:, lip_cols])
             loss = l_mse + a.w_vel * l_vel + a.w_lip * l_lip
+            if a.w_style > 0:
+                W = model.obj_vector.weight
+                loss = loss + a.w_style * ((W - W.mean(1, keepdim=True)) ** 2).sum(0).mean()
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -194,20 +294,36 @@ def main():
         el = time.time() - t0
         print("epoch %3d  loss %.4f  mse %.4f  vel %.5f  lip %.4f  (mm², %.0f s)" % (ep + 1, *acc, el),
               flush=True)
+        if vals and ((ep + 1) % a.val_every == 0 or ep + 1 == a.epochs):
+            vs = val_score()
+            print("  val lip_max+lip_sync %.4f  lip_max %.4f  lip_sync %.4f mm" % vs, flush=True)
+            score = vs[0] if a.val_metric == "lip_max+lip_sync" else vs[1]
+            if best is None or score < best[0]:
+                best = (score, ep + 1, {k: v.detach().clone() for k, v in model.state_dict().items()})
         if el > a.max_minutes * 60 * (ep + 2) / (ep + 1):  # next epoch would exceed the budget
             print("time budget reached after %d epochs" % (ep + 1))
             break
     train_s = time.time() - t0
 
+    if best is not None:
+        model.load_state_dict(best[2])
+        print("selected epoch %d (val %s %.4f mm)" % (best[1], a.val_metric, best[0]))
     model.eval()
     with torch.no_grad():
-        model.vertice_map_r.final_out_layer.weight.mul_(1e-3)  # mm → m
+        d6 = model.vertice_map_r.decoder[6]  # LeakyReLU is positively homogeneous: same function
+        d6.weight.mul_(a.basis_scale)
+        d6.bias.mul_(a.basis_scale)
+        model.vertice_map_r.final_out_layer.weight.mul_(1e-3 / a.basis_scale)  # mm → m
         model.vertice_map_r.final_out_layer.bias.mul_(1e-3)
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    ri.save_model(model, a.out)
+    # metadata as ri.save_model writes it, but without the "first_token" key when it is "zeros" (the
+    # loader's default; the committed model has never carried it, tests/cli/provenance_test.cpp)
+    meta_cfg = {k: v for k, v in cfg.items() if not (k == "first_token" and v == "zeros")}
+    ri.write_safetensors(a.out, ri.model_tensors(model, False),
+                         {"format": ri.FORMAT, "config": json.dumps(meta_cfg)})
     print("wrote %s (%.2f MB), training %.1f s, final epoch loss %.4f mse %.4f vel %.5f lip %.4f mm²"
           % (a.out, os.path.getsize(a.out) / 1e6, train_s, *hist[-1]))
-    summary = {"seed": a.seed, "epochs": len(hist), "train_seconds": round(train_s, 1),
+    summary = {"seed": a.seed, "epochs": len(hist), "selected_epoch": best[1] if best else len(hist), "train_seconds": round(train_s, 1),
                "final": dict(zip(["loss", "mse", "vel", "lip"], hist[-1])), "config": cfg,
                "train_subjects": subjects}
     print("summary:", json.dumps(summary))
