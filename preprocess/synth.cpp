@@ -49,6 +49,7 @@ SynthPreset synth_preset(const std::string& name) {
     p.groups = {{"train", 4, range(1, 10)}, {"val", 1, range(21, 25)}, {"test", 1, range(1, 28)}};
     p.split_sentences = {
         {"train", {1, 10}}, {"val", {21, 25}}, {"test", {21, 26}}, {"adapt", {1, 20}}, {"adapt_val", {27, 28}}};
+    p.test_amplitude = 1.45;
   } else if (name == "full") {
     p.vertices = 5023;
     p.groups = {{"train", 8, range(1, 40)}, {"val", 2, range(1, 40)}, {"test", 2, range(1, 40)}};
@@ -196,6 +197,7 @@ SynthSummary generate_synth(const SynthOptions& opt) {
         s.voice.range = 30 + r.below(41);
         Rng sr = Rng::derive(opt.seed, "style " + s.name);
         s.style = draw_style(sr);
+        if (preset.test_amplitude > 0 && s.split == "test") s.style.amplitude = preset.test_amplitude;
         Rng hr = Rng::derive(opt.seed, "shape " + s.name);
         s.shape = draw_head_shape(hr);
         Rng tr = Rng::derive(opt.seed, "sentences " + s.name);

@@ -46,6 +46,11 @@ struct SynthPreset {
   /// splits.json: split name → [first, last] sentence number; "adapt" (the adaptation sentences)
   /// and "adapt_val" (their validation sentences, optional) cover the test subjects.
   std::map<std::string, std::array<int, 2>> split_sentences;
+  /// > 0: the articulation amplitude of the test subjects, in place of their drawn one (drawn
+  /// amplitudes lie in [0.75, 1.30]). The "mini" preset's test subject articulates more than any
+  /// training subject can, so that a generalized model under-articulates for it and adaptation
+  /// has a personal style to recover (docs/SYNTH.md).
+  double test_amplitude = 0;
 };
 
 /// "tiny" (2 train × 2 sentences, 1 val × 1, 1 test × 3; V = 400; for tests), "mini" (4 × 10,
