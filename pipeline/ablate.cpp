@@ -121,11 +121,7 @@ AblateResult run_ablate(const AblateRequest& a) {
   const std::vector<float> style0 = start.style_for_condition(aa.condition);
   std::vector<runner::AdaptSequence> all_refs = dataset_references(aa, model, d, sel.ids, nullptr, aa.cache_dropout, 0);
   const std::vector<runner::AdaptSequence> val = dataset_references(aa, model, d, val_ids, nullptr, 0, 0);
-  if (val.empty() && base.select == "best-val") {
-    if (aa.val_sentences != "auto")
-      throw InputError("--val-sentences", "selection 'best-val' needs validation sentences (or pass --select last)");
-    base.select = "last";
-  }
+  settle_selection(aa, !val.empty(), base);
   const runner::StageHook hook = feature_recompute_hook(aa, model, d);
 
   std::vector<Variant> vars;

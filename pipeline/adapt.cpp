@@ -152,6 +152,19 @@ uint64_t feature_seed(uint64_t seed, int stage, const std::string& id) {
   return Rng::derive(seed, "cache-dropout " + std::to_string(stage) + " " + id).next();
 }
 
+// The viseme features of one sequence: its audio resampled to 16 kHz; `style` is the decoder's
+// token 0 (first_token "style" models); frames > 0 = exactly that many (the official protocol),
+// with train-mode dropout `dropout` seeded by `seed`.
+std::vector<float> sequence_features(const runner::ImitatorModel& model, const std::vector<float>& audio16,
+                                     const float* style, int frames, double dropout, uint64_t seed) {
+  runner::FeatureOptions fo;
+  fo.style_token = style;
+  fo.frames = frames;
+  fo.dropout = dropout;
+  fo.seed = seed;
+  return model.viseme_features(audio16.data(), audio16.size(), fo);
+}
+
 }  // namespace
 
 std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& in, const runner::ImitatorModel& model,
@@ -170,6 +183,12 @@ std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& in, co
   const std::string fps_error = "ground truth at " + std::to_string(d.fps) + " fps is not an integer multiple of the model's " +
                                 std::to_string(model_fps) + " fps";
   const std::vector<float> style0 = style ? *style : m.style_for_condition(a.condition);
+  int64_t stride = 0;
+  try {
+    stride = metrics::ground_truth_stride(model_fps, d.fps);
+  } catch (const InputError&) {
+    throw InputError(a.data, fps_error);
+  }
   std::vector<runner::AdaptSequence> refs;
   Progress p("features", static_cast<int64_t>(ids.size()));
   for (const std::string& id : ids) {
@@ -181,12 +200,6 @@ std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& in, co
       throw InputError(seq.source, "has " + std::to_string(seq.vertices.vertices) + " vertices, expected " +
                                        std::to_string(m.vertice_dim / 3));
     const std::vector<float> audio = io::resample_samples(seq.audio, seq.sample_rate, 16000);
-    int64_t stride = 0;
-    try {
-      stride = metrics::ground_truth_stride(model_fps, d.fps);
-    } catch (const InputError&) {
-      throw InputError(a.data, fps_error);
-    }
     const int64_t gt30 = (seq.vertices.frames + stride - 1) / stride;  // G[::stride]
     const int natural = model.output_frames(audio.size());
     runner::AdaptSequence r;
@@ -194,8 +207,7 @@ std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& in, co
     r.reference_frames = static_cast<int>(gt30);
     // Features of the generalized model with the start condition (its style is token 0 of the
     // decoder for first_token "style" models; ignored otherwise).
-    runner::FeatureOptions fo;
-    fo.style_token = style0.data();
+    int frames = 0;
     if (official) {
       // nn_model.style_forward: the features interpolated to the ground truth's frame count.
       const int64_t tol = std::max<int64_t>(3, natural / 10);
@@ -204,11 +216,10 @@ std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& in, co
                          "ground truth has " + std::to_string(gt30) + " frames at " + std::to_string(model_fps) +
                              " fps but the audio gives " + std::to_string(natural) +
                              ": audio and motion do not fit (wrong --data fps, or a mismatched recording)");
-      fo.frames = static_cast<int>(gt30);
-      fo.dropout = dropout;
-      fo.seed = feature_seed(a.seed, stage, id);
+      frames = static_cast<int>(gt30);
     }
-    r.features = model.viseme_features(audio.data(), audio.size(), fo);
+    r.features = official ? sequence_features(model, audio, style0.data(), frames, dropout, feature_seed(a.seed, stage, id))
+                          : sequence_features(model, audio, style0.data(), 0, 0, 0);
     const int64_t tf = static_cast<int64_t>(r.features.size()) / m.feature_dim;
     r.feature_frames = static_cast<int>(tf);
     int64_t T = tf;
@@ -242,14 +253,16 @@ std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& in, co
 runner::StageHook feature_recompute_hook(const AdaptRequest& in, const runner::ImitatorModel& model, const Dataset& d) {
   const AdaptRequest a = with_protocol_defaults(in);
   if (a.protocol != "official" || !model.features_depend_on_style()) return {};
+  // Under the official protocol a reference's features have exactly its frames (no truncation).
   return [a, &model, &d](size_t stage, const runner::AdaptState& state, std::vector<runner::AdaptSequence>& refs,
                          std::vector<runner::AdaptSequence>& val) {
     auto redo = [&](std::vector<runner::AdaptSequence>& seqs, double dropout) {
-      std::vector<std::string> ids;
-      for (const auto& r : seqs) ids.push_back(r.id);
-      std::vector<runner::AdaptSequence> fresh =
-          dataset_references(a, model, d, ids, &state.style, dropout, static_cast<int>(stage));
-      for (size_t k = 0; k < seqs.size(); ++k) seqs[k].features = std::move(fresh[k].features);
+      for (runner::AdaptSequence& r : seqs) {
+        check_interrupted();
+        const Sequence& seq = d.sequences.at(r.id);
+        r.features = sequence_features(model, io::resample_samples(seq.audio, seq.sample_rate, 16000), state.style.data(),
+                                       r.frames, dropout, feature_seed(a.seed, static_cast<int>(stage), r.id));
+      }
     };
     redo(refs, a.cache_dropout);
     redo(val, 0);  // validation runs in eval mode in the official code: no dropout
@@ -292,6 +305,13 @@ std::vector<std::string> validation_ids(const AdaptRequest& in, const Dataset& d
   out.assign(cand.end() - 2, cand.end());  // ids sort by sentence: the two highest-numbered
   say("the two highest-numbered of the adaptation sequences (" + src + ")");
   return out;
+}
+
+void settle_selection(const AdaptRequest& in, bool have_validation, runner::AdaptSettings& s) {
+  if (have_validation || s.select != "best-val") return;
+  if (with_protocol_defaults(in).val_sentences != "auto")
+    throw InputError("--val-sentences", "selection 'best-val' needs validation sentences (or pass --select last)");
+  s.select = "last";  // "auto" found none: the documented fallback, recorded in the log
 }
 
 std::vector<std::string> reference_ids(const AdaptRequest& a, const Dataset& d, const std::vector<std::string>& val,
@@ -425,11 +445,7 @@ AdaptOutcome adapt_model(const AdaptRequest& in) {
     lip = adaptation_lip_region(a, *d);
     refs = dataset_references(a, *model, *d, ids, nullptr, a.cache_dropout, 0);
     val = dataset_references(a, *model, *d, val_ids, nullptr, 0, 0);
-    if (val.empty() && run_settings.select == "best-val") {
-      if (a.val_sentences != "auto")
-        throw InputError("--val-sentences", "selection 'best-val' needs validation sentences (or pass --select last)");
-      run_settings.select = "last";  // "auto" found none: documented fallback, recorded in the log
-    }
+    settle_selection(a, !val.empty(), run_settings);
     hook = feature_recompute_hook(a, *model, *d);
   }
   const std::vector<float> style0 = start.style_for_condition(a.condition);

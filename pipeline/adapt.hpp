@@ -60,6 +60,11 @@ AdaptRequest with_protocol_defaults(const AdaptRequest& a);
 /// \throw InputError naming --val-sentences (unknown sequence, also a reference)
 std::vector<std::string> validation_ids(const AdaptRequest& a, const Dataset& d, std::string* source = nullptr);
 
+/// The selection a run uses: "best-val" without validation sequences falls back to "last" when
+/// --val-sentences is "auto" (it found none; the log records "last").
+/// \throw InputError("--val-sentences", ...) when validation was asked for but none was given
+void settle_selection(const AdaptRequest& a, bool have_validation, runner::AdaptSettings& s);
+
 /// The references drawn or given by `a` (--refs / --ref-sentences), never one of `val`.
 /// `selection` receives the draw's record (--refs only).
 std::vector<std::string> reference_ids(const AdaptRequest& a, const Dataset& d, const std::vector<std::string>& val,
