@@ -1,0 +1,73 @@
+#pragma once
+/// \file model.hpp
+/// One interface for every model family the runner computes (docs/RUNNER.md "Model families"):
+/// Imitator, FaceFormer and CodeTalker, for the VOCASET (30 fps) and BIWI (25 fps) set-ups. A family
+/// is one file of its own (runner/imitator.cpp, runner/faceformer.cpp, runner/codetalker.cpp); the
+/// wav2vec 2.0 audio encoder they share is runner/wav2vec2.*.
+///
+///   runner::LoadOptions o;            // o.arch = "faceformer"; o.dataset = "biwi"  (override detection)
+///   std::unique_ptr<runner::Model> m = runner::load_model("biwi.pth", o);
+///   std::vector<float> v = m->predict(audio.data(), audio.size(), template_xyz.data(), 2);  // T × vertice_dim
+///
+/// A family's tensor table (name → shape, derived from its hyper-parameters) drives both the
+/// validation of a checkpoint (whisper-style: the first missing, unknown or mis-shaped tensor is
+/// named with the shape it has and the shape expected) and the binding of the weights.
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "io/safetensors.hpp"  // io::TensorView
+
+namespace lipbench::runner {
+
+/// The named tensors of one weights file (a lipbench safetensors model or a PyTorch checkpoint),
+/// names as the family's official state_dict spells them (a Lightning or wrapper prefix such as
+/// `model.` or `nn_model.` already removed). `owner` keeps the data the views point into alive.
+struct TensorTable {
+  std::map<std::string, io::TensorView> tensors;
+  std::map<std::string, std::string> metadata;  ///< safetensors __metadata__; empty for torch files
+  std::shared_ptr<const void> owner;
+  std::string path;  ///< the file, for error messages
+};
+
+/// How `load_model` reads a file. Empty strings: detect / not given.
+struct LoadOptions {
+  std::string arch;     ///< "imitator", "faceformer" or "codetalker" ("" = recognised from the tensors)
+  std::string dataset;  ///< "vocaset" or "biwi" ("" = recognised from the tensor shapes)
+  std::string vqvae;    ///< CodeTalker: the stage-1 VQ-VAE checkpoint ("" = looked for beside the model)
+  std::string config;   ///< Imitator .ckpt: its yaml, when sizes cannot be inferred from the tensors
+};
+
+/// One loaded model of any family.
+class Model {
+ public:
+  virtual ~Model() = default;
+  /// "imitator", "faceformer" or "codetalker".
+  virtual std::string arch() const = 0;
+  /// "vocaset" or "biwi": the set-up the weights were trained for (frame rate, audio alignment).
+  virtual std::string dataset() const = 0;
+  /// Output frame rate (30 for vocaset, 25 for biwi).
+  virtual double fps() const = 0;
+  /// V·3 of the template and of every output frame.
+  virtual int vertice_dim() const = 0;
+  /// Number of speaking-style conditions (the one-hot's length: the training subjects).
+  virtual int num_conditions() const = 0;
+  /// The training subjects in one-hot order, when the file says (else empty).
+  virtual std::vector<std::string> train_subjects() const = 0;
+  /// Output frames for `n` samples of 16 kHz audio, as the official predict() computes them
+  /// (0 when the audio is too short).
+  virtual int output_frames(size_t n) const = 0;
+  /// Vertices, meters: output_frames(n) × vertice_dim, row-major = template + predicted offsets,
+  /// exactly what the official predict() returns for one-hot `condition`.
+  /// @param audio  mono float32 at 16 kHz, not normalised (normalised per utterance inside)
+  /// @param template_xyz  vertice_dim floats, meters
+  /// \throw InputError for too-short audio or a condition outside [0, num_conditions())
+  virtual std::vector<float> predict(const float* audio, size_t n, const float* template_xyz, int condition) const = 0;
+  /// The weights files read (the model, and CodeTalker's VQ-VAE), in the order loaded.
+  virtual std::vector<std::string> files() const = 0;
+};
+
+}  // namespace lipbench::runner
