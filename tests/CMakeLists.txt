@@ -57,6 +57,11 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/evaluate_test.cpp
   pipeline/printed_scale_test.cpp
   pipeline/run_inputs_test.cpp
+  pipeline/trust_test.cpp
+  pipeline/eval_reference_test.cpp
+  pipeline/protocol_test.cpp
+  pipeline/samples_test.cpp
+  pipeline/eval_rates_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
