@@ -62,6 +62,7 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/protocol_test.cpp
   pipeline/samples_test.cpp
   pipeline/eval_rates_test.cpp
+  pipeline/adapt_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
@@ -74,7 +75,6 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/printed_scale_test.cpp
   cli/run_inputs_test.cpp
   cli/eval_rates_test.cpp
-  cli/samples_test.cpp
   cli/fs_error_test.cpp
 )
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)

@@ -444,6 +444,7 @@ TEST_CASE("lipbench adapt --features-npz writes the PyTorch-agreeing model and t
 }
 
 TEST_CASE("lipbench adapt: bad arguments exit 2 with one line naming the problem", "[adapt][cli]") {
+  // A few of the refusals; every one is checked in-process (tests/pipeline/adapt_test.cpp).
   test::ScratchDir tmp("adapt-bad");
   const std::string dir = test::fixture("adapt/basic");
   const std::string base = "adapt --protocol lipbench --model " + dir + "/model.safetensors --features-npz " + dir + "/features.npz --out " +
@@ -451,24 +452,11 @@ TEST_CASE("lipbench adapt: bad arguments exit 2 with one line naming the problem
   auto r = test::lipbench(base + " --epochs 1,2,3");
   CHECK(r.exit_code == 2);
   CHECK(r.err == "lipbench: --epochs: 3 epoch counts for 2 stages (style,basis): give one per stage\n");
-  r = test::lipbench(base + " --lr 0");
-  CHECK(r.exit_code == 2);
-  CHECK(r.err.find("--lr: learning rate must be > 0") != std::string::npos);
-  r = test::lipbench(base + " --stages style,shape");
-  CHECK(r.exit_code == 2);
-  CHECK(r.err == "lipbench: --stages: unknown stage 'shape' (valid: style, basis)\n");
-  r = test::lipbench(base + " --condition 9");
-  CHECK(r.exit_code == 2);
-  CHECK(r.err == "lipbench: --condition: condition 9 is outside [0, 8)\n");
   r = test::lipbench("adapt --model " + (tmp / "missing.safetensors") + " --features-npz " + dir + "/features.npz --out " +
                      (tmp / "a.safetensors"));
   CHECK(r.exit_code == 2);
   CHECK(r.err.find(tmp / "missing.safetensors") != std::string::npos);
-  // A model without the motion decoder names the file and the tensor.
-  r = test::lipbench("adapt --model " + dir + "/features.npz --features-npz " + dir + "/features.npz --out " +
-                     (tmp / "a.safetensors"));
-  CHECK(r.exit_code == 2);
-  CHECK(r.err.find(dir + "/features.npz") != std::string::npos);
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
   r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir + " --subject S --out " +
                      (tmp / "a.safetensors"));
   CHECK(r.exit_code == 2);
@@ -495,41 +483,26 @@ void check_adapted_model(const std::string& out, const std::map<std::string, io:
 
 }  // namespace
 
-TEST_CASE("lipbench adapt on a dataset with the Imitator runner", "[adapt][cli]") {
-  // adapt/dataset: a tiny Imitator model (tools/reference_imitator.py) and a FaceFormer-layout
-  // folder whose 60 fps ground truth is the model's own output for another condition; expected =
-  // PyTorch's adaptation on the reference's viseme features.
+TEST_CASE("lipbench adapt on a dataset: --refs and --seed reach the draw, an unknown sentence exits 2", "[adapt][cli]") {
+  // adapt/dataset: a tiny Imitator model and a FaceFormer-layout folder (tools/fixtures/adapt_fixtures.py);
+  // the adaptation against PyTorch's is tested in-process (tests/pipeline/adapt_test.cpp).
   const std::string dir = test::fixture("adapt/dataset");
-  // Both are written by tools/fixtures/{adapt,imitator}_fixtures.py; missing means failed, not skipped.
   test::require_fixture(dir + "/model.safetensors");
-  test::require_fixture(test::fixture("imitator/const_c2_1s/model.safetensors"));
   test::ScratchDir tmp("adapt-data");
   const std::string out = tmp / "a.safetensors";
-  auto r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
-                          "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03"
-                          " --protocol lipbench --epochs 5,5 --lr 1e-3 --condition 2 --threads 2 --out " + out);
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  auto want = io::read_npz(dir + "/expected.npz");
-  // The runner's viseme features match PyTorch's to ~1e-5, hence a looser bound than the
-  // features-given tests.
-  check_adapted_model(out, want, 2, 1e-3);
-  CHECK(io::SafeTensors::open(out).metadata().at("subject") == "FaceTalk_170731_00024_TA");
-  const nlohmann::json log = test::read_json(out + ".log.json");
-  CHECK(log["references"] == nlohmann::json({"FaceTalk_170731_00024_TA_sentence01", "FaceTalk_170731_00024_TA_sentence03"}));
-  CHECK(rel_diff(log["stages"][0]["losses"].get<std::vector<double>>(), want.at("losses_style").to_double()) < 1e-3);
-
   // --refs N draws from the subject's sequences with the seed (preprocess/references.hpp).
-  r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
-                     "/data --subject FaceTalk_170731_00024_TA --refs 2 --seed 3 --epochs 1,1 --protocol lipbench --quiet --out " + out);
+  auto r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
+                          "/data --subject FaceTalk_170731_00024_TA --refs 2 --seed 3 --epochs 1,1 --protocol lipbench --quiet --out " + out);
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
+  CHECK(r.out.empty());  // --quiet
   const nlohmann::json log2 = test::read_json(out + ".log.json");
   CHECK(log2["references"].size() == 2);
   CHECK(log2["selection"]["seed"] == 3);
+  CHECK(io::SafeTensors::open(out).metadata().at("subject") == "FaceTalk_170731_00024_TA");
   // An unknown subject / sentence names the data folder.
   r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
-                     "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence09 --out " + out);
+                     "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence09 --out " + (tmp / "b.safetensors"));
   CHECK(r.exit_code == 2);
   CHECK(r.err == "lipbench: " + dir + "/data: no sequence 'FaceTalk_170731_00024_TA_sentence09'\n");
 }
@@ -729,136 +702,18 @@ TEST_CASE("adapt: selection settings are checked", "[adapt][select]") {
   CHECK_THAT(test::catch_error([&] { s.validate(); }).what, Catch::Contains("--patience"));
 }
 
-TEST_CASE("lipbench adapt --protocol official equals the PyTorch replay of the official code", "[adapt][cli][official]") {
-  // adapt/dataset_official (tools/fixtures/adapt_fixtures.py): a first_token "style" model, 60 fps
-  // ground truth with T30 + 1 frames at 30 fps; the replay (tools/reference_adapt.py with
-  // tools/reference_imitator.py's features) interpolates the features to the ground truth's
-  // length, shuffles with the seed, validates every 2nd epoch, keeps the best-validation state
-  // under the official callbacks (best from +inf, patience 2 from the first validation) and
-  // computes each sequence's features at its first visit of a stage, with the style of then.
-  const std::string dir = test::fixture("adapt/dataset_official");
-  test::require_fixture(dir + "/expected.json");
-  const nlohmann::json want = test::read_json(dir + "/expected.json");
-  test::ScratchDir tmp("adapt-official");
-  const std::string out = tmp / "a.safetensors";
-  auto r = test::lipbench("adapt --protocol official --model " + dir + "/model.safetensors --data " + dir +
-                          "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03,sentence04"
-                          " --val-sentences sentence02 --epochs 8,8 --lr 1e-3 --seed 5 --patience 2 --condition 2"
-                          " --threads 2 --out " + out);
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  const nlohmann::json log = test::read_json(out + ".log.json");
-  // (a) ground-truth-length features: the fixture's ground truth is one frame longer than the audio's.
-  CHECK(log["reference_frames"] == want["reference_frames"]);
-  CHECK(log["feature_frames"] == want["reference_frames"]);
-  CHECK(want["reference_frames"] != want["natural_frames"]);
-  CHECK(log["settings"]["protocol"] == "official");
-  CHECK(log["settings"]["order"] == "shuffle");
-  CHECK(log["settings"]["order_seed"] == 5);
-  CHECK(log["settings"]["select"] == "best-val");
-  CHECK(log["settings"]["val_every"] == 2);
-  CHECK(log["validation"] == nlohmann::json({"FaceTalk_170731_00024_TA_sentence02"}));
-  for (size_t k = 0; k < 2; ++k) {
-    INFO("stage " << k);
-    const auto& ws = want["stages"][k];
-    const auto& gs = log["stages"][k];
-    CHECK(gs["selected_epoch"] == ws["selected_epoch"]);
-    CHECK(gs["epochs_run"] == ws["epochs_run"]);
-    CHECK(rel_diff(gs["losses"].get<std::vector<double>>(), ws["losses"].get<std::vector<double>>()) < 1e-3);
-    REQUIRE(gs["val_losses"].size() == ws["val_losses"].size());
-    for (size_t e = 0; e < ws["val_losses"].size(); ++e) {
-      CHECK(gs["val_losses"][e].is_null() == ws["val_losses"][e].is_null());
-      if (!ws["val_losses"][e].is_null())
-        CHECK(gs["val_losses"][e].get<double>() == Approx(ws["val_losses"][e].get<double>()).epsilon(1e-3));
-    }
-    CHECK(gs["val_loss_start"].get<double>() == Approx(ws["val_start"].get<double>()).epsilon(1e-3));
-  }
-  // The runner's features match PyTorch's to ~1e-5 (the same bound as the lipbench-protocol test).
-  check_adapted_model(out, io::read_npz(dir + "/expected.npz"), 2, 1e-3);
-
-  // The lipbench protocol on the same data differs (truncated features, given order, last epoch).
-  const std::string out2 = tmp / "b.safetensors";
-  r = test::lipbench("adapt --protocol lipbench --model " + dir + "/model.safetensors --data " + dir +
-                     "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03,sentence04"
-                     " --epochs 8,8 --lr 1e-3 --quiet --out " + out2);
-  REQUIRE(r.exit_code == 0);
-  const nlohmann::json log2 = test::read_json(out2 + ".log.json");
-  CHECK(log2["settings"]["protocol"] == "lipbench");
-  CHECK(log2["feature_frames"] == want["natural_frames"]);
-  CHECK(log2["trained_frames"] == want["natural_frames"]);
-  CHECK(log2["stages"][1]["selected_epoch"] == 8);
-  CHECK(log2["validation"].empty());
-
-  // Validation sentences that are also references, or unknown, are refused naming the flag.
-  r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
-                     "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence02"
-                     " --val-sentences sentence02 --out " + out2);
-  CHECK(r.exit_code == 2);
-  CHECK_THAT(r.err, Catch::Contains("--ref-sentences") && Catch::Contains("validation"));
-  r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
-                     "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01 --val-sentences sentence09 --out " + out2);
-  CHECK(r.exit_code == 2);
-  CHECK_THAT(r.err, Catch::Contains("--val-sentences") && Catch::Contains("sentence09"));
-  // --refs N under the official protocol: the auto validation sentences (here the two highest of
-  // the four) are held out of the draw, and a draw that cannot fit says so.
-  r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
-                     "/data --subject FaceTalk_170731_00024_TA --refs 3 --out " + out2);
-  CHECK(r.exit_code == 2);
-  CHECK_THAT(r.err, Catch::Contains("besides the validation sequences") && Catch::Contains("--val-sentences none"));
-}
-
-TEST_CASE("lipbench adapt --cache-dropout: seeded, recorded, official protocol only", "[adapt][cli][official]") {
+TEST_CASE("lipbench adapt --cache-dropout: the flag reaches the job, refused outside --protocol official", "[adapt][cli][official]") {
+  // Seeded masks, the log's record and the refusals are tested in-process (tests/pipeline/adapt_test.cpp).
   const std::string dir = test::fixture("adapt/dataset_official");
   test::require_fixture(dir + "/model.safetensors");
   test::ScratchDir tmp("adapt-dropout");
-  const std::string base = "adapt --model " + dir + "/model.safetensors --data " + dir +
-                           "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03"
-                           " --val-sentences sentence02 --epochs 4,4 --lr 1e-3 --quiet";
-  auto run = [&](const std::string& extra, const std::string& out) {
-    auto r = test::lipbench(base + extra + " --out " + (tmp / out));
-    INFO(r.err);
-    REQUIRE(r.exit_code == 0);
-    return test::slurp(tmp / out);
-  };
-  const std::string off = run("", "off.safetensors");
-  const std::string a = run(" --cache-dropout 0.1 --seed 3", "a.safetensors");
-  const std::string b = run(" --cache-dropout 0.1 --seed 3", "b.safetensors");
-  const std::string c = run(" --cache-dropout 0.1 --seed 4", "c.safetensors");
-  CHECK(a == b);    // the same seed: the same masks, the same model
-  CHECK(a != off);  // dropout changed the cached features
-  CHECK(a != c);    // another seed, other masks
-  CHECK(test::read_json(tmp / "a.safetensors.log.json")["settings"]["cache_dropout"] == 0.1);
-  // Only the official protocol has the quirk; a probability outside [0, 1) is refused.
-  auto r = test::lipbench(base + " --protocol lipbench --cache-dropout 0.1 --out " + (tmp / "x.safetensors"));
+  auto r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + dir +
+                          "/data --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03 --epochs 1,1 "
+                          "--protocol lipbench --cache-dropout 0.1 --quiet --out " + (tmp / "x.safetensors"));
   CHECK(r.exit_code == 2);
   CHECK_THAT(r.err, Catch::Contains("--cache-dropout") && Catch::Contains("--protocol official"));
-  r = test::lipbench(base + " --cache-dropout 1 --out " + (tmp / "x.safetensors"));
-  CHECK(r.exit_code == 2);
-  CHECK_THAT(r.err, Catch::Contains("--cache-dropout: must be in [0, 1)"));
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
   CHECK_FALSE(std::filesystem::exists(tmp / "x.safetensors"));
-}
-
-TEST_CASE("lipbench adapt --protocol official refuses ground truth that cannot belong to the audio", "[adapt][cli][official]") {
-  const std::string dir = test::fixture("adapt/dataset_official");
-  test::require_fixture(dir + "/model.safetensors");
-  test::ScratchDir tmp("adapt-mismatch");
-  std::filesystem::copy(dir + "/data", tmp / "data", std::filesystem::copy_options::recursive);
-  // sentence03's motion replaced by one twice as long (60 fps frames): the features would be
-  // stretched over a motion that is not the recording's.
-  const std::string f = tmp / "data/vertices_npy/FaceTalk_170731_00024_TA_sentence03.npy";
-  const io::NdArray g = io::read_npy(f);
-  const std::vector<float> v = g.to_float();
-  std::vector<float> twice(v);
-  twice.insert(twice.end(), v.begin(), v.end());
-  std::vector<int64_t> shape = g.shape;
-  shape[0] *= 2;
-  io::write_npy(f, twice.data(), shape);
-  auto r = test::lipbench("adapt --model " + dir + "/model.safetensors --data " + (tmp / "data") +
-                          " --subject FaceTalk_170731_00024_TA --ref-sentences sentence01,sentence03"
-                          " --val-sentences sentence02 --epochs 1,1 --quiet --out " + (tmp / "a.safetensors"));
-  CHECK(r.exit_code == 2);
-  CHECK_THAT(r.err, Catch::Contains("sentence03") && Catch::Contains("audio and motion do not fit"));
-  CHECK_FALSE(std::filesystem::exists(tmp / "a.safetensors"));
 }
 
 // ---- The official callbacks (Lightning 1.0.8) and the first-visit feature cache ----
