@@ -27,7 +27,7 @@ test::RunResult eval(const test::RateData& d, const std::string& args) {
 
 }  // namespace
 
-TEST_CASE("a 30 fps prediction on 25 fps BIWI exits 2 with one line naming the file; --pred-resample linear scores it",
+TEST_CASE("a 30 fps prediction on 25 fps BIWI exits 2 with one line naming the file, and --pred-resample linear scores it",
           "[cli][eval][fps][errors]") {
   test::RateData d;
   const std::string file = d.pred + "/F2_e37.npy";

@@ -30,7 +30,7 @@ std::string data_with_split(const test::ScratchDir& dir) {
 
 }  // namespace
 
-TEST_CASE("trust: a refused prediction exits 2 with one line naming the file and writes nothing; --pred-units mm scores it",
+TEST_CASE("trust: a refused prediction exits 2 with one line naming the file and writes nothing, and --pred-units mm scores it",
           "[cli][trust]") {
   test::ScratchDir dir("trust-mm");
   auto r = test::lipbench("eval --data " + kData + " --pred " + kTrust + "/mm --json " + (dir / "r.json") + " --quiet");
