@@ -63,6 +63,8 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/samples_test.cpp
   pipeline/eval_rates_test.cpp
   pipeline/adapt_test.cpp
+  pipeline/provenance_test.cpp
+  pipeline/mesh_pred_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp

@@ -148,4 +148,15 @@ inline nlohmann::json eval_json(const ScratchDir& dir, const std::string& args) 
   return read_json(out);
 }
 
+/// SHA-256 of a file by Python's hashlib (not lipbench's own implementation).
+inline std::string hashlib_sha256(const std::string& path) {
+  auto r = run(std::string(LIPBENCH_PYTHON) + " -c \"import hashlib,sys; print(hashlib.sha256(open(sys.argv[1],'rb')"
+                                              ".read()).hexdigest())\" " + path);
+  REQUIRE(r.exit_code == 0);
+  std::string h = r.out;
+  while (!h.empty() && (h.back() == '\n' || h.back() == '\r')) h.pop_back();
+  REQUIRE(h.size() == 64);
+  return h;
+}
+
 }  // namespace lipbench::test

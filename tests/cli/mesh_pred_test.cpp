@@ -1,7 +1,7 @@
 // `--pred` as a folder of per-frame meshes (#14), run as a user runs it. The meshes were written by
 // numpy (tools/fixtures/mesh_pred_fixtures.py) from eval's .npy predictions, so scoring them must
-// give the numpy reference's values (eval/expected.json, tools/metrics_reference.py) and the same
-// plotted curve as the .npy folder.
+// give the numpy reference's values (eval/expected.json, tools/metrics_reference.py). Mixed folders,
+// every refusal and the plotted curve are tested in-process (tests/pipeline/mesh_pred_test.cpp).
 #include <catch2/catch.hpp>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -20,7 +20,7 @@ const std::string kMeshes = lipbench::test::fixture("mesh_pred");
 TEST_CASE("eval scores a folder of per-frame meshes like the .npy predictions", "[cli][meshes]") {
   namespace test = lipbench::test;
   test::ScratchDir dir("mesh-pred-eval");
-  for (const std::string set : {"good", "mixed"}) {
+  for (const std::string set : {"good"}) {
     INFO(set);
     const std::string out = (dir / (set + ".json"));
     auto r = test::lipbench("eval --data " + kData + " --pred " + kMeshes + "/" + set + " --pred-fps 30 --json " + out + " --quiet");
@@ -39,38 +39,15 @@ TEST_CASE("eval scores a folder of per-frame meshes like the .npy predictions", 
       CHECK(s["frames"] == e["frames"]);
       CHECK(s["metrics"]["lip_max"].get<double>() == Approx(e["metrics"]["lip_max"].get<double>()).epsilon(1e-6));
     }
-    CHECK(j["pred"]["kind"] == (set == "good" ? "meshes" : "folder+meshes"));
+    CHECK(j["pred"]["kind"] == "meshes");
   }
 }
 
-TEST_CASE("eval refuses mesh folders with a changing vertex count, a repeated frame number or a clash", "[cli][meshes]") {
+TEST_CASE("eval refuses a mesh folder with a changing vertex count: exit 2, one line naming the file", "[cli][meshes]") {
   namespace test = lipbench::test;
   const std::string id = "FaceTalk_170728_03272_TA_sentence22";
   auto r = test::lipbench("eval --data " + kData + " --pred " + kMeshes + "/wrong_v --quiet");
   CHECK(r.exit_code == 2);
   CHECK_THAT(r.err, Contains("lipbench: " + kMeshes + "/wrong_v/" + id + "/frame_7.obj: frame 7 has 19 vertices"));
   CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
-  r = test::lipbench("eval --data " + kData + " --pred " + kMeshes + "/dup --quiet");
-  CHECK(r.exit_code == 2);
-  CHECK_THAT(r.err, Contains("lipbench: " + kMeshes + "/dup/" + id + ": mesh files") && Contains("same frame number 3"));
-  r = test::lipbench("eval --data " + kData + " --pred " + kMeshes + "/clash --quiet");
-  CHECK(r.exit_code == 2);
-  CHECK_THAT(r.err, Contains("given twice"));
-}
-
-TEST_CASE("plot lip-distance --csv on a mesh folder equals the .npy folder's", "[cli][meshes][plot]") {
-  namespace test = lipbench::test;
-  test::ScratchDir dir("mesh-pred-plot");
-  const std::string seq = " --sequence FaceTalk_170728_03272_TA_sentence23 --names m";
-  auto r = test::lipbench("plot lip-distance --data " + kData + " --pred " + test::fixture("eval/pred") + seq + " --out " +
-                          (dir / "npy.png") + " --csv " + (dir / "npy.csv"));
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  r = test::lipbench("plot lip-distance --data " + kData + " --pred " + kMeshes + "/good" + seq + " --out " + (dir / "mesh.png") +
-                     " --csv " + (dir / "mesh.csv"));
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  const std::string npy = test::slurp(dir / "npy.csv");
-  REQUIRE(std::count(npy.begin(), npy.end(), '\n') > 10);  // a header and a row per frame
-  CHECK(test::slurp(dir / "mesh.csv") == npy);
 }

@@ -1,6 +1,7 @@
 // Provenance of Imitator predictions (docs/MODEL.md "The official code", docs/CLI.md): the
-// exporter's first_token mode, the run record `lipbench run` writes (DIR/run.json, P.npy.run.json),
-// eval's "prediction_provenance" and report's model lines. Expected values are independent of the
+// exporter's first_token mode, the run record `lipbench run` writes (DIR/run.json, P.npy.run.json)
+// and eval reading it back. What eval and report make of a record is tested in-process
+// (tests/pipeline/provenance_test.cpp). Expected values are independent of the
 // code under test: SHA-256 from Python's hashlib, first_token from the safetensors header parsed
 // here, the fixture configs from tools/fixtures/imitator_fixtures.py.
 #include <catch2/catch.hpp>
@@ -33,16 +34,7 @@ nlohmann::json model_config(const std::string& path) {
   return nlohmann::json::parse(header.at("__metadata__").at("config").get<std::string>());
 }
 
-/// SHA-256 of a file by Python's hashlib (not lipbench's own implementation).
-std::string hashlib_sha256(const std::string& path) {
-  auto r = test::run(std::string(LIPBENCH_PYTHON) + " -c \"import hashlib,sys; print(hashlib.sha256(open(sys.argv[1],'rb')"
-                                                    ".read()).hexdigest())\" " + path);
-  REQUIRE(r.exit_code == 0);
-  std::string h = r.out;
-  while (!h.empty() && (h.back() == '\n' || h.back() == '\r')) h.pop_back();
-  REQUIRE(h.size() == 64);
-  return h;
-}
+using test::hashlib_sha256;
 
 std::string case_dir(const std::string& name) {
   const std::string d = test::fixture("imitator/" + name);
@@ -121,7 +113,8 @@ TEST_CASE("run --audio writes P.npy.run.json with the model's SHA-256 and first_
   }
 }
 
-TEST_CASE("run of a model whose config lacks first_token records the loader's default", "[cli][provenance][run]") {
+TEST_CASE("run of a model whose config lacks first_token records the loader's default, and eval --json carries the record",
+          "[cli][provenance][run][eval]") {
   RunFolder f;
   REQUIRE_FALSE(model_config(test::kTinyModel).contains("first_token"));  // the committed tiny model predates the key
   const auto rec = read_json(f.pred + "/run.json");
@@ -130,6 +123,18 @@ TEST_CASE("run of a model whose config lacks first_token records the loader's de
   CHECK(rec.at("model").at("sha256") == hashlib_sha256(test::kTinyModel));
   CHECK(rec.at("inputs").at("split") == "test");
   CHECK(rec.at("inputs").at("sequences") == 6);  // the mini test split
+
+  // What eval makes of the record (also without one, another tool's, a broken one) and what the
+  // report shows is tested in-process (tests/pipeline/provenance_test.cpp).
+  auto r = test::lipbench("eval --data " + f.data + " --pred " + f.pred + " --split test --quiet --json " + f.dir / "with.json");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto with = read_json(f.dir / "with.json");
+  REQUIRE(with.contains("prediction_provenance"));
+  const auto& pp = with["prediction_provenance"];
+  CHECK(pp.at("first_token") == "zeros");
+  CHECK(pp.at("model_sha256") == hashlib_sha256(test::kTinyModel));
+  CHECK(pp.at("model") == test::kTinyModel);
 }
 
 TEST_CASE("a failed run leaves neither the prediction nor its sidecar", "[cli][provenance][run][errors]") {
@@ -142,80 +147,4 @@ TEST_CASE("a failed run leaves neither the prediction nor its sidecar", "[cli][p
   CHECK_FALSE(fs::exists(tmp / "p.npy"));
   CHECK_FALSE(fs::exists(tmp / "p.npy.run.json"));
   CHECK(std::distance(fs::directory_iterator(tmp.path), fs::directory_iterator{}) == 0);
-}
-
-TEST_CASE("eval --json carries the run record as prediction_provenance, and nothing else changes", "[cli][provenance][eval]") {
-  RunFolder f;
-  auto r = test::lipbench("eval --data " + f.data + " --pred " + f.pred + " --split test --quiet --json " + f.dir / "with.json");
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  auto with = read_json(f.dir / "with.json");
-  REQUIRE(with.contains("prediction_provenance"));
-  const auto& pp = with["prediction_provenance"];
-  CHECK(pp.at("first_token") == "zeros");
-  CHECK(pp.at("model_sha256") == hashlib_sha256(test::kTinyModel));
-  CHECK(pp.at("model") == test::kTinyModel);
-
-  // Without run.json (other methods' folders): no key, and the rest of the result is the same.
-  fs::rename(f.pred + "/run.json", f.dir / "run.json.saved");
-  r = test::lipbench("eval --data " + f.data + " --pred " + f.pred + " --split test --quiet --json " + f.dir / "without.json");
-  REQUIRE(r.exit_code == 0);
-  auto without = read_json(f.dir / "without.json");
-  CHECK_FALSE(without.contains("prediction_provenance"));
-  with.erase("prediction_provenance");
-  with["lipbench"].erase("command");
-  without["lipbench"].erase("command");
-  CHECK(with.dump() == without.dump());
-
-  // Another tool's run.json is not lipbench's record: ignored, the evaluation goes on.
-  std::ofstream(f.pred + "/run.json") << "{\"epochs\": 3}\n";
-  r = test::lipbench("eval --data " + f.data + " --pred " + f.pred + " --split test --quiet --json " + f.dir / "foreign.json");
-  CHECK(r.exit_code == 0);
-  CHECK_FALSE(read_json(f.dir / "foreign.json").contains("prediction_provenance"));
-  // A lipbench record without the model's hash: an error naming the file.
-  std::ofstream(f.pred + "/run.json") << "{\"format\": \"lipbench-run-v1\", \"model\": {\"path\": \"m\", \"first_token\": \"style\"}}\n";
-  r = test::lipbench("eval --data " + f.data + " --pred " + f.pred + " --split test --quiet --json " + f.dir / "bad.json");
-  CHECK(r.exit_code == 2);
-  CHECK_THAT(r.err, Contains("run.json") && Contains("sha256"));
-}
-
-TEST_CASE("report shows each method's first_token and short SHA-256 and flags a mix", "[cli][provenance][report]") {
-  RunFolder f;
-  auto r = test::lipbench("eval --data " + f.data + " --pred " + f.pred + " --split test --quiet --json " + f.dir / "a.json");
-  REQUIRE(r.exit_code == 0);
-  const std::string sha = hashlib_sha256(test::kTinyModel);
-  // A second method from a style-token model (another hash): edited from the first result.
-  auto b = read_json(f.dir / "a.json");
-  b["prediction_provenance"]["first_token"] = "style";
-  b["prediction_provenance"]["model_sha256"] = std::string(64, 'e');
-  std::ofstream(f.dir / "b.json") << b.dump(2);
-  std::ofstream(f.dir / "c.json") << read_json(f.dir / "a.json").dump(2);  // same model as a
-
-  r = test::lipbench("report --results " + f.dir / "a.json" + " " + f.dir / "b.json" + " --bootstrap 0 --latex --out " +
-                     f.dir / "mix");
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  CHECK_THAT(r.err, Contains("warning: these methods come from models with different first_token"));
-  const std::string md = slurp(f.dir / "mix/report.md"), html = slurp(f.dir / "mix/report.html"),
-                    tex = slurp(f.dir / "mix/report.tex");
-  for (const std::string* doc : {&md, &html, &tex}) {
-    CHECK_THAT(*doc, Contains("first_token zeros, sha256 " + sha.substr(0, 12) + ";"));
-    CHECK_THAT(*doc, Contains("first_token style, sha256 eeeeeeeeeeee."));
-    CHECK_THAT(*doc, Contains("different first_token"));
-  }
-  CHECK_THAT(md, Contains("- **model**: " + test::kTinyModel + " (first_token zeros, sha256 " + sha + ")"));
-
-  // Two methods from one model: the model line, no warning.
-  r = test::lipbench("report --results " + f.dir / "a.json" + " " + f.dir / "c.json" + " --bootstrap 0 --out " + f.dir / "same");
-  REQUIRE(r.exit_code == 0);
-  CHECK_THAT(r.err, !Contains("first_token"));
-  CHECK_THAT(slurp(f.dir / "same/report.md"), Contains("first_token zeros") && !Contains("different first_token"));
-
-  // Results without provenance: the report is what it was before (no model lines at all).
-  auto plain = read_json(f.dir / "a.json");
-  plain.erase("prediction_provenance");
-  std::ofstream(f.dir / "p.json") << plain.dump(2);
-  r = test::lipbench("report --results " + f.dir / "p.json" + " --bootstrap 0 --out " + f.dir / "plain");
-  REQUIRE(r.exit_code == 0);
-  CHECK_THAT(slurp(f.dir / "plain/report.md"), !Contains("first_token") && !Contains("**model**"));
 }
