@@ -1,6 +1,9 @@
 // Style adaptation: hand-derived gradients vs finite differences, hand-worked losses, the fast
 // stage-1 path vs the plain one, PyTorch autograd agreement (fixtures from tools/reference_adapt.py),
-// Adam state per stage, seeded order, thread determinism, settings errors, and `lipbench adapt`.
+// Adam state per stage, seeded order, thread determinism, settings errors, and `lipbench adapt` as
+// the command line shows it (exit 2 with one line, nothing written, Ctrl-C, one run per protocol).
+// The adaptation job from a dataset (pipeline::adapt_model) is tested in-process in
+// tests/pipeline/adapt_test.cpp.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
