@@ -3,6 +3,7 @@ add_library(lipbench_runner
   adapt.cpp
   config.cpp
   imitator.cpp
+  wav2vec2.cpp
   blas_threads.cpp
   block_pool.cpp
   kernels.cpp

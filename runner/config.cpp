@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
+#include "runner/wav2vec2.hpp"
 
 namespace lipbench::runner {
 namespace {
@@ -142,45 +143,17 @@ std::string ImitatorConfig::to_json() const {
 std::map<std::string, std::vector<int64_t>> ImitatorConfig::expected_tensors(bool parametrized_pos_conv) const {
   std::map<std::string, std::vector<int64_t>> t;
   const int64_t H = hidden_size, D = feature_dim, C = num_identity_classes;
-  const std::string fe = "audio_encoder.feature_extractor.conv_layers.";
-  int64_t cin = 1;
-  for (size_t l = 0; l < conv_dim.size(); ++l) {
-    t[fe + std::to_string(l) + ".conv.weight"] = {conv_dim[l], cin, conv_kernel[l]};
-    cin = conv_dim[l];
-  }
-  t[fe + "0.layer_norm.weight"] = {conv_dim[0]};
-  t[fe + "0.layer_norm.bias"] = {conv_dim[0]};
-  const std::string fp = "audio_encoder.feature_projection.";
-  t[fp + "layer_norm.weight"] = {cin};
-  t[fp + "layer_norm.bias"] = {cin};
-  t[fp + "projection.weight"] = {H, cin};
-  t[fp + "projection.bias"] = {H};
-  const std::string pc = "audio_encoder.encoder.pos_conv_embed.conv.";
-  if (parametrized_pos_conv) {
-    t[pc + "parametrizations.weight.original0"] = {1, 1, pos_conv_kernel};
-    t[pc + "parametrizations.weight.original1"] = {H, H / pos_conv_groups, pos_conv_kernel};
-  } else {
-    t[pc + "weight_g"] = {1, 1, pos_conv_kernel};
-    t[pc + "weight_v"] = {H, H / pos_conv_groups, pos_conv_kernel};
-  }
-  t[pc + "bias"] = {H};
-  t["audio_encoder.encoder.layer_norm.weight"] = {H};
-  t["audio_encoder.encoder.layer_norm.bias"] = {H};
-  for (int l = 0; l < num_layers; ++l) {
-    const std::string p = "audio_encoder.encoder.layers." + std::to_string(l) + ".";
-    for (const char* n : {"q_proj", "k_proj", "v_proj", "out_proj"}) {
-      t[p + "attention." + n + ".weight"] = {H, H};
-      t[p + "attention." + n + ".bias"] = {H};
-    }
-    for (const char* n : {"layer_norm", "final_layer_norm"}) {
-      t[p + n + ".weight"] = {H};
-      t[p + n + ".bias"] = {H};
-    }
-    t[p + "feed_forward.intermediate_dense.weight"] = {intermediate_size, H};
-    t[p + "feed_forward.intermediate_dense.bias"] = {intermediate_size};
-    t[p + "feed_forward.output_dense.weight"] = {H, intermediate_size};
-    t[p + "feed_forward.output_dense.bias"] = {H};
-  }
+  Wav2Vec2Config w;
+  w.conv_dim = conv_dim;
+  w.conv_kernel = conv_kernel;
+  w.conv_stride = conv_stride;
+  w.hidden_size = hidden_size;
+  w.num_layers = num_layers;
+  w.num_heads = num_heads;
+  w.intermediate_size = intermediate_size;
+  w.pos_conv_kernel = pos_conv_kernel;
+  w.pos_conv_groups = pos_conv_groups;
+  t = wav2vec2_expected_tensors(w, "audio_encoder.", parametrized_pos_conv);
   t["audio_feature_map.weight"] = {D, H};
   t["audio_feature_map.bias"] = {D};
   for (int l = 0; l < decoder_layers; ++l) {

@@ -14,16 +14,12 @@
 #include "core/rng.hpp"
 #include "io/safetensors.hpp"
 #include "runner/kernels.hpp"
+#include "runner/wav2vec2.hpp"
 
 namespace lipbench::runner {
 namespace {
 
 constexpr float kEps = 1e-5f;
-
-struct EncoderLayer {
-  const float *qw, *qb, *kw, *kb, *vw, *vb, *ow, *ob;
-  const float *ln_w, *ln_b, *ff1_w, *ff1_b, *ff2_w, *ff2_b, *fln_w, *fln_b;
-};
 
 struct DecoderLayer {
   const float *sa_w, *sa_b, *sa_ow, *sa_ob;  // packed in_proj [3D, D] (q, k, v rows), out_proj
@@ -34,22 +30,6 @@ struct DecoderLayer {
 
 size_t sz(int a, int b) { return static_cast<size_t>(a) * static_cast<size_t>(b); }
 
-/// LIPBENCH_PROFILE=1 prints the time of each stage of a forward pass to stderr.
-class StageClock {
- public:
-  StageClock() : on_(std::getenv("LIPBENCH_PROFILE") != nullptr), t_(std::chrono::steady_clock::now()) {}
-  void lap(const char* stage) {
-    if (!on_) return;
-    auto now = std::chrono::steady_clock::now();
-    std::fprintf(stderr, "lipbench profile: %-22s %8.1f ms\n", stage, std::chrono::duration<double, std::milli>(now - t_).count());
-    t_ = now;
-  }
-
- private:
-  bool on_;
-  std::chrono::steady_clock::time_point t_;
-};
-
 }  // namespace
 
 struct ImitatorModel::Impl {
@@ -57,16 +37,8 @@ struct ImitatorModel::Impl {
   std::string path;
   io::SafeTensors st;
   MotionDecoder motion;
-  std::vector<std::vector<float>> owned;  // converted / folded weights
-  std::vector<FloatBuffer> conv_w;         // permuted [O, K·Cin]
-  ConvStack stack;                         // views of conv_w and the GroupNorm affine
-  const float *gn_w = nullptr, *gn_b = nullptr;
-  const float *fp_ln_w = nullptr, *fp_ln_b = nullptr, *fp_w = nullptr, *fp_b = nullptr;
-  const float* pos_v = nullptr;             // weight_v [H, H/groups, K], used in place
-  std::vector<float> pos_scale;             // weight norm per tap: g[k] / ‖v[:,:,k]‖
-  const float* pos_b = nullptr;
-  const float *enc_ln_w = nullptr, *enc_ln_b = nullptr;
-  std::vector<EncoderLayer> layers;
+  std::vector<std::vector<float>> owned;  // converted weights
+  Wav2Vec2Encoder w2v;                     // audio_encoder.* (runner/wav2vec2.hpp)
   const float *afm_w = nullptr, *afm_b = nullptr;
   std::vector<DecoderLayer> dec;
 
@@ -127,71 +99,20 @@ ImitatorModel ImitatorModel::load(const std::string& path) {
   m->st.validate(c.expected_tensors(parametrized), ImitatorConfig::ignored_tensor);
   m->st.prefetch();  // every weight is read below (NaN check) and in each forward pass
 
-  // Feature extractor.
-  const std::string fe = "audio_encoder.feature_extractor.conv_layers.";
-  int cin = 1;
-  for (size_t l = 0; l < c.conv_dim.size(); ++l) {
-    const float* w = m->get(fe + std::to_string(l) + ".conv.weight");
-    m->conv_w.emplace_back(static_cast<size_t>(c.conv_dim[l]) * cin * c.conv_kernel[l]);
-    permute_conv_weight(w, c.conv_dim[l], cin, c.conv_kernel[l], m->conv_w.back().data());
-    cin = c.conv_dim[l];
-  }
-  m->gn_w = m->get(fe + "0.layer_norm.weight");
-  m->gn_b = m->get(fe + "0.layer_norm.bias");
-  for (const auto& w : m->conv_w) m->stack.weights.push_back(w.data());
-  m->stack.dims = c.conv_dim;
-  m->stack.kernels = c.conv_kernel;
-  m->stack.strides = c.conv_stride;
-  m->stack.gn_gamma = m->gn_w;
-  m->stack.gn_beta = m->gn_b;
-  m->stack.eps = kEps;
-  m->fp_ln_w = m->get("audio_encoder.feature_projection.layer_norm.weight");
-  m->fp_ln_b = m->get("audio_encoder.feature_projection.layer_norm.bias");
-  m->fp_w = m->get("audio_encoder.feature_projection.projection.weight");
-  m->fp_b = m->get("audio_encoder.feature_projection.projection.bias");
-
-  // Positional conv with weight norm over dim 2 folded: W[o,i,k] = g[k]·v[o,i,k] / ‖v[:,:,k]‖.
-  const int H = c.hidden_size, K = c.pos_conv_kernel, cg = c.hidden_size / c.pos_conv_groups;
-  const float* g = m->get(pc + (parametrized ? "parametrizations.weight.original0" : "weight_g"));
-  const float* v = m->get(pc + (parametrized ? "parametrizations.weight.original1" : "weight_v"));
+  Wav2Vec2Config wc;
+  wc.conv_dim = c.conv_dim;
+  wc.conv_kernel = c.conv_kernel;
+  wc.conv_stride = c.conv_stride;
+  wc.hidden_size = c.hidden_size;
+  wc.num_layers = c.num_layers;
+  wc.num_heads = c.num_heads;
+  wc.intermediate_size = c.intermediate_size;
+  wc.pos_conv_kernel = c.pos_conv_kernel;
+  wc.pos_conv_groups = c.pos_conv_groups;
+  Impl* raw = m.get();
+  m->w2v.bind(wc, "audio_encoder.", parametrized, [raw](const std::string& name) { return raw->get(name); });
   m->check_finite();  // before anything is computed from the weights
-  std::vector<double> norm(static_cast<size_t>(K), 0.0);
-  const size_t rows = sz(H, cg);
-  for (size_t r = 0; r < rows; ++r)
-    for (int k = 0; k < K; ++k) norm[static_cast<size_t>(k)] += static_cast<double>(v[r * K + k]) * v[r * K + k];
-  for (int k = 0; k < K; ++k) {
-    if (!(norm[static_cast<size_t>(k)] > 0))
-      throw FormatError(path, "tensor '" + pc + (parametrized ? "parametrizations.weight.original1" : "weight_v") +
-                                  "' is all zero at kernel position " + std::to_string(k) + " (weight norm undefined)");
-    norm[static_cast<size_t>(k)] = g[k] / std::sqrt(norm[static_cast<size_t>(k)]);
-  }
-  m->pos_v = v;
-  m->pos_scale.resize(static_cast<size_t>(K));
-  for (int k = 0; k < K; ++k) m->pos_scale[static_cast<size_t>(k)] = static_cast<float>(norm[static_cast<size_t>(k)]);
-  m->pos_b = m->get(pc + "bias");
-  m->enc_ln_w = m->get("audio_encoder.encoder.layer_norm.weight");
-  m->enc_ln_b = m->get("audio_encoder.encoder.layer_norm.bias");
-  for (int l = 0; l < c.num_layers; ++l) {
-    const std::string p = "audio_encoder.encoder.layers." + std::to_string(l) + ".";
-    EncoderLayer e{};
-    e.qw = m->get(p + "attention.q_proj.weight");
-    e.qb = m->get(p + "attention.q_proj.bias");
-    e.kw = m->get(p + "attention.k_proj.weight");
-    e.kb = m->get(p + "attention.k_proj.bias");
-    e.vw = m->get(p + "attention.v_proj.weight");
-    e.vb = m->get(p + "attention.v_proj.bias");
-    e.ow = m->get(p + "attention.out_proj.weight");
-    e.ob = m->get(p + "attention.out_proj.bias");
-    e.ln_w = m->get(p + "layer_norm.weight");
-    e.ln_b = m->get(p + "layer_norm.bias");
-    e.ff1_w = m->get(p + "feed_forward.intermediate_dense.weight");
-    e.ff1_b = m->get(p + "feed_forward.intermediate_dense.bias");
-    e.ff2_w = m->get(p + "feed_forward.output_dense.weight");
-    e.ff2_b = m->get(p + "feed_forward.output_dense.bias");
-    e.fln_w = m->get(p + "final_layer_norm.weight");
-    e.fln_b = m->get(p + "final_layer_norm.bias");
-    m->layers.push_back(e);
-  }
+  m->w2v.finalize(path);
   m->afm_w = m->get("audio_feature_map.weight");
   m->afm_b = m->get("audio_feature_map.bias");
   for (int l = 0; l < c.decoder_layers; ++l) {
@@ -241,14 +162,6 @@ MotionDecoder& ImitatorModel::motion() noexcept { return impl_->motion; }
 
 namespace {
 
-int cnn_frames(const ImitatorConfig& c, size_t n) {
-  if (n > static_cast<size_t>(1) << 40) return 0;
-  long long L = static_cast<long long>(n);
-  for (size_t l = 0; l < c.conv_kernel.size(); ++l)
-    L = L < c.conv_kernel[l] ? 0 : (L - c.conv_kernel[l]) / c.conv_stride[l] + 1;
-  return L > (1LL << 30) ? 0 : static_cast<int>(L);
-}
-
 int motion_frames(const ImitatorConfig& c, int t50) {
   // int(T50 / input_fps * output_fps) in double precision, truncated (FaceFormer).
   return static_cast<int>(static_cast<double>(t50) / c.input_fps * c.output_fps);
@@ -256,12 +169,12 @@ int motion_frames(const ImitatorConfig& c, int t50) {
 
 }  // namespace
 
-int ImitatorModel::output_frames(size_t n) const noexcept { return motion_frames(impl_->config, cnn_frames(impl_->config, n)); }
+int ImitatorModel::output_frames(size_t n) const noexcept { return motion_frames(impl_->config, impl_->w2v.cnn_frames(n)); }
 
-void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, int frames, Trace* trace,
+void ImitatorModel::Impl::encode_audio(const float* audio_samples, size_t n, int frames, Trace* trace,
                                        std::vector<float>& memory, int& t30) const {
   const ImitatorConfig& c = config;
-  const int t50 = cnn_frames(c, n);
+  const int t50 = w2v.cnn_frames(n);
   // frames > 0: style_forward's linear_interpolation(..., output_len=frame_num), the same
   // F.interpolate(align_corners=True) to a given length instead of int(T50/50·30).
   t30 = frames > 0 && t50 >= 1 ? frames : motion_frames(c, t50);
@@ -269,21 +182,9 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, int frames,
     throw InputError(path, "audio of " + std::to_string(n) + " samples (" + std::to_string(static_cast<double>(n) / 16000.0) +
                                " s at 16 kHz) is too short: the model needs at least one output frame");
   StageClock clock;
-  // Per-utterance normalisation: (x − mean) / sqrt(var + 1e-7), population variance.
-  FloatBuffer x(n);
-  double s = 0;
-  for (size_t i = 0; i < n; ++i) s += audio[i];
-  const double mean = s / static_cast<double>(n);
-  double v = 0;
-  for (size_t i = 0; i < n; ++i) v += (audio[i] - mean) * (audio[i] - mean);
-  const double inv = 1.0 / std::sqrt(v / static_cast<double>(n) + 1e-7);
-  for (size_t i = 0; i < n; ++i) x[i] = static_cast<float>((audio[i] - mean) * inv);
-
-  // Feature extractor, in chunks (memory O(chunk), not O(n · conv_dim[0])).
+  // Normalisation and feature extractor (runner/wav2vec2.hpp, step 1).
   const int cin = c.conv_dim.back(), L = t50;
-  FloatBuffer feats(sz(t50, cin));
-  conv_feature_extractor(x.data(), static_cast<long long>(n), stack, feats.data());
-  x = FloatBuffer();
+  FloatBuffer feats = w2v.features(audio_samples, n);
   clock.lap("feature extractor");
   check_interrupted();  // Ctrl-C: stop between stages (not inside a parallel region)
   if (trace) {
@@ -291,45 +192,14 @@ void ImitatorModel::Impl::encode_audio(const float* audio, size_t n, int frames,
     trace->t50 = t50;
     trace->t30 = t30;
   }
-  // Interpolation to the motion rate, on the CNN output.
+  // Interpolation to the motion rate, on the CNN output (FaceFormer's rule, step 2).
   const int T = t30, C = cin, H = c.hidden_size;
   FloatBuffer xi(sz(T, C));
   interpolate_linear(feats.data(), L, C, T, xi.data());
   feats = FloatBuffer();
   if (trace) trace->interp = xi.to_vector();
-  // Feature projection.
-  layer_norm_rows(xi.data(), T, C, fp_ln_w, fp_ln_b, kEps, xi.data());
-  FloatBuffer h(sz(T, H));
-  linear(xi.data(), T, C, fp_w, fp_b, H, h.data());
-  // Positional conv embedding ("same" pad: the last frame is dropped for an even kernel).
-  FloatBuffer pos(sz(T, H));
-  conv1d_grouped_same(h.data(), T, H, pos_v, pos_scale.data(), pos_b, c.pos_conv_kernel, c.pos_conv_groups,
-                      c.pos_conv_kernel / 2, T, pos.data());
-  gelu(pos.data(), pos.size());
-  add_inplace(h.data(), pos.data(), h.size());
-  clock.lap("interp+proj+pos conv");
-  layer_norm_rows(h.data(), T, H, enc_ln_w, enc_ln_b, kEps, h.data());
-  // Post-LN transformer layers.
-  const int nh = c.num_heads, hd = H / nh, I = c.intermediate_size;
-  const float qscale = 1.0f / std::sqrt(static_cast<float>(hd));
-  FloatBuffer q(sz(T, H)), k(sz(T, H)), vv(sz(T, H)), a(sz(T, H)), o(sz(T, H)), ff(sz(T, I));
-  for (const EncoderLayer& e : layers) {
-    linear(h.data(), T, H, e.qw, e.qb, H, q.data());
-    for (size_t i = 0; i < q.size(); ++i) q[i] *= qscale;
-    linear(h.data(), T, H, e.kw, e.kb, H, k.data());
-    linear(h.data(), T, H, e.vw, e.vb, H, vv.data());
-    attention(q.data(), k.data(), vv.data(), T, H, nh, a.data());
-    linear(a.data(), T, H, e.ow, e.ob, H, o.data());
-    add_inplace(h.data(), o.data(), h.size());
-    layer_norm_rows(h.data(), T, H, e.ln_w, e.ln_b, kEps, h.data());
-    linear(h.data(), T, H, e.ff1_w, e.ff1_b, I, ff.data());
-    gelu(ff.data(), ff.size());
-    linear(ff.data(), T, I, e.ff2_w, e.ff2_b, H, o.data());
-    add_inplace(h.data(), o.data(), h.size());
-    layer_norm_rows(h.data(), T, H, e.fln_w, e.fln_b, kEps, h.data());
-    clock.lap("encoder layer");
-    check_interrupted();
-  }
+  // Projection, positional conv and encoder layers (step 3).
+  FloatBuffer h = w2v.encode(std::move(xi), T);
   if (trace) trace->encoder = h.to_vector();
   memory.assign(sz(T, c.feature_dim), 0.0f);
   linear(h.data(), T, H, afm_w, afm_b, c.feature_dim, memory.data());
