@@ -4,6 +4,7 @@ add_library(lipbench_runner
   config.cpp
   imitator.cpp
   wav2vec2.cpp
+  faceformer.cpp
   blas_threads.cpp
   block_pool.cpp
   kernels.cpp

@@ -27,6 +27,7 @@ MODULES = [
     "adapt_fixtures",
     "biwi_fixtures",
     "multiface_fixtures",
+    "faceformer_pth_fixtures",
 ]
 
 
