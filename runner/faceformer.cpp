@@ -181,6 +181,26 @@ void matvec(const float* W, const float* b, const float* x, int n, int m, float*
   }
 }
 
+/// F.interpolate(mode="linear", align_corners=True) with PyTorch's index arithmetic (x: Tin × C →
+/// y: Tout × C, time-major): the scale (Tin − 1)/(Tout − 1) is rounded to float32 first, and the
+/// source position is scale·i from that float. Measured on torch 1.13 (tools/fixtures/faceformer_official.py's
+/// torch): outputs within one float32 rounding of torch's for 1252 → 751 frames, where the scale
+/// in double (runner::interpolate_linear, Imitator's) moves the weights by up to 1e-5 at 25 s.
+void interpolate_linear_torch(const float* x, int Tin, int C, int Tout, float* y) {
+  const float scale = Tout > 1 ? static_cast<float>(Tin - 1) / static_cast<float>(Tout - 1) : 0.0f;
+  for (int i = 0; i < Tout; ++i) {
+    const double src = static_cast<double>(scale) * i;
+    const int i0 = std::min(static_cast<int>(src), Tin - 1);
+    const int i1 = std::min(i0 + 1, Tin - 1);
+    const float w1 = static_cast<float>(src - i0);
+    const float w0 = 1.0f - w1;
+    const float* a = x + sz(i0, C);
+    const float* b = x + sz(i1, C);
+    float* o = y + sz(i, C);
+    for (int c = 0; c < C; ++c) o[c] = w0 * a[c] + w1 * b[c];
+  }
+}
+
 class FaceFormer final : public Model {
  public:
   FaceFormer(const TensorTable& t, const Sizes& s) : table_(t), s_(s), slopes_(alibi_slopes(kHeads)) {}
@@ -298,7 +318,7 @@ std::vector<float> FaceFormer::predict(const float* audio, size_t n, const float
   } else {
     S = T;
     x = FloatBuffer(sz(T, C));
-    interpolate_linear(feats.data(), t50, C, T, x.data());
+    interpolate_linear_torch(feats.data(), t50, C, T, x.data());
   }
   feats = FloatBuffer();
   // (3) the encoder, then audio_feature_map.

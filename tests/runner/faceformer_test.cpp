@@ -18,6 +18,7 @@
 #include "io/npy.hpp"
 #include "io/safetensors.hpp"
 #include "runner/faceformer.hpp"
+#include "runner/imitator.hpp"  // set_runner_threads
 #include "test_files.hpp"
 #include "test_util.hpp"
 
@@ -178,4 +179,17 @@ TEST_CASE("faceformer: bad checkpoints and inputs are refused naming what is wro
   CHECK_THROWS_WITH(m->predict(audio.data(), audio.size(), tmpl.data(), 8), Catch::Contains("condition 8 is outside"));
   CHECK_THROWS_WITH(m->predict(audio.data(), audio.size(), tmpl.data(), -1), Catch::Contains("condition -1 is outside"));
   CHECK_THROWS_WITH(m->predict(audio.data(), 500, tmpl.data(), 0), Catch::Contains("too short"));
+}
+
+TEST_CASE("faceformer: the output is bit-identical for 1 and 2 threads", "[faceformer]") {
+  for (const char* d : {"vocaset", "biwi"}) {
+    auto m = runner::load_faceformer(table(d), {});
+    const std::vector<float> audio = audio_of({"8s"});
+    const std::vector<float> tmpl = npy(kSrc + std::string("template_") + d + ".npy");
+    runner::set_runner_threads(1);
+    const std::vector<float> one = m->predict(audio.data(), audio.size(), tmpl.data(), 1);
+    runner::set_runner_threads(2);
+    const std::vector<float> two = m->predict(audio.data(), audio.size(), tmpl.data(), 1);
+    CHECK(one == two);
+  }
 }
