@@ -15,6 +15,8 @@ add_library(lipbench_io
   predictions.cpp
   regions.cpp
   safetensors.cpp
+  torch_checkpoint.cpp
+  zip_archive.cpp
 )
 add_library(lipbench::io ALIAS lipbench_io)
 target_include_directories(lipbench_io PUBLIC ${PROJECT_SOURCE_DIR})

@@ -1,237 +1,29 @@
 #include "io/npz.hpp"
 
-#include <zlib.h>
-
 #include <algorithm>
 #include <cstring>
 #include <memory>
 
 #include "core/error.hpp"
-#include "io/mapped_file.hpp"
 #include "io/npy.hpp"
+#include "io/zip_archive.hpp"
 
 namespace lipbench::io {
 namespace {
 
-constexpr uint32_t kEocdSig = 0x06054b50;
-constexpr uint32_t kZip64EocdSig = 0x06064b50;
-constexpr uint32_t kZip64LocatorSig = 0x07064b50;
-constexpr uint32_t kCentralSig = 0x02014b50;
-constexpr uint32_t kLocalSig = 0x04034b50;
-constexpr size_t kEocdLen = 22;
-constexpr size_t kCentralLen = 46;
-constexpr size_t kLocalLen = 30;
 constexpr size_t kMaxDeflateRatio = 1032;  // deflate cannot expand 1 byte to more than ~1032
-constexpr size_t kChunk = size_t{1} << 30;  // zlib counts in 32-bit uInt
 
-uint16_t le16(const uint8_t* p) { return static_cast<uint16_t>(p[0] | p[1] << 8); }
-uint32_t le32(const uint8_t* p) {
-  return static_cast<uint32_t>(p[0]) | static_cast<uint32_t>(p[1]) << 8 | static_cast<uint32_t>(p[2]) << 16 |
-         static_cast<uint32_t>(p[3]) << 24;
-}
-uint64_t le64(const uint8_t* p) { return static_cast<uint64_t>(le32(p)) | static_cast<uint64_t>(le32(p + 4)) << 32; }
-
-struct Entry {
-  std::string name;
-  uint16_t flags = 0;
-  uint16_t method = 0;
-  uint32_t crc = 0;
-  uint64_t csize = 0;
-  uint64_t usize = 0;
-  uint64_t local_offset = 0;
-};
-
-std::string hex32(uint32_t v) {
-  static const char* d = "0123456789abcdef";
-  std::string s = "0x";
-  for (int i = 7; i >= 0; --i) s += d[(v >> (4 * i)) & 15];
-  return s;
-}
-
-std::vector<Entry> central_directory(const MappedFile& m, const std::string& path) {
-  const uint8_t* p = m.data();
-  const size_t n = m.size();
-  auto bad = [&](const std::string& why) { return FormatError(path, why); };
-  if (n < kEocdLen) throw bad("not a zip/npz archive (" + std::to_string(n) + " bytes, too short)");
-
-  // End of central directory: the last 22 + comment bytes (comment ≤ 65535).
-  size_t eocd = SIZE_MAX;
-  const size_t lowest = n - kEocdLen > 65535 ? n - kEocdLen - 65535 : 0;
-  for (size_t i = n - kEocdLen + 1; i-- > lowest;) {
-    if (le32(p + i) == kEocdSig && i + kEocdLen + le16(p + i + 20) == n) {
-      eocd = i;
-      break;
-    }
-  }
-  if (eocd == SIZE_MAX)
-    throw bad("not a zip/npz archive or truncated (no end-of-central-directory record)");
-
-  uint64_t entries = le16(p + eocd + 10);
-  uint64_t cd_size = le32(p + eocd + 12);
-  uint64_t cd_offset = le32(p + eocd + 16);
-  uint64_t cd_limit = eocd;  // the central directory ends before this
-  if (le16(p + eocd + 4) != 0 && le16(p + eocd + 4) != 0xffff) throw bad("multi-disk zip archives are not supported");
-
-  if (eocd >= 20 && le32(p + eocd - 20) == kZip64LocatorSig) {
-    const uint8_t* loc = p + eocd - 20;
-    const uint64_t z = le64(loc + 8);
-    if (z > eocd - 20 || eocd - 20 - z < 56) throw bad("zip64 end-of-central-directory locator points outside the file");
-    const uint8_t* r = p + z;
-    if (le32(r) != kZip64EocdSig) throw bad("zip64 end-of-central-directory record is missing");
-    if (le32(r + 16) != 0 || le32(r + 20) != 0) throw bad("multi-disk zip archives are not supported");
-    entries = le64(r + 32);
-    cd_size = le64(r + 40);
-    cd_offset = le64(r + 48);
-    cd_limit = z;
-  }
-  // Saturated values without a zip64 record are taken literally; the bounds below decide.
-  if (cd_offset > cd_limit || cd_size > cd_limit - cd_offset)
-    throw bad("zip central directory (offset " + std::to_string(cd_offset) + ", " + std::to_string(cd_size) +
-              " bytes) lies outside the file (" + std::to_string(n) + " bytes): truncated or corrupt");
-  if (entries > cd_size / kCentralLen)
-    throw bad("zip central directory claims " + std::to_string(entries) + " entries in " + std::to_string(cd_size) +
-              " bytes");
-
-  std::vector<Entry> out;
-  out.reserve(static_cast<size_t>(entries));
-  size_t q = static_cast<size_t>(cd_offset);
-  const size_t end = static_cast<size_t>(cd_offset + cd_size);
-  for (uint64_t k = 0; k < entries; ++k) {
-    if (end - q < kCentralLen || le32(p + q) != kCentralSig)
-      throw bad("zip central directory entry " + std::to_string(k) + " is corrupt");
-    const uint8_t* c = p + q;
-    Entry e;
-    e.flags = le16(c + 8);
-    e.method = le16(c + 10);
-    e.crc = le32(c + 16);
-    e.csize = le32(c + 20);
-    e.usize = le32(c + 24);
-    const size_t nlen = le16(c + 28), xlen = le16(c + 30), clen = le16(c + 32);
-    const uint16_t disk = le16(c + 34);
-    e.local_offset = le32(c + 42);
-    if (end - q - kCentralLen < nlen + xlen + clen)
-      throw bad("zip central directory entry " + std::to_string(k) + " is truncated");
-    e.name.assign(reinterpret_cast<const char*>(c + kCentralLen), nlen);
-    // zip64 extended information: only the fields saturated above are present, in this order.
-    const uint8_t* x = c + kCentralLen + nlen;
-    for (size_t off = 0; off + 4 <= xlen;) {
-      const uint16_t id = le16(x + off), sz = le16(x + off + 2);
-      if (off + 4 + sz > xlen) throw bad("member '" + e.name + "': corrupt extra field");
-      if (id == 0x0001) {
-        const uint8_t* f = x + off + 4;
-        size_t left = sz;
-        auto take = [&](uint64_t& v) {
-          if (left < 8) throw bad("member '" + e.name + "': truncated zip64 extra field");
-          v = le64(f);
-          f += 8;
-          left -= 8;
-        };
-        if (e.usize == 0xffffffff) take(e.usize);
-        if (e.csize == 0xffffffff) take(e.csize);
-        if (e.local_offset == 0xffffffff) take(e.local_offset);
-      }
-      off += 4 + sz;
-    }
-    if (disk != 0 && disk != 0xffff) throw bad("multi-disk zip archives are not supported");
-    out.push_back(std::move(e));
-    q += kCentralLen + nlen + xlen + clen;
-  }
-  return out;
-}
-
-uint32_t crc32_of(const uint8_t* p, size_t n) {
-  uLong crc = crc32(0L, Z_NULL, 0);
-  while (n > 0) {
-    const size_t k = std::min(n, kChunk);
-    crc = crc32(crc, p, static_cast<uInt>(k));
-    p += k;
-    n -= k;
-  }
-  return static_cast<uint32_t>(crc);
-}
-
-// Raw-deflate stream reader over an in-memory input; throws FormatError(reason) with empty file,
-// rethrown by the caller with the member's name.
-class Inflater {
- public:
-  Inflater(const uint8_t* in, size_t n) : in_(in), left_(n) {
-    if (inflateInit2(&zs_, -MAX_WBITS) != Z_OK) throw FormatError("", "cannot initialise zlib");
-  }
-  ~Inflater() { inflateEnd(&zs_); }
-  Inflater(const Inflater&) = delete;
-  Inflater& operator=(const Inflater&) = delete;
-  bool finished() const noexcept { return done_; }
-
-  /// Fills out[0..n); returns the bytes produced (fewer only when the stream ended).
-  size_t read(uint8_t* out, size_t n) {
-    size_t produced = 0;
-    while (produced < n && !done_) {
-      if (zs_.avail_in == 0 && left_ > 0) {
-        const size_t k = std::min(left_, kChunk);
-        zs_.next_in = const_cast<Bytef*>(in_);
-        zs_.avail_in = static_cast<uInt>(k);
-        in_ += k;
-        left_ -= k;
-      }
-      const size_t want = std::min(n - produced, kChunk);
-      zs_.next_out = out + produced;
-      zs_.avail_out = static_cast<uInt>(want);
-      const uInt in_before = zs_.avail_in;
-      const int rc = inflate(&zs_, Z_NO_FLUSH);
-      const size_t made = want - zs_.avail_out;
-      produced += made;
-      if (rc == Z_STREAM_END) {
-        done_ = true;
-      } else if (rc == Z_BUF_ERROR || (made == 0 && zs_.avail_in == in_before)) {
-        if (zs_.avail_in == 0 && left_ == 0) throw FormatError("", "compressed data is truncated");
-        if (made == 0 && zs_.avail_in == in_before) throw FormatError("", "corrupt compressed data (no progress)");
-      } else if (rc != Z_OK) {
-        throw FormatError("", std::string("corrupt compressed data (zlib: ") + (zs_.msg ? zs_.msg : "error") + ")");
-      }
-    }
-    return produced;
-  }
-
- private:
-  z_stream zs_{};
-  const uint8_t* in_;
-  size_t left_;
-  bool done_ = false;
-};
-
-NdArray read_member(const std::shared_ptr<const MappedFile>& m, const Entry& e, const std::string& path) {
-  const uint8_t* p = m->data();
-  const size_t n = m->size();
+NdArray read_member(const ZipArchive& z, const ZipMember& e, const std::string& path) {
   const std::string source = path + "[" + e.name + "]";
-  if (e.flags & 1u) throw FormatError("", "encrypted members are not supported");
-  if (e.method != 0 && e.method != 8)
-    throw FormatError("", "unsupported compression method " + std::to_string(e.method) +
-                              " (only stored and deflated)");
-  if (e.local_offset > n || n - e.local_offset < kLocalLen || le32(p + e.local_offset) != kLocalSig)
-    throw FormatError("", "local header at offset " + std::to_string(e.local_offset) + " is missing or outside the file");
-  const uint8_t* l = p + e.local_offset;
-  const size_t lnlen = le16(l + 26), lxlen = le16(l + 28);
-  if (n - e.local_offset - kLocalLen < lnlen + lxlen) throw FormatError("", "local header is truncated");
-  if (lnlen != e.name.size() || std::memcmp(l + kLocalLen, e.name.data(), lnlen) != 0)
-    throw FormatError("", "local header name does not match the central directory");
-  const size_t data_start = static_cast<size_t>(e.local_offset) + kLocalLen + lnlen + lxlen;
-  if (e.csize > n - data_start)
-    throw FormatError("", "member data (" + std::to_string(e.csize) + " bytes at offset " +
-                              std::to_string(data_start) + ") extends beyond the end of the file (" +
-                              std::to_string(n) + " bytes): truncated archive");
-  const uint8_t* data = p + data_start;
-  const size_t csize = static_cast<size_t>(e.csize);
-
   if (e.method == 0) {
-    if (e.usize != e.csize)
-      throw FormatError("", "stored member sizes disagree (" + std::to_string(e.csize) + " vs " +
-                                std::to_string(e.usize) + ")");
-    const uint32_t crc = crc32_of(data, csize);
-    if (crc != e.crc) throw FormatError("", "CRC-32 mismatch (archive says " + hex32(e.crc) + ", data has " + hex32(crc) + ")");
-    NdArray a = parse_npy(data, csize, m, path);  // zero-copy: points into the map
+    ZipData d = z.read(e, kMaxNpzMemberBytes);
+    NdArray a = parse_npy(d.data, d.size, d.owner, path);  // zero-copy: points into the map
     a.source = source;
     return a;
   }
+  const ZipData raw = z.raw(e);
+  const uint8_t* data = raw.data;
+  const size_t csize = raw.size;
 
   // Deflated: bound the declared size, check the npy header against it, then allocate.
   if (e.usize > kMaxNpzMemberBytes)
@@ -241,7 +33,7 @@ NdArray read_member(const std::shared_ptr<const MappedFile>& m, const Entry& e, 
     throw FormatError("", "declared size " + std::to_string(e.usize) + " bytes cannot come from " +
                               std::to_string(e.csize) + " compressed bytes");
   const size_t usize = static_cast<size_t>(e.usize);
-  Inflater inf(data, csize);
+  ZipInflater inf(data, csize);
   std::vector<uint8_t> head(std::min(usize, size_t{12} + kMaxNpyHeaderLen));
   if (inf.read(head.data(), head.size()) != head.size())
     throw FormatError("", "inflates to fewer bytes than the declared " + std::to_string(usize));
@@ -254,8 +46,8 @@ NdArray read_member(const std::shared_ptr<const MappedFile>& m, const Entry& e, 
   uint8_t extra = 0;
   if (inf.read(&extra, 1) != 0) throw FormatError("", "inflates to more bytes than the declared " + std::to_string(usize));
   if (!inf.finished()) throw FormatError("", "compressed data is truncated");
-  const uint32_t crc = crc32_of(buf.get(), usize);
-  if (crc != e.crc) throw FormatError("", "CRC-32 mismatch (archive says " + hex32(e.crc) + ", data has " + hex32(crc) + ")");
+  const uint32_t crc = zip_crc32(buf.get(), usize);
+  if (crc != e.crc) throw FormatError("", "CRC-32 mismatch (archive says " + zip_hex32(e.crc) + ", data has " + zip_hex32(crc) + ")");
   NdArray a = parse_npy(buf.get(), usize, std::shared_ptr<const void>(buf, buf.get()), path);
   a.source = source;
   return a;
@@ -270,15 +62,15 @@ std::string key_of(const std::string& name) { return ends_with(name, ".npy") ? n
 }  // namespace
 
 std::map<std::string, NdArray> read_npz(const std::string& path) {
-  std::shared_ptr<const MappedFile> m = MappedFile::open(path);
+  const ZipArchive z = ZipArchive::open(path, "zip/npz archive");
   std::map<std::string, NdArray> out;
-  for (const Entry& e : central_directory(*m, path)) {
+  for (const ZipMember& e : z.members()) {
     if (ends_with(e.name, "/")) continue;  // a directory entry
     if (!ends_with(e.name, ".npy")) throw FormatError(path, "member '" + e.name + "' is not an .npy array");
     const std::string key = key_of(e.name);
     if (out.count(key)) throw FormatError(path, "member '" + e.name + "' appears twice");
     try {
-      out.emplace(key, read_member(m, e, path));
+      out.emplace(key, read_member(z, e, path));
     } catch (const FormatError& err) {
       throw FormatError(path, "member '" + e.name + "': " + err.reason());
     }
@@ -287,9 +79,9 @@ std::map<std::string, NdArray> read_npz(const std::string& path) {
 }
 
 std::vector<std::string> list_npz(const std::string& path) {
-  std::shared_ptr<const MappedFile> m = MappedFile::open(path);
+  const ZipArchive z = ZipArchive::open(path, "zip/npz archive");
   std::vector<std::string> out;
-  for (const Entry& e : central_directory(*m, path))
+  for (const ZipMember& e : z.members())
     if (!ends_with(e.name, "/")) out.push_back(key_of(e.name));
   return out;
 }

@@ -4,7 +4,7 @@
 ///
 ///   std::map<std::string, NdArray> arrs = read_npz("outputs.npz");   // keys without ".npy"
 ///
-/// \note The zip central directory is parsed here (zip64 included: numpy writes zip64 local
+/// \note The zip central directory is parsed by io/zip_archive.hpp (zip64 included: numpy writes zip64 local
 /// headers for every member, and zip64 records for members or archives beyond 4 GiB). Stored
 /// members point into a memory map of the archive (no copy); deflated members are inflated into
 /// owned buffers after their npy header has been checked against the declared size. CRC-32 is

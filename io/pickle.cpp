@@ -34,6 +34,8 @@ std::string PyValue::kind_name() const {
     case 7: return "tuple";
     case 8: return "dict";
     case 9: return "ndarray";
+    case 10: return "tensor";
+    case 11: return "object";
     default: return "?";
   }
 }
@@ -81,6 +83,15 @@ const PyValue::Dict& PyValue::as_dict() const {
 const NdArray& PyValue::as_array() const {
   if (auto p = std::get_if<std::shared_ptr<NdArray>>(&v_)) return **p;
   kind_mismatch("ndarray", *this);
+}
+PyValue::PyValue(OpaqueObject o) : v_(std::make_shared<OpaqueObject>(std::move(o))) {}
+const TorchTensorRef& PyValue::as_tensor() const {
+  if (auto p = std::get_if<std::shared_ptr<TorchTensorRef>>(&v_)) return **p;
+  kind_mismatch("tensor", *this);
+}
+const OpaqueObject& PyValue::as_object() const {
+  if (auto p = std::get_if<std::shared_ptr<OpaqueObject>>(&v_)) return **p;
+  kind_mismatch("object", *this);
 }
 const PyValue* PyValue::get(const std::string& key) const {
   auto p = std::get_if<std::shared_ptr<Dict>>(&v_);
@@ -269,7 +280,12 @@ const char* op_name(uint8_t op) {
 
 /// The globals a pickle may name. Everything else is refused by name at GLOBAL/STACK_GLOBAL/INST,
 /// before anything could use it.
-enum class GlobalId : uint8_t { Reconstruct, NdArrayClass, DtypeClass, Scalar, FromBuffer, CodecsEncode, BytesClass };
+enum class GlobalId : uint8_t {
+  Reconstruct, NdArrayClass, DtypeClass, Scalar, FromBuffer, CodecsEncode, BytesClass,
+  // PyTorch mode only (parse_torch_pickle)
+  OrderedDict, RebuildTensorV2, RebuildTensor, RebuildParameter, RebuildParameterWithState, Storage, TorchSize,
+  CopyregReconstructor, SetClass, Opaque
+};
 
 std::optional<GlobalId> allowed_global(std::string_view module, std::string_view name) {
   struct Entry {
@@ -298,6 +314,49 @@ std::optional<GlobalId> allowed_global(std::string_view module, std::string_view
   return std::nullopt;
 }
 
+/// PyTorch mode: the globals torch.save writes for a state_dict. `dtype` is set for the storage
+/// types (safetensors spelling).
+std::optional<GlobalId> torch_global(std::string_view module, std::string_view name, std::string& dtype) {
+  struct Entry {
+    const char* module;
+    const char* name;
+    GlobalId id;
+  };
+  static const Entry table[] = {
+      {"collections", "OrderedDict", GlobalId::OrderedDict},
+      {"torch._utils", "_rebuild_tensor_v2", GlobalId::RebuildTensorV2},
+      {"torch._utils", "_rebuild_tensor", GlobalId::RebuildTensor},
+      {"torch._utils", "_rebuild_parameter", GlobalId::RebuildParameter},
+      {"torch._utils", "_rebuild_parameter_with_state", GlobalId::RebuildParameterWithState},
+      {"torch", "Size", GlobalId::TorchSize},
+      {"copyreg", "_reconstructor", GlobalId::CopyregReconstructor},
+      {"copy_reg", "_reconstructor", GlobalId::CopyregReconstructor},
+      // set([...]) in protocols 2-3 (an nn.Module's _non_persistent_buffers_set): read as a list
+      {"builtins", "set", GlobalId::SetClass},
+      {"__builtin__", "set", GlobalId::SetClass},
+      {"builtins", "frozenset", GlobalId::SetClass},
+      {"__builtin__", "frozenset", GlobalId::SetClass},
+  };
+  for (const Entry& e : table)
+    if (module == e.module && name == e.name) return e.id;
+  struct StorageEntry {
+    const char* name;
+    const char* dtype;
+  };
+  static const StorageEntry storages[] = {
+      {"FloatStorage", "F32"}, {"DoubleStorage", "F64"}, {"HalfStorage", "F16"}, {"BFloat16Storage", "BF16"},
+      {"LongStorage", "I64"},  {"IntStorage", "I32"},    {"ShortStorage", "I16"}, {"CharStorage", "I8"},
+      {"ByteStorage", "U8"},   {"BoolStorage", "BOOL"},
+  };
+  if (module == "torch")
+    for (const StorageEntry& e : storages)
+      if (name == e.name) {
+        dtype = e.dtype;
+        return GlobalId::Storage;
+      }
+  return std::nullopt;
+}
+
 enum class VT : uint8_t { None, Bool, Int, Float, Ref };
 
 /// A stack or memo slot: an immediate scalar or a reference to a heap object. Heap objects have
@@ -312,7 +371,7 @@ struct Val {
   };
 };
 
-enum class OK : uint8_t { Str, Py2Str, Bytes, List, Tuple, Dict, Global, DType, ArrayStub, Array };
+enum class OK : uint8_t { Str, Py2Str, Bytes, List, Tuple, Dict, Global, DType, ArrayStub, Array, Storage, Tensor, Instance };
 
 const char* ok_name(OK k) {
   switch (k) {
@@ -326,6 +385,9 @@ const char* ok_name(OK k) {
     case OK::DType: return "numpy dtype";
     case OK::ArrayStub: return "numpy array";
     case OK::Array: return "numpy array";
+    case OK::Storage: return "torch storage";
+    case OK::Tensor: return "torch tensor";
+    case OK::Instance: return "object";
   }
   return "?";
 }
@@ -343,6 +405,14 @@ struct Obj {
   DType dtype;          // DType
   std::string typestr;  // DType: "f8" (kind and size, without byte order)
   std::shared_ptr<NdArray> array;  // Array
+  // Storage: name = storage type, typestr = dtype ("F32"), own = key, text2 = location, numel
+  // Tensor: tensor; Instance: name = class, items (dict pairs), list_items, state
+  std::string text2;
+  int64_t numel = 0;
+  std::shared_ptr<TorchTensorRef> tensor;
+  std::vector<Val> list_items;
+  Val state;
+  bool has_state = false;
 
   std::string_view text() const {
     return view ? std::string_view(reinterpret_cast<const char*>(view), view_len) : std::string_view(own);
@@ -351,8 +421,8 @@ struct Obj {
 
 class Parser {
  public:
-  Parser(const uint8_t* p, size_t n, const std::string& file, const PickleLimits& limits)
-      : p_(p), n_(n), file_(file), limits_(limits) {
+  Parser(const uint8_t* p, size_t n, const std::string& file, const PickleLimits& limits, bool torch)
+      : p_(p), n_(n), file_(file), limits_(limits), torch_(torch) {
     // Copies the pickle may make of its own data (arrays, _codecs.encode results). A real pickle
     // needs at most about twice its size; repeated references to one big string must not turn a
     // small file into a huge allocation.
@@ -382,6 +452,7 @@ class Parser {
   uint8_t op_ = 0;
   const std::string& file_;
   PickleLimits limits_;
+  bool torch_ = false;  // parse_torch_pickle
   size_t budget_;
   std::vector<Val> stack_;
   std::vector<size_t> marks_;
@@ -730,6 +801,13 @@ class Parser {
   Val make_global(std::string_view module, std::string_view name) {
     if (!valid_utf8(module) || !valid_utf8(name)) fail_op("global name is not valid UTF-8");
     auto id = allowed_global(module, name);
+    std::string dtype;
+    if (!id && torch_) {
+      // PyTorch mode: the torch globals, and any other global as an opaque name that may be
+      // referred to or instantiated without a call, never imported or called (call() refuses it).
+      id = torch_global(module, name, dtype);
+      if (!id) id = GlobalId::Opaque;
+    }
     if (!id)
       fail("pickle refers to global '" + printable(module) + "." + printable(name) +
            "', which is not allowed (lipbench only loads plain data and numpy arrays)");
@@ -737,6 +815,7 @@ class Parser {
     Val v = new_obj(OK::Global, &o);
     o->global = *id;
     o->name = std::string(module) + "." + std::string(name);
+    o->typestr = dtype;
     return v;
   }
 
@@ -811,6 +890,103 @@ class Parser {
         return text_obj(OK::Bytes, std::string());
       case GlobalId::NdArrayClass:
         fail_op("numpy.ndarray cannot be called directly; arrays must come through _reconstruct");
+      case GlobalId::OrderedDict: {
+        Obj* o;
+        Val v = new_obj(OK::Dict, &o);
+        if (args.size() == 1) {  // OrderedDict([(k, v), ...])
+          const Obj* l = as_obj(args[0]);
+          if (!l || (l->kind != OK::List && l->kind != OK::Tuple)) fail_op("collections.OrderedDict of a " + kind_of(args[0]));
+          const std::vector<Val> pairs = l->items;
+          for (const Val& pr : pairs) {
+            const Obj* t = as_obj(pr);
+            if (!t || (t->kind != OK::List && t->kind != OK::Tuple) || t->items.size() != 2)
+              fail_op("collections.OrderedDict item is not a (key, value) pair");
+            const Val k = t->items[0], x = t->items[1];
+            objs_[v.ref].items.push_back(k);
+            objs_[v.ref].items.push_back(x);
+          }
+        } else if (!args.empty()) {
+          want(0);
+        }
+        return v;
+      }
+      case GlobalId::RebuildTensorV2:
+      case GlobalId::RebuildTensor: {
+        if (f->global == GlobalId::RebuildTensor) want(4);
+        else if (args.size() != 6 && args.size() != 7) want(6);
+        const Obj& st = expect(args[0], OK::Storage, "tensor storage");
+        auto t = std::make_shared<TorchTensorRef>();
+        t->storage_type = st.name;
+        t->dtype = st.typestr;
+        t->storage_key = st.own;
+        t->location = st.text2;
+        t->storage_numel = st.numel;
+        t->offset = int_arg(args[1], "tensor storage offset");
+        if (t->offset < 0) fail_op("tensor storage offset " + std::to_string(t->offset) + " is negative");
+        t->size = int_tuple(args[2], "tensor size");
+        t->stride = int_tuple(args[3], "tensor stride");
+        if (t->size.size() != t->stride.size())
+          fail_op("tensor size " + format_shape(t->size) + " and stride " + format_shape(t->stride) +
+                  " have different lengths");
+        for (int64_t x : t->size)
+          if (x < 0) fail_op("tensor size " + format_shape(t->size) + " has a negative dimension");
+        for (int64_t x : t->stride)
+          if (x < 0) fail_op("tensor stride " + format_shape(t->stride) + " is negative");
+        if (args.size() > 4) t->requires_grad = int_arg(args[4], "tensor requires_grad") != 0;
+        // args[5] (backward hooks, an OrderedDict) and args[6] (metadata) do not change the data.
+        Obj* o;
+        Val v = new_obj(OK::Tensor, &o);
+        o->tensor = std::move(t);
+        return v;
+      }
+      case GlobalId::RebuildParameter:
+      case GlobalId::RebuildParameterWithState: {
+        want(f->global == GlobalId::RebuildParameter ? 3 : 4);
+        const Obj& data = expect(args[0], OK::Tensor, "nn.Parameter data");
+        auto t = std::make_shared<TorchTensorRef>(*data.tensor);
+        t->parameter = true;
+        t->requires_grad = int_arg(args[1], "nn.Parameter requires_grad") != 0;
+        // args[2] backward hooks; args[3] the Parameter's Python attributes: not data, dropped.
+        Obj* o;
+        Val v = new_obj(OK::Tensor, &o);
+        o->tensor = std::move(t);
+        return v;
+      }
+      case GlobalId::TorchSize: {
+        want(1);
+        const std::vector<int64_t> dims = int_tuple(args[0], "torch.Size");
+        Obj* o;
+        Val v = new_obj(OK::Tuple, &o);
+        for (int64_t d : dims) o->items.push_back(make_int(d));
+        return v;
+      }
+      case GlobalId::CopyregReconstructor: {
+        // copyreg._reconstructor(cls, base, state): how protocols 0-1 create an instance without
+        // calling its class. Recorded as an opaque instance of `cls`.
+        want(3);
+        const Obj* cls = as_obj(args[0]);
+        if (!cls || cls->kind != OK::Global) fail_op("copyreg._reconstructor of a " + kind_of(args[0]));
+        return new_instance(*cls);
+      }
+      case GlobalId::SetClass: {
+        Obj* o;
+        Val v = new_obj(OK::List, &o);
+        if (args.size() == 1) {
+          const Obj* l = as_obj(args[0]);
+          if (!l || (l->kind != OK::List && l->kind != OK::Tuple)) fail_op(f->name + " of a " + kind_of(args[0]));
+          const std::vector<Val> items = l->items;
+          objs_[v.ref].items = items;
+        } else if (!args.empty()) {
+          want(1);
+        }
+        return v;
+      }
+      case GlobalId::Storage:
+        fail("pickle calls the storage type '" + f->name + "', which is not allowed (storages come only through persistent IDs)");
+      case GlobalId::Opaque:
+        fail("pickle calls '" + printable(f->name) +
+             "', which is not allowed (lipbench reads the tensors and plain data of a PyTorch checkpoint and never "
+             "calls a function or class the file names)");
     }
     fail_op("unsupported call");
   }
@@ -864,7 +1040,82 @@ class Parser {
       return;
     }
     if (o && o->kind == OK::Array) fail_op("numpy array state given twice");
+    if (torch_ && o && o->kind == OK::Instance) {
+      o->state = state;
+      o->has_state = true;
+      return;
+    }
+    // An OrderedDict's attributes (a state_dict's `_metadata`: module versions), not its items.
+    if (torch_ && o && o->kind == OK::Dict) return;
     fail_op("BUILD on a " + kind_of(target) + " is not supported (lipbench only loads plain data and numpy arrays)");
+  }
+
+  std::vector<int64_t> int_tuple(const Val& v, const char* what) {
+    const std::vector<Val> items = tuple_arg(v, what);
+    if (items.size() > 64) fail_op(std::string(what) + " has " + std::to_string(items.size()) + " dimensions (at most 64)");
+    std::vector<int64_t> out;
+    for (const Val& d : items) out.push_back(int_arg(d, what));
+    return out;
+  }
+
+  /// PyTorch mode: an object of an opaque class, created without calling anything.
+  Val new_instance(const Obj& cls) {
+    if (cls.global == GlobalId::OrderedDict) return new_obj(OK::Dict);
+    if (cls.global != GlobalId::Opaque)
+      fail_op("instantiates '" + cls.name + "', which is not a class lipbench records");
+    const std::string name = cls.name;
+    Obj* o;
+    Val v = new_obj(OK::Instance, &o);
+    o->name = name;
+    return v;
+  }
+
+  /// NEWOBJ / NEWOBJ_EX: an opaque instance in PyTorch mode, refused otherwise.
+  Val instantiate(const Val& cls) {
+    Obj* o = as_obj(cls);
+    if (!torch_ || !o || o->kind != OK::Global) refuse_instantiation(cls);
+    return new_instance(*o);
+  }
+
+  /// BINPERSID in PyTorch mode: ('storage', torch.<T>Storage, key, location, numel).
+  Val persistent_storage(const Val& pid) {
+    const std::vector<Val> items = tuple_arg(pid, "persistent ID");
+    if (items.size() == 6)
+      fail_op("persistent ID with a view (legacy PyTorch format, before torch 1.6); re-save the file with torch.save");
+    if (items.size() != 5) fail_op("persistent ID has " + std::to_string(items.size()) + " items (expected 5: 'storage', type, key, location, numel)");
+    if (text_arg(items[0], "persistent ID tag") != "storage")
+      fail_op("persistent ID '" + printable(text_arg(items[0], "persistent ID tag")) + "' (only 'storage' is supported)");
+    const Obj* type = as_obj(items[1]);
+    if (!type || type->kind != OK::Global) fail_op("persistent ID storage type is a " + kind_of(items[1]));
+    if (type->global != GlobalId::Storage)
+      fail("pickle refers to storage type '" + printable(type->name) +
+           "', which lipbench does not read (supported: Float, Double, Half, BFloat16, Long, Int, Short, Char, Byte "
+           "and Bool storages)");
+    const std::string storage_type = type->name, dtype = type->typestr;
+    std::string key = text_arg(items[2], "persistent ID storage key");
+    std::string location = text_arg(items[3], "persistent ID storage location");
+    const int64_t numel = int_arg(items[4], "persistent ID storage size");
+    if (numel < 0) fail_op("storage '" + printable(key) + "' has a negative size " + std::to_string(numel));
+    Obj* o;
+    Val v = new_obj(OK::Storage, &o);
+    o->name = storage_type;
+    o->typestr = dtype;
+    o->own = std::move(key);
+    o->text2 = std::move(location);
+    o->numel = numel;
+    return v;
+  }
+
+  /// The items a SETITEM(S) adds to: a dict, or in PyTorch mode an opaque instance (a dict subclass).
+  std::vector<Val>& dict_target(const Val& v, const char* what) {
+    Obj* o = as_obj(v);
+    if (torch_ && o && o->kind == OK::Instance) return o->items;
+    return expect(v, OK::Dict, what).items;
+  }
+  std::vector<Val>& list_target(const Val& v, const char* what) {
+    Obj* o = as_obj(v);
+    if (torch_ && o && o->kind == OK::Instance) return o->list_items;
+    return expect(v, OK::List, what).items;
   }
 
   [[noreturn]] void refuse_instantiation(const Val& cls) {
@@ -998,19 +1249,19 @@ class Parser {
       }
       case 'a': {
         const Val x = pop();
-        expect(top(), OK::List, "APPEND target").items.push_back(x);
+        list_target(top(), "APPEND target").push_back(x);
         break;
       }
       case 'e': {
         std::vector<Val> items = pop_mark();
-        std::vector<Val>& dst = expect(top(), OK::List, "APPENDS target").items;
+        std::vector<Val>& dst = list_target(top(), "APPENDS target");
         dst.insert(dst.end(), items.begin(), items.end());
         break;
       }
       case 's': {
         const Val value = pop();
         const Val key = pop();
-        std::vector<Val>& dst = expect(top(), OK::Dict, "SETITEM target").items;
+        std::vector<Val>& dst = dict_target(top(), "SETITEM target");
         dst.push_back(key);
         dst.push_back(value);
         break;
@@ -1018,7 +1269,7 @@ class Parser {
       case 'u': {
         std::vector<Val> items = pop_mark();
         if (items.size() % 2 != 0) fail_op("odd number of items for SETITEMS");
-        std::vector<Val>& dst = expect(top(), OK::Dict, "SETITEMS target").items;
+        std::vector<Val>& dst = dict_target(top(), "SETITEMS target");
         dst.insert(dst.end(), items.begin(), items.end());
         break;
       }
@@ -1082,15 +1333,24 @@ class Parser {
       }
       case 0x81: {
         pop();
-        refuse_instantiation(pop());
+        const Val cls = pop();
+        push(instantiate(cls));
+        break;
       }
       case 0x92: {
         pop();
         pop();
-        refuse_instantiation(pop());
+        const Val cls = pop();
+        push(instantiate(cls));
+        break;
       }
-      case 'P': line(); [[fallthrough]];
-      case 'Q': fail_op("the pickle uses persistent IDs, which lipbench does not support");
+      case 'P': line(); fail_op("the pickle uses persistent IDs, which lipbench does not support");
+      case 'Q': {
+        if (!torch_) fail_op("the pickle uses persistent IDs, which lipbench does not support");
+        const Val pid = pop();
+        push(persistent_storage(pid));
+        break;
+      }
       case 0x82:
       case 0x83:
       case 0x84: fail_op("the pickle uses the copyreg extension registry, which lipbench does not support");
@@ -1156,7 +1416,38 @@ class Parser {
       case OK::Py2Str: out = PyValue(latin1_to_utf8(o.text())); break;
       case OK::Bytes: out = PyValue(PyValue::Bytes{std::string(o.text())}); break;
       case OK::Array: out = PyValue(NdArray(*o.array)); break;
-      case OK::Global: fail("the pickle's data holds the bare global '" + o.name + "', not a value");
+      case OK::Global:
+        if (!torch_) fail("the pickle's data holds the bare global '" + o.name + "', not a value");
+        out = PyValue(OpaqueObject{o.name, false, PyValue(), {}, {}});
+        break;
+      case OK::Storage: out = PyValue(OpaqueObject{o.name, true, PyValue(), {}, {}}); break;
+      case OK::Tensor: out = PyValue(TorchTensorRef(*o.tensor)); break;
+      case OK::Instance: {
+        if (depth + 1 > limits_.max_depth) too_deep();
+        state_[id] = 1;
+        size_t hmax = 0, hc = 0;
+        OpaqueObject obj;
+        obj.cls = o.name;
+        obj.instance = true;
+        if (o.has_state) {
+          obj.state = convert(o.state, depth + 1, hc);
+          hmax = std::max(hmax, hc);
+        }
+        for (size_t k = 0; k + 1 < o.items.size(); k += 2) {
+          PyValue key = convert(o.items[k], depth + 1, hc);
+          hmax = std::max(hmax, hc);
+          PyValue val = convert(o.items[k + 1], depth + 1, hc);
+          hmax = std::max(hmax, hc);
+          obj.items.emplace_back(std::move(key), std::move(val));
+        }
+        for (const Val& x : o.list_items) {
+          obj.list_items.push_back(convert(x, depth + 1, hc));
+          hmax = std::max(hmax, hc);
+        }
+        h = hmax + 1;
+        out = PyValue(std::move(obj));
+        break;
+      }
       case OK::DType: fail("the pickle's data holds a numpy dtype object on its own, which is not supported");
       case OK::ArrayStub: fail("a numpy array in the pickle never receives its data (BUILD missing)");
       case OK::List:
@@ -1253,6 +1544,8 @@ class Writer {
       }
     } else if (v.is_array()) {
       save_array(v.as_array());
+    } else {
+      throw InputError("", "a " + v.kind_name() + " value cannot be written to a pickle");
     }
   }
 
@@ -1351,7 +1644,12 @@ class Writer {
 }  // namespace
 
 PyValue parse_pickle(const uint8_t* p, size_t n, const std::string& file, const PickleLimits& limits) {
-  Parser parser(p, n, file, limits);
+  Parser parser(p, n, file, limits, /*torch=*/false);
+  return parser.run();
+}
+
+PyValue parse_torch_pickle(const uint8_t* p, size_t n, const std::string& file, const PickleLimits& limits) {
+  Parser parser(p, n, file, limits, /*torch=*/true);
   return parser.run();
 }
 

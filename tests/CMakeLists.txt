@@ -35,7 +35,7 @@ endfunction()
 
 lipbench_test(test_core SOURCES core/sha256_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp core/fd_io_test.cpp)
 lipbench_test(test_io_npy LIBS lipbench::io SOURCES io/npy_test.cpp io/npz_test.cpp)
-lipbench_test(test_io_pickle LIBS lipbench::io SOURCES io/pickle_test.cpp)
+lipbench_test(test_io_pickle LIBS lipbench::io nlohmann_json::nlohmann_json SOURCES io/pickle_test.cpp io/torch_checkpoint_test.cpp)
 lipbench_test(test_io_audio_mesh LIBS lipbench::io SOURCES io/audio_test.cpp io/mesh_test.cpp)
 lipbench_test(test_io_store LIBS lipbench::io SOURCES io/h5store_test.cpp io/safetensors_test.cpp)
 lipbench_test(test_metrics LIBS lipbench::metrics lipbench::io nlohmann_json::nlohmann_json SOURCES
