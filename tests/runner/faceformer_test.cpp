@@ -1,8 +1,9 @@
 // The FaceFormer family (runner/faceformer.hpp) against FaceFormer's OFFICIAL code as written
 // (EvelynFan/FaceFormer @ dfaea81, run by tools/fixtures/faceformer_official.py with torchaudio's
 // wav2vec 2.0 behind a stub of `transformers`): the committed fixtures in tests/fixtures/faceformer/
-// hold the official state_dicts (.pth), audio and the official predict() outputs; the test
-// fixtures converted the .pth files to safetensors (tools/fixtures/faceformer_pth_fixtures.py).
+// hold the official state_dicts (.pth, read with io::TorchCheckpoint), audio and the official
+// predict() outputs; malformed variants are written at test time as safetensors
+// (tools/fixtures/faceformer_pth_fixtures.py).
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -17,6 +18,7 @@
 #include "io/audio.hpp"
 #include "io/npy.hpp"
 #include "io/safetensors.hpp"
+#include "io/torch_checkpoint.hpp"
 #include "runner/faceformer.hpp"
 #include "runner/imitator.hpp"  // set_runner_threads
 #include "test_files.hpp"
@@ -28,7 +30,20 @@ namespace {
 
 const std::string kSrc = std::string(LIPBENCH_SOURCE_DIR) + "/tests/fixtures/faceformer/";
 
+/// The committed official checkpoint `name`.pth, read directly.
+runner::TensorTable checkpoint(const std::string& name) {
+  const std::string path = kSrc + name + ".pth";
+  io::TorchCheckpoint ck = io::TorchCheckpoint::open(path);
+  runner::TensorTable t;
+  t.tensors = ck.tensors();
+  t.owner = ck.owner();
+  t.path = path;
+  return t;
+}
+
+/// A generated variant (safetensors) of the vocaset checkpoint.
 runner::TensorTable table(const std::string& name) {
+  if (name == "vocaset" || name == "biwi") return checkpoint(name);
   const std::string path = test::fixture("faceformer/" + name + ".safetensors");
   test::require_fixture(path);
   auto st = std::make_shared<io::SafeTensors>(io::SafeTensors::open(path));
