@@ -238,6 +238,11 @@ class FaceFormer final : public Model {
     spans_.clear();
     span_names_.clear();
     w2v_.finalize(table_.path);
+    // fold = vertice_map.weight · vertice_map_r.weight (D × D), fold_bias = vertice_map(vertice_map_r.bias).
+    fold_.resize(sz(s_.D, s_.D));
+    gemm_ab(s_.D, s_.D, s_.V, vm_w_, s_.V, vr_w_, s_.D, fold_.data(), s_.D);
+    fold_b_.resize(static_cast<size_t>(s_.D));
+    linear(vr_b_, 1, s_.V, vm_w_, vm_b_, s_.D, fold_b_.data());
   }
 
   std::string arch() const override { return "faceformer"; }
@@ -290,6 +295,7 @@ class FaceFormer final : public Model {
   const float* n_w_[3] = {nullptr, nullptr, nullptr};
   const float* n_b_[3] = {nullptr, nullptr, nullptr};
   const float *vr_w_ = nullptr, *vr_b_ = nullptr, *obj_ = nullptr;
+  std::vector<float> fold_, fold_b_;
 };
 
 std::vector<float> FaceFormer::predict(const float* audio, size_t n, const float* template_xyz, int condition) const {
@@ -343,7 +349,7 @@ std::vector<float> FaceFormer::predict(const float* audio, size_t n, const float
   std::vector<float> style(static_cast<size_t>(D));
   for (int d = 0; d < D; ++d) style[static_cast<size_t>(d)] = obj_[sz(d, s_.subjects) + static_cast<size_t>(condition)];
   const float qscale = 1.0f / std::sqrt(static_cast<float>(hd));
-  std::vector<float> kc(sz(T, D)), vc(sz(T, D)), out(sz(T, V));
+  std::vector<float> kc(sz(T, D)), vc(sz(T, D)), y(sz(T, D)), out(sz(T, V));
   std::vector<float> token = style, xv(static_cast<size_t>(D)), qkv(static_cast<size_t>(3 * D)), att(static_cast<size_t>(D)),
                      tmp(static_cast<size_t>(D)), hid(static_cast<size_t>(F)), scores(static_cast<size_t>(T)),
                      q(static_cast<size_t>(D));
@@ -403,17 +409,19 @@ std::vector<float> FaceFormer::predict(const float* audio, size_t n, const float
     matvec(l2_w_, l2_b_, hid.data(), D, F, tmp.data());
     for (int i = 0; i < D; ++i) xv[static_cast<size_t>(i)] += tmp[static_cast<size_t>(i)];
     layer_norm_rows(xv.data(), 1, D, n_w_[2], n_b_[2], kEps, xv.data());
-    // vertice_map_r → the offsets of frame t; vertice_map(offsets) + style is the next token.
-    float* off = out.data() + sz(t, V);
-    linear(xv.data(), 1, D, vr_w_, vr_b_, V, off);
+    // The next token is vertice_map(vertice_map_r(y_t)) + style = fold·y_t + fold_bias + style
+    // (both maps are affine, folded at load); the offsets of every frame are computed after the loop.
+    std::memcpy(y.data() + sz(t, D), xv.data(), sizeof(float) * static_cast<size_t>(D));
     if (t + 1 < T) {
-      linear(off, 1, V, vm_w_, vm_b_, D, token.data());
+      matvec(fold_.data(), fold_b_.data(), xv.data(), D, D, token.data());
       for (int i = 0; i < D; ++i) token[static_cast<size_t>(i)] += style[static_cast<size_t>(i)];
     }
     if ((t & 255) == 0) check_interrupted();
   }
   clock.lap("decoder");
   release_cached_blocks();
+  // vertice_map_r of every decoder output row at once, + template.
+  linear(y.data(), T, D, vr_w_, vr_b_, V, out.data());
   for (int t = 0; t < T; ++t) {
     float* row = out.data() + sz(t, V);
     for (int i = 0; i < V; ++i) row[i] += template_xyz[i];

@@ -90,3 +90,9 @@ if(LIPBENCH_BUILD_PYTHON)
       ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;LIPBENCH_BIN=${PROJECT_BINARY_DIR}/bin/lipbench;PYTHONDONTWRITEBYTECODE=1")
   endforeach()
 endif()
+
+# FaceFormer's whole-process prediction from a .pth, for bench/faceformer_bench.sh (not a test).
+add_executable(faceformer_predict runner/faceformer_predict.cpp)
+target_link_libraries(faceformer_predict PRIVATE lipbench::runner lipbench::io lipbench::core)
+lipbench_warnings(faceformer_predict)
+add_dependencies(test_runner faceformer_predict)

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -207,4 +208,20 @@ TEST_CASE("faceformer: the output is bit-identical for 1 and 2 threads", "[facef
     const std::vector<float> two = m->predict(audio.data(), audio.size(), tmpl.data(), 1);
     CHECK(one == two);
   }
+}
+
+TEST_CASE("faceformer: the whole-process program of the bench predicts from a .pth", "[faceformer]") {
+  // tests/runner/faceformer_predict.cpp, built next to lipbench (bench/faceformer_bench.sh runs it).
+  const std::string bin = std::filesystem::path(LIPBENCH_BIN).parent_path() / "faceformer_predict";
+  test::ScratchDir dir("faceformer-predict");
+  const std::string out = dir / "p.npy";
+  auto r = test::run(bin + " " + kSrc + "biwi.pth " + kSrc + "audio_8s.wav " + kSrc + "template_biwi.npy 2 " + out + " 2");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const io::NdArray got = io::read_npy(out);
+  CHECK(got.shape == std::vector<int64_t>{200, 69});
+  CHECK(max_abs_diff(got.to_float(), npy(kSrc + "biwi_8s_c2.npy")) <= 2e-7);
+  r = test::run(bin + " " + kSrc + "biwi.pth " + kSrc + "audio_8s.wav " + kSrc + "template_vocaset.npy 2 " + out);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("template_vocaset.npy: template has 60 values, the model 69") != std::string::npos);
 }
