@@ -32,9 +32,11 @@ for sec in (4, 20):
     with wave.open("%s/a%d.wav" % (w, sec), "wb") as f:
         f.setnchannels(1); f.setsampwidth(2); f.setframerate(16000); f.writeframes(pcm.tobytes())
 PY
-echo "each side run $reps times, alternating; medians (min–max); speed-up = PyTorch forward / lipbench whole process"
-echo "| set-up | audio | frames | lipbench (whole process) | peak RSS | official predict() (forward only) | PyTorch peak RSS | speed-up | max abs diff |"
-echo "|---|---|---|---|---|---|---|---|---|"
+echo "each side run $reps times, alternating; medians (min–max); speed-up = PyTorch forward / lipbench whole process;"
+echo "CPU = user + system seconds (lipbench: the whole process; PyTorch: predict() alone, process_time)"
+echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "| set-up | audio | frames | lipbench wall (whole process) | lipbench CPU | peak RSS | official predict() wall | its CPU | PyTorch peak RSS | speed-up wall | speed-up CPU | max abs diff |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|---|"
 for ds in $datasets; do
   v=15069; [[ $ds == biwi ]] && v=70110
   [[ -f $work/$ds.pth ]] || $py "$here/faceformer_official.py" make --repo "$repo" --dataset "$ds" --out "$work/$ds.pth"
@@ -42,14 +44,14 @@ for ds in $datasets; do
     : >"$work/lb.times"
     : >"$work/pt.times"
     for ((r = 0; r < reps; ++r)); do
-      /usr/bin/time -f "%e %M" -o "$work/lb.time" "$bin" "$work/$ds.pth" "$work/a$sec.wav" "$work/template_$v.npy" 1 \
+      /usr/bin/time -f "%e %M %U %S" -o "$work/lb.time" "$bin" "$work/$ds.pth" "$work/a$sec.wav" "$work/template_$v.npy" 1 \
         "$work/lb_${ds}_$sec.npy" "$threads"
       cat "$work/lb.time" >>"$work/lb.times"
       /usr/bin/time -f "%e %M" -o "$work/pt.time" $py "$here/faceformer_official.py" run --repo "$repo" --dataset "$ds" \
         --model "$work/$ds.pth" --audio "$work/a$sec.wav" --template "$work/template_$v.npy" --condition 1 \
         --threads "$threads" --out "$work/pt_${ds}_$sec.npy" >"$work/pt.out"
       read -r _ pt_kb <"$work/pt.time"
-      echo "$(sed -n 's/forward: \([0-9.]*\) s.*/\1/p' "$work/pt.out") $pt_kb" >>"$work/pt.times"
+      echo "$(sed -n 's/forward: \([0-9.]*\) s, cpu \([0-9.]*\) s/\1 \2/p' "$work/pt.out") $pt_kb" >>"$work/pt.times"
     done
     $py - "$work" "$ds" "$sec" <<'PY'
 import sys, numpy as np
@@ -57,9 +59,10 @@ w, ds, sec = sys.argv[1:]
 lb = np.loadtxt("%s/lb.times" % w, ndmin=2); pt = np.loadtxt("%s/pt.times" % w, ndmin=2)
 a = np.load("%s/lb_%s_%s.npy" % (w, ds, sec)); b = np.load("%s/pt_%s_%s.npy" % (w, ds, sec))
 lbm, ptm = np.median(lb[:, 0]), np.median(pt[:, 0])
-print("| %s | %s s | %d | %.2f s (%.2f–%.2f) | %d MB | %.2f s (%.2f–%.2f) | %d MB | **%.1f×** | %.1e m |" % (
-    ds, sec, a.shape[0], lbm, lb[:, 0].min(), lb[:, 0].max(), int(lb[:, 1].max()) // 1024, ptm, pt[:, 0].min(),
-    pt[:, 0].max(), int(pt[:, 1].max()) // 1024, ptm / lbm, np.abs(a.astype(np.float64) - b).max()))
+lbc, ptc = np.median(lb[:, 2] + lb[:, 3]), np.median(pt[:, 1])
+print("| %s | %s s | %d | %.2f s (%.2f–%.2f) | %.2f s | %d MB | %.2f s (%.2f–%.2f) | %.2f s | %d MB | **%.1f×** | **%.1f×** | %.1e m |" % (
+    ds, sec, a.shape[0], lbm, lb[:, 0].min(), lb[:, 0].max(), lbc, int(lb[:, 1].max()) // 1024, ptm, pt[:, 0].min(),
+    pt[:, 0].max(), ptc, int(pt[:, 2].max()) // 1024, ptm / lbm, ptc / lbc, np.abs(a.astype(np.float64) - b).max()))
 PY
   done
 done

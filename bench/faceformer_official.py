@@ -7,7 +7,8 @@
         never committed
     faceformer_official.py run --repo R --dataset D --model M.pth --audio A.wav --template T.npy
                            --condition C --threads N --out P.npy
-        prints "forward: S s" (predict() alone, after the model is built and loaded)
+        prints "forward: S s, cpu C s" (predict() alone, after the model is built and loaded:
+        wall time and the process's CPU time)
 
 The official faceformer.py and wav2vec.py are extracted from the repository R (a git dir of
 EvelynFan/FaceFormer) at the commit tools/fixtures/faceformer_official.py pins, as written (no edit:
@@ -73,11 +74,11 @@ def main():
     one_hot = torch.zeros(1, model.obj_vector.weight.shape[1])
     one_hot[0, a.condition] = 1
     with torch.no_grad():
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = model.predict(x, tmpl, one_hot)
-        dt = time.perf_counter() - t
+        dt, dc = time.perf_counter() - t, time.process_time() - c
     np.save(a.out, out.squeeze(0).numpy())
-    print("forward: %.3f s" % dt)
+    print("forward: %.3f s, cpu %.3f s" % (dt, dc))
 
 
 if __name__ == "__main__":
