@@ -60,7 +60,7 @@ std::string normalise_dataset(const std::string& d, const std::string& path) {
   throw InputError(path, "dataset '" + d + "' is not vocaset or biwi (the two set-ups of the official FaceFormer code)");
 }
 
-Sizes infer(const TensorTable& t, const std::string& dataset) {
+Sizes infer(const TensorTable& t, const std::string& dataset, bool strict) {
   Sizes s;
   // wav2vec 2.0: layer counts from the names, widths from the shapes.
   const std::string fe = "audio_encoder.feature_extractor.conv_layers.";
@@ -106,6 +106,8 @@ Sizes infer(const TensorTable& t, const std::string& dataset) {
     s.dataset = "vocaset";
   } else if (D == 128) {
     s.dataset = "biwi";
+  } else if (!strict) {
+    s.dataset = "vocaset";  // the table to compare against; load_faceformer asks for the dataset instead
   } else {
     throw FormatError(t.path, "cannot tell whether this FaceFormer checkpoint is for vocaset or BIWI (PPE.pe has " +
                                   std::to_string(pe_rows) + " rows, feature_dim is " + std::to_string(D) +
@@ -433,11 +435,11 @@ std::vector<float> FaceFormer::predict(const float* audio, size_t n, const float
 }  // namespace
 
 std::map<std::string, std::vector<int64_t>> faceformer_expected_tensors(const TensorTable& t, const std::string& dataset) {
-  return table_for(infer(t, dataset));
+  return table_for(infer(t, dataset, false));
 }
 
 std::unique_ptr<Model> load_faceformer(const TensorTable& t, const LoadOptions& o) {
-  const Sizes s = infer(t, o.dataset);
+  const Sizes s = infer(t, o.dataset, true);
   const auto expected = table_for(s);
   // Whisper-style: the first problem in name order.
   std::map<std::string, int> names;

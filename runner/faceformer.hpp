@@ -28,7 +28,9 @@ namespace lipbench::runner {
 /// take the official full-size values (wav2vec 2.0 base; vertice_dim 15069 / 70110, feature_dim
 /// 64 / 128, 8 / 6 subjects). `audio_encoder.masked_spec_embed` is not listed: a checkpoint may
 /// hold it (HuggingFace's Wav2Vec2Model has it), and it is ignored.
-/// \throw InputError for a dataset that is not vocaset or biwi, FormatError when "" and the set-up cannot be recognised
+/// With "" and a set-up that cannot be recognised (neither PPE.pe's length nor feature_dim fits),
+/// the vocaset table (load_faceformer refuses such a file, asking for the dataset).
+/// \throw InputError for a dataset that is not vocaset or biwi
 std::map<std::string, std::vector<int64_t>> faceformer_expected_tensors(const TensorTable& t, const std::string& dataset);
 
 /// Validates `t` against faceformer_expected_tensors (whisper-style: the first unknown, missing or

@@ -225,3 +225,19 @@ TEST_CASE("faceformer: the whole-process program of the bench predicts from a .p
   CHECK(r.exit_code == 2);
   CHECK(r.err.find("template_vocaset.npy: template has 60 values, the model 69") != std::string::npos);
 }
+
+TEST_CASE("faceformer: an unrecognisable set-up gives the vocaset table to compare, and loading asks for the dataset", "[faceformer]") {
+  runner::TensorTable t = table("vocaset");
+  // Without PPE.pe and with a feature_dim of neither set-up, the set-up cannot be told.
+  runner::TensorTable u;
+  u.path = "odd.pth";
+  for (const auto& [name, view] : t.tensors)
+    if (name == "audio_feature_map.weight") {
+      io::TensorView v = view;
+      v.shape = {32, 128};
+      u.tensors[name] = v;
+    }
+  const auto want = runner::faceformer_expected_tensors(u, "");
+  CHECK(want.at("PPE.pe") == std::vector<int64_t>{1, 630, 32});  // vocaset's period, the file's width
+  CHECK_THROWS_WITH(runner::load_faceformer(u, {}), Catch::Contains("odd.pth: cannot tell whether this FaceFormer checkpoint is for vocaset or BIWI"));
+}
