@@ -5,7 +5,7 @@
 # 4 s and 20 s of audio, the same threads.
 #   LIPBENCH_FACEFORMER_REPO=<git dir of EvelynFan/FaceFormer> bench/faceformer_bench.sh [THREADS] [DATASETS]
 # DATASETS: "vocaset biwi" (default). LIPBENCH_BENCH_REPS (default 3): runs per side and length,
-# alternating; the table gives medians and the range.
+# alternating; the table gives medians and the range. LIPBENCH_BENCH_SECONDS (default "4 20"): the lengths.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(dirname "$here")
@@ -40,7 +40,7 @@ echo "|---|---|---|---|---|---|---|---|---|---|---|---|"
 for ds in $datasets; do
   v=15069; [[ $ds == biwi ]] && v=70110
   [[ -f $work/$ds.pth ]] || $py "$here/faceformer_official.py" make --repo "$repo" --dataset "$ds" --out "$work/$ds.pth"
-  for sec in 4 20; do
+  for sec in ${LIPBENCH_BENCH_SECONDS:-4 20}; do
     : >"$work/lb.times"
     : >"$work/pt.times"
     for ((r = 0; r < reps; ++r)); do
