@@ -320,7 +320,7 @@ std::vector<float> FaceFormer::predict(const float* audio, size_t n, const float
   int S = 0;  // memory frames
   FloatBuffer x;
   if (biwi()) {
-    S = 2 * T;  // the even cut: feats rows [0, 2T) used in place
+    S = 2 * T;  // the even cut: the first 2T rows (an odd last feature is dropped)
     x = FloatBuffer(sz(S, C));
     std::memcpy(x.data(), feats.data(), sizeof(float) * sz(S, C));
   } else {
@@ -336,8 +336,8 @@ std::vector<float> FaceFormer::predict(const float* audio, size_t n, const float
   linear(hidden.data(), S, H, afm_w_, afm_b_, D, memory.data());
   hidden = FloatBuffer();
   // Cross-attention keys and values of every memory frame (in_proj rows [D, 2D) and [2D, 3D)).
-  std::vector<float> mk(sz(S, D)), mv(sz(S, D));
-  linear(memory.data(), S, D, ca_w_ + sz(D, D), ca_b_ + D, D, mk.data());
+  std::vector<float> mk(biwi() ? sz(S, D) : 0), mv(sz(S, D));
+  if (biwi()) linear(memory.data(), S, D, ca_w_ + sz(D, D), ca_b_ + D, D, mk.data());
   linear(memory.data(), S, D, ca_w_ + sz(2 * D, D), ca_b_ + 2 * D, D, mv.data());
   // vocaset: row t sees memory frame t alone (softmax weight exactly 1): out_proj(v_t) for all t at once.
   std::vector<float> cross;
