@@ -35,7 +35,7 @@ endfunction()
 
 lipbench_test(test_core SOURCES core/sha256_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp core/fd_io_test.cpp)
 lipbench_test(test_io_npy LIBS lipbench::io SOURCES io/npy_test.cpp io/npz_test.cpp)
-lipbench_test(test_io_pickle LIBS lipbench::io SOURCES io/pickle_test.cpp)
+lipbench_test(test_io_pickle LIBS lipbench::io nlohmann_json::nlohmann_json SOURCES io/pickle_test.cpp io/torch_checkpoint_test.cpp)
 lipbench_test(test_io_audio_mesh LIBS lipbench::io SOURCES io/audio_test.cpp io/mesh_test.cpp)
 lipbench_test(test_io_store LIBS lipbench::io SOURCES io/h5store_test.cpp io/safetensors_test.cpp)
 lipbench_test(test_metrics LIBS lipbench::metrics lipbench::io nlohmann_json::nlohmann_json SOURCES
@@ -81,7 +81,7 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
 )
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
 lipbench_test(test_reports LIBS lipbench::reports lipbench::render lipbench::io nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_videoio SOURCES reports/reports_test.cpp reports/render_test.cpp reports/ablation_table_test.cpp reports/published_match_test.cpp reports/plot_output_test.cpp reports/report_paths_test.cpp)
-lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/kernels_test.cpp runner/imitator_test.cpp runner/tiny_model_test.cpp runner/features_test.cpp)
+lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/kernels_test.cpp runner/imitator_test.cpp runner/tiny_model_test.cpp runner/features_test.cpp runner/faceformer_test.cpp)
 lipbench_test(test_adapt LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/adapt_test.cpp)
 lipbench_test(test_reliability LIBS nlohmann_json::nlohmann_json SOURCES reliability/determinism_test.cpp reliability/interrupt_test.cpp reliability/fault_test.cpp)
 
@@ -97,3 +97,9 @@ if(LIPBENCH_BUILD_PYTHON)
       ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;LIPBENCH_BIN=${PROJECT_BINARY_DIR}/bin/lipbench;PYTHONDONTWRITEBYTECODE=1")
   endforeach()
 endif()
+
+# FaceFormer's whole-process prediction from a .pth, for bench/faceformer_bench.sh (not a test).
+add_executable(faceformer_predict runner/faceformer_predict.cpp)
+target_link_libraries(faceformer_predict PRIVATE lipbench::runner lipbench::io lipbench::core)
+lipbench_warnings(faceformer_predict)
+add_dependencies(test_runner faceformer_predict)
