@@ -5,11 +5,13 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <thread>
 
 #include "cli/commands.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/file_hash.hpp"
 #include "core/progress.hpp"
 #include "core/strings.hpp"
 #include "io/audio.hpp"
@@ -87,7 +89,8 @@ std::vector<float> predict_weights(const runner::ImitatorModel& m, const std::ve
   return md.vertices(m.viseme_features(audio.data(), audio.size(), nullptr, style.data()), style.data(), templ.data());
 }
 
-void run_single(const RunArgs& a, const runner::ImitatorModel& m, const std::vector<float>& w, const nlohmann::json& rec) {
+void run_single(const RunArgs& a, const runner::ImitatorModel& m, const std::vector<float>& w,
+                const std::function<nlohmann::json()>& record) {
   if (a.audio.empty() || a.templ.empty())
     throw InputError("lipbench run", "give --audio A.wav and --template T.npy (or --data D for a whole split)");
   const int vd = m.config().vertice_dim;
@@ -107,7 +110,7 @@ void run_single(const RunArgs& a, const runner::ImitatorModel& m, const std::vec
     npy.commit();
   } else {
     AtomicFile side(pipeline::run_record_path(a.out, false));
-    side.write(rec.dump(2) + "\n");
+    side.write(record().dump(2) + "\n");
     commit_together({&npy, &side});
   }
   if (!a.quiet)
@@ -115,7 +118,8 @@ void run_single(const RunArgs& a, const runner::ImitatorModel& m, const std::vec
                 a.out.c_str());
 }
 
-void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::vector<float>& w, nlohmann::json rec) {
+void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::vector<float>& w,
+                 const std::function<nlohmann::json()>& record) {
   const auto t0 = std::chrono::steady_clock::now();
   io::LoadOptions lo;
   lo.load_audio = true;
@@ -161,6 +165,7 @@ void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::ve
   bar.done();
   // DIR/run.json: inside the folder, so that it moves (and is replaced) with the predictions it
   // describes; every reader of prediction folders takes only .npy files and mesh sub-folders.
+  nlohmann::json rec = record();
   rec["inputs"]["sequences"] = ids.size();
   try {
     write_file_atomic(pipeline::run_record_path(tmp.path.string(), true), rec.dump(2) + "\n");
@@ -177,28 +182,33 @@ void run_dataset(const RunArgs& a, const runner::ImitatorModel& m, const std::ve
 void run_run(const RunArgs& a) {
   int threads = a.threads > 0 ? a.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   runner::set_runner_threads(threads);
+  FileHashTask model_hash(a.model);  // for run.json, hashed (or found in the cache) while the model runs
   runner::ImitatorModel m = runner::ImitatorModel::load(a.model);
   std::string label;
   nlohmann::json condition;
   std::vector<float> w = style_weights(a, m.config(), label, condition);
   if (!a.data.empty() && (!a.audio.empty() || !a.templ.empty() || !a.subject.empty()))
     throw InputError("lipbench run", "--data runs a whole split; do not combine it with --audio/--template/--subject");
-  // The provenance record (pipeline/run_provenance.hpp), hashed now: the file just loaded, not
-  // whatever may replace it while the predictions are computed.
+  // The provenance record (pipeline/run_provenance.hpp). The hash is of the file opened before
+  // the load, not of whatever may replace it while the predictions are computed.
   pipeline::RunRecordRequest q;
   q.model = a.model;
   q.first_token = m.config().first_token;
   q.command_line = g_command_line;
   q.style = label;
+  q.model_sha256 = model_hash.result();
   q.inputs = a.data.empty() ? nlohmann::json{{"audio", a.audio}, {"template", a.templ}}
                             : nlohmann::json{{"data", a.data}, {"split", a.split}};
   if (!a.subject.empty()) q.inputs["subject"] = a.subject;
-  nlohmann::json rec = pipeline::run_record(q);
-  if (!condition.is_null()) rec["condition"] = std::move(condition);
+  auto record = [&] {  // when the predictions are written (joins the hash)
+    nlohmann::json rec = pipeline::run_record(q);
+    if (!condition.is_null()) rec["condition"] = condition;
+    return rec;
+  };
   if (!a.data.empty()) {
-    run_dataset(a, m, w, std::move(rec));
+    run_dataset(a, m, w, record);
   } else {
-    run_single(a, m, w, rec);
+    run_single(a, m, w, record);
   }
 }
 

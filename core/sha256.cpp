@@ -1,11 +1,17 @@
 #include "core/sha256.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <memory>
+#include <stdexcept>
 #include <vector>
 
 #include "core/error.hpp"
+#include "lazy/lazy.hpp"
 
 namespace lipbench {
 namespace {
@@ -20,10 +26,68 @@ constexpr std::array<uint32_t, 64> kK = {
     0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7, 0xc67178f2};
 
 inline uint32_t rotr(uint32_t x, int n) { return (x >> n) | (x << (32 - n)); }
+
+// OpenSSL's libcrypto, loaded on first use (lazy/lazy.hpp): the few EVP functions a digest needs,
+// declared here so that building needs no OpenSSL headers (their prototypes are OpenSSL 3's
+// <openssl/evp.h> and <openssl/crypto.h>; the EVP API is stable across 1.1 and 3).
+constinit lazy::Library g_libcrypto("libcrypto.so.3");
+
+struct Evp {
+  void* (*ctx_new)() = nullptr;                                          // EVP_MD_CTX_new
+  void (*ctx_free)(void*) = nullptr;                                     // EVP_MD_CTX_free
+  const void* (*sha256)() = nullptr;                                     // EVP_sha256
+  int (*init)(void*, const void*, void*) = nullptr;                      // EVP_DigestInit_ex
+  int (*update)(void*, const void*, size_t) = nullptr;                   // EVP_DigestUpdate
+  int (*final)(void*, unsigned char*, unsigned int*) = nullptr;          // EVP_DigestFinal_ex
+  const char* (*version)(int) = nullptr;                                 // OpenSSL_version
+  bool ok = false;
+};
+
+template <class F>
+void bind(F& f, const char* name, bool& ok) {
+  void* p = g_libcrypto.try_symbol(name);
+  if (p == nullptr) ok = false;
+  f = reinterpret_cast<F>(p);
+}
+
+/// The functions, or nullptr when libcrypto.so.3 cannot be loaded or lacks one of them.
+const Evp* evp() {
+  static const Evp e = [] {
+    Evp r;
+    r.ok = true;
+    bind(r.ctx_new, "EVP_MD_CTX_new", r.ok);
+    if (!r.ok) return r;  // not loadable: the other names are not looked up
+    bind(r.ctx_free, "EVP_MD_CTX_free", r.ok);
+    bind(r.sha256, "EVP_sha256", r.ok);
+    bind(r.init, "EVP_DigestInit_ex", r.ok);
+    bind(r.update, "EVP_DigestUpdate", r.ok);
+    bind(r.final, "EVP_DigestFinal_ex", r.ok);
+    bind(r.version, "OpenSSL_version", r.ok);
+    return r;
+  }();
+  return e.ok ? &e : nullptr;
+}
+
+/// Buffers this large and larger are worth loading libcrypto for (about 1 ms, once per process).
+constexpr size_t kFastestFrom = size_t(1) << 20;
+
 }  // namespace
 
-Sha256::Sha256()
-    : h_{0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19} {}
+Sha256::Sha256(Sha256Engine engine)
+    : h_{0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19} {
+  if (engine != Sha256Engine::fastest) return;
+  const Evp* e = evp();
+  if (e == nullptr) return;
+  ctx_ = e->ctx_new();
+  if (ctx_ != nullptr && e->init(ctx_, e->sha256(), nullptr) != 1) {
+    e->ctx_free(ctx_);
+    ctx_ = nullptr;  // the built-in code then
+  }
+}
+
+Sha256::~Sha256() {
+  if (ctx_ != nullptr) evp()->ctx_free(ctx_);
+}
 
 void Sha256::block(const uint8_t* p) {
   uint32_t w[64];
@@ -49,6 +113,10 @@ void Sha256::block(const uint8_t* p) {
 }
 
 void Sha256::update(const void* data, size_t n) {
+  if (ctx_ != nullptr) {
+    if (n > 0 && evp()->update(ctx_, data, n) != 1) throw std::runtime_error("libcrypto: EVP_DigestUpdate failed");
+    return;
+  }
   auto p = static_cast<const uint8_t*>(data);
   total_ += n;
   if (buf_len_ > 0) {
@@ -62,6 +130,13 @@ void Sha256::update(const void* data, size_t n) {
 }
 
 std::array<uint8_t, 32> Sha256::digest() {
+  if (ctx_ != nullptr) {
+    std::array<uint8_t, 32> out{};
+    unsigned int len = 0;
+    if (evp()->final(ctx_, out.data(), &len) != 1 || len != out.size())
+      throw std::runtime_error("libcrypto: EVP_DigestFinal_ex failed");
+    return out;
+  }
   uint64_t bits = total_ * 8;
   uint8_t pad = 0x80;
   update(&pad, 1);
@@ -83,21 +158,43 @@ std::string Sha256::hex() {
   return s;
 }
 
+std::string sha256_fastest_engine() {
+  if (const Evp* e = evp()) return std::string("libcrypto (") + e->version(0) + ")";
+  return "lipbench (libcrypto.so.3 not loadable)";
+}
+
 std::string sha256_hex(const void* data, size_t n) {
-  Sha256 h;
+  Sha256 h(n >= kFastestFrom ? Sha256Engine::fastest : Sha256Engine::builtin);
   h.update(data, n);
   return h.hex();
 }
 
-std::string sha256_file(const std::string& path) {
-  std::unique_ptr<FILE, int (*)(FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
-  if (!f) throw InputError(path, "cannot open for hashing");
-  Sha256 h;
-  std::vector<char> buf(1 << 20);
-  size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), f.get())) > 0) h.update(buf.data(), n);
-  if (std::ferror(f.get())) throw InputError(path, "read error while hashing");
+std::string sha256_fd(int fd, const std::string& path, const std::atomic<bool>* stop) {
+  ::posix_fadvise(fd, 0, 0, POSIX_FADV_SEQUENTIAL);
+  Sha256 h(Sha256Engine::fastest);
+  // 256 KiB: the chunk the kernel copies stays in the core's L2 cache while it is hashed.
+  std::vector<char> buf(size_t(1) << 18);
+  for (;;) {
+    if (stop != nullptr && stop->load(std::memory_order_relaxed)) return {};
+    const ssize_t n = ::read(fd, buf.data(), buf.size());
+    if (n == 0) break;
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      throw InputError(path, std::string("read error while hashing: ") + std::strerror(errno));
+    }
+    h.update(buf.data(), static_cast<size_t>(n));
+  }
   return h.hex();
+}
+
+std::string sha256_file(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw InputError(path, "cannot open for hashing");
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  return sha256_fd(fd, path, nullptr);
 }
 
 }  // namespace lipbench

@@ -10,7 +10,9 @@
 /// 0.2 s end to end on a VOCASET-test-sized set — does not need (bench/RESULTS.md).
 ///
 /// A library that cannot be loaded (or lacks a symbol) when it is first needed ends the process
-/// with one line on stderr and exit code 2: the trampolines cannot throw.
+/// with one line on stderr and exit code 2: the trampolines cannot throw. An optional library
+/// (OpenSSL's libcrypto for SHA-256, core/sha256.cpp) is declared as a Library of its own and
+/// read with try_symbol(), which returns nullptr instead, so that the caller falls back.
 #include <cstdint>
 
 namespace lipbench::lazy {
@@ -27,12 +29,17 @@ class Library {
   /// Address of `name` in the library, loading it on first use (thread-safe).
   /// Exits the process (code 2, one line naming the library) when it cannot.
   void* symbol(const char* name) noexcept;
+  /// For an optional library whose caller has a fallback: the address of `name`, or nullptr when
+  /// the library cannot be loaded or lacks it (never exits). A failed load is not retried.
+  void* try_symbol(const char* name) noexcept;
 
  private:
+  void* load(bool fatal) noexcept;
   const char* soname_;
   void (*on_load_)(void*);
   void (*before_load_)();
   void* handle_ = nullptr;
+  bool failed_ = false;  ///< dlopen failed once (try_symbol); guarded by the load lock
 };
 
 /// A data symbol of the real library mirrored by a variable of ours (HDF5's hid_t globals,

@@ -7,7 +7,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
-#include "core/sha256.hpp"
+#include "core/file_hash.hpp"
 #include "core/version.hpp"
 #include "io/safetensors.hpp"
 
@@ -33,7 +33,7 @@ nlohmann::json run_record(const RunRecordRequest& r) {
   j["format"] = kRunRecordFormat;
   j["lipbench"] = {{"version", kVersion}, {"command", r.command_line}};
   j["model"] = {{"path", r.model},
-                {"sha256", sha256_file(r.model)},
+                {"sha256", r.model_sha256.valid() ? r.model_sha256.get() : sha256_file_cached(r.model)},
                 {"first_token", r.first_token},
                 // A config without the key loads as "zeros" (runner/config.hpp): say so, since a
                 // file exported before the key existed may have been meant for the other version.

@@ -10,10 +10,12 @@
 ///   pipeline::RunRecordRequest q;
 ///   q.model = "m.safetensors";  q.first_token = model.config().first_token;  q.command_line = "lipbench run ...";
 ///   q.style = "2";  q.inputs = {{"data", "/data/vocaset"}, {"split", "test"}};
+///   q.model_sha256 = hash_task.result();   // optional: a FileHashTask started at load
 ///   write_file_atomic(pipeline::run_record_path("out/pred", true), pipeline::run_record(q).dump(2) + "\n");
 ///   ...
 ///   std::vector<std::string> notes;
 ///   if (auto p = pipeline::prediction_provenance("out/pred", &notes)) result["prediction_provenance"] = *p;
+#include <future>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -30,10 +32,15 @@ struct RunRecordRequest {
   std::string command_line;  ///< the whole `lipbench run ...` command
   std::string style;         ///< the style weights used: a class index or "onehot:w0,w1,..."
   nlohmann::json inputs;     ///< what was predicted: {"audio", "template"} or {"data", "split", "sequences"}
+  /// The model's SHA-256 when it is already being computed (core/file_hash.hpp FileHashTask,
+  /// started when the model is opened, so that the hash overlaps loading and prediction); when
+  /// not valid(), run_record hashes the file itself (through the hash cache).
+  std::shared_future<std::string> model_sha256;
 };
 
 /// The record: {"format", "lipbench": {"version", "command"}, "model": {"path", "sha256",
-/// "first_token", "first_token_source"}, "style", "inputs"}. Hashes the whole model file;
+/// "first_token", "first_token_source"}, "style", "inputs"}. Waits for model_sha256, or hashes
+/// the whole model file;
 /// first_token_source says whether the model's config states first_token or the loader's default
 /// ("zeros", runner/config.hpp) applied.
 /// \throw InputError naming the model when it cannot be read

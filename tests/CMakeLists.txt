@@ -33,7 +33,7 @@ function(lipbench_test name)
     SKIP_REGULAR_EXPRESSION LIPBENCH_TEST_SKIPPED)
 endfunction()
 
-lipbench_test(test_core SOURCES core/sha256_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp core/fd_io_test.cpp)
+lipbench_test(test_core SOURCES core/sha256_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp core/fd_io_test.cpp core/file_hash_test.cpp)
 lipbench_test(test_io_npy LIBS lipbench::io SOURCES io/npy_test.cpp io/npz_test.cpp)
 lipbench_test(test_io_pickle LIBS lipbench::io SOURCES io/pickle_test.cpp)
 lipbench_test(test_io_audio_mesh LIBS lipbench::io SOURCES io/audio_test.cpp io/mesh_test.cpp)
@@ -57,6 +57,7 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/evaluate_test.cpp
   pipeline/printed_scale_test.cpp
   pipeline/run_inputs_test.cpp
+  pipeline/run_provenance_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp

@@ -1,0 +1,63 @@
+// pipeline/run_provenance.hpp run_record: the model's SHA-256 from a hash already under way
+// (RunRecordRequest::model_sha256, what `lipbench run` fills from a FileHashTask) or, without
+// one, from the file itself (hashlib's digest).
+#include <catch2/catch.hpp>
+
+#include <future>
+#include <string>
+
+#include "core/file_hash.hpp"
+#include "pipeline/run_provenance.hpp"
+#include "test_files.hpp"
+
+using namespace lipbench;
+
+namespace {
+
+std::string hashlib_sha256(const std::string& path) {
+  auto r = test::run(std::string(LIPBENCH_PYTHON) + " -c \"import hashlib,sys; print(hashlib.sha256(open(sys.argv[1],'rb')"
+                                                    ".read()).hexdigest())\" " + path);
+  REQUIRE(r.exit_code == 0);
+  std::string h = r.out;
+  while (!h.empty() && (h.back() == '\n' || h.back() == '\r')) h.pop_back();
+  REQUIRE(h.size() == 64);
+  return h;
+}
+
+pipeline::RunRecordRequest request() {
+  pipeline::RunRecordRequest q;
+  q.model = test::kTinyModel;
+  q.first_token = "zeros";
+  q.command_line = "lipbench run ...";
+  q.style = "2";
+  q.inputs = {{"audio", "a.wav"}, {"template", "t.npy"}};
+  return q;
+}
+
+}  // namespace
+
+TEST_CASE("run_record takes the model hash from the task started at load, else hashes the file", "[pipeline][provenance]") {
+  const std::string want = hashlib_sha256(test::kTinyModel);
+  SECTION("without a precomputed hash") {
+    CHECK(pipeline::run_record(request()).at("model").at("sha256") == want);
+  }
+  SECTION("from a FileHashTask") {
+    FileHashTask t(test::kTinyModel);
+    pipeline::RunRecordRequest q = request();
+    q.model_sha256 = t.result();
+    CHECK(pipeline::run_record(q).at("model").at("sha256") == want);
+  }
+  SECTION("the precomputed value is what is recorded (the file is not hashed again)") {
+    std::promise<std::string> p;
+    p.set_value(std::string(64, 'e'));
+    pipeline::RunRecordRequest q = request();
+    q.model_sha256 = p.get_future().share();
+    CHECK(pipeline::run_record(q).at("model").at("sha256") == std::string(64, 'e'));
+  }
+  SECTION("a hash that failed fails the record with its error") {
+    FileHashTask t("/nonexistent/model.safetensors");
+    pipeline::RunRecordRequest q = request();
+    q.model_sha256 = t.result();
+    CHECK_THROWS_WITH(pipeline::run_record(q), Catch::Contains("/nonexistent/model.safetensors"));
+  }
+}
