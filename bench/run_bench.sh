@@ -55,7 +55,7 @@ run_lb() {
 }
 
 run_lb "$work/prime.times" 4  # puts the model's hash in the bench's cache
-echo "lipbench: $bin ($("$bin" --version 2>/dev/null | head -1)); model $(du -m "$model" | cut -f1) MB; $threads threads; $reps rounds"
+echo "lipbench: $bin ($("$bin" --version 2>/dev/null | head -1)); model $(($(stat -c %s "$model") / 1000000)) MB; $threads threads; $reps rounds"
 echo "| audio | lipbench run, hash cached | hash not cached | forward alone | PyTorch forward only | speed-up (cached) | speed-up (not cached) | peak RSS |"
 echo "|---|---|---|---|---|---|---|---|"
 status=0

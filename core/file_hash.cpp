@@ -1,6 +1,7 @@
 #include "core/file_hash.hpp"
 
 #include <fcntl.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -174,6 +175,10 @@ FileHashTask::FileHashTask(const std::string& path, HashCacheOptions cache) : re
       }
     }
     auto work = [this, path, cache = std::move(cache), id] {
+      // The lowest priority: where the forward pass keeps every core busy, its threads (which
+      // wait for each other at every product) go first, and the hash takes what they leave
+      // (bench/RESULTS.md: 0.62 s against 0.66-0.69 s at the same priority, 2 cores).
+      ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 19);
       try {
         std::string hex = hash_and_store(fd_, path, cache, id, &stop_);
         if (!hex.empty()) promise_.set_value(std::move(hex));
