@@ -55,9 +55,9 @@ lipbench_test(test_io_fuzz LIBS lipbench::io SOURCES io/fuzz_regressions_test.cp
 lipbench_test(test_io_errors LIBS lipbench::io SOURCES io/error_kinds_test.cpp)
 lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json SOURCES
   pipeline/evaluate_test.cpp
+  pipeline/run_provenance_test.cpp
   pipeline/printed_scale_test.cpp
   pipeline/run_inputs_test.cpp
-  pipeline/run_provenance_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
