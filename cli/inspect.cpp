@@ -1,4 +1,4 @@
-// `lipbench inspect FILE|FOLDER [--json] [--full]`: what is in an npy/npz/pkl/json/h5/safetensors/audio/mesh
+// `lipbench inspect FILE|FOLDER [--json] [--full]`: what is in an npy/npz/pkl/json/h5/safetensors/PyTorch/audio/mesh
 // file, or what lipbench sees in a dataset or prediction folder (pipeline/inspect.hpp).
 #include <cstdio>
 #include <filesystem>
@@ -40,6 +40,17 @@ void print_pickle(const std::string& label, const json& node, const std::string&
     std::printf("\n");
     return;
   }
+  if (type == "tensor") {
+    std::printf("%s%stensor %s %s\n", indent.c_str(), label.c_str(), node["dtype"].get<std::string>().c_str(),
+                node["shape"].dump().c_str());
+    return;
+  }
+  if (type == "object" || type == "global") {
+    std::printf("%s%s%s %s\n", indent.c_str(), label.c_str(), type.c_str(), node["class"].get<std::string>().c_str());
+    for (const char* part : {"state", "items", "list"})
+      if (node.contains(part)) print_pickle(std::string(part) + ": ", node[part], indent + "  ");
+    return;
+  }
   std::printf("%s%s%s", indent.c_str(), label.c_str(), type.c_str());
   if (node.contains("value")) std::printf(" %s", node["value"].dump().c_str());
   if (type == "bytes" || (type == "str" && node.contains("len"))) std::printf(" (%s bytes)", node["len"].dump().c_str());
@@ -68,6 +79,26 @@ void print_tree(const json& j, const std::string& indent) {
   }
 }
 
+/// A PyTorch checkpoint: where the state dict is, one line per tensor, then the other entries.
+void print_checkpoint(const json& j) {
+  std::printf("file: %s\n", j["file"].get<std::string>().c_str());
+  std::printf("type: pytorch (archive '%s', version %s, %s bytes)\n", j["archive"].get<std::string>().c_str(),
+              j["version"].dump().c_str(), j["bytes"].dump().c_str());
+  if (j.contains("architecture")) std::printf("architecture: %s\n", j["architecture"].get<std::string>().c_str());
+  std::printf("state_dict: %s\n", j["state_dict"].is_null() ? "the root" : ("'" + j["state_dict"].get<std::string>() + "'").c_str());
+  std::printf("tensors: %s, %s elements, %s bytes (%s read in place)\n", j["tensor_count"].dump().c_str(),
+              j["parameters"].dump().c_str(), j["tensor_bytes"].dump().c_str(), j["zero_copy"].dump().c_str());
+  size_t width = 0;
+  for (const auto& [name, t] : j["tensors"].items()) width = std::max(width, name.size());
+  for (const auto& [name, t] : j["tensors"].items())
+    std::printf("  %-*s  %-4s  %s\n", static_cast<int>(width), name.c_str(), t["dtype"].get<std::string>().c_str(),
+                t["shape"].dump().c_str());
+  if (!j["entries"].empty()) {
+    std::printf("entries:\n");
+    for (const auto& [k, v] : j["entries"].items()) print_pickle(k + ": ", v, "  ");
+  }
+}
+
 }  // namespace
 
 void add_inspect(CLI::App& app) {
@@ -75,7 +106,7 @@ void add_inspect(CLI::App& app) {
   auto as_json = std::make_shared<bool>(false);
   auto full = std::make_shared<bool>(false);
   auto* c = app.add_subcommand("inspect",
-                               "Show what is in an npy/npz/pkl/json/h5/safetensors/wav/mesh file, or what lipbench sees "
+                               "Show what is in an npy/npz/pkl/json/h5/safetensors/pth/pt/ckpt/wav/mesh file, or what lipbench sees "
                                "in a dataset or prediction folder");
   c->add_option("FILE", *file, "The file or folder")->required();
   c->add_flag("--json", *as_json, "Print JSON instead of an indented summary");
@@ -91,6 +122,7 @@ void add_inspect(CLI::App& app) {
     fo.scan = pipeline::scan_options(*naming);
     json j = std::filesystem::is_directory(*file, ec) ? pipeline::inspect_folder(*file, fo) : pipeline::inspect_file(*file, *full);
     if (*as_json) std::printf("%s\n", j.dump(2).c_str());
+    else if (j.value("type", "") == "pytorch") print_checkpoint(j);
     else print_tree(j, "");
   });
 }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -17,6 +18,7 @@
 #include "io/npz.hpp"
 #include "io/pickle.hpp"
 #include "io/safetensors.hpp"
+#include "io/torch_checkpoint.hpp"
 #include "reports/compare.hpp"
 
 namespace lipbench::pipeline {
@@ -141,6 +143,20 @@ json pickle_json(const io::PyValue& v, int depth, const Limits& lim) {
     if (!lim.full && str.size() > Limits::kShownChars) j["len"] = str.size();
     return j;
   }
+  if (v.is_tensor()) {  // a tensor of a PyTorch checkpoint outside its state dict (never read)
+    const io::TorchTensorRef& t = v.as_tensor();
+    return json{{"type", "tensor"}, {"dtype", t.dtype}, {"shape", t.size}};
+  }
+  if (v.is_object()) {  // a class outside the allow-list, named and never called
+    const io::OpaqueObject& o = v.as_object();
+    json j{{"type", "object"}, {"class", o.cls}};
+    if (!o.instance) j["type"] = "global";
+    if (!o.state.is_none()) j["state"] = pickle_json(o.state, depth + 1, lim);
+    // a dict or list subclass (Lightning's AttributeDict): its items, shown as a dict or list
+    if (!o.items.empty()) j["items"] = pickle_json(io::PyValue(io::PyValue::Dict(o.items)), depth + 1, lim);
+    if (!o.list_items.empty()) j["list"] = pickle_json(io::PyValue(io::PyValue::List(o.list_items)), depth + 1, lim);
+    return j;
+  }
   if (v.is_bytes()) return json{{"type", "bytes"}, {"len", v.as_bytes().size()}};
   if (v.is_int()) return json{{"type", "int"}, {"value", v.as_int()}};
   if (v.is_float()) return json{{"type", "float"}, {"value", v.as_float()}};
@@ -234,6 +250,35 @@ json json_file_summary(const std::string& path, const Limits& lim) {
   return j;
 }
 
+bool is_torch_name(const std::string& path) {
+  std::string lower = std::filesystem::path(path).filename().string();
+  std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  for (const char* e : {".pth", ".pt", ".ckpt", ".pth.tar"})
+    if (lower.size() >= std::strlen(e) && lower.compare(lower.size() - std::strlen(e), std::string::npos, e) == 0) return true;
+  return false;
+}
+
+json checkpoint_json(const CheckpointListing& l, const Limits& lim) {
+  json j;
+  j["type"] = "pytorch";
+  j["archive"] = l.archive;
+  j["version"] = l.version;
+  j["state_dict"] = l.state_dict_key.empty() ? json(nullptr) : json(l.state_dict_key);
+  if (!l.architecture.empty()) j["architecture"] = l.architecture;
+  json tensors = json::object();
+  for (const auto& t : l.tensors)
+    tensors[t.name] = {{"dtype", t.dtype}, {"shape", t.shape}, {"elements", t.elements}, {"bytes", t.bytes}};
+  j["tensors"] = tensors;
+  j["tensor_count"] = l.tensors.size();
+  j["parameters"] = l.elements;
+  j["tensor_bytes"] = l.bytes;
+  j["zero_copy"] = l.zero_copy;
+  json entries = json::object();
+  for (const auto& [k, v] : l.entries) entries[pickle_key(k)] = pickle_json(v, 1, lim);
+  j["entries"] = entries;
+  return j;
+}
+
 bool starts_with_bytes(const std::string& path, const std::string& magic) {
   std::ifstream in(path, std::ios::binary);
   std::string buf(magic.size(), '\0');
@@ -278,6 +323,9 @@ json inspect_one_file(const std::string& path, const Limits& lim) {
     j["tensors"] = tensors;
     j["parameters"] = params;
     j["metadata"] = st.metadata();
+  } else if (is_torch_name(path) || io::is_torch_checkpoint(path)) {
+    json c = checkpoint_json(list_checkpoint(path), lim);
+    for (auto& [k, v] : c.items()) j[k] = v;
   } else if (io::is_mesh_file(path)) {
     j["type"] = "mesh";
     io::Mesh m = io::read_mesh(path);
@@ -303,6 +351,23 @@ json inspect_one_file(const std::string& path, const Limits& lim) {
 }
 
 }  // namespace
+
+CheckpointListing list_checkpoint(const std::string& path) {
+  const io::TorchCheckpoint ck = io::TorchCheckpoint::open(path);
+  CheckpointListing l;
+  l.path = path;
+  l.archive = ck.archive_name();
+  l.version = ck.version();
+  l.state_dict_key = ck.state_dict_key();
+  for (const auto& [name, t] : ck.tensors()) {
+    l.tensors.push_back({name, t.dtype, t.shape, t.numel(), t.nbytes});
+    l.elements += t.numel();
+    l.bytes += t.nbytes;
+  }
+  l.zero_copy = ck.zero_copy_count();
+  l.entries = ck.entries();
+  return l;
+}
 
 nlohmann::json inspect_file(const std::string& path, bool full) {
   Limits lim;

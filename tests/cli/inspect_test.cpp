@@ -4,6 +4,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <sstream>
 #include <vector>
 
 #include "test_files.hpp"
@@ -293,4 +294,94 @@ TEST_CASE("inspect cuts long pickles to 10 entries per level unless --full", "[c
   CHECK(std::count(nt.begin(), nt.end(), '\n') < 1500);  // 10 × 10 × 10 entries and their headers
   auto nf = nlohmann::json::parse(test::lipbench("inspect --json --full " + nested).out);
   CHECK(nf["content"]["items"]["s49"]["items"]["99"]["items"].size() == 25);
+}
+
+// ---- PyTorch checkpoints (issue #23): files written by torch.save (tools/fixtures/torch_fixtures.py),
+// expected names, dtypes and shapes as torch recorded them.
+namespace {
+const test::FixtureDir torch_fixtures("inspect-torch", "torch_fixtures.py");
+}  // namespace
+
+TEST_CASE("inspect lists a Lightning checkpoint's tensors and plain entries", "[cli][inspect][torch]") {
+  const std::string ckpt = torch_fixtures() / "lightning.ckpt";
+  const nlohmann::json e = test::read_json(torch_fixtures() / "lightning.expected.json");
+  const nlohmann::json j = inspect_json(ckpt);
+  CHECK(j["type"] == "pytorch");
+  CHECK(j["state_dict"] == "state_dict");
+  REQUIRE(!e["tensors"].empty());
+  REQUIRE(j["tensors"].size() == e["tensors"].size());
+  int64_t elements = 0;
+  for (const auto& [name, t] : e["tensors"].items()) {
+    INFO(name);
+    REQUIRE(j["tensors"].contains(name));
+    CHECK(j["tensors"][name]["dtype"] == t["dtype"]);
+    CHECK(j["tensors"][name]["shape"] == t["shape"]);
+    int64_t n = 1;
+    for (int64_t d : t["shape"]) n *= d;
+    CHECK(j["tensors"][name]["elements"] == n);
+    elements += n;
+  }
+  CHECK(j["tensor_count"] == e["tensors"].size());
+  CHECK(j["parameters"] == elements);
+  for (const auto& [k, v] : e["entries"].items()) {
+    INFO(k);
+    CHECK(j["entries"][k]["value"] == v);
+  }
+  const auto& hp = j["entries"]["hyper_parameters"]["items"];
+  CHECK(hp["args"]["type"] == "object");
+  CHECK(hp["args"]["class"] == "argparse.Namespace");
+  CHECK(hp["args"]["state"]["items"]["dataset"]["value"] == "vocaset");
+  CHECK(hp["extra"]["class"] == "__main__.AttributeDict");
+  CHECK(hp["extra"]["items"]["items"]["window"]["value"] == 3);
+  CHECK(j["entries"]["optimizer_states"]["type"] == "list");
+  CHECK_FALSE(j.contains("architecture"));  // filled once the runner recognises families
+}
+
+TEST_CASE("inspect X.pth prints one line per tensor: name, dtype, shape", "[cli][inspect][torch]") {
+  const std::string pth = torch_fixtures() / "sd.pth";
+  const nlohmann::json e = test::read_json(torch_fixtures() / "sd.expected.json");
+  auto r = test::lipbench("inspect " + pth);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Contains("type: pytorch"));
+  CHECK_THAT(r.out, Contains("state_dict: the root"));
+  CHECK_THAT(r.out, Contains("tensors: " + std::to_string(e["tensors"].size()) + ","));
+  REQUIRE(e["tensors"].size() >= 18);
+  std::istringstream lines(r.out);
+  std::string line;
+  size_t found = 0;
+  while (std::getline(lines, line)) {
+    std::istringstream w(line);
+    std::string name, dtype, shape;
+    w >> name >> dtype >> shape;
+    if (!e["tensors"].contains(name)) continue;
+    INFO(line);
+    CHECK(dtype == e["tensors"][name]["dtype"].get<std::string>());
+    CHECK(shape == e["tensors"][name]["shape"].dump());
+    ++found;
+  }
+  CHECK(found == e["tensors"].size());
+  // .pth.tar: the extension is .tar, recognised all the same
+  auto tar = test::lipbench("inspect " + (torch_fixtures() / "ckpt.pth.tar"));
+  CHECK(tar.exit_code == 0);
+  CHECK_THAT(tar.out, Contains("state_dict: 'state_dict'") && Contains("epoch: int 3"));
+}
+
+TEST_CASE("inspect of a refused PyTorch file exits 2 with one line naming it", "[cli][inspect][torch]") {
+  const std::pair<const char*, const char*> cases[] = {
+      {"module.pth", "class 'models.faceformer.Faceformer' (a whole pickled module, not a state_dict)"},
+      {"evil.pth", "pickle calls 'posix.system'"},
+      {"legacy.pth", "legacy PyTorch format"},
+      {"truncated.pth", "truncated"},
+      {"garbage.pth", "not a PyTorch checkpoint"},
+  };
+  for (const auto& [file, want] : cases) {
+    INFO(file);
+    const std::string path = torch_fixtures() / file;
+    auto r = test::lipbench("inspect " + path);
+    CHECK(r.exit_code == 2);
+    CHECK(r.out.empty());
+    CHECK_THAT(r.err, Contains(path) && Contains(want));
+    CHECK(test::count_lines(r.err) == 1);
+  }
 }
