@@ -11,7 +11,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
-ALL=(fuzz_npy fuzz_npz fuzz_pickle fuzz_safetensors fuzz_regions fuzz_h5attrs fuzz_predictions)
+ALL=(fuzz_npy fuzz_npz fuzz_pickle fuzz_safetensors fuzz_torch fuzz_regions fuzz_h5attrs fuzz_predictions)
 
 if [[ $# -lt 1 || ! $1 =~ ^[0-9]+$ ]]; then
   echo "usage: bench/fuzz.sh SECONDS [target...]   (targets: ${ALL[*]})" >&2

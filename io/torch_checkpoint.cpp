@@ -216,6 +216,10 @@ TorchCheckpoint TorchCheckpoint::open(const std::string& path, const TorchOpenOp
   auto holder = std::make_shared<Holder>();
   holder->map = map;
   std::map<std::string, ZipData> storages;  // key → member bytes
+  // Copies of strided tensors: overlapping or zero strides can make a tensor larger than its
+  // storage, so a small hostile file could ask for a huge gather. Real checkpoints copy at most
+  // their own size; the budget is twice the file plus 64 MiB.
+  size_t copy_budget = 2 * n + (size_t{1} << 26);
   for (const auto& [k, v] : *sd) {
     if (tensors_of_root && !v.is_tensor()) continue;
     const std::string where = ck.state_dict_key_.empty() ? "state_dict" : "'" + ck.state_dict_key_ + "'";
@@ -276,6 +280,11 @@ TorchCheckpoint TorchCheckpoint::open(const std::string& path, const TorchOpenOp
       view.data = data.data + static_cast<size_t>(t.offset) * item;
       if (data.in_map) ++ck.zero_copy_;
     } else {
+      if (view.nbytes > copy_budget)
+        throw FormatError(path, "tensor '" + name + "' of size " + shape_text(t.size) + " and stride " +
+                                    shape_text(t.stride) + " would be copied into " + std::to_string(view.nbytes) +
+                                    " bytes, far more than the file holds; refusing to allocate");
+      copy_budget -= view.nbytes;
       std::shared_ptr<uint8_t[]> buf(new uint8_t[view.nbytes]);
       gather(t, item, data.data, buf.get(), numel);
       view.data = buf.get();

@@ -346,7 +346,7 @@ TEST_CASE("inspect X.pth prints one line per tensor: name, dtype, shape", "[cli]
   CHECK_THAT(r.out, Contains("type: pytorch"));
   CHECK_THAT(r.out, Contains("state_dict: the root"));
   CHECK_THAT(r.out, Contains("tensors: " + std::to_string(e["tensors"].size()) + ","));
-  REQUIRE(e["tensors"].size() >= 18);
+  REQUIRE(e["tensors"].size() >= 19);
   std::istringstream lines(r.out);
   std::string line;
   size_t found = 0;

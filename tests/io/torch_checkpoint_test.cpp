@@ -63,7 +63,7 @@ bool inside(const TorchCheckpoint& ck, const void* p) {
 
 TEST_CASE("a bare state_dict written by torch.save is read with torch's values", "[io][torch]") {
   const TorchCheckpoint ck = TorchCheckpoint::open(fx("sd.pth"));
-  REQUIRE(ck.tensors().size() >= 18);  // one per dtype, views, slices, scalar, empty, parameter
+  REQUIRE(ck.tensors().size() >= 19);  // one per dtype, views, slices, expanded, scalar, empty, parameter
   check_against_torch(ck, "sd");
   CHECK(ck.archive_name() == test::read_json(fx("meta.json"))["archive"].get<std::string>());
   CHECK(ck.version() == 3);
@@ -89,7 +89,9 @@ TEST_CASE("a bare state_dict written by torch.save is read with torch's values",
   CHECK(ck.at("scale").to_float()[0] == 2.5f);
   CHECK(ck.at("empty").numel() == 0);
   CHECK(ck.at("param").to_float() == std::vector<float>{1.5f, -2.0f, 0.25f});
-  CHECK(ck.zero_copy_count() == ck.tensors().size() - 2 - 1);  // all but the two strided ones and the empty one
+  CHECK_FALSE(inside(ck, ck.at("expanded").data));
+  CHECK(ck.at("expanded").to_float() == std::vector<float>{0, 1, 2, 0, 1, 2});
+  CHECK(ck.zero_copy_count() == ck.tensors().size() - 3 - 1);  // all but the three strided ones and the empty one
 }
 
 TEST_CASE("deflated storages are inflated into owned buffers with the same values", "[io][torch]") {
