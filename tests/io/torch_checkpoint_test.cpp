@@ -94,6 +94,11 @@ TEST_CASE("a bare state_dict written by torch.save is read with torch's values",
   CHECK(ck.zero_copy_count() == ck.tensors().size() - 3 - 1);  // all but the three strided ones and the empty one
 }
 
+TEST_CASE("pickle protocol 4 and a checkpoint saved on a GPU read the same", "[io][torch]") {
+  check_against_torch(TorchCheckpoint::open(fx("sd_p4.pth")), "sd_p4");
+  check_against_torch(TorchCheckpoint::open(fx("cuda.pth")), "cuda");
+}
+
 TEST_CASE("deflated storages are inflated into owned buffers with the same values", "[io][torch]") {
   const TorchCheckpoint ck = TorchCheckpoint::open(fx("deflated.pth"));
   check_against_torch(ck, "deflated");
