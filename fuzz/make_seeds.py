@@ -10,9 +10,6 @@ import os
 import random
 import shutil
 import struct
-import subprocess
-import sys
-import tempfile
 import zipfile
 
 MAX_SEED = 16 * 1024  # bytes; larger fixtures only slow the fuzzers down
@@ -68,26 +65,23 @@ def main():
             n += 1
     counts["fuzz_predictions"] = n
 
-    # fuzz_torch: checkpoints written by torch.save (tools/fixtures/torch_fixtures.py, run here:
-    # ctest writes them at test time, not into the fixtures folder), and their data.pkl members.
+    # fuzz_torch: checkpoints written by torch.save (tools/fixtures/torch_fixtures.py) and their
+    # data.pkl members.
     out = os.path.join(a.out, "fuzz_torch")
     os.makedirs(out, exist_ok=True)
     n = 0
-    with tempfile.TemporaryDirectory() as tmp:
-        script = os.path.join(here, "..", "tools", "fixtures", "torch_fixtures.py")
-        subprocess.run([sys.executable, script, "--out", tmp], check=True)
-        for f in sorted(os.listdir(tmp)):
-            p = os.path.join(tmp, f)
-            if f.endswith((".pth", ".ckpt", ".tar")) and os.path.getsize(p) <= MAX_SEED:
-                shutil.copyfile(p, os.path.join(out, f))
-                n += 1
-                if zipfile.is_zipfile(p):
-                    with zipfile.ZipFile(p) as z:
-                        for m in z.namelist():
-                            if m.endswith("/data.pkl"):
-                                with open(os.path.join(out, f + ".data.pkl"), "wb") as g:
-                                    g.write(z.read(m))
-                                n += 1
+    for p in files:
+        if p.endswith((".pth", ".ckpt", ".tar")):
+            f = os.path.relpath(p, a.fixtures).replace(os.sep, "__")
+            shutil.copyfile(p, os.path.join(out, f))
+            n += 1
+            if zipfile.is_zipfile(p):
+                with zipfile.ZipFile(p) as z:
+                    for m in z.namelist():
+                        if m.endswith("/data.pkl"):
+                            with open(os.path.join(out, f + ".data.pkl"), "wb") as g:
+                                g.write(z.read(m))
+                            n += 1
     counts["fuzz_torch"] = n
 
     # fuzz_h5attrs: the input is a FuzzedDataProvider description (fuzz/fuzz_h5attrs.cpp), not a

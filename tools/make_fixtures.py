@@ -17,6 +17,7 @@ MODULES = [
     "mesh_fixtures",
     "h5_fixtures",
     "safetensors_fixtures",
+    "torch_fixtures",
     "regions_fixtures",
     "dataset_fixtures",
     "eval_fixtures",

@@ -299,12 +299,16 @@ TEST_CASE("inspect cuts long pickles to 10 entries per level unless --full", "[c
 // ---- PyTorch checkpoints (issue #23): files written by torch.save (tools/fixtures/torch_fixtures.py),
 // expected names, dtypes and shapes as torch recorded them.
 namespace {
-const test::FixtureDir torch_fixtures("inspect-torch", "torch_fixtures.py");
+std::string torch_fixture(const std::string& name) {
+  const std::string p = test::fixture("torch/" + name);
+  test::require_fixture(p);
+  return p;
+}
 }  // namespace
 
 TEST_CASE("inspect lists a Lightning checkpoint's tensors and plain entries", "[cli][inspect][torch]") {
-  const std::string ckpt = torch_fixtures() / "lightning.ckpt";
-  const nlohmann::json e = test::read_json(torch_fixtures() / "lightning.expected.json");
+  const std::string ckpt = torch_fixture("lightning.ckpt");
+  const nlohmann::json e = test::read_json(torch_fixture("lightning.expected.json"));
   const nlohmann::json j = inspect_json(ckpt);
   CHECK(j["type"] == "pytorch");
   CHECK(j["state_dict"] == "state_dict");
@@ -331,15 +335,15 @@ TEST_CASE("inspect lists a Lightning checkpoint's tensors and plain entries", "[
   CHECK(hp["args"]["type"] == "object");
   CHECK(hp["args"]["class"] == "argparse.Namespace");
   CHECK(hp["args"]["state"]["items"]["dataset"]["value"] == "vocaset");
-  CHECK(hp["extra"]["class"] == "__main__.AttributeDict");
+  CHECK(hp["extra"]["class"] == "pytorch_lightning.utilities.parsing.AttributeDict");
   CHECK(hp["extra"]["items"]["items"]["window"]["value"] == 3);
   CHECK(j["entries"]["optimizer_states"]["type"] == "list");
   CHECK_FALSE(j.contains("architecture"));  // filled once the runner recognises families
 }
 
 TEST_CASE("inspect X.pth prints one line per tensor: name, dtype, shape", "[cli][inspect][torch]") {
-  const std::string pth = torch_fixtures() / "sd.pth";
-  const nlohmann::json e = test::read_json(torch_fixtures() / "sd.expected.json");
+  const std::string pth = torch_fixture("sd.pth");
+  const nlohmann::json e = test::read_json(torch_fixture("sd.expected.json"));
   auto r = test::lipbench("inspect " + pth);
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
@@ -362,7 +366,7 @@ TEST_CASE("inspect X.pth prints one line per tensor: name, dtype, shape", "[cli]
   }
   CHECK(found == e["tensors"].size());
   // .pth.tar: the extension is .tar, recognised all the same
-  auto tar = test::lipbench("inspect " + (torch_fixtures() / "ckpt.pth.tar"));
+  auto tar = test::lipbench("inspect " + (torch_fixture("ckpt.pth.tar")));
   CHECK(tar.exit_code == 0);
   CHECK_THAT(tar.out, Contains("state_dict: 'state_dict'") && Contains("epoch: int 3"));
 }
@@ -377,7 +381,7 @@ TEST_CASE("inspect of a refused PyTorch file exits 2 with one line naming it", "
   };
   for (const auto& [file, want] : cases) {
     INFO(file);
-    const std::string path = torch_fixtures() / file;
+    const std::string path = torch_fixture(file);
     auto r = test::lipbench("inspect " + path);
     CHECK(r.exit_code == 2);
     CHECK(r.out.empty());

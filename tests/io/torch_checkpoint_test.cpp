@@ -21,9 +21,12 @@ using Catch::Contains;
 
 namespace {
 
-const test::FixtureDir fixtures("torch", "torch_fixtures.py");
-
-std::string fx(const std::string& name) { return fixtures() / name; }
+/// A fixture of tools/fixtures/torch_fixtures.py (written by make_fixtures); the test fails when it is missing.
+std::string fx(const std::string& name) {
+  const std::string p = test::fixture("torch/" + name);
+  test::require_fixture(p);
+  return p;
+}
 
 /// Every tensor of `ck` equals `<stem>.expected.npz` / `.json` byte for byte.
 void check_against_torch(const TorchCheckpoint& ck, const std::string& stem) {
@@ -166,7 +169,7 @@ TEST_CASE("a Lightning-style .ckpt: prefixed names, plain entries, opaque hyper-
   const PyValue* extra = entry("hyper_parameters")->get("extra");
   REQUIRE(extra);
   REQUIRE(extra->is_object());
-  CHECK(extra->as_object().cls == "__main__.AttributeDict");
+  CHECK(extra->as_object().cls == "pytorch_lightning.utilities.parsing.AttributeDict");
   REQUIRE(extra->as_object().items.size() == 2);
   CHECK(extra->as_object().items[0].first.as_str() == "window");
   CHECK(extra->as_object().items[0].second.as_int() == 3);
@@ -222,7 +225,7 @@ TEST_CASE("bad PyTorch checkpoints: one line naming the file and the problem", "
     CHECK(c.what.find('\n') == std::string::npos);
   }
   CHECK_THROWS_AS(TorchCheckpoint::open(fx("legacy.pth")), UnsupportedFormatError);
-  CHECK_THROWS_AS(TorchCheckpoint::open(fx("no-such.pth")), NotFoundError);
+  CHECK_THROWS_AS(TorchCheckpoint::open(test::fixture("torch/no-such.pth")), NotFoundError);
 }
 
 TEST_CASE("is_torch_checkpoint tells torch files from other zips and pickles", "[io][torch]") {
