@@ -236,3 +236,70 @@ TEST_CASE("is_torch_checkpoint tells torch files from other zips and pickles", "
   CHECK_FALSE(is_torch_checkpoint(fx("plain.pth")));
   CHECK_FALSE(is_torch_checkpoint(fx("garbage.pth")));
 }
+
+// ---- the unpickler's PyTorch mode on hand-written opcodes (what each one means: pickletools)
+namespace {
+PyValue torch_pickle(const std::string& bytes) {
+  return parse_torch_pickle(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(), "data.pkl");
+}
+std::string torch_error(const std::string& bytes) {
+  return test::catch_error([&] { torch_pickle(bytes); }).what;
+}
+std::string plain_error(const std::string& bytes) {
+  return test::catch_error([&] {
+    parse_pickle(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(), "x.pkl");
+  }).what;
+}
+}  // namespace
+
+TEST_CASE("PyTorch mode records other classes by name and never calls them", "[io][torch][pickle]") {
+  // argparse.Namespace() via NEWOBJ, then BUILD {'a': 1}: an opaque object with that state
+  const std::string ns = std::string("\x80\x02" "cargparse\nNamespace\n)\x81}X\x01\x00\x00\x00" "aK\x01sb.", 37);
+  const PyValue v = torch_pickle(ns);
+  REQUIRE(v.is_object());
+  CHECK(v.as_object().cls == "argparse.Namespace");
+  CHECK(v.as_object().instance);
+  CHECK(v.as_object().state.get("a")->as_int() == 1);
+  // the plain reader refuses the same bytes, as before
+  CHECK_THAT(plain_error(ns), Contains("pickle refers to global 'argparse.Namespace', which is not allowed"));
+  // a bare global is a name, not an instance
+  const PyValue g = torch_pickle("\x80\x02" "ctorch\nfloat32\n.");
+  REQUIRE(g.is_object());
+  CHECK(g.as_object().cls == "torch.float32");
+  CHECK_FALSE(g.as_object().instance);
+  // calling one (REDUCE) is refused, naming it
+  CHECK_THAT(torch_error(std::string("\x80\x02" "cos\nsystem\nX\x02\x00\x00\x00ls\x85R.", 27)),
+             Contains("data.pkl: pickle calls 'os.system', which is not allowed"));
+  // OrderedDict([(k, v)]) and torch.Size((2, 3))
+  const PyValue od = torch_pickle(std::string("\x80\x02" "ccollections\nOrderedDict\n]X\x01\x00\x00\x00kK\x07\x86" "a\x85R.", 45));
+  REQUIRE(od.is_dict());
+  CHECK(od.get("k")->as_int() == 7);
+  const PyValue sz = torch_pickle("\x80\x02" "ctorch\nSize\nK\x02K\x03\x86\x85R.");
+  REQUIRE(sz.as_tuple().size() == 2);
+  CHECK(sz.as_tuple()[1].as_int() == 3);
+}
+
+TEST_CASE("PyTorch mode refuses storages it cannot type and inconsistent tensors", "[io][torch][pickle]") {
+  const std::string pid_cfloat = std::string(
+      "\x80\x02(X\x07\x00\x00\x00storagectorch\nComplexFloatStorage\nX\x01\x00\x00\x00" "0X\x03\x00\x00\x00" "cpuK\x01tQ.", 67);
+  CHECK_THAT(torch_error(pid_cfloat), Contains("storage type 'torch.ComplexFloatStorage', which lipbench does not read"));
+  // _rebuild_tensor_v2(storage(F32, 4), 0, (2, 2), (2,), False, OrderedDict()): size and stride disagree
+  const std::string bad_stride = std::string(
+      "\x80\x02" "ctorch._utils\n_rebuild_tensor_v2\n"
+      "((X\x07\x00\x00\x00storagectorch\nFloatStorage\nX\x01\x00\x00\x00" "0X\x03\x00\x00\x00" "cpuK\x04tQ"
+      "K\x00K\x02K\x02\x86K\x02\x85\x89}tR.", 107);
+  CHECK_THAT(torch_error(bad_stride), Contains("REDUCE at byte 100: tensor size (2, 2) and stride (2,) have different lengths"));
+  // the same with a good stride: a TorchTensorRef, nothing read yet
+  std::string good = bad_stride;
+  good.replace(good.find("K\x02\x85\x89"), 4, std::string("K\x02K\x01\x86\x89", 6));
+  const PyValue t = torch_pickle(good);
+  REQUIRE(t.is_tensor());
+  CHECK(t.as_tensor().dtype == "F32");
+  CHECK(t.as_tensor().storage_key == "0");
+  CHECK(t.as_tensor().location == "cpu");
+  CHECK(t.as_tensor().storage_numel == 4);
+  CHECK(t.as_tensor().size == std::vector<int64_t>{2, 2});
+  CHECK(t.as_tensor().stride == std::vector<int64_t>{2, 1});
+  // persistent IDs stay refused outside PyTorch mode
+  CHECK_THAT(plain_error(good), Contains("pickle refers to global 'torch._utils._rebuild_tensor_v2'"));
+}
