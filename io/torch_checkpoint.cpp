@@ -159,6 +159,9 @@ TorchCheckpoint TorchCheckpoint::open(const std::string& path, const TorchOpenOp
   ck.map_ = map;
   ck.archive_ = archive_folder(z, path);
   const std::string& folder = ck.archive_;
+  if (z.find(folder + "/constants.pkl"))
+    throw FormatError(path, "a TorchScript module (torch.jit.save), not a torch.save checkpoint; save "
+                            "model.state_dict() with torch.save instead");
 
   const std::string order = small_text(z, folder + "/byteorder", path);
   if (!order.empty() && order != "little")

@@ -76,7 +76,8 @@ class TorchCheckpoint {
   /// the legacy (pre-1.6) format; FormatError(path, ...) for anything malformed: not a zip archive,
   /// a truncated or corrupt member ("member 'm/data/3': CRC-32 mismatch ..."), a missing storage
   /// ("storage 'm/data/3' ... is missing"), a storage too small for a tensor's size, stride and
-  /// offset, a refused global, a root or state-dict entry that is not a tensor.
+  /// offset, a refused global, a root or state-dict entry that is not a tensor, a TorchScript
+  /// archive (torch.jit.save: it has `<archive>/constants.pkl`).
   static TorchCheckpoint open(const std::string& path, const TorchOpenOptions& options = {});
 
   /// The state dict: name → tensor, names as stored. Every view is contiguous, row-major.
