@@ -215,7 +215,7 @@ TEST_CASE("the plain pickle reader still refuses a torch data.pkl", "[io][torch]
 
 TEST_CASE("bad PyTorch checkpoints: one line naming the file and the problem", "[io][torch]") {
   const nlohmann::json bad = test::read_json(fx("bad.json"));
-  REQUIRE(bad.size() >= 12);
+  REQUIRE(bad.size() >= 13);
   for (const auto& [file, want] : bad.items()) {
     INFO(file);
     const auto c = test::catch_error([&] { TorchCheckpoint::open(fx(file)); });
