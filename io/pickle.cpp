@@ -284,7 +284,7 @@ enum class GlobalId : uint8_t {
   Reconstruct, NdArrayClass, DtypeClass, Scalar, FromBuffer, CodecsEncode, BytesClass,
   // PyTorch mode only (parse_torch_pickle)
   OrderedDict, RebuildTensorV2, RebuildTensor, RebuildParameter, RebuildParameterWithState, Storage, TorchSize,
-  CopyregReconstructor, SetClass, Opaque
+  CopyregReconstructor, SetClass, DefaultDict, RecordedCall, Opaque
 };
 
 std::optional<GlobalId> allowed_global(std::string_view module, std::string_view name) {
@@ -336,6 +336,19 @@ std::optional<GlobalId> torch_global(std::string_view module, std::string_view n
       {"__builtin__", "set", GlobalId::SetClass},
       {"builtins", "frozenset", GlobalId::SetClass},
       {"__builtin__", "frozenset", GlobalId::SetClass},
+      // collections.defaultdict(factory) + SETITEMS: read as a dict (the factory is not called)
+      {"collections", "defaultdict", GlobalId::DefaultDict},
+      // value classes whose constructors only store their arguments, as Lightning's
+      // hyper-parameters hold them: recorded as an opaque object with the arguments as its state,
+      // never called
+      {"pathlib", "PosixPath", GlobalId::RecordedCall},
+      {"pathlib", "WindowsPath", GlobalId::RecordedCall},
+      {"pathlib", "PurePosixPath", GlobalId::RecordedCall},
+      {"pathlib", "PureWindowsPath", GlobalId::RecordedCall},
+      {"datetime", "datetime", GlobalId::RecordedCall},
+      {"datetime", "date", GlobalId::RecordedCall},
+      {"datetime", "timedelta", GlobalId::RecordedCall},
+      {"torch", "device", GlobalId::RecordedCall},
   };
   for (const Entry& e : table)
     if (module == e.module && name == e.name) return e.id;
@@ -979,6 +992,18 @@ class Parser {
         } else if (!args.empty()) {
           want(1);
         }
+        return v;
+      }
+      case GlobalId::DefaultDict:
+        if (args.size() > 1) want(1);
+        return new_obj(OK::Dict);
+      case GlobalId::RecordedCall: {
+        const std::string name = f->name;
+        Obj* o;
+        Val v = new_obj(OK::Instance, &o);
+        o->name = name;
+        o->state = argv;
+        o->has_state = true;
         return v;
       }
       case GlobalId::Storage:

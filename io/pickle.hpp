@@ -159,7 +159,9 @@ PyValue parse_pickle(const uint8_t* p, size_t n, const std::string& file, const 
 /// numel); torch._utils._rebuild_tensor_v2 / _rebuild_tensor (→ TorchTensorRef),
 /// _rebuild_parameter / _rebuild_parameter_with_state (the Parameter's extra state is dropped);
 /// collections.OrderedDict (→ Dict; attributes BUILD gives it, such as a state_dict's `_metadata`,
-/// are dropped); torch.Size (→ tuple); builtins.set / frozenset (→ list); copyreg._reconstructor. Any other global becomes an
+/// are dropped); torch.Size (→ tuple); builtins.set / frozenset (→ list); collections.defaultdict
+/// (→ dict); copyreg._reconstructor; and a few value classes recorded with their arguments as an
+/// OpaqueObject, never called (pathlib paths, datetime.datetime/date/timedelta, torch.device). Any other global becomes an
 /// OpaqueObject naming it: it may be referred to, instantiated without a call (NEWOBJ), given a
 /// state (BUILD) and items, but a pickle that calls it (REDUCE) is refused naming it:
 /// "<file>: pickle calls 'os.system', which is not allowed (...)". Nothing is executed.

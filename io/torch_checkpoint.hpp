@@ -32,7 +32,10 @@
 /// LongStorage (I64), IntStorage (I32), ShortStorage (I16), CharStorage (I8), ByteStorage (U8),
 /// BoolStorage (BOOL), in persistent IDs ('storage', type, key, location, numel) — what torch 1.6
 /// to 2.x writes (checked against Debian's python3-torch 1.13); copyreg._reconstructor; builtins.set
-/// and frozenset, read as lists (a pickled module's _non_persistent_buffers_set). Any other
+/// and frozenset, read as lists (a pickled module's _non_persistent_buffers_set);
+/// collections.defaultdict, read as a dict; pathlib.PosixPath / WindowsPath / PurePosixPath /
+/// PureWindowsPath, datetime.datetime / date / timedelta and torch.device, whose calls are recorded
+/// (class and arguments), not made. Any other
 /// global (argparse.Namespace, Lightning's AttributeDict, omegaconf's classes, torch.float32) is
 /// an opaque name (io::OpaqueObject): it may be named, instantiated without a call (NEWOBJ) and
 /// given a state, and is never imported or called; a pickle that calls one (REDUCE) is refused

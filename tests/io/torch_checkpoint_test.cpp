@@ -173,6 +173,11 @@ TEST_CASE("a Lightning-style .ckpt: prefixed names, plain entries, opaque hyper-
   REQUIRE(extra->as_object().items.size() == 2);
   CHECK(extra->as_object().items[0].first.as_str() == "window");
   CHECK(extra->as_object().items[0].second.as_int() == 3);
+  const PyValue* dir = entry("hyper_parameters")->get("data_dir");
+  REQUIRE(dir);
+  REQUIRE(dir->is_object());
+  CHECK(dir->as_object().cls == "pathlib.PosixPath");
+  CHECK(dir->as_object().state.as_tuple().back().as_str() == "vocaset");
   REQUIRE(entry("callbacks"));
   REQUIRE(entry("optimizer_states"));
 
@@ -270,6 +275,11 @@ TEST_CASE("PyTorch mode records other classes by name and never calls them", "[i
   // calling one (REDUCE) is refused, naming it
   CHECK_THAT(torch_error(std::string("\x80\x02" "cos\nsystem\nX\x02\x00\x00\x00ls\x85R.", 27)),
              Contains("data.pkl: pickle calls 'os.system', which is not allowed"));
+  // pathlib.PosixPath('data', 'x.wav'): a value class, recorded with its arguments, not called
+  const PyValue path = torch_pickle(std::string("\x80\x02" "cpathlib\nPosixPath\nX\x04\x00\x00\x00" "dataX\x05\x00\x00\x00" "x.wav\x86R.", 43));
+  REQUIRE(path.is_object());
+  CHECK(path.as_object().cls == "pathlib.PosixPath");
+  CHECK(path.as_object().state.as_tuple().at(1).as_str() == "x.wav");
   // OrderedDict([(k, v)]) and torch.Size((2, 3))
   const PyValue od = torch_pickle(std::string("\x80\x02" "ccollections\nOrderedDict\n]X\x01\x00\x00\x00kK\x07\x86" "a\x85R.", 45));
   REQUIRE(od.is_dict());
