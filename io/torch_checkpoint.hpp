@@ -32,7 +32,10 @@
 /// LongStorage (I64), IntStorage (I32), ShortStorage (I16), CharStorage (I8), ByteStorage (U8),
 /// BoolStorage (BOOL), in persistent IDs ('storage', type, key, location, numel) — what torch 1.6
 /// to 2.x writes (checked against Debian's python3-torch 1.13); copyreg._reconstructor; builtins.set
-/// and frozenset, read as lists (a pickled module's _non_persistent_buffers_set). Any other
+/// and frozenset, read as lists (a pickled module's _non_persistent_buffers_set);
+/// collections.defaultdict, read as a dict; pathlib.PosixPath / WindowsPath / PurePosixPath /
+/// PureWindowsPath, datetime.datetime / date / timedelta and torch.device, whose calls are recorded
+/// (class and arguments), not made. Any other
 /// global (argparse.Namespace, Lightning's AttributeDict, omegaconf's classes, torch.float32) is
 /// an opaque name (io::OpaqueObject): it may be named, instantiated without a call (NEWOBJ) and
 /// given a state, and is never imported or called; a pickle that calls one (REDUCE) is refused
@@ -76,7 +79,8 @@ class TorchCheckpoint {
   /// the legacy (pre-1.6) format; FormatError(path, ...) for anything malformed: not a zip archive,
   /// a truncated or corrupt member ("member 'm/data/3': CRC-32 mismatch ..."), a missing storage
   /// ("storage 'm/data/3' ... is missing"), a storage too small for a tensor's size, stride and
-  /// offset, a refused global, a root or state-dict entry that is not a tensor.
+  /// offset, a refused global, a root or state-dict entry that is not a tensor, a TorchScript
+  /// archive (torch.jit.save: it has `<archive>/constants.pkl`).
   static TorchCheckpoint open(const std::string& path, const TorchOpenOptions& options = {});
 
   /// The state dict: name → tensor, names as stored. Every view is contiguous, row-major.

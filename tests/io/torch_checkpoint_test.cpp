@@ -21,9 +21,12 @@ using Catch::Contains;
 
 namespace {
 
-const test::FixtureDir fixtures("torch", "torch_fixtures.py");
-
-std::string fx(const std::string& name) { return fixtures() / name; }
+/// A fixture of tools/fixtures/torch_fixtures.py (written by make_fixtures); the test fails when it is missing.
+std::string fx(const std::string& name) {
+  const std::string p = test::fixture("torch/" + name);
+  test::require_fixture(p);
+  return p;
+}
 
 /// Every tensor of `ck` equals `<stem>.expected.npz` / `.json` byte for byte.
 void check_against_torch(const TorchCheckpoint& ck, const std::string& stem) {
@@ -63,7 +66,7 @@ bool inside(const TorchCheckpoint& ck, const void* p) {
 
 TEST_CASE("a bare state_dict written by torch.save is read with torch's values", "[io][torch]") {
   const TorchCheckpoint ck = TorchCheckpoint::open(fx("sd.pth"));
-  REQUIRE(ck.tensors().size() >= 18);  // one per dtype, views, slices, scalar, empty, parameter
+  REQUIRE(ck.tensors().size() >= 19);  // one per dtype, views, slices, expanded, scalar, empty, parameter
   check_against_torch(ck, "sd");
   CHECK(ck.archive_name() == test::read_json(fx("meta.json"))["archive"].get<std::string>());
   CHECK(ck.version() == 3);
@@ -89,7 +92,14 @@ TEST_CASE("a bare state_dict written by torch.save is read with torch's values",
   CHECK(ck.at("scale").to_float()[0] == 2.5f);
   CHECK(ck.at("empty").numel() == 0);
   CHECK(ck.at("param").to_float() == std::vector<float>{1.5f, -2.0f, 0.25f});
-  CHECK(ck.zero_copy_count() == ck.tensors().size() - 2 - 1);  // all but the two strided ones and the empty one
+  CHECK_FALSE(inside(ck, ck.at("expanded").data));
+  CHECK(ck.at("expanded").to_float() == std::vector<float>{0, 1, 2, 0, 1, 2});
+  CHECK(ck.zero_copy_count() == ck.tensors().size() - 3 - 1);  // all but the three strided ones and the empty one
+}
+
+TEST_CASE("pickle protocol 4 and a checkpoint saved on a GPU read the same", "[io][torch]") {
+  check_against_torch(TorchCheckpoint::open(fx("sd_p4.pth")), "sd_p4");
+  check_against_torch(TorchCheckpoint::open(fx("cuda.pth")), "cuda");
 }
 
 TEST_CASE("deflated storages are inflated into owned buffers with the same values", "[io][torch]") {
@@ -159,10 +169,15 @@ TEST_CASE("a Lightning-style .ckpt: prefixed names, plain entries, opaque hyper-
   const PyValue* extra = entry("hyper_parameters")->get("extra");
   REQUIRE(extra);
   REQUIRE(extra->is_object());
-  CHECK(extra->as_object().cls == "__main__.AttributeDict");
+  CHECK(extra->as_object().cls == "pytorch_lightning.utilities.parsing.AttributeDict");
   REQUIRE(extra->as_object().items.size() == 2);
   CHECK(extra->as_object().items[0].first.as_str() == "window");
   CHECK(extra->as_object().items[0].second.as_int() == 3);
+  const PyValue* dir = entry("hyper_parameters")->get("data_dir");
+  REQUIRE(dir);
+  REQUIRE(dir->is_object());
+  CHECK(dir->as_object().cls == "pathlib.PosixPath");
+  CHECK(dir->as_object().state.as_tuple().back().as_str() == "vocaset");
   REQUIRE(entry("callbacks"));
   REQUIRE(entry("optimizer_states"));
 
@@ -205,7 +220,7 @@ TEST_CASE("the plain pickle reader still refuses a torch data.pkl", "[io][torch]
 
 TEST_CASE("bad PyTorch checkpoints: one line naming the file and the problem", "[io][torch]") {
   const nlohmann::json bad = test::read_json(fx("bad.json"));
-  REQUIRE(bad.size() >= 10);
+  REQUIRE(bad.size() >= 13);
   for (const auto& [file, want] : bad.items()) {
     INFO(file);
     const auto c = test::catch_error([&] { TorchCheckpoint::open(fx(file)); });
@@ -215,7 +230,7 @@ TEST_CASE("bad PyTorch checkpoints: one line naming the file and the problem", "
     CHECK(c.what.find('\n') == std::string::npos);
   }
   CHECK_THROWS_AS(TorchCheckpoint::open(fx("legacy.pth")), UnsupportedFormatError);
-  CHECK_THROWS_AS(TorchCheckpoint::open(fx("no-such.pth")), NotFoundError);
+  CHECK_THROWS_AS(TorchCheckpoint::open(test::fixture("torch/no-such.pth")), NotFoundError);
 }
 
 TEST_CASE("is_torch_checkpoint tells torch files from other zips and pickles", "[io][torch]") {
@@ -225,4 +240,76 @@ TEST_CASE("is_torch_checkpoint tells torch files from other zips and pickles", "
   CHECK_FALSE(is_torch_checkpoint(fx("sd.expected.npz")));
   CHECK_FALSE(is_torch_checkpoint(fx("plain.pth")));
   CHECK_FALSE(is_torch_checkpoint(fx("garbage.pth")));
+}
+
+// ---- the unpickler's PyTorch mode on hand-written opcodes (what each one means: pickletools)
+namespace {
+PyValue torch_pickle(const std::string& bytes) {
+  return parse_torch_pickle(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(), "data.pkl");
+}
+std::string torch_error(const std::string& bytes) {
+  return test::catch_error([&] { torch_pickle(bytes); }).what;
+}
+std::string plain_error(const std::string& bytes) {
+  return test::catch_error([&] {
+    parse_pickle(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(), "x.pkl");
+  }).what;
+}
+}  // namespace
+
+TEST_CASE("PyTorch mode records other classes by name and never calls them", "[io][torch][pickle]") {
+  // argparse.Namespace() via NEWOBJ, then BUILD {'a': 1}: an opaque object with that state
+  const std::string ns = std::string("\x80\x02" "cargparse\nNamespace\n)\x81}X\x01\x00\x00\x00" "aK\x01sb.", 37);
+  const PyValue v = torch_pickle(ns);
+  REQUIRE(v.is_object());
+  CHECK(v.as_object().cls == "argparse.Namespace");
+  CHECK(v.as_object().instance);
+  CHECK(v.as_object().state.get("a")->as_int() == 1);
+  // the plain reader refuses the same bytes, as before
+  CHECK_THAT(plain_error(ns), Contains("pickle refers to global 'argparse.Namespace', which is not allowed"));
+  // a bare global is a name, not an instance
+  const PyValue g = torch_pickle("\x80\x02" "ctorch\nfloat32\n.");
+  REQUIRE(g.is_object());
+  CHECK(g.as_object().cls == "torch.float32");
+  CHECK_FALSE(g.as_object().instance);
+  // calling one (REDUCE) is refused, naming it
+  CHECK_THAT(torch_error(std::string("\x80\x02" "cos\nsystem\nX\x02\x00\x00\x00ls\x85R.", 27)),
+             Contains("data.pkl: pickle calls 'os.system', which is not allowed"));
+  // pathlib.PosixPath('data', 'x.wav'): a value class, recorded with its arguments, not called
+  const PyValue path = torch_pickle(std::string("\x80\x02" "cpathlib\nPosixPath\nX\x04\x00\x00\x00" "dataX\x05\x00\x00\x00" "x.wav\x86R.", 43));
+  REQUIRE(path.is_object());
+  CHECK(path.as_object().cls == "pathlib.PosixPath");
+  CHECK(path.as_object().state.as_tuple().at(1).as_str() == "x.wav");
+  // OrderedDict([(k, v)]) and torch.Size((2, 3))
+  const PyValue od = torch_pickle(std::string("\x80\x02" "ccollections\nOrderedDict\n]X\x01\x00\x00\x00kK\x07\x86" "a\x85R.", 45));
+  REQUIRE(od.is_dict());
+  CHECK(od.get("k")->as_int() == 7);
+  const PyValue sz = torch_pickle("\x80\x02" "ctorch\nSize\nK\x02K\x03\x86\x85R.");
+  REQUIRE(sz.as_tuple().size() == 2);
+  CHECK(sz.as_tuple()[1].as_int() == 3);
+}
+
+TEST_CASE("PyTorch mode refuses storages it cannot type and inconsistent tensors", "[io][torch][pickle]") {
+  const std::string pid_cfloat = std::string(
+      "\x80\x02(X\x07\x00\x00\x00storagectorch\nComplexFloatStorage\nX\x01\x00\x00\x00" "0X\x03\x00\x00\x00" "cpuK\x01tQ.", 67);
+  CHECK_THAT(torch_error(pid_cfloat), Contains("storage type 'torch.ComplexFloatStorage', which lipbench does not read"));
+  // _rebuild_tensor_v2(storage(F32, 4), 0, (2, 2), (2,), False, OrderedDict()): size and stride disagree
+  const std::string bad_stride = std::string(
+      "\x80\x02" "ctorch._utils\n_rebuild_tensor_v2\n"
+      "((X\x07\x00\x00\x00storagectorch\nFloatStorage\nX\x01\x00\x00\x00" "0X\x03\x00\x00\x00" "cpuK\x04tQ"
+      "K\x00K\x02K\x02\x86K\x02\x85\x89}tR.", 107);
+  CHECK_THAT(torch_error(bad_stride), Contains("REDUCE at byte 100: tensor size (2, 2) and stride (2,) have different lengths"));
+  // the same with a good stride: a TorchTensorRef, nothing read yet
+  std::string good = bad_stride;
+  good.replace(good.find("K\x02\x85\x89"), 4, std::string("K\x02K\x01\x86\x89", 6));
+  const PyValue t = torch_pickle(good);
+  REQUIRE(t.is_tensor());
+  CHECK(t.as_tensor().dtype == "F32");
+  CHECK(t.as_tensor().storage_key == "0");
+  CHECK(t.as_tensor().location == "cpu");
+  CHECK(t.as_tensor().storage_numel == 4);
+  CHECK(t.as_tensor().size == std::vector<int64_t>{2, 2});
+  CHECK(t.as_tensor().stride == std::vector<int64_t>{2, 1});
+  // persistent IDs stay refused outside PyTorch mode
+  CHECK_THAT(plain_error(good), Contains("pickle refers to global 'torch._utils._rebuild_tensor_v2'"));
 }
