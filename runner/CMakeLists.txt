@@ -5,6 +5,7 @@ add_library(lipbench_runner
   imitator.cpp
   blas_threads.cpp
   block_pool.cpp
+  codetalker.cpp
   kernels.cpp
   motion_decoder.cpp
 )
