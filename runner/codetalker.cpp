@@ -10,6 +10,7 @@
 #include "core/error.hpp"
 #include "core/finite.hpp"
 #include "runner/kernels.hpp"
+#include "runner/wav2vec2.hpp"
 
 // Every formula below cites Doubiiu/CodeTalker @ 1b7cb95 (docs/MODEL.md "CodeTalker").
 namespace lipbench::runner {
@@ -17,7 +18,6 @@ namespace {
 
 using Table = std::map<std::string, std::vector<int64_t>>;
 
-constexpr int kAudioHidden = 768;  // nn.Linear(768, feature_dim) in models/stage2.py:21
 constexpr int kStage2Heads = 4;    // init_biased_mask(n_head = 4, ...) in models/stage2.py:27
 constexpr int kVqHeads = 8;        // num_attention_heads of both released stage-1 configs
 constexpr int kConvK = 5;          // Conv1d(dim, dim, 5, padding=2, padding_mode='replicate')
@@ -58,54 +58,34 @@ int pe_period(const TensorTable& t, const io::TensorView& pe) {
   throw FormatError(t.path, "tensor 'PPE.pe' does not repeat (not a periodic positional encoding)");
 }
 
-/// The wav2vec 2.0 encoder's tensors under `audio_encoder.` (transformers' Wav2Vec2Model names),
-/// sizes from the table.
-void wav2vec2_tensors(const TensorTable& t, Table& e) {
+/// The wav2vec 2.0 encoder's sizes from the stage-2 table's shapes (transformers' Wav2Vec2Model
+/// names under `audio_encoder.`). The strides and the head count are not in the shapes: wav2vec 2.0
+/// base's (stride 5 then 2, 12 heads), what wav2vec2model_path facebook/wav2vec2-base-960h has.
+Wav2Vec2Config wav2vec2_config(const TensorTable& t, bool& parametrized) {
+  Wav2Vec2Config c;
   const std::string fe = "audio_encoder.feature_extractor.conv_layers.";
   const int nconv = count_layers(t, fe, ".conv.weight");
-  int64_t cin = 1;
+  if (nconv == 0) need(t, fe + "0.conv.weight", 3);
+  c.conv_dim.clear();
+  c.conv_kernel.clear();
+  c.conv_stride.clear();
   for (int l = 0; l < nconv; ++l) {
     const io::TensorView& w = need(t, fe + std::to_string(l) + ".conv.weight", 3);
-    e[fe + std::to_string(l) + ".conv.weight"] = {w.shape[0], cin, w.shape[2]};
-    cin = w.shape[0];
+    c.conv_dim.push_back(dim(w, 0));
+    c.conv_kernel.push_back(dim(w, 2));
+    c.conv_stride.push_back(l == 0 ? 5 : 2);
   }
-  if (nconv == 0) need(t, fe + "0.conv.weight", 3);
-  const int64_t c0 = need(t, fe + "0.conv.weight", 3).shape[0];
-  e[fe + "0.layer_norm.weight"] = {c0};
-  e[fe + "0.layer_norm.bias"] = {c0};
-  const int64_t H = kAudioHidden;
-  const std::string fp = "audio_encoder.feature_projection.";
-  e[fp + "layer_norm.weight"] = {cin};
-  e[fp + "layer_norm.bias"] = {cin};
-  e[fp + "projection.weight"] = {H, cin};
-  e[fp + "projection.bias"] = {H};
+  c.hidden_size = dim(need(t, "audio_encoder.feature_projection.projection.weight", 2), 0);
   const std::string pc = "audio_encoder.encoder.pos_conv_embed.conv.";
-  const bool param = t.tensors.count(pc + "parametrizations.weight.original1") != 0;
-  const io::TensorView& v = need(t, pc + (param ? "parametrizations.weight.original1" : "weight_v"), 3);
-  e[pc + (param ? "parametrizations.weight.original0" : "weight_g")] = {1, 1, v.shape[2]};
-  e[pc + (param ? "parametrizations.weight.original1" : "weight_v")] = {H, v.shape[1], v.shape[2]};
-  e[pc + "bias"] = {H};
-  e["audio_encoder.encoder.layer_norm.weight"] = {H};
-  e["audio_encoder.encoder.layer_norm.bias"] = {H};
-  if (t.tensors.count("audio_encoder.masked_spec_embed")) e["audio_encoder.masked_spec_embed"] = {H};
+  parametrized = t.tensors.count(pc + "parametrizations.weight.original1") != 0;
+  const io::TensorView& v = need(t, pc + (parametrized ? "parametrizations.weight.original1" : "weight_v"), 3);
+  c.pos_conv_kernel = dim(v, 2);
+  c.pos_conv_groups = dim(v, 1) > 0 ? std::max(1, c.hidden_size / dim(v, 1)) : 1;
   const std::string lp = "audio_encoder.encoder.layers.";
-  const int nl = count_layers(t, lp, ".attention.q_proj.weight");
-  for (int l = 0; l < nl; ++l) {
-    const std::string p = lp + std::to_string(l) + ".";
-    const int64_t I = need(t, p + "feed_forward.intermediate_dense.weight", 2).shape[0];
-    for (const char* n : {"q_proj", "k_proj", "v_proj", "out_proj"}) {
-      e[p + "attention." + n + ".weight"] = {H, H};
-      e[p + "attention." + n + ".bias"] = {H};
-    }
-    for (const char* n : {"layer_norm", "final_layer_norm"}) {
-      e[p + n + ".weight"] = {H};
-      e[p + n + ".bias"] = {H};
-    }
-    e[p + "feed_forward.intermediate_dense.weight"] = {I, H};
-    e[p + "feed_forward.intermediate_dense.bias"] = {I};
-    e[p + "feed_forward.output_dense.weight"] = {H, I};
-    e[p + "feed_forward.output_dense.bias"] = {H};
-  }
+  c.num_layers = count_layers(t, lp, ".attention.q_proj.weight");
+  c.num_heads = 12;
+  if (c.num_layers > 0) c.intermediate_size = dim(need(t, lp + "0.feed_forward.intermediate_dense.weight", 2), 0);
+  return c;
 }
 
 /// models/lib/base_models.py Transformer: Residual(Norm(Attention)), Residual(Norm(MLP)) per layer.
@@ -156,8 +136,12 @@ Table codetalker_expected_tensors(const TensorTable& t, const std::string& datas
   const int64_t S = need(t, "learnable_style_emb.weight", 2).shape[0];
   const int64_t F = need(t, "feat_map.weight", 2).shape[0];
   const int64_t L = need(t, "PPE.pe", 3).shape[1];
-  wav2vec2_tensors(t, e);
-  e["audio_feature_map.weight"] = {D, kAudioHidden};
+  bool param = false;
+  const Wav2Vec2Config wc = wav2vec2_config(t, param);
+  e = wav2vec2_expected_tensors(wc, "audio_encoder.", param);
+  // Wav2Vec2Model's SpecAugment embedding (a parameter when mask_time_prob > 0, as in base-960h).
+  if (t.tensors.count("audio_encoder.masked_spec_embed")) e["audio_encoder.masked_spec_embed"] = {wc.hidden_size};
+  e["audio_feature_map.weight"] = {D, wc.hidden_size};
   e["audio_feature_map.bias"] = {D};
   e["vertice_map.weight"] = {D, V};
   e["vertice_map.bias"] = {D};
@@ -305,6 +289,8 @@ class CodeTalker final : public Model {
 
   std::vector<std::string> files_;
   std::vector<std::shared_ptr<const void>> owners_;
+  Wav2Vec2Encoder enc_;
+  int audio_hidden_ = 0;
   std::vector<std::vector<float>> owned_;
   bool biwi_ = false;
   int D_ = 0, V_ = 0, nstyle_ = 0, F_ = 0, period_ = 0, H_ = 0, I_ = 0, zd_ = 0, ncode_ = 0;
@@ -401,9 +387,10 @@ void CodeTalker::load(const TensorTable& s2, const TensorTable& s1, const LoadOp
     d.n3_b = get(s2, p + "norm3.bias");
     s2_.push_back(d);
   }
-  // The stage-2 file's audio encoder is checked too (it is used by predict).
-  for (const auto& [name, v] : s2.tensors)
-    if (name.rfind("audio_encoder.", 0) == 0 && (v.dtype == "F32" || v.dtype == "F16" || v.dtype == "BF16")) get(s2, name);
+  bool param = false;
+  const Wav2Vec2Config wc = wav2vec2_config(s2, param);
+  audio_hidden_ = wc.hidden_size;
+  enc_.bind(wc, "audio_encoder.", param, [&](const std::string& name) { return get(s2, name); });
 
   if (biwi_structure) {
     pre_w_ = get(s1, "decoder.decoder_linear_embedding_pre.net.weight");
@@ -446,6 +433,7 @@ void CodeTalker::load(const TensorTable& s2, const TensorTable& s1, const LoadOp
   }
   spans_.clear();
   span_names_.clear();
+  enc_.finalize(s2.path);
   conv_wp_ = permute_conv_weight(cw, H_, H_, kConvK);
   code_sq_.resize(static_cast<size_t>(ncode_));
   for (int k = 0; k < ncode_; ++k) {
@@ -598,7 +586,7 @@ std::vector<float> CodeTalker::predict_hidden(const float* hidden, int S, const 
   const int D = D_, nl = static_cast<int>(s2_.size()), hd = D / kStage2Heads, F = F_, H = H_;
   // hidden_states = self.audio_feature_map(hidden_states): S × D.
   std::vector<float> mem(sz(S, D));
-  linear(hidden, S, kAudioHidden, afm_w_, afm_b_, D, mem.data());
+  linear(hidden, S, audio_hidden_, afm_w_, afm_b_, D, mem.data());
   // Cross-attention keys and values of the memory, constant over the loop: per layer S × D each.
   std::vector<std::vector<float>> mk(static_cast<size_t>(nl)), mv(static_cast<size_t>(nl));
   for (int l = 0; l < nl; ++l) {
@@ -714,12 +702,40 @@ std::vector<float> CodeTalker::predict_hidden(const float* hidden, int S, const 
 }
 
 int CodeTalker::output_frames(size_t n) const {
-  (void)n;
-  return 0;  // set once the audio encoder is wired
+  const int t50 = enc_.cnn_frames(n);
+  // vocaset: linear_interpolation(..., 50, 30) to int(T50 / 50 · 30) frames (lib/wav2vec.py:63-69);
+  // BIWI: the features cut to an even count, frame_num = T50 // 2 (lib/wav2vec.py:88-90, stage2.py:109-110).
+  const int T = biwi_ ? t50 / 2 : static_cast<int>(static_cast<double>(t50) / 50.0 * 30.0);
+  return T >= 2 ? T : 0;
 }
 
-std::vector<float> CodeTalker::predict(const float*, size_t, const float*, int) const {
-  throw InputError(path2_, "CodeTalker audio encoder not wired yet");
+std::vector<float> CodeTalker::predict(const float* audio, size_t n, const float* template_xyz, int condition) const {
+  if (condition < 0 || condition >= nstyle_)
+    throw InputError(path2_, "condition " + std::to_string(condition) + " is outside [0, " + std::to_string(nstyle_) +
+                                 ") (the model has " + std::to_string(nstyle_) + " training subjects)");
+  const int T = output_frames(n);
+  if (T < 2)
+    throw InputError(path2_, "audio of " + std::to_string(n) + " samples (" + std::to_string(static_cast<double>(n) / 16000.0) +
+                                 " s at 16 kHz) is too short: CodeTalker needs at least 2 output frames "
+                                 "(the official VQ decoder's InstanceNorm fails on one)");
+  const int t50 = enc_.cnn_frames(n);
+  FloatBuffer f = enc_.features(audio, n);
+  const int C = enc_.config().conv_dim.back();
+  int S = 0;
+  FloatBuffer x;
+  if (biwi_) {
+    S = t50 - t50 % 2;  // hidden_states[:, :-1] when odd
+    x = FloatBuffer(sz(S, C));
+    std::memcpy(x.data(), f.data(), sizeof(float) * sz(S, C));
+  } else {
+    S = T;
+    x = FloatBuffer(sz(S, C));
+    interpolate_linear(f.data(), t50, C, S, x.data());
+  }
+  f = FloatBuffer();
+  check_interrupted();
+  FloatBuffer h = enc_.encode(std::move(x), S);
+  return predict_hidden(h.data(), S, template_xyz, condition);
 }
 
 }  // namespace

@@ -75,6 +75,7 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
 lipbench_test(test_reports LIBS lipbench::reports lipbench::render lipbench::io nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_videoio SOURCES reports/reports_test.cpp reports/render_test.cpp reports/ablation_table_test.cpp reports/published_match_test.cpp reports/plot_output_test.cpp reports/report_paths_test.cpp)
 lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/kernels_test.cpp runner/imitator_test.cpp runner/tiny_model_test.cpp runner/features_test.cpp)
+lipbench_test(test_codetalker LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/codetalker_test.cpp)
 lipbench_test(test_adapt LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/adapt_test.cpp)
 lipbench_test(test_reliability LIBS nlohmann_json::nlohmann_json SOURCES reliability/determinism_test.cpp reliability/interrupt_test.cpp reliability/fault_test.cpp)
 
