@@ -14,7 +14,7 @@
 
 #include "io/audio.hpp"
 #include "io/npy.hpp"
-#include "io/safetensors.hpp"
+#include "io/torch_checkpoint.hpp"
 #include "runner/codetalker.hpp"
 #include "test_errors.hpp"
 #include "test_files.hpp"
@@ -25,12 +25,13 @@ namespace {
 
 std::string dir() { return std::string(LIPBENCH_SOURCE_DIR) + "/tests/fixtures/codetalker/"; }
 
+/// The checkpoint as torch.save wrote it ({'state_dict': ...}), read by io::TorchCheckpoint.
 runner::TensorTable table(const std::string& path) {
-  auto st = std::make_shared<io::SafeTensors>(io::SafeTensors::open(path));
+  const io::TorchCheckpoint ck = io::TorchCheckpoint::open(path);
+  REQUIRE(ck.state_dict_key() == "state_dict");
   runner::TensorTable t;
-  t.tensors = st->tensors();
-  t.metadata = st->metadata();
-  t.owner = st;
+  t.tensors = ck.tensors();
+  t.owner = ck.owner();
   t.path = path;
   return t;
 }
@@ -45,7 +46,7 @@ std::vector<float> samples(const std::string& part) {
 }
 
 std::unique_ptr<runner::Model> load(const std::string& setup, runner::LoadOptions o = {}) {
-  return runner::load_codetalker(table(dir() + setup + "_stage2.safetensors"), table(dir() + setup + "_stage1.safetensors"), o);
+  return runner::load_codetalker(table(dir() + setup + "_stage2.pth.tar"), table(dir() + setup + "_stage1.pth.tar"), o);
 }
 
 }  // namespace
@@ -86,7 +87,7 @@ TEST_CASE("codetalker: sizes and set-up come from the two files", "[codetalker]"
   CHECK(v->fps() == 30.0);
   CHECK(v->vertice_dim() == 30);
   CHECK(v->num_conditions() == 8);
-  CHECK(v->files() == std::vector<std::string>{dir() + "vocaset_stage2.safetensors", dir() + "vocaset_stage1.safetensors"});
+  CHECK(v->files() == std::vector<std::string>{dir() + "vocaset_stage2.pth.tar", dir() + "vocaset_stage1.pth.tar"});
   auto b = load("biwi");
   CHECK(b->dataset() == "biwi");
   CHECK(b->fps() == 25.0);
@@ -99,22 +100,22 @@ TEST_CASE("codetalker: sizes and set-up come from the two files", "[codetalker]"
   CHECK(v->output_frames(16000) == 29);
   // Too short for two frames: 0 (the official VQ decoder fails on one frame).
   CHECK(v->output_frames(1000) == 0);
-  CHECK(b->output_frames(2000) == 0);
-  auto t = runner::codetalker_expected_tensors(table(dir() + "biwi_stage2.safetensors"), "biwi");
+  CHECK(b->output_frames(1000) == 0);
+  auto t = runner::codetalker_expected_tensors(table(dir() + "biwi_stage2.pth.tar"), "biwi");
   CHECK(t.at("transformer_decoder.layers.11.linear1.weight") == std::vector<int64_t>{64, 32});
   CHECK(t.count("transformer_decoder.layers.12.linear1.weight") == 0);
   CHECK(t.at("feat_map.weight") == std::vector<int64_t>{24, 32});
-  auto q = runner::codetalker_vqvae_expected_tensors(table(dir() + "biwi_stage1.safetensors"));
+  auto q = runner::codetalker_vqvae_expected_tensors(table(dir() + "biwi_stage1.pth.tar"));
   CHECK(q.at("decoder.decoder_linear_embedding_pre.net.weight") == std::vector<int64_t>{16, 24});
   CHECK(q.count("decoder.vertice_map_reverse.bias") == 0);
 }
 
 TEST_CASE("codetalker: bad inputs are refused naming the file and the tensor", "[codetalker]") {
-  const runner::TensorTable s2 = table(dir() + "biwi_stage2.safetensors"), s1 = table(dir() + "biwi_stage1.safetensors");
+  const runner::TensorTable s2 = table(dir() + "biwi_stage2.pth.tar"), s1 = table(dir() + "biwi_stage1.pth.tar");
   SECTION("the other set-up's VQ-VAE") {
-    auto e = test::catch_error([&] { runner::load_codetalker(s2, table(dir() + "vocaset_stage1.safetensors"), {}); });
+    auto e = test::catch_error([&] { runner::load_codetalker(s2, table(dir() + "vocaset_stage1.pth.tar"), {}); });
     CHECK(e.kind == "FormatError");
-    CHECK_THAT(e.what, Catch::Contains("vocaset_stage1.safetensors") && Catch::Contains("vertice_dim 27"));
+    CHECK_THAT(e.what, Catch::Contains("vocaset_stage1.pth.tar") && Catch::Contains("vertice_dim 27"));
   }
   SECTION("a stage-1 file given as the model") {
     auto e = test::catch_error([&] { runner::load_codetalker(s1, s1, {}); });
@@ -144,7 +145,7 @@ TEST_CASE("codetalker: bad inputs are refused naming the file and the tensor", "
     v.data = reinterpret_cast<const uint8_t*>(codes.data());
     auto e = test::catch_error([&] { runner::load_codetalker(s2, t, {}); });
     CHECK(e.kind == "FormatError");
-    CHECK_THAT(e.what, Catch::Contains("biwi_stage1.safetensors") && Catch::Contains("'quantize.embedding.weight' holds NaN"));
+    CHECK_THAT(e.what, Catch::Contains("biwi_stage1.pth.tar") && Catch::Contains("'quantize.embedding.weight' holds NaN"));
   }
   SECTION("a condition outside the training subjects, audio too short") {
     auto m = runner::load_codetalker(s2, s1, {});
@@ -153,7 +154,7 @@ TEST_CASE("codetalker: bad inputs are refused naming the file and the tensor", "
     auto e = test::catch_error([&] { m->predict(audio.data(), audio.size(), templ.data(), 6); });
     CHECK(e.kind == "InputError");
     CHECK_THAT(e.what, Catch::Contains("condition 6 is outside [0, 6)"));
-    e = test::catch_error([&] { m->predict(audio.data(), 1500, templ.data(), 0); });
+    e = test::catch_error([&] { m->predict(audio.data(), 1000, templ.data(), 0); });
     CHECK(e.kind == "InputError");
     CHECK_THAT(e.what, Catch::Contains("too short"));
   }
