@@ -499,22 +499,27 @@ void CodeTalker::vq_decode(const float* codes, int n, bool last_only, std::vecto
   // InstanceNorm1d (affine only with INaffine) over the n frames, as torch's batch_norm CPU kernel
   // computes it: mean and the sum of squares in double, invstd rounded to float, then
   // y = fma(x, α, β) with α = invstd·w, β = b − mean·α.
-  std::vector<float> x(sz(n, H));
-  for (int c = 0; c < H; ++c) {
-    double s = 0;
-    for (int t = 0; t < n; ++t) s += conv[sz(t, H) + c];
-    const float mean = static_cast<float>(s / n);
-    double vs = 0;
-    for (int t = 0; t < n; ++t) {
-      const float d = conv[sz(t, H) + c] - mean;
-      vs += d * d;
+  // Row-major passes; every channel's sums still run over t in order.
+  std::vector<float> x(sz(n, H)), mean(static_cast<size_t>(H)), alpha(static_cast<size_t>(H)), beta(static_cast<size_t>(H));
+  std::vector<double> acc(static_cast<size_t>(H), 0.0);
+  for (int t = 0; t < n; ++t)
+    for (int c = 0; c < H; ++c) acc[static_cast<size_t>(c)] += conv[sz(t, H) + c];
+  for (int c = 0; c < H; ++c) mean[static_cast<size_t>(c)] = static_cast<float>(acc[static_cast<size_t>(c)] / n);
+  std::fill(acc.begin(), acc.end(), 0.0);
+  for (int t = 0; t < n; ++t)
+    for (int c = 0; c < H; ++c) {
+      const float d = conv[sz(t, H) + c] - mean[static_cast<size_t>(c)];
+      acc[static_cast<size_t>(c)] += d * d;
     }
-    const float var = static_cast<float>(vs) / static_cast<float>(n);
+  for (int c = 0; c < H; ++c) {
+    const float var = static_cast<float>(acc[static_cast<size_t>(c)]) / static_cast<float>(n);
     const float invstd = static_cast<float>(1.0 / std::sqrt(static_cast<double>(var) + static_cast<double>(kEps)));
-    const float alpha = invstd * (in_w_ ? in_w_[c] : 1.0f);
-    const float beta = std::fma(-mean, alpha, in_b_ ? in_b_[c] : 0.0f);
-    for (int t = 0; t < n; ++t) x[sz(t, H) + c] = std::fma(conv[sz(t, H) + c], alpha, beta);
+    alpha[static_cast<size_t>(c)] = invstd * (in_w_ ? in_w_[c] : 1.0f);
+    beta[static_cast<size_t>(c)] = std::fma(-mean[static_cast<size_t>(c)], alpha[static_cast<size_t>(c)], in_b_ ? in_b_[c] : 0.0f);
   }
+  for (int t = 0; t < n; ++t)
+    for (int c = 0; c < H; ++c)
+      x[sz(t, H) + c] = std::fma(conv[sz(t, H) + c], alpha[static_cast<size_t>(c)], beta[static_cast<size_t>(c)]);
   // decoder_linear_embedding, then PositionalEncoding: x + pe[:x.size(0)] with x batch-first adds
   // pe[0] = (sin 0, cos 0, ...) = (0, 1, 0, 1, ...) to every frame (base_models.py:305-307).
   std::vector<float> h(sz(n, H)), qkv(sz(n, 3 * H)), q(sz(n, H)), k(sz(n, H)), v(sz(n, H)), a(sz(n, H)),

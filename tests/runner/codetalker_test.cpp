@@ -188,3 +188,23 @@ TEST_CASE("codetalker: the VQ-VAE is found beside the model as the releases ship
   CHECK_THAT(e.what, Catch::Contains("--vqvae") && Catch::Contains("biwi_stage1.pth.tar"));
   fs::remove_all(root);
 }
+
+TEST_CASE("codetalker: the tolerance tells the VQ decoder's tanh GELU from the exact one", "[codetalker]") {
+  // vocaset_1s_c0_exact_gelu.npy: the official model with its MLPs' tanh GELU replaced by the exact
+  // GELU (the only change); lipbench must be near the official output and far from this one.
+  auto m = load("vocaset");
+  const std::vector<float> audio = samples("1s");
+  const std::vector<float> templ = io::read_npy(dir() + "template_vocaset.npy").to_float();
+  const std::vector<float> got = m->predict(audio.data(), audio.size(), templ.data(), 0);
+  const std::vector<float> exact = io::read_npy(dir() + "vocaset_1s_c0_exact_gelu.npy").to_float();
+  const std::vector<float> official = io::read_npy(dir() + "vocaset_1s_c0.npy").to_float();
+  REQUIRE(got.size() == exact.size());
+  double to_exact = 0, to_official = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    to_exact = std::max(to_exact, std::abs(double(got[i]) - exact[i]));
+    to_official = std::max(to_official, std::abs(double(got[i]) - official[i]));
+  }
+  INFO("max |lipbench - exact-GELU official| " << to_exact << ", to the official " << to_official);
+  CHECK(to_official <= 2e-7);
+  CHECK(to_exact > 10 * 2e-7);
+}
