@@ -588,7 +588,7 @@ std::vector<float> CodeTalker::predict_hidden(const float* hidden, int S, const 
   if (T < 2)
     throw InputError(path2_, "the audio gives " + std::to_string(T) +
                                  " output frame(s): CodeTalker needs at least 2 (the VQ decoder's InstanceNorm fails on one)");
-  const int D = D_, nl = static_cast<int>(s2_.size()), hd = D / kStage2Heads, F = F_, H = H_;
+  const int D = D_, nl = static_cast<int>(s2_.size()), hd = D / kStage2Heads, F = F_;
   // hidden_states = self.audio_feature_map(hidden_states): S × D.
   std::vector<float> mem(sz(S, D));
   linear(hidden, S, audio_hidden_, afm_w_, afm_b_, D, mem.data());
@@ -611,7 +611,7 @@ std::vector<float> CodeTalker::predict_hidden(const float* hidden, int S, const 
       vc(static_cast<size_t>(nl), std::vector<float>(sz(T, D)));
   std::vector<float> codes(sz(T, F)), x(static_cast<size_t>(D)), qkv(static_cast<size_t>(3 * D)),
       att(static_cast<size_t>(D)), tmp(static_cast<size_t>(D)), hid(static_cast<size_t>(2 * D)),
-      sc(static_cast<size_t>(T)), feat(static_cast<size_t>(F)), last(static_cast<size_t>(V_)), token(static_cast<size_t>(D));
+      sc(static_cast<size_t>(T)), qs(static_cast<size_t>(D)), feat(static_cast<size_t>(F)), last(static_cast<size_t>(V_)), token(static_cast<size_t>(D));
   std::vector<float> conv;
   int conv_valid = 0;
   std::memcpy(token.data(), style, sizeof(float) * static_cast<size_t>(D));  // step 0: vertice_emb = obj_embedding
@@ -625,13 +625,15 @@ std::vector<float> CodeTalker::predict_hidden(const float* hidden, int S, const 
       linear(x.data(), 1, D, d.sa_w, d.sa_b, 3 * D, qkv.data());
       std::memcpy(kc[static_cast<size_t>(l)].data() + sz(i, D), qkv.data() + D, sizeof(float) * static_cast<size_t>(D));
       std::memcpy(vc[static_cast<size_t>(l)].data() + sz(i, D), qkv.data() + 2 * D, sizeof(float) * static_cast<size_t>(D));
+      // q / sqrt(head_dim) as torch's _scaled_dot_product_attention divides it, once per row.
+      for (int c = 0; c < D; ++c) qs[static_cast<size_t>(c)] = qkv[static_cast<size_t>(c)] / qdiv;
       const float* K = kc[static_cast<size_t>(l)].data();
       const float* Vv = vc[static_cast<size_t>(l)].data();
       for (int h = 0; h < kStage2Heads; ++h) {
         // softmax(q/√hd · k + biased_mask[h, i, j]), biased_mask = −slope·⌊(i − j)/period⌋ for j ≤ i.
         for (int j = 0; j <= i; ++j) {
           float s = 0.0f;
-          for (int e = 0; e < hd; ++e) s += (qkv[static_cast<size_t>(h * hd + e)] / qdiv) * K[sz(j, D) + h * hd + e];
+          for (int e = 0; e < hd; ++e) s += qs[static_cast<size_t>(h * hd + e)] * K[sz(j, D) + h * hd + e];
           sc[static_cast<size_t>(j)] = s + (-slopes[h] * static_cast<float>((i - j) / period_));
         }
         softmax_row(sc.data(), i + 1);
@@ -648,13 +650,14 @@ std::vector<float> CodeTalker::predict_hidden(const float* hidden, int S, const 
       // alone (weight exactly 1), BIWI rows 2i and 2i+1.
       if (biwi_) {
         linear(x.data(), 1, D, d.ca_w, d.ca_b, D, tmp.data());
+        for (int c = 0; c < D; ++c) qs[static_cast<size_t>(c)] = tmp[static_cast<size_t>(c)] / qdiv;
         const float* K2 = mk[static_cast<size_t>(l)].data();
         const float* V2 = mv[static_cast<size_t>(l)].data();
         for (int h = 0; h < kStage2Heads; ++h) {
           float s2[2];
           for (int j = 0; j < 2; ++j) {
             float s = 0.0f;
-            for (int e = 0; e < hd; ++e) s += (tmp[static_cast<size_t>(h * hd + e)] / qdiv) * K2[sz(2 * i + j, D) + h * hd + e];
+            for (int e = 0; e < hd; ++e) s += qs[static_cast<size_t>(h * hd + e)] * K2[sz(2 * i + j, D) + h * hd + e];
             s2[j] = s;
           }
           softmax_row(s2, 2);
@@ -695,7 +698,6 @@ std::vector<float> CodeTalker::predict_hidden(const float* hidden, int S, const 
     for (int c = 0; c < D; ++c) token[static_cast<size_t>(c)] += style[c];
     if ((i & 15) == 0) check_interrupted();
   }
-  (void)H;
   // Final: quantize(feat_out) of the last step (the same codes) and decode all frames, + template.
   std::vector<float> out(sz(T, V_));
   vq_decode(codes.data(), T, false, conv, conv_valid, out.data());
