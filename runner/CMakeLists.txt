@@ -7,6 +7,7 @@ add_library(lipbench_runner
   faceformer.cpp
   blas_threads.cpp
   block_pool.cpp
+  codetalker.cpp
   kernels.cpp
   motion_decoder.cpp
 )
