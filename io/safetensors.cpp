@@ -267,21 +267,27 @@ const TensorView& SafeTensors::at(const std::string& name) const {
   return it->second;
 }
 
-void SafeTensors::validate(const std::map<std::string, std::vector<int64_t>>& expected,
-                           const std::function<bool(const std::string&)>& ignored) const {
+void validate_tensors(const std::map<std::string, TensorView>& tensors,
+                      const std::map<std::string, std::vector<int64_t>>& expected,
+                      const std::function<bool(const std::string&)>& ignored, const std::string& file) {
   std::set<std::string> names;
-  for (const auto& [n, t] : tensors_)
+  for (const auto& [n, t] : tensors)
     if (!ignored || expected.count(n) || !ignored(n)) names.insert(n);
   for (const auto& [n, s] : expected) names.insert(n);
   for (const std::string& n : names) {
-    auto have = tensors_.find(n);
+    auto have = tensors.find(n);
     auto want = expected.find(n);
-    if (want == expected.end()) throw FormatError(path_, "unknown tensor '" + n + "'");
-    if (have == tensors_.end()) throw FormatError(path_, "tensor '" + n + "' is missing");
+    if (want == expected.end()) throw FormatError(file, "unknown tensor '" + n + "'");
+    if (have == tensors.end()) throw FormatError(file, "tensor '" + n + "' is missing");
     if (have->second.shape != want->second)
-      throw FormatError(path_, "tensor '" + n + "' has wrong shape: got " + shape_string(have->second.shape) +
-                                   ", expected " + shape_string(want->second));
+      throw FormatError(file, "tensor '" + n + "' has wrong shape: got " + shape_string(have->second.shape) +
+                                  ", expected " + shape_string(want->second));
   }
+}
+
+void SafeTensors::validate(const std::map<std::string, std::vector<int64_t>>& expected,
+                           const std::function<bool(const std::string&)>& ignored) const {
+  validate_tensors(tensors_, expected, ignored, path_);
 }
 
 // ---------------------------------------------------------------------------------------- writer

@@ -70,6 +70,13 @@ class SafeTensors {
   std::string path_;
 };
 
+/// SafeTensors::validate over any table of tensors (a PyTorch checkpoint's too): the first problem in
+/// name order, as "unknown tensor 'x'", "tensor 'x' is missing" or "tensor 'x' has wrong shape: got
+/// [2, 3], expected [3, 2]". \throw FormatError(file, ...)
+void validate_tensors(const std::map<std::string, TensorView>& tensors,
+                      const std::map<std::string, std::vector<int64_t>>& expected,
+                      const std::function<bool(const std::string&)>& ignored, const std::string& file);
+
 struct TensorToWrite {
   std::string name;
   std::vector<int64_t> shape;

@@ -42,7 +42,43 @@ const std::vector<KnownTrainingSplit>& known_training_splits() {
 }
 
 StyleCondition resolve_condition(const std::string& condition, const runner::ImitatorConfig& c) {
-  const int classes = c.num_identity_classes;
+  return resolve_condition(condition, c.num_identity_classes, c.train_subjects);
+}
+
+std::vector<std::string> condition_subjects(int classes, const std::vector<std::string>& train_subjects,
+                                            const std::vector<std::string>& data_subjects, std::string& source) {
+  if (!train_subjects.empty()) {
+    source = "model config (train_subjects)";
+    return train_subjects;
+  }
+  std::vector<const KnownTrainingSplit*> sized, in_data;
+  for (const KnownTrainingSplit& k : known_training_splits()) {
+    if (static_cast<int>(k.subjects.size()) != classes) continue;
+    sized.push_back(&k);
+    if (std::all_of(k.subjects.begin(), k.subjects.end(),
+                    [&](const std::string& n) { return find_index(data_subjects, n) >= 0; }))
+      in_data.push_back(&k);
+  }
+  const KnownTrainingSplit* k = in_data.size() == 1 ? in_data[0] : sized.size() == 1 ? sized[0] : nullptr;
+  if (!k) {
+    std::string names;
+    for (const KnownTrainingSplit* s : sized) names += (names.empty() ? "" : ", ") + s->dataset;
+    throw InputError("--condition", "the model names no training subjects, and " +
+                                        (sized.empty() ? "no known training split has its " + std::to_string(classes) +
+                                                             " subjects"
+                                                       : "several known training splits have its " +
+                                                             std::to_string(classes) + " subjects (" + names + ")") +
+                                        ": give --condition (an index) to condition every sequence on one subject");
+  }
+  source = k->dataset + " (the model's config names no train_subjects)";
+  return k->subjects;
+}
+
+StyleCondition resolve_condition(const std::string& condition, int classes, const std::vector<std::string>& train_subjects) {
+  struct {
+    int num_identity_classes;
+    const std::vector<std::string>& train_subjects;
+  } c{classes, train_subjects};
   const std::string range = "0.." + std::to_string(classes - 1);
   StyleCondition out;
   if (!condition.empty() && condition.find_first_not_of("0123456789") == std::string::npos && condition.size() < 6) {

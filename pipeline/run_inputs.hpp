@@ -38,6 +38,16 @@ const std::vector<KnownTrainingSplit>& known_training_splits();
 /// \throw InputError("--condition", ...) for an index outside the classes, or a name that is none
 ///        of those, saying which subjects the model knows (or that it names none)
 StyleCondition resolve_condition(const std::string& condition, const runner::ImitatorConfig& c);
+/// The same for a model of any family: `classes` conditions, `train_subjects` its names in one-hot
+/// order when the file says (runner::Model::train_subjects), else empty.
+StyleCondition resolve_condition(const std::string& condition, int classes, const std::vector<std::string>& train_subjects);
+
+/// The training subjects in one-hot order of a model with `classes` conditions: `train_subjects`
+/// when the model names them, else the known training split (known_training_splits) of that size
+/// whose subjects are all among `data_subjects` (a dataset's), else the only known split of that
+/// size. `source` says which. \throw InputError("--condition", ...) when none or several fit.
+std::vector<std::string> condition_subjects(int classes, const std::vector<std::string>& train_subjects,
+                                            const std::vector<std::string>& data_subjects, std::string& source);
 
 /// The neutral mesh of `lipbench run --template`: `.npy` (V, 3) or (V·3,), a mesh file
 /// (.ply/.obj/...), or a pickle of subject → (V, 3) array (VOCASET's templates.pkl, `.pkl` or

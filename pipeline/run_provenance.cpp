@@ -32,6 +32,13 @@ nlohmann::json run_record(const RunRecordRequest& r) {
   nlohmann::json j;
   j["format"] = kRunRecordFormat;
   j["lipbench"] = {{"version", kVersion}, {"command", r.command_line}};
+  if (r.arch != "imitator") {  // first_token is a setting of the Imitator code only
+    j["model"] = {{"path", r.model}, {"sha256", sha256_file(r.model)}, {"first_token", "n/a"},
+                  {"first_token_source", "not an Imitator model (" + r.arch + ")"}};
+    j["style"] = r.style;
+    j["inputs"] = r.inputs;
+    return j;
+  }
   j["model"] = {{"path", r.model},
                 {"sha256", sha256_file(r.model)},
                 {"first_token", r.first_token},

@@ -24,7 +24,9 @@
 #include "io/safetensors.hpp"
 #include "python/arrays.hpp"
 #include "python/keywords.hpp"
+#include "pipeline/run_inputs.hpp"
 #include "runner/imitator.hpp"
+#include "runner/model.hpp"
 
 namespace lipbench::python {
 namespace {
@@ -37,6 +39,49 @@ py::array_t<float> float_array(std::vector<float>&& v, std::vector<py::ssize_t> 
 }
 
 std::string fspath(const py::object& o) { return py::str(py::module_::import("os").attr("fspath")(o)).cast<std::string>(); }
+
+// ---- audio and template arguments (Imitator.predict, Model.predict) ---------------------------
+/// Mono samples from a file path (its own rate) or a 1-D array (at `sample_rate`); `source` names it.
+std::vector<float> audio_argument(const py::object& audio, int& sample_rate, std::string& source) {
+  std::vector<float> x;
+  source = "audio";
+  if (py::isinstance<py::str>(audio) || py::hasattr(audio, "__fspath__")) {
+    source = fspath(audio);
+    io::Audio au = io::read_audio(source);
+    x = std::move(au.samples);
+    sample_rate = au.sample_rate;
+  } else {
+    auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(audio);
+    if (!a) throw InputError("audio", "expected a 1-D float array of samples or a file path");
+    if (a.ndim() != 1) throw InputError("audio", "expected a 1-D array of mono samples, got " + std::to_string(a.ndim()) + " dimensions");
+    x.assign(a.data(), a.data() + a.size());
+    for (float v : x)
+      if (!std::isfinite(v)) throw InputError("audio", "holds NaN or Inf");
+  }
+  return x;
+}
+
+/// The template (vd floats) from a .npy / mesh path or an array.
+std::vector<float> template_argument(const py::object& templ, int vd) {
+  if (py::isinstance<py::str>(templ) || py::hasattr(templ, "__fspath__")) {
+    const std::string p = fspath(templ);
+    std::vector<float> t = io::is_mesh_file(p) ? io::read_mesh_positions(p) : io::read_npy(p).to_float();
+    if (static_cast<int>(t.size()) != vd)
+      throw InputError(p, "template has " + std::to_string(t.size() / 3) + " vertices but the model predicts " + std::to_string(vd / 3));
+    return t;
+  }
+  return template_from(templ, vd / 3, "template").positions;
+}
+
+/// `x` at 16 kHz (lipbench's resampler when `sample_rate` differs).
+void to_16k(std::vector<float>& x, int sample_rate, const std::string& source) {
+  if (sample_rate == 16000) return;
+  try {
+    x = io::resample_samples(x, sample_rate, 16000);
+  } catch (const InputError& e) {
+    throw InputError(source, e.what());
+  }
+}
 
 // ---- Imitator ----------------------------------------------------------------------------------
 class Imitator {
@@ -52,38 +97,11 @@ class Imitator {
     if (condition < 0 || condition >= classes)
       throw InputError("condition", std::to_string(condition) + " is outside the model's " + std::to_string(classes) +
                                         " identity classes (0.." + std::to_string(classes - 1) + ")");
-    std::vector<float> x;
-    std::string source = "audio";
-    if (py::isinstance<py::str>(audio) || py::hasattr(audio, "__fspath__")) {
-      source = fspath(audio);
-      io::Audio au = io::read_audio(source);
-      x = std::move(au.samples);
-      sample_rate = au.sample_rate;
-    } else {
-      auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(audio);
-      if (!a) throw InputError("audio", "expected a 1-D float array of samples or a file path");
-      if (a.ndim() != 1) throw InputError("audio", "expected a 1-D array of mono samples, got " + std::to_string(a.ndim()) + " dimensions");
-      x.assign(a.data(), a.data() + a.size());
-      for (float v : x)
-        if (!std::isfinite(v)) throw InputError("audio", "holds NaN or Inf");
-    }
-    std::vector<float> t;
-    if (py::isinstance<py::str>(templ) || py::hasattr(templ, "__fspath__")) {
-      const std::string p = fspath(templ);
-      t = io::is_mesh_file(p) ? io::read_mesh_positions(p) : io::read_npy(p).to_float();
-      if (static_cast<int>(t.size()) != vd)
-        throw InputError(p, "template has " + std::to_string(t.size() / 3) + " vertices but the model predicts " + std::to_string(vd / 3));
-    } else {
-      t = template_from(templ, vd / 3, "template").positions;
-    }
+    std::string source;
+    std::vector<float> x = audio_argument(audio, sample_rate, source);
+    std::vector<float> t = template_argument(templ, vd);
     std::vector<float> out = run_released([&] {
-      if (sample_rate != 16000) {
-        try {
-          x = io::resample_samples(x, sample_rate, 16000);
-        } catch (const InputError& e) {
-          throw InputError(source, e.what());
-        }
-      }
+      to_16k(x, sample_rate, source);
       if (m_->output_frames(x.size()) < 1) throw InputError(source, "audio is too short for one output frame");
       std::vector<float> w(static_cast<size_t>(classes), 0.0f);
       w[static_cast<size_t>(condition)] = 1.0f;
@@ -100,6 +118,47 @@ class Imitator {
 
  private:
   std::unique_ptr<runner::ImitatorModel> m_;
+};
+
+// ---- Model: any family through runner::load_model ----------------------------------------------
+class Model {
+ public:
+  Model(const std::string& path, const runner::LoadOptions& o) : m_(runner::load_model(path, o)) {}
+
+  /// The same steps as `lipbench run --audio A --template T --condition C` (pipeline/run): audio mono
+  /// at 16 kHz, the one-hot of `condition` (an index, or a training subject's name), the family's
+  /// predict(), the template added.
+  py::array_t<float> predict(py::object audio, py::object templ, py::object condition, int sample_rate) {
+    const int vd = m_->vertice_dim();
+    std::string cond;
+    if (py::isinstance<py::bool_>(condition)) throw InputError("condition", "expected an index or a subject's name, not a bool");
+    if (py::isinstance<py::int_>(condition)) {
+      const long long c = condition.cast<long long>();
+      if (c < 0 || c >= m_->num_conditions())
+        throw InputError("condition", std::to_string(c) + " is outside the model's " + std::to_string(m_->num_conditions()) +
+                                          " conditions (0.." + std::to_string(m_->num_conditions() - 1) + ")");
+      cond = std::to_string(c);
+    } else if (py::isinstance<py::str>(condition)) {
+      cond = condition.cast<std::string>();
+    } else {
+      throw InputError("condition", "expected an index or a training subject's name");
+    }
+    const int index = pipeline::resolve_condition(cond, m_->num_conditions(), m_->train_subjects()).index;
+    std::string source;
+    std::vector<float> x = audio_argument(audio, sample_rate, source);
+    std::vector<float> t = template_argument(templ, vd);
+    std::vector<float> out = run_released([&] {
+      to_16k(x, sample_rate, source);
+      if (m_->output_frames(x.size()) < 1) throw InputError(source, "audio is too short for one output frame");
+      return m_->predict(x.data(), x.size(), t.data(), index);
+    });
+    const auto T = static_cast<py::ssize_t>(out.size() / static_cast<size_t>(vd));
+    return float_array(std::move(out), {T, vd});
+  }
+  const runner::Model& model() const { return *m_; }
+
+ private:
+  std::unique_ptr<runner::Model> m_;
 };
 
 // ---- read ----------------------------------------------------------------------------------------
@@ -270,6 +329,47 @@ void bind_imitator(py::module_& m) {
           py::arg("audio"), py::arg("template"), py::kw_only(), py::arg("condition") = 2, py::arg("sample_rate") = 16000)
       .def_property_readonly("config", &Imitator::config)
       .def_property_readonly("path", &Imitator::path);
+}
+
+void bind_model(py::module_& m) {
+  auto text = [](const py::object& o, const char* name) -> std::string {
+    if (o.is_none()) return "";
+    if (py::isinstance<py::str>(o)) return o.cast<std::string>();
+    if (py::hasattr(o, "__fspath__")) return fspath(o);
+    throw InputError(name, "expected a string");
+  };
+  py::class_<Model>(m, "Model")
+      .def(py::init([text](py::object path, py::object arch, py::object dataset, py::object vqvae, py::object config) {
+             return in_call(Call::kModel, [&] {
+               runner::LoadOptions o;
+               o.arch = text(arch, "arch");
+               o.dataset = text(dataset, "dataset");
+               o.vqvae = text(vqvae, "vqvae");
+               if (py::isinstance<py::list>(config) || py::isinstance<py::tuple>(config)) {
+                 for (const py::handle& h : config) o.config += (o.config.empty() ? "" : ",") + text(py::reinterpret_borrow<py::object>(h), "config");
+               } else {
+                 o.config = text(config, "config");
+               }
+               return std::make_unique<Model>(fspath(path), o);
+             });
+           }),
+           py::arg("path"), py::kw_only(), py::arg("arch") = py::none(), py::arg("dataset") = py::none(),
+           py::arg("vqvae") = py::none(), py::arg("config") = py::none())
+      .def(
+          "predict",
+          [](Model& self, py::object audio, py::object templ, py::object condition, int sample_rate) {
+            return in_call(Call::kModel,
+                           [&] { return self.predict(std::move(audio), std::move(templ), std::move(condition), sample_rate); });
+          },
+          py::arg("audio"), py::arg("template"), py::kw_only(), py::arg("condition") = 2, py::arg("sample_rate") = 16000)
+      .def_property_readonly("arch", [](const Model& s) { return s.model().arch(); })
+      .def_property_readonly("dataset", [](const Model& s) { return s.model().dataset(); })
+      .def_property_readonly("fps", [](const Model& s) { return s.model().fps(); })
+      .def_property_readonly("vertice_dim", [](const Model& s) { return s.model().vertice_dim(); })
+      .def_property_readonly("num_conditions", [](const Model& s) { return s.model().num_conditions(); })
+      .def_property_readonly("train_subjects", [](const Model& s) { return s.model().train_subjects(); })
+      .def_property_readonly("files", [](const Model& s) { return s.model().files(); })
+      .def("output_frames", [](const Model& s, size_t n) { return s.model().output_frames(n); }, py::arg("samples"));
 }
 
 void bind_readers(py::module_& m) {

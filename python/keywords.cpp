@@ -76,6 +76,14 @@ constexpr std::array kImitator{
     Keyword{"condition", "condition", Kind::kNumber},
 };
 
+// lipbench.Model(path, arch=, dataset=, vqvae=, config=).predict(audio, template, condition=, sample_rate=).
+constexpr std::array kModel{
+    Keyword{"model", "path", Kind::kText},       Keyword{"arch", "arch", Kind::kText},
+    Keyword{"dataset", "dataset", Kind::kText},  Keyword{"vqvae", "vqvae", Kind::kText},
+    Keyword{"config", "config", Kind::kText},    Keyword{"audio", "audio", Kind::kText},
+    Keyword{"template", "template", Kind::kText}, Keyword{"condition", "condition", Kind::kText},
+};
+
 struct Table {
   const Keyword* begin;
   const Keyword* end;
@@ -86,6 +94,7 @@ Table table_of(Call c) {
     case Call::kEval: return {kEval.data(), kEval.data() + kEval.size()};
     case Call::kScore: return {kScore.data(), kScore.data() + kScore.size()};
     case Call::kImitator: return {kImitator.data(), kImitator.data() + kImitator.size()};
+    case Call::kModel: return {kModel.data(), kModel.data() + kModel.size()};
     case Call::kRead: break;
   }
   return {nullptr, nullptr};
@@ -244,7 +253,8 @@ Call call_named(const std::string& name) {
   if (name == "score") return Call::kScore;
   if (name == "imitator") return Call::kImitator;
   if (name == "read") return Call::kRead;
-  throw InputError("call", "expected eval, score, imitator or read, not '" + name + "'");
+  if (name == "model") return Call::kModel;
+  throw InputError("call", "expected eval, score, imitator, model or read, not '" + name + "'");
 }
 
 }  // namespace lipbench::python

@@ -18,7 +18,7 @@
 namespace lipbench::python {
 
 /// The Python entry point whose keywords a message is written in.
-enum class Call { kEval, kScore, kImitator, kRead };
+enum class Call { kEval, kScore, kImitator, kRead, kModel };
 
 /// `text` with every CLI flag of `call`'s table written as the keyword argument, with its value
 /// when one follows (`--pred-fps 60` → `pred_fps=60`, `--condition all` → `condition="all"`,

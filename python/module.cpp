@@ -575,5 +575,6 @@ PYBIND11_MODULE(_lipbench, m) {
       .def("result", [](Scorer& s) { return in_call(Call::kScore, [&] { return s.result(); }); })
       .def("__len__", &Scorer::size);
   bind_imitator(m);
+  bind_model(m);
   bind_readers(m);
 }

@@ -2,6 +2,8 @@ find_package(OpenMP REQUIRED COMPONENTS CXX)
 add_library(lipbench_runner
   adapt.cpp
   config.cpp
+  families.cpp
+  model.cpp
   imitator.cpp
   blas_threads.cpp
   block_pool.cpp

@@ -14,6 +14,7 @@
 #include "core/rng.hpp"
 #include "io/safetensors.hpp"
 #include "runner/kernels.hpp"
+#include "runner/model.hpp"
 
 namespace lipbench::runner {
 namespace {
@@ -55,7 +56,7 @@ class StageClock {
 struct ImitatorModel::Impl {
   ImitatorConfig config;
   std::string path;
-  io::SafeTensors st;
+  TensorTable table;  // the weights (a lipbench model file or a released checkpoint), names as MODEL.md
   MotionDecoder motion;
   std::vector<std::vector<float>> owned;  // converted / folded weights
   std::vector<FloatBuffer> conv_w;         // permuted [O, K·Cin]
@@ -74,8 +75,13 @@ struct ImitatorModel::Impl {
   // pass over the 380 MB of a full-size model instead of one serial pass per tensor).
   std::vector<std::pair<const float*, size_t>> spans;
   std::vector<std::string> span_names;
+  const io::TensorView& at(const std::string& name) const {
+    auto it = table.tensors.find(name);
+    if (it == table.tensors.end()) throw FormatError(path, "tensor '" + name + "' is missing");
+    return it->second;
+  }
   const float* get(const std::string& name) {
-    const io::TensorView& t = st.at(name);
+    const io::TensorView& t = at(name);
     const float* p = t.f32();
     if (!p) {
       owned.push_back(t.to_float());
@@ -93,7 +99,7 @@ struct ImitatorModel::Impl {
   }
   std::vector<float> copy(const std::string& name) {
     const float* p = get(name);
-    return std::vector<float>(p, p + st.at(name).numel());
+    return std::vector<float>(p, p + at(name).numel());
   }
 
   void encode_audio(const float* audio, size_t n, int frames, Trace* trace, std::vector<float>& memory, int& t30) const;
@@ -108,10 +114,8 @@ ImitatorModel& ImitatorModel::operator=(ImitatorModel&&) noexcept = default;
 ImitatorModel::~ImitatorModel() = default;
 
 ImitatorModel ImitatorModel::load(const std::string& path) {
-  auto m = std::make_unique<Impl>();
-  m->path = path;
-  m->st = io::SafeTensors::open(path);
-  const auto& meta = m->st.metadata();
+  io::SafeTensors st = io::SafeTensors::open(path);
+  const auto& meta = st.metadata();
   auto fmt = meta.find("format");
   if (fmt == meta.end() || fmt->second != kImitatorFormat)
     throw FormatError(path, std::string("not a lipbench Imitator model (safetensors metadata 'format' is ") +
@@ -119,13 +123,26 @@ ImitatorModel ImitatorModel::load(const std::string& path) {
                                 kImitatorFormat + "'; convert a checkpoint with tools/export_imitator.py)");
   auto cfg = meta.find("config");
   if (cfg == meta.end()) throw FormatError(path, "safetensors metadata has no 'config'");
-  m->config = ImitatorConfig::from_json(cfg->second, path);
+  const ImitatorConfig c = ImitatorConfig::from_json(cfg->second, path);
+  return load(tensor_table(std::move(st)), c);
+}
+
+bool ImitatorModel::parametrized_pos_conv(const TensorTable& t) {
+  const std::string pc = "audio_encoder.encoder.pos_conv_embed.conv.";
+  return t.tensors.count(pc + "parametrizations.weight.original0") || t.tensors.count(pc + "parametrizations.weight.original1");
+}
+
+ImitatorModel ImitatorModel::load(const TensorTable& table, const ImitatorConfig& config) {
+  auto m = std::make_unique<Impl>();
+  const std::string& path = table.path;
+  m->path = path;
+  m->table = table;
+  m->config = config;
   const ImitatorConfig& c = m->config;
   const std::string pc = "audio_encoder.encoder.pos_conv_embed.conv.";
-  const bool parametrized = m->st.contains(pc + "parametrizations.weight.original0") ||
-                            m->st.contains(pc + "parametrizations.weight.original1");
-  m->st.validate(c.expected_tensors(parametrized), ImitatorConfig::ignored_tensor);
-  m->st.prefetch();  // every weight is read below (NaN check) and in each forward pass
+  const bool parametrized = parametrized_pos_conv(m->table);
+  io::validate_tensors(m->table.tensors, c.expected_tensors(parametrized), ImitatorConfig::ignored_tensor, path);
+  prefetch_tensors(m->table);  // every weight is read below (NaN check) and in each forward pass
 
   // Feature extractor.
   const std::string fe = "audio_encoder.feature_extractor.conv_layers.";

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "runner/config.hpp"
+#include "runner/model.hpp"
 #include "runner/motion_decoder.hpp"
 
 namespace lipbench::runner {
@@ -69,6 +70,13 @@ class ImitatorModel {
   /// Opens, validates (whisper-style: unknown / missing / mis-shaped tensors name the tensor, got
   /// vs expected) and folds weight norm. \throw InputError / FormatError naming the file.
   static ImitatorModel load(const std::string& path);
+  /// The same from tensors already read (runner::read_tensor_table: a lipbench model file, or a
+  /// released Lightning checkpoint with its names mapped to MODEL.md's) and the configuration
+  /// (the file's metadata, or inferred: runner/families.hpp). `table` is copied (views and owner).
+  static ImitatorModel load(const TensorTable& table, const ImitatorConfig& config);
+  /// Whether the table holds the positional conv's weight norm under PyTorch's newer names
+  /// (parametrizations.weight.original0/1) instead of weight_g / weight_v.
+  static bool parametrized_pos_conv(const TensorTable& table);
   ImitatorModel(ImitatorModel&&) noexcept;
   ImitatorModel& operator=(ImitatorModel&&) noexcept;
   ~ImitatorModel();

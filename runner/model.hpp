@@ -70,4 +70,24 @@ class Model {
   virtual std::vector<std::string> files() const = 0;
 };
 
+/// The tensors of a weights file. A lipbench safetensors model (its metadata kept), or a PyTorch
+/// checkpoint (.pth, .pt, .pth.tar, Lightning .ckpt; io/torch_checkpoint.hpp). A wrapper prefix is
+/// removed when the network sits under it (docs/RUNNER.md "Weights files"): `nn_model.` (Imitator's
+/// Lightning module), `model.`, `module.` (DataParallel); tensors outside the prefix are then dropped.
+/// \throw InputError / NotFoundError / FormatError naming the file
+TensorTable read_tensor_table(const std::string& path);
+
+/// A table of the tensors of an open safetensors file (kept alive by the table's owner).
+TensorTable tensor_table(io::SafeTensors st);
+
+/// Faults the pages of every tensor in at once (MADV_POPULATE_READ over the mapped ranges), before
+/// a pass that reads all weights. No-op where unsupported.
+void prefetch_tensors(const TensorTable& t) noexcept;
+
+/// Reads `path`, recognises its family and dataset (runner/families.hpp; `o.arch` / `o.dataset`
+/// override) and loads it. \throw InputError naming the file for an unknown architecture (the
+/// nearest family and the tensors that do not fit), whisper-style FormatError for a missing or
+/// mis-shaped tensor of the family, and the family loader's errors.
+std::unique_ptr<Model> load_model(const std::string& path, const LoadOptions& o = {});
+
 }  // namespace lipbench::runner

@@ -57,6 +57,7 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/evaluate_test.cpp
   pipeline/printed_scale_test.cpp
   pipeline/run_inputs_test.cpp
+  pipeline/run_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
@@ -74,7 +75,8 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
 )
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
 lipbench_test(test_reports LIBS lipbench::reports lipbench::render lipbench::io nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_videoio SOURCES reports/reports_test.cpp reports/render_test.cpp reports/ablation_table_test.cpp reports/published_match_test.cpp reports/plot_output_test.cpp reports/report_paths_test.cpp)
-lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/kernels_test.cpp runner/imitator_test.cpp runner/tiny_model_test.cpp runner/features_test.cpp)
+lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/kernels_test.cpp runner/imitator_test.cpp runner/tiny_model_test.cpp runner/features_test.cpp
+  runner/families_test.cpp)
 lipbench_test(test_adapt LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/adapt_test.cpp)
 lipbench_test(test_reliability LIBS nlohmann_json::nlohmann_json SOURCES reliability/determinism_test.cpp reliability/interrupt_test.cpp reliability/fault_test.cpp)
 
@@ -83,7 +85,7 @@ lipbench_test(test_reliability LIBS nlohmann_json::nlohmann_json SOURCES reliabi
 # run.sh (which selects its labels) leaves them out: an ASan-instrumented extension cannot be
 # loaded into an uninstrumented interpreter.
 if(LIPBENCH_BUILD_PYTHON)
-  foreach(f eval score scorer imitator_read read_h5 landmarks protocol errors)
+  foreach(f eval score scorer imitator_read model read_h5 landmarks protocol errors)
     add_test(NAME python_${f}
       COMMAND ${LIPBENCH_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
     set_tests_properties(python_${f} PROPERTIES LABELS python

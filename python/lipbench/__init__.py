@@ -76,6 +76,10 @@ try:  # added in later steps of the module; absent in builds that predate them
 except ImportError:
     pass
 try:
+    from ._lipbench import Model  # noqa: F401
+except ImportError:
+    pass
+try:
     from ._lipbench import read  # noqa: F401
 except ImportError:
     pass
