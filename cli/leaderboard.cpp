@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "cli/commands.hpp"
+#include "core/error.hpp"
 #include "core/strings.hpp"
 #include "pipeline/leaderboard.hpp"
 
@@ -12,7 +13,7 @@ namespace lipbench::cli {
 void add_leaderboard(CLI::App& app) {
   struct Args {
     pipeline::LeaderboardRequest r;
-    std::string methods;
+    std::string methods, models;
     bool quiet = false;
   };
   auto a = std::make_shared<Args>();
@@ -20,7 +21,11 @@ void add_leaderboard(CLI::App& app) {
   auto* c = app.add_subcommand("leaderboard", "Fit/predict the baselines, evaluate every method, write one table");
   c->add_option("--data", r.data, "Dataset (any layout eval reads)")->required();
   c->add_option("--split", r.split, "Split to evaluate")->capture_default_str();
-  c->add_option("--methods", a->methods, "Comma list of baseline names (static,mean,ridge,retrieval) and prediction folders")->required();
+  c->add_option("--methods", a->methods, "Comma list of baseline names (static,mean,ridge,retrieval) and prediction folders");
+  c->add_option("--models", a->models,
+                "Comma list NAME=FILE of models to run on the split first (lipbench run: any family, its official "
+                "condition rule), each scored as NAME; an unseen subject's several conditions are each one item "
+                "unless --condition picks one");
   c->add_option("--work", r.work, "Cache of fitted models and baseline predictions (default <out>/work)");
   c->add_option("--out", r.out, "Output folder: leaderboard.md/.csv/.json and <method>.json")->required();
   c->add_option("--metrics", r.metrics, "all, or a comma list of metric names")->capture_default_str();
@@ -35,6 +40,11 @@ void add_leaderboard(CLI::App& app) {
               "leaderboard_as_printed.md (docs/METRICS.md \"The paper's printed scale\")");
   c->callback([a] {
     a->r.methods = split_commas(a->methods);
+    for (const std::string& m : split_commas(a->models)) {
+      const size_t eq = m.find('=');
+      if (eq == std::string::npos) throw InputError("--models", "'" + m + "': give each model as NAME=FILE");
+      a->r.models.emplace_back(m.substr(0, eq), m.substr(eq + 1));
+    }
     a->r.progress = !a->quiet;
     a->r.command_line = g_command_line;
     if (!a->quiet) a->r.on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };

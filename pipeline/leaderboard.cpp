@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <set>
 
@@ -16,6 +17,7 @@
 #include "metrics/registry.hpp"
 #include "pipeline/evaluate.hpp"
 #include "pipeline/printed_scale.hpp"
+#include "pipeline/run.hpp"
 #include "reports/tables.hpp"
 
 namespace lipbench::pipeline {
@@ -101,8 +103,16 @@ std::string csv_escape(const std::string& s) {
 }  // namespace
 
 LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
-  const std::vector<std::string>& methods = a.methods;
-  if (methods.empty()) throw InputError("--methods", "no methods given");
+  std::vector<std::string> methods = a.methods;
+  if (methods.empty() && a.models.empty()) throw InputError("--methods", "no methods given (--methods or --models)");
+  std::set<std::string> model_names;
+  for (const auto& [name, path] : a.models) {
+    if (name.empty() || name.find_first_of("/\\") != std::string::npos || name == "." || name == "..")
+      throw InputError("--models", "'" + name + "=" + path + "': give each model as NAME=FILE (NAME a plain name)");
+    if (baselines::is_baseline_name(name)) throw InputError("--models", "'" + name + "' is the name of a baseline; choose another");
+    if (!model_names.insert(name).second) throw InputError("--models", "'" + name + "' is given twice");
+    if (!fs::exists(path)) throw NotFoundError(path, "no such file (--models " + name + "=" + path + ")");
+  }
   if (a.as_printed) require_protocol_for_as_printed(a.predictions.protocol);
   // Classify every entry before doing any work: a baseline name or an existing prediction folder/store.
   for (const auto& m : methods)
@@ -125,6 +135,27 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     }
   }
 
+  // Each model's predictions of the split (pipeline::run), then scored like a prediction folder.
+  std::map<std::string, std::string> model_of;  // prediction folder -> model file
+  for (const auto& [name, path] : a.models) {
+    RunRequest q;
+    q.model = path;
+    q.data = a.data;
+    q.split = a.split;
+    q.out = (fs::path(work) / "models" / name).string();
+    q.force = true;
+    q.threads = a.threads;
+    q.progress = a.progress;
+    q.command_line = a.command_line;
+    const auto t0 = std::chrono::steady_clock::now();
+    const RunSummary s = run(q);
+    if (a.on_note)
+      a.on_note("note: " + name + " (" + path + "): " + s.message + " (" +
+                std::to_string(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()) + " s)");
+    model_of[q.out] = path;
+    methods.push_back(q.out);
+  }
+
   Dataset storage;
   Dataset* data = nullptr;
   std::vector<reports::MethodSummary> rows;
@@ -137,8 +168,12 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
   for (const auto& m : methods) {
     const bool base = baselines::is_baseline_name(m);
     const std::string pred = base ? ensure_baseline(m, a, work, data, storage) : m;
+    const auto model = model_of.find(m);
     EvalRequest ea;
-    if (!base) ea = a.predictions;  // the user's conventions for the user's predictions
+    if (!base && model == model_of.end()) ea = a.predictions;  // the user's conventions for the user's predictions
+    // A model's own predictions are lipbench's (metres, its frame rate, the layout's default);
+    // an unseen subject's several conditions are each one item unless a condition was chosen.
+    if (model != model_of.end()) ea.condition = a.predictions.condition.empty() ? "all" : a.predictions.condition;
     ea.data_fps = a.predictions.data_fps;
     ea.require_complete = a.predictions.require_complete;
     ea.protocol = a.predictions.protocol;
@@ -160,9 +195,10 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     if (metric_names.empty()) metric_names = run.outcome.metrics;
     rows.emplace_back(name, run.outcome.summary);
     for (const auto& w : run.warnings) out.warnings.push_back(name + ": " + w);
-    methods_json.push_back({{"name", name}, {"kind", base ? "baseline" : "predictions"}, {"pred", pred},
-                            {"result", name + ".json"}, {"sequences", run.outcome.sequences.size()},
+    methods_json.push_back({{"name", name}, {"kind", base ? "baseline" : model != model_of.end() ? "model" : "predictions"},
+                            {"pred", pred}, {"result", name + ".json"}, {"sequences", run.outcome.sequences.size()},
                             {"missing", run.missing.size()}, {"summary", run.outcome.summary}});
+    if (model != model_of.end()) methods_json.back()["model"] = model->second;
     results.emplace_back(name, std::move(run.json));
     sets.push_back(std::move(ids));
   }

@@ -10,6 +10,7 @@
 ///   std::string table = pipeline::run_leaderboard(r).markdown;
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "pipeline/evaluate.hpp"
@@ -20,6 +21,9 @@ struct LeaderboardRequest {
   std::string data;                  ///< any layout the evaluation reads
   std::string split = "test";
   std::vector<std::string> methods;  ///< baseline names (static, mean, ridge, retrieval) or prediction folders/stores
+  /// Models to run first (`--models name=path,...`): each is run on the split by pipeline::run
+  /// (any family, its official condition rule) into <work>/models/<name>/ and scored under `name`.
+  std::vector<std::pair<std::string, std::string>> models;
   std::string work;                  ///< cache of fitted models and predictions; empty = <out>/work
   std::string out;                   ///< output folder
   std::string metrics = "all";

@@ -293,6 +293,9 @@ RunSummary run(const RunRequest& a) {
   q.model = a.model;
   q.arch = m->arch();
   q.first_token = im ? im->config().first_token : "";
+  if (im && runner::imitator_config_inferred(*m))
+    q.first_token_source = "inferred: a checkpoint without a lipbench config runs the released loop, as "
+                           "tools/export_imitator.py writes it (docs/RUNNER.md \"A released checkpoint, directly\")";
   q.command_line = a.command_line;
   q.style = c.label;
   q.inputs = a.data.empty() ? nlohmann::json{{"audio", a.audio}, {"template", a.templ}}

@@ -44,9 +44,9 @@ nlohmann::json run_record(const RunRecordRequest& r) {
                 {"first_token", r.first_token},
                 // A config without the key loads as "zeros" (runner/config.hpp): say so, since a
                 // file exported before the key existed may have been meant for the other version.
-                {"first_token_source", config_states_first_token(r.model)
-                                           ? "model config"
-                                           : "default (the model config has no first_token)"}};
+                {"first_token_source", !r.first_token_source.empty()        ? r.first_token_source
+                                       : config_states_first_token(r.model) ? "model config"
+                                                                            : "default (the model config has no first_token)"}};
   j["style"] = r.style;
   j["inputs"] = r.inputs;
   return j;

@@ -27,6 +27,8 @@ inline constexpr const char* kRunRecordFormat = "lipbench-run-v1";
 struct RunRecordRequest {
   std::string model;         ///< the model file as given to --model
   std::string first_token;   ///< the loaded model's config value ("style" or "zeros")
+  /// Where first_token came from, when not from a lipbench model file ("" = read the file's metadata).
+  std::string first_token_source;
   std::string arch = "imitator";  ///< the model family; first_token is Imitator's (others record "n/a")
   std::string command_line;  ///< the whole `lipbench run ...` command
   std::string style;         ///< the style weights used: a class index or "onehot:w0,w1,..."

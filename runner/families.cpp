@@ -37,7 +37,7 @@ const io::TensorView* find(const TensorTable& t, const std::string& name) {
 /// (the one-hot's style through style_for_weights, the viseme features, the motion decoder).
 class ImitatorAdapter final : public Model {
  public:
-  explicit ImitatorAdapter(ImitatorModel m) : m_(std::move(m)) {}
+  ImitatorAdapter(ImitatorModel m, bool inferred) : m_(std::move(m)), inferred_(inferred) {}
   std::string arch() const override { return "imitator"; }
   std::string dataset() const override { return "vocaset"; }
   double fps() const override { return m_.config().output_fps; }
@@ -61,9 +61,11 @@ class ImitatorAdapter final : public Model {
   }
   std::vector<std::string> files() const override { return {m_.path()}; }
   const ImitatorModel& imitator() const { return m_; }
+  bool inferred() const { return inferred_; }
 
  private:
   ImitatorModel m_;
+  bool inferred_;  ///< the config was inferred from the tensors (a released checkpoint), not read from metadata
 };
 
 int count_layers(const TensorTable& t, const std::string& prefix, const std::string& suffix) {
@@ -295,6 +297,9 @@ const std::vector<Family>& families() {
                  {"vertice_map_r.decoder.0.weight", "obj_vector.weight"},
                  with({"vertice_map_r.", "obj_vector."}),
                  imitator_expected_tensors, load_imitator, nullptr});
+    // The lead adds each family's functions at merge (its header, runner/<family>.hpp): for
+    // FaceFormer `faceformer_expected_tensors, load_faceformer, nullptr`, for CodeTalker
+    // `codetalker_expected_tensors, nullptr, load_codetalker` in place of the three nullptrs.
     // FaceFormer: the motion encoder vertice_map, one Linear vertice_map_r, the one-hot obj_vector.
     f.push_back({"faceformer", "EvelynFan/FaceFormer faceformer.py @ dfaea81",
                  {"vertice_map.weight", "vertice_map_r.weight", "obj_vector.weight"},
@@ -398,7 +403,14 @@ ImitatorConfig imitator_config(TensorTable& t, const LoadOptions& o) {
 std::unique_ptr<Model> load_imitator(const TensorTable& file, const LoadOptions& o) {
   TensorTable t = file;
   const ImitatorConfig c = imitator_config(t, o);
-  return std::make_unique<ImitatorAdapter>(ImitatorModel::load(t, c));
+  auto fmt = file.metadata.find("format");
+  const bool inferred = fmt == file.metadata.end() || fmt->second != kImitatorFormat;
+  return std::make_unique<ImitatorAdapter>(ImitatorModel::load(t, c), inferred);
+}
+
+bool imitator_config_inferred(const Model& m) {
+  const auto* a = dynamic_cast<const ImitatorAdapter*>(&m);
+  return a && a->inferred();
 }
 
 // ---- the yaml subset ----------------------------------------------------------------------------

@@ -69,6 +69,10 @@ Recognition recognise(const TensorTable& t, const LoadOptions& o = {});
 /// `--subject-onehot`, the viseme features); nullptr for another family.
 const ImitatorModel* as_imitator(const Model& m);
 
+/// Whether `m` is an Imitator model whose config was inferred from the tensors (a released
+/// checkpoint), not read from a lipbench model file's metadata.
+bool imitator_config_inferred(const Model& m);
+
 /// An Imitator model of `t`: a lipbench model file (config from its metadata), or a released
 /// Lightning checkpoint (config inferred from the shapes as tools/export_imitator.py infers it,
 /// with `o.config`'s yaml for the keys it names). Bit-identical to ImitatorModel::load(path).

@@ -11,6 +11,7 @@
 
 #include "core/error.hpp"
 #include "core/strings.hpp"
+#include "io/torch_checkpoint.hpp"
 #include "runner/families.hpp"
 
 namespace lipbench::runner {
@@ -70,8 +71,13 @@ TensorTable read_tensor_table(const std::string& path) {
   TensorTable t;
   if (head.size() == 9 && head[8] == '{') {
     t = tensor_table(io::SafeTensors::open(path));
-  } else if (head.rfind("PK\x03\x04", 0) == 0 || (head.size() >= 2 && static_cast<unsigned char>(head[0]) == 0x80)) {
-    throw UnsupportedFormatError(path, "is a PyTorch checkpoint; this build reads safetensors weights only");
+  } else if (head.rfind("PK\x03\x04", 0) == 0 || io::is_torch_checkpoint(path)) {
+    // A zip archive is opened as a checkpoint even when damaged, so that the error says what is wrong.
+    // .pth, .pt, .pth.tar, Lightning .ckpt: the state dict (io/torch_checkpoint.hpp), read in place.
+    auto ck = std::make_shared<io::TorchCheckpoint>(io::TorchCheckpoint::open(path));
+    t.tensors = ck->tensors();
+    t.path = path;
+    t.owner = ck;
   } else {
     throw UnsupportedFormatError(path, "is not a weights file lipbench reads (a safetensors file, or a PyTorch "
                                        "checkpoint .pth/.pt/.pth.tar/.ckpt)");
@@ -136,7 +142,10 @@ std::unique_ptr<Model> load_model(const std::string& path, const LoadOptions& o)
   lo.dataset = r.dataset;
   // One table per family drives validation (whisper-style: the first missing, unknown or
   // mis-shaped tensor named with the shape it has and the shape expected) and binding.
-  if (f.expected) io::validate_tensors(t.tensors, f.expected(t, r.dataset), {}, path);
+  // Tensors no family computes with (PPE.pe, the periodic positional encoding's buffer, rebuilt
+  // from the period; wav2vec 2.0's masked_spec_embed and lm_head.*) are not "unknown" unless the
+  // family's table lists them.
+  if (f.expected) io::validate_tensors(t.tensors, f.expected(t, r.dataset), ImitatorConfig::ignored_tensor, path);
   if (f.load_two) {
     const std::string vq = o.vqvae.empty() ? find_vqvae(path, r.dataset) : o.vqvae;
     lo.vqvae = vq;

@@ -17,6 +17,7 @@
 #include "io/npy.hpp"
 #include "io/safetensors.hpp"
 #include "pipeline/evaluate.hpp"
+#include "pipeline/leaderboard.hpp"
 #include "pipeline/run.hpp"
 #include "runner/imitator.hpp"
 #include "test_errors.hpp"
@@ -254,4 +255,48 @@ TEST_CASE("eval scores the <seq>_condition_<subject>.npy folder run writes, each
     f.condition.clear();
     CHECK(v == pipeline::evaluate_predictions(f).json.at("metrics").at("l2_face").at("value").get<double>());
   }
+}
+
+TEST_CASE("leaderboard --models runs each model on the split and scores it next to the baselines", "[pipeline][run][leaderboard]") {
+  Setup& s = setup();
+  pipeline::LeaderboardRequest r;
+  r.data = s.data;
+  r.split = "test";
+  r.methods = {"static"};
+  r.models = {{"tinyimi", s.named}};
+  r.out = s.dir / "lb";
+  r.metrics = "l2_face";
+  r.threads = 2;
+  r.progress = false;
+  r.predictions.no_sanity_checks = true;
+  const pipeline::LeaderboardResult res = pipeline::run_leaderboard(r);
+  CHECK_THAT(res.markdown, Catch::Contains("tinyimi") && Catch::Contains("static"));
+  const nlohmann::json lb = test::read_json(r.out + "/leaderboard.json");
+  const nlohmann::json* row = nullptr;
+  for (const auto& m : lb.at("methods"))
+    if (m.at("name") == "tinyimi") row = &m;
+  REQUIRE(row != nullptr);
+  CHECK(row->at("kind") == "model");
+  CHECK(row->at("model") == s.named);
+  CHECK(row->at("sequences") == 1);  // Imitator's own rule: one condition per sequence
+  // Its value is eval's of the same run.
+  pipeline::RunRequest q = request(s.named, "test", s.dir / "lb_check");
+  pipeline::run(q);
+  pipeline::EvalRequest e;
+  e.data = s.data;
+  e.pred = q.out;
+  e.split = "test";
+  e.metrics = "l2_face";
+  e.condition = "all";
+  e.no_sanity_checks = true;
+  const double want = pipeline::evaluate_predictions(e).json.at("metrics").at("l2_face").at("value").get<double>();
+  const nlohmann::json mine = test::read_json(r.out + "/tinyimi.json");
+  CHECK(mine.at("metrics").at("l2_face").at("value").get<double>() == want);
+  // Bad entries are refused before any work.
+  pipeline::LeaderboardRequest bad = r;
+  bad.out = s.dir / "lb_bad";
+  bad.models = {{"static", s.named}};
+  CHECK_THAT(test::catch_error([&] { pipeline::run_leaderboard(bad); }).what, Catch::StartsWith("--models: 'static' is the name of a baseline"));
+  bad.models = {{"x", s.dir / "none.pth"}};
+  CHECK_THAT(test::catch_error([&] { pipeline::run_leaderboard(bad); }).what, Catch::Contains("none.pth: no such file"));
 }

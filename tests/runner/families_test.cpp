@@ -298,3 +298,55 @@ TEST_CASE("a released-checkpoint-shaped Imitator file runs directly: nn_model. p
   CHECK(e.kind == "FormatError");
   CHECK_THAT(e.what, Catch::StartsWith(dir / "missing.safetensors: tensor 'audio_feature_map.bias' is missing"));
 }
+
+TEST_CASE("Imitator's Lightning .ckpt (torch.save) runs directly, equal to PyTorch's vertices", "[runner][families][torch]") {
+  // tools/fixtures/imitator_fixtures.py's ckpt case: torch.save of {"state_dict": nn_model.*, the
+  // released final layer name, PPE.pe, masked_spec_embed; "epoch", "hyper_parameters", ...}, its
+  // yaml in the released layout and the wav2vec2 config.json (4 encoder heads).
+  const std::string dir = case_dir("ckpt");
+  REQUIRE(std::filesystem::exists(dir + "/model.ckpt"));
+  runner::LoadOptions o;
+  o.config = dir + "/config.yaml," + dir + "/wav2vec_config.json";
+  std::unique_ptr<runner::Model> m = runner::load_model(dir + "/model.ckpt", o);
+  CHECK(m->arch() == "imitator");
+  CHECK(m->train_subjects().size() == 8);
+  CHECK(m->train_subjects()[2] == "FaceTalk_170725_00137_TA");
+  const runner::ImitatorConfig& c = runner::as_imitator(*m)->config();
+  CHECK(c.first_token == "style");
+  CHECK(c.num_heads == 4);
+  auto meta = test::read_json(dir + "/case.json");
+  std::vector<float> audio = npy(dir + "/audio.npy"), templ = npy(dir + "/template.npy");
+  std::vector<float> got = m->predict(audio.data(), audio.size(), templ.data(), meta["condition"].get<int>());
+  std::vector<float> want = npy(dir + "/vertices.npy");
+  REQUIRE(got.size() == want.size());
+  double d = 0;
+  for (size_t i = 0; i < got.size(); ++i) d = std::max(d, std::abs(double(got[i]) - want[i]));
+  CHECK(d <= 2e-5);
+  // The sizes in the tensors need no --config; the yaml's names and the heads do.
+  std::unique_ptr<runner::Model> bare = runner::load_model(dir + "/model.ckpt");
+  CHECK(bare->train_subjects().empty());
+  CHECK(runner::as_imitator(*bare)->config().hidden_size == 32);
+  CHECK(runner::as_imitator(*bare)->config().num_heads == 1);  // hidden_size / 64, at least 1 (export_imitator.py)
+
+  // The command line: --config twice, the condition by the yaml's name; exit 2 for a bad --arch.
+  test::ScratchDir tmp("families-ckpt");
+  auto r = test::lipbench("run --model " + dir + "/model.ckpt --config " + dir + "/config.yaml --config " + dir +
+                          "/wav2vec_config.json --audio " + dir + "/audio.wav --template " + dir +
+                          "/template.npy --condition " + m->train_subjects()[static_cast<size_t>(meta["condition"].get<int>())] +
+                          " --quiet --out " + tmp / "p.npy");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  std::vector<float> cli = npy(tmp / "p.npy");
+  REQUIRE(cli.size() == got.size());
+  CHECK(std::memcmp(cli.data(), got.data(), got.size() * sizeof(float)) == 0);
+  const nlohmann::json rec = test::read_json(tmp / "p.npy.run.json");
+  CHECK(rec.at("arch") == "imitator");
+  CHECK(rec.at("model").at("first_token") == "style");
+  CHECK_THAT(rec.at("model").at("first_token_source").get<std::string>(), Catch::StartsWith("inferred"));
+  CHECK(rec.at("weights")[0].at("sha256") == rec.at("model").at("sha256"));
+  r = test::lipbench("run --model " + dir + "/model.ckpt --arch wav2lip --audio " + dir + "/audio.wav --template " + dir +
+                     "/template.npy --out " + tmp / "q.npy");
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Catch::Contains("--arch: 'wav2lip' is not a model family"));
+  CHECK_FALSE(std::filesystem::exists(tmp / "q.npy"));
+}
