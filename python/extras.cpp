@@ -143,7 +143,16 @@ class Model {
     } else {
       throw InputError("condition", "expected an index or a training subject's name");
     }
-    const int index = pipeline::resolve_condition(cond, m_->num_conditions(), m_->train_subjects()).index;
+    int index = 0;
+    try {
+      index = pipeline::resolve_condition(cond, m_->num_conditions(), m_->train_subjects()).index;
+    } catch (const InputError& e) {
+      // The known splits are named after the command that makes them ("lipbench synth --preset
+      // mini's"); a Python message names no command-line flag.
+      std::string r = e.reason();
+      for (size_t at; (at = r.find("synth --preset ")) != std::string::npos;) r.replace(at, 15, "synth preset ");
+      throw InputError(e.file(), r);
+    }
     std::string source;
     std::vector<float> x = audio_argument(audio, sample_rate, source);
     std::vector<float> t = template_argument(templ, vd);
@@ -331,6 +340,14 @@ void bind_imitator(py::module_& m) {
       .def_property_readonly("path", &Imitator::path);
 }
 
+namespace {
+py::list string_list(const std::vector<std::string>& v) {
+  py::list l;
+  for (const std::string& x : v) l.append(py::str(x));
+  return l;
+}
+}  // namespace
+
 void bind_model(py::module_& m) {
   auto text = [](const py::object& o, const char* name) -> std::string {
     if (o.is_none()) return "";
@@ -367,8 +384,8 @@ void bind_model(py::module_& m) {
       .def_property_readonly("fps", [](const Model& s) { return s.model().fps(); })
       .def_property_readonly("vertice_dim", [](const Model& s) { return s.model().vertice_dim(); })
       .def_property_readonly("num_conditions", [](const Model& s) { return s.model().num_conditions(); })
-      .def_property_readonly("train_subjects", [](const Model& s) { return s.model().train_subjects(); })
-      .def_property_readonly("files", [](const Model& s) { return s.model().files(); })
+      .def_property_readonly("train_subjects", [](const Model& s) { return string_list(s.model().train_subjects()); })
+      .def_property_readonly("files", [](const Model& s) { return string_list(s.model().files()); })
       .def("output_frames", [](const Model& s, size_t n) { return s.model().output_frames(n); }, py::arg("samples"));
 }
 
