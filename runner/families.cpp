@@ -401,6 +401,8 @@ ImitatorConfig imitator_config(TensorTable& t, const LoadOptions& o) {
 }
 
 std::unique_ptr<Model> load_imitator(const TensorTable& file, const LoadOptions& o) {
+  if (!o.dataset.empty() && o.dataset != "vocaset")
+    throw InputError("--dataset", o.dataset + ": Imitator runs the VOCASET set-up only (its 50 -> 30 fps audio path)");
   TensorTable t = file;
   const ImitatorConfig c = imitator_config(t, o);
   auto fmt = file.metadata.find("format");

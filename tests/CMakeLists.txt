@@ -69,6 +69,7 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/protocol_test.cpp
   cli/printed_scale_test.cpp
   cli/run_inputs_test.cpp
+  cli/run_flags_test.cpp
   cli/eval_rates_test.cpp
   cli/samples_test.cpp
   cli/fs_error_test.cpp
