@@ -353,6 +353,8 @@ Recognition recognise(const TensorTable& t, const LoadOptions& o) {
   return r;
 }
 
+Recognition recognise_file(const std::string& path, const LoadOptions& o) { return recognise(read_tensor_table(path), o); }
+
 const ImitatorModel* as_imitator(const Model& m) {
   const auto* a = dynamic_cast<const ImitatorAdapter*>(&m);
   return a ? &a->imitator() : nullptr;

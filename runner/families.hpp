@@ -65,6 +65,10 @@ struct Recognition {
 /// architecture: arch is "" and the reason names the nearest family and the tensors that do not fit.
 Recognition recognise(const TensorTable& t, const LoadOptions& o = {});
 
+/// recognise(read_tensor_table(path), o): what `lipbench inspect` shows for a weights file.
+/// \throw what read_tensor_table throws (a file that is no weights file)
+Recognition recognise_file(const std::string& path, const LoadOptions& o = {});
+
 /// The Imitator network of a runner::Model loaded from an Imitator file (style weights for
 /// `--subject-onehot`, the viseme features); nullptr for another family.
 const ImitatorModel* as_imitator(const Model& m);

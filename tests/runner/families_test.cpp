@@ -308,6 +308,9 @@ TEST_CASE("Imitator's Lightning .ckpt (torch.save) runs directly, equal to PyTor
   runner::LoadOptions o;
   o.config = dir + "/config.yaml," + dir + "/wav2vec_config.json";
   std::unique_ptr<runner::Model> m = runner::load_model(dir + "/model.ckpt", o);
+  const runner::Recognition rec_file = runner::recognise_file(dir + "/model.ckpt");
+  CHECK(rec_file.arch == "imitator");
+  CHECK(rec_file.dataset == "vocaset");
   CHECK(m->arch() == "imitator");
   CHECK(m->train_subjects().size() == 8);
   CHECK(m->train_subjects()[2] == "FaceTalk_170725_00137_TA");
@@ -349,4 +352,55 @@ TEST_CASE("Imitator's Lightning .ckpt (torch.save) runs directly, equal to PyTor
   CHECK(r.exit_code == 2);
   CHECK_THAT(r.err, Catch::Contains("--arch: 'wav2lip' is not a model family"));
   CHECK_FALSE(std::filesystem::exists(tmp / "q.npy"));
+}
+
+TEST_CASE("recognition of torch.save files: FaceFormer's and CodeTalker's module layout, wrapper prefixes",
+          "[runner][families][torch]") {
+  // Modules with the attribute names of faceformer.py's Faceformer and stage2.py's CodeTalker
+  // (torch names the tensors), reduced sizes, the periodic positional encoding's buffer as
+  // PeriodicPositionalEncoding registers it; saved as the repositories save them: FaceFormer's
+  // torch.save(model.state_dict()), CodeTalker's {'epoch', 'state_dict'} from a DataParallel model.
+  test::ScratchDir dir("families-torch");
+  const std::string script = dir / "make.py";
+  std::ofstream(script) << R"PY(
+import sys, torch, torch.nn as nn
+out = sys.argv[1]
+class PPE(nn.Module):
+    def __init__(self, d, period, max_seq_len=600):
+        super().__init__()
+        self.register_buffer('pe', torch.zeros(1, period * (max_seq_len // period + 1), d))
+class Enc(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.feature_projection = nn.Module()
+        self.feature_projection.projection = nn.Linear(8, 12)
+def common(m, vd, fd, period):
+    m.audio_encoder = Enc()
+    m.audio_feature_map = nn.Linear(12, fd)
+    m.vertice_map = nn.Linear(vd, fd)
+    m.PPE = PPE(fd, period)
+    m.transformer_decoder = nn.TransformerDecoder(
+        nn.TransformerDecoderLayer(d_model=fd, nhead=4, dim_feedforward=2 * fd, batch_first=True), num_layers=1)
+ff = nn.Module(); common(ff, 30, 16, 25)
+ff.vertice_map_r = nn.Linear(16, 30)
+ff.obj_vector = nn.Linear(6, 16, bias=False)
+torch.save(ff.state_dict(), out + '/ff_biwi.pth')
+ct = nn.Module(); common(ct, 30, 16, 30)
+ct.feat_map = nn.Linear(16, 4 * 8, bias=False)
+ct.learnable_style_emb = nn.Embedding(8, 16)
+torch.save({'epoch': 3, 'state_dict': nn.DataParallel(ct).state_dict()}, out + '/ct_voca.pth.tar')
+)PY";
+  auto r = test::run(std::string(LIPBENCH_PYTHON) + " " + script + " " + dir.path.string());
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  runner::Recognition ff = runner::recognise_file(dir / "ff_biwi.pth");
+  CHECK(ff.arch == "faceformer");
+  CHECK(ff.dataset == "biwi");
+  const runner::TensorTable ct_table = runner::read_tensor_table(dir / "ct_voca.pth.tar");
+  CHECK(ct_table.tensors.count("learnable_style_emb.weight") == 1);  // "module." removed
+  CHECK(ct_table.tensors.count("transformer_decoder.layers.0.linear1.weight") == 1);
+  runner::Recognition ct = runner::recognise(ct_table);
+  CHECK(ct.arch == "codetalker");
+  CHECK(ct.dataset == "vocaset");
+  CHECK_THAT(ct.reason, Catch::Contains("630 rows"));
 }
