@@ -67,6 +67,9 @@ Conditioning choose_conditions(const RunRequest& r, const runner::Model& m) {
   const bool dataset_mode = !r.data.empty();
   if (!r.condition_rule.empty() && r.condition_rule != kRuleFixed && r.condition_rule != kRuleSeenSelf)
     throw InputError("--condition-rule", "'" + r.condition_rule + "' is not a rule (" + kRuleFixed + ", " + kRuleSeenSelf + ")");
+  if (!r.condition_rule.empty() && !dataset_mode)
+    throw InputError("--condition-rule", "chooses the conditions of a dataset's sequences; give --data D (with --audio, "
+                                         "--condition picks the one condition)");
   const std::string official = official_condition_rule(m.arch()).first;
   if (!r.onehot.empty()) {
     if (!runner::as_imitator(m))

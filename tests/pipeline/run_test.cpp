@@ -214,6 +214,12 @@ TEST_CASE("run: the condition flags that contradict each other are refused befor
   q.onehot = "0.5,0.5,0,0";
   refused(q, "--subject-onehot: gives one style for every sequence");
   q = request(s.named, "test", s.dir / "refused");
+  q.data.clear();
+  q.audio = s.dir / "a.wav";
+  q.templ = s.dir / "t.npy";
+  q.condition_rule = pipeline::kRuleFixed;
+  refused(q, "--condition-rule: chooses the conditions of a dataset's sequences");
+  q = request(s.named, "test", s.dir / "refused");
   q.arch = "faceformer";
   auto e = test::catch_error([&] { pipeline::run(q); });
   CHECK(e.kind == "InputError");
