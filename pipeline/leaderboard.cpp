@@ -149,9 +149,11 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     q.command_line = a.command_line;
     const auto t0 = std::chrono::steady_clock::now();
     const RunSummary s = run(q);
-    if (a.on_note)
-      a.on_note("note: " + name + " (" + path + "): " + s.message + " (" +
-                std::to_string(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()) + " s)");
+    if (a.on_note) {
+      char took[32];
+      std::snprintf(took, sizeof took, "%.2f", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      a.on_note("ran " + name + " (" + path + ") in " + took + " s: " + s.message);
+    }
     model_of[q.out] = path;
     methods.push_back(q.out);
   }
