@@ -2,6 +2,8 @@ find_package(OpenMP REQUIRED COMPONENTS CXX)
 add_library(lipbench_runner
   adapt.cpp
   config.cpp
+  families.cpp
+  model.cpp
   imitator.cpp
   wav2vec2.cpp
   faceformer.cpp
