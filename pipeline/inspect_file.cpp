@@ -19,6 +19,7 @@
 #include "io/pickle.hpp"
 #include "io/safetensors.hpp"
 #include "io/torch_checkpoint.hpp"
+#include "runner/families.hpp"
 #include "reports/compare.hpp"
 
 namespace lipbench::pipeline {
@@ -366,6 +367,15 @@ CheckpointListing list_checkpoint(const std::string& path) {
   }
   l.zero_copy = ck.zero_copy_count();
   l.entries = ck.entries();
+  // The runner's recognition (runner/families.hpp): the family and set-up, or the nearest family
+  // and the tensors that do not fit it.
+  try {
+    const runner::Recognition r = runner::recognise_file(path);
+    l.architecture = r.arch.empty() ? "none (" + r.reason + ")"
+                                    : r.arch + (r.dataset.empty() ? "" : " (" + r.dataset + ")") + ": " + r.reason;
+  } catch (const Error& e) {
+    l.architecture = std::string("none (") + e.what() + ")";
+  }
   return l;
 }
 

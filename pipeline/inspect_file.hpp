@@ -37,12 +37,12 @@ struct CheckpointListing {
   size_t bytes = 0;            ///< total over `tensors`
   size_t zero_copy = 0;        ///< tensors read in place from the file
   io::PyValue::Dict entries;   ///< the root's other entries (epoch, hyper_parameters, ...)
-  /// The model family the runner recognises from the tensors ("faceformer (biwi)"); empty until
-  /// the runner's recogniser fills it (issue #23 item 2): `inspect` prints it when set.
+  /// The model family the runner recognises from the tensors, with the set-up and the reason
+  /// ("faceformer (biwi): ..."), or "none (...)" naming the nearest family (runner/families.hpp).
   std::string architecture;
 };
 
-/// 	hrow the errors of io::TorchCheckpoint::open
+/// \throw the errors of io::TorchCheckpoint::open
 CheckpointListing list_checkpoint(const std::string& path);
 
 /// \throw InputError (no such file, unknown type) / FormatError from the readers, naming the file

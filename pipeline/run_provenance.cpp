@@ -32,15 +32,16 @@ nlohmann::json run_record(const RunRecordRequest& r) {
   nlohmann::json j;
   j["format"] = kRunRecordFormat;
   j["lipbench"] = {{"version", kVersion}, {"command", r.command_line}};
+  const std::string sha256 = r.model_sha256.valid() ? r.model_sha256.get() : sha256_file_cached(r.model);
   if (r.arch != "imitator") {  // first_token is a setting of the Imitator code only
-    j["model"] = {{"path", r.model}, {"sha256", sha256_file(r.model)}, {"first_token", "n/a"},
+    j["model"] = {{"path", r.model}, {"sha256", sha256}, {"first_token", "n/a"},
                   {"first_token_source", "not an Imitator model (" + r.arch + ")"}};
     j["style"] = r.style;
     j["inputs"] = r.inputs;
     return j;
   }
   j["model"] = {{"path", r.model},
-                {"sha256", r.model_sha256.valid() ? r.model_sha256.get() : sha256_file_cached(r.model)},
+                {"sha256", sha256},
                 {"first_token", r.first_token},
                 // A config without the key loads as "zeros" (runner/config.hpp): say so, since a
                 // file exported before the key existed may have been meant for the other version.

@@ -220,9 +220,10 @@ TEST_CASE("run: the condition flags that contradict each other are refused befor
   q.condition_rule = pipeline::kRuleFixed;
   refused(q, "--condition-rule: chooses the conditions of a dataset's sequences");
   q = request(s.named, "test", s.dir / "refused");
-  q.arch = "faceformer";
+  q.arch = "faceformer";  // an Imitator file forced to FaceFormer: its tensors do not fit
   auto e = test::catch_error([&] { pipeline::run(q); });
-  CHECK(e.kind == "InputError");
+  CHECK(e.kind == "FormatError");
+  CHECK(e.what.find("tensor '") != std::string::npos);
   CHECK_FALSE(fs::exists(q.out));
 }
 
@@ -305,4 +306,62 @@ TEST_CASE("leaderboard --models runs each model on the split and scores it next 
   CHECK_THAT(test::catch_error([&] { pipeline::run_leaderboard(bad); }).what, Catch::StartsWith("--models: 'static' is the name of a baseline"));
   bad.models = {{"x", s.dir / "none.pth"}};
   CHECK_THAT(test::catch_error([&] { pipeline::run_leaderboard(bad); }).what, Catch::Contains("none.pth: no such file"));
+}
+
+// `lipbench run`'s job over the two families read from the official torch.save checkpoints: the
+// predictions equal the official predict() outputs committed beside them (tools/fixtures/
+// faceformer_official.py, codetalker_official.py), and run.json records the family, the set-up and
+// both CodeTalker files (the VQ-VAE found beside the stage-2 model) with Python hashlib's SHA-256.
+TEST_CASE("run: FaceFormer and CodeTalker checkpoints run from their .pth files and equal the official predict()",
+          "[pipeline][run][faceformer][codetalker]") {
+  test::ScratchDir dir("pipeline-run-families");
+  const std::string src = LIPBENCH_SOURCE_DIR "/tests/fixtures/";
+  struct Case {
+    std::string family, model, audio, templ, condition, expected, arch, dataset;
+    double fps;
+    size_t files;
+  };
+  const std::vector<Case> cases = {
+      {"faceformer", "faceformer/biwi.pth", "faceformer/audio_1s.wav", "faceformer/template_biwi.npy", "0",
+       "faceformer/biwi_1s_c0.npy", "faceformer", "biwi", 25.0, 1},
+      {"faceformer", "faceformer/vocaset.pth", "faceformer/audio_8s.wav", "faceformer/template_vocaset.npy", "3",
+       "faceformer/vocaset_8s_c3.npy", "faceformer", "vocaset", 30.0, 1},
+      {"codetalker", "codetalker/vocaset_stage2.pth.tar", "codetalker/audio_8s.wav", "codetalker/template_vocaset.npy",
+       "3", "codetalker/vocaset_8s_c3.npy", "codetalker", "vocaset", 30.0, 2},
+      {"codetalker", "codetalker/biwi_stage2.pth.tar", "codetalker/audio_8s.wav", "codetalker/template_biwi.npy", "2",
+       "codetalker/biwi_8s_c2.npy", "codetalker", "biwi", 25.0, 2},
+  };
+  for (const Case& c : cases) {
+    SECTION(c.model) {
+      pipeline::RunRequest q;
+      q.model = src + c.model;
+      q.audio = src + c.audio;
+      q.templ = src + c.templ;
+      q.condition = c.condition;
+      q.out = dir / "p.npy";
+      q.progress = false;
+      const pipeline::RunSummary s = pipeline::run(q);
+      const io::NdArray got = io::read_npy(q.out);
+      const io::NdArray want = io::read_npy(src + c.expected);
+      REQUIRE(got.size() == want.size());
+      const std::vector<float> g = got.to_float(), w = want.to_float();
+      double worst = 0;
+      for (size_t i = 0; i < g.size(); ++i) worst = std::max(worst, std::abs(static_cast<double>(g[i]) - w[i]));
+      INFO(c.model << ": max abs " << worst);
+      CHECK(worst <= 2e-7);
+      const nlohmann::json rec = test::read_json(q.out + ".run.json");
+      CHECK(rec["arch"] == c.arch);
+      CHECK(rec["dataset"] == c.dataset);
+      CHECK(rec["fps"].get<double>() == c.fps);
+      REQUIRE(rec["weights"].size() == c.files);
+      CHECK(rec["weights"][0]["sha256"] == test::hashlib_sha256(q.model));
+      CHECK(rec["model"]["sha256"] == test::hashlib_sha256(q.model));
+      if (c.files == 2) {
+        std::string stage1 = q.model;
+        stage1.replace(stage1.rfind("stage2"), 6, "stage1");
+        CHECK(rec["weights"][1]["path"] == stage1);
+        CHECK(rec["weights"][1]["sha256"] == test::hashlib_sha256(stage1));
+      }
+    }
+  }
 }
