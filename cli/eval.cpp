@@ -29,7 +29,7 @@ struct EvalArgs {
 
 /// "23 sequences" for one prediction per sequence, else e.g. "23 sequences x 10 samples (230
 /// predictions)" or "6 sequences x 3 conditions (18 predictions)": what the summary's mean is over.
-std::string scored_text(const reports::EvalOutcome& out) {
+std::string scored_text(const metrics::EvalOutcome& out) {
   std::map<std::string, std::set<std::string>> conditions;  // id -> conditions
   std::map<std::pair<std::string, std::string>, size_t> samples;  // (id, condition) -> files
   bool sampled = false;
@@ -62,7 +62,7 @@ void run_eval(EvalArgs& a) {
   a.r.command_line = g_command_line;
   pipeline::EvalRun run = pipeline::evaluate_predictions(a.r);
   print_messages(run.notes, run.warnings, a.quiet);
-  const reports::EvalOutcome& out = run.outcome;
+  const metrics::EvalOutcome& out = run.outcome;
 
   // Everything is computed before anything is written; the result files are written to temporary
   // files and renamed together, so a full disk, a read-only folder or a signal while writing

@@ -3,6 +3,7 @@ add_library(lipbench_metrics
   dtw.cpp
   dtw_face.cpp
   evaluate.cpp
+  scoring_engine.cpp
   fdd.cpp
   frame_kernels.cpp
   input_checks.cpp
@@ -18,7 +19,7 @@ add_library(lipbench_metrics
 )
 add_library(lipbench::metrics ALIAS lipbench_metrics)
 target_include_directories(lipbench_metrics PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(lipbench_metrics PUBLIC lipbench::core)
+target_link_libraries(lipbench_metrics PUBLIC lipbench::core Threads::Threads)
 lipbench_warnings(lipbench_metrics)
 # The kernels take square roots of squared norms (never negative): without errno handling the
 # compiler can use vector square roots. Results are unchanged (sqrt is correctly rounded either way).

@@ -634,7 +634,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   io::LoadOptions lo;
   lo.data_fps = a.data_fps;
   lo.subject = a.subject;
-  lo.verify_finite = false;  // the scorer checks the frames it uses (reports/evaluation.cpp)
+  lo.verify_finite = false;  // the scorer checks the frames it uses (metrics/scoring_engine.cpp)
   Dataset d = io::load_dataset(a.data, lo);
   // What the layout implies when the flags (and the preset) leave it open (io::layout_defaults;
   // BIWI: 25 fps predictions, FDD on fdd.txt, no lip pair). Empty for the VOCASET layouts.
@@ -857,7 +857,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
                                                  " have no ground truth: " + join_comma(run.unmatched));
   }
 
-  std::vector<reports::EvalItem> items;
+  std::vector<metrics::EvalItem> items;
   std::vector<std::string> ids;
   ResampleLog resampled;  // the rates --pred-resample interpolated from (pred.resample)
   // Each scored file's dtype, as its load reads it with the header (pred.dtype); one slot per
@@ -866,7 +866,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   for (const auto& f : scored) {
     io::DType* dtype_slot = &dtypes[items.size()];
     const Sequence& s = d.sequences.at(f.id);
-    reports::EvalItem it;
+    metrics::EvalItem it;
     it.id = f.id;
     it.subject = s.subject;
     if (all_conditions) it.condition = f.condition;
@@ -878,12 +878,12 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     const Template* tmpl = t != d.templates.end() ? &t->second : nullptr;
     it.template_positions = tmpl && !tmpl->positions_f64.empty() ? tmpl->positions_f64.data() : nullptr;
     // Loaded, converted and sanity-checked (pipeline/prediction_checks.hpp); a memory-mapped file is
-    // not scanned at load: the scorer copies the frames out and checks them (reports/evaluation.cpp).
+    // not scanned at load: the scorer copies the frames out and checks them (metrics/scoring_engine.cpp).
     it.load_pred = [&ps, f, V, &s, gt_fps = d.fps, tmpl, conventions, &resampled, dtype_slot] {
       CheckedPrediction p = load_checked_prediction(ps, f, s, gt_fps, tmpl, conventions, V, /*scan_finite=*/false);
       if (p.resampled_from > 0) resampled.add(p.resampled_from);
       *dtype_slot = p.dtype;
-      return reports::LoadedPrediction{std::move(p.vertices), p.fps};
+      return metrics::LoadedPrediction{std::move(p.vertices), p.fps};
     };
     if (needs(metrics::RegionKind::kUpperFace) && it.template_positions == nullptr && upper)
       throw InputError(a.data, "FDD needs the template of subject '" + s.subject + "' (templates.pkl / template mesh)");
@@ -908,12 +908,12 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     if (n == "diversity_probtalk3d") check_probtalk3d_groups(scored, by_sample);
   }
 
-  reports::EvalOptions eo;
+  metrics::EvalOptions eo;
   eo.gt_fps = d.fps;
   eo.pred_fps = a.pred_fps;
   eo.threads = a.threads > 0 ? a.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   eo.progress = a.progress;
-  reports::EvalOutcome out = reports::evaluate(items, settings, eo);
+  metrics::EvalOutcome out = metrics::score_items(items, settings, eo);
   run.warnings.insert(run.warnings.end(), out.warnings.begin(), out.warnings.end());
 
   nlohmann::json sample_json;

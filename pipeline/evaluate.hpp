@@ -21,7 +21,8 @@
 #include "core/dataset.hpp"
 #include "io/predictions.hpp"
 #include "metrics/lip_distance.hpp"
-#include "reports/evaluation.hpp"
+#include "metrics/scoring_engine.hpp"
+#include "reports/result_json.hpp"
 
 namespace lipbench::pipeline {
 
@@ -146,7 +147,7 @@ struct RunningMeanAggregate {
 RunningMeanAggregate imitator_running_mean(const std::vector<double>& values);
 
 struct EvalRun {
-  reports::EvalOutcome outcome;
+  metrics::EvalOutcome outcome;
   nlohmann::json json;                ///< the result JSON (with "missing", "unmatched" and every warning)
   std::vector<std::string> missing;   ///< ground-truth sequences of the split without a prediction
   std::vector<std::string> unmatched; ///< predictions without ground truth (not scored)

@@ -33,7 +33,8 @@
 #include "python/arrays.hpp"
 #include "python/extras.hpp"
 #include "python/keywords.hpp"
-#include "reports/evaluation.hpp"
+#include "metrics/scoring_engine.hpp"
+#include "reports/result_json.hpp"
 #include "runner/imitator.hpp"
 
 namespace lipbench::python {
@@ -381,17 +382,17 @@ int frame_threads(const VertexArray& gt) {
   return static_cast<int>(std::clamp<int64_t>(gt.frames * gt.vertices / 50000, 1, cores));
 }
 
-/// Scores one (gt, pred) pair through reports::evaluate, the code path of `lipbench eval`: the
+/// Scores one (gt, pred) pair through metrics::score_items, the code path of `lipbench eval`: the
 /// sanity checks of pipeline/prediction_checks.hpp, NaN/Inf checks, alignment, the one-pass scorer.
-reports::EvalOutcome score_pair(const ScoreSetup& s, const HeldVertices& gt, const HeldVertices& pred,
+metrics::EvalOutcome score_pair(const ScoreSetup& s, const HeldVertices& gt, const HeldVertices& pred,
                                 const std::string& id, const std::string& subject, const Template* tmpl) {
   if (gt.view.vertices != s.vertices)
     throw InputError("gt", "has " + std::to_string(gt.view.vertices) + " vertices; expected " + std::to_string(s.vertices));
   if (pred.view.vertices != gt.view.vertices)
     throw InputError("pred", "has " + std::to_string(pred.view.vertices) + " vertices, gt has " +
                                  std::to_string(gt.view.vertices));
-  std::vector<reports::EvalItem> items(1);
-  reports::EvalItem& it = items[0];
+  std::vector<metrics::EvalItem> items(1);
+  metrics::EvalItem& it = items[0];
   it.id = id;
   it.subject = subject;
   it.gt = gt.view;
@@ -405,15 +406,15 @@ reports::EvalOutcome score_pair(const ScoreSetup& s, const HeldVertices& gt, con
     if (c.offsets && !tmpl) throw InputError("pred_offsets", "offsets need the subject's template (template=)");
     v = pipeline::converted_to_metres(v, c, tmpl);
     if (c.checks) pipeline::check_prediction(v, s.pred_fps, gt.view, s.gt_fps, tmpl, c, "pred");
-    return reports::LoadedPrediction{v, s.pred_fps};
+    return metrics::LoadedPrediction{v, s.pred_fps};
   };
-  reports::EvalOptions eo;
+  metrics::EvalOptions eo;
   eo.gt_fps = s.gt_fps;
   eo.pred_fps = s.pred_fps;
   eo.threads = 1;
   eo.frame_threads = frame_threads(gt.view);
   eo.progress = false;
-  return reports::evaluate(items, s.settings, eo);
+  return metrics::score_items(items, s.settings, eo);
 }
 
 py::dict values_dict(const metrics::SequenceScore& sc, const std::vector<std::string>& names) {
@@ -453,7 +454,7 @@ py::dict score(py::object gt, py::object pred, py::object templ, py::object regi
                             std::move(pred_units), pred_offsets),
                  g.view.vertices);
   const Template* t = s->tmpl ? &*s->tmpl : nullptr;
-  reports::EvalOutcome out = run_released([&] { return score_pair(*s, g, p, "sequence", "", t); });
+  metrics::EvalOutcome out = run_released([&] { return score_pair(*s, g, p, "sequence", "", t); });
   return values_dict(out.sequences.at(0).score, s->names);
 }
 
@@ -474,7 +475,7 @@ class Scorer {
     if (!templ.is_none()) own = template_from(templ, setup_->vertices, "template");
     const Template* t = own ? &*own : setup_->tmpl ? &*setup_->tmpl : nullptr;
     if (setup_->upper && !t) throw InputError("template", "FDD metrics need the subject's template (template=)");
-    reports::EvalOutcome one;
+    metrics::EvalOutcome one;
     try {
       one = run_released([&] { return score_pair(*setup_, g, p, id, subject, t); });
     } catch (...) {
@@ -490,7 +491,7 @@ class Scorer {
   py::object result() {
     std::lock_guard<std::mutex> lock(mutex_);
     if (!setup_ || outcome_.sequences.empty()) throw InputError("Scorer", "no sequences were added");
-    reports::EvalOutcome out = outcome_;
+    metrics::EvalOutcome out = outcome_;
     out.metrics = setup_->names;
     std::vector<metrics::SequenceScore> scores;
     for (const auto& q : out.sequences) scores.push_back(q.score);
@@ -517,7 +518,7 @@ class Scorer {
   ScoreArgs args_;
   std::mutex mutex_;
   std::unique_ptr<ScoreSetup> setup_;
-  reports::EvalOutcome outcome_;
+  metrics::EvalOutcome outcome_;
   std::set<std::string> ids_;
 };
 

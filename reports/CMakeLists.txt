@@ -1,5 +1,5 @@
 add_library(lipbench_reports
-  evaluation.cpp
+  result_json.cpp
   tables.cpp
   compare.cpp
   stats.cpp

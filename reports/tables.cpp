@@ -63,7 +63,7 @@ std::string summary_markdown(const std::vector<MethodSummary>& methods, const st
   return s.str();
 }
 
-std::string summary_text(const EvalOutcome& out) {
+std::string summary_text(const metrics::EvalOutcome& out) {
   std::ostringstream s;
   char line[256];
   std::snprintf(line, sizeof line, "%-16s %14s  %-9s %-13s %s\n", "metric", "value", "unit", "dialect", "aggregation");
@@ -85,7 +85,7 @@ static std::string csv_number(double v) {
   return buf;
 }
 
-std::string sequences_csv(const EvalOutcome& out) {
+std::string sequences_csv(const metrics::EvalOutcome& out) {
   std::ostringstream s;
   // A "sample" column only when samples were scored (the CSV of other predictions is unchanged).
   const bool samples = std::any_of(out.sequences.begin(), out.sequences.end(), [](const auto& q) { return q.sample >= 0; });

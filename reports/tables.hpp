@@ -10,7 +10,7 @@
 #include <utility>
 #include <vector>
 
-#include "reports/evaluation.hpp"
+#include "metrics/scoring_engine.hpp"
 
 namespace lipbench::reports {
 
@@ -34,8 +34,8 @@ struct SequenceSetMarks {
 SequenceSetMarks sequence_set_marks(const std::vector<std::string>& names, const std::vector<std::set<std::string>>& sets);
 
 /// Plain text for the terminal: one metric per line with value, unit, dialect, aggregation.
-std::string summary_text(const EvalOutcome& out);
+std::string summary_text(const metrics::EvalOutcome& out);
 /// CSV: header id,subject,frames,frames_dropped,<metric>...; one row per sequence; last row "summary".
-std::string sequences_csv(const EvalOutcome& out);
+std::string sequences_csv(const metrics::EvalOutcome& out);
 
 }  // namespace lipbench::reports

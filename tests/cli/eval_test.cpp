@@ -150,7 +150,7 @@ TEST_CASE("eval: bad input exits 2 with one line naming the file and leaves no o
 }
 
 // The scorer proves most frames finite as it scores them and the others are scanned
-// (reports/evaluation.cpp, stream_frames): whichever way a frame is checked, the error is the
+// (metrics/scoring_engine.cpp, stream_frames): whichever way a frame is checked, the error is the
 // one a check-everything-first pass gives. Expected frames are where the fixture put the NaN.
 TEST_CASE("eval: NaN/Inf is found however the frame is checked, and reported in file order", "[cli][eval]") {
   const std::string e = test::fixture("eval/");

@@ -1,16 +1,15 @@
 #pragma once
-/// \file evaluation.hpp
-/// Scores a set of (prediction, ground truth) sequence pairs with the metrics library —
-/// parallel over sequences, bit-identical for any thread count — and turns the outcome into
-/// lipbench's result JSON (docs/CLI.md, "Result JSON"). No file I/O: predictions arrive through a
-/// loader callback so that only a few sequences are resident at a time.
+/// \file scoring_engine.hpp
+/// The threaded scoring engine: scores a set of (prediction, ground truth) sequence pairs with
+/// the sequence scorer (metrics/evaluate.hpp) — parallel over sequences, bit-identical for
+/// any thread count — checking every frame it reads for NaN/Inf, and aggregates them. No file
+/// I/O: predictions arrive through a loader so that only a few sequences are resident at a time.
+/// The result JSON is written from its outcome by reports/result_json.hpp.
 ///
 ///   std::vector<EvalItem> items = ...;            // id, gt view, pred loader, template
-///   EvalOutcome out = evaluate(items, settings, {.threads = 2});
-///   nlohmann::json j = result_json(out, provenance);
+///   EvalOutcome out = score_items(items, settings, {.threads = 2});
 #include <functional>
 #include <map>
-#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -19,7 +18,7 @@
 #include "core/vertex_array.hpp"
 #include "metrics/evaluate.hpp"
 
-namespace lipbench::reports {
+namespace lipbench::metrics {
 
 /// A prediction as its loader returns it.
 struct LoadedPrediction {
@@ -63,7 +62,7 @@ struct SequenceOutcome {
   int64_t gt_stride = 1;
   double pred_fps = 0;         ///< the prediction's frame rate
   std::string pred_source;
-  metrics::SequenceScore score;
+  SequenceScore score;
 };
 
 struct EvalOutcome {
@@ -76,22 +75,6 @@ struct EvalOutcome {
 
 /// Scores every item. The ground truth's used frames are checked for NaN/Inf (FormatError naming
 /// the file and the frame). The first failing item in item order is rethrown, whatever the threads.
-EvalOutcome evaluate(const std::vector<EvalItem>& items, const metrics::ScoreSettings& settings,
-                     const EvalOptions& opt);
+EvalOutcome score_items(const std::vector<EvalItem>& items, const ScoreSettings& settings, const EvalOptions& opt);
 
-/// Provenance of a run, for the JSON.
-struct Provenance {
-  std::string command;
-  nlohmann::json data;  ///< {"path", "layout", "fps", "sha256"}
-  nlohmann::json pred;  ///< {"path", "fps", "condition"}
-  nlohmann::json regions;  ///< name → {"name","size","sha256","deduplicated_from","source"} per metric region
-  nlohmann::json lip_source;  ///< {"kind": "vertex_pair", "upper": u, "lower": l, "source": ...} or landmarks
-  std::map<std::string, std::string> metric_region;  ///< metric → key into `regions`
-};
-
-nlohmann::json result_json(const EvalOutcome& out, const Provenance& prov);
-
-/// Region provenance block: {"name", "size", "sha256", "deduplicated_from", "source"}.
-nlohmann::json region_json(const Region& r);
-
-}  // namespace lipbench::reports
+}  // namespace lipbench::metrics

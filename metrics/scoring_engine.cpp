@@ -1,4 +1,4 @@
-#include "reports/evaluation.hpp"
+#include "metrics/scoring_engine.hpp"
 
 #include <algorithm>
 #include <atomic>
@@ -13,11 +13,10 @@
 #include "core/error.hpp"
 #include "core/finite.hpp"
 #include "core/progress.hpp"
-#include "core/version.hpp"
 #include "metrics/alignment.hpp"
 #include "metrics/frame_kernels.hpp"
 
-namespace lipbench::reports {
+namespace lipbench::metrics {
 namespace {
 
 /// Frames read per step: about 128 KiB per array, so that the read buffers and the frames being
@@ -59,8 +58,8 @@ std::string nonfinite_message(int64_t frame) { return "NaN/Inf in vertex data at
 /// The streamed pass of score_one (see there): chunks of frames read, checked and scored. A frame
 /// pair the scorer proves finite (SequenceScorer::add_frame) is not scanned again; every other
 /// prediction frame is scanned in file order, so the first bad one is found whatever the metrics.
-void stream_frames(const EvalItem& item, const metrics::AlignedPair& a, const VertexArray& pred_file,
-                   std::optional<metrics::SequenceScorer>& scorer, std::exception_ptr settings_error, FrameBuffers& bufs) {
+void stream_frames(const EvalItem& item, const AlignedPair& a, const VertexArray& pred_file,
+                   std::optional<SequenceScorer>& scorer, std::exception_ptr settings_error, FrameBuffers& bufs) {
   std::exception_ptr gt_error;
   bool scoring = scorer.has_value();
   const int64_t V = pred_file.vertices, n = a.gt.frames, ps = a.pred_stride, K = chunk_frames(V);
@@ -78,12 +77,12 @@ void stream_frames(const EvalItem& item, const metrics::AlignedPair& a, const Ve
         const int64_t t = i / ps;
         const float* g = gc.frame(t - t0);
         if (scorer->add_frame(p, g)) continue;
-        if (metrics::any_nonfinite_floats(p, floats)) throw FormatError(item.pred_source, nonfinite_message(i));
-        if (metrics::any_nonfinite_floats(g, floats)) {
+        if (any_nonfinite_floats(p, floats)) throw FormatError(item.pred_source, nonfinite_message(i));
+        if (any_nonfinite_floats(g, floats)) {
           gt_error = std::make_exception_ptr(FormatError(item.gt_source, nonfinite_message(t * a.gt_stride)));
           scoring = false;
         }
-      } else if (metrics::any_nonfinite_floats(p, floats)) {
+      } else if (any_nonfinite_floats(p, floats)) {
         throw FormatError(item.pred_source, nonfinite_message(i));
       }
     }
@@ -97,11 +96,11 @@ void stream_frames(const EvalItem& item, const metrics::AlignedPair& a, const Ve
 /// the same outcome as the streamed pass: the first bad prediction frame in file order, else the
 /// first bad ground-truth frame. Frames the scoring pass proved finite are not read again; the
 /// others are checked by the thread that scored them.
-void score_in_memory(const EvalItem& item, const metrics::AlignedPair& a, const VertexArray& pred_file,
-                     metrics::SequenceScorer& scorer, int threads) {
+void score_in_memory(const EvalItem& item, const AlignedPair& a, const VertexArray& pred_file,
+                     SequenceScorer& scorer, int threads) {
   const int64_t n = a.gt.frames, ps = a.pred_stride;
   const size_t floats = static_cast<size_t>(pred_file.vertices) * 3;
-  const metrics::SequenceScorer::Frames f{a.pred.data, a.pred.frame_stride, a.gt.data, a.gt.frame_stride};
+  const SequenceScorer::Frames f{a.pred.data, a.pred.frame_stride, a.gt.data, a.gt.frame_stride};
   scorer.begin_frames();
   // Chunks of frames taken in turn by whichever thread is free (the calling thread starts at
   // once; a helper that the OS schedules late takes fewer), each chunk's findings kept in its
@@ -120,8 +119,8 @@ void score_in_memory(const EvalItem& item, const metrics::AlignedPair& a, const 
       Found& r = found[static_cast<size_t>(c)];
       try {
         for (int64_t t : scorer.compute_frames(f, c * chunk, std::min(n, (c + 1) * chunk))) {
-          if (r.pred < 0 && metrics::any_nonfinite_floats(f.pred_frame(t), floats)) r.pred = t;
-          if (r.gt < 0 && metrics::any_nonfinite_floats(f.gt_frame(t), floats)) r.gt = t;
+          if (r.pred < 0 && any_nonfinite_floats(f.pred_frame(t), floats)) r.pred = t;
+          if (r.gt < 0 && any_nonfinite_floats(f.gt_frame(t), floats)) r.gt = t;
         }
       } catch (...) {
         r.error = std::current_exception();
@@ -146,7 +145,7 @@ void score_in_memory(const EvalItem& item, const metrics::AlignedPair& a, const 
   const int64_t scan_end = bad_pred >= 0 ? bad_pred * ps : pred_file.frames;
   for (int64_t i = 0; i < scan_end; ++i) {
     if (i % ps == 0 && i / ps < n) continue;
-    if (metrics::any_nonfinite_floats(pred_file.frame(i), floats)) throw FormatError(item.pred_source, nonfinite_message(i));
+    if (any_nonfinite_floats(pred_file.frame(i), floats)) throw FormatError(item.pred_source, nonfinite_message(i));
   }
   if (bad_pred >= 0) throw FormatError(item.pred_source, nonfinite_message(bad_pred * ps));
   if (bad_gt >= 0) throw FormatError(item.gt_source, nonfinite_message(bad_gt * a.gt_stride));
@@ -157,7 +156,7 @@ void score_in_memory(const EvalItem& item, const metrics::AlignedPair& a, const 
 /// the aligned ground-truth frames are read alongside, checked and scored. Errors keep the order
 /// of a check-everything-first pass: a bad prediction frame (first in file order), then a bad
 /// ground-truth frame among the scored ones, then a settings error from the scorer.
-SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& base, const EvalOptions& opt,
+SequenceOutcome score_one(const EvalItem& item, const ScoreSettings& base, const EvalOptions& opt,
                           FrameBuffers& bufs) {
   LoadedPrediction loaded = item.load_pred();
   const VertexArray& pred_file = loaded.vertices;
@@ -165,12 +164,12 @@ SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& ba
   if (pred_file.vertices != item.gt.vertices)
     throw FormatError(item.pred_source, "has " + std::to_string(pred_file.vertices) + " vertices, the ground truth of '" +
                                             item.id + "' has " + std::to_string(item.gt.vertices));
-  metrics::AlignedPair a = metrics::align_frames(pred_file, pred_fps, item.gt, opt.gt_fps);
+  AlignedPair a = align_frames(pred_file, pred_fps, item.gt, opt.gt_fps);
   if (a.gt.frames == 0) throw FormatError(item.pred_source, "no frames to compare after alignment");
-  metrics::ScoreSettings s = base;
+  ScoreSettings s = base;
   s.template_positions = item.template_positions;
   s.keep_curves = opt.keep_curves;
-  std::optional<metrics::SequenceScorer> scorer;
+  std::optional<SequenceScorer> scorer;
   std::exception_ptr settings_error;
   try {
     scorer.emplace(a.gt.frames, a.gt.vertices, s);
@@ -200,8 +199,7 @@ SequenceOutcome score_one(const EvalItem& item, const metrics::ScoreSettings& ba
 
 }  // namespace
 
-EvalOutcome evaluate(const std::vector<EvalItem>& items, const metrics::ScoreSettings& settings,
-                     const EvalOptions& opt) {
+EvalOutcome score_items(const std::vector<EvalItem>& items, const ScoreSettings& settings, const EvalOptions& opt) {
   EvalOutcome out;
   out.metrics = settings.metrics;
   out.sequences.resize(items.size());
@@ -235,10 +233,10 @@ EvalOutcome evaluate(const std::vector<EvalItem>& items, const metrics::ScoreSet
   for (auto& e : errors)
     if (e) std::rethrow_exception(e);
 
-  std::vector<metrics::SequenceScore> scores;
+  std::vector<SequenceScore> scores;
   scores.reserve(out.sequences.size());
   for (const auto& s : out.sequences) scores.push_back(s.score);
-  out.summary = metrics::aggregate(scores, settings.metrics);
+  out.summary = aggregate(scores, settings.metrics);
   int64_t stride = out.sequences.empty() ? 1 : out.sequences.front().gt_stride;
   out.alignment_policy = (stride > 1 ? "gt[::" + std::to_string(stride) + "]" : std::string("gt as is")) +
                          ", then both truncated to the shorter";
@@ -258,62 +256,4 @@ EvalOutcome evaluate(const std::vector<EvalItem>& items, const metrics::ScoreSet
   return out;
 }
 
-nlohmann::json region_json(const Region& r) {
-  nlohmann::json j;
-  j["name"] = r.name;
-  j["size"] = r.indices.size();
-  j["sha256"] = r.sha256();
-  j["deduplicated_from"] = r.original_size;
-  j["source"] = r.source;
-  return j;
-}
-
-nlohmann::json result_json(const EvalOutcome& out, const Provenance& prov) {
-  nlohmann::json j;
-  j["lipbench"] = {{"version", kVersion}, {"command", prov.command}};
-  j["data"] = prov.data;
-  j["pred"] = prov.pred;
-  nlohmann::json metrics = nlohmann::json::object();
-  for (const auto& name : out.metrics) {
-    const metrics::MetricInfo& info = metrics::metric_info(name);
-    nlohmann::json m;
-    auto it = out.summary.find(name);
-    m["value"] = it != out.summary.end() ? nlohmann::json(it->second) : nlohmann::json(nullptr);
-    m["unit"] = info.unit;
-    m["dialect"] = info.dialect;
-    m["aggregation"] = metrics::to_string(info.aggregation);
-    m["better"] = metrics::to_string(info.better);
-    m["description"] = info.description;
-    auto rk = prov.metric_region.find(name);
-    if (rk != prov.metric_region.end() && prov.regions.contains(rk->second)) m["region"] = prov.regions[rk->second];
-    if (info.region == metrics::RegionKind::kLipPair) m["lip_distance"] = prov.lip_source;
-    m["alignment"] = out.alignment_policy;
-    metrics[name] = m;
-  }
-  j["metrics"] = metrics;
-  nlohmann::json seqs = nlohmann::json::array();
-  for (const auto& s : out.sequences) {
-    nlohmann::json q;
-    q["id"] = s.id;
-    q["subject"] = s.subject;
-    if (!s.condition.empty()) q["condition"] = s.condition;
-    if (s.sample >= 0) q["sample"] = s.sample;
-    q["frames"] = s.frames;
-    q["frames_dropped"] = s.frames_dropped;
-    q["gt_frames"] = s.gt_frames;
-    q["pred_frames"] = s.pred_frames;
-    q["pred_file"] = s.pred_source;
-    nlohmann::json mv = nlohmann::json::object();
-    for (const auto& name : out.metrics) {
-      auto it = s.score.values.find(name);
-      if (it != s.score.values.end()) mv[name] = it->second;
-    }
-    q["metrics"] = mv;
-    seqs.push_back(q);
-  }
-  j["sequences"] = seqs;
-  j["warnings"] = out.warnings;
-  return j;
-}
-
-}  // namespace lipbench::reports
+}  // namespace lipbench::metrics
