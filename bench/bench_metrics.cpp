@@ -11,7 +11,7 @@
 
 #include "bench/bench_inputs.hpp"
 #include "metrics/dtw.hpp"
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "metrics/frame_kernels.hpp"
 #include "metrics/vertex_error.hpp"
 

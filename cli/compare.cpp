@@ -11,7 +11,7 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "io/json_file.hpp"
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "reports/compare.hpp"
 
 namespace lipbench::cli {

@@ -2,8 +2,6 @@ add_library(lipbench_metrics
   alignment.cpp
   dtw.cpp
   dtw_face.cpp
-  evaluate.cpp
-  scoring_engine.cpp
   fdd.cpp
   frame_kernels.cpp
   input_checks.cpp
@@ -14,6 +12,8 @@ add_library(lipbench_metrics
   per_vertex_error.cpp
   registry.cpp
   samples.cpp
+  scoring_engine.cpp
+  sequence_scorer.cpp
   velocity.cpp
   vertex_error.cpp
 )

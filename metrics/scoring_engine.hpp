@@ -1,7 +1,7 @@
 #pragma once
 /// \file scoring_engine.hpp
 /// The threaded scoring engine: scores a set of (prediction, ground truth) sequence pairs with
-/// the sequence scorer (metrics/evaluate.hpp) — parallel over sequences, bit-identical for
+/// the sequence scorer (metrics/sequence_scorer.hpp) — parallel over sequences, bit-identical for
 /// any thread count — checking every frame it reads for NaN/Inf, and aggregates them. No file
 /// I/O: predictions arrive through a loader so that only a few sequences are resident at a time.
 /// The result JSON is written from its outcome by reports/result_json.hpp.
@@ -16,7 +16,7 @@
 
 #include "core/dataset.hpp"
 #include "core/vertex_array.hpp"
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 
 namespace lipbench::metrics {
 

@@ -19,7 +19,7 @@
 #include "io/pickle.hpp"
 #include "io/predictions.hpp"
 #include "io/regions.hpp"
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "metrics/alignment.hpp"
 #include "metrics/lip_distance.hpp"
 #include "metrics/samples.hpp"

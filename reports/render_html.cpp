@@ -2,7 +2,7 @@
 // PNGs as data URIs).
 #include <sstream>
 
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "reports/escape.hpp"
 #include "reports/report_model.hpp"
 #include "reports/tables.hpp"

@@ -1,7 +1,7 @@
 // report.tex from the report model (report_model.hpp): the summary as a booktabs tabular.
 #include <sstream>
 
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "reports/escape.hpp"
 #include "reports/report_model.hpp"
 #include "reports/tables.hpp"

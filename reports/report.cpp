@@ -9,7 +9,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "reports/compare.hpp"
 #include "reports/report_model.hpp"
 #include "reports/stats.hpp"

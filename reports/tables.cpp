@@ -6,7 +6,7 @@
 #include <limits>
 #include <sstream>
 
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "reports/escape.hpp"
 
 namespace lipbench::reports {

@@ -7,7 +7,7 @@
 #include <random>
 
 #include "core/error.hpp"
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "metrics/fdd.hpp"
 #include "metrics/frame_kernels.hpp"
 #include "metrics/lip_sync.hpp"

@@ -11,7 +11,7 @@
 #include "core/dataset.hpp"
 #include "io/dataset.hpp"
 #include "io/npy.hpp"
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "metrics/fdd.hpp"
 #include "test_util.hpp"
 

@@ -10,7 +10,7 @@
 #include "core/dataset.hpp"
 #include "metrics/alignment.hpp"
 #include "metrics/dtw.hpp"
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "metrics/fdd.hpp"
 #include "metrics/lip_distance.hpp"
 #include "metrics/lip_sync.hpp"

@@ -9,7 +9,7 @@
 #include "core/error.hpp"
 #include "metrics/dtw.hpp"
 #include "metrics/dtw_face.hpp"
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "metrics/mtm.hpp"
 #include "metrics/registry.hpp"
 

@@ -1,4 +1,4 @@
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,6 +1,6 @@
 #pragma once
-/// \file evaluate.hpp
-/// The one-pass scorer behind `lipbench eval`: every requested metric of one aligned sequence in a
+/// \file sequence_scorer.hpp
+/// The sequence scorer behind `lipbench eval`: every requested metric of one aligned sequence in a
 /// single pass over its frames, then aggregation over sequences exactly as each dialect does it.
 ///
 ///   metrics::ScoreSettings s;
@@ -113,7 +113,7 @@ class SequenceScorer {
     const float* pred_frame(int64_t t) const noexcept { return pred + t * pred_stride; }
     const float* gt_frame(int64_t t) const noexcept { return gt + t * gt_stride; }
   };
-  /// 	hrow std::logic_error once frames were added
+  /// \throw std::logic_error once frames were added
   void begin_frames();
   /// Thread-safe for disjoint ranges after begin_frames(). NaN/Inf: when an all-vertex metric is
   /// computed, its sum over a frame is finite exactly when all 6V floats of the frame are (finite
@@ -121,7 +121,7 @@ class SequenceScorer {
   /// @return the frames of [t0, t1) not known to be finite (all of them without an all-vertex
   ///         metric, else those holding a NaN/Inf): the caller checks these itself
   std::vector<int64_t> compute_frames(const Frames& f, int64_t t0, int64_t t1);
-  /// After compute_frames covered [0, T). 	hrow std::logic_error otherwise
+  /// After compute_frames covered [0, T). \throw std::logic_error otherwise
   void commit_frames(const Frames& f);
   /// \throw std::logic_error unless exactly `frames` frames were added
   SequenceScore finish();
