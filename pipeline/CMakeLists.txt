@@ -2,6 +2,9 @@
 # `cli/` file parses flags, calls one function here and prints what it returns.
 add_library(lipbench_pipeline
   evaluate.cpp
+  lip_source.cpp
+  protocols.cpp
+  sample_metrics.cpp
   plot_data.cpp
   leaderboard.cpp
   adapt.cpp
