@@ -96,76 +96,76 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   if (request.protocol_force && request.protocol.empty())
     throw InputError("--protocol-force", "needs --protocol (the preset to insist on)");
   const ProtocolPreset* protocol = request.protocol.empty() ? nullptr : &protocol_preset(request.protocol);
-  EvalRequest a = protocol ? apply_protocol(request, *protocol) : request;
+  EvalRequest req = protocol ? apply_protocol(request, *protocol) : request;
   EvalRun run;
-  io::LoadOptions lo;
-  lo.data_fps = a.data_fps;
-  lo.subject = a.subject;
-  lo.verify_finite = false;  // the scorer checks the frames it uses (metrics/scoring_engine.cpp)
-  Dataset d = io::load_dataset(a.data, lo);
+  io::LoadOptions load_options;
+  load_options.data_fps = req.data_fps;
+  load_options.subject = req.subject;
+  load_options.verify_finite = false;  // the scorer checks the frames it uses (metrics/scoring_engine.cpp)
+  Dataset d = io::load_dataset(req.data, load_options);
   // What the layout implies when the flags (and the preset) leave it open (io::layout_defaults;
   // BIWI: 25 fps predictions, FDD on fdd.txt, no lip pair). Empty for the VOCASET layouts.
-  apply_layout_defaults(a, d);
-  const io::LayoutDefaults ld = io::layout_defaults(d);
+  apply_layout_defaults(req, d);
+  const io::LayoutDefaults defaults = io::layout_defaults(d);
   const int64_t V = d.sequences.empty() ? 0 : d.sequences.begin()->second.vertices.vertices;
-  run.notes.push_back(format_string("data: %s (%s layout, %zu sequences, %lld vertices, %g fps)", a.data.c_str(),
+  run.notes.push_back(format_string("data: %s (%s layout, %zu sequences, %lld vertices, %g fps)", req.data.c_str(),
                              d.layout.c_str(), d.sequences.size(), static_cast<long long>(V), d.fps));
-  if (protocol) check_preset_fits(*protocol, d, a.protocol_force, run.warnings);
+  if (protocol) check_preset_fits(*protocol, d, req.protocol_force, run.warnings);
 
-  std::vector<std::string> names = metrics::parse_metric_list(a.metrics);
-  const bool all = a.metrics == "all";
+  std::vector<std::string> names = metrics::parse_metric_list(req.metrics);
+  const bool all = req.metrics == "all";
   auto needs = [&](metrics::RegionKind region) {
     return std::any_of(names.begin(), names.end(),
                        [&](const std::string& n) { return metrics::metric_info(n).region == region; });
   };
 
   // ---- regions ----
-  io::RegionSet rs;
-  const auto region_files = io::parse_region_files(a.region_files);  // --region NAME=FILE
-  if (!a.regions.empty()) {
-    rs = io::read_regions(a.regions, V);
+  io::RegionSet region_set;
+  const auto region_files = io::parse_region_files(req.region_files);  // --region NAME=FILE
+  if (!req.regions.empty()) {
+    region_set = io::read_regions(req.regions, V);
   } else if (!d.regions.empty()) {
-    rs.regions = d.regions;
-    rs.lip_pair = d.lip_pair;
-    rs.source = d.regions_source;
-    io::check_regions(rs, V);
+    region_set.regions = d.regions;
+    region_set.lip_pair = d.lip_pair;
+    region_set.source = d.regions_source;
+    io::check_regions(region_set, V);
   } else if (region_files.empty() && (needs(metrics::RegionKind::kLips) || needs(metrics::RegionKind::kUpperFace))) {
-    throw InputError(a.data, "no regions file found beside the data (regions.json, masks.pkl); pass --regions "
+    throw InputError(req.data, "no regions file found beside the data (regions.json, masks.pkl); pass --regions "
                              "FLAME_masks.pkl|regions.json|index file, or --region NAME=FILE");
   }
-  io::add_region_files(rs, region_files, V);
+  io::add_region_files(region_set, region_files, V);
   // A preset names its regions; a folder that names them otherwise gets them with --region.
   auto check_named = [&](const std::vector<std::string>& parts) {
     for (const auto& n : parts)
-      if (protocol && !rs.regions.count(n)) {
+      if (protocol && !region_set.regions.count(n)) {
         std::string has;
-        for (const auto& [k, r] : rs.regions) has += (has.empty() ? "" : ", ") + k;
-        throw InputError(rs.source, "no region '" + n + "' (has: " + has + "), which protocol " + protocol->name +
+        for (const auto& [k, r] : region_set.regions) has += (has.empty() ? "" : ", ") + k;
+        throw InputError(region_set.source, "no region '" + n + "' (has: " + has + "), which protocol " + protocol->name +
                                         " reads; pass --region " + n + "=FILE (an index file such as lve.txt / fdd.txt)");
       }
   };
   reports::Provenance prov;
   std::optional<Region> lips, upper;
   if (needs(metrics::RegionKind::kLips)) {
-    check_named({a.lips_region});
-    lips = rs.at(a.lips_region);
+    check_named({req.lips_region});
+    lips = region_set.at(req.lips_region);
     prov.regions["lips"] = reports::region_json(*lips);
   }
   if (needs(metrics::RegionKind::kUpperFace)) {
-    std::vector<std::string> parts = split_commas(a.upper_face);
-    bool have = std::all_of(parts.begin(), parts.end(), [&](const std::string& p) { return rs.regions.count(p) > 0; });
+    std::vector<std::string> parts = split_commas(req.upper_face);
+    bool have = std::all_of(parts.begin(), parts.end(), [&](const std::string& p) { return region_set.regions.count(p) > 0; });
     if (have) {
-      upper = io::region_union(rs, parts);
+      upper = io::region_union(region_set, parts);
       prov.regions["upper_face"] = reports::region_json(*upper);
     } else if (all) {
-      run.warnings.push_back("no upper-face regions '" + a.upper_face + "' in " + rs.source +
+      run.warnings.push_back("no upper-face regions '" + req.upper_face + "' in " + region_set.source +
                              "; FDD metrics skipped (use --upper-face)");
       names.erase(std::remove_if(names.begin(), names.end(),
                                  [](const std::string& n) { return metrics::metric_info(n).region == metrics::RegionKind::kUpperFace; }),
                   names.end());
     } else {
       check_named(parts);
-      upper = io::region_union(rs, parts);  // throws naming the missing region
+      upper = io::region_union(region_set, parts);  // throws naming the missing region
     }
   }
   for (const auto& n : names) {
@@ -178,8 +178,8 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   settings.metrics = names;
   if (lips) settings.lips = &lips->indices;
   if (upper) settings.upper_face = &upper->indices;
-  if (needs(metrics::RegionKind::kLipPair) && all && ld.lip_pair_optional && a.lip_pair.empty() && a.landmarks.empty() &&
-      !rs.lip_pair) {
+  if (needs(metrics::RegionKind::kLipPair) && all && defaults.lip_pair_optional && req.lip_pair.empty() && req.landmarks.empty() &&
+      !region_set.lip_pair) {
     run.warnings.push_back("no lip pair is known for the " + d.layout + " mesh (V = " + std::to_string(V) +
                            "); lip_sync skipped (pass --lip-pair U,L or --landmarks)");
     names.erase(std::remove_if(names.begin(), names.end(),
@@ -188,43 +188,43 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     settings.metrics = names;
   }
   if (needs(metrics::RegionKind::kLipPair)) {
-    LipSource ls = resolve_lip_source(a, d, rs.lip_pair, rs.source, V);
-    settings.lip_pair = ls.pair;
-    settings.lip_landmarks = ls.landmarks;
-    prov.lip_source = std::move(ls.provenance);
+    LipSource lip_source = resolve_lip_source(req, d, region_set.lip_pair, region_set.source, V);
+    settings.lip_pair = lip_source.pair;
+    settings.lip_landmarks = lip_source.landmarks;
+    prov.lip_source = std::move(lip_source.provenance);
   }
 
   // ---- predictions ----
-  const PredictionConventions conventions = prediction_conventions(a);
-  io::PredictionSet ps = io::scan_predictions(a.pred, scan_options(a));
+  const PredictionConventions conventions = prediction_conventions(req);
+  io::PredictionSet pred_set = io::scan_predictions(req.pred, scan_options(req));
   // A preset whose script scores every condition (CodeTalker's test-B output: <id>_condition_<train
   // subject> for each training subject) takes several conditions without --condition as "all".
   std::string protocol_conditions;  // how the preset chose the conditions (protocol block)
-  if (protocol && protocol->every_condition && a.condition.empty() && several_conditions(ps)) {
-    a.condition = "all";
+  if (protocol && protocol->every_condition && req.condition.empty() && several_conditions(pred_set)) {
+    req.condition = "all";
     protocol_conditions = "every condition of each sequence scored (no --condition given), each (sequence, condition) "
                           "file one item: LVE pooled over the frames of all files, FDD the mean over them";
     run.notes.push_back("note: protocol " + protocol->name + ": the predictions have several conditions per sequence; "
                         "every condition is scored (--condition NAME scores one)");
   }
-  const bool all_conditions = a.condition == "all";
-  if (a.sample < -1) throw InputError("--sample", "must be a sample number (0, 1, 2, ...), not " + std::to_string(a.sample));
-  const bool one_sample = a.sample >= 0;
+  const bool all_conditions = req.condition == "all";
+  if (req.sample < -1) throw InputError("--sample", "must be a sample number (0, 1, 2, ...), not " + std::to_string(req.sample));
+  const bool one_sample = req.sample >= 0;
   std::vector<io::PredictionFile> chosen;
   std::set<std::string> conditions;
   if (all_conditions) {
-    for (const auto& [id, files] : ps.by_id)
+    for (const auto& [id, files] : pred_set.by_id)
       for (const auto& f : files) {
         chosen.push_back(f);
         conditions.insert(f.condition);
       }
   } else {
-    chosen = io::select_condition(ps, a.condition);
+    chosen = io::select_condition(pred_set, req.condition);
   }
-  if (one_sample) chosen = io::select_sample(ps, chosen, a.sample);
+  if (one_sample) chosen = io::select_sample(pred_set, chosen, req.sample);
   std::set<std::string> in_split;
-  if (!a.split.empty())
-    for (const auto& id : io::split_ids(d, a.split)) in_split.insert(id);
+  if (!req.split.empty())
+    for (const auto& id : io::split_ids(d, req.split)) in_split.insert(id);
   std::vector<io::PredictionFile> scored;
   int outside_split = 0;
   std::set<std::string> unmatched;
@@ -233,7 +233,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
       unmatched.insert(f.id);
       continue;
     }
-    if (!a.split.empty() && !in_split.count(f.id)) {
+    if (!req.split.empty() && !in_split.count(f.id)) {
       ++outside_split;
       continue;
     }
@@ -242,13 +242,13 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   run.unmatched.assign(unmatched.begin(), unmatched.end());
   if (scored.empty()) {
     if (!run.unmatched.empty() && outside_split == 0)
-      throw InputError(a.pred, "none of its " + std::to_string(run.unmatched.size()) + " predictions has ground truth in " +
-                                   a.data + " (e.g. '" + run.unmatched.front() + "')");
-    throw InputError(a.pred, a.split.empty() ? "no predictions to score"
-                                             : "no prediction belongs to split '" + a.split + "'");
+      throw InputError(req.pred, "none of its " + std::to_string(run.unmatched.size()) + " predictions has ground truth in " +
+                                   req.data + " (e.g. '" + run.unmatched.front() + "')");
+    throw InputError(req.pred, req.split.empty() ? "no predictions to score"
+                                             : "no prediction belongs to split '" + req.split + "'");
   }
   if (outside_split > 0)
-    run.notes.push_back("note: " + std::to_string(outside_split) + " predictions outside split '" + a.split + "' ignored");
+    run.notes.push_back("note: " + std::to_string(outside_split) + " predictions outside split '" + req.split + "' ignored");
   // _sample_<k> files among the scored: every sample is scored (each weighs the same) unless
   // --sample picked one; sample metrics read the samples of each (sequence, condition).
   const bool by_sample = !one_sample && std::any_of(scored.begin(), scored.end(), [](const io::PredictionFile& f) {
@@ -261,22 +261,22 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
                         std::to_string(seqs.size()) + " sequences scored, each weighs the same (--sample K scores one)");
   }
   if (!run.unmatched.empty())
-    run.warnings.push_back(std::to_string(run.unmatched.size()) + " predictions have no ground truth in " + a.data +
+    run.warnings.push_back(std::to_string(run.unmatched.size()) + " predictions have no ground truth in " + req.data +
                            " and were not scored: " + join_comma(run.unmatched));
-  if (!a.split.empty()) {
+  if (!req.split.empty()) {
     std::set<std::string> have;
     for (const auto& f : scored) have.insert(f.id);
     for (const auto& id : in_split)
       if (!have.count(id)) run.missing.push_back(id);
     if (!run.missing.empty()) {
-      run.warnings.push_back(std::to_string(run.missing.size()) + " ground-truth sequences of split '" + a.split +
+      run.warnings.push_back(std::to_string(run.missing.size()) + " ground-truth sequences of split '" + req.split +
                              "' have no prediction: " + join_comma(run.missing));
     }
   }
   // Without --split: the sequences the predictions should cover (the smallest split holding every
   // predicted sequence, else every sequence of the data), and a warning for those without one.
   nlohmann::json coverage_reference;
-  if (a.split.empty()) {
+  if (req.split.empty()) {
     std::set<std::string> have;
     for (const auto& f : scored) have.insert(f.id);
     std::string ref_name;
@@ -295,8 +295,8 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     std::vector<std::string> uncovered;
     for (const auto& id : ref)
       if (!have.count(id)) uncovered.push_back(id);
-    const std::string of = ref_name.empty() ? "of " + a.data + " (no --split given, and they lie in no single split)"
-                                            : "of split '" + ref_name + "' of " + a.data + " (no --split given)";
+    const std::string of = ref_name.empty() ? "of " + req.data + " (no --split given, and they lie in no single split)"
+                                            : "of split '" + ref_name + "' of " + req.data + " (no --split given)";
     if (!uncovered.empty()) {
       std::string list;
       for (size_t i = 0; i < uncovered.size() && i < 10; ++i) list += (i ? ", " : "") + uncovered[i];
@@ -312,15 +312,15 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
                           {"covered", ref.size() - uncovered.size()},
                           {"uncovered", uncovered}};
   }
-  if (a.require_complete) {
-    if (a.split.empty())
+  if (req.require_complete) {
+    if (req.split.empty())
       throw InputError("--require-complete", "needs --split (the sequences that must all have a prediction)");
     if (!run.missing.empty())
       throw InputError("--require-complete", std::to_string(run.missing.size()) + " ground-truth sequences of split '" +
-                                                 a.split + "' have no prediction in " + a.pred + ": " +
+                                                 req.split + "' have no prediction in " + req.pred + ": " +
                                                  join_comma(run.missing));
     if (!run.unmatched.empty())
-      throw InputError("--require-complete", std::to_string(run.unmatched.size()) + " predictions in " + a.pred +
+      throw InputError("--require-complete", std::to_string(run.unmatched.size()) + " predictions in " + req.pred +
                                                  " have no ground truth: " + join_comma(run.unmatched));
   }
 
@@ -333,33 +333,33 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   for (const auto& f : scored) {
     io::DType* dtype_slot = &dtypes[items.size()];
     const Sequence& s = d.sequences.at(f.id);
-    metrics::EvalItem it;
-    it.id = f.id;
-    it.subject = s.subject;
-    if (all_conditions) it.condition = f.condition;
-    it.sample = f.sample;
-    it.gt = s.vertices;
-    it.gt_source = s.source;
-    it.pred_source = f.path;
+    metrics::EvalItem item;
+    item.id = f.id;
+    item.subject = s.subject;
+    if (all_conditions) item.condition = f.condition;
+    item.sample = f.sample;
+    item.gt = s.vertices;
+    item.gt_source = s.source;
+    item.pred_source = f.path;
     auto t = d.templates.find(s.subject);
     const Template* tmpl = t != d.templates.end() ? &t->second : nullptr;
-    it.template_positions = tmpl && !tmpl->positions_f64.empty() ? tmpl->positions_f64.data() : nullptr;
+    item.template_positions = tmpl && !tmpl->positions_f64.empty() ? tmpl->positions_f64.data() : nullptr;
     // Loaded, converted and sanity-checked (pipeline/prediction_checks.hpp); a memory-mapped file is
     // not scanned at load: the scorer copies the frames out and checks them (metrics/scoring_engine.cpp).
-    it.load_pred = [&ps, f, V, &s, gt_fps = d.fps, tmpl, conventions, &resampled, dtype_slot] {
-      CheckedPrediction p = load_checked_prediction(ps, f, s, gt_fps, tmpl, conventions, V, /*scan_finite=*/false);
+    item.load_pred = [&pred_set, f, V, &s, gt_fps = d.fps, tmpl, conventions, &resampled, dtype_slot] {
+      CheckedPrediction p = load_checked_prediction(pred_set, f, s, gt_fps, tmpl, conventions, V, /*scan_finite=*/false);
       if (p.resampled_from > 0) resampled.add(p.resampled_from);
       *dtype_slot = p.dtype;
       return metrics::LoadedPrediction{std::move(p.vertices), p.fps};
     };
-    if (needs(metrics::RegionKind::kUpperFace) && it.template_positions == nullptr && upper)
-      throw InputError(a.data, "FDD needs the template of subject '" + s.subject + "' (templates.pkl / template mesh)");
-    items.push_back(std::move(it));
+    if (needs(metrics::RegionKind::kUpperFace) && item.template_positions == nullptr && upper)
+      throw InputError(req.data, "FDD needs the template of subject '" + s.subject + "' (templates.pkl / template mesh)");
+    items.push_back(std::move(item));
     ids.push_back(f.id);
   }
 
   // Sample metrics are checked before the scoring work.
-  std::vector<std::string> sample_names = split_commas(a.sample_metrics);
+  std::vector<std::string> sample_names = split_commas(req.sample_metrics);
   std::optional<Region> sample_lips;
   for (const auto& n : sample_names) {
     if (n != "diversity_facediffuser" && n != "diversity_probtalk3d" && n != "mee_probtalk3d" && n != "ce_probtalk3d")
@@ -371,32 +371,32 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     if (!all_conditions && !by_sample)
       throw InputError("--sample-metrics", "needs --condition all, or _sample_<k> files (the several predictions of "
                                            "each sequence)");
-    if ((n == "mee_probtalk3d" || n == "ce_probtalk3d") && !sample_lips) sample_lips = rs.at(a.lips_region);
+    if ((n == "mee_probtalk3d" || n == "ce_probtalk3d") && !sample_lips) sample_lips = region_set.at(req.lips_region);
     if (n == "diversity_probtalk3d") check_probtalk3d_groups(scored, by_sample);
   }
 
-  metrics::EvalOptions eo;
-  eo.gt_fps = d.fps;
-  eo.pred_fps = a.pred_fps;
-  eo.threads = a.threads > 0 ? a.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  eo.progress = a.progress;
-  metrics::EvalOutcome out = metrics::score_items(items, settings, eo);
+  metrics::EvalOptions engine_options;
+  engine_options.gt_fps = d.fps;
+  engine_options.pred_fps = req.pred_fps;
+  engine_options.threads = req.threads > 0 ? req.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  engine_options.progress = req.progress;
+  metrics::EvalOutcome out = metrics::score_items(items, settings, engine_options);
   run.warnings.insert(run.warnings.end(), out.warnings.begin(), out.warnings.end());
 
   nlohmann::json sample_json;
   if (!sample_names.empty())
-    sample_json = sample_metrics_json(sample_names, scored, by_sample, ps, d, conventions, a, V, sample_lips, protocol);
+    sample_json = sample_metrics_json(sample_names, scored, by_sample, pred_set, d, conventions, req, V, sample_lips, protocol);
 
-  prov.command = a.command_line;
-  prov.data = {{"path", a.data}, {"layout", d.layout}, {"fps", d.fps}, {"sha256", data_manifest_sha256(d, ids)},
+  prov.command = req.command_line;
+  prov.data = {{"path", req.data}, {"layout", d.layout}, {"fps", d.fps}, {"sha256", data_manifest_sha256(d, ids)},
                {"sha256_of", "manifest: file names + sizes + sequence ids + frame counts"}};
   // The prediction rate actually used: --pred-fps, or the store's own when it records one.
   std::set<double> rates;
   for (const auto& q : out.sequences) rates.insert(q.pred_fps);
-  prov.pred = {{"path", a.pred},
+  prov.pred = {{"path", req.pred},
                {"fps", rates.size() == 1 ? nlohmann::json(*rates.begin()) : nlohmann::json("per_sequence")},
-               {"condition", a.condition.empty() ? nlohmann::json(nullptr) : nlohmann::json(a.condition)},
-               {"kind", ps.kind},
+               {"condition", req.condition.empty() ? nlohmann::json(nullptr) : nlohmann::json(req.condition)},
+               {"kind", pred_set.kind},
                {"units", conventions.units},
                {"offsets", conventions.offsets},
                {"sanity_checks", conventions.checks}};
@@ -409,7 +409,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     run.notes.push_back("note: " + how + " (--pred-resample linear; recorded as pred.resample)");
     prov.pred["resample"] = std::move(rec);
   }
-  add_dtype_provenance(prov.pred, ps, scored, dtypes);
+  add_dtype_provenance(prov.pred, pred_set, scored, dtypes);
   if (all_conditions) {
     prov.pred["conditions"] = conditions;
     prov.pred["condition_aggregation"] = "each (sequence, condition) pair is one item of the mean";
@@ -419,16 +419,16 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     for (const auto& f : scored)
       if (f.sample >= 0) ks.insert(f.sample);
     prov.pred["samples"] = ks;
-    if (one_sample) prov.pred["sample"] = a.sample;
+    if (one_sample) prov.pred["sample"] = req.sample;
     else prov.pred["sample_aggregation"] = "each (sequence, condition, sample) is one item of the mean";
   }
-  if (!a.split.empty()) prov.data["split"] = a.split;
+  if (!req.split.empty()) prov.data["split"] = req.split;
   run.json = reports::result_json(out, prov);
   record_absolute_paths(run.json);  // data.abs_path, pred.abs_path: report finds them from any folder
   run.json["missing"] = run.missing;
   run.json["unmatched"] = run.unmatched;
-  run.json["coverage"] = {{"split", a.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(a.split)},
-                          {"expected", a.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(in_split.size())},
+  run.json["coverage"] = {{"split", req.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(req.split)},
+                          {"expected", req.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(in_split.size())},
                           {"scored", out.sequences.size()},
                           {"missing", run.missing.size()},
                           {"unmatched", run.unmatched.size()}};
@@ -438,7 +438,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   // Per-file records (<file>.run.json) of the scored files are honoured (pipeline/run_provenance.hpp).
   std::vector<std::string> scored_paths;
   for (const auto& f : scored) scored_paths.push_back(f.path);
-  if (auto pp = prediction_provenance(a.pred, scored_paths, &run.notes, &run.warnings))
+  if (auto pp = prediction_provenance(req.pred, scored_paths, &run.notes, &run.warnings))
     run.json["prediction_provenance"] = std::move(*pp);
   if (!sample_json.is_null()) run.json["sample_metrics"] = std::move(sample_json);
   if (!region_files.empty()) {  // --region: which file each named region came from
@@ -475,31 +475,31 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
                                files + "): values are not comparable with its tables");
       }
     };
-    region_block("lips", lips, a.lips_region);
-    region_block("upper_face", upper, a.upper_face);
+    region_block("lips", lips, req.lips_region);
+    region_block("upper_face", upper, req.upper_face);
     if (!region_files.empty())  // --region: the file(s) each role's regions came from
       for (auto* role : {"lips", "upper_face"}) {
         if (!regions.contains(role)) continue;
         nlohmann::json files = nlohmann::json::array();
         for (const auto& n : split_commas(regions[role]["regions"].get<std::string>()))
-          if (rs.regions.count(n)) files.push_back(rs.regions.at(n).source);
+          if (region_set.regions.count(n)) files.push_back(region_set.regions.at(n).source);
         regions[role]["files"] = files;
       }
-    nlohmann::json pj = {{"name", p.name},
+    nlohmann::json protocol_json = {{"name", p.name},
                          {"summary", p.summary},
                          {"source", p.sources},
                          {"metrics", p.metrics},
                          {"regions", regions},
                          {"lip_source", prov.lip_source.is_null() ? nlohmann::json(nullptr) : prov.lip_source},
-                         {"pred_fps", a.pred_fps},
+                         {"pred_fps", req.pred_fps},
                          {"data_fps", d.fps},
                          {"alignment", protocol_alignment_text(p, d.fps, rates_done)},
                          {"aggregation", p.aggregation},
                          {"flags", "--metrics, --lip-pair, --landmark-ids, --upper-face, --lips-region, --landmarks (unless "
                                    "the preset reads landmarks) and a different --pred-fps are refused with a protocol"}};
     if (!preset_fits(p, d.layout, d.fps)) {
-      pj["forced"] = true;
-      pj["made_for"] = p.made_for;
+      protocol_json["forced"] = true;
+      protocol_json["made_for"] = p.made_for;
     }
     if (p.imitator_running_mean) {
       nlohmann::json rm = nlohmann::json::object();
@@ -510,8 +510,8 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
         rm[name] = {{"in_sequence_order", r.in_order}, {"min_over_orders", r.min_over_orders},
                     {"max_over_orders", r.max_over_orders}};
       }
-      pj["imitator_running_mean"] = rm;
-      pj["imitator_running_mean_order"] = "in_sequence_order: the order of 'sequences' (sorted ids)";
+      protocol_json["imitator_running_mean"] = rm;
+      protocol_json["imitator_running_mean_order"] = "in_sequence_order: the order of 'sequences' (sorted ids)";
     }
     if (!protocol_conditions.empty()) {
       // Per condition: the metrics aggregated over that condition's files as over all of them.
@@ -525,16 +525,16 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
       }
       nlohmann::json over_all = nlohmann::json::object();
       for (const auto& [name, v] : out.summary) over_all[name] = v;
-      pj["conditions"] = per;
-      pj["condition_aggregate"] = over_all;
-      pj["condition_selection"] = protocol_conditions;
+      protocol_json["conditions"] = per;
+      protocol_json["condition_aggregate"] = over_all;
+      protocol_json["condition_selection"] = protocol_conditions;
     }
-    run.json["protocol"] = pj;
+    run.json["protocol"] = protocol_json;
   }
   run.json["warnings"] = run.warnings;
   add_as_printed(run.json);  // metrics.<name>.as_printed with a protocol (pipeline/printed_scale.hpp)
-  run.method = std::filesystem::path(a.pred).filename().string();
-  if (run.method.empty()) run.method = std::filesystem::path(a.pred).parent_path().filename().string();
+  run.method = std::filesystem::path(req.pred).filename().string();
+  if (run.method.empty()) run.method = std::filesystem::path(req.pred).parent_path().filename().string();
   run.outcome = std::move(out);
   return run;
 }
