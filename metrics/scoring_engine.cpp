@@ -156,9 +156,8 @@ void score_in_memory(const EvalItem& item, const AlignedPair& a, const VertexArr
 /// the aligned ground-truth frames are read alongside, checked and scored. Errors keep the order
 /// of a check-everything-first pass: a bad prediction frame (first in file order), then a bad
 /// ground-truth frame among the scored ones, then a settings error from the scorer.
-SequenceOutcome score_one(const EvalItem& item, const ScoreSettings& base, const EvalOptions& opt,
-                          FrameBuffers& bufs) {
-  LoadedPrediction loaded = item.load_pred();
+SequenceOutcome score_one(const EvalItem& item, LoadedPrediction loaded, const ScoreSettings& base,
+                          const EvalOptions& opt, FrameBuffers& bufs) {
   const VertexArray& pred_file = loaded.vertices;
   const double pred_fps = loaded.fps > 0 ? loaded.fps : opt.pred_fps;
   if (pred_file.vertices != item.gt.vertices)
@@ -199,7 +198,8 @@ SequenceOutcome score_one(const EvalItem& item, const ScoreSettings& base, const
 
 }  // namespace
 
-EvalOutcome score_items(const std::vector<EvalItem>& items, const ScoreSettings& settings, const EvalOptions& opt) {
+EvalOutcome score_items(const std::vector<EvalItem>& items, PredictionSource& source, const ScoreSettings& settings,
+                        const EvalOptions& opt) {
   EvalOutcome out;
   out.metrics = settings.metrics;
   out.sequences.resize(items.size());
@@ -214,7 +214,7 @@ EvalOutcome score_items(const std::vector<EvalItem>& items, const ScoreSettings&
       size_t i = next.fetch_add(1);
       if (i >= items.size() || failed.load() || interrupted()) return;
       try {
-        out.sequences[i] = score_one(items[i], settings, opt, bufs);
+        out.sequences[i] = score_one(items[i], source.load(i), settings, opt, bufs);
       } catch (...) {
         errors[i] = std::current_exception();
         failed.store(true);

@@ -6,9 +6,10 @@
 /// I/O: predictions arrive through a loader so that only a few sequences are resident at a time.
 /// The result JSON is written from its outcome by reports/result_json.hpp.
 ///
-///   std::vector<EvalItem> items = ...;            // id, gt view, pred loader, template
-///   EvalOutcome out = score_items(items, settings, {.threads = 2});
-#include <functional>
+///   std::vector<EvalItem> items = ...;            // id, gt view, sources, template
+///   MySource source;                              // a PredictionSource: loads item i's prediction
+///   EvalOutcome out = score_items(items, source, settings, {.threads = 2});
+#include <cstddef>
 #include <map>
 #include <optional>
 #include <string>
@@ -26,16 +27,31 @@ struct LoadedPrediction {
   double fps = 0;        ///< its frame rate; 0 = EvalOptions::pred_fps
 };
 
+/// One (prediction, ground truth) pair to score; its prediction comes from a PredictionSource.
 struct EvalItem {
   std::string id;
   std::string subject;
   std::string condition;                 ///< set when several conditions of one sequence are scored
   int64_t sample = -1;                   ///< k of a `_sample_<k>` prediction; -1 = none
   VertexArray gt;                        ///< T_g×V×3, meters, at `gt_fps`
-  std::function<LoadedPrediction()> load_pred;  ///< loads (and checks) the prediction; may throw lipbench::Error
   std::string gt_source;                 ///< file of the ground truth (for error messages)
   std::string pred_source;               ///< file of the prediction
   const double* template_positions = nullptr;  ///< V×3, meters, Template::positions_f64 (FDD), may be null
+};
+
+/// Where the engine gets the predictions from. The caller implements it (pipeline/ loads a file,
+/// converts and checks it; the Python module hands over arrays), so that the engine knows nothing
+/// of files, units or sanity checks and never calls back into a higher layer.
+///
+///   struct Held : metrics::PredictionSource {
+///     metrics::LoadedPrediction load(size_t i) override { return {views[i], 30}; }
+///   };
+class PredictionSource {
+ public:
+  virtual ~PredictionSource() = default;
+  /// The prediction of item `i` (T_p×V×3, meters). Called once per item, from any of the scoring
+  /// threads at once for different items. \throw lipbench::Error (the item's error, rethrown)
+  virtual LoadedPrediction load(size_t i) = 0;
 };
 
 struct EvalOptions {
@@ -73,8 +89,9 @@ struct EvalOutcome {
   std::vector<std::string> warnings;
 };
 
-/// Scores every item. The ground truth's used frames are checked for NaN/Inf (FormatError naming
+/// Scores every item, its prediction from `source.load(i)`. The ground truth's used frames are checked for NaN/Inf (FormatError naming
 /// the file and the frame). The first failing item in item order is rethrown, whatever the threads.
-EvalOutcome score_items(const std::vector<EvalItem>& items, const ScoreSettings& settings, const EvalOptions& opt);
+EvalOutcome score_items(const std::vector<EvalItem>& items, PredictionSource& source, const ScoreSettings& settings,
+                        const EvalOptions& opt);
 
 }  // namespace lipbench::metrics

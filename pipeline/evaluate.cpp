@@ -82,6 +82,44 @@ void add_dtype_provenance(nlohmann::json& pred, const io::PredictionSet& ps, con
   pred["rounded_to_float32"] = wider;
 }
 
+/// The predictions of one evaluation, as the scoring engine asks for them (metrics::PredictionSource):
+/// scored file i loaded, converted and sanity-checked (pipeline/prediction_checks.hpp). A
+/// memory-mapped file is not scanned at load: the engine copies its frames out and checks them
+/// (metrics/scoring_engine.cpp). What the loads find (the rates --pred-resample interpolated
+/// from, each file's dtype) is kept for the provenance.
+class CheckedPredictions final : public metrics::PredictionSource {
+ public:
+  CheckedPredictions(const io::PredictionSet& set, const std::vector<io::PredictionFile>& files, const Dataset& data,
+                     const PredictionConventions& conventions, int64_t vertices)
+      : set_(set), files_(files), data_(data), conventions_(conventions), vertices_(vertices),
+        dtypes_(files.size(), io::DType{'|', 0, 0}) {}
+
+  metrics::LoadedPrediction load(size_t i) override {
+    const io::PredictionFile& f = files_[i];
+    const Sequence& s = data_.sequences.at(f.id);
+    auto t = data_.templates.find(s.subject);
+    const Template* tmpl = t != data_.templates.end() ? &t->second : nullptr;
+    CheckedPrediction p = load_checked_prediction(set_, f, s, data_.fps, tmpl, conventions_, vertices_, /*scan_finite=*/false);
+    if (p.resampled_from > 0) resampled_.add(p.resampled_from);
+    dtypes_[i] = p.dtype;  // one slot per file: the engine's threads never share one
+    return metrics::LoadedPrediction{std::move(p.vertices), p.fps};
+  }
+
+  /// The rates --pred-resample interpolated from (pred.resample).
+  const ResampleLog& resampled() const noexcept { return resampled_; }
+  /// Each file's dtype as its load read it with the header (pred.dtype); kind 0: not loaded.
+  const std::vector<io::DType>& dtypes() const noexcept { return dtypes_; }
+
+ private:
+  const io::PredictionSet& set_;
+  const std::vector<io::PredictionFile>& files_;
+  const Dataset& data_;
+  const PredictionConventions conventions_;
+  const int64_t vertices_;
+  ResampleLog resampled_;
+  std::vector<io::DType> dtypes_;
+};
+
 /// Some sequence of `ps` has files of more than one condition.
 bool several_conditions(const io::PredictionSet& ps) {
   return std::any_of(ps.by_id.begin(), ps.by_id.end(), [](const auto& kv) {
@@ -326,12 +364,8 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
 
   std::vector<metrics::EvalItem> items;
   std::vector<std::string> ids;
-  ResampleLog resampled;  // the rates --pred-resample interpolated from (pred.resample)
-  // Each scored file's dtype, as its load reads it with the header (pred.dtype); one slot per
-  // item, so the scorer's threads never share one. Kind 0: not loaded (read again below).
-  std::vector<io::DType> dtypes(scored.size(), io::DType{'|', 0, 0});
+  CheckedPredictions predictions(pred_set, scored, d, conventions, V);
   for (const auto& f : scored) {
-    io::DType* dtype_slot = &dtypes[items.size()];
     const Sequence& s = d.sequences.at(f.id);
     metrics::EvalItem item;
     item.id = f.id;
@@ -344,14 +378,6 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     auto t = d.templates.find(s.subject);
     const Template* tmpl = t != d.templates.end() ? &t->second : nullptr;
     item.template_positions = tmpl && !tmpl->positions_f64.empty() ? tmpl->positions_f64.data() : nullptr;
-    // Loaded, converted and sanity-checked (pipeline/prediction_checks.hpp); a memory-mapped file is
-    // not scanned at load: the scorer copies the frames out and checks them (metrics/scoring_engine.cpp).
-    item.load_pred = [&pred_set, f, V, &s, gt_fps = d.fps, tmpl, conventions, &resampled, dtype_slot] {
-      CheckedPrediction p = load_checked_prediction(pred_set, f, s, gt_fps, tmpl, conventions, V, /*scan_finite=*/false);
-      if (p.resampled_from > 0) resampled.add(p.resampled_from);
-      *dtype_slot = p.dtype;
-      return metrics::LoadedPrediction{std::move(p.vertices), p.fps};
-    };
     if (needs(metrics::RegionKind::kUpperFace) && item.template_positions == nullptr && upper)
       throw InputError(req.data, "FDD needs the template of subject '" + s.subject + "' (templates.pkl / template mesh)");
     items.push_back(std::move(item));
@@ -380,7 +406,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   engine_options.pred_fps = req.pred_fps;
   engine_options.threads = req.threads > 0 ? req.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   engine_options.progress = req.progress;
-  metrics::EvalOutcome out = metrics::score_items(items, settings, engine_options);
+  metrics::EvalOutcome out = metrics::score_items(items, predictions, settings, engine_options);
   run.warnings.insert(run.warnings.end(), out.warnings.begin(), out.warnings.end());
 
   nlohmann::json sample_json;
@@ -400,7 +426,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
                {"units", conventions.units},
                {"offsets", conventions.offsets},
                {"sanity_checks", conventions.checks}};
-  if (auto rec = resample_record(resampled, d.fps); !rec.is_null()) {
+  if (auto rec = resample_record(predictions.resampled(), d.fps); !rec.is_null()) {
     if (rates.size() == 1) prov.pred["fps"] = rec["from_fps"];  // the files' rate, not the interpolated one
     const std::string how = "pred interpolated linearly from " +
                             (rec["from_fps"].is_number() ? fps_text(rec["from_fps"].get<double>()) : "its rates") + " to " +
@@ -409,7 +435,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     run.notes.push_back("note: " + how + " (--pred-resample linear; recorded as pred.resample)");
     prov.pred["resample"] = std::move(rec);
   }
-  add_dtype_provenance(prov.pred, pred_set, scored, dtypes);
+  add_dtype_provenance(prov.pred, pred_set, scored, predictions.dtypes());
   if (all_conditions) {
     prov.pred["conditions"] = conditions;
     prov.pred["condition_aggregation"] = "each (sequence, condition) pair is one item of the mean";

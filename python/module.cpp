@@ -399,22 +399,29 @@ metrics::EvalOutcome score_pair(const ScoreSetup& s, const HeldVertices& gt, con
   it.gt_source = "gt";
   it.pred_source = "pred";
   it.template_positions = tmpl ? tmpl->positions_f64.data() : nullptr;
-  it.load_pred = [&] {
-    VertexArray v = pred.view;
-    const pipeline::PredictionConventions& c = s.conventions;
-    // converted as eval converts a file (pipeline/prediction_checks.hpp)
-    if (c.offsets && !tmpl) throw InputError("pred_offsets", "offsets need the subject's template (template=)");
-    v = pipeline::converted_to_metres(v, c, tmpl);
-    if (c.checks) pipeline::check_prediction(v, s.pred_fps, gt.view, s.gt_fps, tmpl, c, "pred");
-    return metrics::LoadedPrediction{v, s.pred_fps};
-  };
+  // converted and checked as eval converts and checks a file (pipeline/prediction_checks.hpp)
+  struct HeldPrediction final : metrics::PredictionSource {
+    HeldPrediction(const ScoreSetup& setup, const HeldVertices& g, const HeldVertices& p, const Template* t)
+        : setup_(setup), gt_(g), pred_(p), tmpl_(t) {}
+    metrics::LoadedPrediction load(size_t) override {
+      const pipeline::PredictionConventions& c = setup_.conventions;
+      if (c.offsets && !tmpl_) throw InputError("pred_offsets", "offsets need the subject's template (template=)");
+      VertexArray v = pipeline::converted_to_metres(pred_.view, c, tmpl_);
+      if (c.checks) pipeline::check_prediction(v, setup_.pred_fps, gt_.view, setup_.gt_fps, tmpl_, c, "pred");
+      return metrics::LoadedPrediction{v, setup_.pred_fps};
+    }
+    const ScoreSetup& setup_;
+    const HeldVertices& gt_;
+    const HeldVertices& pred_;
+    const Template* tmpl_;
+  } source(s, gt, pred, tmpl);
   metrics::EvalOptions eo;
   eo.gt_fps = s.gt_fps;
   eo.pred_fps = s.pred_fps;
   eo.threads = 1;
   eo.frame_threads = frame_threads(gt.view);
   eo.progress = false;
-  return metrics::score_items(items, s.settings, eo);
+  return metrics::score_items(items, source, s.settings, eo);
 }
 
 py::dict values_dict(const metrics::SequenceScore& sc, const std::vector<std::string>& names) {
