@@ -156,8 +156,9 @@ void score_in_memory(const EvalItem& item, const AlignedPair& a, const VertexArr
 /// the aligned ground-truth frames are read alongside, checked and scored. Errors keep the order
 /// of a check-everything-first pass: a bad prediction frame (first in file order), then a bad
 /// ground-truth frame among the scored ones, then a settings error from the scorer.
-SequenceOutcome score_one(const EvalItem& item, LoadedPrediction loaded, const ScoreSettings& base,
+SequenceOutcome score_one(size_t index, const EvalItem& item, PredictionSource& source, const ScoreSettings& base,
                           const EvalOptions& opt, FrameBuffers& bufs) {
+  const LoadedPrediction loaded = source.load(index);
   const VertexArray& pred_file = loaded.vertices;
   const double pred_fps = loaded.fps > 0 ? loaded.fps : opt.pred_fps;
   if (pred_file.vertices != item.gt.vertices)
@@ -193,10 +194,13 @@ SequenceOutcome score_one(const EvalItem& item, LoadedPrediction loaded, const S
   o.pred_fps = pred_fps;
   o.pred_source = item.pred_source;
   o.score = scorer->finish();
+  source.scored(index, loaded, a);
   return o;
 }
 
 }  // namespace
+
+void PredictionSource::scored(size_t, const LoadedPrediction&, const AlignedPair&) {}
 
 EvalOutcome score_items(const std::vector<EvalItem>& items, PredictionSource& source, const ScoreSettings& settings,
                         const EvalOptions& opt) {
@@ -214,7 +218,7 @@ EvalOutcome score_items(const std::vector<EvalItem>& items, PredictionSource& so
       size_t i = next.fetch_add(1);
       if (i >= items.size() || failed.load() || interrupted()) return;
       try {
-        out.sequences[i] = score_one(items[i], source.load(i), settings, opt, bufs);
+        out.sequences[i] = score_one(i, items[i], source, settings, opt, bufs);
       } catch (...) {
         errors[i] = std::current_exception();
         failed.store(true);

@@ -17,6 +17,7 @@
 
 #include "core/dataset.hpp"
 #include "core/vertex_array.hpp"
+#include "metrics/alignment.hpp"
 #include "metrics/sequence_scorer.hpp"
 
 namespace lipbench::metrics {
@@ -52,6 +53,11 @@ class PredictionSource {
   /// The prediction of item `i` (T_p×V×3, meters). Called once per item, from any of the scoring
   /// threads at once for different items. \throw lipbench::Error (the item's error, rethrown)
   virtual LoadedPrediction load(size_t i) = 0;
+  /// Called once item `i` is scored, with its prediction as load() returned it and its alignment
+  /// with the ground truth (views that keep their buffers alive), from the thread that scored it:
+  /// a source that needs the predictions again (pipeline's sample metrics) keeps them here instead
+  /// of loading and aligning them a second time. The default keeps nothing.
+  virtual void scored(size_t i, const LoadedPrediction& prediction, const AlignedPair& aligned);
 };
 
 struct EvalOptions {

@@ -94,6 +94,9 @@ class CheckedPredictions final : public metrics::PredictionSource {
       : set_(set), files_(files), data_(data), conventions_(conventions), vertices_(vertices),
         dtypes_(files.size(), io::DType{'|', 0, 0}) {}
 
+  /// Keep each prediction as the engine scored it (the sample metrics read them again).
+  void keep_scored() { kept_.resize(files_.size()); }
+
   metrics::LoadedPrediction load(size_t i) override {
     const io::PredictionFile& f = files_[i];
     const Sequence& s = data_.sequences.at(f.id);
@@ -105,10 +108,16 @@ class CheckedPredictions final : public metrics::PredictionSource {
     return metrics::LoadedPrediction{std::move(p.vertices), p.fps};
   }
 
+  void scored(size_t i, const metrics::LoadedPrediction& prediction, const metrics::AlignedPair& aligned) override {
+    if (!kept_.empty()) kept_[i] = ScoredPrediction{prediction.vertices, aligned};  // one slot per file
+  }
+
   /// The rates --pred-resample interpolated from (pred.resample).
   const ResampleLog& resampled() const noexcept { return resampled_; }
   /// Each file's dtype as its load read it with the header (pred.dtype); kind 0: not loaded.
   const std::vector<io::DType>& dtypes() const noexcept { return dtypes_; }
+  /// After keep_scored() and the scoring: file i as the engine loaded and aligned it.
+  const std::vector<ScoredPrediction>& kept() const noexcept { return kept_; }
 
  private:
   const io::PredictionSet& set_;
@@ -118,6 +127,7 @@ class CheckedPredictions final : public metrics::PredictionSource {
   const int64_t vertices_;
   ResampleLog resampled_;
   std::vector<io::DType> dtypes_;
+  std::vector<ScoredPrediction> kept_;
 };
 
 /// Some sequence of `ps` has files of more than one condition.
@@ -401,6 +411,8 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     if (n == "diversity_probtalk3d") check_probtalk3d_groups(scored, by_sample);
   }
 
+  if (!sample_names.empty()) predictions.keep_scored();  // the sample metrics reuse the engine's loads
+
   metrics::EvalOptions engine_options;
   engine_options.gt_fps = d.fps;
   engine_options.pred_fps = req.pred_fps;
@@ -411,7 +423,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
 
   nlohmann::json sample_json;
   if (!sample_names.empty())
-    sample_json = sample_metrics_json(sample_names, scored, by_sample, pred_set, d, conventions, req, V, sample_lips, protocol);
+    sample_json = sample_metrics_json(sample_names, scored, predictions.kept(), by_sample, V, sample_lips, protocol);
 
   prov.command = req.command_line;
   prov.data = {{"path", req.data}, {"layout", d.layout}, {"fps", d.fps}, {"sha256", data_manifest_sha256(d, ids)},

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <limits>
 #include <map>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -35,19 +36,16 @@ void check_probtalk3d_groups(const std::vector<io::PredictionFile>& scored, bool
                                            " predictions");
 }
 
-/// The result JSON's "sample_metrics" block (--sample-metrics `names`): each group of `scored`
-/// (the conditions of a sequence, or with `by_sample` the samples of a (sequence, condition)) read
-/// again, aligned as eval aligns it and cut to the group's shortest; `lips` for MEE and CE.
 nlohmann::json sample_metrics_json(const std::vector<std::string>& sample_names, const std::vector<io::PredictionFile>& scored,
-                                   bool by_sample, const io::PredictionSet& ps, const Dataset& d,
-                                   const PredictionConventions& conventions, const EvalRequest& a, int64_t V,
+                                   const std::vector<ScoredPrediction>& kept, bool by_sample, int64_t V,
                                    const std::optional<Region>& sample_lips, const ProtocolPreset* protocol) {
-  // Each sequence's predictions, aligned with its ground truth as eval aligns them, cut to the
+  // Each sequence's predictions, aligned with its ground truth as eval aligned them, cut to the
   // shortest of the group (the peers' scripts need equally long samples).
   // Without samples a sequence's predictions are its conditions (key: the id); with samples, the
   // samples of one (sequence, condition) (key: the file name without the sample part).
-  std::map<std::string, std::vector<const io::PredictionFile*>> groups;
-  for (const auto& f : scored) groups[sample_group_key(f, by_sample)].push_back(&f);
+  if (kept.size() != scored.size()) throw std::logic_error("sample_metrics_json: one kept prediction per scored file");
+  std::map<std::string, std::vector<size_t>> groups;
+  for (size_t i = 0; i < scored.size(); ++i) groups[sample_group_key(scored[i], by_sample)].push_back(i);
   double div_sum = 0, mee_sum = 0, ce_sum = 0, pt_div_sum = 0;
   int64_t div_n = 0, frames_total = 0, pt_div_n = 0;
   auto wants = [&](const char* name) { return std::count(sample_names.begin(), sample_names.end(), name) > 0; };
@@ -57,30 +55,29 @@ nlohmann::json sample_metrics_json(const std::vector<std::string>& sample_names,
   // ProbTalk3D's shuffles follow one another through the sequences (numpy's seeded generator).
   metrics::ProbTalk3dShuffle pt_shuffle;
   nlohmann::json per = nlohmann::json::object();
-  for (const auto& [key, files] : groups) {
-    const std::string& id = files.front()->id;
-    const Sequence& s = d.sequences.at(id);
-    auto t = d.templates.find(s.subject);
-    const Template* tmpl = t != d.templates.end() ? &t->second : nullptr;
-    std::vector<CheckedPrediction> loaded;
-    std::vector<metrics::AlignedPair> aligned;
-    for (const io::PredictionFile* f : files) loaded.push_back(load_checked_prediction(ps, *f, s, d.fps, tmpl, conventions, V));
-    int64_t T = std::numeric_limits<int64_t>::max();
-    for (const auto& p : loaded) {
-      aligned.push_back(metrics::align_frames(p.vertices, p.fps > 0 ? p.fps : a.pred_fps, s.vertices, d.fps));
-      T = std::min(T, aligned.back().gt.frames);
+  for (const auto& [key, members] : groups) {
+    std::vector<const io::PredictionFile*> files;
+    std::vector<const VertexArray*> loaded;
+    std::vector<const metrics::AlignedPair*> aligned;
+    for (size_t i : members) {
+      files.push_back(&scored[i]);
+      loaded.push_back(&kept[i].vertices);
+      aligned.push_back(&kept[i].aligned);
     }
+    const std::string& id = files.front()->id;
+    int64_t T = std::numeric_limits<int64_t>::max();
+    for (const metrics::AlignedPair* a : aligned) T = std::min(T, a->gt.frames);
     const size_t n = static_cast<size_t>(T * V * 3);
     std::vector<std::vector<float>> buf(aligned.size(), std::vector<float>(n));
     std::vector<float> gt(n);
     std::vector<const float*> ptrs;
     for (size_t i = 0; i < aligned.size(); ++i) {
-      VertexArray v = aligned[i].pred;
+      VertexArray v = aligned[i]->pred;
       v.frames = T;
       v.copy_frames_to(buf[i].data());
       ptrs.push_back(buf[i].data());
     }
-    VertexArray g = aligned.front().gt;
+    VertexArray g = aligned.front()->gt;
     g.frames = T;
     g.copy_frames_to(gt.data());
     nlohmann::json q = {{"predictions", files.size()}, {"frames", T}};
@@ -95,11 +92,11 @@ nlohmann::json sample_metrics_json(const std::vector<std::string>& sample_names,
       double dv = 0;
       if (fd_script) {
         int64_t Tp = std::numeric_limits<int64_t>::max();
-        for (const auto& p : loaded) Tp = std::min(Tp, p.vertices.frames);
+        for (const VertexArray* p : loaded) Tp = std::min(Tp, p->frames);
         std::vector<std::vector<float>> raw(loaded.size(), std::vector<float>(static_cast<size_t>(Tp * V * 3)));
         std::vector<const float*> raw_ptrs;
         for (size_t i = 0; i < loaded.size(); ++i) {
-          VertexArray v = loaded[i].vertices;
+          VertexArray v = *loaded[i];
           v.frames = Tp;
           v.copy_frames_to(raw[i].data());
           raw_ptrs.push_back(raw[i].data());

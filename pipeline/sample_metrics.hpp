@@ -11,9 +11,9 @@
 #include <vector>
 
 #include "core/dataset.hpp"
+#include "core/vertex_array.hpp"
 #include "io/predictions.hpp"
-#include "pipeline/eval_request.hpp"
-#include "pipeline/prediction_checks.hpp"
+#include "metrics/alignment.hpp"
 #include "pipeline/protocols.hpp"
 
 namespace lipbench::pipeline {
@@ -27,12 +27,19 @@ std::string sample_group_key(const io::PredictionFile& f, bool by_sample);
 /// `scored` must hold 10. \throw InputError("--sample-metrics", ...) naming the group that does not
 void check_probtalk3d_groups(const std::vector<io::PredictionFile>& scored, bool by_sample);
 
-/// The result JSON's "sample_metrics" block for `sample_names`: each group of `scored`, aligned as
-/// eval aligns it and cut to the group's shortest; `sample_lips` for MEE and CE; `protocol` (may be
-/// null) for FaceDiffuser's prediction-only diversity.
+/// A scored prediction as the scoring engine read it (metrics::PredictionSource::scored): the
+/// vertices as loaded (T_p×V×3 metres, converted and checked, at the file's rate) and their
+/// alignment with the ground truth, so the sample metrics neither load nor align it again.
+struct ScoredPrediction {
+  VertexArray vertices;
+  metrics::AlignedPair aligned;
+};
+
+/// The result JSON's "sample_metrics" block for `sample_names`: the groups of `scored` (sample_group_key),
+/// each prediction as the engine aligned it (`kept[i]` for `scored[i]`), a group cut to its shortest;
+/// `sample_lips` for MEE and CE; `protocol` (may be null) for FaceDiffuser's prediction-only diversity.
 nlohmann::json sample_metrics_json(const std::vector<std::string>& sample_names, const std::vector<io::PredictionFile>& scored,
-                                   bool by_sample, const io::PredictionSet& ps, const Dataset& d,
-                                   const PredictionConventions& conventions, const EvalRequest& a, int64_t V,
+                                   const std::vector<ScoredPrediction>& kept, bool by_sample, int64_t V,
                                    const std::optional<Region>& sample_lips, const ProtocolPreset* protocol);
 
 }  // namespace lipbench::pipeline
