@@ -24,6 +24,7 @@
 #include "metrics/scoring_engine.hpp"
 #include "pipeline/eval_request.hpp"
 #include "pipeline/lip_source.hpp"
+#include "pipeline/prediction_checks.hpp"
 #include "pipeline/protocols.hpp"
 #include "reports/result_json.hpp"
 
@@ -49,6 +50,13 @@ void apply_layout_defaults(EvalRequest& r, const Dataset& d);
 io::ScanOptions scan_options(const std::string& sample_naming);
 /// scan_options(r.sample_naming)
 inline io::ScanOptions scan_options(const EvalRequest& r) { return scan_options(r.sample_naming); }
+
+/// The prediction options of `r` (pipeline/prediction_checks.hpp).
+inline PredictionFlags prediction_flags(const EvalRequest& r) {
+  return {r.pred_units, r.pred_offsets, r.pred_fps, r.pred_fps_given, !r.no_sanity_checks, r.pred_resample};
+}
+/// prediction_conventions(prediction_flags(r)). \throw InputError as prediction_conventions
+inline PredictionConventions prediction_conventions(const EvalRequest& r) { return prediction_conventions(prediction_flags(r)); }
 
 /// Runs the whole evaluation. \throw lipbench::Error (InputError / FormatError naming the file or flag)
 EvalRun evaluate_predictions(const EvalRequest& r);

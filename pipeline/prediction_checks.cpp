@@ -8,7 +8,6 @@
 #include "core/error.hpp"
 #include "io/npy.hpp"
 #include "metrics/alignment.hpp"
-#include "pipeline/evaluate.hpp"
 #include "preprocess/resample.hpp"
 
 namespace lipbench::pipeline {
@@ -123,20 +122,20 @@ void check_frame_rate(const VertexArray& pred, double pred_fps, const VertexArra
 
 }  // namespace
 
-PredictionConventions prediction_conventions(const EvalRequest& r) {
+PredictionConventions prediction_conventions(const PredictionFlags& flags) {
   PredictionConventions c;
-  c.units = r.pred_units.empty() ? "m" : r.pred_units;
+  c.units = flags.units.empty() ? "m" : flags.units;
   if (c.units == "m") c.to_metres = 1.0;
   else if (c.units == "cm") c.to_metres = 0.01;
   else if (c.units == "mm") c.to_metres = 0.001;
-  else throw InputError("--pred-units", "expected m, cm or mm, got '" + r.pred_units + "'");
-  c.offsets = r.pred_offsets;
-  c.fps = r.pred_fps;
-  c.fps_given = r.pred_fps_given;
-  c.checks = !r.no_sanity_checks;
-  if (!r.pred_resample.empty() && r.pred_resample != "linear")
-    throw InputError("--pred-resample", "expected linear, got '" + r.pred_resample + "'");
-  c.resample = r.pred_resample;
+  else throw InputError("--pred-units", "expected m, cm or mm, got '" + flags.units + "'");
+  c.offsets = flags.offsets;
+  c.fps = flags.fps;
+  c.fps_given = flags.fps_given;
+  c.checks = flags.sanity_checks;
+  if (!flags.resample.empty() && flags.resample != "linear")
+    throw InputError("--pred-resample", "expected linear, got '" + flags.resample + "'");
+  c.resample = flags.resample;
   return c;
 }
 

@@ -7,7 +7,7 @@
 /// user meant — millimetres, offsets from the template, 60 fps scored as 30 — is refused with a
 /// hint instead of being scored (docs/CLI.md "Sanity checks" gives the thresholds).
 ///
-///   PredictionConventions c = prediction_conventions(request);   // checks --pred-units
+///   PredictionConventions c = prediction_conventions(flags);     // checks the units
 ///   CheckedPrediction p = load_checked_prediction(ps, file, seq, d.fps, &tmpl, c, V);
 ///   metrics::AlignedPair a = metrics::align_frames(p.vertices, p.fps, seq.vertices, d.fps);
 #include <cstdint>
@@ -21,8 +21,6 @@
 #include "io/predictions.hpp"
 
 namespace lipbench::pipeline {
-
-struct EvalRequest;
 
 /// The thresholds of the sanity checks (documented in docs/CLI.md).
 /// The scale of a frame is the RMS distance of its vertices from their centroid.
@@ -54,9 +52,20 @@ struct PredictionConventions {
   std::string resample;
 };
 
+/// The prediction options of a request, as given (EvalRequest's pred_* fields; `lipbench eval`'s
+/// --pred-units, --pred-offsets, --pred-fps, --no-sanity-checks, --pred-resample).
+struct PredictionFlags {
+  std::string units = "m";       ///< "m", "cm" or "mm" ("" = "m")
+  bool offsets = false;          ///< the files hold offsets from the subject's template
+  double fps = 30;               ///< the predictions' frame rate
+  bool fps_given = false;        ///< `fps` was given (a store's own fps must then agree)
+  bool sanity_checks = true;     ///< false: score what cannot be what the user meant
+  std::string resample;          ///< "" or "linear"
+};
+
 /// \throw InputError("--pred-units", ...) for anything but m, cm, mm; ("--pred-resample", ...) for
 ///        anything but "" and "linear"
-PredictionConventions prediction_conventions(const EvalRequest& r);
+PredictionConventions prediction_conventions(const PredictionFlags& flags);
 
 struct CheckedPrediction {
   VertexArray vertices;     ///< T×V×3, meters (owned when converted, else as loaded)
