@@ -150,12 +150,12 @@ uint32_t crc32_of(const uint8_t* p, size_t n) {
   return static_cast<uint32_t>(crc);
 }
 
-// Raw-deflate stream reader over an in-memory input; throws FormatError(reason) with empty file,
-// rethrown by the caller with the member's name.
+// Raw-deflate stream reader over an in-memory input; throws FormatError naming `source` (the
+// archive), which the caller rethrows with the member's name.
 class Inflater {
  public:
-  Inflater(const uint8_t* in, size_t n) : in_(in), left_(n) {
-    if (inflateInit2(&zs_, -MAX_WBITS) != Z_OK) throw FormatError("", "cannot initialise zlib");
+  Inflater(const uint8_t* in, size_t n, const std::string& source) : source_(source), in_(in), left_(n) {
+    if (inflateInit2(&zs_, -MAX_WBITS) != Z_OK) throw FormatError(source_, "cannot initialise zlib");
   }
   ~Inflater() { inflateEnd(&zs_); }
   Inflater(const Inflater&) = delete;
@@ -183,16 +183,17 @@ class Inflater {
       if (rc == Z_STREAM_END) {
         done_ = true;
       } else if (rc == Z_BUF_ERROR || (made == 0 && zs_.avail_in == in_before)) {
-        if (zs_.avail_in == 0 && left_ == 0) throw FormatError("", "compressed data is truncated");
-        if (made == 0 && zs_.avail_in == in_before) throw FormatError("", "corrupt compressed data (no progress)");
+        if (zs_.avail_in == 0 && left_ == 0) throw FormatError(source_, "compressed data is truncated");
+        if (made == 0 && zs_.avail_in == in_before) throw FormatError(source_, "corrupt compressed data (no progress)");
       } else if (rc != Z_OK) {
-        throw FormatError("", std::string("corrupt compressed data (zlib: ") + (zs_.msg ? zs_.msg : "error") + ")");
+        throw FormatError(source_, std::string("corrupt compressed data (zlib: ") + (zs_.msg ? zs_.msg : "error") + ")");
       }
     }
     return produced;
   }
 
  private:
+  std::string source_;
   z_stream zs_{};
   const uint8_t* in_;
   size_t left_;
@@ -203,20 +204,20 @@ NdArray read_member(const std::shared_ptr<const MappedFile>& m, const Entry& e, 
   const uint8_t* p = m->data();
   const size_t n = m->size();
   const std::string source = path + "[" + e.name + "]";
-  if (e.flags & 1u) throw FormatError("", "encrypted members are not supported");
+  if (e.flags & 1u) throw FormatError(path, "encrypted members are not supported");
   if (e.method != 0 && e.method != 8)
-    throw FormatError("", "unsupported compression method " + std::to_string(e.method) +
+    throw FormatError(path, "unsupported compression method " + std::to_string(e.method) +
                               " (only stored and deflated)");
   if (e.local_offset > n || n - e.local_offset < kLocalLen || le32(p + e.local_offset) != kLocalSig)
-    throw FormatError("", "local header at offset " + std::to_string(e.local_offset) + " is missing or outside the file");
+    throw FormatError(path, "local header at offset " + std::to_string(e.local_offset) + " is missing or outside the file");
   const uint8_t* l = p + e.local_offset;
   const size_t lnlen = le16(l + 26), lxlen = le16(l + 28);
-  if (n - e.local_offset - kLocalLen < lnlen + lxlen) throw FormatError("", "local header is truncated");
+  if (n - e.local_offset - kLocalLen < lnlen + lxlen) throw FormatError(path, "local header is truncated");
   if (lnlen != e.name.size() || std::memcmp(l + kLocalLen, e.name.data(), lnlen) != 0)
-    throw FormatError("", "local header name does not match the central directory");
+    throw FormatError(path, "local header name does not match the central directory");
   const size_t data_start = static_cast<size_t>(e.local_offset) + kLocalLen + lnlen + lxlen;
   if (e.csize > n - data_start)
-    throw FormatError("", "member data (" + std::to_string(e.csize) + " bytes at offset " +
+    throw FormatError(path, "member data (" + std::to_string(e.csize) + " bytes at offset " +
                               std::to_string(data_start) + ") extends beyond the end of the file (" +
                               std::to_string(n) + " bytes): truncated archive");
   const uint8_t* data = p + data_start;
@@ -224,10 +225,10 @@ NdArray read_member(const std::shared_ptr<const MappedFile>& m, const Entry& e, 
 
   if (e.method == 0) {
     if (e.usize != e.csize)
-      throw FormatError("", "stored member sizes disagree (" + std::to_string(e.csize) + " vs " +
+      throw FormatError(path, "stored member sizes disagree (" + std::to_string(e.csize) + " vs " +
                                 std::to_string(e.usize) + ")");
     const uint32_t crc = crc32_of(data, csize);
-    if (crc != e.crc) throw FormatError("", "CRC-32 mismatch (archive says " + hex32(e.crc) + ", data has " + hex32(crc) + ")");
+    if (crc != e.crc) throw FormatError(path, "CRC-32 mismatch (archive says " + hex32(e.crc) + ", data has " + hex32(crc) + ")");
     NdArray a = parse_npy(data, csize, m, path);  // zero-copy: points into the map
     a.source = source;
     return a;
@@ -235,27 +236,27 @@ NdArray read_member(const std::shared_ptr<const MappedFile>& m, const Entry& e, 
 
   // Deflated: bound the declared size, check the npy header against it, then allocate.
   if (e.usize > kMaxNpzMemberBytes)
-    throw FormatError("", "declared size " + std::to_string(e.usize) + " bytes exceeds the limit of " +
+    throw FormatError(path, "declared size " + std::to_string(e.usize) + " bytes exceeds the limit of " +
                               std::to_string(kMaxNpzMemberBytes));
   if (e.usize / kMaxDeflateRatio > e.csize + 1)
-    throw FormatError("", "declared size " + std::to_string(e.usize) + " bytes cannot come from " +
+    throw FormatError(path, "declared size " + std::to_string(e.usize) + " bytes cannot come from " +
                               std::to_string(e.csize) + " compressed bytes");
   const size_t usize = static_cast<size_t>(e.usize);
-  Inflater inf(data, csize);
+  Inflater inf(data, csize, path);
   std::vector<uint8_t> head(std::min(usize, size_t{12} + kMaxNpyHeaderLen));
   if (inf.read(head.data(), head.size()) != head.size())
-    throw FormatError("", "inflates to fewer bytes than the declared " + std::to_string(usize));
+    throw FormatError(path, "inflates to fewer bytes than the declared " + std::to_string(usize));
   parse_npy_header(head.data(), head.size(), usize, path);  // throws on a lying header
   std::shared_ptr<uint8_t[]> buf(new uint8_t[usize > 0 ? usize : 1]);
   std::memcpy(buf.get(), head.data(), head.size());
   const size_t rest = usize - head.size();
   if (inf.read(buf.get() + head.size(), rest) != rest)
-    throw FormatError("", "inflates to fewer bytes than the declared " + std::to_string(usize));
+    throw FormatError(path, "inflates to fewer bytes than the declared " + std::to_string(usize));
   uint8_t extra = 0;
-  if (inf.read(&extra, 1) != 0) throw FormatError("", "inflates to more bytes than the declared " + std::to_string(usize));
-  if (!inf.finished()) throw FormatError("", "compressed data is truncated");
+  if (inf.read(&extra, 1) != 0) throw FormatError(path, "inflates to more bytes than the declared " + std::to_string(usize));
+  if (!inf.finished()) throw FormatError(path, "compressed data is truncated");
   const uint32_t crc = crc32_of(buf.get(), usize);
-  if (crc != e.crc) throw FormatError("", "CRC-32 mismatch (archive says " + hex32(e.crc) + ", data has " + hex32(crc) + ")");
+  if (crc != e.crc) throw FormatError(path, "CRC-32 mismatch (archive says " + hex32(e.crc) + ", data has " + hex32(crc) + ")");
   NdArray a = parse_npy(buf.get(), usize, std::shared_ptr<const void>(buf, buf.get()), path);
   a.source = source;
   return a;
