@@ -42,7 +42,7 @@ std::pair<metrics::Landmark, metrics::Landmark> lip_landmarks_of(const std::vect
   try {
     const std::vector<metrics::Landmark> lm = metrics::landmarks_from_embedding(faces, emb.face_idx, emb.bary);
     if (upper < 0 || lower < 0 || upper > INT32_MAX || lower > INT32_MAX)
-      throw InputError("", "lip landmark " + std::to_string(upper < 0 || upper > INT32_MAX ? upper : lower) +
+      throw InputError(source, "lip landmark " + std::to_string(upper < 0 || upper > INT32_MAX ? upper : lower) +
                                " is outside [0, " + std::to_string(lm.size()) + ") of the landmark embedding");
     auto out = metrics::imitator_lip_landmarks(lm, static_cast<int>(upper), static_cast<int>(lower));
     metrics::check_landmark(out.first, V, "upper lip landmark");
