@@ -164,7 +164,13 @@ SequenceOutcome score_one(size_t index, const EvalItem& item, PredictionSource& 
   if (pred_file.vertices != item.gt.vertices)
     throw FormatError(item.pred_source, "has " + std::to_string(pred_file.vertices) + " vertices, the ground truth of '" +
                                             item.id + "' has " + std::to_string(item.gt.vertices));
-  AlignedPair a = align_frames(pred_file, pred_fps, item.gt, opt.gt_fps);
+  AlignedPair a;
+  try {
+    a = align_frames(pred_file, pred_fps, item.gt, opt.gt_fps);
+  } catch (const InputError& e) {  // rates that cannot be aligned: this file's
+    if (!e.file().empty()) throw;
+    throw InputError(item.pred_source, e.reason());
+  }
   if (a.gt.frames == 0) throw FormatError(item.pred_source, "no frames to compare after alignment");
   ScoreSettings s = base;
   s.template_positions = item.template_positions;
