@@ -1,5 +1,5 @@
 // Every metric dialect of METRICS.md on hand-worked arrays, property tests, and the one-pass
-// scorer (evaluate.hpp) against the standalone functions.
+// scorer (sequence_scorer.hpp) against the standalone functions.
 #include <catch2/catch.hpp>
 
 #include <cmath>
