@@ -1,5 +1,5 @@
 // Every metric dialect of METRICS.md on hand-worked arrays, property tests, and the one-pass
-// scorer (evaluate.hpp) against the standalone functions.
+// scorer (sequence_scorer.hpp) against the standalone functions.
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -7,7 +7,7 @@
 #include <random>
 
 #include "core/error.hpp"
-#include "metrics/evaluate.hpp"
+#include "metrics/sequence_scorer.hpp"
 #include "metrics/fdd.hpp"
 #include "metrics/frame_kernels.hpp"
 #include "metrics/lip_sync.hpp"
