@@ -338,7 +338,24 @@ TEST_CASE("inspect lists a Lightning checkpoint's tensors and plain entries", "[
   CHECK(hp["extra"]["class"] == "pytorch_lightning.utilities.parsing.AttributeDict");
   CHECK(hp["extra"]["items"]["items"]["window"]["value"] == 3);
   CHECK(j["entries"]["optimizer_states"]["type"] == "list");
-  CHECK_FALSE(j.contains("architecture"));  // filled once the runner recognises families
+  // model.lin.* is no family's state_dict: the recognition says so, naming the nearest family
+  REQUIRE(j.contains("architecture"));
+  CHECK_THAT(j["architecture"].get<std::string>(), Catch::StartsWith("none (not a checkpoint of a known architecture"));
+  CHECK_THAT(j["architecture"].get<std::string>(), Catch::Contains("nearest:"));
+}
+
+TEST_CASE("inspect names the family and set-up of a FaceFormer and a CodeTalker checkpoint", "[cli][inspect][torch]") {
+  const std::string src = LIPBENCH_SOURCE_DIR "/tests/fixtures/";
+  auto r = test::lipbench("inspect " + src + "faceformer/biwi.pth");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Catch::Contains("architecture: faceformer (biwi)"));
+  r = test::lipbench("inspect " + src + "codetalker/vocaset_stage2.pth.tar");
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Catch::Contains("architecture: codetalker (vocaset)"));
+  r = test::lipbench("inspect " + src + "codetalker/vocaset_stage1.pth.tar");
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Catch::Contains("CodeTalker stage-1 VQ-VAE") && Catch::Contains("--vqvae"));
 }
 
 TEST_CASE("inspect X.pth prints one line per tensor: name, dtype, shape", "[cli][inspect][torch]") {
