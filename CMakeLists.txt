@@ -1,5 +1,6 @@
 cmake_minimum_required(VERSION 3.25)
-# C is enabled because VTK's MPI dependency (find_package(MPI COMPONENTS C)) needs it.
+# C is enabled because HDF5's C component, the assembler of lazy/ and (with LIPBENCH_RENDER) VTK's MPI
+# dependency (find_package(MPI COMPONENTS C)) need it.
 project(lipbench VERSION 0.1.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
@@ -17,6 +18,10 @@ option(LIPBENCH_TESTS "Build the tests" ON)
 option(LIPBENCH_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; see bench/fuzz.sh)" OFF)
 option(LIPBENCH_BENCH "Build the Google Benchmark programs in bench/ (see bench/run_benchmarks.sh)" OFF)
 option(LIPBENCH_PYTHON_MODULE "Build the Python module build/python/lipbench (docs/PYTHON.md)" ON)
+# The rendering plugin lib/liblipbench_render.so (reports/CMakeLists.txt): VTK, MPI and OpenCV's videoio are
+# looked for only when it is ON. OFF: everything else builds; plot, report --data and ablate exit 2 saying this
+# build has no renderer, and the tests that draw are not registered (tests/CMakeLists.txt).
+option(LIPBENCH_RENDER "Build the VTK rendering plugin (plot, report figures, ablate figures)" ON)
 
 if(LIPBENCH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
@@ -38,7 +43,28 @@ function(lipbench_warnings target)
   endif()
 endfunction()
 
+# Precompiled headers (bench/RESULTS.md, "Build and test times"): lipbench_pch(target <headers...>)
+# precompiles them with the common standard headers for one target. Used where the profile shows
+# a gain: the CLI (CLI11, nlohmann/json) and the tests (Catch2, one header shared by every test
+# executable). In the libraries, code generation, not parsing, is most of each file's time.
+option(LIPBENCH_PCH "Precompile the heavy third-party headers" ON)
+if(LIPBENCH_PCH AND CMAKE_CXX_COMPILER_LAUNCHER MATCHES "ccache")
+  # ccache caches compilations that use a precompiled header only with these sloppiness flags.
+  set(CMAKE_CXX_COMPILER_LAUNCHER env CCACHE_SLOPPINESS=pch_defines,time_macros,include_file_mtime,include_file_ctime
+      ${CMAKE_CXX_COMPILER_LAUNCHER})
+endif()
+set(LIPBENCH_PCH_STD <algorithm> <cmath> <cstdint> <filesystem> <fstream> <functional> <map> <memory> <sstream>
+    <string> <vector>)
+function(lipbench_pch target)
+  if(LIPBENCH_PCH)
+    target_precompile_headers(${target} PRIVATE ${LIPBENCH_PCH_STD} ${ARGN})
+  endif()
+endfunction()
+
 # ---- dependencies (Debian bookworm packages; run.sh installs them) ----
+# Only what (nearly) every library needs is found here; a dependency of one folder is found in that
+# folder: OpenCV's core in lazy/ (baselines' FFT), VTK, MPI and OpenCV's videoio in reports/ (the
+# rendering plugin, LIPBENCH_RENDER), OpenMP in runner/, Catch2 and OpenCV's image codecs in tests/.
 find_package(PkgConfig REQUIRED)
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -51,12 +77,6 @@ pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 pkg_check_modules(SAMPLERATE REQUIRED IMPORTED_TARGET samplerate)
 pkg_check_modules(ESPEAK REQUIRED IMPORTED_TARGET espeak-ng)
 pkg_check_modules(OPENBLAS REQUIRED IMPORTED_TARGET openblas)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
-# VTK 9.1 on Debian needs MPI's C component found first.
-find_package(MPI REQUIRED COMPONENTS C)
-find_package(VTK REQUIRED COMPONENTS CommonCore RenderingCore RenderingOpenGL2 ChartsCore
-             ViewsContext2D RenderingContextOpenGL2 IOImage InteractionStyle RenderingFreeType
-             RenderingAnnotation IOExport IOExportPDF FiltersCore)
 
 add_subdirectory(lazy)  # lazily loaded shared libraries (lazy/lazy.hpp)
 add_subdirectory(core)
@@ -79,7 +99,6 @@ endif()
 if(LIPBENCH_TESTS)
   enable_testing()
   find_package(Catch2 REQUIRED)
-  include(Catch)
   add_subdirectory(tests)
 endif()
 if(LIPBENCH_FUZZ)

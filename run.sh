@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
-# lipbench's two commands (README):
-#   ./run.sh demo   install what is missing, build, run the main job on the embedded dataset
-#   ./run.sh test   install what is missing, build, run every test (ctest)
-#   ./run.sh build  install what is missing and build only
-#   ./run.sh test --no-sanitize   the same without the ASan+UBSan pass (below)
-# `test` builds and runs every test, then builds the parsers, metrics, runner and CLI once more
-# with AddressSanitizer + UndefinedBehaviorSanitizer (-O1, tree build-asan) and runs their tests
-# again (SANITIZE_TARGETS): the code that reads other people's files runs sanitized in CI.
+# lipbench's commands (README):
+#   ./run.sh demo       install what is missing, build lipbench, run the main job on the embedded dataset
+#   ./run.sh test       install what is missing, build everything, run the whole normal suite (ctest)
+#   ./run.sh sanitize   install what is missing, build the parsers, metrics, runner and CLI with
+#                       AddressSanitizer + UndefinedBehaviorSanitizer (-O1, tree build-asan, no renderer)
+#                       and run their tests there (SANITIZE_TARGETS): the code that reads other
+#                       people's files runs sanitized in CI (.ci/run runs `test`, then `sanitize`)
+#   ./run.sh build      install what is missing and build only
 # Environment: LIPBENCH_WERROR=1 builds with -Werror (CI); BUILD_DIR (default build);
-#              LIPBENCH_SANITIZE=all sanitizes every test target instead of SANITIZE_TARGETS;
-#              LIPBENCH_SANITIZE=0 is --no-sanitize.
+#              LIPBENCH_SANITIZE=all: `sanitize` builds and runs every test target instead of SANITIZE_TARGETS.
+# Before `sanitize` was a command of its own, `test` ran the sanitized pass too: `test --no-sanitize` and
+# LIPBENCH_SANITIZE=0 (which skipped it) are still accepted and change nothing.
 set -euo pipefail
 cd "$(dirname "$0")"
 ROOT=$(pwd)
@@ -61,18 +62,20 @@ build() {
 }
 
 # The sanitized pass: every reader of outside files (io), the metrics, the runner and the CLI
-# (whose tests run the sanitized lipbench binary). The baselines, reports/render and long
-# end-to-end targets run in the normal pass only (VTK and the mini-set baselines take most of
-# the time under ASan).
+# (whose tests run the sanitized lipbench binary). The baselines, reports and long end-to-end
+# targets run in the normal pass only (the mini-set baselines take most of the time under ASan).
+# The tree is configured without the renderer (-DLIPBENCH_RENDER=OFF): VTK is not built, and the
+# test cases that draw ([render]) are not registered there (tests/CMakeLists.txt).
 SANITIZE_TARGETS=(lipbench test_core test_io_npy test_io_pickle test_io_audio_mesh test_io_store test_io_data test_io_errors
   test_io_fuzz test_metrics test_pipeline test_cli test_runner test_adapt test_preprocess test_reliability)
+SANITIZE_OPTIONS=(-DLIPBENCH_SANITIZE=ON -DCMAKE_CXX_FLAGS_RELEASE=-O1 -DLIPBENCH_WERROR=OFF -DLIPBENCH_RENDER=OFF)
 
 sanitize_tests() {
   # detect_leaks=0: OpenMesh 9.0's PLY reader leaks 16 bytes per file with extra properties.
   export ASAN_OPTIONS=detect_leaks=0:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1
   local targets=() labels=()
   if [[ ${LIPBENCH_SANITIZE:-} == all ]]; then
-    build build-asan -DLIPBENCH_SANITIZE=ON -DCMAKE_CXX_FLAGS_RELEASE=-O1 -DLIPBENCH_WERROR=OFF
+    build build-asan "${SANITIZE_OPTIONS[@]}"
     (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900)
     return
   fi
@@ -84,7 +87,7 @@ sanitize_tests() {
       labels+=("$t")
     fi
   done
-  build build-asan -DLIPBENCH_SANITIZE=ON -DCMAKE_CXX_FLAGS_RELEASE=-O1 -DLIPBENCH_WERROR=OFF -- "${targets[@]}"
+  build build-asan "${SANITIZE_OPTIONS[@]}" -- "${targets[@]}"
   local re
   re="^($(IFS='|'; echo "${labels[*]}"))\$"
   (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900 -L "$re")
@@ -100,18 +103,19 @@ case "$cmd" in
     install_packages
     build
     (cd "${BUILD_DIR:-build}" && ctest --output-on-failure -j"$(nproc)" --timeout 600)
-    if [[ ${2:-} != --no-sanitize && ${LIPBENCH_SANITIZE:-1} != 0 ]]; then
-      echo "run.sh: the sanitized pass (ASan + UBSan, build-asan)" >&2
-      sanitize_tests
-    fi
+    ;;
+  sanitize)
+    install_packages
+    echo "run.sh: the sanitized pass (ASan + UBSan, build-asan)" >&2
+    sanitize_tests
     ;;
   demo)
     install_packages
-    build
+    build "${BUILD_DIR:-build}" -- lipbench  # and the rendering plugin it draws with; not the tests
     bash "$ROOT/tools/demo.sh" "$ROOT/${BUILD_DIR:-build}/bin/lipbench" "$ROOT/out/demo"
     ;;
   *)
-    echo "usage: ./run.sh demo|test|build" >&2
+    echo "usage: ./run.sh demo|test|sanitize|build" >&2
     exit 2
     ;;
 esac

@@ -16,3 +16,4 @@ add_executable(lipbench
 )
 target_link_libraries(lipbench PRIVATE lipbench::core lipbench::io lipbench::metrics lipbench::reports lipbench::render lipbench::preprocess lipbench::baselines lipbench::runner lipbench::pipeline CLI11::CLI11)
 lipbench_warnings(lipbench)
+lipbench_pch(lipbench <CLI/CLI.hpp> <nlohmann/json.hpp> <Eigen/Core>)

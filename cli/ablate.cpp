@@ -6,6 +6,7 @@
 
 #include "cli/commands.hpp"
 #include "pipeline/ablate.hpp"
+#include "reports/headless.hpp"
 
 namespace lipbench::cli {
 
@@ -33,7 +34,8 @@ void add_ablate(CLI::App& app) {
     s->add_option("--out", r.out, "Output folder: tables, figure, results/, pred/, logs/")->required();
     s->add_flag("--force", r.force, "Replace an existing non-empty output folder");
     s->add_flag("--quiet", a->quiet, "No summary and no prediction progress");
-    s->callback([a] {
+    s->callback([a, kind] {
+      reports::require_renderer("ablate " + kind);  // its figure: before the adaptations, not after
       a->r.adapt.command_line = g_command_line;
       a->r.progress = !a->quiet;
       const pipeline::AblateResult res = pipeline::run_ablate(a->r);

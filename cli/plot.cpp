@@ -196,7 +196,10 @@ void add_plot(CLI::App& app) {
   l->add_option("--csv", lp->csv, "Also write the curves as CSV (time_s, ground_truth, one column per method; mm)");
   l->add_option("--names", lp->names, "Legend names, comma-separated, one per --pred (default: folder names)");
   l->add_flag("--dtw", lp->dtw, "Draw the DTW alignment between the ground truth and the first method (Lip-Sync's matching)");
-  l->callback([lp] { run_lip_distance(*lp); });
+  l->callback([lp] {
+    reports::require_renderer("plot lip-distance");  // a build without the renderer: before any work
+    run_lip_distance(*lp);
+  });
 
   auto hp = std::make_shared<PlotArgs>();
   auto* h = plot->add_subcommand("heatmap", "Per-vertex mean L2 error (mm) of one method on a subject's template mesh");
@@ -207,6 +210,7 @@ void add_plot(CLI::App& app) {
   h->add_option("--range-max", hp->range_max, "Top of the colour scale in mm (default: the maximum error)");
   h->add_option("--out", hp->out, "PNG file to write (must end in .png)")->required();
   h->callback([hp] {
+    reports::require_renderer("plot heatmap");
     hp->e.subject = hp->subject;  // names the subject of an external-sequence folder as well
     run_heatmap(*hp);
   });
@@ -221,7 +225,10 @@ void add_plot(CLI::App& app) {
   v->add_option("--fps", vp->fps, "Video frame rate (default: the aligned rate, the prediction's)");
   v->add_option("--size", vp->size, "WIDTHxHEIGHT in pixels, both halves together (even numbers)")->capture_default_str();
   v->add_option("--names", vp->names, "Label of the prediction (default: the folder's name)");
-  v->callback([vp] { run_video(*vp); });
+  v->callback([vp] {
+    reports::require_renderer("plot video");
+    run_video(*vp);
+  });
 }
 
 }  // namespace lipbench::cli

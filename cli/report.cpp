@@ -6,6 +6,7 @@
 
 #include "cli/commands.hpp"
 #include "pipeline/report.hpp"
+#include "reports/headless.hpp"
 
 namespace lipbench::cli {
 
@@ -40,6 +41,7 @@ void add_report(CLI::App& app) {
               "Also an \"As printed\" section (report.md, report.html, stdout): each result's metrics in the scale its "
               "preset's paper prints them; every result needs a protocol block (eval --protocol)");
   c->callback([a, quiet] {
+    if (!a->e.data.empty()) reports::require_renderer("report --data");  // its figures: before any work
     if (!*quiet) a->on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
     const pipeline::ReportFolder f = pipeline::write_report_folder(*a);
     for (const auto& w : f.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());

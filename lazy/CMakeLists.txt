@@ -8,7 +8,30 @@
 # Data symbols cannot be trampolined; MIRROR_DATA mirrors 8-byte data symbols (see hdf5_open.cpp).
 # Linking fails with "undefined reference" if code uses an exported data symbol that is not
 # mirrored: then link the real library instead, or mirror it.
-enable_language(ASM)
+#
+# The trampolines are x86-64 assembly (System V calling convention, ELF, GNU as): LIPBENCH_LAZY is ON by
+# default on x86-64 Linux only. Elsewhere (or with -DLIPBENCH_LAZY=OFF) lipbench_lazy_library() links the
+# real library instead: the same programs and results, which load these libraries at start-up (and
+# OpenBLAS's core type and thread count are then read from the environment when it is loaded).
+if(CMAKE_SYSTEM_NAME STREQUAL "Linux" AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$"
+   AND CMAKE_SIZEOF_VOID_P EQUAL 8)
+  set(lipbench_x86_64 ON)
+else()
+  set(lipbench_x86_64 OFF)
+endif()
+option(LIPBENCH_LAZY "Load HDF5, OpenCV, OpenBLAS, eSpeak NG, libsndfile, libsamplerate on first use (x86-64 Linux)"
+       ${lipbench_x86_64})
+if(LIPBENCH_LAZY AND NOT lipbench_x86_64)
+  message(FATAL_ERROR "LIPBENCH_LAZY: the lazy-loading trampolines (lazy/) are x86-64 Linux assembly and this target "
+                      "is ${CMAKE_SYSTEM_NAME} ${CMAKE_SYSTEM_PROCESSOR}: configure with -DLIPBENCH_LAZY=OFF")
+endif()
+if(LIPBENCH_LAZY)
+  enable_language(ASM)
+endif()
+# OpenCV's core (cv::dft for the baselines' features) is used through lipbench_lazy_opencv_core only.
+# GLOBAL: its imported targets are visible in every folder (reports/ and tests/ use more modules).
+find_package(OpenCV REQUIRED COMPONENTS core GLOBAL)
+
 add_library(lipbench_lazy_common STATIC lazy.cpp)
 target_include_directories(lipbench_lazy_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lipbench_lazy_common PUBLIC ${CMAKE_DL_LIBS} Threads::Threads)
@@ -17,6 +40,17 @@ lipbench_warnings(lipbench_lazy_common)
 function(lipbench_lazy_library name)
   cmake_parse_arguments(L "" "LIBRARY;MATCH;MIRROR_DATA;MIRROR_EXCLUDE;ON_LOAD;BEFORE_LOAD" "EXCLUDE;INCLUDES;SOURCES" ${ARGN})
   set(lib "${L_LIBRARY}")
+  if(NOT LIPBENCH_LAZY)  # the portable fallback: the real library, loaded at start-up
+    set(p "lipbench_lazy_${name}")
+    add_library(${p} INTERFACE)
+    add_library(lipbench::lazy_${name} ALIAS ${p})
+    target_link_libraries(${p} INTERFACE "${lib}" lipbench_lazy_common)
+    if(L_INCLUDES)
+      target_include_directories(${p} SYSTEM INTERFACE ${L_INCLUDES})
+    endif()
+    message(STATUS "lazy ${name}: linked directly (LIPBENCH_LAZY=OFF)")
+    return()
+  endif()
   if(TARGET "${lib}")  # an imported target: its library file
     foreach(prop IMPORTED_LOCATION_RELEASE IMPORTED_LOCATION_NONE IMPORTED_LOCATION_NOCONFIG IMPORTED_LOCATION)
       get_target_property(loc "${lib}" ${prop})

@@ -28,6 +28,14 @@ bool display_usable(const std::string& display);
 /// Full path of `program` on `$PATH`, or "" when it is not there (no shell involved).
 std::string find_on_path(const std::string& program);
 
+/// False when lipbench was configured with -DLIPBENCH_RENDER=OFF: no rendering plugin was built,
+/// and every drawing function throws.
+bool renderer_built() noexcept;
+
+/// Commands that draw call this before any work: in a build without the renderer it throws
+/// InputError(`command`, "this build has no renderer ...") (cli/: one line, exit 2).
+void require_renderer(const std::string& command);
+
 class HeadlessDisplay {
  public:
   struct Options {

@@ -13,6 +13,25 @@
 #include "reports/headless.hpp"
 #include "reports/render_plugin.hpp"
 
+namespace lipbench::reports {
+
+bool renderer_built() noexcept {
+#ifdef LIPBENCH_NO_RENDERER
+  return false;
+#else
+  return true;
+#endif
+}
+
+void require_renderer(const std::string& command) {
+  if (!renderer_built())
+    throw InputError(command,
+                     "this build of lipbench has no renderer (configured with -DLIPBENCH_RENDER=OFF); to draw, "
+                     "reconfigure with -DLIPBENCH_RENDER=ON (needs VTK, MPI and OpenCV) and rebuild");
+}
+
+}  // namespace lipbench::reports
+
 namespace lipbench::reports::plugin {
 namespace {
 
@@ -68,6 +87,9 @@ const Api* load(std::string& error) {
 }  // namespace
 
 const Api& api() {
+#ifdef LIPBENCH_NO_RENDERER
+  require_renderer("renderer");
+#endif
   static std::once_flag once;
   static const Api* loaded = nullptr;
   static std::string error;

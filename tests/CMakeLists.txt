@@ -8,8 +8,64 @@ add_test(NAME make_fixtures
   COMMAND ${LIPBENCH_PYTHON} ${PROJECT_SOURCE_DIR}/tools/make_fixtures.py --out ${LIPBENCH_FIXTURES})
 set_tests_properties(make_fixtures PROPERTIES FIXTURES_SETUP fixtures)
 
-add_library(lipbench_test_main STATIC test_main.cpp)
-target_link_libraries(lipbench_test_main PUBLIC Catch2::Catch2)
+# Every test executable's compile definitions, the same for all so that they share one precompiled
+# header (Catch2, nlohmann/json, Eigen), hosted by lipbench_test_main.
+set(LIPBENCH_TEST_DEFINITIONS
+  LIPBENCH_FIXTURES="${LIPBENCH_FIXTURES}"
+  LIPBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  LIPBENCH_PYTHON="${LIPBENCH_PYTHON}"
+  LIPBENCH_BIN="${PROJECT_BINARY_DIR}/bin/lipbench")
+# The tests' own code is compiled at -O1 in Release (a third less compile time per test file than -O3,
+# bench/RESULTS.md "Build and test times"); what they test, the libraries and lipbench, stays -O3.
+# -Wno-array-bounds -Wno-stringop-overflow: at -O1 GCC 12 reports false positives inside libstdc++'s std::string copies (as
+# -Wrestrict at -O3, see lipbench_warnings).
+set(LIPBENCH_TEST_OPTIMIZE $<$<CONFIG:Release>:-O1 -Wno-array-bounds -Wno-stringop-overflow>)
+add_library(lipbench_test_main STATIC test_main.cpp test_pch.cpp)
+target_compile_options(lipbench_test_main PRIVATE ${LIPBENCH_TEST_OPTIMIZE})
+target_link_libraries(lipbench_test_main PUBLIC Catch2::Catch2 nlohmann_json::nlohmann_json Eigen3::Eigen)
+target_compile_definitions(lipbench_test_main PRIVATE ${LIPBENCH_TEST_DEFINITIONS})
+lipbench_pch(lipbench_test_main <catch2/catch.hpp> <nlohmann/json.hpp> <Eigen/Core>)
+set_source_files_properties(test_main.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)  # CATCH_CONFIG_MAIN comes first
+
+# Every ctest test has a TIMEOUT (seconds; the sanitized tree runs several times slower).
+if(LIPBENCH_SANITIZE)
+  set(LIPBENCH_TEST_TIMEOUT 900 CACHE STRING "TIMEOUT of every ctest test, in seconds")
+else()
+  set(LIPBENCH_TEST_TIMEOUT 300 CACHE STRING "TIMEOUT of every ctest test, in seconds")
+endif()
+set_tests_properties(make_fixtures PROPERTIES TIMEOUT ${LIPBENCH_TEST_TIMEOUT})
+# Test cases tagged [render] draw (plot, report --data, ablate): without the renderer
+# (-DLIPBENCH_RENDER=OFF, the sanitized tree) they are not registered; those tagged [norender]
+# check what such a build says, and are registered only there.
+if(LIPBENCH_RENDER)
+  set(LIPBENCH_TEST_SPEC "~[norender]")
+else()
+  set(LIPBENCH_TEST_SPEC "~[render]")
+endif()
+
+# The sources that check what a build without the renderer says (only they differ between the two builds).
+set_source_files_properties(preprocess/biwi_test.cpp cli/no_renderer_test.cpp PROPERTIES
+  COMPILE_DEFINITIONS LIPBENCH_HAS_RENDERER=$<BOOL:${LIPBENCH_RENDER}>)
+
+# lipbench_discover_tests(<target> PROPERTIES ...): as Catch2's catch_discover_tests (a POST_BUILD step
+# lists the test cases, a ctest include file registers one test per case), and every test gets the
+# labels <target> and its Catch tags (cmake/CatchTestsWithLabels.cmake), so `ctest -L <tag>` works.
+function(lipbench_discover_tests target)
+  cmake_parse_arguments(D "" "" "EXTRA_ARGS;PROPERTIES" ${ARGN})
+  set(include_file "${CMAKE_CURRENT_BINARY_DIR}/${target}_include.cmake")
+  set(tests_file "${CMAKE_CURRENT_BINARY_DIR}/${target}_tests.cmake")
+  add_custom_command(TARGET ${target} POST_BUILD
+    BYPRODUCTS "${tests_file}"
+    COMMAND "${CMAKE_COMMAND}" -D "TEST_TARGET=${target}" -D "TEST_EXECUTABLE=$<TARGET_FILE:${target}>"
+            -D "TEST_WORKING_DIR=${CMAKE_CURRENT_BINARY_DIR}" -D "TEST_SPEC=${LIPBENCH_TEST_SPEC}"
+            -D "TEST_EXTRA_ARGS=${D_EXTRA_ARGS}" -D "TEST_PROPERTIES=${D_PROPERTIES}" -D "CTEST_FILE=${tests_file}"
+            -P "${CMAKE_CURRENT_SOURCE_DIR}/cmake/CatchTestsWithLabels.cmake"
+    VERBATIM)
+  file(WRITE "${include_file}"
+    "if(EXISTS \"${tests_file}\")\n  include(\"${tests_file}\")\nelse()\n"
+    "  add_test(${target}_NOT_BUILT ${target}_NOT_BUILT)\nendif()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${include_file}")
+endfunction()
 
 # lipbench_test(<name> LIBS <libraries...> SOURCES <files...>): one Catch2 executable whose test
 # cases are registered with ctest; every test needs the generated fixtures (FIXTURES_REQUIRED: ctest
@@ -21,16 +77,18 @@ function(lipbench_test name)
   add_executable(${name} ${T_SOURCES})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE lipbench_test_main lipbench::core ${T_LIBS})
-  target_compile_definitions(${name} PRIVATE
-    LIPBENCH_FIXTURES="${LIPBENCH_FIXTURES}"
-    LIPBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    LIPBENCH_PYTHON="${LIPBENCH_PYTHON}"
-    LIPBENCH_BIN="${PROJECT_BINARY_DIR}/bin/lipbench")
+  target_compile_definitions(${name} PRIVATE ${LIPBENCH_TEST_DEFINITIONS})
   lipbench_warnings(${name})
+  target_compile_options(${name} PRIVATE ${LIPBENCH_TEST_OPTIMIZE})  # after the warnings: -Wno-array-bounds stays
+  if(LIPBENCH_PCH)
+    target_precompile_headers(${name} REUSE_FROM lipbench_test_main)
+  endif()
   # --warn NoTests: a ctest entry whose name matches no test case fails instead of passing empty
-  # (a ';' in a TEST_CASE name splits it into two arguments; ',' '[' ']' are escaped by Catch.cmake).
-  catch_discover_tests(${name} EXTRA_ARGS --warn NoTests PROPERTIES FIXTURES_REQUIRED fixtures LABELS ${name}
-    SKIP_REGULAR_EXPRESSION LIPBENCH_TEST_SKIPPED)
+  # (a ';' in a TEST_CASE name splits it into two arguments; ',' '[' ']' are escaped).
+  # A test case that ran no assertion (CHECK, REQUIRE, ...) fails (test_main.cpp); one that skipped
+  # itself (LIPBENCH_SKIP) is reported as skipped by SKIP_REGULAR_EXPRESSION.
+  lipbench_discover_tests(${name} EXTRA_ARGS --warn NoTests
+    PROPERTIES FIXTURES_REQUIRED fixtures TIMEOUT ${LIPBENCH_TEST_TIMEOUT} SKIP_REGULAR_EXPRESSION LIPBENCH_TEST_SKIPPED)
 endfunction()
 
 lipbench_test(test_core SOURCES core/sha256_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp core/fd_io_test.cpp)
@@ -71,9 +129,18 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_rates_test.cpp
   cli/samples_test.cpp
   cli/fs_error_test.cpp
+  cli/no_renderer_test.cpp
 )
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
-lipbench_test(test_reports LIBS lipbench::reports lipbench::render lipbench::io nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_videoio SOURCES reports/reports_test.cpp reports/render_test.cpp reports/ablation_table_test.cpp reports/published_match_test.cpp reports/plot_output_test.cpp reports/report_paths_test.cpp)
+# The rendering tests read the drawn PNGs and videos back with OpenCV; without the renderer they are not built.
+set(LIPBENCH_RENDER_TESTS "")
+set(LIPBENCH_RENDER_TEST_LIBS "")
+if(LIPBENCH_RENDER)
+  find_package(OpenCV REQUIRED COMPONENTS core imgcodecs videoio)
+  set(LIPBENCH_RENDER_TESTS reports/render_test.cpp reports/plot_output_test.cpp)
+  set(LIPBENCH_RENDER_TEST_LIBS opencv_core opencv_imgcodecs opencv_videoio)
+endif()
+lipbench_test(test_reports LIBS lipbench::reports lipbench::render lipbench::io nlohmann_json::nlohmann_json ${LIPBENCH_RENDER_TEST_LIBS} SOURCES reports/reports_test.cpp ${LIPBENCH_RENDER_TESTS} reports/ablation_table_test.cpp reports/published_match_test.cpp reports/report_paths_test.cpp)
 lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/kernels_test.cpp runner/imitator_test.cpp runner/tiny_model_test.cpp runner/features_test.cpp)
 lipbench_test(test_adapt LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/adapt_test.cpp)
 lipbench_test(test_reliability LIBS nlohmann_json::nlohmann_json SOURCES reliability/determinism_test.cpp reliability/interrupt_test.cpp reliability/fault_test.cpp)
@@ -86,7 +153,7 @@ if(LIPBENCH_BUILD_PYTHON)
   foreach(f eval score scorer imitator_read read_h5 landmarks protocol errors)
     add_test(NAME python_${f}
       COMMAND ${LIPBENCH_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
-    set_tests_properties(python_${f} PROPERTIES LABELS python
+    set_tests_properties(python_${f} PROPERTIES LABELS python TIMEOUT ${LIPBENCH_TEST_TIMEOUT}
       ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;LIPBENCH_BIN=${PROJECT_BINARY_DIR}/bin/lipbench;PYTHONDONTWRITEBYTECODE=1")
   endforeach()
 endif()

@@ -58,7 +58,7 @@ TEST_CASE("eval refuses mesh folders with a changing vertex count, a repeated fr
   CHECK_THAT(r.err, Contains("given twice"));
 }
 
-TEST_CASE("plot lip-distance --csv on a mesh folder equals the .npy folder's", "[cli][meshes][plot]") {
+TEST_CASE("plot lip-distance --csv on a mesh folder equals the .npy folder's", "[cli][meshes][plot][render]") {
   namespace test = lipbench::test;
   test::ScratchDir dir("mesh-pred-plot");
   const std::string seq = " --sequence FaceTalk_170728_03272_TA_sentence23 --names m";

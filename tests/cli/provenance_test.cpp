@@ -10,6 +10,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "test_cache.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
 
@@ -50,17 +51,16 @@ std::string case_dir(const std::string& name) {
   return d;
 }
 
-/// A synthetic dataset for the tiny model (V = 1000), its test split predicted by `run --data`.
+/// A synthetic dataset for the tiny model (V = 1000), its test split predicted by `run --data`: the
+/// run shared by the tests (test::tiny_model_run, built once per test run); the predictions are
+/// copied, as the tests change their run.json.
 struct RunFolder {
   test::ScratchDir dir{"prov-data"};
-  std::string data = dir / "mini", pred = dir / "pred";
+  std::string data, pred = dir / "pred";
   RunFolder() {
-    auto s = test::lipbench("synth --preset mini --out " + data);
-    INFO(s.err);
-    REQUIRE(s.exit_code == 0);
-    auto r = test::lipbench("run --model " + test::kTinyModel + " --data " + data + " --split test --quiet --out " + pred);
-    INFO(r.err);
-    REQUIRE(r.exit_code == 0);
+    const std::string shared = test::tiny_model_run();
+    data = shared + "/mini";
+    fs::copy(shared + "/pred_imitator", pred, fs::copy_options::recursive);
   }
 };
 

@@ -199,7 +199,7 @@ TEST_CASE("trust: leaderboard takes eval's prediction options and marks methods 
   CHECK_THAT(r.err, Contains("--require-complete"));
 }
 
-TEST_CASE("trust: plot refuses millimetres like eval", "[cli][trust][plot]") {
+TEST_CASE("trust: plot refuses millimetres like eval", "[cli][trust][plot][render]") {
   test::ScratchDir dir("trust-plot");
   auto r = test::lipbench("plot lip-distance --data " + kData + " --pred " + kTrust + "/mm --sequence FaceTalk_170728_03272_TA_sentence22 --out " +
                           (dir / "p.png"));

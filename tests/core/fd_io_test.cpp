@@ -4,7 +4,9 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -31,11 +33,10 @@ TEST_CASE("write_all writes every byte and names the path on failure", "[core][f
   std::remove(path.c_str());
 
   // /dev/full fails every write with ENOSPC: an IOError naming the path the caller gave
+  // (Linux always has it: a container without it is a broken set-up, not a reason to pass unchecked.)
   fd = ::open("/dev/full", O_WRONLY | O_CLOEXEC);
-  if (fd < 0) {
-    WARN("no /dev/full: the ENOSPC case is not checked");
-    return;
-  }
+  INFO("cannot open /dev/full: " << std::strerror(errno));
+  REQUIRE(fd >= 0);
   CHECK_THROWS_AS(write_all(fd, data.data(), 10, "out/x.npy"), IOError);
   CHECK_THROWS_WITH(write_all(fd, data.data(), 10, "out/x.npy"),
                     Catch::Contains("out/x.npy: cannot write: No space left on device"));

@@ -230,6 +230,12 @@ assert 0 < len(lips) < 23370 and 0 < len(upper) < 23370 and max(lips + upper) < 
   auto p = test::lipbench("plot lip-distance --data " + data + " --pred " + (dir / "lb/work/ridge_test-a") +
                           " --sequence F2_e37 --lip-pair " + pair + " --csv " + (dir / "c.csv") + " --out " + (dir / "p.png"));
   INFO(p.err);
+  if (!LIPBENCH_HAS_RENDERER) {  // -DLIPBENCH_RENDER=OFF (the sanitized tree): one line, exit 2, nothing written
+    CHECK(p.exit_code == 2);
+    CHECK_THAT(p.err, Contains("this build of lipbench has no renderer"));
+    CHECK_FALSE(fs::exists(dir.path / "c.csv"));
+    return;
+  }
   REQUIRE(p.exit_code == 0);
   CHECK_THAT(p.out, Contains("at 25 fps"));
   CHECK(fs::file_size(dir.path / "p.png") > 1000);

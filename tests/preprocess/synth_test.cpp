@@ -15,6 +15,7 @@
 #include "core/error.hpp"
 #include "core/sha256.hpp"
 #include "preprocess/synth.hpp"
+#include "reliability/reliability_util.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
 
@@ -264,12 +265,18 @@ TEST_CASE("synth CLI: bad preset, non-empty output folder, --force", "[synth]") 
 TEST_CASE("synth: an interrupted run leaves no output folder", "[synth]") {
   test::ScratchDir tmp("synth-int");
   const std::string out = tmp / "big";
-  // The full preset runs for many seconds: SIGINT arrives while it is generating.
-  auto r = test::run("sh -c '" + std::string(LIPBENCH_BIN) + " synth --preset full --out " + out +
-                     " & p=$!; sleep 1.5; kill -INT $p; wait $p; echo rc=$?'");
-  INFO(r.out << r.err);
-  CHECK(r.out.find("rc=130") != std::string::npos);
-  CHECK(r.err.find("interrupted") != std::string::npos);
+  // The full preset runs for many seconds. "Mid-work" is an event, not a sleep: stderr is a
+  // pseudo-terminal, so synth draws its progress bars, and SIGINT is sent once the speech bar shows
+  // that a sequence is done. Exit 130 rather than 0 then proves it arrived before the result was committed.
+  auto c = test::rel::spawn({"synth", "--preset", "full", "--out", out});
+  const bool mid_work = c->wait_for(test::rel::progress_at_least("synth: speech", 1), 120);
+  INFO("stderr: " << c->err);
+  REQUIRE(mid_work);
+  REQUIRE(::kill(c->pid, SIGINT) == 0);
+  const int code = c->finish(60);
+  INFO("exit " << code << "; stderr: " << c->err);
+  CHECK(code == 130);
+  CHECK_THAT(c->err, Catch::Contains("interrupted"));
   CHECK_FALSE(fs::exists(out));
   CHECK_FALSE(test::has_temp_sibling(out));
 }

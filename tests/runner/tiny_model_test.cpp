@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <string>
 
+#include "test_cache.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
 
@@ -15,32 +16,20 @@ namespace {
 
 const std::string kModel = std::string(LIPBENCH_SOURCE_DIR) + "/tools/models/imitator_tiny.safetensors";
 
+/// The mini dataset, the tiny model's and the static baseline's test-split predictions and their eval
+/// results: built once per test run (test::tiny_model_run), read-only; what a test writes goes to
+/// its own `dir`.
 struct TinyRun {
   test::ScratchDir dir{"tiny-model"};
-  std::string data;
+  std::string shared, data;
   nlohmann::json imitator, stat;
   TinyRun() {
-    data = dir / "mini";
-    auto r = test::lipbench("synth --preset mini --out " + data + " -q");
-    INFO(r.err);
-    REQUIRE(r.exit_code == 0);
-    r = test::lipbench("run --model " + kModel + " --data " + data + " --split test --threads 2 --quiet --out " +
-                       dir / "pred_imitator");
-    INFO(r.err);
-    REQUIRE(r.exit_code == 0);
-    r = test::lipbench("baseline fit static --data " + data + " --out " + dir / "static.safetensors" + " --quiet");
-    REQUIRE(r.exit_code == 0);
-    r = test::lipbench("baseline predict " + dir / "static.safetensors" + " --data " + data +
-                       " --split test --quiet --out " + dir / "pred_static");
-    REQUIRE(r.exit_code == 0);
-    for (auto [name, js] : {std::pair<std::string, nlohmann::json*>{"imitator", &imitator}, {"static", &stat}}) {
-      r = test::lipbench("eval --data " + data + " --pred " + dir / ("pred_" + name) + " --split test --quiet --json " +
-                         dir / (name + ".json"));
-      INFO(r.err);
-      REQUIRE(r.exit_code == 0);
-      *js = test::read_json(dir / (name + ".json"));
-    }
+    shared = test::tiny_model_run();
+    data = shared + "/mini";
+    imitator = test::read_json(shared + "/imitator.json");
+    stat = test::read_json(shared + "/static.json");
   }
+  std::string pred_imitator() const { return shared + "/pred_imitator"; }
   static double value(const nlohmann::json& j, const std::string& m) { return j.at("metrics").at(m).at("value").get<double>(); }
 };
 
@@ -66,7 +55,7 @@ TEST_CASE("run --data writes one file per sequence, identical for 1 and 2 thread
                             r.dir / "pred_t1");
   REQUIRE(one.exit_code == 0);
   size_t n = 0;
-  for (const auto& e : std::filesystem::directory_iterator(r.dir / "pred_imitator")) {
+  for (const auto& e : std::filesystem::directory_iterator(r.pred_imitator())) {
     // run.json, the run's provenance record, names its own command line (threads, output folder);
     // its content is tested in tests/cli/provenance_test.cpp.
     if (e.path().filename() == "run.json") continue;
@@ -97,7 +86,7 @@ TEST_CASE("run --data with a model for another mesh fails before writing anythin
   CHECK_FALSE(std::filesystem::exists(r.dir / "pred_wrong"));
 }
 
-TEST_CASE("ablate stages: Table 2 rows equal the per-variant eval results, figure and logs written", "[runner][ablate]") {
+TEST_CASE("ablate stages: Table 2 rows equal the per-variant eval results, figure and logs written", "[runner][ablate][render]") {
   TinyRun& r = tiny();
   const std::string out = r.dir / "ablate_stages";
   auto e = test::lipbench("ablate stages --model " + kModel + " --data " + r.data +
@@ -123,7 +112,7 @@ TEST_CASE("ablate stages: Table 2 rows equal the per-variant eval results, figur
   // The initial style is the unadapted model: its predictions equal `lipbench run`'s for condition 2.
   size_t initial_files = 0;
   for (const auto& f : std::filesystem::directory_iterator(out + "/pred/stage_initial")) {
-    CHECK(test::slurp(f.path().string()) == test::slurp(r.dir / ("pred_imitator/" + f.path().filename().string())));
+    CHECK(test::slurp(f.path().string()) == test::slurp(r.pred_imitator() + "/" + f.path().filename().string()));
     ++initial_files;
   }
   REQUIRE(initial_files > 0);  // an empty folder would compare nothing
@@ -138,7 +127,7 @@ TEST_CASE("ablate stages: Table 2 rows equal the per-variant eval results, figur
   CHECK_THAT(test::slurp(out + "/table2.tex"), Catch::Contains("\\toprule") && Catch::Contains("$L_2^{lip}$"));
 }
 
-TEST_CASE("ablate refs: one row per count, nested reference draws", "[runner][ablate]") {
+TEST_CASE("ablate refs: one row per count, nested reference draws", "[runner][ablate][render]") {
   TinyRun& r = tiny();
   const std::string out = r.dir / "ablate_refs";
   auto e = test::lipbench("ablate refs --model " + kModel + " --data " + r.data +
