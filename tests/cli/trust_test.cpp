@@ -110,7 +110,7 @@ TEST_CASE("trust: leaderboard --quiet prints no table, its methods' warnings go 
   CHECK(test::read_json(dir / "all/conditions.json")["pred"]["condition"] == "all");
 }
 
-TEST_CASE("trust: plot refuses millimetres like eval", "[cli][trust][plot]") {
+TEST_CASE("trust: plot refuses millimetres like eval", "[cli][trust][plot][render]") {
   test::ScratchDir dir("trust-plot");
   auto r = test::lipbench("plot lip-distance --data " + kData + " --pred " + kTrust + "/mm --sequence FaceTalk_170728_03272_TA_sentence22 --out " +
                           (dir / "p.png"));
