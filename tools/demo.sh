@@ -27,6 +27,8 @@ say "4/8 baselines fitted on train, predicted and evaluated on test (lipbench le
 say "5/8 the in-house Imitator runner with the committed tiny model (lipbench run + eval)"
 "$bin" run --model "$model" --data "$out/data" --split test --out "$out/imitator_tiny" --force --quiet
 "$bin" eval --data "$out/data" --pred "$out/imitator_tiny" --split test --quiet --json "$out/leaderboard/imitator_tiny.json" >/dev/null
+say "   FaceFormer and CodeTalker: lipbench run reads their released .pth / .pth.tar checkpoints directly (docs/RUNNER.md)," \
+  "but no checkpoint of theirs trained on the synthetic set ships yet, so the demo leaves them out (random weights are never shown as a method)"
 results=()
 for m in static mean ridge retrieval imitator_tiny; do results+=("$out/leaderboard/$m.json"); done
 seq=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['id'])" "${results[0]}")
