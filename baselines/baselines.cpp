@@ -10,6 +10,7 @@
 #include "baselines/linalg.hpp"
 #include "core/error.hpp"
 #include "core/progress.hpp"
+#include "core/signals.hpp"
 #include "core/strings.hpp"
 #include "core/atomic_file.hpp"
 #include "core/version.hpp"

@@ -8,6 +8,7 @@
 #include "cli/commands.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/signals.hpp"
 #include "core/version.hpp"
 
 namespace lipbench::cli {

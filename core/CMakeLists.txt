@@ -5,6 +5,7 @@ add_library(lipbench_core
   region.cpp
   rng.cpp
   sha256.cpp
+  signals.cpp
   strings.cpp
   vertex_array.cpp
 )

@@ -25,6 +25,10 @@
 #include <utility>
 #include <vector>
 
+// commit() and commit_together() throw Interrupted after a signal (core/signals.hpp). Files that
+// poll the flag themselves include core/signals.hpp directly.
+#include "core/signals.hpp"
+
 namespace lipbench {
 
 class AtomicFile {
@@ -95,26 +99,5 @@ bool writes_to_stdout(const std::string& path);
 /// (writes_to_stdout).
 /// \throw InputError(the second "-" flag, "only one output can be '-' (standard output); --json already is")
 bool check_stdout_outputs(const std::vector<std::pair<std::string, std::string>>& flag_paths);
-
-/// Registers a temporary output folder (e.g. `<out>.tmp-<pid>`): a second SIGINT/SIGTERM, which
-/// exits at once, removes it with everything in it (up to 16 levels deep). Paths longer than
-/// 4095 bytes, or more than 16 folders at once, are not registered (then left behind, as before).
-void register_temp_dir(const std::string& path);
-void unregister_temp_dir(const std::string& path);
-
-/// Installs SIGINT/SIGTERM handlers that set a flag and remove registered temp files, and ignores
-/// SIGXFSZ, so that a file-size limit (RLIMIT_FSIZE) shows as an EFBIG write error (exit 2 naming
-/// the file) instead of killing the process.
-void install_interrupt_handlers();
-/// True once SIGINT/SIGTERM arrived.
-bool interrupted() noexcept;
-/// \throw Interrupted when a signal arrived; call it in long loops.
-void check_interrupted();
-/// Sets the flag check_interrupted() reads, without the cleanup or the exit on a second signal
-/// of install_interrupt_handlers(): for hosts with their own signal handling (the Python module
-/// maps Ctrl-C to KeyboardInterrupt and must not exit the interpreter). Async-signal-safe.
-void request_interrupt() noexcept;
-/// Clears the flag (after the host has reported the interrupt), so the next call runs.
-void clear_interrupt() noexcept;
 
 }  // namespace lipbench

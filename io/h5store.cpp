@@ -18,6 +18,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/signals.hpp"
 #include "core/version.hpp"
 #include "io/h5file.hpp"
 

@@ -13,6 +13,7 @@
 #include "core/error.hpp"
 #include "core/finite.hpp"
 #include "core/progress.hpp"
+#include "core/signals.hpp"
 #include "metrics/alignment.hpp"
 #include "metrics/frame_kernels.hpp"
 

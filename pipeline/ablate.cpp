@@ -13,6 +13,7 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/progress.hpp"
+#include "core/signals.hpp"
 #include "core/strings.hpp"
 #include "core/version.hpp"
 #include "io/audio.hpp"

@@ -11,6 +11,7 @@
 #include "core/error.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
+#include "core/signals.hpp"
 #include "core/strings.hpp"
 #include "core/version.hpp"
 #include "io/audio.hpp"

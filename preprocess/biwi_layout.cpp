@@ -1,5 +1,6 @@
 // `lipbench preprocess biwi`: raw BIWI → CodeTalker's processed layout (biwi_layout.hpp).
 #include "core/fs_probe.hpp"
+#include "core/signals.hpp"
 #include "preprocess/biwi_layout.hpp"
 
 #include <unistd.h>

@@ -1,4 +1,5 @@
 #include "core/fs_probe.hpp"
+#include "core/signals.hpp"
 #include "preprocess/faceformer_layout.hpp"
 #include "preprocess/output_folder.hpp"
 

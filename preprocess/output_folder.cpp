@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include "core/error.hpp"
+#include "core/signals.hpp"
 
 namespace lipbench::preprocess {
 namespace fs = std::filesystem;

@@ -15,11 +15,12 @@
 #include <utility>
 
 #include "core/atomic_file.hpp"
+#include "core/signals.hpp"
 
 namespace lipbench::preprocess {
 
 /// Removes the temporary output folder unless released (keep = true). The folder is registered
-/// with the interrupt handler (core/atomic_file.hpp), so a second Ctrl-C, which exits at once,
+/// with the interrupt handler (core/signals.hpp), so a second Ctrl-C, which exits at once,
 /// removes it too.
 struct TempDir {
   explicit TempDir(std::filesystem::path p) : path(std::move(p)) { register_temp_dir(path.string()); }

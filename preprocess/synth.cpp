@@ -1,5 +1,6 @@
 // `lipbench synth`: the embedded default dataset in the raw VOCASET layout (docs/SYNTH.md).
 #include "preprocess/synth.hpp"
+#include "core/signals.hpp"
 #include "preprocess/output_folder.hpp"
 
 #include <fcntl.h>

@@ -10,6 +10,7 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/progress.hpp"
+#include "core/signals.hpp"
 #include "io/audio.hpp"
 #include "io/dataset.hpp"
 #include "io/mesh.hpp"

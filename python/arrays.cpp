@@ -5,6 +5,7 @@
 #include <mutex>
 
 #include "core/error.hpp"
+#include "core/signals.hpp"
 #include "io/ndarray.hpp"
 
 namespace lipbench::python {

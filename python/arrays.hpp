@@ -16,6 +16,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/dataset.hpp"
+#include "core/signals.hpp"
 #include "core/vertex_array.hpp"
 
 namespace lipbench::python {
@@ -40,7 +41,7 @@ Template template_from(py::handle obj, int64_t vertices, const std::string& name
 /// Integer indices of a region (any integer array-like, 1-D). \throw InputError(name, ...)
 std::vector<int64_t> index_list(py::handle obj, const std::string& name);
 
-/// For its lifetime SIGINT sets lipbench's interrupt flag (core/atomic_file.hpp) instead of
+/// For its lifetime SIGINT sets lipbench's interrupt flag (core/signals.hpp) instead of
 /// Python's: while a call runs without the GIL, Python's handler only notes the signal for the
 /// interpreter, which does not look until the call returns. lipbench's loops check the flag
 /// (between sequences, decoder steps, stages) and throw Interrupted, which the module turns into

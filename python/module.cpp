@@ -23,6 +23,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/signals.hpp"
 #include "core/version.hpp"
 #include "io/mesh.hpp"
 #include "io/regions.hpp"

@@ -15,6 +15,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/signals.hpp"
 #include "reports/headless.hpp"
 #include "reports/render_plugin.hpp"
 
