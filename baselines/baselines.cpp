@@ -14,7 +14,7 @@
 #include "core/strings.hpp"
 #include "core/atomic_file.hpp"
 #include "core/version.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "metrics/alignment.hpp"
 
 namespace lipbench::baselines {

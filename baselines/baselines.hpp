@@ -33,7 +33,7 @@
 #include <vector>
 
 #include "baselines/features.hpp"
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 
 namespace lipbench::baselines {
 

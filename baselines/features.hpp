@@ -12,7 +12,7 @@
 #include <cstdint>
 #include <string>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 
 namespace lipbench::baselines {
 

@@ -7,7 +7,7 @@
 #include "baselines/baselines.hpp"
 #include "core/error.hpp"
 #include "core/strings.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/npy.hpp"
 #include "pipeline/evaluate.hpp"
 

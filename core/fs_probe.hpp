@@ -1,7 +1,7 @@
 #pragma once
 /// \file fs_probe.hpp
 /// Whether a path is a regular file or a directory, without throwing: a missing path, a broken
-/// link or a permission error answer "no". The layout detectors (io/dataset.cpp, pipeline/inspect)
+/// link or a permission error answer "no". The layout detectors (io/dataset_loader.cpp, pipeline/inspect)
 /// and the preprocessors ask this of many candidate names.
 #include <filesystem>
 #include <system_error>

@@ -1,7 +1,7 @@
 #include <algorithm>
 #include <cstdint>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/error.hpp"
 #include "core/sha256.hpp"
 

@@ -1,6 +1,6 @@
 add_library(lipbench_io
   audio.cpp
-  dataset.cpp
+  dataset_loader.cpp
   h5file.cpp
   h5store.cpp
   h5summary.cpp

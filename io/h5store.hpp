@@ -29,7 +29,7 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "io/h5summary.hpp"  // h5_summary, declared here before it had its own file
 
 namespace lipbench::io {

@@ -17,7 +17,7 @@
 #include <utility>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 
 namespace lipbench::io {
 

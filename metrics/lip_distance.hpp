@@ -14,7 +14,7 @@
 #include <utility>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/vertex_array.hpp"
 
 namespace lipbench::metrics {

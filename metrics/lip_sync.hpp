@@ -8,7 +8,7 @@
 ///   double lc = metrics::lip_sync_curves_mm(lip_distance_mm(a.gt, pair), lip_distance_mm(a.pred, pair));
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/vertex_array.hpp"
 #include "metrics/lip_distance.hpp"
 

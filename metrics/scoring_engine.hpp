@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/vertex_array.hpp"
 #include "metrics/alignment.hpp"
 #include "metrics/sequence_scorer.hpp"

@@ -25,7 +25,7 @@
 #include <utility>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/vertex_array.hpp"
 #include "metrics/lip_distance.hpp"
 #include "metrics/registry.hpp"

@@ -17,7 +17,7 @@
 #include "core/strings.hpp"
 #include "core/version.hpp"
 #include "io/audio.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/npy.hpp"
 #include "pipeline/evaluate.hpp"
 #include "pipeline/result_paths.hpp"

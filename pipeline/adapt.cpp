@@ -15,7 +15,7 @@
 #include "core/strings.hpp"
 #include "core/version.hpp"
 #include "io/audio.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/npz.hpp"
 #include "metrics/alignment.hpp"
 #include "preprocess/references.hpp"

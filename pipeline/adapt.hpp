@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "io/safetensors.hpp"
 #include "runner/adapt.hpp"
 #include "runner/imitator.hpp"

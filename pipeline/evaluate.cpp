@@ -11,7 +11,7 @@
 #include "core/error.hpp"
 #include "core/sha256.hpp"
 #include "core/strings.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/npy.hpp"
 #include "io/predictions.hpp"
 #include "io/regions.hpp"

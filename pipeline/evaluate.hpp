@@ -18,7 +18,7 @@
 #include <utility>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "io/predictions.hpp"
 #include "metrics/lip_distance.hpp"
 #include "metrics/scoring_engine.hpp"

@@ -8,9 +8,9 @@
 #include <set>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/error.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/npy.hpp"
 #include "io/predictions.hpp"
 
@@ -20,7 +20,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 // Audio is not loaded (a raw VOCASET's raw_audio_fixed.pkl is GBs); instead the files the loaders
-// would read are looked for, by the same names as io/dataset.cpp uses.
+// would read are looked for, by the same names as io/dataset_loader.cpp uses.
 json audio_presence(const Dataset& d, const std::string& path) {
   const fs::path dir(path);
   if (d.layout == "vocaset_raw") {

@@ -11,7 +11,7 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/version.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/npy.hpp"
 #include "metrics/registry.hpp"
 #include "pipeline/evaluate.hpp"

@@ -13,7 +13,7 @@
 #include <utility>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "metrics/lip_distance.hpp"
 #include "pipeline/eval_request.hpp"
 

@@ -8,7 +8,7 @@
 
 #include "core/error.hpp"
 #include "core/strings.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/mesh.hpp"
 #include "io/npy.hpp"
 #include "io/predictions.hpp"

@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "pipeline/evaluate.hpp"
 #include "reports/heatmap.hpp"
 #include "reports/plot.hpp"

@@ -16,7 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/vertex_array.hpp"
 #include "io/predictions.hpp"
 

@@ -20,7 +20,7 @@ constexpr const char* kBiwiFddSha = "bc0842a5d16ac1775cab4ed26daabfb2b66937aae0a
 constexpr const char* kFdVocaLveSha = "ae3ba8567bb60023182b58a604c827ae3fda1e8307330756c2c017425cca807b";  // 428 vertices
 constexpr const char* kFdVocaFddSha = "08f089cc558f8c34bdb6ce8915d88c72f46f3fde2cab252cd9fd7190e6b0d6c6";  // 1501 vertices
 // FaceDiffuser's Multiface masks as its compute_objective_metrics.py thresholds them (weight > 0.1,
-// > 0.4), which is what the multiface layout reads (io/dataset.hpp).
+// > 0.4), which is what the multiface layout reads (io/dataset_loader.hpp).
 constexpr const char* kFdMultifaceLipsSha = "f13c0bd47c797cb65018a162433d74fa350cad43ea00e1a674b083f93c47d9cc";  // 1438 vertices
 constexpr const char* kFdMultifaceUpperSha = "ff3d3f7717402ea78fe3861b67e8ca250e395901f6ea11a14e9accd34d2017c6";  // 656 vertices
 

@@ -15,7 +15,7 @@
 #include <utility>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "pipeline/eval_request.hpp"
 
 namespace lipbench::pipeline {

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/vertex_array.hpp"
 #include "io/predictions.hpp"
 #include "metrics/alignment.hpp"

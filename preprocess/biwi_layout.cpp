@@ -19,7 +19,7 @@
 #include "core/error.hpp"
 #include "core/progress.hpp"
 #include "io/audio.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/ndarray.hpp"
 #include "io/npy.hpp"
 #include "io/pickle.hpp"

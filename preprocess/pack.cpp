@@ -6,7 +6,7 @@
 
 #include "core/error.hpp"
 #include "core/progress.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/h5store.hpp"
 
 namespace lipbench::preprocess {

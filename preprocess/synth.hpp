@@ -22,7 +22,7 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/rng.hpp"
 
 namespace lipbench::preprocess {

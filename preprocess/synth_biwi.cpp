@@ -12,7 +12,7 @@
 #include "core/progress.hpp"
 #include "core/signals.hpp"
 #include "io/audio.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/mesh.hpp"
 #include "io/ndarray.hpp"
 #include "io/npy.hpp"

@@ -15,7 +15,7 @@
 #include <string>
 
 #include "core/atomic_file.hpp"
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/signals.hpp"
 #include "core/vertex_array.hpp"
 

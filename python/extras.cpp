@@ -15,7 +15,7 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "io/audio.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/h5tree.hpp"
 #include "io/mesh.hpp"
 #include "io/npy.hpp"

@@ -9,7 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "metrics/scoring_engine.hpp"
 
 namespace lipbench::reports {

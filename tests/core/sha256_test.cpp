@@ -2,7 +2,7 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/sha256.hpp"
 
 using namespace lipbench;

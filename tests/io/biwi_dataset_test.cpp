@@ -1,4 +1,4 @@
-// The processed BIWI layout (io/dataset.hpp "biwi"), read as CodeTalker ships it; fixture written
+// The processed BIWI layout (io/dataset_loader.hpp "biwi"), read as CodeTalker ships it; fixture written
 // by tools/fixtures/biwi_fixtures.py (numpy + pickle), splits listed there from CodeTalker's rules.
 #include <catch2/catch.hpp>
 #include <filesystem>
@@ -6,7 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
 

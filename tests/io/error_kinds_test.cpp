@@ -11,7 +11,7 @@
 
 #include "core/error.hpp"
 #include "io/audio.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/h5tree.hpp"
 #include "io/mapped_file.hpp"
 #include "io/mesh.hpp"

@@ -1,4 +1,4 @@
-// FaceDiffuser's Multiface layout and ScanTalk's converted sets (io/dataset.hpp "multiface",
+// FaceDiffuser's Multiface layout and ScanTalk's converted sets (io/dataset_loader.hpp "multiface",
 // "scantalk"); fixtures and expected values from tools/fixtures/multiface_fixtures.py (numpy ports
 // of FaceDiffuser's evaluation/compute_objective_metrics.py and ScanTalk's src/compute_metrics.py).
 #include <catch2/catch.hpp>
@@ -8,7 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/npy.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"

@@ -8,8 +8,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "core/dataset.hpp"
-#include "io/dataset.hpp"
+#include "core/dataset_model.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/npy.hpp"
 #include "metrics/sequence_scorer.hpp"
 #include "metrics/fdd.hpp"

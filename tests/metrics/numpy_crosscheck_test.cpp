@@ -7,7 +7,7 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "metrics/alignment.hpp"
 #include "metrics/dtw.hpp"
 #include "metrics/sequence_scorer.hpp"

@@ -7,7 +7,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
 

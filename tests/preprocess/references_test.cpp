@@ -10,7 +10,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "preprocess/references.hpp"
 #include "test_util.hpp"
 

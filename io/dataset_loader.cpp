@@ -1,5 +1,5 @@
 #include "core/fs_probe.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 
 #include <algorithm>
 #include <cctype>

@@ -1,5 +1,5 @@
 #pragma once
-/// \file dataset.hpp
+/// \file dataset_model.hpp
 /// The data model: sequences, templates, regions and a dataset holding them.
 #include <array>
 #include <cstdint>
