@@ -10,10 +10,11 @@
 #include "baselines/linalg.hpp"
 #include "core/error.hpp"
 #include "core/progress.hpp"
+#include "core/signals.hpp"
 #include "core/strings.hpp"
 #include "core/atomic_file.hpp"
 #include "core/version.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "metrics/alignment.hpp"
 
 namespace lipbench::baselines {

@@ -18,7 +18,7 @@
 #include "core/sha256.hpp"
 #include "core/strings.hpp"
 #include "io/audio.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/npy.hpp"
 #include "pipeline/evaluate.hpp"
 #include "pipeline/run_inputs.hpp"

@@ -1,5 +1,6 @@
 // `lipbench preprocess biwi`: raw BIWI → CodeTalker's processed layout (biwi_layout.hpp).
 #include "core/fs_probe.hpp"
+#include "core/signals.hpp"
 #include "preprocess/biwi_layout.hpp"
 
 #include <unistd.h>
@@ -18,7 +19,7 @@
 #include "core/error.hpp"
 #include "core/progress.hpp"
 #include "io/audio.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/ndarray.hpp"
 #include "io/npy.hpp"
 #include "io/pickle.hpp"

@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.hpp"
+#include "core/dataset_model.hpp"
 #include "core/error.hpp"
 #include "core/sha256.hpp"
 #include "lazy/lazy.hpp"

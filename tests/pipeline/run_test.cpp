@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "io/audio.hpp"
-#include "io/dataset.hpp"
+#include "io/dataset_loader.hpp"
 #include "io/npy.hpp"
 #include "io/safetensors.hpp"
 #include "pipeline/evaluate.hpp"
