@@ -22,17 +22,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// SHA-256 of a file by Python's hashlib (not lipbench's code).
-std::string hashlib_sha256(const std::string& path) {
-  auto r = test::run(std::string(LIPBENCH_PYTHON) + " -c \"import hashlib,sys; print(hashlib.sha256(open(sys.argv[1],'rb')"
-                                                    ".read()).hexdigest())\" " + path);
-  REQUIRE(r.exit_code == 0);
-  std::string h = r.out;
-  while (!h.empty() && (h.back() == '\n' || h.back() == '\r')) h.pop_back();
-  REQUIRE(h.size() == 64);
-  return h;
-}
-
 void write_file(const std::string& path, const std::string& content) {
   std::ofstream(path, std::ios::binary | std::ios::trunc) << content;
 }
@@ -95,7 +84,7 @@ TEST_CASE("hash cache: a file's digest is stored and found by its identity", "[c
   const std::string f = dir / "model.bin";
   write_file(f, std::string(100000, 'm'));
   set_mtime(f, an_hour_ago(), 123456789);
-  const std::string want = hashlib_sha256(f);
+  const std::string want = test::hashlib_sha256(f);
 
   CHECK(hash_cached(f, cache) == want);  // a miss: hashed, then stored
   const std::string entry = entry_path(cache, f);
@@ -129,22 +118,22 @@ TEST_CASE("hash cache: a changed mtime, size or content is hashed again", "[core
     hash_cache_store(cache, identity_of(f), kFake);
     REQUIRE(hash_cached(f, cache) == kFake);
     set_mtime(f, t0, 501);
-    CHECK(hash_cached(f, cache) == hashlib_sha256(f));
+    CHECK(hash_cached(f, cache) == test::hashlib_sha256(f));
   }
   SECTION("size, with the mtime put back") {
     hash_cache_store(cache, identity_of(f), kFake);
     REQUIRE(hash_cached(f, cache) == kFake);
     write_file(f, std::string(5001, 'a'));
     set_mtime(f, t0, 500);
-    CHECK(hash_cached(f, cache) == hashlib_sha256(f));
+    CHECK(hash_cached(f, cache) == test::hashlib_sha256(f));
   }
   SECTION("content of the same size, with the mtime put back (the ctime changed)") {
     const std::string first = hash_cached(f, cache);
-    REQUIRE(first == hashlib_sha256(f));
+    REQUIRE(first == test::hashlib_sha256(f));
     write_file(f, std::string(5000, 'b'));
     set_mtime(f, t0, 500);
     const std::string second = hash_cached(f, cache);
-    CHECK(second == hashlib_sha256(f));
+    CHECK(second == test::hashlib_sha256(f));
     CHECK(second != first);
   }
   SECTION("another file renamed over it (another inode)") {
@@ -153,7 +142,7 @@ TEST_CASE("hash cache: a changed mtime, size or content is hashed again", "[core
     write_file(g, std::string(5000, 'a'));
     set_mtime(g, t0, 500);
     fs::rename(g, f);
-    CHECK(hash_cached(f, cache) == hashlib_sha256(f));
+    CHECK(hash_cached(f, cache) == test::hashlib_sha256(f));
   }
 }
 
@@ -163,7 +152,7 @@ TEST_CASE("hash cache: a corrupt or unreadable entry is ignored and replaced", "
   const std::string f = dir / "model.bin";
   write_file(f, "some model bytes");
   set_mtime(f, an_hour_ago());
-  const std::string want = hashlib_sha256(f);
+  const std::string want = test::hashlib_sha256(f);
   REQUIRE(hash_cached(f, cache) == want);
   const std::string entry = entry_path(cache, f);
   const std::string good = test::slurp(entry);
@@ -205,7 +194,7 @@ TEST_CASE("hash cache: not stored for small, just-modified or uncached files", "
   test::ScratchDir dir("hash-cache-skip");
   const std::string f = dir / "model.bin";
   write_file(f, std::string(4096, 'z'));
-  const std::string want = hashlib_sha256(f);
+  const std::string want = test::hashlib_sha256(f);
   SECTION("modified less than 2 s before: a write in the same timestamp tick could go unseen") {
     const HashCacheOptions cache{dir / "cache", 0};
     CHECK(hash_cached(f, cache) == want);
@@ -258,7 +247,7 @@ TEST_CASE("sha256_file_cached uses the cache of the environment", "[core][hash_c
   const std::string f = dir / "model.bin";
   write_file(f, std::string(3000, 'q'));
   set_mtime(f, an_hour_ago());
-  const std::string want = hashlib_sha256(f);
+  const std::string want = test::hashlib_sha256(f);
   ScopedEnv xdg("XDG_CACHE_HOME", (dir / "xdg").c_str());
   const HashCacheOptions cache{dir / "xdg/lipbench/sha256", 0};
   hash_cache_store(cache, identity_of(f), kFake);
@@ -274,7 +263,7 @@ TEST_CASE("FileHashTask hashes in the background, answers from the cache, report
   for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>(i * 7919 % 253);
   write_file(f, bytes);
   set_mtime(f, an_hour_ago());
-  const std::string want = hashlib_sha256(f);
+  const std::string want = test::hashlib_sha256(f);
   const HashCacheOptions cache{dir / "cache", 0};
   {
     FileHashTask t(f, cache);

@@ -14,16 +14,6 @@ using namespace lipbench;
 
 namespace {
 
-std::string hashlib_sha256(const std::string& path) {
-  auto r = test::run(std::string(LIPBENCH_PYTHON) + " -c \"import hashlib,sys; print(hashlib.sha256(open(sys.argv[1],'rb')"
-                                                    ".read()).hexdigest())\" " + path);
-  REQUIRE(r.exit_code == 0);
-  std::string h = r.out;
-  while (!h.empty() && (h.back() == '\n' || h.back() == '\r')) h.pop_back();
-  REQUIRE(h.size() == 64);
-  return h;
-}
-
 pipeline::RunRecordRequest request() {
   pipeline::RunRecordRequest q;
   q.model = test::kTinyModel;
@@ -37,7 +27,7 @@ pipeline::RunRecordRequest request() {
 }  // namespace
 
 TEST_CASE("run_record takes the model hash from the task started at load, else hashes the file", "[pipeline][provenance]") {
-  const std::string want = hashlib_sha256(test::kTinyModel);
+  const std::string want = test::hashlib_sha256(test::kTinyModel);
   SECTION("without a precomputed hash") {
     CHECK(pipeline::run_record(request()).at("model").at("sha256") == want);
   }
