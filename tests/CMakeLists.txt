@@ -17,9 +17,9 @@ set(LIPBENCH_TEST_DEFINITIONS
   LIPBENCH_BIN="${PROJECT_BINARY_DIR}/bin/lipbench")
 # The tests' own code is compiled at -O1 in Release (a third less compile time per test file than -O3,
 # bench/RESULTS.md "Build and test times"); what they test, the libraries and lipbench, stays -O3.
-# -Wno-array-bounds -Wno-stringop-overflow -Wno-stringop-overread: at -O1 GCC 12 reports false positives inside libstdc++'s std::string copies (as
+# -Wno-array-bounds -Wno-stringop-overflow: at -O1 GCC 12 reports false positives inside libstdc++'s std::string copies (as
 # -Wrestrict at -O3, see lipbench_warnings).
-set(LIPBENCH_TEST_OPTIMIZE $<$<CONFIG:Release>:-O1 -Wno-array-bounds -Wno-stringop-overflow -Wno-stringop-overread>)
+set(LIPBENCH_TEST_OPTIMIZE $<$<CONFIG:Release>:-O1 -Wno-array-bounds -Wno-stringop-overflow>)
 add_library(lipbench_test_main STATIC test_main.cpp test_pch.cpp)
 target_compile_options(lipbench_test_main PRIVATE ${LIPBENCH_TEST_OPTIMIZE})
 target_link_libraries(lipbench_test_main PUBLIC Catch2::Catch2 nlohmann_json::nlohmann_json Eigen3::Eigen)

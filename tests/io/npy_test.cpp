@@ -545,6 +545,15 @@ TEST_CASE("write_npy failures are IOErrors and leave nothing behind", "[npy]") {
 
 // ---- memory: a 2 GB file walked through the map ----
 
+// The peak-RSS bounds hold for lipbench's code, not for AddressSanitizer's: its shadow memory (one
+// byte per 8 bytes touched, 256 MB for this walk) stays resident and counts in VmHWM, so under ASan
+// (the sanitized pass) the bounds are reported, not checked; the values are checked either way.
+#if defined(__SANITIZE_ADDRESS__)
+#define CHECK_RSS(cond) WARN("under AddressSanitizer the RSS bound is not checked: " #cond)
+#else
+#define CHECK_RSS(cond) CHECK(cond)
+#endif
+
 TEST_CASE("map_npy walks a 2 GB (N, V, 3) float32 file with low peak RSS", "[.slow][npy]") {
   test::ScratchDir d("npy-rss");
   const std::string p = d / "big.npy";
@@ -599,7 +608,7 @@ TEST_CASE("map_npy walks a 2 GB (N, V, 3) float32 file with low peak RSS", "[.sl
             << static_cast<double>(a.nbytes) / secs / 1e9 << " GB/s), VmHWM " << rss_before / 1024 << " -> "
             << peak / 1024 << " MiB\n";
   CHECK(sum == want);
-  CHECK(peak < 500 * 1024);
+  CHECK_RSS(peak < 500 * 1024);
 
   // load_vertices_npy on the same file: zero-copy, NaN scan releases behind itself.
   std::ofstream("/proc/self/clear_refs") << "5";
@@ -610,7 +619,7 @@ TEST_CASE("map_npy walks a 2 GB (N, V, 3) float32 file with low peak RSS", "[.sl
   std::cout << "load_vertices_npy (NaN scan): " << secs2 << " s, VmHWM " << peak2 / 1024 << " MiB\n";
   CHECK(v.frames == N);
   CHECK(inside_mapping_of(v.data, p));
-  CHECK(peak2 < 500 * 1024);
+  CHECK_RSS(peak2 < 500 * 1024);
 }
 
 // ------------------------------------------------------------------ npy_header / npy_wrap_header

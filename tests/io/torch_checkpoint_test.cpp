@@ -64,6 +64,13 @@ bool inside(const TorchCheckpoint& ck, const void* p) {
 
 }  // namespace
 
+/// The bytes of a string literal, embedded NULs included (its length from the literal's type, so a
+/// miscounted length cannot read past it).
+template <size_t N>
+std::string bytes(const char (&s)[N]) {
+  return std::string(s, N - 1);
+}
+
 TEST_CASE("a bare state_dict written by torch.save is read with torch's values", "[io][torch]") {
   const TorchCheckpoint ck = TorchCheckpoint::open(fx("sd.pth"));
   REQUIRE(ck.tensors().size() >= 19);  // one per dtype, views, slices, expanded, scalar, empty, parameter
@@ -259,7 +266,7 @@ std::string plain_error(const std::string& bytes) {
 
 TEST_CASE("PyTorch mode records other classes by name and never calls them", "[io][torch][pickle]") {
   // argparse.Namespace() via NEWOBJ, then BUILD {'a': 1}: an opaque object with that state
-  const std::string ns = std::string("\x80\x02" "cargparse\nNamespace\n)\x81}X\x01\x00\x00\x00" "aK\x01sb.", 37);
+  const std::string ns = bytes("\x80\x02" "cargparse\nNamespace\n)\x81}X\x01\x00\x00\x00" "aK\x01sb.");
   const PyValue v = torch_pickle(ns);
   REQUIRE(v.is_object());
   CHECK(v.as_object().cls == "argparse.Namespace");
@@ -273,15 +280,15 @@ TEST_CASE("PyTorch mode records other classes by name and never calls them", "[i
   CHECK(g.as_object().cls == "torch.float32");
   CHECK_FALSE(g.as_object().instance);
   // calling one (REDUCE) is refused, naming it
-  CHECK_THAT(torch_error(std::string("\x80\x02" "cos\nsystem\nX\x02\x00\x00\x00ls\x85R.", 27)),
+  CHECK_THAT(torch_error(bytes("\x80\x02" "cos\nsystem\nX\x02\x00\x00\x00ls\x85R.")),
              Contains("data.pkl: pickle calls 'os.system', which is not allowed"));
   // pathlib.PosixPath('data', 'x.wav'): a value class, recorded with its arguments, not called
-  const PyValue path = torch_pickle(std::string("\x80\x02" "cpathlib\nPosixPath\nX\x04\x00\x00\x00" "dataX\x05\x00\x00\x00" "x.wav\x86R.", 43));
+  const PyValue path = torch_pickle(bytes("\x80\x02" "cpathlib\nPosixPath\nX\x04\x00\x00\x00" "dataX\x05\x00\x00\x00" "x.wav\x86R."));
   REQUIRE(path.is_object());
   CHECK(path.as_object().cls == "pathlib.PosixPath");
   CHECK(path.as_object().state.as_tuple().at(1).as_str() == "x.wav");
   // OrderedDict([(k, v)]) and torch.Size((2, 3))
-  const PyValue od = torch_pickle(std::string("\x80\x02" "ccollections\nOrderedDict\n]X\x01\x00\x00\x00kK\x07\x86" "a\x85R.", 45));
+  const PyValue od = torch_pickle(bytes("\x80\x02" "ccollections\nOrderedDict\n]X\x01\x00\x00\x00kK\x07\x86" "a\x85R."));
   REQUIRE(od.is_dict());
   CHECK(od.get("k")->as_int() == 7);
   const PyValue sz = torch_pickle("\x80\x02" "ctorch\nSize\nK\x02K\x03\x86\x85R.");
@@ -290,18 +297,16 @@ TEST_CASE("PyTorch mode records other classes by name and never calls them", "[i
 }
 
 TEST_CASE("PyTorch mode refuses storages it cannot type and inconsistent tensors", "[io][torch][pickle]") {
-  const std::string pid_cfloat = std::string(
-      "\x80\x02(X\x07\x00\x00\x00storagectorch\nComplexFloatStorage\nX\x01\x00\x00\x00" "0X\x03\x00\x00\x00" "cpuK\x01tQ.", 67);
+  const std::string pid_cfloat = bytes("\x80\x02(X\x07\x00\x00\x00storagectorch\nComplexFloatStorage\nX\x01\x00\x00\x00" "0X\x03\x00\x00\x00" "cpuK\x01tQ.");
   CHECK_THAT(torch_error(pid_cfloat), Contains("storage type 'torch.ComplexFloatStorage', which lipbench does not read"));
   // _rebuild_tensor_v2(storage(F32, 4), 0, (2, 2), (2,), False, OrderedDict()): size and stride disagree
-  const std::string bad_stride = std::string(
-      "\x80\x02" "ctorch._utils\n_rebuild_tensor_v2\n"
+  const std::string bad_stride = bytes("\x80\x02" "ctorch._utils\n_rebuild_tensor_v2\n"
       "((X\x07\x00\x00\x00storagectorch\nFloatStorage\nX\x01\x00\x00\x00" "0X\x03\x00\x00\x00" "cpuK\x04tQ"
-      "K\x00K\x02K\x02\x86K\x02\x85\x89}tR.", 107);
+      "K\x00K\x02K\x02\x86K\x02\x85\x89}tR.");
   CHECK_THAT(torch_error(bad_stride), Contains("REDUCE at byte 100: tensor size (2, 2) and stride (2,) have different lengths"));
   // the same with a good stride: a TorchTensorRef, nothing read yet
   std::string good = bad_stride;
-  good.replace(good.find("K\x02\x85\x89"), 4, std::string("K\x02K\x01\x86\x89", 6));
+  good.replace(good.find("K\x02\x85\x89"), 4, bytes("K\x02K\x01\x86\x89"));
   const PyValue t = torch_pickle(good);
   REQUIRE(t.is_tensor());
   CHECK(t.as_tensor().dtype == "F32");
