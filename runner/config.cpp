@@ -140,9 +140,7 @@ std::string ImitatorConfig::to_json() const {
   return j.dump();
 }
 
-std::map<std::string, std::vector<int64_t>> ImitatorConfig::expected_tensors(bool parametrized_pos_conv) const {
-  std::map<std::string, std::vector<int64_t>> t;
-  const int64_t H = hidden_size, D = feature_dim, C = num_identity_classes;
+Wav2Vec2Config ImitatorConfig::wav2vec2() const {
   Wav2Vec2Config w;
   w.conv_dim = conv_dim;
   w.conv_kernel = conv_kernel;
@@ -153,7 +151,13 @@ std::map<std::string, std::vector<int64_t>> ImitatorConfig::expected_tensors(boo
   w.intermediate_size = intermediate_size;
   w.pos_conv_kernel = pos_conv_kernel;
   w.pos_conv_groups = pos_conv_groups;
-  t = wav2vec2_expected_tensors(w, "audio_encoder.", parametrized_pos_conv);
+  return w;
+}
+
+std::map<std::string, std::vector<int64_t>> ImitatorConfig::expected_tensors(bool parametrized_pos_conv) const {
+  std::map<std::string, std::vector<int64_t>> t;
+  const int64_t H = hidden_size, D = feature_dim, C = num_identity_classes;
+  t = wav2vec2_expected_tensors(wav2vec2(), "audio_encoder.", parametrized_pos_conv);
   t["audio_feature_map.weight"] = {D, H};
   t["audio_feature_map.bias"] = {D};
   for (int l = 0; l < decoder_layers; ++l) {

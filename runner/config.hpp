@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "runner/wav2vec2.hpp"
+
 namespace lipbench::runner {
 
 inline constexpr const char* kImitatorFormat = "lipbench-imitator-v1";
@@ -52,6 +54,9 @@ struct ImitatorConfig {
   /// Every tensor the model reads, name → shape (official names, no `nn_model.` prefix).
   /// `parametrized_pos_conv` selects parametrizations.weight.original0/1 instead of weight_g/v.
   std::map<std::string, std::vector<int64_t>> expected_tensors(bool parametrized_pos_conv) const;
+  /// The sizes of the audio encoder (conv_*, hidden_size, num_layers, num_heads, intermediate_size,
+  /// pos_conv_*) as the shared wav2vec 2.0 encoder takes them (runner/wav2vec2.hpp).
+  Wav2Vec2Config wav2vec2() const;
   /// Tensors a checkpoint may carry that the model ignores (PPE.pe, masked_spec_embed, lm_head.*).
   static bool ignored_tensor(const std::string& name);
 };

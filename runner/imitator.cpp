@@ -115,18 +115,8 @@ ImitatorModel ImitatorModel::load(const TensorTable& table, const ImitatorConfig
   io::validate_tensors(m->table.tensors, c.expected_tensors(parametrized), ImitatorConfig::ignored_tensor, path);
   prefetch_tensors(m->table);  // every weight is read below (NaN check) and in each forward pass
 
-  Wav2Vec2Config wc;
-  wc.conv_dim = c.conv_dim;
-  wc.conv_kernel = c.conv_kernel;
-  wc.conv_stride = c.conv_stride;
-  wc.hidden_size = c.hidden_size;
-  wc.num_layers = c.num_layers;
-  wc.num_heads = c.num_heads;
-  wc.intermediate_size = c.intermediate_size;
-  wc.pos_conv_kernel = c.pos_conv_kernel;
-  wc.pos_conv_groups = c.pos_conv_groups;
   Impl* raw = m.get();
-  m->w2v.bind(wc, "audio_encoder.", parametrized, [raw](const std::string& name) { return raw->get(name); });
+  m->w2v.bind(c.wav2vec2(), "audio_encoder.", parametrized, [raw](const std::string& name) { return raw->get(name); });
   m->check_finite();  // before anything is computed from the weights
   m->w2v.finalize(path);
   m->afm_w = m->get("audio_feature_map.weight");
