@@ -165,6 +165,18 @@ std::string sha256_file_cached(const std::string& path) {
 
 FileHashTask::FileHashTask(const std::string& path, HashCacheOptions cache) : result_(promise_.get_future().share()) {
   fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  start(path, std::move(cache));
+}
+
+FileHashTask::FileHashTask(int fd, const std::string& path, HashCacheOptions cache)
+    : result_(promise_.get_future().share()) {
+  // A duplicate shares the file offset with `fd`: only this task reads through it (sequentially,
+  // from offset 0); the caller's own reads must be positioned (pread, mmap), as MappedFile's are.
+  fd_ = fd >= 0 ? ::fcntl(fd, F_DUPFD_CLOEXEC, 0) : -1;
+  start(path, std::move(cache));
+}
+
+void FileHashTask::start(const std::string& path, HashCacheOptions cache) {
   try {
     if (fd_ < 0) throw InputError(path, "cannot open for hashing");
     const FileIdentity id = file_identity(fd_, path);

@@ -70,6 +70,10 @@ std::string sha256_file_cached(const std::string& path);
 class FileHashTask {
  public:
   explicit FileHashTask(const std::string& path, HashCacheOptions cache = default_hash_cache());
+  /// The same for a file the caller has open (`fd`, duplicated here; the caller keeps and closes its
+  /// own): the hash is of that file, whatever `path` names by the time it is read (a file renamed
+  /// over it, a new inode); `path` names it in errors.
+  FileHashTask(int fd, const std::string& path, HashCacheOptions cache = default_hash_cache());
   ~FileHashTask();
   FileHashTask(const FileHashTask&) = delete;
   FileHashTask& operator=(const FileHashTask&) = delete;
@@ -79,6 +83,7 @@ class FileHashTask {
   std::shared_future<std::string> result() const { return result_; }
 
  private:
+  void start(const std::string& path, HashCacheOptions cache);
   std::promise<std::string> promise_;
   std::shared_future<std::string> result_;
   std::atomic<bool> stop_{false};

@@ -29,6 +29,9 @@ class MappedFile : public PageReleaser {
   const uint8_t* data() const noexcept { return data_; }
   size_t size() const noexcept { return size_; }
   const std::string& path() const noexcept { return path_; }
+  /// The open file the map was made from (valid while the map lives): for reading its identity
+  /// (fstat) or hashing the same file (runner::read_tensor_table) without opening the path again.
+  int fd() const noexcept { return fd_; }
   /// Tells the kernel the pages in [offset, offset+len) will not be needed again (drops them from
   /// this process's resident set; they stay in the page cache).
   void release(size_t offset, size_t len) const noexcept;

@@ -141,7 +141,11 @@ const TensorView& TorchCheckpoint::at(const std::string& name) const {
 }
 
 TorchCheckpoint TorchCheckpoint::open(const std::string& path, const TorchOpenOptions& options) {
-  std::shared_ptr<const MappedFile> map = MappedFile::open(path, /*huge_pages=*/true);
+  return open(MappedFile::open(path, /*huge_pages=*/true), options);
+}
+
+TorchCheckpoint TorchCheckpoint::open(std::shared_ptr<const MappedFile> map, const TorchOpenOptions& options) {
+  const std::string path = map->path();
   const uint8_t* p = map->data();
   const size_t n = map->size();
   if (is_legacy(p, n))

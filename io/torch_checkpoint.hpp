@@ -82,6 +82,8 @@ class TorchCheckpoint {
   /// offset, a refused global, a root or state-dict entry that is not a tensor, a TorchScript
   /// archive (torch.jit.save: it has `<archive>/constants.pkl`).
   static TorchCheckpoint open(const std::string& path, const TorchOpenOptions& options = {});
+  /// The same from a file already mapped (MappedFile::open(path, true)), errors naming map->path().
+  static TorchCheckpoint open(std::shared_ptr<const MappedFile> map, const TorchOpenOptions& options = {});
 
   /// The state dict: name → tensor, names as stored. Every view is contiguous, row-major.
   const std::map<std::string, TensorView>& tensors() const noexcept { return tensors_; }

@@ -9,13 +9,13 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <stdexcept>
 #include <thread>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/progress.hpp"
 #include "core/file_hash.hpp"
-#include "core/sha256.hpp"
 #include "core/strings.hpp"
 #include "io/audio.hpp"
 #include "io/dataset_loader.hpp"
@@ -284,6 +284,34 @@ std::vector<int> seen_self_unseen_all(const std::string& subject, const std::vec
   return all;
 }
 
+RunRecordRequest model_record_request(const runner::Model& m) {
+  const runner::LoadInfo& info = m.loaded();
+  if (info.files.empty())
+    throw std::logic_error("model_record_request: the model was not loaded by runner::load_model");
+  const runner::LoadedFile& file = info.files.front();
+  RunRecordRequest q;
+  q.model = file.path;
+  q.arch = m.arch();
+  const runner::ImitatorModel* im = runner::as_imitator(m);
+  q.first_token = im ? im->config().first_token : "";
+  if (im && runner::imitator_config_inferred(m))
+    q.first_token_source = "inferred: a checkpoint without a lipbench config runs the released loop, as "
+                           "tools/export_imitator.py writes it (docs/RUNNER.md \"A released checkpoint, directly\")";
+  q.model_metadata = file.metadata;
+  q.model_sha256 = file.sha256;
+  return q;
+}
+
+nlohmann::json weights_record(const runner::Model& m) {
+  nlohmann::json weights = nlohmann::json::array();
+  for (const runner::LoadedFile& f : m.loaded().files) {
+    if (!f.sha256.valid())
+      throw std::logic_error("weights_record: " + f.path + " was loaded without LoadOptions::hash");
+    weights.push_back({{"path", f.path}, {"sha256", f.sha256.get()}});
+  }
+  return weights;
+}
+
 RunSummary run(const RunRequest& a) {
   const int threads = a.threads > 0 ? a.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   runner::set_runner_threads(threads);
@@ -292,59 +320,41 @@ RunSummary run(const RunRequest& a) {
   lo.dataset = a.dataset;
   lo.vqvae = a.vqvae;
   lo.config = a.config;
-  // The model file is hashed for run.json (or found in the hash cache) while the model runs; the
-  // hash is of the file opened before the load, not of whatever may replace it meanwhile.
-  FileHashTask model_hash(a.model);
+  // Every weights file is hashed for run.json (or found in the hash cache) while the model runs,
+  // from the file the loader mapped: the record reads no file again (runner::LoadInfo).
+  lo.hash = default_hash_cache();
   std::unique_ptr<runner::Model> m = runner::load_model(a.model, lo);
   Conditioning c = choose_conditions(a, *m);
   if (!a.data.empty() && (!a.audio.empty() || !a.templ.empty() || !a.subject.empty()))
     throw InputError("lipbench run", "--data runs a whole split; do not combine it with --audio/--template/--subject");
   // The provenance record (pipeline/run_provenance.hpp), built when it is written.
-  const runner::ImitatorModel* im = runner::as_imitator(*m);
-  RunRecordRequest q;
-  q.model = a.model;
-  q.arch = m->arch();
-  q.first_token = im ? im->config().first_token : "";
-  if (im && runner::imitator_config_inferred(*m))
-    q.first_token_source = "inferred: a checkpoint without a lipbench config runs the released loop, as "
-                           "tools/export_imitator.py writes it (docs/RUNNER.md \"A released checkpoint, directly\")";
+  RunRecordRequest q = model_record_request(*m);
   q.command_line = a.command_line;
   q.style = c.label;
   q.inputs = a.data.empty() ? nlohmann::json{{"audio", a.audio}, {"template", a.templ}}
                             : nlohmann::json{{"data", a.data}, {"split", a.split}};
   if (!a.subject.empty()) q.inputs["subject"] = a.subject;
-  q.model_sha256 = model_hash.result();
-  // A second weights file (CodeTalker's VQ-VAE) is hashed in the background too.
-  std::vector<std::unique_ptr<FileHashTask>> other_hashes;
-  for (const std::string& f : m->files())
-    if (f != a.model) other_hashes.push_back(std::make_unique<FileHashTask>(f));
-  const std::vector<std::string> files = m->files();
-  auto record = [&, files]() {
-  nlohmann::json rec = run_record(q);
-  if (!c.condition.is_null()) rec["condition"] = c.condition;
-  rec["arch"] = m->arch();
-  rec["dataset"] = m->dataset();
-  rec["fps"] = m->fps();
-  nlohmann::json weights = nlohmann::json::array();
-  size_t other = 0;
-  for (const std::string& f : files)
-    weights.push_back({{"path", f}, {"sha256", f == a.model ? rec["model"]["sha256"].get<std::string>()
-                                                            : other_hashes[other++]->result().get()}});
-  rec["weights"] = std::move(weights);
-  const auto [official, official_source] = official_condition_rule(m->arch());
-  nlohmann::json cond = {{"rule", c.rule}};
-  if (!a.onehot.empty())
-    cond["chosen_by"] = "--subject-onehot";
-  else if (!a.condition.empty())
-    cond["chosen_by"] = "--condition";
-  else if (!a.condition_rule.empty())
-    cond["chosen_by"] = "--condition-rule";
-  else if (a.data.empty())
-    cond["chosen_by"] = "default (audio mode: condition 2)";
-  else
-    cond["chosen_by"] = "the family's official test script: " + official_source;
-  rec["conditions"] = std::move(cond);
-  return rec;
+  auto record = [&]() {
+    nlohmann::json rec = run_record(q);
+    if (!c.condition.is_null()) rec["condition"] = c.condition;
+    rec["arch"] = m->arch();
+    rec["dataset"] = m->dataset();
+    rec["fps"] = m->fps();
+    rec["weights"] = weights_record(*m);
+    const auto [official, official_source] = official_condition_rule(m->arch());
+    nlohmann::json cond = {{"rule", c.rule}};
+    if (!a.onehot.empty())
+      cond["chosen_by"] = "--subject-onehot";
+    else if (!a.condition.empty())
+      cond["chosen_by"] = "--condition";
+    else if (!a.condition_rule.empty())
+      cond["chosen_by"] = "--condition-rule";
+    else if (a.data.empty())
+      cond["chosen_by"] = "default (audio mode: condition 2)";
+    else
+      cond["chosen_by"] = "the family's official test script: " + official_source;
+    rec["conditions"] = std::move(cond);
+    return rec;
   };
   return a.data.empty() ? run_single(a, *m, c, record) : run_dataset(a, *m, c, record);
 }

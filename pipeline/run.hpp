@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/run_provenance.hpp"
 #include "runner/model.hpp"
 
 namespace lipbench::pipeline {
@@ -49,6 +50,17 @@ struct RunSummary {
 /// Runs the request. \throw InputError naming the flag or file (exit 2) before anything is written;
 /// IOError naming the destination; Interrupted.
 RunSummary run(const RunRequest& r);
+
+/// The model part of the run record of a model loaded by runner::load_model (`lipbench run`'s):
+/// the path, family, first_token and where it came from (the loaded file's metadata), and the
+/// SHA-256 of the file mapped (valid when loaded with LoadOptions::hash), all from m.loaded():
+/// no weights file is read again. The caller adds command_line, style and inputs.
+RunRecordRequest model_record_request(const runner::Model& m);
+
+/// run.json's "weights": [{"path", "sha256"}] of every file loaded (the model, CodeTalker's
+/// VQ-VAE), waiting for the hashes. \throw InputError when a file could not be hashed;
+/// std::logic_error for a model loaded without LoadOptions::hash
+nlohmann::json weights_record(const runner::Model& m);
 
 /// The family's official rule for choosing conditions in dataset mode, and where it is from:
 /// Imitator's test_model_voca.py conditions every sequence on one subject (condition_id 2);

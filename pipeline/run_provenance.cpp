@@ -9,7 +9,6 @@
 #include "core/error.hpp"
 #include "core/file_hash.hpp"
 #include "core/version.hpp"
-#include "io/safetensors.hpp"
 
 namespace lipbench::pipeline {
 namespace fs = std::filesystem;
@@ -17,9 +16,7 @@ namespace fs = std::filesystem;
 namespace {
 
 /// Whether the model's config (safetensors metadata "config", a JSON object) has a first_token key.
-bool config_states_first_token(const std::string& model) {
-  const io::SafeTensors st = io::SafeTensors::open(model);
-  const auto& meta = st.metadata();
+bool config_states_first_token(const std::map<std::string, std::string>& meta) {
   auto it = meta.find("config");
   if (it == meta.end()) return false;
   nlohmann::json c = nlohmann::json::parse(it->second, nullptr, /*allow_exceptions=*/false);
@@ -46,7 +43,7 @@ nlohmann::json run_record(const RunRecordRequest& r) {
                 // A config without the key loads as "zeros" (runner/config.hpp): say so, since a
                 // file exported before the key existed may have been meant for the other version.
                 {"first_token_source", !r.first_token_source.empty()        ? r.first_token_source
-                                       : config_states_first_token(r.model) ? "model config"
+                                       : config_states_first_token(r.model_metadata) ? "model config"
                                                                             : "default (the model config has no first_token)"}};
   j["style"] = r.style;
   j["inputs"] = r.inputs;

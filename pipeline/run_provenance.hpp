@@ -16,6 +16,7 @@
 ///   std::vector<std::string> notes;
 ///   if (auto p = pipeline::prediction_provenance("out/pred", &notes)) result["prediction_provenance"] = *p;
 #include <future>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -29,8 +30,11 @@ inline constexpr const char* kRunRecordFormat = "lipbench-run-v1";
 struct RunRecordRequest {
   std::string model;         ///< the model file as given to --model
   std::string first_token;   ///< the loaded model's config value ("style" or "zeros")
-  /// Where first_token came from, when not from a lipbench model file ("" = read the file's metadata).
+  /// Where first_token came from, when not from a lipbench model file ("" = from model_metadata).
   std::string first_token_source;
+  /// The loaded model file's safetensors metadata (runner::LoadedFile::metadata): first_token_source
+  /// is "model config" when its "config" names first_token. The model file is not read again.
+  std::map<std::string, std::string> model_metadata;
   std::string arch = "imitator";  ///< the model family; first_token is Imitator's (others record "n/a")
   std::string command_line;  ///< the whole `lipbench run ...` command
   std::string style;         ///< the style weights used: a class index or "onehot:w0,w1,..."
@@ -42,10 +46,10 @@ struct RunRecordRequest {
 };
 
 /// The record: {"format", "lipbench": {"version", "command"}, "model": {"path", "sha256",
-/// "first_token", "first_token_source"}, "style", "inputs"}. Waits for model_sha256, or hashes
-/// the whole model file;
-/// first_token_source says whether the model's config states first_token or the loader's default
-/// ("zeros", runner/config.hpp) applied.
+/// "first_token", "first_token_source"}, "style", "inputs"}. Waits for model_sha256, or (without
+/// one: a caller that loaded nothing) hashes the whole model file;
+/// first_token_source says whether the model's config (model_metadata) states first_token or the
+/// loader's default ("zeros", runner/config.hpp) applied.
 /// \throw InputError naming the model when it cannot be read
 nlohmann::json run_record(const RunRecordRequest& r);
 

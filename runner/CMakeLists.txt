@@ -12,6 +12,7 @@ add_library(lipbench_runner
   codetalker.cpp
   kernels.cpp
   motion_decoder.cpp
+  weight_binder.cpp
 )
 add_library(lipbench::runner ALIAS lipbench_runner)
 target_include_directories(lipbench_runner PUBLIC ${PROJECT_SOURCE_DIR})

@@ -11,6 +11,7 @@
 #include "core/finite.hpp"
 #include "runner/kernels.hpp"
 #include "runner/wav2vec2.hpp"
+#include "runner/weight_binder.hpp"
 
 // Every formula below cites Doubiiu/CodeTalker @ 1b7cb95 (docs/MODEL.md "CodeTalker").
 namespace lipbench::runner {
@@ -25,17 +26,12 @@ constexpr float kLeaky = 0.2f;     // NETWORK.neg of both configs
 constexpr float kEps = 1e-5f;
 
 size_t sz(int a, int b) { return static_cast<size_t>(a) * static_cast<size_t>(b); }
-std::string shape_str(const std::vector<int64_t>& s) {
-  std::string r = "[";
-  for (size_t i = 0; i < s.size(); ++i) r += (i ? ", " : "") + std::to_string(s[i]);
-  return r + "]";
-}
 
 const io::TensorView& need(const TensorTable& t, const std::string& name, size_t rank) {
   auto it = t.tensors.find(name);
   if (it == t.tensors.end()) throw FormatError(t.path, "tensor '" + name + "' is missing (not a CodeTalker checkpoint?)");
   if (it->second.shape.size() != rank)
-    throw FormatError(t.path, "tensor '" + name + "' has shape " + shape_str(it->second.shape) + ", expected " +
+    throw FormatError(t.path, "tensor '" + name + "' has shape " + shape_text(it->second.shape) + ", expected " +
                                   std::to_string(rank) + " dimensions");
   return it->second;
 }
@@ -108,20 +104,9 @@ void vq_transformer_tensors(const std::string& p, int layers, int64_t H, int64_t
 
 /// First missing / unknown / mis-shaped tensor (in name order), whisper-style.
 void validate(const TensorTable& t, const Table& expected) {
-  auto it = t.tensors.begin();
-  auto jt = expected.begin();
-  while (it != t.tensors.end() || jt != expected.end()) {
-    if (jt == expected.end() || (it != t.tensors.end() && it->first < jt->first))
-      throw FormatError(t.path, "unknown tensor '" + it->first + "' (shape " + shape_str(it->second.shape) +
-                                    ") for a CodeTalker checkpoint of these sizes");
-    if (it == t.tensors.end() || jt->first < it->first)
-      throw FormatError(t.path, "tensor '" + jt->first + "' is missing (expected shape " + shape_str(jt->second) + ")");
-    if (it->second.shape != jt->second)
-      throw FormatError(t.path, "tensor '" + it->first + "' has wrong shape: got " + shape_str(it->second.shape) +
-                                    ", expected " + shape_str(jt->second));
-    ++it;
-    ++jt;
-  }
+  validate_weights(t, expected, nullptr, [](const std::string&, const std::vector<int64_t>& shape) {
+    return " (shape " + shape_text(shape) + ") for a CodeTalker checkpoint of these sizes";
+  });
 }
 
 }  // namespace
@@ -291,7 +276,7 @@ class CodeTalker final : public Model {
   std::vector<std::shared_ptr<const void>> owners_;
   Wav2Vec2Encoder enc_;
   int audio_hidden_ = 0;
-  std::vector<std::vector<float>> owned_;
+  WeightBinder weights_;  // the weights converted at load, and the NaN check
   bool biwi_ = false;
   int D_ = 0, V_ = 0, nstyle_ = 0, F_ = 0, period_ = 0, H_ = 0, I_ = 0, zd_ = 0, ncode_ = 0;
   // Stage 2.
@@ -304,22 +289,10 @@ class CodeTalker final : public Model {
   const float *emb_w_ = nullptr, *emb_b_ = nullptr, *rev_w_ = nullptr, *rev_b_ = nullptr, *code_ = nullptr;
   std::vector<float> code_sq_;  // Σ e², per code
   std::vector<VqLayer> vq_;
-  std::vector<std::pair<const float*, size_t>> spans_;
-  std::vector<std::string> span_names_;
   std::string path2_, path1_;
 };
 
-const float* CodeTalker::get(const TensorTable& t, const std::string& name) {
-  const io::TensorView& v = t.tensors.at(name);
-  const float* p = v.f32();
-  if (!p) {
-    owned_.push_back(v.to_float());
-    p = owned_.back().data();
-  }
-  spans_.emplace_back(p, static_cast<size_t>(v.numel()));
-  span_names_.push_back(t.path + "\t" + name);
-  return p;
-}
+const float* CodeTalker::get(const TensorTable& t, const std::string& name) { return weights_.get(t, name); }
 
 void CodeTalker::load(const TensorTable& s2, const TensorTable& s1, const LoadOptions& o) {
   if (!o.dataset.empty() && o.dataset != "vocaset" && o.dataset != "biwi")
@@ -425,14 +398,7 @@ void CodeTalker::load(const TensorTable& s2, const TensorTable& s1, const LoadOp
     q.l2_b = get(s1, m + "fn.l2.bias");
     vq_.push_back(q);
   }
-  const long long bad = first_nonfinite_span(spans_);
-  if (bad >= 0) {
-    const std::string& s = span_names_[static_cast<size_t>(bad)];
-    const size_t tab = s.find('\t');
-    throw FormatError(s.substr(0, tab), "tensor '" + s.substr(tab + 1) + "' holds NaN or Inf");
-  }
-  spans_.clear();
-  span_names_.clear();
+  weights_.check_finite();  // names the file of the first bad tensor (the model or the VQ-VAE)
   enc_.finalize(s2.path);
   conv_wp_ = permute_conv_weight(cw, H_, H_, kConvK);
   code_sq_.resize(static_cast<size_t>(ncode_));

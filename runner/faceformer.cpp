@@ -10,6 +10,7 @@
 #include "core/finite.hpp"
 #include "runner/kernels.hpp"
 #include "runner/wav2vec2.hpp"
+#include "runner/weight_binder.hpp"
 
 namespace lipbench::runner {
 namespace {
@@ -27,12 +28,6 @@ const char* const kVocasetSubjects[] = {"FaceTalk_170728_03272_TA", "FaceTalk_17
 const char* const kBiwiSubjects[] = {"F2", "F3", "F4", "M3", "M4", "M5"};
 
 size_t sz(int a, int b) { return static_cast<size_t>(a) * static_cast<size_t>(b); }
-
-std::string shape_str(const std::vector<int64_t>& s) {
-  std::string r = "[";
-  for (size_t i = 0; i < s.size(); ++i) r += (i ? ", " : "") + std::to_string(s[i]);
-  return r + "]";
-}
 
 /// The sizes of one checkpoint.
 struct Sizes {
@@ -235,10 +230,7 @@ class FaceFormer final : public Model {
     vr_w_ = get("vertice_map_r.weight");
     vr_b_ = get("vertice_map_r.bias");
     obj_ = get("obj_vector.weight");
-    const long long bad = first_nonfinite_span(spans_);
-    if (bad >= 0) throw FormatError(table_.path, "tensor '" + span_names_[static_cast<size_t>(bad)] + "' holds NaN or Inf");
-    spans_.clear();
-    span_names_.clear();
+    weights_.check_finite();
     w2v_.finalize(table_.path);
     // fold = vertice_map.weight · vertice_map_r.weight (D × D), fold_bias = vertice_map(vertice_map_r.bias).
     fold_.resize(sz(s_.D, s_.D));
@@ -271,24 +263,12 @@ class FaceFormer final : public Model {
     // linear_interpolation: int(T50 / 50.0 · 30) in double precision.
     return static_cast<int>(static_cast<double>(t50) / 50.0 * 30.0);
   }
-  const float* get(const std::string& name) {
-    const io::TensorView& t = table_.tensors.at(name);
-    const float* p = t.f32();
-    if (!p) {
-      owned_.push_back(t.to_float());
-      p = owned_.back().data();
-    }
-    spans_.emplace_back(p, static_cast<size_t>(t.numel()));
-    span_names_.push_back(name);
-    return p;
-  }
+  const float* get(const std::string& name) { return weights_.get(table_, name); }
 
   TensorTable table_;  // keeps the data alive
   Sizes s_;
   std::vector<float> slopes_;
-  std::vector<std::vector<float>> owned_;
-  std::vector<std::pair<const float*, size_t>> spans_;
-  std::vector<std::string> span_names_;
+  WeightBinder weights_;  // the weights converted at load, and the NaN check
   Wav2Vec2Encoder w2v_;
   const float *afm_w_ = nullptr, *afm_b_ = nullptr, *vm_w_ = nullptr, *vm_b_ = nullptr, *pe_ = nullptr;
   const float *sa_w_ = nullptr, *sa_b_ = nullptr, *sa_ow_ = nullptr, *sa_ob_ = nullptr;
@@ -442,22 +422,9 @@ std::unique_ptr<Model> load_faceformer(const TensorTable& t, const LoadOptions& 
   const Sizes s = infer(t, o.dataset, true);
   const auto expected = table_for(s);
   // Whisper-style: the first problem in name order.
-  std::map<std::string, int> names;
-  for (const auto& [n, v] : t.tensors)
-    if (!ignored(n) || expected.count(n)) names[n] = 0;
-  for (const auto& [n, v] : expected) names[n] = 0;
-  for (const auto& [n, unused] : names) {
-    auto have = t.tensors.find(n);
-    auto want = expected.find(n);
-    if (want == expected.end())
-      throw FormatError(t.path, "unknown tensor '" + n + "' " + shape_str(have->second.shape) + " for a FaceFormer " + s.dataset +
-                                    " checkpoint");
-    if (have == t.tensors.end())
-      throw FormatError(t.path, "tensor '" + n + "' is missing (expected shape " + shape_str(want->second) + ")");
-    if (have->second.shape != want->second)
-      throw FormatError(t.path, "tensor '" + n + "' has wrong shape: got " + shape_str(have->second.shape) + ", expected " +
-                                    shape_str(want->second));
-  }
+  validate_weights(t, expected, ignored, [&](const std::string&, const std::vector<int64_t>& shape) {
+    return " " + shape_text(shape) + " for a FaceFormer " + s.dataset + " checkpoint";
+  });
   if (s.w.conv_kernel != kBaseKernels)
     throw FormatError(t.path, "the audio encoder's feature extractor is not wav2vec 2.0's (7 convolutions of kernels 10,3,3,3,3,2,2)");
   if (s.w.hidden_size % 64)

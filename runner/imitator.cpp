@@ -16,6 +16,7 @@
 #include "runner/kernels.hpp"
 #include "runner/model.hpp"
 #include "runner/wav2vec2.hpp"
+#include "runner/weight_binder.hpp"
 
 namespace lipbench::runner {
 namespace {
@@ -38,41 +39,16 @@ struct ImitatorModel::Impl {
   std::string path;
   TensorTable table;  // the weights (a lipbench model file or a released checkpoint), names as MODEL.md
   MotionDecoder motion;
-  std::vector<std::vector<float>> owned;  // converted weights
   Wav2Vec2Encoder w2v;                     // audio_encoder.* (runner/wav2vec2.hpp)
   const float *afm_w = nullptr, *afm_b = nullptr;
   std::vector<DecoderLayer> dec;
 
   // Every weight is checked for NaN/Inf once, after all are looked up (check_finite: one parallel
   // pass over the 380 MB of a full-size model instead of one serial pass per tensor).
-  std::vector<std::pair<const float*, size_t>> spans;
-  std::vector<std::string> span_names;
-  const io::TensorView& at(const std::string& name) const {
-    auto it = table.tensors.find(name);
-    if (it == table.tensors.end()) throw FormatError(path, "tensor '" + name + "' is missing");
-    return it->second;
-  }
-  const float* get(const std::string& name) {
-    const io::TensorView& t = at(name);
-    const float* p = t.f32();
-    if (!p) {
-      owned.push_back(t.to_float());
-      p = owned.back().data();
-    }
-    spans.emplace_back(p, static_cast<size_t>(t.numel()));
-    span_names.push_back(name);
-    return p;
-  }
-  void check_finite() {
-    const long long bad = first_nonfinite_span(spans);
-    if (bad >= 0) throw FormatError(path, "tensor '" + span_names[static_cast<size_t>(bad)] + "' holds NaN or Inf");
-    spans.clear();
-    span_names.clear();
-  }
-  std::vector<float> copy(const std::string& name) {
-    const float* p = get(name);
-    return std::vector<float>(p, p + at(name).numel());
-  }
+  WeightBinder weights;
+  const float* get(const std::string& name) { return weights.get(table, name); }
+  void check_finite() { weights.check_finite(); }
+  std::vector<float> copy(const std::string& name) { return weights.copy(table, name); }
 
   void encode_audio(const float* audio, size_t n, int frames, Trace* trace, std::vector<float>& memory, int& t30) const;
   void decode(const std::vector<float>& memory, int T, const float* style_token, std::vector<float>& viseme) const;

@@ -5,12 +5,13 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstring>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 
 #include "core/error.hpp"
 #include "core/strings.hpp"
+#include "io/mapped_file.hpp"
 #include "io/torch_checkpoint.hpp"
 #include "runner/codetalker.hpp"
 #include "runner/families.hpp"
@@ -19,15 +20,6 @@ namespace lipbench::runner {
 namespace fs = std::filesystem;
 
 namespace {
-
-/// The first bytes of a file (fewer for a short file).
-std::string head_bytes(const std::string& path, size_t n) {
-  std::ifstream in(path, std::ios::binary);
-  std::string s(n, '\0');
-  in.read(s.data(), static_cast<std::streamsize>(n));
-  s.resize(static_cast<size_t>(std::max<std::streamsize>(0, in.gcount())));
-  return s;
-}
 
 /// Removes a wrapper prefix under which the network sits (its wav2vec 2.0 encoder, which every
 /// family has, is under the prefix); tensors outside it (a Lightning module's other parts) are dropped.
@@ -64,18 +56,28 @@ TensorTable tensor_table(io::SafeTensors st) {
   return t;
 }
 
-TensorTable read_tensor_table(const std::string& path) {
+TensorTable read_tensor_table(const std::string& path, const std::optional<HashCacheOptions>& hash) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw NotFoundError(path, "no such file");
   if (fs::is_directory(path, ec)) throw InputError(path, "is a folder, not a weights file");
-  const std::string head = head_bytes(path, 9);
+  // The file is opened once: its kind told from the map's first bytes, its tensors viewed in the
+  // map, its identity and its hash taken from the same open file (not from the path again, which
+  // may name another file by the time the run record is written).
+  std::shared_ptr<const io::MappedFile> map = io::MappedFile::open(path, /*huge_pages=*/true);
+  const uint8_t* p = map->data();
+  const size_t n = map->size();
+  const FileIdentity id = file_identity(map->fd(), path);
+  std::shared_ptr<FileHashTask> task;
+  if (hash) task = std::make_shared<FileHashTask>(map->fd(), path, *hash);  // overlaps parsing, loading and predicting
   TensorTable t;
-  if (head.size() == 9 && head[8] == '{') {
-    t = tensor_table(io::SafeTensors::open(path));
-  } else if (head.rfind("PK\x03\x04", 0) == 0 || io::is_torch_checkpoint(path)) {
+  if (n >= 9 && p[8] == '{') {
+    t = tensor_table(io::SafeTensors::parse(map, p, n, path));
+  } else if ((n >= 4 && std::memcmp(p, "PK\x03\x04", 4) == 0) || io::is_torch_checkpoint(path)) {
     // A zip archive is opened as a checkpoint even when damaged, so that the error says what is wrong.
     // .pth, .pt, .pth.tar, Lightning .ckpt: the state dict (io/torch_checkpoint.hpp), read in place.
-    auto ck = std::make_shared<io::TorchCheckpoint>(io::TorchCheckpoint::open(path));
+    // (is_torch_checkpoint reads the path's first bytes again, for a file that is no zip: a legacy
+    // checkpoint, which is refused, or no weights file at all.)
+    auto ck = std::make_shared<io::TorchCheckpoint>(io::TorchCheckpoint::open(map));
     t.tensors = ck->tensors();
     t.path = path;
     t.owner = ck;
@@ -83,6 +85,9 @@ TensorTable read_tensor_table(const std::string& path) {
     throw UnsupportedFormatError(path, "is not a weights file lipbench reads (a safetensors file, or a PyTorch "
                                        "checkpoint .pth/.pt/.pth.tar/.ckpt)");
   }
+  t.file = std::move(map);
+  t.identity = id;
+  t.hash = std::move(task);
   strip_wrapper_prefix(t);
   return t;
 }
@@ -109,8 +114,23 @@ void prefetch_tensors(const TensorTable& t) noexcept {
 }
 
 
+namespace {
+
+LoadedFile loaded_file(const TensorTable& t, const std::string& role) {
+  LoadedFile f;
+  f.path = t.path;
+  f.role = role;
+  f.identity = t.identity;
+  f.metadata = t.metadata;
+  f.hash_task = t.hash;
+  if (t.hash) f.sha256 = t.hash->result();
+  return f;
+}
+
+}  // namespace
+
 std::unique_ptr<Model> load_model(const std::string& path, const LoadOptions& o) {
-  TensorTable t = read_tensor_table(path);
+  TensorTable t = read_tensor_table(path, o.hash);
   const Recognition r = recognise(t, o);
   if (r.arch.empty()) throw InputError(path, r.reason);
   const Family& f = *find_family(r.arch);
@@ -129,14 +149,26 @@ std::unique_ptr<Model> load_model(const std::string& path, const LoadOptions& o)
   // from the period; wav2vec 2.0's masked_spec_embed and lm_head.*) are not "unknown" unless the
   // family's table lists them.
   if (f.expected) io::validate_tensors(t.tensors, f.expected(t, r.dataset), ImitatorConfig::ignored_tensor, path);
+  LoadInfo info;
+  info.arch = r.arch;
+  info.dataset = r.dataset;
+  info.recognised_by = r.reason;
+  info.files.push_back(loaded_file(t, "model"));
+  std::unique_ptr<Model> m;
   if (f.load_two) {
     const std::string vq = o.vqvae.empty() ? find_codetalker_vqvae(path) : o.vqvae;
     lo.vqvae = vq;
-    return f.load_two(t, read_tensor_table(vq), lo);
+    TensorTable second = read_tensor_table(vq, o.hash);
+    info.files.push_back(loaded_file(second, "vqvae"));
+    m = f.load_two(t, second, lo);
+  } else {
+    if (!o.vqvae.empty())
+      throw InputError("--vqvae", "is for CodeTalker's stage-1 VQ-VAE; " + path + " is a " + r.arch + " model");
+    m = f.load(t, lo);
+    if (r.arch == "imitator") info.configs = split_commas(o.config);  // read by imitator_config
   }
-  if (!o.vqvae.empty())
-    throw InputError("--vqvae", "is for CodeTalker's stage-1 VQ-VAE; " + path + " is a " + r.arch + " model");
-  return f.load(t, lo);
+  m->loaded_ = std::move(info);
+  return m;
 }
 
 }  // namespace lipbench::runner
