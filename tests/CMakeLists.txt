@@ -127,6 +127,7 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/provenance_test.cpp
   pipeline/mesh_pred_test.cpp
   pipeline/run_test.cpp
+  pipeline/run_load_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
@@ -164,7 +165,7 @@ lipbench_test(test_reliability LIBS nlohmann_json::nlohmann_json SOURCES reliabi
 # run.sh (which selects its labels) leaves them out: an ASan-instrumented extension cannot be
 # loaded into an uninstrumented interpreter.
 if(LIPBENCH_BUILD_PYTHON)
-  foreach(f eval score scorer imitator_read model read_h5 landmarks protocol errors)
+  foreach(f eval score scorer imitator_read model model_ckpt read_h5 landmarks protocol errors)
     add_test(NAME python_${f}
       COMMAND ${LIPBENCH_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
     set_tests_properties(python_${f} PROPERTIES LABELS python TIMEOUT ${LIPBENCH_TEST_TIMEOUT}
