@@ -286,3 +286,22 @@ TEST_CASE("FileHashTask hashes in the background, answers from the cache, report
   if (fs::exists(dir / "cache2"))
     for (const auto& e : fs::directory_iterator(dir / "cache2")) CHECK(test::slurp(e.path().string()).find(want) != std::string::npos);
 }
+
+TEST_CASE("FileHashTask from an open file hashes that file, not what its path names later", "[core][hash_cache]") {
+  test::ScratchDir dir("hash-task-fd");
+  const std::string f = dir / "model.bin", other = dir / "other.bin";
+  write_file(f, std::string(1024 * 1024 + 3, 'a'));
+  write_file(other, std::string(1024 * 1024 + 3, 'b'));
+  const std::string want = test::hashlib_sha256(f);
+  const int fd = ::open(f.c_str(), O_RDONLY | O_CLOEXEC);
+  REQUIRE(fd >= 0);
+  fs::rename(other, f);  // the path now names another file (another inode)
+  {
+    FileHashTask t(fd, f, HashCacheOptions{});
+    ::close(fd);  // the task keeps its own duplicate
+    CHECK(t.result().get() == want);
+  }
+  CHECK(want != test::hashlib_sha256(f));
+  FileHashTask bad(-1, dir / "none.bin", HashCacheOptions{});
+  CHECK_THROWS_WITH(bad.result().get(), Catch::Contains("none.bin"));
+}
