@@ -69,7 +69,7 @@ build() {
 # The tree is configured without the renderer (-DLIPBENCH_RENDER=OFF): VTK is not built, and the
 # test cases that draw ([render]) are not registered there (tests/CMakeLists.txt).
 SANITIZE_TARGETS=(lipbench test_core test_io_npy test_io_pickle test_io_audio_mesh test_io_store test_io_data test_io_errors
-  test_io_fuzz test_metrics test_pipeline test_cli test_runner test_adapt test_preprocess test_reliability)
+  test_io_fuzz test_metrics test_pipeline test_cli test_runner test_codetalker test_adapt test_preprocess test_reliability)
 SANITIZE_OPTIONS=(-DLIPBENCH_SANITIZE=ON -DCMAKE_CXX_FLAGS_RELEASE=-O1 -DLIPBENCH_WERROR=OFF -DLIPBENCH_RENDER=OFF)
 
 sanitize_tests() {
