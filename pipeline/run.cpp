@@ -335,26 +335,26 @@ RunSummary run(const RunRequest& a) {
                             : nlohmann::json{{"data", a.data}, {"split", a.split}};
   if (!a.subject.empty()) q.inputs["subject"] = a.subject;
   auto record = [&]() {
-    nlohmann::json rec = run_record(q);
-    if (!c.condition.is_null()) rec["condition"] = c.condition;
-    rec["arch"] = m->arch();
-    rec["dataset"] = m->dataset();
-    rec["fps"] = m->fps();
-    rec["weights"] = weights_record(*m);
-    const auto [official, official_source] = official_condition_rule(m->arch());
-    nlohmann::json cond = {{"rule", c.rule}};
-    if (!a.onehot.empty())
-      cond["chosen_by"] = "--subject-onehot";
-    else if (!a.condition.empty())
-      cond["chosen_by"] = "--condition";
-    else if (!a.condition_rule.empty())
-      cond["chosen_by"] = "--condition-rule";
-    else if (a.data.empty())
-      cond["chosen_by"] = "default (audio mode: condition 2)";
-    else
-      cond["chosen_by"] = "the family's official test script: " + official_source;
-    rec["conditions"] = std::move(cond);
-    return rec;
+  nlohmann::json rec = run_record(q);
+  if (!c.condition.is_null()) rec["condition"] = c.condition;
+  rec["arch"] = m->arch();
+  rec["dataset"] = m->dataset();
+  rec["fps"] = m->fps();
+  rec["weights"] = weights_record(*m);
+  const auto [official, official_source] = official_condition_rule(m->arch());
+  nlohmann::json cond = {{"rule", c.rule}};
+  if (!a.onehot.empty())
+    cond["chosen_by"] = "--subject-onehot";
+  else if (!a.condition.empty())
+    cond["chosen_by"] = "--condition";
+  else if (!a.condition_rule.empty())
+    cond["chosen_by"] = "--condition-rule";
+  else if (a.data.empty())
+    cond["chosen_by"] = "default (audio mode: condition 2)";
+  else
+    cond["chosen_by"] = "the family's official test script: " + official_source;
+  rec["conditions"] = std::move(cond);
+  return rec;
   };
   return a.data.empty() ? run_single(a, *m, c, record) : run_dataset(a, *m, c, record);
 }

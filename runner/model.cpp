@@ -154,19 +154,19 @@ std::unique_ptr<Model> load_model(const std::string& path, const LoadOptions& o)
   info.dataset = r.dataset;
   info.recognised_by = r.reason;
   info.files.push_back(loaded_file(t, "model"));
-  std::unique_ptr<Model> m;
   if (f.load_two) {
     const std::string vq = o.vqvae.empty() ? find_codetalker_vqvae(path) : o.vqvae;
     lo.vqvae = vq;
     TensorTable second = read_tensor_table(vq, o.hash);
     info.files.push_back(loaded_file(second, "vqvae"));
-    m = f.load_two(t, second, lo);
-  } else {
-    if (!o.vqvae.empty())
-      throw InputError("--vqvae", "is for CodeTalker's stage-1 VQ-VAE; " + path + " is a " + r.arch + " model");
-    m = f.load(t, lo);
-    if (r.arch == "imitator") info.configs = split_commas(o.config);  // read by imitator_config
+    std::unique_ptr<Model> m = f.load_two(t, second, lo);
+    m->loaded_ = std::move(info);
+    return m;
   }
+  if (!o.vqvae.empty())
+    throw InputError("--vqvae", "is for CodeTalker's stage-1 VQ-VAE; " + path + " is a " + r.arch + " model");
+  std::unique_ptr<Model> m = f.load(t, lo);
+  if (r.arch == "imitator") info.configs = split_commas(o.config);  // read by imitator_config
   m->loaded_ = std::move(info);
   return m;
 }
