@@ -61,6 +61,22 @@ function(lipbench_pch target)
   endif()
 endfunction()
 
+# Unity builds (bench/RESULTS.md, "Build and test times"): each target's sources are compiled in
+# batches, LIPBENCH_UNITY_BATCH files to one translation unit, so the heavy headers (nlohmann/json,
+# Eigen, CLI11, <filesystem>) are parsed and their templates instantiated and optimised once per
+# batch instead of once per file. It changes no result: nothing is compiled with -ffast-math or
+# -mfma, so neither inlining across files nor the order of the files can change a floating-point
+# operation. Names private to a file must not clash with another file's (anonymous namespaces
+# share the batch): the tests wrap each file in `namespace LIPBENCH_UNITY_ID` (unique per file,
+# anonymous without unity). OFF compiles file by file (quicker to rebuild after a one-file edit).
+option(LIPBENCH_UNITY "Compile each target's sources in batches (CMake unity build)" ON)
+set(LIPBENCH_UNITY_BATCH 8 CACHE STRING "Source files per unity translation unit")
+if(LIPBENCH_UNITY)
+  set(CMAKE_UNITY_BUILD ON)
+  set(CMAKE_UNITY_BUILD_BATCH_SIZE ${LIPBENCH_UNITY_BATCH})
+  set(CMAKE_UNITY_BUILD_UNIQUE_ID LIPBENCH_UNITY_ID)
+endif()
+
 # ---- dependencies (Debian bookworm packages; run.sh installs them) ----
 # Only what (nearly) every library needs is found here; a dependency of one folder is found in that
 # folder: OpenCV's core in lazy/ (baselines' FFT), VTK, MPI and OpenCV's videoio in reports/ (the

@@ -31,20 +31,6 @@ struct UintOf<4> { using type = uint32_t; };
 template <>
 struct UintOf<8> { using type = uint64_t; };
 
-// IEEE binary16 → binary32 (exact: every half is representable as a float).
-inline float half_to_float(uint16_t h) noexcept {
-  const uint32_t sign = static_cast<uint32_t>(h & 0x8000u) << 16;
-  const uint32_t exp = (h >> 10) & 0x1fu;
-  const uint32_t mant = h & 0x3ffu;
-  if (exp == 0) {
-    // zero or subnormal: mant × 2^-24
-    float mag = static_cast<float>(mant) * 0x1p-24f;
-    return sign ? -mag : mag;
-  }
-  uint32_t bits = exp == 31 ? (sign | 0x7f800000u | (mant << 13)) : (sign | ((exp + 112u) << 23) | (mant << 13));
-  return std::bit_cast<float>(bits);
-}
-
 // Src is the stored element type; it is loaded through memcpy (the data may be unaligned, e.g.
 // inside a zip member) and byte-swapped when Swap.
 template <typename Src, bool Swap, typename Dst>

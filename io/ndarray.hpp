@@ -6,6 +6,7 @@
 ///   NdArray a = read_npy("x.npy");
 ///   std::vector<float> v = a.to_float();   // C order, whatever the dtype / endianness / order
 #include <cstddef>
+#include <bit>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -13,6 +14,21 @@
 #include <vector>
 
 namespace lipbench::io {
+
+/// IEEE binary16 → binary32 (exact: every half is representable as a float), for the readers of
+/// float16 arrays (npy, safetensors, torch checkpoints).
+inline float half_to_float(uint16_t h) noexcept {
+  const uint32_t sign = static_cast<uint32_t>(h & 0x8000u) << 16;
+  const uint32_t exp = (h >> 10) & 0x1fu;
+  const uint32_t mant = h & 0x3ffu;
+  if (exp == 0) {
+    // zero or subnormal: mant × 2^-24
+    float mag = static_cast<float>(mant) * 0x1p-24f;
+    return sign ? -mag : mag;
+  }
+  uint32_t bits = exp == 31 ? (sign | 0x7f800000u | (mant << 13)) : (sign | ((exp + 112u) << 23) | (mant << 13));
+  return std::bit_cast<float>(bits);
+}
 
 /// Element type of an array. `descr` follows numpy ('<f4', '>f8', '|u1', '|b1', '<i8', '<f2').
 /// Supported: kind 'f' (itemsize 2, 4, 8), 'i' and 'u' (1, 2, 4, 8), 'b' (1).

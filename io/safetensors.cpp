@@ -16,6 +16,7 @@
 #include "core/error.hpp"
 #include "core/fd_io.hpp"
 #include "io/mapped_file.hpp"
+#include "io/ndarray.hpp"
 
 namespace lipbench::io {
 
@@ -42,19 +43,6 @@ bool byte_size(const std::vector<int64_t>& shape, size_t itemsize, uint64_t& out
   if (itemsize != 0 && n > kMax / itemsize) return false;
   out = n * itemsize;
   return true;
-}
-
-float half_to_float(uint16_t h) {
-  const uint32_t sign = static_cast<uint32_t>(h >> 15) << 31;
-  const uint32_t exp = (h >> 10) & 0x1fu;
-  const uint32_t mant = h & 0x3ffu;
-  if (exp == 0) {  // zero or subnormal: mant × 2^-24, exact in float
-    float v = std::ldexp(static_cast<float>(mant), -24);
-    return sign ? -v : v;
-  }
-  uint32_t bits = exp == 31 ? (sign | 0x7f800000u | (mant << 13))  // Inf / NaN
-                            : (sign | ((exp - 15 + 127) << 23) | (mant << 13));
-  return std::bit_cast<float>(bits);
 }
 
 template <typename T>

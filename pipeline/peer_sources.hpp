@@ -25,5 +25,7 @@ inline constexpr const char* kTorchmetricsCommit = "5b8b757c71d1b0f0f056c0df63e3
 inline nlohmann::json source(const char* repo, const char* path, const char* commit) {
   return {{"repository", repo}, {"path", path}, {"commit", commit}};
 }
+/// The short name the preset tables use for source().
+inline constexpr auto src = source;
 
 }  // namespace lipbench::pipeline::peer

@@ -13,7 +13,6 @@ namespace lipbench::pipeline {
 namespace {
 
 using namespace peer;  // the repositories and commits (pipeline/peer_sources.hpp)
-constexpr auto src = peer::source;
 
 // The facts behind each row are in docs/METRICS.md, "The paper's printed scale" (which
 // tests/pipeline/printed_scale_test.cpp checks against this table).

@@ -13,7 +13,6 @@ namespace lipbench::pipeline {
 namespace {
 
 using namespace peer;  // the repositories and commits (pipeline/peer_sources.hpp)
-constexpr auto src = peer::source;
 // Region::sha256 of the sorted unique indices of the codebases' own region files.
 constexpr const char* kBiwiLveSha = "e1e480069d386e98a8b6922e2fb556bb88c02c8c210d3ee40e37654e273a0916";  // 4996 vertices
 constexpr const char* kBiwiFddSha = "bc0842a5d16ac1775cab4ed26daabfb2b66937aae0ad2b742c6a47a974b6a573";  // 7784 vertices

@@ -16,7 +16,6 @@
 namespace lipbench::pipeline {
 
 using namespace peer;  // the repositories and commits (pipeline/peer_sources.hpp)
-constexpr auto src = peer::source;
 
 /// The group of a prediction for the sample metrics: without samples a sequence's predictions are
 /// its conditions (key: the id); with samples, the samples of one (sequence, condition) (key: the

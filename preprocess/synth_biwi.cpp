@@ -39,7 +39,7 @@ struct BiwiSubject {
   HeadShape shape;
 };
 
-std::string sentence_name(int n) {
+std::string biwi_sentence_name(int n) {
   char buf[16];
   std::snprintf(buf, sizeof buf, "e%02d", n);
   return buf;
@@ -100,7 +100,7 @@ SynthSummary generate_synth_biwi(const SynthOptions& opt) {
                     PyValue(io::NdArray::from_bytes(f8, {V, 3}, false, tmpl.data(), tmpl.size() * sizeof(double), "")));
     for (int n : s.sentences) {
       check_interrupted();
-      const std::string id = s.name + "_" + sentence_name(n);
+      const std::string id = s.name + "_" + biwi_sentence_name(n);
       Rng wr = Rng::derive(opt.seed, "biwi text " + id);
       const std::string text = kWords[wr.below(static_cast<int>(std::size(kWords)))];
       Utterance u = synthesize_speech(text, s.voice);

@@ -46,17 +46,16 @@ class InverseCdf {
   std::vector<double> cdf_;
 };
 
-double g1(double x, double s) { return std::exp(-0.5 * (x / s) * (x / s)); }
 
 std::vector<double> row_thetas(int R) {
-  InverseCdf inv(0.0, kThetaMax, [](double t) { return 1.0 + 3.0 * g1(t - kMouthTheta, 0.22) + 1.0 * g1(t - 1.42, 0.30); });
+  InverseCdf inv(0.0, kThetaMax, [](double t) { return 1.0 + 3.0 * gauss1(t - kMouthTheta, 0.22) + 1.0 * gauss1(t - 1.42, 0.30); });
   std::vector<double> th(static_cast<size_t>(R));
   for (int r = 0; r < R; ++r) th[static_cast<size_t>(r)] = r + 1 == R ? kThetaMax : inv(static_cast<double>(r + 1) / R);
   return th;
 }
 
 std::vector<double> col_phis(int C) {
-  InverseCdf inv(0.0, kPi, [](double p) { return 1.0 + 3.0 * g1(p, 0.42); });
+  InverseCdf inv(0.0, kPi, [](double p) { return 1.0 + 3.0 * gauss1(p, 0.42); });
   const int half = C / 2;
   std::vector<double> ph(static_cast<size_t>(C));
   ph[static_cast<size_t>(half)] = 0;
@@ -239,7 +238,7 @@ std::array<double, 3> head_point(double theta, double phi, int side, double mout
   const double m = lip_profile(phi / mouth_half);
   if (m > 0) {
     const bool upper = dt_m < 0 || (dt_m == 0 && side > 0);
-    const double f = 0.5 * sh.lip_gap * m * g1(dt_m, 0.05);
+    const double f = 0.5 * sh.lip_gap * m * gauss1(dt_m, 0.05);
     p[1] += upper ? f : -f;
   }
   return p;

@@ -12,7 +12,6 @@
 namespace lipbench::preprocess {
 namespace {
 
-double g1(double x, double s) { return std::exp(-0.5 * (x / s) * (x / s)); }
 
 const std::map<std::string, Viseme>& viseme_table() {
   // jaw (rad), closure, labiodental, rounding, spread, pause, vowel
@@ -255,9 +254,9 @@ FaceAnimator::FaceAnimator(const HeadTopology& topo, std::vector<double> tmpl, c
     const bool lower = t > 0 || (t == 0 && topo.side[v] < 0);
     const double x = tmpl_[v * 3];
     const double m = lip_profile(s);
-    const double U = upper ? m * g1(t, 0.06) : 0.0;
-    const double L = lower ? m * g1(t, 0.06) : 0.0;
-    const double Lc = lower ? (std::abs(s) < 1 ? std::pow(1 - s * s, 0.7) : 0.0) * g1(t, 0.10) : 0.0;
+    const double U = upper ? m * gauss1(t, 0.06) : 0.0;
+    const double L = lower ? m * gauss1(t, 0.06) : 0.0;
+    const double Lc = lower ? (std::abs(s) < 1 ? std::pow(1 - s * s, 0.7) : 0.0) * gauss1(t, 0.10) : 0.0;
     const double M = gauss2(t, ph, 0.10, 1.1 * sw);
     const double K = gauss2(t, ap - sw, 0.06, 0.35 * sw);
     const double lat = 1 - smoothstep(0.6, 1.5, ap);
@@ -265,13 +264,13 @@ FaceAnimator::FaceAnimator(const HeadTopology& topo, std::vector<double> tmpl, c
     // The lower lip follows the jaw fully in the middle and less toward the corners, so the mouth
     // opens as a rounded (not pointed) shape.
     const double open = std::abs(s) < 1 ? std::pow(1 - s * s, 0.7) : 0.0;
-    double wj = base + (1 - base) * (lower ? open * g1(t, 0.12) : 0.0);
+    double wj = base + (1 - base) * (lower ? open * gauss1(t, 0.12) : 0.0);
     wj += 0.35 * K * (1 - wj);
     const double sidef = std::tanh(x / 0.012);
     const double asym = 1 + 0.35 * style.asymmetry * sidef;
     const double Bf = gauss2(th - 1.22, ap - 0.38, 0.10, 0.35) + 0.5 * gauss2(th - 0.9, ph, 0.25, 0.8);
     const bool idio_side = style.idio_lip < 0 ? lower : upper;
-    const double G = idio_side ? g1(s - style.idio_s, style.idio_width) * g1(t - (style.idio_lip < 0 ? 0.03 : -0.03), 0.05) : 0.0;
+    const double G = idio_side ? gauss1(s - style.idio_s, style.idio_width) * gauss1(t - (style.idio_lip < 0 ? 0.03 : -0.03), 0.05) : 0.0;
 
     Active a{};
     a.v = static_cast<int32_t>(v);

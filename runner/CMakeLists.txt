@@ -19,6 +19,9 @@ target_link_libraries(lipbench_runner
   PUBLIC lipbench::core lipbench::io
   PRIVATE lipbench::lazy_openblas OpenMP::OpenMP_CXX Threads::Threads nlohmann_json::nlohmann_json)
 lipbench_warnings(lipbench_runner)
+# Compiled file by file (no unity batches, CMakeLists.txt): wav2vec2.cpp, faceformer.cpp and
+# motion_decoder.cpp each keep small private helpers of the same names.
+set_target_properties(lipbench_runner PROPERTIES UNITY_BUILD OFF)
 # The element-wise kernels (GELU's exp and erf, the NaN scan) hold compares that GCC vectorises
 # only without -ftrapping-math; lipbench never enables floating-point traps, so the results are
 # the same, computed 8 lanes at a time.

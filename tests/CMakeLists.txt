@@ -25,7 +25,8 @@ target_compile_options(lipbench_test_main PRIVATE ${LIPBENCH_TEST_OPTIMIZE})
 target_link_libraries(lipbench_test_main PUBLIC Catch2::Catch2 nlohmann_json::nlohmann_json Eigen3::Eigen)
 target_compile_definitions(lipbench_test_main PRIVATE ${LIPBENCH_TEST_DEFINITIONS})
 lipbench_pch(lipbench_test_main <catch2/catch.hpp> <nlohmann/json.hpp> <Eigen/Core>)
-set_source_files_properties(test_main.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)  # CATCH_CONFIG_MAIN comes first
+set_source_files_properties(test_main.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON  # CATCH_CONFIG_RUNNER comes first
+                            SKIP_UNITY_BUILD_INCLUSION ON)
 
 # Every ctest test has a TIMEOUT (seconds; the sanitized tree runs several times slower).
 if(LIPBENCH_SANITIZE)
@@ -45,7 +46,9 @@ endif()
 
 # The sources that check what a build without the renderer says (only they differ between the two builds).
 set_source_files_properties(preprocess/biwi_test.cpp cli/no_renderer_test.cpp PROPERTIES
-  COMPILE_DEFINITIONS LIPBENCH_HAS_RENDERER=$<BOOL:${LIPBENCH_RENDER}>)
+  COMPILE_DEFINITIONS "LIPBENCH_HAS_RENDERER=$<BOOL:${LIPBENCH_RENDER}>;LIPBENCH_UNITY_ID=")
+# (A source with its own definitions is compiled alone, outside the unity batches, where CMake does not
+# define LIPBENCH_UNITY_ID: empty, its `namespace LIPBENCH_UNITY_ID` is an anonymous one.)
 
 # lipbench_discover_tests(<target> PROPERTIES ...): as Catch2's catch_discover_tests (a POST_BUILD step
 # lists the test cases, a ctest include file registers one test per case), and every test gets the
@@ -78,6 +81,9 @@ function(lipbench_test name)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE lipbench_test_main lipbench::core ${T_LIBS})
   target_compile_definitions(${name} PRIVATE ${LIPBENCH_TEST_DEFINITIONS})
+  if(NOT LIPBENCH_UNITY)  # each test file is `namespace LIPBENCH_UNITY_ID { ... }`: anonymous file by file
+    target_compile_definitions(${name} PRIVATE LIPBENCH_UNITY_ID=)
+  endif()
   lipbench_warnings(${name})
   target_compile_options(${name} PRIVATE ${LIPBENCH_TEST_OPTIMIZE})  # after the warnings: -Wno-array-bounds stays
   if(LIPBENCH_PCH)

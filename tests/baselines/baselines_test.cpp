@@ -17,6 +17,7 @@
 #include "io/npy.hpp"
 #include "io/safetensors.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::baselines;
@@ -408,3 +409,5 @@ TEST_CASE("baselines end to end on the synthetic mini set", "[baselines][e2e][sl
   SECTION("baseline errors exit 2 with one line naming the argument or file") { e2e_5(); }
   SECTION("leaderboard: one table over baselines and a prediction folder") { e2e_6(); }
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -12,6 +12,7 @@
 #include "rate_fixture.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -115,3 +116,5 @@ TEST_CASE("run --audio into a folder, one file per sequence, then eval: each fil
   CHECK(pp.at("model") == tiny);
   CHECK(pp.at("models") == 1);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

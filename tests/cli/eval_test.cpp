@@ -11,6 +11,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -144,3 +145,5 @@ TEST_CASE("eval --help shows the layouts' prediction rates and splits, and the p
   CHECK_THAT(r.out, Contains("--protocol-force"));
   CHECK_THAT(r.out, Contains("--region"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

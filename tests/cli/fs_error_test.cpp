@@ -9,6 +9,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -30,3 +31,5 @@ TEST_CASE("a filesystem error exits 2 with one line naming the path, not 3", "[c
   CHECK(r.err == "lipbench: " + work + "/static_test: Not a directory (cannot create directories)\n");
   CHECK_THAT(r.err, !Contains("internal error"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -9,6 +9,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -406,3 +407,5 @@ TEST_CASE("inspect of a refused PyTorch file exits 2 with one line naming it", "
     CHECK(test::count_lines(r.err) == 1);
   }
 }
+
+}  // namespace LIPBENCH_UNITY_ID

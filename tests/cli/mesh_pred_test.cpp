@@ -8,6 +8,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using Catch::Contains;
 namespace fs = std::filesystem;
@@ -51,3 +52,5 @@ TEST_CASE("eval refuses a mesh folder with a changing vertex count: exit 2, one 
   CHECK_THAT(r.err, Contains("lipbench: " + kMeshes + "/wrong_v/" + id + "/frame_7.obj: frame 7 has 19 vertices"));
   CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

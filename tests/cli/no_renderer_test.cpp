@@ -9,6 +9,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -53,3 +54,5 @@ TEST_CASE("without the renderer, plot, report --data and ablate exit 2 with one 
   CHECK(r.exit_code == 0);
   CHECK(fs::exists(dir.path / "rep/report.md"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -11,6 +11,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -131,3 +132,5 @@ TEST_CASE("compare --json - and --markdown -: the one chosen goes to stdout", "[
   CHECK(q.exit_code == 0);
   CHECK(q.out.empty());
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -14,6 +14,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using nlohmann::json;
 using lipbench::test::ScratchDir;
@@ -223,3 +224,5 @@ TEST_CASE("compare does not count as_printed as provenance", "[cli][printed_scal
   CHECK(r.out.find("as_printed") == std::string::npos);
   CHECK(r.err.find("as_printed") == std::string::npos);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

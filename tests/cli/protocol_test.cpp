@@ -17,6 +17,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using nlohmann::json;
 
@@ -229,3 +230,5 @@ TEST_CASE("leaderboard --protocol refuses data the preset was not made for unles
   const json lb = lipbench::test::read_json(d / "lb-forced/predb.json");
   CHECK(lb.at("protocol").at("forced") == true);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -14,6 +14,7 @@
 #include "test_cache.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -148,3 +149,5 @@ TEST_CASE("a failed run leaves neither the prediction nor its sidecar", "[cli][p
   CHECK_FALSE(fs::exists(tmp / "p.npy.run.json"));
   CHECK(std::distance(fs::directory_iterator(tmp.path), fs::directory_iterator{}) == 0);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -8,6 +8,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -46,3 +47,5 @@ TEST_CASE("run: contradicting or unknown family and condition flags exit 2 namin
   CHECK(r.exit_code == 2);
   CHECK_THAT(r.err, StartsWith("lipbench: --models: 'tiny': give each model as NAME=FILE"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -12,6 +12,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -189,3 +190,5 @@ TEST_CASE("export_imitator.py writes the yaml's train_subjects, and run --condit
   CHECK_THAT(r.err, Contains("seven.yaml") && Contains("train_subjects names 7 subjects"));
   CHECK_FALSE(fs::exists(tmp / "bad.safetensors"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -9,6 +9,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -118,3 +119,5 @@ TEST_CASE("trust: plot refuses millimetres like eval", "[cli][trust][plot][rende
   CHECK_THAT(r.err, Contains("looks like millimetres"));
   CHECK_FALSE(fs::exists(dir / "p.png"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -12,6 +12,7 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 
@@ -168,3 +169,5 @@ TEST_CASE("'-' is standard output, and at most one output may be '-'", "[core]")
   CHECK_THROWS_WITH(check_stdout_outputs({{"--json", "-"}, {"--csv", "-"}}),
                     Catch::Contains("--csv") && Catch::Contains("--json already is"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

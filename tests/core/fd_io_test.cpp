@@ -14,6 +14,7 @@
 
 #include "core/error.hpp"
 #include "core/fd_io.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 
@@ -45,3 +46,5 @@ TEST_CASE("write_all writes every byte and names the path on failure", "[core][f
   // a closed descriptor: EBADF
   CHECK_THROWS_WITH(write_all(fd, data.data(), 10, "y.bin"), Catch::Contains("y.bin: cannot write:"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -16,6 +16,7 @@
 #include "core/error.hpp"
 #include "core/file_hash.hpp"
 #include "test_files.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 namespace fs = std::filesystem;
@@ -286,3 +287,5 @@ TEST_CASE("FileHashTask hashes in the background, answers from the cache, report
   if (fs::exists(dir / "cache2"))
     for (const auto& e : fs::directory_iterator(dir / "cache2")) CHECK(test::slurp(e.path().string()).find(want) != std::string::npos);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

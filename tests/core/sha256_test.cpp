@@ -13,6 +13,7 @@
 #include "core/sha256.hpp"
 #include "lazy/lazy.hpp"
 #include "test_files.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 
@@ -145,3 +146,5 @@ TEST_CASE("lazy::Library::try_symbol returns nullptr instead of exiting", "[core
   CHECK(crypto.try_symbol("lipbench_no_such_function") == nullptr);
   CHECK(crypto.try_symbol("malloc") == nullptr);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -2,6 +2,7 @@
 #include <vector>
 
 #include "core/vertex_array.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 
@@ -19,3 +20,5 @@ TEST_CASE("VertexArray views stride frames without copying", "[core]") {
   CHECK(a.first(2).to_vector() == std::vector<float>(buf.begin(), buf.begin() + 12));
   CHECK_THROWS(a.every(0));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

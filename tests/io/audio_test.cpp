@@ -14,6 +14,7 @@
 
 #include "core/error.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::io;
@@ -292,3 +293,5 @@ TEST_CASE("writes fail cleanly", "[io][audio]") {
   norate.samples = {0.0f};
   CHECK_THROWS_AS(write_wav_float(dir / "r.wav", norate), InputError);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -9,6 +9,7 @@
 #include "io/dataset_loader.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -71,3 +72,5 @@ TEST_CASE("BIWI layout: a non-BIWI name among BIWI names makes it a FaceFormer f
   { std::ofstream(dir.path / "B" / "regions" / "fdd.txt") << "1, 2, 30"; }
   CHECK_THROWS_WITH(io::load_dataset(dir / "B"), Contains("fdd.txt") && Contains("index 30 outside [0, 30)"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -8,6 +8,7 @@
 #include "io/h5store.hpp"
 #include "io/predictions.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -249,3 +250,5 @@ TEST_CASE("store: a float64 template survives write_store and read_store unround
   CHECK_THAT(s64, Contains("float64"));
   CHECK_THAT(s32, !Contains("float64"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

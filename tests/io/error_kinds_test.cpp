@@ -20,6 +20,7 @@
 #include "io/predictions.hpp"
 #include "io/regions.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 
@@ -97,3 +98,5 @@ TEST_CASE("a file of a kind lipbench does not read is an UnsupportedFormatError 
   CHECK(t.what == npy + ": not a dataset: expected a folder (raw VOCASET, FaceFormer layout, external sequences) or a "
                         "lipbench .h5 store");
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -10,6 +10,7 @@
 #include "io/regions.hpp"
 #include "test_errors.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using lipbench::test::catch_error;
 
@@ -79,3 +80,5 @@ TEST_CASE("fuzz_regions: a non-integer lip_pair entry in a region pickle names t
   CHECK(e.kind == "FormatError");
   CHECK(e.what == path + ": lip_pair must hold two vertex indices, got a str entry");
 }
+
+}  // namespace LIPBENCH_UNITY_ID

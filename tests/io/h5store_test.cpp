@@ -16,6 +16,7 @@
 #include "test_errors.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::io;
@@ -463,3 +464,5 @@ TEST_CASE("h5_summary works on any HDF5 file", "[io][h5]") {
   CHECK(c.kind == "InputError");
   CHECK_THAT(c.what, Catch::Contains("not an HDF5 file"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

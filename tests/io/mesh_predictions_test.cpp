@@ -12,6 +12,7 @@
 #include "io/predictions.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -110,3 +111,5 @@ TEST_CASE("mesh-folder predictions: a non-finite coordinate names the frame's fi
   const std::string msg = error_of<FormatError>([&] { io::load_prediction(ps, ps.by_id.begin()->second.front(), 3); });
   CHECK_THAT(msg, Contains((seq / "frame_1.obj").string()));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -16,6 +16,7 @@
 
 #include "core/error.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::io;
@@ -381,3 +382,5 @@ TEST_CASE("read_mesh with positions_f64 keeps the file's double values (OBJ, OFF
   REQUIRE(f64.size() == m.positions.size());
   for (size_t i = 0; i < f64.size(); ++i) CHECK(f64[i] == static_cast<double>(m.positions[i]));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -12,6 +12,7 @@
 #include "io/npy.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -192,3 +193,5 @@ TEST_CASE("ScanTalk mesh templates keep their float64 values: FDD equals numpy's
   CHECK(std::abs(got - f32) > 1e-8 * std::abs(f64));
   CHECK(j["metrics"]["fdd_abs"]["value"].get<double>() == Approx(exp["fdd_abs"].get<double>()).epsilon(1e-11));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

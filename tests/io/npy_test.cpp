@@ -17,6 +17,7 @@
 #include "io/npy.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::io;
@@ -703,3 +704,5 @@ TEST_CASE("read_npy_header reads the header only, short or longer than its first
   CHECK(io::dtype_name(io::DType{'|', 'b', 1}) == "bool");
   CHECK_THROWS_AS(io::read_npy_header(d / "none.npy"), InputError);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -11,6 +11,7 @@
 #include "core/error.hpp"
 #include "io/npz.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::io;
@@ -164,3 +165,5 @@ TEST_CASE("every truncation and random corruption of an npz fails cleanly", "[np
     CHECK(refused > 50);
   }
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -16,6 +16,7 @@
 #include "core/error.hpp"
 #include "io/pickle.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::io;
@@ -649,3 +650,5 @@ TEST_CASE("the writer refuses values it cannot write and leaves no file", "[io][
   CHECK(std::distance(std::filesystem::directory_iterator(dir.path), std::filesystem::directory_iterator()) == 0);
   CHECK_THROWS_AS(write_pickle(dir / "missing/dir/x.pkl", PyValue()), IOError);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

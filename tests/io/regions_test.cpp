@@ -5,6 +5,7 @@
 #include "core/error.hpp"
 #include "io/regions.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -107,3 +108,5 @@ TEST_CASE("add_region_files takes each index file's indices under the given name
                                                                   Contains("none is named 'c'"));
   CHECK_THROWS_WITH(io::add_region_files(empty, {{"lips", lve}}, 6), Contains(lve) && Contains("index 7"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

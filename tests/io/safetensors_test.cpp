@@ -14,6 +14,7 @@
 #include "test_errors.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::io;
@@ -204,3 +205,5 @@ TEST_CASE("write_safetensors rejects bad tensors and failed writes leave nothing
   CHECK_THAT(c.what, Catch::Contains("no/such/dir/a.safetensors"));
   CHECK(fs::is_empty(dir.path));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -14,6 +14,7 @@
 #include "test_errors.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::io;
@@ -318,3 +319,5 @@ TEST_CASE("PyTorch mode refuses storages it cannot type and inconsistent tensors
   // persistent IDs stay refused outside PyTorch mode
   CHECK_THAT(plain_error(good), Contains("pickle refers to global 'torch._utils._rebuild_tensor_v2'"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -7,6 +7,7 @@
 
 #include "core/error.hpp"
 #include "metrics/alignment.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using lipbench::InputError;
 using lipbench::VertexArray;
@@ -117,3 +118,5 @@ TEST_CASE("empty inputs align to empty views", "[metrics][alignment]") {
   CHECK(a.gt.frames == 0);
   CHECK(a.frames_dropped == 3);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -15,6 +15,7 @@
 #include "metrics/per_vertex_error.hpp"
 #include "metrics/velocity.hpp"
 #include "metrics/vertex_error.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using lipbench::InputError;
 using lipbench::LipPair;
@@ -530,3 +531,5 @@ TEST_CASE("compute_frames over any split equals add_frame", "[metrics][evaluate]
   CHECK(sc.compute_frames(f, 0, 23).size() == 23);
   CHECK_THROWS_AS(SequenceScorer(23, 20, lips_only).commit_frames(f), std::logic_error);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -8,6 +8,7 @@
 
 #include "core/error.hpp"
 #include "metrics/dtw.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using lipbench::InputError;
 using lipbench::metrics::dtw_cost;
@@ -126,3 +127,5 @@ TEST_CASE("DTW path refuses a matrix that is too large before allocating", "[met
   CHECK_THROWS_WITH(dtw_path(big.data(), big.size(), big.data(), big.size()), Catch::Contains("too much memory"));
   CHECK(dtw_cost(big.data(), big.size(), big.data(), 1) == 0.0);  // the O(m) version has no limit
 }
+
+}  // namespace LIPBENCH_UNITY_ID

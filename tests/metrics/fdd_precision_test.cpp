@@ -14,6 +14,7 @@
 #include "metrics/sequence_scorer.hpp"
 #include "metrics/fdd.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 
@@ -80,3 +81,5 @@ TEST_CASE("FDD on float64 templates equals CodeTalker's numpy to 1e-12", "[metri
   CHECK(rel(agg.at("fdd_codetalker"), exp["summary"]["fdd_codetalker"].get<double>()) <= 1e-12);
   CHECK(rel(agg.at("fdd_abs"), exp["summary"]["fdd_abs"].get<double>()) <= 1e-12);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

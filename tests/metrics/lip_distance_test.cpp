@@ -6,6 +6,7 @@
 
 #include "core/error.hpp"
 #include "metrics/lip_distance.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using lipbench::InputError;
 using lipbench::LipPair;
@@ -110,3 +111,5 @@ TEST_CASE("malformed landmark embeddings are rejected", "[metrics][lip_distance]
   CHECK_THROWS_WITH(lip_distance_mm(tiny(), far, ok), Catch::Contains("upper lip landmark uses vertex 7"));
   CHECK_THROWS_WITH(lip_distance_mm(tiny(), ok, far), Catch::Contains("lower lip landmark"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

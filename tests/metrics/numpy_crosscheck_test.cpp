@@ -19,6 +19,7 @@
 #include "metrics/velocity.hpp"
 #include "metrics/vertex_error.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using lipbench::LipPair;
 using lipbench::Region;
@@ -191,3 +192,5 @@ TEST_CASE("metrics agree with the independent numpy reference", "[metrics][numpy
   CHECK(!close(agg.at("mve"), agg.at("mve_pooled"), 1e-9));
   CHECK_CLOSE(expected.at("aggregate").at("mve_pooled").get<double>(), agg.at("mve_pooled"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

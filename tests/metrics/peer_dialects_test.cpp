@@ -12,6 +12,7 @@
 #include "metrics/sequence_scorer.hpp"
 #include "metrics/mtm.hpp"
 #include "metrics/registry.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using lipbench::LipPair;
 using lipbench::VertexArray;
@@ -100,3 +101,5 @@ TEST_CASE("lve_3diface and lip_distance_bias from the scorer", "[metrics][3difac
   CHECK(parse_metric_list("all").size() == 12);
   CHECK(parse_metric_list("mtm,lve_3diface") == std::vector<std::string>{"mtm", "lve_3diface"});
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -9,6 +9,7 @@
 
 #include "metrics/registry.hpp"
 #include "test_files.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench::metrics;
 
@@ -85,3 +86,5 @@ TEST_CASE("registry: names are unique and parse back, accumulators match the reg
   }
   CHECK(metric_names_text().find("lip_sync, lip_max, l2_lip") == 0);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

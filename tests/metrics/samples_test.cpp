@@ -8,6 +8,7 @@
 
 #include "core/error.hpp"
 #include "metrics/samples.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench::metrics;
 
@@ -39,3 +40,5 @@ TEST_CASE("diversity_halves_m: mean over (first half, second half) pairs of the 
   CHECK_THROWS_AS(diversity_halves_m(p, {0, 1, 1, 2}, 1, 2), lipbench::InputError);  // not a permutation
   CHECK_THROWS_AS(diversity_halves_m(p, {0, 1, 2}, 1, 2), lipbench::InputError);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -8,6 +8,7 @@
 
 #include "core/error.hpp"
 #include "metrics/scoring_engine.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using lipbench::InputError;
 using lipbench::VertexArray;
@@ -110,3 +111,5 @@ TEST_CASE("score_items names the prediction whose rate cannot be aligned", "[met
   }
   CHECK(source.scores[0].load() == 0);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -21,6 +21,7 @@
 #include "pipeline_test_util.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -343,3 +344,5 @@ TEST_CASE("adapt_model under the official protocol refuses ground truth that can
   r.epochs = "1,1";
   CHECK_THAT(adapt_error(r), Contains("sentence03") && Contains("audio and motion do not fit"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

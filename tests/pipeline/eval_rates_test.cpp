@@ -13,6 +13,7 @@
 #include "rate_fixture.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -169,3 +170,5 @@ TEST_CASE("evaluate_predictions honours per-file run records in a prediction fol
                                 {"record", d.pred + "/run.json"}}));
   }
 }
+
+}  // namespace LIPBENCH_UNITY_ID

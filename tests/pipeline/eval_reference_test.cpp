@@ -11,6 +11,7 @@
 #include "pipeline_test_util.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -216,3 +217,5 @@ TEST_CASE("evaluate_predictions: a missing regions file asks for --regions", "[p
   r.metrics = "l2_face,mve";
   CHECK(test::eval_result(r)["metrics"].size() == 2);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

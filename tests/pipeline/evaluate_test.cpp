@@ -10,6 +10,7 @@
 #include "core/error.hpp"
 #include "pipeline/evaluate.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -149,3 +150,5 @@ TEST_CASE("protocol_alignment_text: the preset's text at its rates, what was don
   const auto& tm = pipeline::protocol_preset("torchmetrics");
   CHECK(pipeline::protocol_alignment_text(tm, 25, {r60}) == tm.alignment);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

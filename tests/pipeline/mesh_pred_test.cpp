@@ -11,6 +11,7 @@
 #include "pipeline_test_util.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -62,3 +63,5 @@ TEST_CASE("the lip-distance curves of a mesh folder equal the .npy folder's (in-
   REQUIRE(test::count_lines(npy) > 10);  // a header and a row per frame
   CHECK(mesh == npy);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -7,6 +7,7 @@
 #include "core/error.hpp"
 #include "pipeline/evaluate.hpp"
 #include "pipeline/prediction_checks.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::pipeline;
@@ -60,3 +61,5 @@ TEST_CASE("prediction_flags takes the pred_* options of an EvalRequest", "[pipel
   CHECK_FALSE(f.sanity_checks);
   CHECK(prediction_conventions(f).to_metres == 1.0);  // EvalRequest's default unit: metres
 }
+
+}  // namespace LIPBENCH_UNITY_ID

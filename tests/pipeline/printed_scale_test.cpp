@@ -16,6 +16,7 @@
 #include "pipeline/evaluate.hpp"
 #include "pipeline/printed_scale.hpp"
 #include "test_files.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using nlohmann::json;
@@ -184,3 +185,5 @@ TEST_CASE("as_printed: nothing without a protocol, and --as-printed needs one", 
     CHECK(std::string(e.what()).find("codetalker-biwi") != std::string::npos);  // the hint names the presets
   }
 }
+
+}  // namespace LIPBENCH_UNITY_ID

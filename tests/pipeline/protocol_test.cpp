@@ -15,6 +15,7 @@
 #include "pipeline_test_util.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using nlohmann::json;
 using namespace lipbench;
@@ -664,3 +665,5 @@ TEST_CASE("the leaderboard with a protocol refuses data the preset was not made 
   const json lb = test::read_json(out / "lb-forced/predb.json");
   CHECK(lb.at("protocol").at("forced") == true);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

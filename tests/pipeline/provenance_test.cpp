@@ -15,6 +15,7 @@
 #include "pipeline_test_util.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -116,3 +117,5 @@ TEST_CASE("the report shows each method's first_token and short SHA-256 and flag
   report({f.dir / "p.json"}, "plain", false);
   CHECK_THAT(slurp(f.dir / "plain/report.md"), !Contains("first_token") && !Contains("**model**"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -8,6 +8,7 @@
 #include "core/error.hpp"
 #include "pipeline/prediction_checks.hpp"
 #include "pipeline/run_inputs.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -82,3 +83,5 @@ TEST_CASE("needs_resampling: only rates that neither strides to the other", "[pi
   CHECK_FALSE(pipeline::needs_resampling(25, 25));
   CHECK_FALSE(pipeline::needs_resampling(0, 25));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -9,6 +9,7 @@
 #include "core/file_hash.hpp"
 #include "pipeline/run_provenance.hpp"
 #include "test_files.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 
@@ -51,3 +52,5 @@ TEST_CASE("run_record takes the model hash from the task started at load, else h
     CHECK_THROWS_WITH(pipeline::run_record(q), Catch::Contains("/nonexistent/model.safetensors"));
   }
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -23,6 +23,7 @@
 #include "test_errors.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 namespace fs = std::filesystem;
@@ -365,3 +366,5 @@ TEST_CASE("run: FaceFormer and CodeTalker checkpoints run from their .pth files 
     }
   }
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -11,6 +11,7 @@
 #include "pipeline_test_util.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using nlohmann::json;
 using namespace lipbench;
@@ -96,3 +97,5 @@ TEST_CASE("protocol facediffuser: diversity as compute_diversity reads the files
   CHECK(!close(cut, want.at("script").at("aggregate").get<double>(), 1e-4));
   CHECK(!plain.at("sample_metrics").at("diversity_facediffuser").contains("alignment"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -17,6 +17,7 @@
 #include "pipeline_test_util.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -300,3 +301,5 @@ TEST_CASE("trust in-process: a duration no frame rate explains is refused, namin
   r.data_fps = 60;
   CHECK(test::eval_result(r)["sequences"].size() == 4);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -9,6 +9,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 namespace fs = std::filesystem;
 using namespace lipbench;
@@ -240,3 +241,5 @@ assert 0 < len(lips) < 23370 and 0 < len(upper) < 23370 and max(lips + upper) < 
   CHECK_THAT(p.out, Contains("at 25 fps"));
   CHECK(fs::file_size(dir.path / "p.png") > 1000);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -10,6 +10,7 @@
 #include "io/dataset_loader.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 namespace fs = std::filesystem;
 using namespace lipbench;
@@ -316,3 +317,5 @@ echo "$caught $rc"
   }
   CHECK(caught);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -10,6 +10,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 namespace fs = std::filesystem;
 using namespace lipbench;
@@ -253,3 +254,5 @@ with h5py.File(sys.argv[1], "r") as f:
 )PY";
   python(dir, "ext.py", script, dir / "e.h5");
 }
+
+}  // namespace LIPBENCH_UNITY_ID

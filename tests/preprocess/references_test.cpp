@@ -13,6 +13,7 @@
 #include "io/dataset_loader.hpp"
 #include "preprocess/references.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::preprocess;
@@ -191,3 +192,5 @@ TEST_CASE("select_references on a generated dataset's adapt split", "[preprocess
   CHECK(select_references(d, subject, n, 5) == python_draw(subject, n, 5, cand));
   CHECK_THROWS_WITH(select_references(d, subject, n + 1, 5), Catch::Contains("only " + std::to_string(n)));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

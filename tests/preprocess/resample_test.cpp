@@ -14,6 +14,7 @@
 #include "io/npy.hpp"
 #include "preprocess/resample.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::preprocess;
@@ -224,3 +225,5 @@ TEST_CASE("reconcile_sequence trims vertices and audio in place", "[preprocess][
   CHECK(r2.frames_kept == 10);
   CHECK(q.vertices.frames == 10);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

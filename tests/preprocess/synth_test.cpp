@@ -18,6 +18,7 @@
 #include "reliability/reliability_util.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 namespace fs = std::filesystem;
 using namespace lipbench;
@@ -546,3 +547,5 @@ print(' '.join(str(v) for v in out))
   Rng a = Rng::derive(1, "style"), b = Rng::derive(1, "shape");
   CHECK(a.next() != b.next());
 }
+
+}  // namespace LIPBENCH_UNITY_ID

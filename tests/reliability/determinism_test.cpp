@@ -11,6 +11,7 @@
 #include <catch2/catch.hpp>
 
 #include "reliability/reliability_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::test::rel;
@@ -119,3 +120,5 @@ TEST_CASE("reliability: determinism: adapt on a dataset, repeated and with 1 vs 
   CHECK(l2a.dump() == l2b.dump());
   CHECK(l2a.dump() == l1.dump());
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -12,6 +12,7 @@
 #include <algorithm>
 
 #include "reliability/reliability_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::test::rel;
@@ -227,3 +228,5 @@ TEST_CASE("reliability: eval writes its result files all or none", "[reliability
   CHECK(test::slurp(ok / "r.json") == "{\"previous\": true}\n");
   if (plain) fs::permissions(ro, fs::perms::owner_all);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

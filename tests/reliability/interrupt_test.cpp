@@ -11,6 +11,7 @@
 #include <catch2/catch.hpp>
 
 #include "reliability/reliability_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using namespace lipbench::test::rel;
@@ -163,3 +164,5 @@ TEST_CASE("reliability: interrupt: a second signal during a folder output remove
   INFO("before " << names(before) << " after " << names(after));
   CHECK(after == before);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

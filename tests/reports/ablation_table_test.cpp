@@ -10,6 +10,7 @@
 #include "core/error.hpp"
 #include "reports/ablation_table.hpp"
 #include "reports/escape.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using nlohmann::json;
@@ -172,3 +173,5 @@ TEST_CASE("escape helpers of the report's markups and CSV files", "[reports][esc
   CHECK(reports::html_escape("<a href=\"x\">&</a>") == "&lt;a href=&quot;x&quot;&gt;&amp;&lt;/a&gt;");
   CHECK(reports::tex_escape("l2_lip 5% #1 $x$ ^{}~\\") == "l2\\_lip 5\\% \\#1 \\$x\\$ \\^{}\\{\\}\\~{}\\textbackslash{}");
 }
+
+}  // namespace LIPBENCH_UNITY_ID

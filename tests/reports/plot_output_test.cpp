@@ -12,6 +12,7 @@
 #include "reports/headless.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -274,3 +275,5 @@ TEST_CASE("plot lip-distance with single files: bad combinations exit 2 with one
     CHECK_FALSE(fs::exists(dir / "x.png"));
   }
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -10,6 +10,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -76,3 +77,5 @@ TEST_CASE("report --published auto: the BIWI test-a table beside a BIWI test-a r
   CHECK_THAT(none.err, Contains("no published table") && Contains("vocaset test"));
   CHECK(slurp(dir.path / "rn" / "report.md").find("Published reference") == std::string::npos);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

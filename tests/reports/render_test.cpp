@@ -16,6 +16,7 @@
 #include "reports/headless.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -437,3 +438,5 @@ TEST_CASE("plot video: bad arguments exit 2 with one line and write nothing", "[
   }
   CHECK(fs::is_empty(dir.path));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

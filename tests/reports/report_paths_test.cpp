@@ -11,6 +11,7 @@
 
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -148,3 +149,5 @@ TEST_CASE("report --out through a file exits 2 with one line naming the path", "
   CHECK(r.err == "lipbench: " + res + "/sub: cannot create the output folder: Not a directory\n");
   CHECK(count_lines(r.err) == 1);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -15,6 +15,7 @@
 #include "reports/report.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using Catch::Contains;
@@ -790,3 +791,5 @@ TEST_CASE("report --layout: results without a fitting ablation field exit 2 nami
     CHECK_FALSE(fs::exists(out + "/ablation.csv"));
   }
 }
+
+}  // namespace LIPBENCH_UNITY_ID

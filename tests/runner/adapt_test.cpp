@@ -19,6 +19,7 @@
 #include "test_errors.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using runner::AdaptSequence;
@@ -961,3 +962,5 @@ TEST_CASE("lipbench adapt --protocol official --epochs 2,2 keeps epoch 2 of each
   CHECK(log["settings"]["feature_cache"] == "first visit");
   check_adapted_model(out, io::read_npz(dir + "/expected_2x2.npz"), 2, 1e-3);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -18,6 +18,7 @@
 #include "runner/codetalker.hpp"
 #include "test_errors.hpp"
 #include "test_files.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 
@@ -208,3 +209,5 @@ TEST_CASE("codetalker: the tolerance tells the VQ decoder's tanh GELU from the e
   CHECK(to_official <= 2e-7);
   CHECK(to_exact > 4 * 2e-7);  // measured 1.2e-6: 5.8× the tolerance, 78× lipbench's distance to the official
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -24,6 +24,7 @@
 #include "runner/imitator.hpp"  // set_runner_threads
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 
@@ -241,3 +242,5 @@ TEST_CASE("faceformer: an unrecognisable set-up gives the vocaset table to compa
   CHECK(want.at("PPE.pe") == std::vector<int64_t>{1, 630, 32});  // vocaset's period, the file's width
   CHECK_THROWS_WITH(runner::load_faceformer(u, {}), Catch::Contains("odd.pth: cannot tell whether this FaceFormer checkpoint is for vocaset or BIWI"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -21,6 +21,7 @@
 #include "test_errors.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 
@@ -404,3 +405,5 @@ torch.save({'epoch': 3, 'state_dict': nn.DataParallel(ct).state_dict()}, out + '
   CHECK(ct.dataset == "vocaset");
   CHECK_THAT(ct.reason, Catch::Contains("630 rows"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

@@ -18,6 +18,7 @@
 #include "test_errors.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using runner::FeatureOptions;
@@ -222,3 +223,5 @@ TEST_CASE("features: bad options are input errors naming the option", "[runner][
   o.dropout = 0.999;  // the edge of the range is accepted
   CHECK(err(o).kind == "none");
 }
+
+}  // namespace LIPBENCH_UNITY_ID

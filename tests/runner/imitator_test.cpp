@@ -12,6 +12,7 @@
 #include "test_errors.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 using runner::ImitatorModel;
@@ -173,3 +174,5 @@ TEST_CASE("tools/export_imitator.py converts a Lightning checkpoint the runner t
   REQUIRE(r.exit_code == 0);
   check_case("ckpt", tmp / "m.safetensors");
 }
+
+}  // namespace LIPBENCH_UNITY_ID

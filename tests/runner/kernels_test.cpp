@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "runner/kernels.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench::runner;
 
@@ -369,3 +370,5 @@ TEST_CASE("freed activation blocks are reused for requests of about their size o
     for (size_t j = i + 1; j < again.size(); ++j) CHECK(again[i] != again[j]);
   for (float* p : again) free_floats(p);
 }
+
+}  // namespace LIPBENCH_UNITY_ID

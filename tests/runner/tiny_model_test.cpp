@@ -9,6 +9,7 @@
 #include "test_cache.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 
@@ -174,3 +175,5 @@ TEST_CASE("run has no 600-frame limit: 25 s of audio gives 749 frames at 30 fps"
   REQUIRE(r.exit_code == 0);
   CHECK(r.out == "749 3000 float32 1\n");
 }
+
+}  // namespace LIPBENCH_UNITY_ID
