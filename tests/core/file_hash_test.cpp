@@ -16,6 +16,7 @@
 #include "core/error.hpp"
 #include "core/file_hash.hpp"
 #include "test_files.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 namespace fs = std::filesystem;
@@ -305,3 +306,5 @@ TEST_CASE("FileHashTask from an open file hashes that file, not what its path na
   FileHashTask bad(-1, dir / "none.bin", HashCacheOptions{});
   CHECK_THROWS_WITH(bad.result().get(), Catch::Contains("none.bin"));
 }
+
+}  // namespace LIPBENCH_UNITY_ID

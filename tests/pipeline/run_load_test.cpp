@@ -20,6 +20,7 @@
 #include "runner/model.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
 
 using namespace lipbench;
 namespace fs = std::filesystem;
@@ -182,3 +183,5 @@ TEST_CASE("the hash of a loaded file is cached under the identity of the file lo
   m = runner::load_model(model, hashed(cache));
   CHECK(m->loaded().files.at(0).sha256.get() == std::string(64, 'a'));
 }
+
+}  // namespace LIPBENCH_UNITY_ID
