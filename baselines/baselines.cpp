@@ -30,14 +30,14 @@ const Template& template_of(const Dataset& d, const Sequence& s) {
   return it->second;
 }
 
-std::vector<std::string> ids_of(const Dataset& d, const std::string& split, const std::string& flag) {
+std::vector<std::string> ids_of(const Dataset& d, const std::string& split, const std::string& option) {
   std::vector<std::string> ids;
   try {
     ids = io::split_ids(d, split);
   } catch (const InputError& e) {
-    throw InputError(flag, e.what());
+    throw OptionError(option, e.what());
   }
-  if (ids.empty()) throw InputError(flag, "split '" + split + "' of " + d.path + " has no sequences");
+  if (ids.empty()) throw OptionError(option, "split '" + split + "' of " + d.path + " has no sequences");
   return ids;
 }
 
@@ -57,7 +57,7 @@ RowMatrixXd motion_offsets(const Dataset& d, const Sequence& s) {
   try {
     stride = metrics::ground_truth_stride(motion_fps(d), d.fps);
   } catch (const InputError& e) {
-    throw InputError(d.path, e.reason());
+    throw InputError(d.path, e.marked_reason());
   }
   VertexArray half = s.vertices.every(stride);
   const int64_t V3 = half.vertices * 3;
@@ -179,11 +179,11 @@ void standardiser(const RowMatrixXd& X, Eigen::VectorXd& mu, Eigen::VectorXd& sd
 RowMatrixXd to_double(const FeatureMatrix& f) { return f.cast<double>(); }
 
 Model fit_ridge(const Dataset& d, const FitOptions& opt, const std::vector<std::string>& ids) {
-  if (opt.lambdas.empty()) throw InputError("--lambdas", "the λ grid is empty");
+  if (opt.lambdas.empty()) throw OptionError("lambdas", "the λ grid is empty");
   for (double l : opt.lambdas)
-    if (!(l >= 0) || !std::isfinite(l)) throw InputError("--lambdas", "λ must be finite and ≥ 0");
-  if (opt.context < 0 || opt.context > 50) throw InputError("--context", "must be in [0, 50]");
-  std::vector<std::string> val = ids_of(d, opt.val_split, "--val-split");
+    if (!(l >= 0) || !std::isfinite(l)) throw OptionError("lambdas", "λ must be finite and ≥ 0");
+  if (opt.context < 0 || opt.context > 50) throw OptionError("context", "must be in [0, 50]");
+  std::vector<std::string> val = ids_of(d, opt.val_split, "val_split");
   Model m;
   m.name = "ridge";
   m.vertices = dataset_vertices(d);
@@ -368,7 +368,7 @@ Model fit(const Dataset& d, const FitOptions& opt) {
   if (!is_baseline_name(opt.name))
     throw InputError(opt.name, "unknown baseline (valid: static, mean, ridge, retrieval)");
   opt.features.check();
-  std::vector<std::string> ids = ids_of(d, opt.split, "--split");
+  std::vector<std::string> ids = ids_of(d, opt.split, "split");
   if (opt.name == "static" || opt.name == "mean") return fit_static_mean(d, opt, ids);
   if (opt.name == "ridge") return fit_ridge(d, opt, ids);
   return fit_retrieval(d, opt, ids);

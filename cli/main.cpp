@@ -6,6 +6,7 @@
 #include <string>
 
 #include "cli/commands.hpp"
+#include "cli/option_names.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/signals.hpp"
@@ -59,6 +60,7 @@ int main(int argc, char** argv) {
   cli::add_run(app);
   cli::add_adapt(app);
   cli::add_ablate(app);
+  cli::learn_flags(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -74,7 +76,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lipbench: interrupted; no partial output was left\n");
     return 130;
   } catch (const Error& e) {
-    std::fprintf(stderr, "lipbench: %s\n", e.what());
+    std::fprintf(stderr, "lipbench: %s\n", cli::error_line(e).c_str());
     return 2;
   } catch (const std::filesystem::filesystem_error& e) {
     // A folder that cannot be created or listed is the user's (a file in the way, no permission),

@@ -5,29 +5,105 @@
 ///
 ///   throw lipbench::FormatError(path, "npy header is truncated");
 ///   // what(): "<path>: npy header is truncated"
+///
+/// Libraries name a job's options, not a front end's flags (docs/ARCHITECTURE.md, "Errors"): an
+/// option is named as its request field (`pred_units`, `condition`), and a front end spells it
+/// as its users write it (cli/: `--pred-units`; python/: `pred_units=`):
+///
+///   throw lipbench::OptionError("pred_units", "expected m, cm or mm, got 'km'");
+///   throw lipbench::FormatError(path, "looks like millimetres: pass " + lipbench::option_ref("pred_units") + " mm");
+///   // what(): "pred_units: expected m, cm or mm, got 'km'", "<path>: looks like millimetres: pass pred_units mm"
+///   // lipbench eval prints "--pred-units: expected m, cm or mm, got 'km'" (cli/option_names.hpp)
+#include <functional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace lipbench {
 
-/// Base of all lipbench errors. `file()` is the file (or argument) the error is about, may be empty.
+/// How a front end writes an option's name ("pred_units" -> "--pred-units" for the CLI).
+using OptionSpelling = std::function<std::string(std::string_view option)>;
+
+/// `option` (a request field's name) marked inside an error's reason, for a front end to spell
+/// (Error::text); what() and reason() write it bare. The marks are two control characters
+/// that no message otherwise holds.
+inline std::string option_ref(std::string_view option) {
+  return "\x01" + std::string(option) + "\x02";
+}
+
+/// `text` with every option_ref spelled by `spell` (bare when `spell` is empty).
+inline std::string spell_options(const std::string& text, const OptionSpelling& spell) {
+  std::string out;
+  out.reserve(text.size());
+  for (size_t i = 0; i < text.size();) {
+    const size_t open = text.find('\x01', i);
+    const size_t close = open == std::string::npos ? open : text.find('\x02', open);
+    if (close == std::string::npos) {
+      out.append(text, i, std::string::npos);
+      break;
+    }
+    out.append(text, i, open - i);
+    const std::string_view name(text.data() + open + 1, close - open - 1);
+    out += spell ? spell(name) : std::string(name);
+    i = close + 1;
+  }
+  return out;
+}
+
+/// Base of all lipbench errors. `file()` is the file (or input) the error is about, may be empty;
+/// for an OptionError it is the option's name.
 class Error : public std::runtime_error {
  public:
-  Error(std::string file, const std::string& reason)
-      : std::runtime_error(file.empty() ? reason : file + ": " + reason), file_(std::move(file)),
-        reason_(reason) {}
+  Error(std::string file, const std::string& reason) : Error(std::move(file), reason, false) {}
   const std::string& file() const noexcept { return file_; }
+  /// The reason, options written bare.
   const std::string& reason() const noexcept { return reason_; }
+  /// True when file() is an option's name (OptionError), which a front end spells.
+  bool names_option() const noexcept { return names_option_; }
+  /// file() as a front end shows it: an option's name spelled by `spell`, a path as it is.
+  std::string file_text(const OptionSpelling& spell) const {
+    return names_option_ && spell ? spell(file_) : file_;
+  }
+  /// The reason with its option_ref() marks, for an error that re-throws it under another file.
+  const std::string& marked_reason() const noexcept { return marked_reason_; }
+  /// The reason with its option_ref()s spelled by `spell`.
+  std::string reason_text(const OptionSpelling& spell) const { return spell_options(marked_reason_, spell); }
+  /// The one line, "FILE: REASON", in a front end's spelling; what() is text({}).
+  std::string text(const OptionSpelling& spell) const {
+    const std::string f = file_text(spell), r = reason_text(spell);
+    return f.empty() ? r : f + ": " + r;
+  }
+
+ protected:
+  Error(std::string file, const std::string& reason, bool names_option)
+      : std::runtime_error(file.empty() ? spell_options(reason, {}) : file + ": " + spell_options(reason, {})),
+        file_(std::move(file)), reason_(spell_options(reason, {})), marked_reason_(reason),
+        names_option_(names_option) {}
 
  private:
   std::string file_;
   std::string reason_;
+  std::string marked_reason_;
+  bool names_option_;
 };
 
 /// Bad arguments or unusable input files (missing, wrong kind, inconsistent with each other).
 class InputError : public Error {
  public:
   using Error::Error;
+
+ protected:
+  InputError(std::string file, const std::string& reason, bool names_option)
+      : Error(std::move(file), reason, names_option) {}
+};
+
+/// A bad value of one of a job's options, or options that do not go together: `option` is its
+/// name as the library knows it (the request field: "pred_units", "condition", "split"), never a
+/// front end's flag. An InputError (exit code 2, the same catch sites); file() is the option.
+class OptionError : public InputError {
+ public:
+  OptionError(std::string option, const std::string& reason) : InputError(std::move(option), reason, true) {}
+  const std::string& option() const noexcept { return file(); }
 };
 
 /// An input file or folder that does not exist. An InputError like any other (the CLI prints the

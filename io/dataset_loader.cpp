@@ -483,7 +483,7 @@ Dataset load_scantalk(const fs::path& dir, const LoadOptions& opt) {
   else if (biwi) d.fps = kBiwiFps;  // BIWI's 25 fps: ScanTalk does not resample BIWI (no [::2] as for VOCASET)
   else
     throw InputError(dir.string(), "ScanTalk-converted folder whose subjects are not BIWI's: the frame rate is not "
-                                   "in the files or in ScanTalk's code; pass --data-fps");
+                                   "in the files or in ScanTalk's code; pass " + option_ref("data_fps"));
   // ScanTalk's loader skips BIWI wavs whose 4th character is 'e' (f[3] != 'e'), and with them their vertices.
   load_npy_folder(
       d, dir / "vertices", dir / "wav", opt, [](const std::string& s) { return s; },
@@ -516,7 +516,7 @@ void pick_up_scantalk_regions(Dataset& d, const fs::path& dir, int64_t V) {
 // ---- external sequences ----
 Dataset load_external(const fs::path& dir, const LoadOptions& opt) {
   if (opt.data_fps <= 0)
-    throw InputError(dir.string(), "external-sequence folder: the frame rate is not in the files; pass --data-fps");
+    throw InputError(dir.string(), "external-sequence folder: the frame rate is not in the files; pass " + option_ref("data_fps"));
   Dataset d;
   d.path = dir.string();
   d.layout = "external";

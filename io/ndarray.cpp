@@ -182,7 +182,7 @@ std::vector<Dst> convert_array(const NdArray& a) {
   try {
     convert_any(a.dtype, a.bytes, n, out.data());
   } catch (const FormatError& e) {
-    throw FormatError(a.source, e.reason());
+    throw FormatError(a.source, e.marked_reason());
   }
   if (needs_reorder(a)) return fortran_to_c(out, a.shape);
   return out;

@@ -1696,7 +1696,7 @@ void write_pickle(const std::string& path, const PyValue& v) {
   try {
     bytes = pickle_bytes(v);
   } catch (const Error& e) {
-    throw InputError(path, e.reason());
+    throw InputError(path, e.marked_reason());
   }
   write_file_atomic(path, bytes);
 }

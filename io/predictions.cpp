@@ -237,7 +237,7 @@ std::vector<PredictionFile> select_condition(const PredictionSet& ps, const std:
       if (std::any_of(files.begin(), files.end(), [&](const PredictionFile& f) { return f.condition != files.front().condition; }))
         throw InputError(ps.path, "sequence '" + id + "' has predictions for several conditions (" +
                                       condition_list_text(files) +
-                                      "); choose one with --condition NAME, or --condition all to score every one");
+                                      "); choose one with " + option_ref("condition") + " NAME, or " + option_ref("condition") + " all to score every one");
       out.insert(out.end(), files.begin(), files.end());
     } else {
       const size_t before = out.size();
@@ -253,7 +253,7 @@ std::vector<PredictionFile> select_condition(const PredictionSet& ps, const std:
 
 std::vector<PredictionFile> select_sample(const PredictionSet& ps, const std::vector<PredictionFile>& files, int64_t sample) {
   if (!ps.has_samples)
-    throw InputError("--sample", ps.path + " holds no sample files (<id>[_condition_<name>]_sample_<k>.npy)");
+    throw OptionError("sample", ps.path + " holds no sample files (<id>[_condition_<name>]_sample_<k>.npy)");
   std::map<std::pair<std::string, std::string>, std::vector<const PredictionFile*>> groups;
   std::vector<std::pair<std::string, std::string>> order;
   for (const auto& f : files) {
@@ -265,11 +265,11 @@ std::vector<PredictionFile> select_sample(const PredictionSet& ps, const std::ve
   for (const auto& key : order) {
     const auto& g = groups.at(key);
     if (g.front()->sample < 0)
-      throw InputError("--sample", sequence_text(key.first, key.second) + " in " + ps.path + " has no sample files (" +
+      throw OptionError("sample", sequence_text(key.first, key.second) + " in " + ps.path + " has no sample files (" +
                                        file_name(*g.front()) + ")");
     auto it = std::find_if(g.begin(), g.end(), [&](const PredictionFile* f) { return f->sample == sample; });
     if (it == g.end())
-      throw InputError("--sample", sequence_text(key.first, key.second) + " in " + ps.path + " has no sample " +
+      throw OptionError("sample", sequence_text(key.first, key.second) + " in " + ps.path + " has no sample " +
                                        std::to_string(sample) + " (has: " + sample_list_text(g) + ")");
     out.push_back(**it);
   }
@@ -285,7 +285,7 @@ std::vector<PredictionFile> select_predictions(const PredictionSet& ps, const st
       for (size_t j = i; j < out.size() && out[j].id == out[i].id; ++j) g.push_back(&out[j]);
       if (g.size() > 1)
         throw InputError(ps.path, sequence_text(out[i].id, out[i].condition) + " has several samples (" +
-                                      sample_list_text(g) + "); choose one with --sample K");
+                                      sample_list_text(g) + "); choose one with " + option_ref("sample") + " K");
     }
   return out;
 }

@@ -64,7 +64,7 @@ PredictionSet scan_predictions(const std::string& path, const ScanOptions& opt =
 std::vector<PredictionFile> select_condition(const PredictionSet& ps, const std::string& condition);
 
 /// The files of `files` (from select_condition, or every file) with sample number `sample` (>= 0),
-/// one per (id, condition). \throw InputError("--sample") when the set has no sample files, or a
+/// one per (id, condition). \throw OptionError("sample") when the set has no sample files, or a
 /// sequence has sample files but not this one (naming the sequence and the samples it has)
 std::vector<PredictionFile> select_sample(const PredictionSet& ps, const std::vector<PredictionFile>& files,
                                           int64_t sample);

@@ -105,7 +105,7 @@ RegionSet read_pickle_regions(const std::string& path) {
       try {
         idx = val.as_array().to_int64();
       } catch (const Error& e) {
-        throw FormatError(path, "region '" + name + "': " + e.reason());
+        throw FormatError(path, "region '" + name + "': " + e.marked_reason());
       }
     } else if (val.is_list()) {
       for (const auto& e : val.as_list()) {
@@ -212,10 +212,10 @@ std::vector<std::pair<std::string, std::string>> parse_region_files(const std::v
       const std::string part = spec.substr(start, end - start);
       const size_t eq = part.find('=');
       if (eq == std::string::npos || eq == 0 || eq + 1 == part.size())
-        throw InputError("--region", "expected NAME=FILE (e.g. lips=lve.txt), got '" + part + "'");
+        throw OptionError("region", "expected NAME=FILE (e.g. lips=lve.txt), got '" + part + "'");
       const std::string name = part.substr(0, eq);
       for (const auto& [n, f] : out)
-        if (n == name) throw InputError("--region", "region '" + name + "' given twice (" + f + ", " + part.substr(eq + 1) + ")");
+        if (n == name) throw OptionError("region", "region '" + name + "' given twice (" + f + ", " + part.substr(eq + 1) + ")");
       out.emplace_back(name, part.substr(eq + 1));
       start = end + 1;
     }
@@ -232,7 +232,7 @@ void add_region_files(RegionSet& rs, const std::vector<std::pair<std::string, st
     if (it == one.regions.end()) {
       std::string has;
       for (const auto& [k, v] : one.regions) has += (has.empty() ? "" : ", ") + k;
-      throw InputError(path, "holds several regions (" + has + ") and none is named '" + name + "' (--region " + name + "=" +
+      throw InputError(path, "holds several regions (" + has + ") and none is named '" + name + "' (" + option_ref("region") + " " + name + "=" +
                                  path + ")");
     }
     Region r = std::move(it->second);

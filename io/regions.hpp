@@ -38,7 +38,7 @@ void check_regions(const RegionSet& rs, int64_t num_vertices);
 /// Writes lipbench's regions.json (atomic).
 void write_regions_json(const std::string& path, const RegionSet& rs);
 /// `--region NAME=FILE` values: each "name=file", or a comma list "a=x.txt,b=y.txt".
-/// \throw InputError("--region") for a part without '=', an empty name or file, a name given twice
+/// \throw OptionError("region") for a part without '=', an empty name or file, a name given twice
 std::vector<std::pair<std::string, std::string>> parse_region_files(const std::vector<std::string>& specs);
 /// Adds (or replaces) each region `name` of `files` in `rs`, read from its file with read_regions:
 /// an index file (a peer's lve.txt / fdd.txt) is one region, taken under `name`; a .json / .pkl must

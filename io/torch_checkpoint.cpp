@@ -50,7 +50,7 @@ ZipData read_member(const ZipArchive& z, const ZipMember& m, size_t max_bytes, b
   try {
     return z.read(m, max_bytes, crc);
   } catch (const FormatError& e) {
-    throw FormatError(path, "member '" + m.name + "': " + e.reason());
+    throw FormatError(path, "member '" + m.name + "': " + e.marked_reason());
   }
 }
 

@@ -159,14 +159,14 @@ std::string metric_names_text() {
 const MetricDescriptor& metric_info(const std::string& name) {
   for (const MetricDescriptor& m : metric_table())
     if (m.name == name) return m;
-  throw InputError("--metrics", "unknown metric '" + name + "' (valid: " + metric_names_text() + ")");
+  throw OptionError("metrics", "unknown metric '" + name + "' (valid: " + metric_names_text() + ")");
 }
 
 bool metric_reads(const std::string& name, RegionKind r) { return metric_info(name).region == r; }
 
 std::vector<std::string> parse_metric_list(const std::string& spec) {
   const std::string all = trim(spec);
-  if (all.empty()) throw InputError("--metrics", "empty metric list (use 'all' or names: " + metric_names_text() + ")");
+  if (all.empty()) throw OptionError("metrics", "empty metric list (use 'all' or names: " + metric_names_text() + ")");
   std::vector<std::string> out;
   if (all == "all") {
     for (const MetricDescriptor& m : metric_table())
@@ -177,7 +177,7 @@ std::vector<std::string> parse_metric_list(const std::string& spec) {
   while (true) {
     const size_t comma = all.find(',', start);
     const std::string item = trim(all.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
-    if (item.empty()) throw InputError("--metrics", "empty name in metric list '" + spec + "'");
+    if (item.empty()) throw OptionError("metrics", "empty name in metric list '" + spec + "'");
     const MetricDescriptor& m = metric_info(item);
     if (std::find(out.begin(), out.end(), m.name) == out.end()) out.push_back(m.name);
     if (comma == std::string::npos) break;

@@ -109,7 +109,7 @@ using MetricInfo = MetricDescriptor;
 /// the dialects outside "all": lve_3diface, dtw_face_3diface, lip_distance_bias, mtm.
 const std::vector<MetricDescriptor>& metric_table();
 
-/// \throw InputError("--metrics", "unknown metric 'x' (valid: ...)") for an unknown name
+/// \throw OptionError("metrics", "unknown metric 'x' (valid: ...)") for an unknown name
 const MetricDescriptor& metric_info(const std::string& name);
 
 /// The names of metric_table(), comma-separated (help texts and error messages).
@@ -117,7 +117,7 @@ std::string metric_names_text();
 
 /// Parses `--metrics`: "all" (the descriptors with in_all), or a comma-separated list of names (spaces around names ignored,
 /// repeated names kept once, in first-seen order).
-/// \throw InputError("--metrics", ...) for an empty list, an empty item or an unknown name
+/// \throw OptionError("metrics", ...) for an empty list, an empty item or an unknown name
 std::vector<std::string> parse_metric_list(const std::string& spec);
 
 /// True when `name` (a metric_table() name) reads region kind `r`.

@@ -170,7 +170,7 @@ SequenceOutcome score_one(size_t index, const EvalItem& item, PredictionSource& 
     a = align_frames(pred_file, pred_fps, item.gt, opt.gt_fps);
   } catch (const InputError& e) {  // rates that cannot be aligned: this file's
     if (!e.file().empty()) throw;
-    throw InputError(item.pred_source, e.reason());
+    throw InputError(item.pred_source, e.marked_reason());
   }
   if (a.gt.frames == 0) throw FormatError(item.pred_source, "no frames to compare after alignment");
   ScoreSettings s = base;

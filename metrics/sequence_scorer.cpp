@@ -93,7 +93,7 @@ struct SequenceScorer::State {
 SequenceScorer::SequenceScorer(int64_t frames, int64_t vertices, const ScoreSettings& s) : st_(std::make_unique<State>()) {
   if (frames <= 0) throw InputError("", "no frames to score (empty sequence after alignment)");
   if (vertices <= 0) throw InputError("", "no vertices to score");
-  if (s.metrics.empty()) throw InputError("--metrics", "no metrics requested");
+  if (s.metrics.empty()) throw OptionError("metrics", "no metrics requested");
   State& z = *st_;
   z.s = s;
   std::set<std::string> names(s.metrics.begin(), s.metrics.end());
@@ -114,7 +114,7 @@ SequenceScorer::SequenceScorer(int64_t frames, int64_t vertices, const ScoreSett
     if (m->region == RegionKind::kUpperFace && s.template_positions == nullptr)
       throw InputError("", "metric " + name + " needs the subject's template mesh");
     if (m->region == RegionKind::kLipPair && !has_lip_points)
-      throw InputError("", "metric " + name + " needs a lip pair (--lip-pair U,L) or lip landmarks");
+      throw InputError("", "metric " + name + " needs a lip pair (" + option_ref("lip_pair") + " U,L) or lip landmarks");
     acc |= m->accumulators;
     uses_lips = uses_lips || m->region == RegionKind::kLips;
     uses_upper = uses_upper || m->region == RegionKind::kUpperFace;

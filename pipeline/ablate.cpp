@@ -46,7 +46,7 @@ struct Variant {
   json log;           ///< adaptation log (stages, losses, references)
 };
 
-std::vector<int> parse_counts(const std::string& s, const char* flag) {
+std::vector<int> parse_counts(const std::string& s, const char* option) {
   std::vector<int> out;
   for (const std::string& t : split_commas(s)) {
     size_t used = 0;
@@ -56,10 +56,10 @@ std::vector<int> parse_counts(const std::string& s, const char* flag) {
     } catch (const std::exception&) {
       used = 0;
     }
-    if (used != t.size() || v < 1 || v > 100000) throw InputError(flag, "expected comma-separated counts ≥ 1, got '" + s + "'");
+    if (used != t.size() || v < 1 || v > 100000) throw OptionError(option, "expected comma-separated counts ≥ 1, got '" + s + "'");
     out.push_back(static_cast<int>(v));
   }
-  if (out.empty()) throw InputError(flag, "no counts given");
+  if (out.empty()) throw OptionError(option, "no counts given");
   return out;
 }
 
@@ -77,14 +77,14 @@ Variant adapted(const runner::MotionDecoder& start, const runner::AdaptState& r)
 AblateResult run_ablate(const AblateRequest& a) {
   const AdaptRequest aa = with_protocol_defaults(a.adapt);
   runner::AdaptSettings base = settings_from(aa);
-  if (aa.data.empty()) throw InputError("--data", "is required");
-  if (aa.subject.empty()) throw InputError("--subject", "is required");
-  std::vector<int> counts = a.kind == "refs" ? parse_counts(a.refs_list, "--refs") : std::vector<int>{a.stage_refs};
-  if (a.kind == "stages" && a.stage_refs < 1) throw InputError("--refs", "must be ≥ 1");
+  if (aa.data.empty()) throw OptionError("data", "is required");
+  if (aa.subject.empty()) throw OptionError("subject", "is required");
+  std::vector<int> counts = a.kind == "refs" ? parse_counts(a.refs_list, "refs") : std::vector<int>{a.stage_refs};
+  if (a.kind == "stages" && a.stage_refs < 1) throw OptionError("refs", "must be ≥ 1");
   if (a.kind == "stages" && (base.stages.size() != 2 || base.stages[0] != "style" || base.stages[1] != "basis"))
-    throw InputError("--stages", "ablate stages runs style then basis; give --epochs for both");
+    throw OptionError("stages", "ablate stages runs style then basis; give " + option_ref("epochs") + " for both");
   if (fs::exists(a.out) && !fs::is_empty(a.out) && !a.force)
-    throw InputError(a.out, "output folder exists and is not empty (use --force to replace it)");
+    throw InputError(a.out, "output folder exists and is not empty (use " + option_ref("force") + " to replace it)");
 
   runner::set_runner_threads(base.threads);
   runner::ImitatorModel model = runner::ImitatorModel::load(aa.model);
@@ -100,20 +100,20 @@ AblateResult run_ablate(const AblateRequest& a) {
     for (const std::string& id : io::split_ids(d, a.test_split))
       if (d.sequences.at(id).subject == aa.subject) tests.push_back(id);
   } catch (const InputError& e) {
-    throw InputError("--test-split", e.what());
+    throw OptionError("test_split", e.what());
   }
   if (tests.empty())
     throw InputError(aa.data, "subject '" + aa.subject + "' has no sequences in split '" + a.test_split + "'");
   const std::string figure_seq = a.sequence.empty() ? tests.front() : a.sequence;
   if (std::find(tests.begin(), tests.end(), figure_seq) == tests.end())
-    throw InputError("--sequence", "'" + figure_seq + "' is not one of the subject's test sequences");
+    throw OptionError("sequence", "'" + figure_seq + "' is not one of the subject's test sequences");
   // Validation sequences (held out of the draw), then the reference draw: the largest N; smaller
   // N are its prefixes (preprocess/references.hpp).
   std::string val_source = "none";
   const std::vector<std::string> val_ids = validation_ids(aa, d, &val_source);
   for (const std::string& id : val_ids)
     if (std::find(tests.begin(), tests.end(), id) != tests.end())
-      throw InputError("--val-sentences", "validation sequence " + id + " is also a test sequence");
+      throw OptionError("val_sentences", "validation sequence " + id + " is also a test sequence");
   const int nmax = *std::max_element(counts.begin(), counts.end());
   preprocess::ReferenceSelection sel = preprocess::select_reference_set(d, aa.subject, nmax, aa.seed, "adapt", val_ids);
   for (const std::string& id : sel.ids)

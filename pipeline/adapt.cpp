@@ -37,7 +37,7 @@ std::vector<int> parse_epochs(const std::string& s) {
       used = 0;
     }
     if (used != t.size() || v < 0 || v > 10'000'000)
-      throw InputError("--epochs", "expected comma-separated epoch counts ≥ 0, got '" + s + "'");
+      throw OptionError("epochs", "expected comma-separated epoch counts ≥ 0, got '" + s + "'");
     out.push_back(static_cast<int>(v));
   }
   return out;
@@ -55,7 +55,7 @@ AdaptRequest with_protocol_defaults(const AdaptRequest& in) {
   AdaptRequest a = in;
   const bool official = a.protocol == "official";
   if (!official && a.protocol != "lipbench")
-    throw InputError("--protocol", "unknown protocol '" + a.protocol + "' (valid: official, lipbench)");
+    throw OptionError("protocol", "unknown protocol '" + a.protocol + "' (valid: official, lipbench)");
   // The official configuration (docs/ADAPT.md "The official protocol"): cfg/style_adaption/*.yaml
   // and main.py of github.com/bala1144/Imitator.
   if (a.order.empty()) a.order = official ? "shuffle" : "given";
@@ -85,9 +85,9 @@ runner::AdaptSettings settings_from(const AdaptRequest& in) {
   s.threads = a.threads > 0 ? a.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   s.validate();
   if (!(a.cache_dropout >= 0 && a.cache_dropout < 1))
-    throw InputError("--cache-dropout", "must be in [0, 1), got " + std::to_string(a.cache_dropout));
+    throw OptionError("cache_dropout", "must be in [0, 1), got " + std::to_string(a.cache_dropout));
   if (a.cache_dropout > 0 && a.protocol != "official")
-    throw InputError("--cache-dropout", "is part of the official protocol (pass --protocol official)");
+    throw OptionError("cache_dropout", "is part of the official protocol (pass " + option_ref("protocol") + " official)");
   return s;
 }
 
@@ -217,7 +217,7 @@ std::vector<runner::AdaptSequence> dataset_references(const AdaptRequest& in, co
         throw InputError(seq.source.empty() ? id : seq.source,
                          "ground truth has " + std::to_string(gt30) + " frames at " + std::to_string(model_fps) +
                              " fps but the audio gives " + std::to_string(natural) +
-                             ": audio and motion do not fit (wrong --data fps, or a mismatched recording)");
+                             ": audio and motion do not fit (wrong " + option_ref("data") + " fps, or a mismatched recording)");
       frames = static_cast<int>(gt30);
     }
     r.features = official ? sequence_features(model, audio, style0.data(), frames, dropout, feature_seed(a.seed, stage, id))
@@ -293,10 +293,10 @@ std::vector<std::string> validation_ids(const AdaptRequest& in, const Dataset& d
   if (a.val_sentences != "auto") {
     for (const std::string& sn : split_commas(a.val_sentences)) {
       const std::string id = a.subject + "_" + sn;
-      if (!d.sequences.count(id)) throw InputError("--val-sentences", "no sequence '" + id + "' in " + a.data);
+      if (!d.sequences.count(id)) throw OptionError("val_sentences", "no sequence '" + id + "' in " + a.data);
       out.push_back(id);
     }
-    if (out.empty()) throw InputError("--val-sentences", "no sentences given (or 'auto', 'none')");
+    if (out.empty()) throw OptionError("val_sentences", "no sentences given (or 'auto', 'none')");
     say("--val-sentences");
     return out;
   }
@@ -321,7 +321,7 @@ std::vector<std::string> validation_ids(const AdaptRequest& in, const Dataset& d
 void settle_selection(const AdaptRequest& in, bool have_validation, runner::AdaptSettings& s) {
   if (have_validation || s.select != "best-val") return;
   if (with_protocol_defaults(in).val_sentences != "auto")
-    throw InputError("--val-sentences", "selection 'best-val' needs validation sentences (or pass --select last)");
+    throw OptionError("val_sentences", "selection 'best-val' needs validation sentences (or pass " + option_ref("select") + " last)");
   s.select = "last";  // "auto" found none: the documented fallback, recorded in the log
 }
 
@@ -338,10 +338,10 @@ std::vector<std::string> reference_ids(const AdaptRequest& a, const Dataset& d, 
     const std::string id = a.subject + "_" + sn;
     if (!d.sequences.count(id)) throw InputError(a.data, "no sequence '" + id + "'");
     if (std::find(val.begin(), val.end(), id) != val.end())
-      throw InputError("--ref-sentences", id + " is also a validation sequence (see --val-sentences)");
+      throw OptionError("ref_sentences", id + " is also a validation sequence (see " + option_ref("val_sentences") + ")");
     ids.push_back(id);
   }
-  if (ids.empty()) throw InputError("--ref-sentences", "no sentences given");
+  if (ids.empty()) throw OptionError("ref_sentences", "no sentences given");
   return ids;
 }
 
@@ -414,11 +414,11 @@ AdaptOutcome adapt_model(const AdaptRequest& in) {
   const AdaptRequest a = with_protocol_defaults(in);
   const bool features_mode = !a.features_npz.empty();
   if (!features_mode) {
-    if (a.data.empty()) throw InputError("--data", "is required");
-    if (a.subject.empty()) throw InputError("--subject", "is required");
+    if (a.data.empty()) throw OptionError("data", "is required");
+    if (a.subject.empty()) throw OptionError("subject", "is required");
     if ((a.refs > 0) == !a.ref_sentences.empty())
-      throw InputError("--refs", "give exactly one of --refs N and --ref-sentences a,b,..");
-    if (a.refs < 0) throw InputError("--refs", "must be ≥ 1");
+      throw OptionError("refs", "give exactly one of " + option_ref("refs") + " N and " + option_ref("ref_sentences") + " a,b,..");
+    if (a.refs < 0) throw OptionError("refs", "must be ≥ 1");
   }
   {
     const std::filesystem::path parent = std::filesystem::absolute(a.out).parent_path();
@@ -529,7 +529,7 @@ std::vector<int32_t> adaptation_lip_region(const AdaptRequest& a, const Dataset&
   if (a.lambda_lip <= 0) return {};
   auto it = d.regions.find("lips");
   if (it == d.regions.end())
-    throw InputError(a.data, "no 'lips' region (regions.json or FLAME_masks.pkl beside the data), needed for --lambda-lip > 0");
+    throw InputError(a.data, "no 'lips' region (regions.json or FLAME_masks.pkl beside the data), needed for " + option_ref("lambda_lip") + " > 0");
   return it->second.indices;
 }
 

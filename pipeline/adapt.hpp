@@ -49,7 +49,7 @@ struct AdaptRequest {
 runner::AdaptSettings settings_from(const AdaptRequest& a);
 
 /// The protocol's defaults filled in: order, select, val_every, patience, val_sentences.
-/// \throw InputError("--protocol", ...) for an unknown protocol
+/// \throw OptionError("protocol", ...) for an unknown protocol
 AdaptRequest with_protocol_defaults(const AdaptRequest& a);
 
 /// The subject's validation sequences (`a` with protocol defaults). "none" (or "" under the
@@ -62,7 +62,7 @@ std::vector<std::string> validation_ids(const AdaptRequest& a, const Dataset& d,
 
 /// The selection a run uses: "best-val" without validation sequences falls back to "last" when
 /// --val-sentences is "auto" (it found none; the log records "last").
-/// \throw InputError("--val-sentences", ...) when validation was asked for but none was given
+/// \throw OptionError("val_sentences", ...) when validation was asked for but none was given
 void settle_selection(const AdaptRequest& a, bool have_validation, runner::AdaptSettings& s);
 
 /// The references drawn or given by `a` (--refs / --ref-sentences), never one of `val`.

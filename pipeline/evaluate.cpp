@@ -142,7 +142,7 @@ bool several_conditions(const io::PredictionSet& ps) {
 
 EvalRun evaluate_predictions(const EvalRequest& request) {
   if (request.protocol_force && request.protocol.empty())
-    throw InputError("--protocol-force", "needs --protocol (the preset to insist on)");
+    throw OptionError("protocol_force", "needs " + option_ref("protocol") + " (the preset to insist on)");
   const ProtocolPreset* protocol = request.protocol.empty() ? nullptr : &protocol_preset(request.protocol);
   EvalRequest req = protocol ? apply_protocol(request, *protocol) : request;
   EvalRun run;
@@ -178,8 +178,8 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     region_set.source = d.regions_source;
     io::check_regions(region_set, V);
   } else if (region_files.empty() && (needs(metrics::RegionKind::kLips) || needs(metrics::RegionKind::kUpperFace))) {
-    throw InputError(req.data, "no regions file found beside the data (regions.json, masks.pkl); pass --regions "
-                             "FLAME_masks.pkl|regions.json|index file, or --region NAME=FILE");
+    throw InputError(req.data, "no regions file found beside the data (regions.json, masks.pkl); pass " + option_ref("regions") + " "
+                             "FLAME_masks.pkl|regions.json|index file, or " + option_ref("region") + " NAME=FILE");
   }
   io::add_region_files(region_set, region_files, V);
   // A preset names its regions; a folder that names them otherwise gets them with --region.
@@ -189,7 +189,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
         std::string has;
         for (const auto& [k, r] : region_set.regions) has += (has.empty() ? "" : ", ") + k;
         throw InputError(region_set.source, "no region '" + n + "' (has: " + has + "), which protocol " + protocol->name +
-                                        " reads; pass --region " + n + "=FILE (an index file such as lve.txt / fdd.txt)");
+                                        " reads; pass " + option_ref("region") + " " + n + "=FILE (an index file such as lve.txt / fdd.txt)");
       }
   };
   reports::Provenance prov;
@@ -256,7 +256,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
                         "every condition is scored (--condition NAME scores one)");
   }
   const bool all_conditions = req.condition == "all";
-  if (req.sample < -1) throw InputError("--sample", "must be a sample number (0, 1, 2, ...), not " + std::to_string(req.sample));
+  if (req.sample < -1) throw OptionError("sample", "must be a sample number (0, 1, 2, ...), not " + std::to_string(req.sample));
   const bool one_sample = req.sample >= 0;
   std::vector<io::PredictionFile> chosen;
   std::set<std::string> conditions;
@@ -362,13 +362,13 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   }
   if (req.require_complete) {
     if (req.split.empty())
-      throw InputError("--require-complete", "needs --split (the sequences that must all have a prediction)");
+      throw OptionError("require_complete", "needs " + option_ref("split") + " (the sequences that must all have a prediction)");
     if (!run.missing.empty())
-      throw InputError("--require-complete", std::to_string(run.missing.size()) + " ground-truth sequences of split '" +
+      throw OptionError("require_complete", std::to_string(run.missing.size()) + " ground-truth sequences of split '" +
                                                  req.split + "' have no prediction in " + req.pred + ": " +
                                                  join_comma(run.missing));
     if (!run.unmatched.empty())
-      throw InputError("--require-complete", std::to_string(run.unmatched.size()) + " predictions in " + req.pred +
+      throw OptionError("require_complete", std::to_string(run.unmatched.size()) + " predictions in " + req.pred +
                                                  " have no ground truth: " + join_comma(run.unmatched));
   }
 
@@ -399,13 +399,13 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   std::optional<Region> sample_lips;
   for (const auto& n : sample_names) {
     if (n != "diversity_facediffuser" && n != "diversity_probtalk3d" && n != "mee_probtalk3d" && n != "ce_probtalk3d")
-      throw InputError("--sample-metrics", "unknown sample metric '" + n +
+      throw OptionError("sample_metrics", "unknown sample metric '" + n +
                                                "' (valid: diversity_facediffuser, diversity_probtalk3d, mee_probtalk3d, "
                                                "ce_probtalk3d)");
     if (one_sample)
-      throw InputError("--sample-metrics", "reads every sample of a sequence; it cannot be combined with --sample");
+      throw OptionError("sample_metrics", "reads every sample of a sequence; it cannot be combined with " + option_ref("sample"));
     if (!all_conditions && !by_sample)
-      throw InputError("--sample-metrics", "needs --condition all, or _sample_<k> files (the several predictions of "
+      throw OptionError("sample_metrics", "needs " + option_ref("condition") + " all, or _sample_<k> files (the several predictions of "
                                            "each sequence)");
     if ((n == "mee_probtalk3d" || n == "ce_probtalk3d") && !sample_lips) sample_lips = region_set.at(req.lips_region);
     if (n == "diversity_probtalk3d") check_probtalk3d_groups(scored, by_sample);
@@ -581,7 +581,7 @@ io::ScanOptions scan_options(const std::string& sample_naming) {
   io::ScanOptions o;
   if (sample_naming == "facediffuser") o.facediffuser_samples = true;
   else if (sample_naming != "sample")
-    throw InputError("--sample-naming", "unknown naming '" + sample_naming + "' (valid: sample, facediffuser)");
+    throw OptionError("sample_naming", "unknown naming '" + sample_naming + "' (valid: sample, facediffuser)");
   return o;
 }
 
@@ -590,9 +590,9 @@ std::vector<std::string> split_sequence_ids(const Dataset& d, const std::string&
   try {
     ids = io::split_ids(d, split);
   } catch (const InputError& e) {
-    throw InputError("--split", e.what());
+    throw OptionError("split", e.what());
   }
-  if (ids.empty()) throw InputError("--split", "split '" + split + "' of " + data + " has no sequences");
+  if (ids.empty()) throw OptionError("split", "split '" + split + "' of " + data + " has no sequences");
   return ids;
 }
 

@@ -46,7 +46,7 @@ struct EvalRun {
 void apply_layout_defaults(EvalRequest& r, const Dataset& d);
 
 /// The io::ScanOptions of a --sample-naming value (sample | facediffuser).
-/// \throw InputError("--sample-naming") for an unknown value
+/// \throw OptionError("sample_naming") for an unknown value
 io::ScanOptions scan_options(const std::string& sample_naming);
 /// scan_options(r.sample_naming)
 inline io::ScanOptions scan_options(const EvalRequest& r) { return scan_options(r.sample_naming); }

@@ -104,14 +104,14 @@ std::string csv_escape(const std::string& s) {
 
 LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
   std::vector<std::string> methods = a.methods;
-  if (methods.empty() && a.models.empty()) throw InputError("--methods", "no methods given (--methods or --models)");
+  if (methods.empty() && a.models.empty()) throw OptionError("methods", "no methods given (" + option_ref("methods") + " or " + option_ref("models") + ")");
   std::set<std::string> model_names;
   for (const auto& [name, path] : a.models) {
     if (name.empty() || name.find_first_of("/\\") != std::string::npos || name == "." || name == "..")
-      throw InputError("--models", "'" + name + "=" + path + "': give each model as NAME=FILE (NAME a plain name)");
-    if (baselines::is_baseline_name(name)) throw InputError("--models", "'" + name + "' is the name of a baseline; choose another");
-    if (!model_names.insert(name).second) throw InputError("--models", "'" + name + "' is given twice");
-    if (!fs::exists(path)) throw NotFoundError(path, "no such file (--models " + name + "=" + path + ")");
+      throw OptionError("models", "'" + name + "=" + path + "': give each model as NAME=FILE (NAME a plain name)");
+    if (baselines::is_baseline_name(name)) throw OptionError("models", "'" + name + "' is the name of a baseline; choose another");
+    if (!model_names.insert(name).second) throw OptionError("models", "'" + name + "' is given twice");
+    if (!fs::exists(path)) throw NotFoundError(path, "no such file (" + option_ref("models") + " " + name + "=" + path + ")");
   }
   if (a.as_printed) require_protocol_for_as_printed(a.predictions.protocol);
   // Classify every entry before doing any work: a baseline name or an existing prediction folder/store.
@@ -129,9 +129,9 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     io::LoadOptions lo;
     Dataset probe = io::load_dataset(a.data, lo);
     try {
-      if (io::split_ids(probe, a.split).empty()) throw InputError("--split", "split '" + a.split + "' has no sequences");
+      if (io::split_ids(probe, a.split).empty()) throw OptionError("split", "split '" + a.split + "' has no sequences");
     } catch (const InputError& e) {
-      throw InputError("--split", e.reason());
+      throw OptionError("split", e.marked_reason());
     }
   }
 

@@ -36,7 +36,7 @@ struct LeaderboardRequest {
   bool progress = true;              ///< progress bars while fitting and predicting
   std::string command_line;          ///< recorded in every JSON
   /// Also write <out>/leaderboard_as_printed.md: every method's metrics in the scale the preset's
-  /// paper prints them (pipeline/printed_scale.hpp). Needs predictions.protocol, else InputError("--as-printed").
+  /// paper prints them (pipeline/printed_scale.hpp). Needs predictions.protocol, else OptionError("as_printed").
   bool as_printed = false;
   std::function<void(const std::string&)> on_note;  ///< timing notes as they happen (may be empty)
 };

@@ -12,7 +12,7 @@
 namespace lipbench::pipeline {
 namespace {
 
-std::pair<int64_t, int64_t> parse_pair(const std::string& s, const std::string& flag) {
+std::pair<int64_t, int64_t> parse_pair(const std::string& s, const std::string& option) {
   auto parts = split_commas(s);
   try {
     size_t a = 0, b = 0;
@@ -22,7 +22,7 @@ std::pair<int64_t, int64_t> parse_pair(const std::string& s, const std::string& 
     }
   } catch (const std::exception&) {
   }
-  throw InputError(flag, "expected two non-negative integers 'U,L', got '" + s + "'");
+  throw OptionError(option, "expected two non-negative integers 'U,L', got '" + s + "'");
 }
 
 }  // namespace
@@ -49,7 +49,7 @@ std::pair<metrics::Landmark, metrics::Landmark> lip_landmarks_of(const std::vect
     metrics::check_landmark(out.second, V, "lower lip landmark");
     return out;
   } catch (const Error& e) {
-    throw InputError(source, e.reason());
+    throw InputError(source, e.marked_reason());
   }
 }
 
@@ -63,9 +63,9 @@ LipSource resolve_lip_source(const EvalRequest& a, const Dataset& d, const std::
       faces = io::read_mesh(a.mesh).faces;
       mesh_src = a.mesh;
     }
-    if (faces.empty()) throw InputError(a.landmarks, "barycentric landmarks need the mesh faces: pass --mesh");
+    if (faces.empty()) throw InputError(a.landmarks, "barycentric landmarks need the mesh faces: pass " + option_ref("mesh"));
     const LandmarkEmbedding emb = read_landmark_embedding(a.landmarks);
-    auto [u, l] = parse_pair(a.landmark_ids, "--landmark-ids");
+    auto [u, l] = parse_pair(a.landmark_ids, "landmark_ids");
     out.landmarks = lip_landmarks_of(faces, emb, u, l, V, a.landmarks);
     out.provenance = {{"kind", "barycentric_landmarks"}, {"upper", u}, {"lower", l}, {"source", a.landmarks},
                        {"mesh", mesh_src}};
@@ -73,7 +73,7 @@ LipSource resolve_lip_source(const EvalRequest& a, const Dataset& d, const std::
     LipPair lp;
     std::string src;
     if (!a.lip_pair.empty()) {
-      auto [u, l] = parse_pair(a.lip_pair, "--lip-pair");
+      auto [u, l] = parse_pair(a.lip_pair, "lip_pair");
       lp = {static_cast<int32_t>(u), static_cast<int32_t>(l)};
       src = "--lip-pair";
     } else if (regions_pair) {
@@ -84,11 +84,14 @@ LipSource resolve_lip_source(const EvalRequest& a, const Dataset& d, const std::
       src = "FLAME default (3533/3509)";
     } else {
       throw InputError(a.data, "no lip pair: the mesh has " + std::to_string(V) +
-                                   " vertices (not FLAME's 5023) and the regions file has no lip_pair; pass --lip-pair U,L");
+                                   " vertices (not FLAME's 5023) and the regions file has no lip_pair; pass " + option_ref("lip_pair") + " U,L");
     }
-    if (lp.upper >= V || lp.lower >= V)
-      throw InputError(src, "lip pair " + std::to_string(lp.upper) + "," + std::to_string(lp.lower) +
-                                " outside [0, " + std::to_string(V) + ")");
+    if (lp.upper >= V || lp.lower >= V) {
+      const std::string why = "lip pair " + std::to_string(lp.upper) + "," + std::to_string(lp.lower) + " outside [0, " +
+                              std::to_string(V) + ")";
+      if (!a.lip_pair.empty()) throw OptionError("lip_pair", why);
+      throw InputError(src, why);
+    }
     out.pair = lp;
     out.provenance = {{"kind", "vertex_pair"}, {"upper", lp.upper}, {"lower", lp.lower}, {"source", src}};
   }

@@ -33,7 +33,7 @@ const Sequence& find_sequence(const Dataset& d, const std::string& id) {
     }
     some += (k > 1 ? ", " : "") + sid;
   }
-  throw InputError("--sequence", "no sequence '" + id + "' in " + d.path + " (it has " + some + ")");
+  throw OptionError("sequence", "no sequence '" + id + "' in " + d.path + " (it has " + some + ")");
 }
 
 namespace {
@@ -123,9 +123,9 @@ bool is_prediction_file(const std::string& pred) {
 }
 
 Dataset ground_truth_file(const std::string& npy, const std::string& id, double fps) {
-  if (!(fps > 0) || !std::isfinite(fps)) throw InputError("--data-fps", "frame rate must be positive");
+  if (!(fps > 0) || !std::isfinite(fps)) throw OptionError("data_fps", "frame rate must be positive");
   std::error_code ec;
-  if (!fs::is_regular_file(npy, ec)) throw InputError(npy, "ground truth not found (--gt)");
+  if (!fs::is_regular_file(npy, ec)) throw InputError(npy, "ground truth not found (" + option_ref("gt") + ")");
   Dataset d;
   d.path = npy;
   d.layout = "file";
@@ -142,9 +142,9 @@ Dataset ground_truth_file(const std::string& npy, const std::string& id, double 
 reports::LipDistanceCurves lip_distance_curves(const EvalRequest& a, const Dataset& d, const std::vector<std::string>& preds,
                                                const std::vector<std::string>& names, const std::string& sequence,
                                                bool dtw) {
-  if (preds.empty()) throw InputError("--pred", "give at least one prediction folder or store");
+  if (preds.empty()) throw OptionError("pred", "give at least one prediction folder or store");
   if (!names.empty() && names.size() != preds.size())
-    throw InputError("--names", std::to_string(names.size()) + " names for " + std::to_string(preds.size()) + " predictions");
+    throw OptionError("names", std::to_string(names.size()) + " names for " + std::to_string(preds.size()) + " predictions");
   const int64_t V = vertex_count(d);
   const CurveFn curve = lip_curve(a, d, V);
   const Sequence& s = find_sequence(d, sequence);
@@ -174,14 +174,14 @@ reports::LipDistanceCurves lip_distance_curves(const EvalRequest& a, const Datas
 
 reports::LipDistanceCurves prediction_lip_curves(const EvalRequest& a, const std::vector<std::string>& preds,
                                                  const std::vector<std::string>& names, const std::string& title) {
-  if (preds.empty()) throw InputError("--pred", "give at least one prediction file");
+  if (preds.empty()) throw OptionError("pred", "give at least one prediction file");
   if (!names.empty() && names.size() != preds.size())
-    throw InputError("--names", std::to_string(names.size()) + " names for " + std::to_string(preds.size()) + " predictions");
+    throw OptionError("names", std::to_string(names.size()) + " names for " + std::to_string(preds.size()) + " predictions");
   for (const auto& p : preds)
     if (!is_prediction_file(p))
-      throw InputError(p, "without ground truth only single .npy predictions can be drawn; for a folder or store give "
-                          "--data and --sequence");
-  if (a.pred_offsets) throw InputError("--pred-offsets", "needs the subject's template: give --data and --sequence");
+      throw InputError(p, "without ground truth only single .npy predictions can be drawn; for a folder or store give " +
+                          option_ref("data") + " and " + option_ref("sequence"));
+  if (a.pred_offsets) throw OptionError("pred_offsets", "needs the subject's template: give " + option_ref("data") + " and " + option_ref("sequence"));
   PredictionConventions conv = prediction_conventions(a);
   conv.checks = false;  // the sanity checks compare with the ground truth, and there is none
   reports::LipDistanceCurves c;
@@ -214,12 +214,12 @@ reports::Heatmap error_heatmap(const EvalRequest& a, const Dataset& d, const std
   if (t == d.templates.end()) {
     std::string have;
     for (const auto& [name, tm] : d.templates) have += (have.empty() ? "" : ", ") + name;
-    throw InputError("--subject", "no template for subject '" + subject + "' in " + d.path +
+    throw OptionError("subject", "no template for subject '" + subject + "' in " + d.path +
                                       (have.empty() ? " (the data has no templates)" : " (templates: " + have + ")"));
   }
   std::vector<std::array<int32_t, 3>> faces = d.faces;
   if (!a.mesh.empty()) faces = io::read_mesh(a.mesh).faces;
-  if (faces.empty()) throw InputError(d.path, "the heat map needs mesh faces and the data has none: pass --mesh");
+  if (faces.empty()) throw InputError(d.path, "the heat map needs mesh faces and the data has none: pass " + option_ref("mesh"));
 
   io::PredictionSet ps = io::scan_predictions(pred, scan_options(a));
   const PredictionConventions conv = prediction_conventions(a);
@@ -298,7 +298,7 @@ reports::SideBySideVideo video_frames(const EvalRequest& a, const Dataset& d, co
   const Sequence& s = find_sequence(d, sequence);
   std::vector<std::array<int32_t, 3>> faces = d.faces;
   if (!a.mesh.empty()) faces = io::read_mesh(a.mesh).faces;
-  if (faces.empty()) throw InputError(d.path, "the video needs mesh faces and the data has none: pass --mesh");
+  if (faces.empty()) throw InputError(d.path, "the video needs mesh faces and the data has none: pass " + option_ref("mesh"));
   io::PredictionSet ps = io::scan_predictions(pred, scan_options(a));
   io::PredictionFile f = prediction_for(ps, a.condition, a.sample, sequence);
   const CheckedPrediction p = load_checked_prediction(ps, f, s, d.fps, template_of(d, s.subject), prediction_conventions(a), V);

@@ -72,7 +72,7 @@ reports::Heatmap error_heatmap(const EvalRequest& r, const Dataset& d, const std
 reports::SideBySideVideo video_frames(const EvalRequest& r, const Dataset& d, const std::string& pred,
                                       const std::string& sequence, const std::string& label);
 
-/// The sequence `id` of `d`. \throw InputError("--sequence", ...) listing a few ids that exist
+/// The sequence `id` of `d`. \throw OptionError("sequence", ...) listing a few ids that exist
 const Sequence& find_sequence(const Dataset& d, const std::string& id);
 
 }  // namespace lipbench::pipeline

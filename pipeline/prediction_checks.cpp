@@ -72,16 +72,16 @@ void check_scale(const VertexArray& pred, const VertexArray& gt, const Template*
     if (plus * kOffsetsGain < plain)
       throw InputError(file, "looks like offsets from the template (" + times + ", and adding the template brings it from " +
                                  num(plain * 1000) + " mm to " + num(plus * 1000) +
-                                 " mm of the ground truth): pass --pred-offsets");
+                                 " mm of the ground truth): pass " + option_ref("pred_offsets"));
   }
   if (ratio >= kMillimetreLow && ratio <= kMillimetreHigh)
-    throw InputError(file, "looks like millimetres (" + times + "); lipbench expects metres: pass --pred-units mm");
+    throw InputError(file, "looks like millimetres (" + times + "); lipbench expects metres: pass " + option_ref("pred_units") + " mm");
   if (ratio >= kCentimetreLow && ratio < kMillimetreLow)
-    throw InputError(file, "looks like centimetres (" + times + "); lipbench expects metres: pass --pred-units cm");
+    throw InputError(file, "looks like centimetres (" + times + "); lipbench expects metres: pass " + option_ref("pred_units") + " cm");
   if (ratio > kScaleTolerance || ratio < 1.0 / kScaleTolerance)
     throw InputError(file, "its scale is " + times + " (RMS distance from the centroid, first frame; units " + c.units +
                                (c.offsets ? ", template added" : "") +
-                               "): check --pred-units m|cm|mm and --pred-offsets (--no-sanity-checks scores it anyway)");
+                               "): check " + option_ref("pred_units") + " m|cm|mm and " + option_ref("pred_offsets") + " (" + option_ref("no_sanity_checks") + " scores it anyway)");
 }
 
 void check_frame_rate(const VertexArray& pred, double pred_fps, const VertexArray& gt, double gt_fps,
@@ -103,9 +103,9 @@ void check_frame_rate(const VertexArray& pred, double pred_fps, const VertexArra
                                          num(at, "%.0f") + ")";
       // The whole hint at once: a rate the ground truth's is no integer multiple of (30 on 25 fps
       // BIWI) also needs the interpolation, or the next run stops at the alignment.
-      const std::string also = c.resample.empty() && needs_resampling(cand, gt_fps) ? " --pred-resample linear" : "";
+      const std::string also = c.resample.empty() && needs_resampling(cand, gt_fps) ? " " + option_ref("pred_resample") + " linear" : "";
       throw InputError(file, have + what + "; at the prediction rate " + num(pred_fps, "%g") + " fps it would have ~" +
-                                 num(expected, "%.0f") + ": try --pred-fps " + num(cand, "%g") + also);
+                                 num(expected, "%.0f") + ": try " + option_ref("pred_fps") + " " + num(cand, "%g") + also);
     }
   }
   // No common rate explains it, but the two cannot be the same utterance: a wrong --data-fps, a
@@ -117,7 +117,7 @@ void check_frame_rate(const VertexArray& pred, double pred_fps, const VertexArra
                                num(pred_s, "%.2f") + " s), its ground truth " + std::to_string(gt.frames) +
                                " frames at " + num(gt_fps, "%g") + " fps (" + num(gt_s, "%.2f") + " s): the " +
                                (pred_s > gt_s ? "prediction" : "ground truth") + " lasts " + num(ratio, "%.2f") +
-                               "× as long; check --pred-fps and --data-fps (--no-sanity-checks scores it anyway)");
+                               "× as long; check " + option_ref("pred_fps") + " and " + option_ref("data_fps") + " (" + option_ref("no_sanity_checks") + " scores it anyway)");
 }
 
 }  // namespace
@@ -128,13 +128,13 @@ PredictionConventions prediction_conventions(const PredictionFlags& flags) {
   if (c.units == "m") c.to_metres = 1.0;
   else if (c.units == "cm") c.to_metres = 0.01;
   else if (c.units == "mm") c.to_metres = 0.001;
-  else throw InputError("--pred-units", "expected m, cm or mm, got '" + flags.units + "'");
+  else throw OptionError("pred_units", "expected m, cm or mm, got '" + flags.units + "'");
   c.offsets = flags.offsets;
   c.fps = flags.fps;
   c.fps_given = flags.fps_given;
   c.checks = flags.sanity_checks;
   if (!flags.resample.empty() && flags.resample != "linear")
-    throw InputError("--pred-resample", "expected linear, got '" + flags.resample + "'");
+    throw OptionError("pred_resample", "expected linear, got '" + flags.resample + "'");
   c.resample = flags.resample;
   return c;
 }
@@ -196,18 +196,18 @@ CheckedPrediction load_checked_prediction(const io::PredictionSet& ps, const io:
   out.fps = c.fps;
   if (file_fps > 0) {
     if (c.fps_given && std::abs(file_fps - c.fps) > 1e-9)
-      throw InputError(name, "the store records fps = " + num(file_fps, "%g") + " for this sequence, but --pred-fps " +
-                                 num(c.fps, "%g") + " was given: drop --pred-fps or fix the store");
+      throw InputError(name, "the store records fps = " + num(file_fps, "%g") + " for this sequence, but " + option_ref("pred_fps") + " " +
+                                 num(c.fps, "%g") + " was given: drop " + option_ref("pred_fps") + " or fix the store");
     out.fps = file_fps;
   }
   if (c.to_metres != 1.0 || c.offsets) {
     if (c.offsets && !(tmpl && tmpl->vertices == out.vertices.vertices))
-      throw InputError(name, "--pred-offsets needs the template of subject '" + gt.subject + "' with " +
+      throw InputError(name, option_ref("pred_offsets") + " needs the template of subject '" + gt.subject + "' with " +
                                  std::to_string(out.vertices.vertices) + " vertices, and the data has none");
     out.vertices = converted_to_metres(out.vertices, c, tmpl);
   }
   if (!(std::isfinite(out.fps) && out.fps > 0))
-    throw InputError(name, "its frame rate " + num(out.fps, "%g") + " (--pred-fps) is not a positive number");
+    throw InputError(name, "its frame rate " + num(out.fps, "%g") + " (" + option_ref("pred_fps") + ") is not a positive number");
   check_prediction(out.vertices, out.fps, gt.vertices, gt_fps, tmpl, c, name);
   if (needs_resampling(out.fps, gt_fps)) {
     // The alignment strides (gt[::k] or pred[::k]); anything else is interpolated only on request,
@@ -215,8 +215,8 @@ CheckedPrediction load_checked_prediction(const io::PredictionSet& ps, const io:
     if (c.resample != "linear")
       throw InputError(name, "is at " + num(out.fps, "%g") + " fps and its ground truth at " + num(gt_fps, "%g") +
                                  " fps: the rates are not in an integer ratio, so neither can be strided to the other; "
-                                 "pass --pred-resample linear to interpolate the prediction to " +
-                                 num(gt_fps, "%g") + " fps (or fix --pred-fps)");
+                                 "pass " + option_ref("pred_resample") + " linear to interpolate the prediction to " +
+                                 num(gt_fps, "%g") + " fps (or fix " + option_ref("pred_fps") + ")");
     // Interpolation would smear a NaN over its neighbours: name the file's own frame first.
     io::check_finite_vertices(out.vertices, name);
     out.vertices = preprocess::resample_fps(out.vertices, out.fps, gt_fps);

@@ -63,7 +63,7 @@ struct PredictionFlags {
   std::string resample;          ///< "" or "linear"
 };
 
-/// \throw InputError("--pred-units", ...) for anything but m, cm, mm; ("--pred-resample", ...) for
+/// \throw OptionError("pred_units", ...) for anything but m, cm, mm; ("pred_resample", ...) for
 ///        anything but "" and "linear"
 PredictionConventions prediction_conventions(const PredictionFlags& flags);
 

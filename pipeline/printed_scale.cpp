@@ -160,16 +160,16 @@ std::string printed_label(const PrintedScale& s) {
   return s.label + " (as printed by " + where + (s.label_verified ? "" : "; label not verified") + ")";
 }
 
-void require_protocol_for_as_printed(const std::string& protocol, const std::string& flag) {
+void require_protocol_for_as_printed(const std::string& protocol, const std::string& option) {
   if (protocol.empty())
-    throw InputError(flag, "needs --protocol NAME: the printed scale is one paper's (" + protocol_names_text() +
+    throw OptionError(option, "needs " + option_ref("protocol") + " NAME: the printed scale is one paper's (" + protocol_names_text() +
                                "; docs/METRICS.md \"The paper's printed scale\")");
 }
 
 std::vector<PrintedValue> as_printed_values(const nlohmann::json& result, const std::string& source) {
   if (!result.is_object() || !result.contains("protocol") || !result["protocol"].is_object() ||
       !result["protocol"].contains("name") || !result["protocol"]["name"].is_string())
-    throw InputError(source, "has no protocol block: the printed scale is one paper's (evaluate with --protocol NAME; "
+    throw InputError(source, "has no protocol block: the printed scale is one paper's (evaluate with " + option_ref("protocol") + " NAME; "
                              "docs/METRICS.md \"The paper's printed scale\")");
   const nlohmann::json& p = result["protocol"];
   const std::string name = p["name"].get<std::string>();

@@ -47,7 +47,7 @@ std::string printed_label(const PrintedScale& s);
 
 /// `--as-printed` needs a preset: the printed scale is one paper's.
 /// \throw InputError(flag, "needs --protocol NAME ...") when `protocol` is empty
-void require_protocol_for_as_printed(const std::string& protocol, const std::string& flag = "--as-printed");
+void require_protocol_for_as_printed(const std::string& protocol, const std::string& option = "as_printed");
 
 /// One printed number of a result.
 struct PrintedValue {

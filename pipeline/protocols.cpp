@@ -151,19 +151,19 @@ std::string fps_text(double f) { return format_string("%g", f); }
 
 EvalRequest apply_protocol(const EvalRequest& in, const ProtocolPreset& p) {
   const EvalRequest def;
-  auto refuse = [&](const char* flag, const std::string& what) {
-    throw InputError(flag, "cannot be combined with --protocol " + p.name + ", which sets " + what);
+  auto refuse = [&](const char* option, const std::string& what) {
+    throw OptionError(option, "cannot be combined with " + option_ref("protocol") + " " + p.name + ", which sets " + what);
   };
   std::string names;
   for (const auto& m : p.metrics) names += (names.empty() ? "" : ",") + m;
-  if (in.metrics != def.metrics) refuse("--metrics", "the metrics (" + names + ")");
-  if (!in.lip_pair.empty()) refuse("--lip-pair", "the lip source");
-  if (in.landmark_ids != def.landmark_ids) refuse("--landmark-ids", "the lip landmarks");
-  if (!in.landmarks.empty() && !p.lip_landmarks) refuse("--landmarks", "the lip source");
-  if (in.upper_face != def.upper_face) refuse("--upper-face", "the upper-face regions");
-  if (in.lips_region != def.lips_region) refuse("--lips-region", "the lip region");
+  if (in.metrics != def.metrics) refuse("metrics", "the metrics (" + names + ")");
+  if (!in.lip_pair.empty()) refuse("lip_pair", "the lip source");
+  if (in.landmark_ids != def.landmark_ids) refuse("landmark_ids", "the lip landmarks");
+  if (!in.landmarks.empty() && !p.lip_landmarks) refuse("landmarks", "the lip source");
+  if (in.upper_face != def.upper_face) refuse("upper_face", "the upper-face regions");
+  if (in.lips_region != def.lips_region) refuse("lips_region", "the lip region");
   if (p.pred_fps > 0 && in.pred_fps_given && in.pred_fps != p.pred_fps)
-    refuse("--pred-fps", "the prediction frame rate (" + fps_text(p.pred_fps) + ")");
+    refuse("pred_fps", "the prediction frame rate (" + fps_text(p.pred_fps) + ")");
   EvalRequest a = in;
   a.metrics = names;
   a.lips_region = p.lips_region;
@@ -208,7 +208,7 @@ void check_preset_fits(const ProtocolPreset& p, const Dataset& d, bool force, st
   }
   std::string use;
   if (!names.empty()) {
-    use = ": use --protocol " + names.front();
+    use = ": use " + option_ref("protocol") + " " + names.front();
     if (names.size() > 1) {
       use += " (also fit: ";
       for (size_t i = 1; i < names.size(); ++i) use += (i > 1 ? ", " : "") + names[i];
@@ -219,9 +219,9 @@ void check_preset_fits(const ProtocolPreset& p, const Dataset& d, bool force, st
   std::string rate_hint;
   if (p.data_fps > 0 && std::abs(d.fps - p.data_fps) > 1e-9 &&
       (p.layouts.empty() || std::find(p.layouts.begin(), p.layouts.end(), d.layout) != p.layouts.end()))
-    rate_hint = "; pass --data-fps " + fps_text(p.data_fps) + " if its files are at that rate";
-  throw InputError("--protocol", "protocol " + p.name + " is for " + p.made_for + "; this data is " + data + use +
-                                     rate_hint + " (--protocol-force to insist)");
+    rate_hint = "; pass " + option_ref("data_fps") + " " + fps_text(p.data_fps) + " if its files are at that rate";
+  throw OptionError("protocol", "protocol " + p.name + " is for " + p.made_for + "; this data is " + data + use +
+                                     rate_hint + " (" + option_ref("protocol_force") + " to insist)");
 }
 
 namespace {
@@ -255,7 +255,7 @@ std::string protocol_alignment_text(const ProtocolPreset& p, double gt_fps,
 const ProtocolPreset& protocol_preset(const std::string& name) {
   for (const auto& p : protocol_presets())
     if (p.name == name) return p;
-  throw InputError("--protocol", "unknown protocol '" + name + "' (valid: " + protocol_names_text() + ")");
+  throw OptionError("protocol", "unknown protocol '" + name + "' (valid: " + protocol_names_text() + ")");
 }
 
 RunningMeanAggregate imitator_running_mean(const std::vector<double>& values) {

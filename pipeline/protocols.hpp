@@ -57,7 +57,7 @@ struct ProtocolPreset {
 /// torchmetrics.
 const std::vector<ProtocolPreset>& protocol_presets();
 
-/// \throw InputError("--protocol", "unknown protocol 'x' (valid: ...)")
+/// \throw OptionError("protocol", "unknown protocol 'x' (valid: ...)")
 const ProtocolPreset& protocol_preset(const std::string& name);
 
 /// The names of protocol_presets(), separated by '|' (help texts).
@@ -91,7 +91,7 @@ EvalRequest apply_protocol(const EvalRequest& in, const ProtocolPreset& p);
 
 /// Refuses `p` on data it was not made for, naming the presets that fit (the same codebase's
 /// first, then those made for one dataset, then the general ones); with `force`, a warning in
-/// `warnings` instead. \throw InputError("--protocol", ...)
+/// `warnings` instead. \throw OptionError("protocol", ...)
 void check_preset_fits(const ProtocolPreset& p, const Dataset& d, bool force, std::vector<std::string>& warnings);
 
 /// A frame rate as the messages print it ("%g").

@@ -33,7 +33,7 @@ reports::PublishedTable load_published(const std::string& spec) {
     std::string dir = reports::published_dir();
     path = dir + "/" + spec + ".json";
     if (dir.empty() || !fs::exists(path))
-      throw InputError("--published", "no published table '" + spec + "' (not a file, and not in " +
+      throw OptionError("published", "no published table '" + spec + "' (not a file, and not in " +
                                           (dir.empty() ? std::string("the source tree") : dir) + ")");
   }
   return reports::read_published_table(io::read_json_file(path), path);
@@ -158,7 +158,7 @@ ReportFolder write_report_folder(ReportRequest a) {
     if (!t.dataset.empty() && !have.empty() && !have.count({t.dataset, t.split})) {
       std::string on;
       for (const auto& [ds, sp] : have) on += (on.empty() ? "" : ", ") + ds + " " + sp;
-      throw InputError("--published", "table '" + (t.name.empty() ? p : t.name) + "' is for " + t.dataset + " " + t.split +
+      throw OptionError("published", "table '" + (t.name.empty() ? p : t.name) + "' is for " + t.dataset + " " + t.split +
                                           "; the results are on " + on);
     }
     opt.published.push_back(std::move(t));
@@ -166,7 +166,7 @@ ReportFolder write_report_folder(ReportRequest a) {
 
   std::vector<std::string> image_paths;
   for (const auto& im : split_commas(a.images)) {
-    if (!fs::exists(im)) throw InputError(im, "image not found (--images)");
+    if (!fs::exists(im)) throw InputError(im, "image not found (" + option_ref("images") + ")");
     std::ifstream in(im, std::ios::binary);
     char sig[8] = {};
     if (!in.read(sig, 8) || std::string(sig, 8) != std::string("\x89PNG\r\n\x1a\n", 8))
@@ -179,9 +179,9 @@ ReportFolder write_report_folder(ReportRequest a) {
     std::vector<std::string> preds = a.preds;
     if (preds.empty())  // the results' own predictions, wherever the report runs from
       for (const auto& in : inputs)
-        if (auto p = resolve_result_path(in.path, in.result, "pred", "give the predictions with --pred"))
+        if (auto p = resolve_result_path(in.path, in.result, "pred", "give the predictions with " + option_ref("pred")))
           preds.push_back(*p);
-    if (preds.empty()) throw InputError("--pred", "no prediction folders for the plots (give --pred)");
+    if (preds.empty()) throw OptionError("pred", "no prediction folders for the plots (give " + option_ref("pred") + ")");
     Dataset d = load_for_plot(a.e);
     // the results' own prediction rate, unless --pred-fps says otherwise
     if (!a.e.pred_fps_given && inputs[0].result.contains("pred") && inputs[0].result["pred"].contains("fps") &&

@@ -31,7 +31,7 @@ void check_probtalk3d_groups(const std::vector<io::PredictionFile>& scored, bool
   for (const auto& f : scored) ++n[sample_group_key(f, by_sample)];
   for (const auto& [key, count] : n)
     if (count != 10)
-      throw InputError("--sample-metrics", "diversity_probtalk3d: ProbTalk3D's evaluation.py splits 10 samples of a "
+      throw OptionError("sample_metrics", "diversity_probtalk3d: ProbTalk3D's evaluation.py splits 10 samples of a "
                                            "sequence into two halves of 5; " + key + " has " + std::to_string(count) +
                                            " predictions");
 }

@@ -24,7 +24,7 @@ namespace lipbench::pipeline {
 std::string sample_group_key(const io::PredictionFile& f, bool by_sample);
 
 /// ProbTalk3D's evaluation.py splits 10 samples of a sequence into two halves of 5: every group of
-/// `scored` must hold 10. \throw InputError("--sample-metrics", ...) naming the group that does not
+/// `scored` must hold 10. \throw OptionError("sample_metrics", ...) naming the group that does not
 void check_probtalk3d_groups(const std::vector<io::PredictionFile>& scored, bool by_sample);
 
 /// A scored prediction as the scoring engine read it (metrics::PredictionSource::scored): the

@@ -193,7 +193,7 @@ BiwiSummary make_biwi_layout(const BiwiOptions& opt) {
   if (!is_dir(raw)) throw InputError(opt.raw, "no such folder");
   if (!is_dir(raw / "faces")) throw InputError((raw / "faces").string(), "missing: expected faces/<subject>/<eNN>/frame_NNN.vl");
   if (!is_dir(raw / "rigid_scans")) throw InputError((raw / "rigid_scans").string(), "missing: expected rigid_scans/<subject>.obj");
-  if (opt.out.empty()) throw InputError("--out", "no output folder given");
+  if (opt.out.empty()) throw OptionError("out", "no output folder given");
   const fs::path out(opt.out);
   std::error_code ec;
   if (fs::exists(out, ec) && fs::equivalent(out, raw, ec)) throw InputError(opt.out, "is the raw folder itself");

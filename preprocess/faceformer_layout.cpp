@@ -76,8 +76,8 @@ void check_templates(const std::string& path, int64_t V) {
 }  // namespace
 
 FaceformerSummary make_faceformer_layout(const FaceformerOptions& opt) {
-  if (opt.raw.empty()) throw InputError("--raw", "no raw VOCASET folder given");
-  if (opt.out.empty()) throw InputError("--out", "no output folder given");
+  if (opt.raw.empty()) throw OptionError("raw", "no raw VOCASET folder given");
+  if (opt.out.empty()) throw OptionError("out", "no output folder given");
   const fs::path raw(opt.raw);
   // "out/" must name the folder, not a place inside it (the temporary folder is "<out>.tmp-<pid>")
   fs::path out = fs::path(opt.out).lexically_normal();

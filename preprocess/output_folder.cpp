@@ -12,7 +12,7 @@ void refuse_nonempty_output(const std::string& out_s, bool force) {
   const fs::path out(out_s);
   std::error_code ec;
   if (!force && fs::exists(out, ec) && (!fs::is_directory(out, ec) || !fs::is_empty(out, ec)))
-    throw InputError(out_s, "exists and is not empty (use --force to replace it)");
+    throw InputError(out_s, "exists and is not empty (use " + option_ref("force") + " to replace it)");
 }
 
 void create_temp_tree(const TempDir& tmp, std::initializer_list<const char*> subdirs) {
@@ -39,7 +39,7 @@ void move_folder_into_place(TempDir& tmp, const std::string& out_s, bool force) 
       fs::rename(out, old, ec);
       if (ec) throw IOError(out_s, "cannot move the existing folder aside: " + ec.message());
     } else {
-      throw InputError(out_s, "exists and is not empty (use --force to replace it)");
+      throw InputError(out_s, "exists and is not empty (use " + option_ref("force") + " to replace it)");
     }
   }
   fs::rename(tmp.path, out, ec);

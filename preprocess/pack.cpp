@@ -13,13 +13,13 @@ namespace lipbench::preprocess {
 namespace fs = std::filesystem;
 
 PackSummary pack_dataset(const PackOptions& opt) {
-  if (opt.data.empty()) throw InputError("--data", "no dataset given");
-  if (opt.out.empty()) throw InputError("--out", "no output file given");
+  if (opt.data.empty()) throw OptionError("data", "no dataset given");
+  if (opt.out.empty()) throw OptionError("out", "no output file given");
   std::error_code ec;
   if (fs::exists(opt.out, ec)) {
     if (fs::is_directory(opt.out, ec)) throw InputError(opt.out, "is a folder; give the .h5 file to write");
     if (fs::equivalent(opt.out, opt.data, ec)) throw InputError(opt.out, "is the input dataset itself");
-    if (!opt.force) throw InputError(opt.out, "exists (use --force to replace it)");
+    if (!opt.force) throw InputError(opt.out, "exists (use " + option_ref("force") + " to replace it)");
   }
   io::LoadOptions lo;
   lo.data_fps = opt.data_fps;

@@ -58,7 +58,7 @@ ReferenceSelection select_reference_set(const Dataset& d, const std::string& sub
                                  std::to_string(r.available) + " (" + r.source + ")" +
                                  (held.empty() ? std::string()
                                                : " besides the validation sequences " + held +
-                                                     " (pass fewer --refs, other --val-sentences, or --val-sentences none)"));
+                                                     " (pass fewer " + option_ref("refs") + ", other " + option_ref("val_sentences") + ", or " + option_ref("val_sentences") + " none)"));
   }
 
   Rng rng = Rng::derive(seed, "references:" + subject);

@@ -56,7 +56,7 @@ SynthPreset synth_preset(const std::string& name) {
     p.groups = {{"train", 8, range(1, 40)}, {"val", 2, range(1, 40)}, {"test", 2, range(1, 40)}};
     p.split_sentences = {{"train", {1, 40}}, {"val", {21, 40}}, {"test", {21, 40}}, {"adapt", {1, 20}}};
   } else {
-    throw InputError("--preset", "unknown preset '" + name + "' (expected mini, full, tiny or biwi-mini)");
+    throw OptionError("preset", "unknown preset '" + name + "' (expected mini, full, tiny or biwi-mini)");
   }
   return p;
 }
@@ -174,7 +174,7 @@ Utterance speak(const std::string& text, VoiceSettings v, double lead, double tr
 SynthSummary generate_synth(const SynthOptions& opt) {
   if (opt.preset == "biwi-mini") return generate_synth_biwi(opt);  // BIWI's processed layout (synth_biwi.cpp)
   const SynthPreset preset = synth_preset(opt.preset);
-  if (opt.out.empty()) throw InputError("--out", "no output folder given");
+  if (opt.out.empty()) throw OptionError("out", "no output folder given");
   refuse_nonempty_output(opt.out, opt.force);
   TempDir tmp{fs::path(opt.out + ".tmp-" + std::to_string(::getpid()))};
   create_temp_tree(tmp, {});

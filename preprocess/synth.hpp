@@ -55,7 +55,7 @@ struct SynthPreset {
 
 /// "tiny" (2 train × 2 sentences, 1 val × 1, 1 test × 3; V = 400; for tests), "mini" (4 × 10,
 /// 1 × 5, 1 × 28; V = 1000; the demo), "full" (8 × 40, 2 × 40, 2 × 40; V = 5023; VOCASET's scale).
-/// \throw InputError("--preset", ...) for another name.
+/// \throw OptionError("preset", ...) for another name.
 SynthPreset synth_preset(const std::string& name);
 
 /// The name of the n-th synthetic subject (1-based, over the preset's groups in order):

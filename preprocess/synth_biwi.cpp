@@ -54,7 +54,7 @@ std::string join_indices(const std::vector<int32_t>& idx) {
 }  // namespace
 
 SynthSummary generate_synth_biwi(const SynthOptions& opt) {
-  if (opt.out.empty()) throw InputError("--out", "no output folder given");
+  if (opt.out.empty()) throw OptionError("out", "no output folder given");
   refuse_nonempty_output(opt.out, opt.force);
   TempDir tmp{fs::path(opt.out + ".tmp-" + std::to_string(::getpid()))};
   create_temp_tree(tmp, {"vertices_npy", "wav", "regions"});

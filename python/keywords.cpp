@@ -248,6 +248,13 @@ std::string python_name(Call call, const std::string& file) {
   return k ? std::string(k->keyword) : file;
 }
 
+std::string cli_flag_spelling(std::string_view option) {
+  std::string flag = "--" + std::string(option);
+  for (char& c : flag)
+    if (c == '_') c = '-';
+  return flag;
+}
+
 Call call_named(const std::string& name) {
   if (name == "eval") return Call::kEval;
   if (name == "score") return Call::kScore;

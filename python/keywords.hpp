@@ -11,6 +11,7 @@
 /// which tags a lipbench::Error with the call so the exception translator can rewrite it.
 #include <exception>
 #include <string>
+#include <string_view>
 #include <utility>
 
 #include "core/error.hpp"
@@ -28,6 +29,10 @@ std::string python_message(Call call, const std::string& text);
 /// The keyword's bare name when `file` (an Error's file()) is exactly a flag of `call`'s table
 /// (`--pred-units` → `pred_units`), else `file` unchanged.
 std::string python_name(Call call, const std::string& file);
+
+/// The CLI's flag for a library's option name ("pred_units" -> "--pred-units"), the spelling
+/// python_message and python_name read (core/error.hpp, OptionError and option_ref).
+std::string cli_flag_spelling(std::string_view option);
 
 /// Call::kEval for "eval", ... (for the test hook _lipbench._python_message). \throw InputError
 Call call_named(const std::string& name);

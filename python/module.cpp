@@ -65,7 +65,11 @@ void set_error_classes(py::object error, py::object input, py::object format, py
 /// Raises `cls` with the error's one line, its CLI flags written as `call`'s keyword arguments
 /// (python/keywords.hpp); `file` and `reason` are its parts, translated alike.
 void raise(PyObject* cls, const Error& e, std::optional<Call> call) {
-  std::string file = e.file(), reason = e.reason(), message = e.what();
+  // The tables of python/keywords.cpp are written in the CLI's flags, which python_message
+  // rewrites with their values; an option the library names is first written as that flag.
+  const OptionSpelling as_flag = cli_flag_spelling;
+  std::string file = e.file_text(as_flag), reason = e.reason_text(as_flag), message = e.what();
+  if (message == e.text({})) message = e.text(as_flag);
   if (call) {
     const std::string composed = file.empty() ? reason : file + ": " + reason;
     const std::string f = python_name(*call, file), r = python_message(*call, reason);

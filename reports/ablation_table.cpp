@@ -90,8 +90,8 @@ AblationTable build_ablation_table(const std::vector<AblationSource>& results, c
   // "ablation-stages" is accepted as a spelling of "stages" (and "refs" of "ablation-refs").
   const std::string layout = layout_arg == "ablation-stages" ? "stages" : layout_arg == "refs" ? "ablation-refs" : layout_arg;
   if (layout != "ablation-refs" && layout != "stages")
-    throw InputError("--layout", "unknown layout '" + layout_arg + "' (valid: ablation-refs, stages)");
-  if (results.empty()) throw InputError("--results", "no result files");
+    throw OptionError("layout", "unknown layout '" + layout_arg + "' (valid: ablation-refs, stages)");
+  if (results.empty()) throw OptionError("results", "no result files");
   const std::string kind = layout == "ablation-refs" ? "refs" : "stages";
   AblationTable t;
   t.kind = kind;
@@ -100,11 +100,11 @@ AblationTable build_ablation_table(const std::vector<AblationSource>& results, c
     const nlohmann::json& j = *r.result;
     if (!j.is_object() || !j.contains("ablation") || !j["ablation"].is_object() || !j["ablation"].contains("kind"))
       throw FormatError(r.path, "no \"ablation\" field ({\"kind\": \"" + kind +
-                                    "\", ...}, written by `lipbench ablate`): --layout " + layout +
+                                    "\", ...}, written by `lipbench ablate`): " + option_ref("layout") + " " + layout +
                                     " needs it in every result");
     const nlohmann::json& a = j["ablation"];
     if (!a["kind"].is_string() || a["kind"].get<std::string>() != kind)
-      throw FormatError(r.path, "\"ablation\" is of kind " + a["kind"].dump() + ", --layout " + layout + " needs \"" +
+      throw FormatError(r.path, "\"ablation\" is of kind " + a["kind"].dump() + ", " + option_ref("layout") + " " + layout + " needs \"" +
                                     kind + "\"");
     AblationRow row;
     row.source = r.path;
@@ -126,8 +126,8 @@ AblationTable build_ablation_table(const std::vector<AblationSource>& results, c
     for (const auto& m : ablation_metrics()) {
       const nlohmann::json& ms = j["metrics"];
       if (!ms.contains(m) || !ms[m].is_object() || !ms[m].contains("value") || !ms[m]["value"].is_number())
-        throw FormatError(r.path, "metric '" + m + "' (a column of --layout " + layout +
-                                      ") has no numeric value: evaluate with --metrics all");
+        throw FormatError(r.path, "metric '" + m + "' (a column of " + option_ref("layout") + " " + layout +
+                                      ") has no numeric value: evaluate with " + option_ref("metrics") + " all");
       row.values[m] = ms[m]["value"].get<double>();
     }
     if (j.contains("sequences") && j["sequences"].is_array()) row.sequences = j["sequences"].size();

@@ -64,7 +64,7 @@ enum class AblationRowOrder {
 };
 
 /// `layout`: "ablation-refs" (also "refs") or "stages" (also "ablation-stages").
-/// \throw InputError("--layout", ...) for an unknown layout, InputError("--results") for none;
+/// \throw OptionError("layout", ...) for an unknown layout, OptionError("results") for none;
 ///        FormatError naming the result file when it has no "ablation" field, the other kind, an
 ///        unknown stage, a refs count < 1, a row that repeats another's (naming both files), or
 ///        lacks one of the four metrics

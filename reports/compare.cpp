@@ -36,7 +36,7 @@ Tolerance parse_tolerance(const std::string& s) {
     }
   }
   if (!ok || used != t.size() || !std::isfinite(v) || v < 0)
-    throw InputError("--tolerance", "expected a non-negative percentage like '2%' or an absolute value like '0.01', got '" +
+    throw OptionError("tolerance", "expected a non-negative percentage like '2%' or an absolute value like '0.01', got '" +
                                         s + "'");
   tol.value = tol.relative ? v / 100.0 : v;
   return tol;
@@ -57,7 +57,7 @@ ToleranceSpec parse_tolerance_spec(const std::string& s) {
     const size_t eq = item.find('=');
     if (eq == std::string::npos) {
       if (have_default)
-        throw InputError("--tolerance", "two default tolerances in '" + s + "' (give one, plus METRIC=VALUE items)");
+        throw OptionError("tolerance", "two default tolerances in '" + s + "' (give one, plus METRIC=VALUE items)");
       spec.fallback = parse_tolerance(item);
       have_default = true;
     } else {
@@ -67,9 +67,9 @@ ToleranceSpec parse_tolerance_spec(const std::string& s) {
       try {
         metrics::metric_info(name);
       } catch (const InputError&) {
-        throw InputError("--tolerance", "unknown metric '" + name + "' (valid: " + metrics::metric_names_text() + ")");
+        throw OptionError("tolerance", "unknown metric '" + name + "' (valid: " + metrics::metric_names_text() + ")");
       }
-      if (spec.per_metric.count(name)) throw InputError("--tolerance", "metric '" + name + "' is given twice");
+      if (spec.per_metric.count(name)) throw OptionError("tolerance", "metric '" + name + "' is given twice");
       spec.per_metric[name] = parse_tolerance(item.substr(eq + 1));
     }
     if (comma == std::string::npos) break;
@@ -300,7 +300,7 @@ Comparison compare_results(const nlohmann::json& base, const nlohmann::json& now
               short_value(ch.now, ch.in_new) + ")";
     if (!opt.allow_dataset_change)
       throw InputError(new_path, "not comparable with " + base_path + ": " + what +
-                                     "; pass --allow-dataset-change to compare them anyway");
+                                     "; pass " + option_ref("allow_dataset_change") + " to compare them anyway");
     c.warnings.push_back("results of different datasets or protocols (--allow-dataset-change): " + what);
   }
 
@@ -319,7 +319,7 @@ Comparison compare_results(const nlohmann::json& base, const nlohmann::json& now
     names = opt.metrics;
     for (const auto& n : names)
       if (!base["metrics"].contains(n))
-        throw InputError("--metrics", "metric '" + n + "' is not in " + base_path);
+        throw OptionError("metrics", "metric '" + n + "' is not in " + base_path);
   }
 
   for (const auto& n : names) {

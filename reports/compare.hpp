@@ -43,7 +43,7 @@ struct Tolerance {
 };
 
 /// "2%" → relative 0.02; "0.01" or "1e-3" → absolute (in the metric's unit); must be ≥ 0, finite.
-/// \throw InputError("--tolerance", ...) for anything else
+/// \throw OptionError("tolerance", ...) for anything else
 Tolerance parse_tolerance(const std::string& s);
 
 /// The tolerance of every metric: a default (1 % relative) and per-metric overrides.
@@ -57,7 +57,7 @@ struct ToleranceSpec {
 /// default, at most once), where T is what parse_tolerance() reads: "N%" relative, a bare number
 /// absolute in the metric's own unit. "2%" → every metric 2 %; "lip_max=0.05,lve_codetalker=2%"
 /// → lip_max ±0.05 mm, lve_codetalker 2 %, others 1 %.
-/// \throw InputError("--tolerance", ...) for a bad value, an unknown metric name, a metric named
+/// \throw OptionError("tolerance", ...) for a bad value, an unknown metric name, a metric named
 ///        twice or two defaults
 ToleranceSpec parse_tolerance_spec(const std::string& s);
 

@@ -80,7 +80,7 @@ std::string chart_format(const std::string& path) {
 }
 
 void render_line_chart(const LineChart& chart, const std::vector<std::string>& paths) {
-  if (paths.empty()) throw InputError("--out", "no file to write the chart to");
+  if (paths.empty()) throw OptionError("out", "no file to write the chart to");
   const std::string& first = paths.front();
   if (chart.series.empty()) throw InputError(first, "nothing to plot");
   for (const auto& s : chart.series) {

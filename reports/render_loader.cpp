@@ -110,6 +110,7 @@ void rethrow(const Failure& f) {
     case 3: throw IOError(f.file, f.reason);
     case 4: throw DisplayError(f.file, f.reason);
     case 6: throw Interrupted();
+    case 7: throw OptionError(f.file, f.reason);
     default: throw Error(f.file, f.reason);
   }
 }

@@ -23,15 +23,17 @@ void guarded(Failure& fail, F&& f) noexcept {
   } catch (const detail::Cancelled&) {
     fail = {6, "", "interrupted"};
   } catch (const DisplayError& e) {
-    fail = {4, e.file(), e.reason()};
+    fail = {4, e.file(), e.marked_reason()};
   } catch (const FormatError& e) {
-    fail = {2, e.file(), e.reason()};
+    fail = {2, e.file(), e.marked_reason()};
+  } catch (const OptionError& e) {
+    fail = {7, e.file(), e.marked_reason()};
   } catch (const InputError& e) {
-    fail = {1, e.file(), e.reason()};
+    fail = {1, e.file(), e.marked_reason()};
   } catch (const IOError& e) {
-    fail = {3, e.file(), e.reason()};
+    fail = {3, e.file(), e.marked_reason()};
   } catch (const Error& e) {
-    fail = {5, e.file(), e.reason()};
+    fail = {5, e.file(), e.marked_reason()};
   } catch (const std::bad_alloc&) {
     fail = {5, "", "out of memory while rendering"};
   } catch (const std::exception& e) {

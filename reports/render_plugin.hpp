@@ -26,7 +26,8 @@ namespace lipbench::reports::plugin {
 inline constexpr int kAbiVersion = 3;
 
 /// An error inside the plugin. kind: 0 none, 1 InputError, 2 FormatError, 3 IOError,
-/// 4 DisplayError, 5 anything else (std::exception), 6 interrupted (the cancel callback said so).
+/// 4 DisplayError, 5 anything else (std::exception), 6 interrupted (the cancel callback said so),
+/// 7 OptionError (file is the option). `reason` keeps its option marks (core/error.hpp, option_ref).
 struct Failure {
   int kind = 0;
   std::string file, reason;

@@ -54,7 +54,7 @@ PublishedTable read_published_table(const nlohmann::json& j, const std::string& 
   } catch (const FormatError&) {
     throw;
   } catch (const InputError& e) {
-    throw FormatError(path, e.reason());
+    throw FormatError(path, e.marked_reason());
   }
   return t;
 }
@@ -198,7 +198,7 @@ std::string read_binary(const std::string& path) {
 /// Reads the results into the model (validating them), computes the best rows, CIs, per-subject
 /// means and provenance, builds the ablation table and reads the figures.
 ReportModel report_model(const std::vector<ReportInput>& results, const ReportOptions& opt) {
-  if (results.empty()) throw InputError("--results", "no result files");
+  if (results.empty()) throw OptionError("results", "no result files");
   ReportModel model;
   model.title = opt.title;
   auto& methods = model.methods;

@@ -34,7 +34,7 @@ void validate(const SideBySideVideo& v, const std::string& out) {
     throw InputError(out, "the video has " + std::to_string(v.left.size()) + " and " + std::to_string(v.right.size()) +
                               " floats for " + std::to_string(v.frames) + " frames of " + std::to_string(v.vertices) +
                               " vertices (expected " + std::to_string(n) + " each)");
-  if (v.faces.empty()) throw InputError(out, "the video needs the mesh faces (none in the data): pass --mesh");
+  if (v.faces.empty()) throw InputError(out, "the video needs the mesh faces (none in the data): pass " + option_ref("mesh"));
   for (size_t f = 0; f < v.faces.size(); ++f)
     for (int32_t i : v.faces[f])
       if (i < 0 || i >= v.vertices)
@@ -46,10 +46,10 @@ void validate(const SideBySideVideo& v, const std::string& out) {
         throw InputError(out, std::string("non-finite vertex in the ") + (x == &v.left ? v.left_label : v.right_label) +
                                   " at frame " + std::to_string(i / (static_cast<size_t>(v.vertices) * 3)));
   if (v.width < 64 || v.height < 64 || v.width > 7680 || v.height > 4320 || v.width % 2 || v.height % 2)
-    throw InputError("--size", std::to_string(v.width) + "x" + std::to_string(v.height) +
+    throw OptionError("size", std::to_string(v.width) + "x" + std::to_string(v.height) +
                                    ": width and height must be even and within 64x64 .. 7680x4320");
   for (double f : {v.frames_fps, v.video_fps})
-    if (!std::isfinite(f) || f <= 0 || f > 1000) throw InputError("--fps", "frame rate must be in (0, 1000]");
+    if (!std::isfinite(f) || f <= 0 || f > 1000) throw OptionError("fps", "frame rate must be in (0, 1000]");
 }
 
 std::string lower_extension(const std::string& p) {

@@ -165,7 +165,7 @@ void check_inputs(const MotionDecoder& m, const std::vector<AdaptSequence>& refs
   for (int32_t v : lip)
     if (v < 0 || int64_t(v) * 3 >= D)
       throw InputError("lips", "lip vertex " + std::to_string(v) + " is outside [0, " + std::to_string(D / 3) + ")");
-  if (s.lambda_lip > 0 && lip.empty()) throw InputError("--lambda-lip", "> 0 needs the lip vertices (a lips region)");
+  if (s.lambda_lip > 0 && lip.empty()) throw OptionError("lambda_lip", "> 0 needs the lip vertices (a lips region)");
 }
 
 // ---- Stage "style": precomputation in double ----
@@ -444,40 +444,40 @@ void adam_range(Adam& a, const AdamCoef& k, float* p, const G* g, size_t begin, 
 }  // namespace
 
 void AdaptSettings::validate() const {
-  if (stages.empty()) throw InputError("--stages", "no stages given (valid: style, basis)");
+  if (stages.empty()) throw OptionError("stages", "no stages given (valid: style, basis)");
   std::set<std::string> seen;
   std::string list;
   for (const std::string& st : stages) {
-    if (st != "style" && st != "basis") throw InputError("--stages", "unknown stage '" + st + "' (valid: style, basis)");
-    if (!seen.insert(st).second) throw InputError("--stages", "stage '" + st + "' given twice");
+    if (st != "style" && st != "basis") throw OptionError("stages", "unknown stage '" + st + "' (valid: style, basis)");
+    if (!seen.insert(st).second) throw OptionError("stages", "stage '" + st + "' given twice");
     list += (list.empty() ? "" : ",") + st;
   }
   if (epochs.size() != stages.size())
-    throw InputError("--epochs", std::to_string(epochs.size()) + " epoch counts for " + std::to_string(stages.size()) +
+    throw OptionError("epochs", std::to_string(epochs.size()) + " epoch counts for " + std::to_string(stages.size()) +
                                      " stages (" + list + "): give one per stage");
   for (int e : epochs)
-    if (e < 0 || e > 10'000'000) throw InputError("--epochs", "epoch count " + std::to_string(e) + " is outside [0, 1e7]");
-  if (!(lr > 0) || !std::isfinite(lr)) throw InputError("--lr", "learning rate must be > 0, got " + std::to_string(lr));
+    if (e < 0 || e > 10'000'000) throw OptionError("epochs", "epoch count " + std::to_string(e) + " is outside [0, 1e7]");
+  if (!(lr > 0) || !std::isfinite(lr)) throw OptionError("lr", "learning rate must be > 0, got " + std::to_string(lr));
   if (!(basis_lr >= 0) || !std::isfinite(basis_lr))
-    throw InputError("--basis-lr", "learning rate must be > 0 (or 0 for --lr), got " + std::to_string(basis_lr));
+    throw OptionError("basis_lr", "learning rate must be > 0 (or 0 for " + option_ref("lr") + "), got " + std::to_string(basis_lr));
   if (!(beta1 >= 0 && beta1 < 1) || !(beta2 >= 0 && beta2 < 1))
     throw InputError("adam", "betas must be in [0, 1)");
   if (!(eps > 0) || !std::isfinite(eps)) throw InputError("adam", "eps must be > 0");
   const std::pair<const char*, double> lambdas[] = {
-      {"--lambda-mse", lambda_mse}, {"--lambda-vel", lambda_vel}, {"--lambda-lip", lambda_lip}};
+      {"lambda_mse", lambda_mse}, {"lambda_vel", lambda_vel}, {"lambda_lip", lambda_lip}};
   for (const auto& [name, v] : lambdas)
-    if (!(v >= 0) || !std::isfinite(v)) throw InputError(name, "loss weight must be finite and ≥ 0, got " + std::to_string(v));
+    if (!(v >= 0) || !std::isfinite(v)) throw OptionError(name, "loss weight must be finite and ≥ 0, got " + std::to_string(v));
   if (lambda_mse == 0 && lambda_vel == 0 && lambda_lip == 0)
-    throw InputError("--lambda-mse", "all loss weights are 0: nothing to optimise");
+    throw OptionError("lambda_mse", "all loss weights are 0: nothing to optimise");
   if (order != "given" && order != "shuffle")
-    throw InputError("--order", "unknown order '" + order + "' (valid: given, shuffle)");
+    throw OptionError("order", "unknown order '" + order + "' (valid: given, shuffle)");
   if (select != "last" && select != "best-val")
-    throw InputError("--select", "unknown selection '" + select + "' (valid: best-val, last)");
+    throw OptionError("select", "unknown selection '" + select + "' (valid: best-val, last)");
   if (val_every < 1 || val_every > 10'000'000)
-    throw InputError("--val-every", "must be ≥ 1, got " + std::to_string(val_every));
+    throw OptionError("val_every", "must be ≥ 1, got " + std::to_string(val_every));
   if (patience < 0 || patience > 10'000'000)
-    throw InputError("--patience", "must be ≥ 0 (0 = no early stopping), got " + std::to_string(patience));
-  if (threads < 1 || threads > 1024) throw InputError("--threads", "must be in [1, 1024], got " + std::to_string(threads));
+    throw OptionError("patience", "must be ≥ 0 (0 = no early stopping), got " + std::to_string(patience));
+  if (threads < 1 || threads > 1024) throw OptionError("threads", "must be in [1, 1024], got " + std::to_string(threads));
 }
 
 std::vector<std::vector<int>> epoch_orders(const AdaptSettings& s, int n) {
@@ -634,7 +634,7 @@ AdaptResult adapt(const MotionDecoder& start, const std::vector<float>& style0, 
   check_inputs(start, refs_in, lip_vertices, s);
   check_sequences(start, val_in);
   if (s.select == "best-val" && val_in.empty())
-    throw InputError("--val-sentences", "selection 'best-val' needs validation sequences (or pass --select last)");
+    throw OptionError("val_sentences", "selection 'best-val' needs validation sequences (or pass " + option_ref("select") + " last)");
   const int fd = start.feature_dim, D = start.vertice_dim;
   if (style0.size() != zu(fd))
     throw InputError("", "start style has " + std::to_string(style0.size()) + " values, expected " + std::to_string(fd));

@@ -65,7 +65,7 @@ struct AdaptSettings {
   /// is the first candidate). See SelectionTracker.
   bool official_callbacks = false;
   int threads = 1;              ///< OpenBLAS and the engine's own loops
-  /// \throw InputError("--epochs", "2 stages (style,basis) but 3 epoch counts"), "--lr", "--stages"...
+  /// \throw OptionError("epochs", "2 stages (style,basis) but 3 epoch counts"), ("lr", ...), ("stages", ...)...
   void validate() const;
 };
 

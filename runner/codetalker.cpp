@@ -234,7 +234,7 @@ std::string find_codetalker_vqvae(const std::string& model_path) {
   }
   std::string list;
   for (const std::string& c : tried) list += (list.empty() ? "" : ", ") + c;
-  throw NotFoundError(model_path, "CodeTalker needs its stage-1 VQ-VAE checkpoint: give it with --vqvae FILE" +
+  throw NotFoundError(model_path, "CodeTalker needs its stage-1 VQ-VAE checkpoint: give it with " + option_ref("vqvae") + " FILE" +
                                       (list.empty() ? std::string(" (no file name with 'stage2' to derive it from)")
                                                     : " (looked for " + list + ")"));
 }

@@ -111,7 +111,7 @@ Sizes infer(const TensorTable& t, const std::string& dataset, bool strict) {
   } else {
     throw FormatError(t.path, "cannot tell whether this FaceFormer checkpoint is for vocaset or BIWI (PPE.pe has " +
                                   std::to_string(pe_rows) + " rows, feature_dim is " + std::to_string(D) +
-                                  "); give the dataset (--dataset vocaset|biwi)");
+                                  "); give the dataset (" + option_ref("dataset") + " vocaset|biwi)");
   }
   const bool biwi = s.dataset == "biwi";
   s.period = biwi ? 25 : 30;

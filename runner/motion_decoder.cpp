@@ -31,7 +31,7 @@ void check_sizes(const MotionDecoder& m) {
 
 std::vector<float> MotionDecoder::style_for_condition(int condition) const {
   if (condition < 0 || condition >= num_classes)
-    throw InputError("--condition", "condition " + std::to_string(condition) + " is outside [0, " +
+    throw OptionError("condition", "condition " + std::to_string(condition) + " is outside [0, " +
                                         std::to_string(num_classes) + ")");
   std::vector<float> s(static_cast<size_t>(feature_dim));
   for (int i = 0; i < feature_dim; ++i)

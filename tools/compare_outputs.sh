@@ -227,7 +227,7 @@ c e_baseline_context baseline fit ridge --data "$in/data" --context 99 --out @O@
 c e_baseline_split baseline predict "$in/mean.safetensors" --data "$in/data" --split nosuch --out @O@/p
 c e_synth_preset synth --preset nosuch --out @O@/s
 c e_report_layout report --results "$in/../res/eval_default/old/r.json" --layout nosuch --out @O@/rep
-c e_report_published report --results "$in/../res/eval_default/old/r.json" --published nosuch --out @O@/rep
+c e_report_none report --results "$in/nope.json" --out @O@/rep
 c e_adapt_stages adapt --model "$model" --data "$in/data" --subject "$subject" --stages style,nosuch --out @O@/a.safetensors
 c e_adapt_epochs adapt --model "$model" --data "$in/data" --subject "$subject" --epochs 1,2,3 --out @O@/a.safetensors
 c e_adapt_lr adapt --model "$model" --data "$in/data" --subject "$subject" --lr -1 --out @O@/a.safetensors

@@ -78,7 +78,7 @@ TEST_CASE("external sequences: per-frame meshes sorted numerically, npy, fps req
   auto exp = expected();
   std::string root = test::fixture("dataset/external/actor_a");
   CHECK(io::detect_layout(root) == "external");
-  CHECK_THROWS_WITH(io::load_dataset(root), Contains("--data-fps"));
+  CHECK_THROWS_WITH(io::load_dataset(root), Contains("data_fps"));
   io::LoadOptions opt;
   opt.data_fps = 25;
   Dataset d = io::load_dataset(root, opt);
@@ -121,7 +121,7 @@ TEST_CASE("prediction folders: conditions and their selection", "[io][prediction
   REQUIRE(ps.by_id.size() == 2);
   CHECK(ps.by_id.at("A_sentence01").size() == 2);
   CHECK(ps.ignored == std::vector<std::string>{"README.txt"});
-  CHECK_THROWS_WITH(io::select_predictions(ps, ""), Contains("several conditions (X, Y)") && Contains("--condition"));
+  CHECK_THROWS_WITH(io::select_predictions(ps, ""), Contains("several conditions (X, Y)") && Contains("condition"));
   CHECK_THROWS_WITH(io::select_predictions(ps, "X"), Contains("A_sentence02") && Contains("no prediction for condition 'X'"));
   test::ScratchDir empty("pred-empty");
   CHECK_THROWS_WITH(io::scan_predictions(empty.path.string()), Contains("no predictions"));
@@ -154,11 +154,11 @@ TEST_CASE("prediction folders: _sample_<k> names, their order and their selectio
   io::PredictionSet px = io::scan_predictions(sub.path.string());
   // One file per sequence: several samples are never picked from silently.
   CHECK_THROWS_WITH(io::select_predictions(px, "X"), Contains("sequence 'B_s1' condition 'X' has several samples (3, 4)") &&
-                                                         Contains("--sample K"));
+                                                         Contains("sample K"));
   const auto four = io::select_predictions(px, "X", 4);
   REQUIRE(four.size() == 2);
   CHECK((four[0].id == "B_s1" && four[0].sample == 4 && four[1].id == "B_s2"));
-  CHECK_THROWS_WITH(io::select_predictions(px, "X", 3), Contains("--sample") && Contains("sequence 'B_s2' condition 'X'") &&
+  CHECK_THROWS_WITH(io::select_predictions(px, "X", 3), Contains("sample") && Contains("sequence 'B_s2' condition 'X'") &&
                                                             Contains("has no sample 3 (has: 4)"));
   CHECK(io::select_condition(px, "").size() == 3);
   // FaceDiffuser's spelling only when asked for.

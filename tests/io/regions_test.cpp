@@ -79,7 +79,7 @@ TEST_CASE("parse_region_files reads --region NAME=FILE values, repeated or as a 
         P{{"lips", "a/lve.txt"}, {"upper_face", "b/fdd.txt"}});
   CHECK(io::parse_region_files({}).empty());
   for (const char* bad : {"lve.txt", "=lve.txt", "lips=", "lips=a.txt,", ""})
-    CHECK_THROWS_WITH(io::parse_region_files({bad}), Contains("--region") && Contains("expected NAME=FILE"));
+    CHECK_THROWS_WITH(io::parse_region_files({bad}), Contains("region") && Contains("expected NAME=FILE"));
   CHECK_THROWS_WITH(io::parse_region_files({"lips=a.txt", "lips=b.txt"}), Contains("region 'lips' given twice"));
 }
 

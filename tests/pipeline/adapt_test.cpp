@@ -143,16 +143,16 @@ TEST_CASE("adapt_model: bad settings and inputs are errors naming the option or 
   base.features_npz = dir + "/features.npz";
   auto r = base;
   r.epochs = "1,2,3";
-  CHECK(adapt_error(r) == "--epochs: 3 epoch counts for 2 stages (style,basis): give one per stage");
+  CHECK(adapt_error(r) == "epochs: 3 epoch counts for 2 stages (style,basis): give one per stage");
   r = base;
   r.lr = 0;
-  CHECK_THAT(adapt_error(r), Contains("--lr: learning rate must be > 0"));
+  CHECK_THAT(adapt_error(r), Contains("lr: learning rate must be > 0"));
   r = base;
   r.stages = "style,shape";
-  CHECK(adapt_error(r) == "--stages: unknown stage 'shape' (valid: style, basis)");
+  CHECK(adapt_error(r) == "stages: unknown stage 'shape' (valid: style, basis)");
   r = base;
   r.condition = 9;
-  CHECK(adapt_error(r) == "--condition: condition 9 is outside [0, 8)");
+  CHECK(adapt_error(r) == "condition: condition 9 is outside [0, 8)");
   r = base;
   r.protocol = "official";
   r.model = tmp / "missing.safetensors";
@@ -163,7 +163,7 @@ TEST_CASE("adapt_model: bad settings and inputs are errors naming the option or 
   r = adapt_request(dir, tmp / "a.safetensors");
   r.data = dir;
   r.subject = "S";
-  CHECK(adapt_error(r) == "--refs: give exactly one of --refs N and --ref-sentences a,b,..");
+  CHECK(adapt_error(r) == "refs: give exactly one of refs N and ref_sentences a,b,..");
   CHECK(std::filesystem::is_empty(tmp.path));  // adapt_model writes nothing
 }
 
@@ -272,16 +272,16 @@ TEST_CASE("adapt_model under the official protocol equals the PyTorch replay of 
   auto both = dataset_request(dir, tmp / "b.safetensors");
   both.ref_sentences = "sentence01,sentence02";
   both.val_sentences = "sentence02";
-  CHECK_THAT(adapt_error(both), Contains("--ref-sentences") && Contains("validation"));
+  CHECK_THAT(adapt_error(both), Contains("ref_sentences") && Contains("validation"));
   auto unknown = dataset_request(dir, tmp / "b.safetensors");
   unknown.ref_sentences = "sentence01";
   unknown.val_sentences = "sentence09";
-  CHECK_THAT(adapt_error(unknown), Contains("--val-sentences") && Contains("sentence09"));
+  CHECK_THAT(adapt_error(unknown), Contains("val_sentences") && Contains("sentence09"));
   // refs N under the official protocol: the auto validation sentences (here the two highest of
   // the four) are held out of the draw, and a draw that cannot fit says so.
   auto draw = dataset_request(dir, tmp / "b.safetensors");
   draw.refs = 3;
-  CHECK_THAT(adapt_error(draw), Contains("besides the validation sequences") && Contains("--val-sentences none"));
+  CHECK_THAT(adapt_error(draw), Contains("besides the validation sequences") && Contains("val_sentences none"));
 }
 
 TEST_CASE("adapt_model with cache_dropout: seeded, recorded, official protocol only", "[pipeline][adapt][official]") {
@@ -313,10 +313,10 @@ TEST_CASE("adapt_model with cache_dropout: seeded, recorded, official protocol o
   r.val_sentences = "sentence02";
   r.protocol = "lipbench";
   r.cache_dropout = 0.1;
-  CHECK_THAT(adapt_error(r), Contains("--cache-dropout") && Contains("--protocol official"));
+  CHECK_THAT(adapt_error(r), Contains("cache_dropout") && Contains("protocol official"));
   r.protocol = "official";
   r.cache_dropout = 1;
-  CHECK_THAT(adapt_error(r), Contains("--cache-dropout: must be in [0, 1)"));
+  CHECK_THAT(adapt_error(r), Contains("cache_dropout: must be in [0, 1)"));
 }
 
 TEST_CASE("adapt_model under the official protocol refuses ground truth that cannot belong to the audio",

@@ -47,7 +47,7 @@ TEST_CASE("a 30 fps prediction on 25 fps BIWI: the first hint is the whole fix, 
   CHECK_THAT(test::eval_error(r), Contains(file) && Contains("try --pred-fps 30 --pred-resample linear"));
   // pred_fps 30 alone: the rates are not in an integer ratio; the message names the file.
   test::with_pred_fps(r, 30);
-  CHECK_THAT(test::eval_error(r), Contains(file) && Contains("30 fps") && Contains("25 fps") && Contains("--pred-resample linear"));
+  CHECK_THAT(test::eval_error(r), Contains(file) && Contains("30 fps") && Contains("25 fps") && Contains("pred_resample linear"));
   // Without sanity checks too: the alignment refuses, naming the file.
   auto unchecked = r;
   unchecked.no_sanity_checks = true;
@@ -57,7 +57,7 @@ TEST_CASE("a 30 fps prediction on 25 fps BIWI: the first hint is the whole fix, 
   CHECK_THAT(test::eval_error(zero), Contains(d.pred + "/") && Contains("not a positive number"));
   auto cubic = r;
   cubic.pred_resample = "cubic";
-  CHECK_THAT(test::eval_error(cubic), Contains("--pred-resample") && Contains("linear"));
+  CHECK_THAT(test::eval_error(cubic), Contains("pred_resample") && Contains("linear"));
 }
 
 TEST_CASE("pred_resample linear interpolates to the ground truth's rate as numpy.interp does, and says so (in-process)",

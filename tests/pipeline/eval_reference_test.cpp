@@ -195,7 +195,7 @@ TEST_CASE("evaluate_predictions: lip distance from barycentric landmarks 45/49 o
   // without faces the landmarks cannot be placed
   auto nomesh = r;
   nomesh.mesh.clear();
-  CHECK_THAT(test::eval_error(nomesh), Contains("--mesh"));
+  CHECK_THAT(test::eval_error(nomesh), Contains("mesh"));
 }
 
 TEST_CASE("evaluate_predictions: a condition is chosen by name", "[pipeline][eval]") {
@@ -211,7 +211,7 @@ TEST_CASE("evaluate_predictions: a missing regions file asks for --regions", "[p
   fs::copy(kData, dir / "data", fs::copy_options::recursive);
   fs::remove(dir / "data/regions.json");
   auto r = test::eval_request(dir / "data", test::fixture("eval/pred"));
-  CHECK_THAT(test::eval_error(r), Contains("--regions"));
+  CHECK_THAT(test::eval_error(r), Contains("regions"));
   // metrics that need no region still run
   r.metrics = "l2_face,mve";
   CHECK(test::eval_result(r)["metrics"].size() == 2);

@@ -42,9 +42,9 @@ TEST_CASE("prediction_conventions reads the prediction options", "[pipeline][pre
 
 TEST_CASE("prediction_conventions refuses an unknown unit or resampling, naming the flag", "[pipeline][prediction_checks]") {
   const PredictionFlags km = flags_with("km", "");
-  CHECK_THROWS_WITH(prediction_conventions(km), "--pred-units: expected m, cm or mm, got 'km'");
+  CHECK_THROWS_WITH(prediction_conventions(km), "pred_units: expected m, cm or mm, got 'km'");
   const PredictionFlags cubic = flags_with("m", "cubic");
-  CHECK_THROWS_WITH(prediction_conventions(cubic), "--pred-resample: expected linear, got 'cubic'");
+  CHECK_THROWS_WITH(prediction_conventions(cubic), "pred_resample: expected linear, got 'cubic'");
 }
 
 TEST_CASE("prediction_flags takes the pred_* options of an EvalRequest", "[pipeline][prediction_checks]") {

@@ -292,7 +292,7 @@ TEST_CASE("the leaderboard with a protocol scores the methods as eval with it do
   auto bad = leaderboard_request(d / "voca", "test", {d / "pred30"}, out / "lb-bad");
   bad.predictions.protocol = "codetalker-vocaset";
   bad.metrics = "lip_max";
-  CHECK_THAT(test::error_of([&] { pipeline::run_leaderboard(bad); }), Catch::Contains("--metrics"));
+  CHECK_THAT(test::error_of([&] { pipeline::run_leaderboard(bad); }), Catch::Contains("metrics"));
 }
 
 TEST_CASE("_sample_<k> files: the sample metrics of the _condition_<k> folder and of the numpy port (in-process)",
@@ -451,9 +451,9 @@ TEST_CASE("a protocol on data the preset was not made for is refused, naming the
   auto biwib = request("biwib", "predb");
   biwib.split = "test-a";
   check_refused(with_protocol(biwib, "codetalker-vocaset"),
-                {"--protocol: protocol codetalker-vocaset is for VOCASET (60 fps ground truth read [::2]); this data is "
-                 "biwi at 25 fps: use --protocol codetalker-biwi (also fit: facediffuser, torchmetrics)",
-                 "--protocol-force"});
+                {"protocol: protocol codetalker-vocaset is for VOCASET (60 fps ground truth read [::2]); this data is "
+                 "biwi at 25 fps: use protocol codetalker-biwi (also fit: facediffuser, torchmetrics)",
+                 "protocol_force"});
   check_refused(with_protocol(request("biwib", "predb"), "imitator-vocaset"), {"use --protocol codetalker-biwi"});
   check_refused(with_protocol(request("biwib", "predb"), "3diface"), {"is for VOCASET"});
   // A BIWI preset on 60 fps VOCASET-like data: the VOCASET preset of the same codebase first.

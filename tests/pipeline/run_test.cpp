@@ -206,19 +206,19 @@ TEST_CASE("run: the condition flags that contradict each other are refused befor
   pipeline::RunRequest q = request(s.named, "test", s.dir / "refused");
   q.condition = "1";
   q.condition_rule = pipeline::kRuleSeenSelf;
-  refused(q, "--condition: picks one condition for every sequence");
+  refused(q, "condition: picks one condition for every sequence");
   q.condition.clear();
   q.condition_rule = "everyone";
-  refused(q, "--condition-rule: 'everyone' is not a rule");
+  refused(q, "condition_rule: 'everyone' is not a rule");
   q.condition_rule = pipeline::kRuleSeenSelf;
   q.onehot = "0.5,0.5,0,0";
-  refused(q, "--subject-onehot: gives one style for every sequence");
+  refused(q, "subject_onehot: gives one style for every sequence");
   q = request(s.named, "test", s.dir / "refused");
   q.data.clear();
   q.audio = s.dir / "a.wav";
   q.templ = s.dir / "t.npy";
   q.condition_rule = pipeline::kRuleFixed;
-  refused(q, "--condition-rule: chooses the conditions of a dataset's sequences");
+  refused(q, "condition_rule: chooses the conditions of a dataset's sequences");
   q = request(s.named, "test", s.dir / "refused");
   q.arch = "faceformer";  // an Imitator file forced to FaceFormer: its tensors do not fit
   auto e = test::catch_error([&] { pipeline::run(q); });
@@ -243,7 +243,7 @@ TEST_CASE("eval scores the <seq>_condition_<subject>.npy folder run writes, each
   r.no_sanity_checks = true;
   // Several conditions per sequence: refused without --condition (FORMATS.md), every one with all.
   auto e = test::catch_error([&] { pipeline::evaluate_predictions(r); });
-  CHECK_THAT(e.what, Catch::Contains("several conditions") && Catch::Contains("--condition all"));
+  CHECK_THAT(e.what, Catch::Contains("several conditions") && Catch::Contains("condition all"));
   r.condition = "all";
   const pipeline::EvalRun all = pipeline::evaluate_predictions(r);
   REQUIRE(all.json.at("sequences").size() == 4);
@@ -303,7 +303,7 @@ TEST_CASE("leaderboard --models runs each model on the split and scores it next 
   pipeline::LeaderboardRequest bad = r;
   bad.out = s.dir / "lb_bad";
   bad.models = {{"static", s.named}};
-  CHECK_THAT(test::catch_error([&] { pipeline::run_leaderboard(bad); }).what, Catch::StartsWith("--models: 'static' is the name of a baseline"));
+  CHECK_THAT(test::catch_error([&] { pipeline::run_leaderboard(bad); }).what, Catch::StartsWith("models: 'static' is the name of a baseline"));
   bad.models = {{"x", s.dir / "none.pth"}};
   CHECK_THAT(test::catch_error([&] { pipeline::run_leaderboard(bad); }).what, Catch::Contains("none.pth: no such file"));
 }

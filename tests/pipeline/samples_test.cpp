@@ -61,7 +61,7 @@ TEST_CASE("sample metric diversity_probtalk3d gives ProbTalk3D's seeded split-ha
   nine.metrics = "lip_max";
   nine.sample_metrics = "diversity_probtalk3d";
   const std::string what = test::eval_error(nine);
-  CHECK(what.find("--sample-metrics: diversity_probtalk3d") != std::string::npos);
+  CHECK(what.find("sample_metrics: diversity_probtalk3d") != std::string::npos);
   CHECK(what.find("has 9 predictions") != std::string::npos);
 }
 

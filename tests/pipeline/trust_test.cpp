@@ -82,10 +82,10 @@ TEST_CASE("trust in-process: millimetres are refused with a hint, and pred_units
   // Metres declared as millimetres do not fit either.
   r = test::eval_request(kData, test::fixture("eval/pred"));
   r.pred_units = "mm";
-  CHECK_THAT(test::eval_error(r), Contains("the ground truth's scale") && Contains("--pred-units"));
+  CHECK_THAT(test::eval_error(r), Contains("the ground truth's scale") && Contains("pred_units"));
   r = test::eval_request(kData, kTrust + "/mm");
   r.pred_units = "km";
-  CHECK_THAT(test::eval_error(r), Contains("--pred-units: expected m, cm or mm"));
+  CHECK_THAT(test::eval_error(r), Contains("pred_units: expected m, cm or mm"));
 }
 
 TEST_CASE("trust in-process: offsets without the template are refused, and pred_offsets adds it", "[pipeline][trust]") {
@@ -128,7 +128,7 @@ TEST_CASE("trust in-process: a .h5 prediction store's per-sequence fps is honour
   CHECK(j["sequences"][0]["frames_dropped"] == 0);
   // A pred_fps given that contradicts the store is refused.
   test::with_pred_fps(r, 30);
-  CHECK_THAT(test::eval_error(r), Contains("the store records fps = 60") && Contains("--pred-fps 30"));
+  CHECK_THAT(test::eval_error(r), Contains("the store records fps = 60") && Contains("pred_fps 30"));
 }
 
 TEST_CASE("trust in-process: missing and unmatched sequences are in the result, and require_complete refuses them",
@@ -152,10 +152,10 @@ TEST_CASE("trust in-process: missing and unmatched sequences are in the result, 
   CHECK_THAT(run.warnings[0], Contains("1 ground-truth sequences"));
 
   r.require_complete = true;
-  CHECK_THAT(test::eval_error(r), Contains("--require-complete: 1 ground-truth sequences of split 'test' have no prediction") &&
+  CHECK_THAT(test::eval_error(r), Contains("require_complete: 1 ground-truth sequences of split 'test' have no prediction") &&
                                       Contains(expected["missing"][0].get<std::string>()));
   r.split.clear();
-  CHECK_THAT(test::eval_error(r), Contains("--require-complete: needs --split"));
+  CHECK_THAT(test::eval_error(r), Contains("require_complete: needs split"));
 
   // A prediction without ground truth is listed, not scored (and refused with require_complete).
   const fs::path extra = dir.path / "extra";
@@ -198,7 +198,7 @@ TEST_CASE("trust in-process: the leaderboard takes eval's prediction options and
   // require_complete refuses the incomplete method.
   r = leaderboard_request(data, {kTrust + "/incomplete"}, dir / "lb2");
   r.predictions.require_complete = true;
-  CHECK_THAT(leaderboard_error(r), Contains("--require-complete"));
+  CHECK_THAT(leaderboard_error(r), Contains("require_complete"));
 }
 
 TEST_CASE("trust in-process: the lip-distance plot refuses millimetres like eval", "[pipeline][trust][plot]") {
@@ -213,7 +213,7 @@ TEST_CASE("trust in-process: the lip-distance plot refuses millimetres like eval
 TEST_CASE("trust in-process: condition 'all' scores every condition, each pair weighing the same", "[pipeline][trust]") {
   const std::string pred = test::fixture("eval/conditions");
   auto r = test::eval_request(kData, pred);
-  CHECK_THAT(test::eval_error(r), Contains("--condition"));  // two conditions and no condition chosen
+  CHECK_THAT(test::eval_error(r), Contains("condition"));  // two conditions and no condition chosen
   r.condition = "all";
   const auto all = test::eval_result(r);
   r.condition = "FaceTalk_170904_00128_TA";

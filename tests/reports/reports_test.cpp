@@ -130,7 +130,7 @@ TEST_CASE("parse_tolerance: relative percentages and absolute values", "[reports
   for (const char* bad : {"", "%", "abc", "-1%", "-0.1", "2%%", "nan", "inf", "2 percent", "1,5%"}) {
     INFO(bad);
     CHECK_THROWS_AS(reports::parse_tolerance(bad), InputError);
-    CHECK_THROWS_WITH(reports::parse_tolerance(bad), Contains("--tolerance"));
+    CHECK_THROWS_WITH(reports::parse_tolerance(bad), Contains("tolerance"));
   }
 }
 
@@ -282,7 +282,7 @@ TEST_CASE("parse_tolerance_spec: a default and per-metric tolerances", "[reports
   for (const char* bad : {"nope=1%", "1%,2%", "lip_max=1%,lip_max=2%", "lip_max=", "=1%", "lip_max=-1%"}) {
     INFO(bad);
     CHECK_THROWS_AS(reports::parse_tolerance_spec(bad), InputError);
-    CHECK_THROWS_WITH(reports::parse_tolerance_spec(bad), Contains("--tolerance"));
+    CHECK_THROWS_WITH(reports::parse_tolerance_spec(bad), Contains("tolerance"));
   }
   CHECK_THROWS_WITH(reports::parse_tolerance_spec("nope=1%"), Contains("unknown metric 'nope'"));
 }

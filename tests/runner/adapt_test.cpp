@@ -352,29 +352,29 @@ TEST_CASE("adapt: bad settings and inputs give clear errors", "[adapt]") {
   s.epochs = {300, 300, 300};
   auto e = err(s);
   CHECK(e.kind == "InputError");
-  CHECK(e.what == "--epochs: 3 epoch counts for 2 stages (style,basis): give one per stage");
+  CHECK(e.what == "epochs: 3 epoch counts for 2 stages (style,basis): give one per stage");
   s = {};
   s.lr = 0;
-  CHECK(err(s).what.rfind("--lr: learning rate must be > 0", 0) == 0);
+  CHECK(err(s).what.rfind("lr: learning rate must be > 0", 0) == 0);
   s.lr = -1e-4;
   CHECK(err(s).kind == "InputError");
   s = {};
   s.stages = {"style", "colour"};
-  CHECK(err(s).what == "--stages: unknown stage 'colour' (valid: style, basis)");
+  CHECK(err(s).what == "stages: unknown stage 'colour' (valid: style, basis)");
   s.stages = {"style", "style"};
-  CHECK(err(s).what == "--stages: stage 'style' given twice");
+  CHECK(err(s).what == "stages: stage 'style' given twice");
   s = {};
   s.order = "random";
-  CHECK(err(s).what == "--order: unknown order 'random' (valid: given, shuffle)");
+  CHECK(err(s).what == "order: unknown order 'random' (valid: given, shuffle)");
   s = {};
   s.lambda_vel = -1;
-  CHECK(err(s).what.rfind("--lambda-vel:", 0) == 0);
+  CHECK(err(s).what.rfind("lambda_vel:", 0) == 0);
   s = {};
   s.epochs = {-1, 3};
-  CHECK(err(s).what.rfind("--epochs: epoch count -1", 0) == 0);
+  CHECK(err(s).what.rfind("epochs: epoch count -1", 0) == 0);
   s = {};
   s.threads = 0;
-  CHECK(err(s).what.rfind("--threads:", 0) == 0);
+  CHECK(err(s).what.rfind("threads:", 0) == 0);
 
   Case c = random_case(4, 3, {5}, 1);
   auto run = [&](std::vector<AdaptSequence> refs, std::vector<int32_t> lip, AdaptSettings st) {
@@ -395,7 +395,7 @@ TEST_CASE("adapt: bad settings and inputs give clear errors", "[adapt]") {
   CHECK(run(c.refs, {3}, {}).what == "lips: lip vertex 3 is outside [0, 3)");
   AdaptSettings lipset;
   lipset.lambda_lip = 1;
-  CHECK(run(c.refs, {}, lipset).what == "--lambda-lip: > 0 needs the lip vertices (a lips region)");
+  CHECK(run(c.refs, {}, lipset).what == "lambda_lip: > 0 needs the lip vertices (a lips region)");
 }
 
 // ---- `lipbench adapt` ----
@@ -694,15 +694,15 @@ TEST_CASE("adapt: selection settings are checked", "[adapt][select]") {
   AdaptSettings s;
   s.select = "best-val";
   CHECK_THAT(test::catch_error([&] { runner::adapt(c.m, c.style0, c.refs, {}, s); }).what,
-             Catch::Contains("--val-sentences") && Catch::Contains("--select last"));
+             Catch::Contains("val_sentences") && Catch::Contains("select last"));
   s.select = "best";
-  CHECK_THAT(test::catch_error([&] { s.validate(); }).what, Catch::Contains("--select") && Catch::Contains("best-val, last"));
+  CHECK_THAT(test::catch_error([&] { s.validate(); }).what, Catch::Contains("select") && Catch::Contains("best-val, last"));
   s.select = "last";
   s.val_every = 0;
-  CHECK_THAT(test::catch_error([&] { s.validate(); }).what, Catch::Contains("--val-every"));
+  CHECK_THAT(test::catch_error([&] { s.validate(); }).what, Catch::Contains("val_every"));
   s.val_every = 1;
   s.patience = -1;
-  CHECK_THAT(test::catch_error([&] { s.validate(); }).what, Catch::Contains("--patience"));
+  CHECK_THAT(test::catch_error([&] { s.validate(); }).what, Catch::Contains("patience"));
 }
 
 TEST_CASE("lipbench adapt --cache-dropout: the flag reaches the job, refused outside --protocol official", "[adapt][cli][official]") {

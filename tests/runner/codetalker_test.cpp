@@ -185,7 +185,7 @@ TEST_CASE("codetalker: the VQ-VAE is found beside the model as the releases ship
   fs::remove(root / "BIWI/biwi_stage1.pth.tar");
   auto e = test::catch_error([&] { runner::find_codetalker_vqvae((root / "BIWI/biwi_stage2.pth.tar").string()); });
   CHECK(e.kind == "InputError");
-  CHECK_THAT(e.what, Catch::Contains("--vqvae") && Catch::Contains("biwi_stage1.pth.tar"));
+  CHECK_THAT(e.what, Catch::Contains("vqvae") && Catch::Contains("biwi_stage1.pth.tar"));
   fs::remove_all(root);
 }
 

@@ -118,11 +118,11 @@ TEST_CASE("recognise: each family from its own tensors, the dataset from the sha
   o.arch = "wav2lip";
   auto e = test::catch_error([&] { recognise(table(faceformer(70110, 128, 25, 6)), o); });
   CHECK(e.kind == "InputError");
-  CHECK_THAT(e.what, Catch::StartsWith("--arch: 'wav2lip'") && Catch::Contains("imitator, faceformer, codetalker"));
+  CHECK_THAT(e.what, Catch::StartsWith("arch: 'wav2lip'") && Catch::Contains("imitator, faceformer, codetalker"));
   o.arch.clear();
   o.dataset = "multiface";
   e = test::catch_error([&] { recognise(table(faceformer(70110, 128, 25, 6)), o); });
-  CHECK_THAT(e.what, Catch::StartsWith("--dataset: 'multiface'"));
+  CHECK_THAT(e.what, Catch::StartsWith("dataset: 'multiface'"));
 }
 
 TEST_CASE("an unknown architecture names the nearest family and the tensors that do not fit", "[runner][families]") {
@@ -288,7 +288,7 @@ TEST_CASE("a released-checkpoint-shaped Imitator file runs directly: nn_model. p
   // --config on a lipbench model file (its config is in the metadata) is refused.
   o.config = dir / "config.yaml";
   e = test::catch_error([&] { runner::load_model(src + "/model.safetensors", o); });
-  CHECK_THAT(e.what, Catch::StartsWith("--config:"));
+  CHECK_THAT(e.what, Catch::StartsWith("config:"));
   // A missing tensor of the family is named (whisper-style).
   w.erase(std::remove_if(w.begin(), w.end(), [](const io::TensorToWrite& x) { return x.name == "nn_model.audio_feature_map.bias"; }),
           w.end());

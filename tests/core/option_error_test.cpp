@@ -1,0 +1,52 @@
+#include <catch2/catch.hpp>
+
+#include <string>
+
+#include "core/error.hpp"
+
+using namespace lipbench;
+
+namespace {
+// A front end's spelling, written out here as the CLI's convention (cli/option_names.cpp derives
+// it from the CLI11 definitions): "pred_units" -> "--pred-units".
+std::string as_flag(std::string_view option) {
+  std::string s = "--" + std::string(option);
+  for (char& c : s)
+    if (c == '_') c = '-';
+  return s;
+}
+}  // namespace
+
+TEST_CASE("OptionError names the option as the library knows it; a front end spells it", "[core]") {
+  const OptionError e("pred_units", "expected m, cm or mm, got 'km'");
+  CHECK(e.option() == "pred_units");
+  CHECK(e.file() == "pred_units");
+  CHECK(e.names_option());
+  CHECK(std::string(e.what()) == "pred_units: expected m, cm or mm, got 'km'");
+  CHECK(e.text(as_flag) == "--pred-units: expected m, cm or mm, got 'km'");
+  CHECK(e.file_text(as_flag) == "--pred-units");
+  // An InputError: exit code 2 and the catch sites of every InputError.
+  CHECK_THROWS_AS(throw OptionError("split", "no such split"), InputError);
+}
+
+TEST_CASE("option_ref names other options inside any error's reason", "[core]") {
+  const FormatError e("/p/a.npy", "looks like millimetres: pass " + option_ref("pred_units") + " mm");
+  CHECK(std::string(e.what()) == "/p/a.npy: looks like millimetres: pass pred_units mm");
+  CHECK(e.reason() == "looks like millimetres: pass pred_units mm");
+  CHECK(!e.names_option());
+  // The path is not an option: only the reference is spelled.
+  CHECK(e.text(as_flag) == "/p/a.npy: looks like millimetres: pass --pred-units mm");
+  CHECK(e.text({}) == e.what());
+
+  const OptionError both("protocol_force", "needs " + option_ref("protocol") + " (the preset)");
+  CHECK(both.text(as_flag) == "--protocol-force: needs --protocol (the preset)");
+  CHECK(both.text([](std::string_view o) { return std::string(o) + "="; }) == "protocol_force=: needs protocol= (the preset)");
+
+  // Re-thrown under another file, the marks survive (marked_reason) and are spelled at the end.
+  const InputError again("/p/b.npy", e.marked_reason());
+  CHECK(again.text(as_flag) == "/p/b.npy: looks like millimetres: pass --pred-units mm");
+
+  // A reason without references, and an unclosed mark, come out as they are.
+  CHECK(spell_options("no options here", as_flag) == "no options here");
+  CHECK(spell_options("x \x01open", as_flag) == "x \x01open");
+}
