@@ -46,7 +46,7 @@ struct Conditioning {
 std::vector<float> parse_onehot(const std::string& text, int classes) {
   std::vector<std::string> parts = split_commas(text);
   if (static_cast<int>(parts.size()) != classes)
-    throw InputError("--subject-onehot", "expected " + std::to_string(classes) + " comma-separated weights (the model has " +
+    throw OptionError("subject_onehot", "expected " + std::to_string(classes) + " comma-separated weights (the model has " +
                                              std::to_string(classes) + " identity classes), got " +
                                              std::to_string(parts.size()));
   std::vector<float> w(static_cast<size_t>(classes), 0.0f);
@@ -58,7 +58,7 @@ std::vector<float> parse_onehot(const std::string& text, int classes) {
     } catch (const std::exception&) {
       used = 0;
     }
-    if (used != parts[i].size() || !std::isfinite(v)) throw InputError("--subject-onehot", "'" + parts[i] + "' is not a number");
+    if (used != parts[i].size() || !std::isfinite(v)) throw OptionError("subject_onehot", "'" + parts[i] + "' is not a number");
     w[i] = static_cast<float>(v);
   }
   return w;
@@ -68,17 +68,17 @@ Conditioning choose_conditions(const RunRequest& r, const runner::Model& m) {
   Conditioning c;
   const bool dataset_mode = !r.data.empty();
   if (!r.condition_rule.empty() && r.condition_rule != kRuleFixed && r.condition_rule != kRuleSeenSelf)
-    throw InputError("--condition-rule", "'" + r.condition_rule + "' is not a rule (" + kRuleFixed + ", " + kRuleSeenSelf + ")");
+    throw OptionError("condition_rule", "'" + r.condition_rule + "' is not a rule (" + kRuleFixed + ", " + kRuleSeenSelf + ")");
   if (!r.condition_rule.empty() && !dataset_mode)
-    throw InputError("--condition-rule", "chooses the conditions of a dataset's sequences; give --data D (with --audio, "
-                                         "--condition picks the one condition)");
+    throw OptionError("condition_rule", "chooses the conditions of a dataset's sequences; give " + option_ref("data") + " D (with " + option_ref("audio") + ", " +
+                                         option_ref("condition") + " picks the one condition)");
   const std::string official = official_condition_rule(m.arch()).first;
   if (!r.onehot.empty()) {
     if (!runner::as_imitator(m))
-      throw InputError("--subject-onehot", "style weights are an Imitator option; " + r.model + " is a " + m.arch() +
-                                               " model (give --condition)");
+      throw OptionError("subject_onehot", "style weights are an Imitator option; " + r.model + " is a " + m.arch() +
+                                               " model (give " + option_ref("condition") + ")");
     if (r.condition_rule == kRuleSeenSelf)
-      throw InputError("--subject-onehot", "gives one style for every sequence; it cannot be combined with --condition-rule " +
+      throw OptionError("subject_onehot", "gives one style for every sequence; it cannot be combined with " + option_ref("condition_rule") + " " +
                                                std::string(kRuleSeenSelf));
     c.rule = kRuleFixed;
     c.weights = parse_onehot(r.onehot, m.num_conditions());
@@ -86,7 +86,7 @@ Conditioning choose_conditions(const RunRequest& r, const runner::Model& m) {
     return c;
   }
   if (!r.condition.empty() && r.condition_rule == kRuleSeenSelf)
-    throw InputError("--condition", "picks one condition for every sequence; drop it for --condition-rule " +
+    throw OptionError("condition", "picks one condition for every sequence; drop it for " + option_ref("condition_rule") + " " +
                                         std::string(kRuleSeenSelf));
   c.rule = !r.condition.empty() || !dataset_mode ? kRuleFixed : r.condition_rule.empty() ? official : r.condition_rule;
   if (c.rule == kRuleSeenSelf) {
@@ -139,7 +139,7 @@ using RecordFn = std::function<nlohmann::json()>;
 
 RunSummary run_single(const RunRequest& a, const runner::Model& m, const Conditioning& c, const RecordFn& record) {
   if (a.audio.empty() || a.templ.empty())
-    throw InputError("lipbench run", "give --audio A.wav and --template T.npy (or --data D for a whole split)");
+    throw InputError("lipbench run", "give " + option_ref("audio") + " A.wav and " + option_ref("template") + " T.npy (or " + option_ref("data") + " D for a whole split)");
   const int vd = m.vertice_dim();
   std::vector<float> templ = read_run_template(a.templ, a.subject, vd);
   io::Audio au = io::read_audio(a.audio);
@@ -206,7 +206,7 @@ RunSummary run_dataset(const RunRequest& a, const runner::Model& m, Conditioning
   for (const auto& [id, v] : plan) files += v.size();
   std::error_code ec;
   if (fs::exists(a.out, ec) && !fs::is_empty(a.out, ec) && !a.force)
-    throw InputError(a.out, "output folder exists and is not empty (use --force to replace it)");
+    throw InputError(a.out, "output folder exists and is not empty (use " + option_ref("force") + " to replace it)");
   preprocess::TempDir tmp{fs::path(a.out + ".tmp-" + std::to_string(getpid()))};
   // std::filesystem throws its own exception type; a read-only or missing parent folder is an
   // IOError naming the output like every other write failure (exit 2, not an internal error).
@@ -298,7 +298,7 @@ RunSummary run(const RunRequest& a) {
   std::unique_ptr<runner::Model> m = runner::load_model(a.model, lo);
   Conditioning c = choose_conditions(a, *m);
   if (!a.data.empty() && (!a.audio.empty() || !a.templ.empty() || !a.subject.empty()))
-    throw InputError("lipbench run", "--data runs a whole split; do not combine it with --audio/--template/--subject");
+    throw InputError("lipbench run", option_ref("data") + " runs a whole split; do not combine it with " + option_ref("audio") + "/" + option_ref("template") + "/" + option_ref("subject"));
   // The provenance record (pipeline/run_provenance.hpp), built when it is written.
   const runner::ImitatorModel* im = runner::as_imitator(*m);
   RunRecordRequest q;

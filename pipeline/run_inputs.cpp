@@ -63,12 +63,12 @@ std::vector<std::string> condition_subjects(int classes, const std::vector<std::
   if (!k) {
     std::string names;
     for (const KnownTrainingSplit* s : sized) names += (names.empty() ? "" : ", ") + s->dataset;
-    throw InputError("--condition", "the model names no training subjects, and " +
+    throw OptionError("condition", "the model names no training subjects, and " +
                                         (sized.empty() ? "no known training split has its " + std::to_string(classes) +
                                                              " subjects"
                                                        : "several known training splits have its " +
                                                              std::to_string(classes) + " subjects (" + names + ")") +
-                                        ": give --condition (an index) to condition every sequence on one subject");
+                                        ": give " + option_ref("condition") + " (an index) to condition every sequence on one subject");
   }
   source = k->dataset + " (the model's config names no train_subjects)";
   return k->subjects;
@@ -85,7 +85,7 @@ StyleCondition resolve_condition(const std::string& condition, int classes, cons
     out.index = std::stoi(condition);
     out.source = "index";
     if (out.index >= classes)
-      throw InputError("--condition", std::to_string(out.index) + " is outside the model's " + std::to_string(classes) +
+      throw OptionError("condition", std::to_string(out.index) + " is outside the model's " + std::to_string(classes) +
                                           " identity classes (" + range + ")");
     return out;
   }
@@ -93,7 +93,7 @@ StyleCondition resolve_condition(const std::string& condition, int classes, cons
   if (!c.train_subjects.empty()) {
     out.index = find_index(c.train_subjects, condition);
     if (out.index < 0)
-      throw InputError("--condition", "'" + condition + "' is not one of the model's training subjects (its config's "
+      throw OptionError("condition", "'" + condition + "' is not one of the model's training subjects (its config's "
                                       "train_subjects: " + list_names(c.train_subjects) + "); or give an index " + range);
     out.source = "model config (train_subjects)";
     return out;
@@ -113,7 +113,7 @@ StyleCondition resolve_condition(const std::string& condition, int classes, cons
   for (const KnownTrainingSplit& k : known_training_splits())
     if (static_cast<int>(k.subjects.size()) == classes)
       fits += (fits.empty() ? "" : "; ") + k.dataset + ": " + list_names(k.subjects, 3);
-  throw InputError("--condition",
+  throw OptionError("condition",
                    "'" + condition + "' is not a training subject the model is known to have: its config names no "
                    "train_subjects, and " +
                        (other.empty() ? std::string("no known training split with ") + std::to_string(classes) +
@@ -137,7 +137,7 @@ std::vector<float> read_run_template(const std::string& path, const std::string&
     if (pick.empty()) {
       if (all.size() != 1)
         throw InputError(path, "holds the templates of " + std::to_string(all.size()) + " subjects (" + list_names(names) +
-                                   "): choose one with --subject");
+                                   "): choose one with " + option_ref("subject"));
       pick = all.begin()->first;
     }
     auto it = all.find(pick);
@@ -146,8 +146,8 @@ std::vector<float> read_run_template(const std::string& path, const std::string&
     t = it->second.positions;
   } else {
     if (!subject.empty())
-      throw InputError("--subject", "picks a subject's template out of a templates.pkl; " + path +
-                                        " holds a single template (drop --subject)");
+      throw OptionError("subject", "picks a subject's template out of a templates.pkl; " + path +
+                                        " holds a single template (drop " + option_ref("subject") + ")");
     if (io::is_mesh_file(path)) {
       t = io::read_mesh_positions(path);
     } else {

@@ -35,7 +35,7 @@ const std::vector<KnownTrainingSplit>& known_training_splits();
 /// subject's name. Names come from the config's `train_subjects` when it has them (only those);
 /// otherwise from the known training split (known_training_splits) that has the model's number of
 /// classes and holds the name.
-/// \throw InputError("--condition", ...) for an index outside the classes, or a name that is none
+/// \throw OptionError("condition", ...) for an index outside the classes, or a name that is none
 ///        of those, saying which subjects the model knows (or that it names none)
 StyleCondition resolve_condition(const std::string& condition, const runner::ImitatorConfig& c);
 /// The same for a model of any family: `classes` conditions, `train_subjects` its names in one-hot
@@ -45,7 +45,7 @@ StyleCondition resolve_condition(const std::string& condition, int classes, cons
 /// The training subjects in one-hot order of a model with `classes` conditions: `train_subjects`
 /// when the model names them, else the known training split (known_training_splits) of that size
 /// whose subjects are all among `data_subjects` (a dataset's), else the only known split of that
-/// size. `source` says which. \throw InputError("--condition", ...) when none or several fit.
+/// size. `source` says which. \throw OptionError("condition", ...) when none or several fit.
 std::vector<std::string> condition_subjects(int classes, const std::vector<std::string>& train_subjects,
                                             const std::vector<std::string>& data_subjects, std::string& source);
 
@@ -54,7 +54,7 @@ std::vector<std::string> condition_subjects(int classes, const std::vector<std::
 /// `.pickle`) from which `subject` is taken (a pickle of one template needs no subject).
 /// @return V·3 floats, meters; V·3 must equal `vertice_dim`
 /// \throw InputError naming the file (wrong vertex count, subject not in the pickle, listing its
-///        subjects, NaN) or "--subject" (given with a template that is not a pickle);
+///        subjects, NaN) or OptionError("subject") (given with a template that is not a pickle);
 ///        FormatError from the readers
 std::vector<float> read_run_template(const std::string& path, const std::string& subject, int vertice_dim);
 

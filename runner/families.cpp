@@ -50,7 +50,7 @@ class ImitatorAdapter final : public Model {
   std::vector<float> predict(const float* audio, size_t n, const float* template_xyz, int condition) const override {
     const int classes = num_conditions();
     if (condition < 0 || condition >= classes)
-      throw InputError("--condition", "condition " + std::to_string(condition) + " is outside [0, " +
+      throw OptionError("condition", "condition " + std::to_string(condition) + " is outside [0, " +
                                           std::to_string(classes) + ")");
     std::vector<float> w(static_cast<size_t>(classes), 0.0f);
     w[static_cast<size_t>(condition)] = 1.0f;
@@ -323,9 +323,9 @@ const Family* find_family(const std::string& arch) {
 Recognition recognise(const TensorTable& t, const LoadOptions& o) {
   Recognition r;
   if (!o.dataset.empty() && o.dataset != "vocaset" && o.dataset != "biwi")
-    throw InputError("--dataset", "'" + o.dataset + "' is not a dataset set-up the runner knows (vocaset, biwi)");
+    throw OptionError("dataset", "'" + o.dataset + "' is not a dataset set-up the runner knows (vocaset, biwi)");
   if (!o.arch.empty()) {
-    if (!find_family(o.arch)) throw InputError("--arch", "'" + o.arch + "' is not a model family (" + family_names() + ")");
+    if (!find_family(o.arch)) throw OptionError("arch", "'" + o.arch + "' is not a model family (" + family_names() + ")");
     r.arch = o.arch;
     r.reason = "--arch " + o.arch;
   } else {
@@ -375,7 +375,7 @@ ImitatorConfig imitator_config(TensorTable& t, const LoadOptions& o) {
     auto cfg = t.metadata.find("config");
     if (cfg == t.metadata.end()) throw FormatError(t.path, "safetensors metadata has no 'config'");
     if (!o.config.empty())
-      throw InputError("--config", "the model is a lipbench model file, whose config is in its metadata; --config is for "
+      throw OptionError("config", "the model is a lipbench model file, whose config is in its metadata; " + option_ref("config") + " is for "
                                    "a released checkpoint (.ckpt)");
     return ImitatorConfig::from_json(cfg->second, t.path);
   }
@@ -403,7 +403,7 @@ ImitatorConfig imitator_config(TensorTable& t, const LoadOptions& o) {
 
 std::unique_ptr<Model> load_imitator(const TensorTable& file, const LoadOptions& o) {
   if (!o.dataset.empty() && o.dataset != "vocaset")
-    throw InputError("--dataset", o.dataset + ": Imitator runs the VOCASET set-up only (its 50 -> 30 fps audio path)");
+    throw OptionError("dataset", o.dataset + ": Imitator runs the VOCASET set-up only (its 50 -> 30 fps audio path)");
   TensorTable t = file;
   const ImitatorConfig c = imitator_config(t, o);
   auto fmt = file.metadata.find("format");

@@ -119,7 +119,7 @@ std::unique_ptr<Model> load_model(const std::string& path, const LoadOptions& o)
                                " runner");
   if (r.dataset.empty())
     throw InputError(path, "the tensor shapes do not say which dataset set-up the " + r.arch +
-                               " model is for: give --dataset vocaset or --dataset biwi");
+                               " model is for: give " + option_ref("dataset") + " vocaset or " + option_ref("dataset") + " biwi");
   LoadOptions lo = o;
   lo.arch = r.arch;
   lo.dataset = r.dataset;
@@ -135,7 +135,7 @@ std::unique_ptr<Model> load_model(const std::string& path, const LoadOptions& o)
     return f.load_two(t, read_tensor_table(vq), lo);
   }
   if (!o.vqvae.empty())
-    throw InputError("--vqvae", "is for CodeTalker's stage-1 VQ-VAE; " + path + " is a " + r.arch + " model");
+    throw OptionError("vqvae", "is for CodeTalker's stage-1 VQ-VAE; " + path + " is a " + r.arch + " model");
   return f.load(t, lo);
 }
 
