@@ -27,27 +27,27 @@ NdArray read_member(const ZipArchive& z, const ZipMember& e, const std::string& 
 
   // Deflated: bound the declared size, check the npy header against it, then allocate.
   if (e.usize > kMaxNpzMemberBytes)
-    throw FormatError("", "declared size " + std::to_string(e.usize) + " bytes exceeds the limit of " +
+    throw FormatError(path, "declared size " + std::to_string(e.usize) + " bytes exceeds the limit of " +
                               std::to_string(kMaxNpzMemberBytes));
   if (e.usize / kMaxDeflateRatio > e.csize + 1)
-    throw FormatError("", "declared size " + std::to_string(e.usize) + " bytes cannot come from " +
+    throw FormatError(path, "declared size " + std::to_string(e.usize) + " bytes cannot come from " +
                               std::to_string(e.csize) + " compressed bytes");
   const size_t usize = static_cast<size_t>(e.usize);
-  ZipInflater inf(data, csize);
+  ZipInflater inf(data, csize, path);
   std::vector<uint8_t> head(std::min(usize, size_t{12} + kMaxNpyHeaderLen));
   if (inf.read(head.data(), head.size()) != head.size())
-    throw FormatError("", "inflates to fewer bytes than the declared " + std::to_string(usize));
+    throw FormatError(path, "inflates to fewer bytes than the declared " + std::to_string(usize));
   parse_npy_header(head.data(), head.size(), usize, path);  // throws on a lying header
   std::shared_ptr<uint8_t[]> buf(new uint8_t[usize > 0 ? usize : 1]);
   std::memcpy(buf.get(), head.data(), head.size());
   const size_t rest = usize - head.size();
   if (inf.read(buf.get() + head.size(), rest) != rest)
-    throw FormatError("", "inflates to fewer bytes than the declared " + std::to_string(usize));
+    throw FormatError(path, "inflates to fewer bytes than the declared " + std::to_string(usize));
   uint8_t extra = 0;
-  if (inf.read(&extra, 1) != 0) throw FormatError("", "inflates to more bytes than the declared " + std::to_string(usize));
-  if (!inf.finished()) throw FormatError("", "compressed data is truncated");
+  if (inf.read(&extra, 1) != 0) throw FormatError(path, "inflates to more bytes than the declared " + std::to_string(usize));
+  if (!inf.finished()) throw FormatError(path, "compressed data is truncated");
   const uint32_t crc = zip_crc32(buf.get(), usize);
-  if (crc != e.crc) throw FormatError("", "CRC-32 mismatch (archive says " + zip_hex32(e.crc) + ", data has " + zip_hex32(crc) + ")");
+  if (crc != e.crc) throw FormatError(path, "CRC-32 mismatch (archive says " + zip_hex32(e.crc) + ", data has " + zip_hex32(crc) + ")");
   NdArray a = parse_npy(buf.get(), usize, std::shared_ptr<const void>(buf, buf.get()), path);
   a.source = source;
   return a;

@@ -198,6 +198,7 @@ PredictionSet scan_predictions(const std::string& path, const ScanOptions& opt) 
   }
   std::vector<fs::path> files, mesh_dirs;
   for (const auto& e : fs::directory_iterator(path)) {
+    ps.names.insert(e.path().filename().string());
     std::error_code ec2;
     if (e.is_regular_file(ec2) && e.path().extension() == ".npy") files.push_back(e.path());
     else if (e.is_directory(ec2) && holds_mesh_file(e.path())) mesh_dirs.push_back(e.path());

@@ -17,6 +17,7 @@
 ///   auto chosen = select_predictions(ps, "");          // "" = no --condition
 ///   VertexArray p = load_prediction(ps, chosen[0], 5023);
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,7 @@ struct PredictionSet {
   std::string kind;  ///< "folder" (.npy files), "meshes" (mesh folders), "folder+meshes" (both) or "h5"
   std::map<std::string, std::vector<PredictionFile>> by_id;
   std::vector<std::string> ignored;  ///< files in the folder that are not .npy predictions
+  std::set<std::string> names;       ///< every entry of the folder (file names), as the scan listed it; empty for a store
   /// Some file has a `_sample_<k>` part. Then each id's files are ordered by (condition, sample);
   /// otherwise they keep the scan order (.npy files by name, then mesh folders by name).
   bool has_samples = false;

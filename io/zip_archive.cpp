@@ -145,8 +145,9 @@ struct ZipInflater::State {
   z_stream zs{};
 };
 
-ZipInflater::ZipInflater(const uint8_t* in, size_t n) : s_(std::make_unique<State>()), in_(in), left_(n) {
-  if (inflateInit2(&s_->zs, -MAX_WBITS) != Z_OK) throw FormatError("", "cannot initialise zlib");
+ZipInflater::ZipInflater(const uint8_t* in, size_t n, std::string source)
+    : s_(std::make_unique<State>()), in_(in), left_(n), source_(std::move(source)) {
+  if (inflateInit2(&s_->zs, -MAX_WBITS) != Z_OK) throw FormatError(source_, "cannot initialise zlib");
 }
 ZipInflater::~ZipInflater() { inflateEnd(&s_->zs); }
 
@@ -171,10 +172,10 @@ size_t ZipInflater::read(uint8_t* out, size_t n) {
     if (rc == Z_STREAM_END) {
       done_ = true;
     } else if (rc == Z_BUF_ERROR || (made == 0 && zs_.avail_in == in_before)) {
-      if (zs_.avail_in == 0 && left_ == 0) throw FormatError("", "compressed data is truncated");
-      if (made == 0 && zs_.avail_in == in_before) throw FormatError("", "corrupt compressed data (no progress)");
+      if (zs_.avail_in == 0 && left_ == 0) throw FormatError(source_, "compressed data is truncated");
+      if (made == 0 && zs_.avail_in == in_before) throw FormatError(source_, "corrupt compressed data (no progress)");
     } else if (rc != Z_OK) {
-      throw FormatError("", std::string("corrupt compressed data (zlib: ") + (zs_.msg ? zs_.msg : "error") + ")");
+      throw FormatError(source_, std::string("corrupt compressed data (zlib: ") + (zs_.msg ? zs_.msg : "error") + ")");
     }
   }
   return produced;
@@ -201,20 +202,20 @@ const ZipMember* ZipArchive::find(const std::string& name) const noexcept {
 ZipData ZipArchive::raw(const ZipMember& e) const {
   const uint8_t* p = map_->data();
   const size_t n = map_->size();
-  if (e.flags & 1u) throw FormatError("", "encrypted members are not supported");
+  if (e.flags & 1u) throw FormatError(path_, "encrypted members are not supported");
   if (e.method != 0 && e.method != 8)
-    throw FormatError("", "unsupported compression method " + std::to_string(e.method) +
+    throw FormatError(path_, "unsupported compression method " + std::to_string(e.method) +
                               " (only stored and deflated)");
   if (e.local_offset > n || n - e.local_offset < kLocalLen || le32(p + e.local_offset) != kLocalSig)
-    throw FormatError("", "local header at offset " + std::to_string(e.local_offset) + " is missing or outside the file");
+    throw FormatError(path_, "local header at offset " + std::to_string(e.local_offset) + " is missing or outside the file");
   const uint8_t* l = p + e.local_offset;
   const size_t lnlen = le16(l + 26), lxlen = le16(l + 28);
-  if (n - e.local_offset - kLocalLen < lnlen + lxlen) throw FormatError("", "local header is truncated");
+  if (n - e.local_offset - kLocalLen < lnlen + lxlen) throw FormatError(path_, "local header is truncated");
   if (lnlen != e.name.size() || std::memcmp(l + kLocalLen, e.name.data(), lnlen) != 0)
-    throw FormatError("", "local header name does not match the central directory");
+    throw FormatError(path_, "local header name does not match the central directory");
   const size_t data_start = static_cast<size_t>(e.local_offset) + kLocalLen + lnlen + lxlen;
   if (e.csize > n - data_start)
-    throw FormatError("", "member data (" + std::to_string(e.csize) + " bytes at offset " +
+    throw FormatError(path_, "member data (" + std::to_string(e.csize) + " bytes at offset " +
                               std::to_string(data_start) + ") extends beyond the end of the file (" +
                               std::to_string(n) + " bytes): truncated archive");
   ZipData d;
@@ -229,33 +230,33 @@ ZipData ZipArchive::read(const ZipMember& e, size_t max_bytes, bool verify_crc) 
   ZipData d = raw(e);
   if (e.method == 0) {
     if (e.usize != e.csize)
-      throw FormatError("", "stored member sizes disagree (" + std::to_string(e.csize) + " vs " +
+      throw FormatError(path_, "stored member sizes disagree (" + std::to_string(e.csize) + " vs " +
                                 std::to_string(e.usize) + ")");
     if (verify_crc) {
       const uint32_t crc = zip_crc32(d.data, d.size);
       if (crc != e.crc)
-        throw FormatError("", "CRC-32 mismatch (archive says " + zip_hex32(e.crc) + ", data has " + zip_hex32(crc) + ")");
+        throw FormatError(path_, "CRC-32 mismatch (archive says " + zip_hex32(e.crc) + ", data has " + zip_hex32(crc) + ")");
     }
     return d;
   }
   if (e.usize > max_bytes)
-    throw FormatError("", "declared size " + std::to_string(e.usize) + " bytes exceeds the limit of " +
+    throw FormatError(path_, "declared size " + std::to_string(e.usize) + " bytes exceeds the limit of " +
                               std::to_string(max_bytes));
   if (e.usize / kMaxDeflateRatio > e.csize + 1)
-    throw FormatError("", "declared size " + std::to_string(e.usize) + " bytes cannot come from " +
+    throw FormatError(path_, "declared size " + std::to_string(e.usize) + " bytes cannot come from " +
                               std::to_string(e.csize) + " compressed bytes");
   const size_t usize = static_cast<size_t>(e.usize);
-  ZipInflater inf(d.data, d.size);
+  ZipInflater inf(d.data, d.size, path_);
   std::shared_ptr<uint8_t[]> buf(new uint8_t[usize > 0 ? usize : 1]);
   if (inf.read(buf.get(), usize) != usize)
-    throw FormatError("", "inflates to fewer bytes than the declared " + std::to_string(usize));
+    throw FormatError(path_, "inflates to fewer bytes than the declared " + std::to_string(usize));
   uint8_t extra = 0;
-  if (inf.read(&extra, 1) != 0) throw FormatError("", "inflates to more bytes than the declared " + std::to_string(usize));
-  if (!inf.finished()) throw FormatError("", "compressed data is truncated");
+  if (inf.read(&extra, 1) != 0) throw FormatError(path_, "inflates to more bytes than the declared " + std::to_string(usize));
+  if (!inf.finished()) throw FormatError(path_, "compressed data is truncated");
   if (verify_crc) {
     const uint32_t crc = zip_crc32(buf.get(), usize);
     if (crc != e.crc)
-      throw FormatError("", "CRC-32 mismatch (archive says " + zip_hex32(e.crc) + ", data has " + zip_hex32(crc) + ")");
+      throw FormatError(path_, "CRC-32 mismatch (archive says " + zip_hex32(e.crc) + ", data has " + zip_hex32(crc) + ")");
   }
   ZipData out;
   out.data = buf.get();

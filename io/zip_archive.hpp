@@ -50,7 +50,8 @@ struct ZipData {
 /// FormatError with an empty file.
 class ZipInflater {
  public:
-  ZipInflater(const uint8_t* in, size_t n);
+  /// `source` names the archive (and member) in errors.
+  ZipInflater(const uint8_t* in, size_t n, std::string source);
   ~ZipInflater();
   ZipInflater(const ZipInflater&) = delete;
   ZipInflater& operator=(const ZipInflater&) = delete;
@@ -64,6 +65,7 @@ class ZipInflater {
   const uint8_t* in_;
   size_t left_;
   bool done_ = false;
+  std::string source_;
 };
 
 /// zlib's CRC-32 of n bytes (any n: fed in 1 GiB pieces).
@@ -88,12 +90,12 @@ class ZipArchive {
   const std::string& path() const noexcept { return path_; }
 
   /// The compressed bytes of a member, after checking its local header: a view into the map.
-  /// \throw FormatError("", ...) for an encrypted member, a compression method other than stored
+  /// \throw FormatError(path(), ...) for an encrypted member, a compression method other than stored
   /// or deflated, a missing or mismatched local header, or data beyond the end of the file.
   ZipData raw(const ZipMember& m) const;
   /// The whole uncompressed member: stored → view into the map; deflated → inflated into an
   /// owned buffer of at most `max_bytes`. CRC-32 is checked unless `verify_crc` is false.
-  /// \throw FormatError("", ...) as raw(), and for sizes beyond the bounds, truncated or corrupt
+  /// \throw FormatError(path(), ...) as raw(), and for sizes beyond the bounds, truncated or corrupt
   /// compressed data, or a CRC mismatch.
   ZipData read(const ZipMember& m, size_t max_bytes, bool verify_crc = true) const;
 

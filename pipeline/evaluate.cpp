@@ -138,6 +138,432 @@ bool several_conditions(const io::PredictionSet& ps) {
   });
 }
 
+/// What the regions stage found: the regions the metrics read and where they came from.
+struct EvalRegions {
+  io::RegionSet set;                                              ///< the regions file's, plus --region files
+  std::vector<std::pair<std::string, std::string>> named_files;   ///< --region NAME=FILE, as given
+  std::optional<Region> lips, upper;                              ///< what the lip and upper-face metrics read
+};
+
+/// Some metric of `names` reads a region of kind `kind`.
+bool needs_region(const std::vector<std::string>& names, metrics::RegionKind kind) {
+  return std::any_of(names.begin(), names.end(), [&](const std::string& n) { return metrics::metric_info(n).region == kind; });
+}
+
+/// `names` without the metrics that read regions of kind `kind`.
+void drop_metrics_of(std::vector<std::string>& names, metrics::RegionKind kind) {
+  names.erase(std::remove_if(names.begin(), names.end(),
+                             [&](const std::string& n) { return metrics::metric_info(n).region == kind; }),
+              names.end());
+}
+
+/// Stage 1, regions: the regions file (--regions, else the data's own) with the --region files,
+/// the lip and upper-face regions the metrics `names` read. With --metrics all, FDD is dropped
+/// from `names` (a warning) when the data has no upper-face regions. Records them in `prov`.
+EvalRegions select_regions(const EvalRequest& req, const Dataset& d, const ProtocolPreset* protocol, int64_t vertices,
+                           std::vector<std::string>& names, reports::Provenance& prov, std::vector<std::string>& warnings) {
+  const bool all_metrics = req.metrics == "all";
+  EvalRegions r;
+  r.named_files = io::parse_region_files(req.region_files);
+  if (!req.regions.empty()) {
+    r.set = io::read_regions(req.regions, vertices);
+  } else if (!d.regions.empty()) {
+    r.set.regions = d.regions;
+    r.set.lip_pair = d.lip_pair;
+    r.set.source = d.regions_source;
+    io::check_regions(r.set, vertices);
+  } else if (r.named_files.empty() &&
+             (needs_region(names, metrics::RegionKind::kLips) || needs_region(names, metrics::RegionKind::kUpperFace))) {
+    throw InputError(req.data, "no regions file found beside the data (regions.json, masks.pkl); pass " + option_ref("regions") + " "
+                             "FLAME_masks.pkl|regions.json|index file, or " + option_ref("region") + " NAME=FILE");
+  }
+  io::add_region_files(r.set, r.named_files, vertices);
+  // A preset names its regions; a folder that names them otherwise gets them with --region.
+  auto check_named = [&](const std::vector<std::string>& parts) {
+    for (const auto& n : parts)
+      if (protocol && !r.set.regions.count(n)) {
+        std::string has;
+        for (const auto& [k, region] : r.set.regions) has += (has.empty() ? "" : ", ") + k;
+        throw InputError(r.set.source, "no region '" + n + "' (has: " + has + "), which protocol " + protocol->name +
+                                        " reads; pass " + option_ref("region") + " " + n + "=FILE (an index file such as lve.txt / fdd.txt)");
+      }
+  };
+  if (needs_region(names, metrics::RegionKind::kLips)) {
+    check_named({req.lips_region});
+    r.lips = r.set.at(req.lips_region);
+    prov.regions["lips"] = reports::region_json(*r.lips);
+  }
+  if (needs_region(names, metrics::RegionKind::kUpperFace)) {
+    std::vector<std::string> parts = split_commas(req.upper_face);
+    const bool have = std::all_of(parts.begin(), parts.end(), [&](const std::string& p) { return r.set.regions.count(p) > 0; });
+    if (have) {
+      r.upper = io::region_union(r.set, parts);
+      prov.regions["upper_face"] = reports::region_json(*r.upper);
+    } else if (all_metrics) {
+      warnings.push_back("no upper-face regions '" + req.upper_face + "' in " + r.set.source +
+                         "; FDD metrics skipped (use --upper-face)");
+      drop_metrics_of(names, metrics::RegionKind::kUpperFace);
+    } else {
+      check_named(parts);
+      r.upper = io::region_union(r.set, parts);  // throws naming the missing region
+    }
+  }
+  for (const auto& n : names) {
+    const metrics::RegionKind kind = metrics::metric_info(n).region;
+    if (kind == metrics::RegionKind::kLips || kind == metrics::RegionKind::kUpperFace) prov.metric_region[n] = metrics::to_string(kind);
+  }
+  return r;
+}
+
+/// Stage 1b, the lip distance's source (pipeline/lip_source.hpp) and the scorer's settings over
+/// `regions` (which must outlive them). With --metrics all, lip_sync is dropped from `names` (a
+/// warning) on a mesh with no known lip pair.
+metrics::ScoreSettings score_settings(const EvalRequest& req, const Dataset& d, const EvalRegions& regions, int64_t vertices,
+                                      std::vector<std::string>& names, reports::Provenance& prov,
+                                      std::vector<std::string>& warnings) {
+  metrics::ScoreSettings settings;
+  settings.metrics = names;
+  if (regions.lips) settings.lips = &regions.lips->indices;
+  if (regions.upper) settings.upper_face = &regions.upper->indices;
+  if (needs_region(names, metrics::RegionKind::kLipPair) && req.metrics == "all" && io::layout_defaults(d).lip_pair_optional &&
+      req.lip_pair.empty() && req.landmarks.empty() && !regions.set.lip_pair) {
+    warnings.push_back("no lip pair is known for the " + d.layout + " mesh (V = " + std::to_string(vertices) +
+                       "); lip_sync skipped (pass --lip-pair U,L or --landmarks)");
+    drop_metrics_of(names, metrics::RegionKind::kLipPair);
+    settings.metrics = names;
+  }
+  if (needs_region(names, metrics::RegionKind::kLipPair)) {
+    LipSource lip_source = resolve_lip_source(req, d, regions.set.lip_pair, regions.set.source, vertices);
+    settings.lip_pair = lip_source.pair;
+    settings.lip_landmarks = lip_source.landmarks;
+    prov.lip_source = std::move(lip_source.provenance);
+  }
+  return settings;
+}
+
+/// What the match stage found: the prediction files to score and how they were chosen.
+struct MatchedPredictions {
+  io::PredictionSet set;                     ///< the folder or store, listed once
+  std::vector<io::PredictionFile> scored;    ///< the files scored, each with ground truth (and in --split)
+  std::set<std::string> conditions;          ///< with --condition all: every condition scored
+  std::set<std::string> split_ids;           ///< with --split: the split's sequences
+  bool all_conditions = false;               ///< --condition all (or a preset that scores every condition)
+  bool one_sample = false;                   ///< --sample K
+  bool by_sample = false;                    ///< several _sample_<k> files per sequence, all scored
+  std::string protocol_conditions;           ///< how the preset chose the conditions (protocol block), or ""
+  nlohmann::json coverage_reference;         ///< without --split: what the predictions cover (coverage block)
+};
+
+/// Without --split: the sequences `scored` should cover (the smallest split holding every scored
+/// sequence, else every sequence of the data): the coverage block, and a warning for those without
+/// a prediction.
+nlohmann::json coverage_without_split(const EvalRequest& req, const Dataset& d, const std::vector<io::PredictionFile>& scored,
+                                      std::vector<std::string>& warnings) {
+  std::set<std::string> have;
+  for (const auto& f : scored) have.insert(f.id);
+  std::string ref_name;
+  std::vector<std::string> ref;
+  for (const auto& [name, members] : d.splits) {
+    std::vector<std::string> ids = io::split_ids(d, name);
+    if (ids.empty() || (!ref_name.empty() && ids.size() >= ref.size())) continue;
+    const std::set<std::string> in(ids.begin(), ids.end());
+    if (std::all_of(have.begin(), have.end(), [&](const std::string& id) { return in.count(id) > 0; })) {
+      ref_name = name;
+      ref = std::move(ids);
+    }
+  }
+  if (ref_name.empty())
+    for (const auto& [id, seq] : d.sequences) ref.push_back(id);
+  std::vector<std::string> uncovered;
+  for (const auto& id : ref)
+    if (!have.count(id)) uncovered.push_back(id);
+  const std::string of = ref_name.empty() ? "of " + req.data + " (no --split given, and they lie in no single split)"
+                                          : "of split '" + ref_name + "' of " + req.data + " (no --split given)";
+  if (!uncovered.empty()) {
+    std::string list;
+    for (size_t i = 0; i < uncovered.size() && i < 10; ++i) list += (i ? ", " : "") + uncovered[i];
+    if (uncovered.size() > 10) list += ", ... (" + std::to_string(uncovered.size() - 10) + " more)";
+    warnings.push_back("predictions cover " + std::to_string(ref.size() - uncovered.size()) + " of the " +
+                       std::to_string(ref.size()) + " sequences " + of + ": " + std::to_string(uncovered.size()) +
+                       " without a prediction: " + list + "; pass --split " + (ref_name.empty() ? "NAME" : ref_name) +
+                       " to score a split and list what it misses");
+  }
+  return {{"reference", ref_name.empty() ? "all sequences" : "split '" + ref_name + "'"},
+          {"reference_split", ref_name.empty() ? nlohmann::json(nullptr) : nlohmann::json(ref_name)},
+          {"reference_sequences", ref.size()},
+          {"covered", ref.size() - uncovered.size()},
+          {"uncovered", uncovered}};
+}
+
+/// Stage 2, match: lists the predictions once, picks the condition and sample files, keeps those
+/// with ground truth in --split; fills run.missing, run.unmatched and their notes and warnings.
+/// A preset that scores every condition sets req.condition to "all".
+MatchedPredictions match_predictions(EvalRequest& req, const Dataset& d, const ProtocolPreset* protocol, EvalRun& run) {
+  MatchedPredictions m;
+  m.set = io::scan_predictions(req.pred, scan_options(req));
+  // A preset whose script scores every condition (CodeTalker's test-B output: <id>_condition_<train
+  // subject> for each training subject) takes several conditions without --condition as "all".
+  if (protocol && protocol->every_condition && req.condition.empty() && several_conditions(m.set)) {
+    req.condition = "all";
+    m.protocol_conditions = "every condition of each sequence scored (no --condition given), each (sequence, condition) "
+                            "file one item: LVE pooled over the frames of all files, FDD the mean over them";
+    run.notes.push_back("note: protocol " + protocol->name + ": the predictions have several conditions per sequence; "
+                        "every condition is scored (--condition NAME scores one)");
+  }
+  m.all_conditions = req.condition == "all";
+  if (req.sample < -1) throw OptionError("sample", "must be a sample number (0, 1, 2, ...), not " + std::to_string(req.sample));
+  m.one_sample = req.sample >= 0;
+  std::vector<io::PredictionFile> chosen;
+  if (m.all_conditions) {
+    for (const auto& [id, files] : m.set.by_id)
+      for (const auto& f : files) {
+        chosen.push_back(f);
+        m.conditions.insert(f.condition);
+      }
+  } else {
+    chosen = io::select_condition(m.set, req.condition);
+  }
+  if (m.one_sample) chosen = io::select_sample(m.set, chosen, req.sample);
+  if (!req.split.empty())
+    for (const auto& id : io::split_ids(d, req.split)) m.split_ids.insert(id);
+  int outside_split = 0;
+  std::set<std::string> unmatched;
+  for (const auto& f : chosen) {
+    if (!d.sequences.count(f.id)) {
+      unmatched.insert(f.id);
+      continue;
+    }
+    if (!req.split.empty() && !m.split_ids.count(f.id)) {
+      ++outside_split;
+      continue;
+    }
+    m.scored.push_back(f);
+  }
+  run.unmatched.assign(unmatched.begin(), unmatched.end());
+  if (m.scored.empty()) {
+    if (!run.unmatched.empty() && outside_split == 0)
+      throw InputError(req.pred, "none of its " + std::to_string(run.unmatched.size()) + " predictions has ground truth in " +
+                                   req.data + " (e.g. '" + run.unmatched.front() + "')");
+    throw InputError(req.pred, req.split.empty() ? "no predictions to score"
+                                             : "no prediction belongs to split '" + req.split + "'");
+  }
+  if (outside_split > 0)
+    run.notes.push_back("note: " + std::to_string(outside_split) + " predictions outside split '" + req.split + "' ignored");
+  // _sample_<k> files among the scored: every sample is scored (each weighs the same) unless
+  // --sample picked one; sample metrics read the samples of each (sequence, condition).
+  m.by_sample = !m.one_sample && std::any_of(m.scored.begin(), m.scored.end(), [](const io::PredictionFile& f) {
+    return f.sample >= 0;
+  });
+  if (m.by_sample) {
+    std::set<std::string> seqs;
+    for (const auto& f : m.scored) seqs.insert(f.id);
+    run.notes.push_back("note: " + std::to_string(m.scored.size()) + " predictions (_sample_<k> files) of " +
+                        std::to_string(seqs.size()) + " sequences scored, each weighs the same (--sample K scores one)");
+  }
+  if (!run.unmatched.empty())
+    run.warnings.push_back(std::to_string(run.unmatched.size()) + " predictions have no ground truth in " + req.data +
+                           " and were not scored: " + join_comma(run.unmatched));
+  if (!req.split.empty()) {
+    std::set<std::string> have;
+    for (const auto& f : m.scored) have.insert(f.id);
+    for (const auto& id : m.split_ids)
+      if (!have.count(id)) run.missing.push_back(id);
+    if (!run.missing.empty()) {
+      run.warnings.push_back(std::to_string(run.missing.size()) + " ground-truth sequences of split '" + req.split +
+                             "' have no prediction: " + join_comma(run.missing));
+    }
+  }
+  if (req.split.empty()) m.coverage_reference = coverage_without_split(req, d, m.scored, run.warnings);
+  if (req.require_complete) {
+    if (req.split.empty())
+      throw OptionError("require_complete", "needs " + option_ref("split") + " (the sequences that must all have a prediction)");
+    if (!run.missing.empty())
+      throw OptionError("require_complete", std::to_string(run.missing.size()) + " ground-truth sequences of split '" +
+                                                 req.split + "' have no prediction in " + req.pred + ": " +
+                                                 join_comma(run.missing));
+    if (!run.unmatched.empty())
+      throw OptionError("require_complete", std::to_string(run.unmatched.size()) + " predictions in " + req.pred +
+                                                 " have no ground truth: " + join_comma(run.unmatched));
+  }
+  return m;
+}
+
+/// The scoring engine's items of `scored`: ground truth, template and sources per file.
+std::vector<metrics::EvalItem> eval_items(const EvalRequest& req, const Dataset& d, const MatchedPredictions& matched,
+                                          bool fdd_needs_template) {
+  std::vector<metrics::EvalItem> items;
+  for (const auto& f : matched.scored) {
+    const Sequence& s = d.sequences.at(f.id);
+    metrics::EvalItem item;
+    item.id = f.id;
+    item.subject = s.subject;
+    if (matched.all_conditions) item.condition = f.condition;
+    item.sample = f.sample;
+    item.gt = s.vertices;
+    item.gt_source = s.source;
+    item.pred_source = f.path;
+    auto t = d.templates.find(s.subject);
+    const Template* tmpl = t != d.templates.end() ? &t->second : nullptr;
+    item.template_positions = tmpl && !tmpl->positions_f64.empty() ? tmpl->positions_f64.data() : nullptr;
+    if (fdd_needs_template && item.template_positions == nullptr)
+      throw InputError(req.data, "FDD needs the template of subject '" + s.subject + "' (templates.pkl / template mesh)");
+    items.push_back(std::move(item));
+  }
+  return items;
+}
+
+/// The --sample-metrics names, checked against the match before any scoring work; `lips` gets the
+/// lip region when a ProbTalk3D metric reads it.
+std::vector<std::string> checked_sample_metrics(const EvalRequest& req, const EvalRegions& regions,
+                                                const MatchedPredictions& matched, std::optional<Region>& lips) {
+  std::vector<std::string> names = split_commas(req.sample_metrics);
+  for (const auto& n : names) {
+    if (n != "diversity_facediffuser" && n != "diversity_probtalk3d" && n != "mee_probtalk3d" && n != "ce_probtalk3d")
+      throw OptionError("sample_metrics", "unknown sample metric '" + n +
+                                               "' (valid: diversity_facediffuser, diversity_probtalk3d, mee_probtalk3d, "
+                                               "ce_probtalk3d)");
+    if (matched.one_sample)
+      throw OptionError("sample_metrics", "reads every sample of a sequence; it cannot be combined with " + option_ref("sample"));
+    if (!matched.all_conditions && !matched.by_sample)
+      throw OptionError("sample_metrics", "needs " + option_ref("condition") + " all, or _sample_<k> files (the several predictions of "
+                                           "each sequence)");
+    if ((n == "mee_probtalk3d" || n == "ce_probtalk3d") && !lips) lips = regions.set.at(req.lips_region);
+    if (n == "diversity_probtalk3d") check_probtalk3d_groups(matched.scored, matched.by_sample);
+  }
+  return names;
+}
+
+/// The `pred` block of the result: path, rate, condition, kind, conventions, resampling, dtypes,
+/// conditions and samples. Notes the resampling in `run` and says it in `out.alignment_policy`.
+nlohmann::json pred_provenance(const EvalRequest& req, const Dataset& d, const MatchedPredictions& matched,
+                               const PredictionConventions& conventions, const CheckedPredictions& predictions,
+                               metrics::EvalOutcome& out, EvalRun& run) {
+  // The prediction rate actually used: --pred-fps, or the store's own when it records one.
+  std::set<double> rates;
+  for (const auto& q : out.sequences) rates.insert(q.pred_fps);
+  nlohmann::json pred = {{"path", req.pred},
+                         {"fps", rates.size() == 1 ? nlohmann::json(*rates.begin()) : nlohmann::json("per_sequence")},
+                         {"condition", req.condition.empty() ? nlohmann::json(nullptr) : nlohmann::json(req.condition)},
+                         {"kind", matched.set.kind},
+                         {"units", conventions.units},
+                         {"offsets", conventions.offsets},
+                         {"sanity_checks", conventions.checks}};
+  if (auto rec = resample_record(predictions.resampled(), d.fps); !rec.is_null()) {
+    if (rates.size() == 1) pred["fps"] = rec["from_fps"];  // the files' rate, not the interpolated one
+    const std::string how = "pred interpolated linearly from " +
+                            (rec["from_fps"].is_number() ? fps_text(rec["from_fps"].get<double>()) : "its rates") + " to " +
+                            fps_text(d.fps) + " fps";
+    out.alignment_policy = how + ", " + out.alignment_policy;  // the metrics' "alignment" and the summary say it
+    run.notes.push_back("note: " + how + " (--pred-resample linear; recorded as pred.resample)");
+    pred["resample"] = std::move(rec);
+  }
+  add_dtype_provenance(pred, matched.set, matched.scored, predictions.dtypes());
+  if (matched.all_conditions) {
+    pred["conditions"] = matched.conditions;
+    pred["condition_aggregation"] = "each (sequence, condition) pair is one item of the mean";
+  }
+  if (matched.by_sample || matched.one_sample) {
+    std::set<int64_t> ks;
+    for (const auto& f : matched.scored)
+      if (f.sample >= 0) ks.insert(f.sample);
+    pred["samples"] = ks;
+    if (matched.one_sample) pred["sample"] = req.sample;
+    else pred["sample_aggregation"] = "each (sequence, condition, sample) is one item of the mean";
+  }
+  return pred;
+}
+
+/// The result's "protocol" block: the preset, the regions it reads against the codebase's own
+/// (a warning in `warnings` when they differ), the rates used, Imitator's running mean and the
+/// per-condition aggregates.
+nlohmann::json protocol_block(const ProtocolPreset& p, const EvalRequest& req, const Dataset& d, const EvalRegions& regions,
+                              const reports::Provenance& prov, const MatchedPredictions& matched,
+                              const metrics::EvalOutcome& out, std::vector<std::string>& warnings) {
+  // The rates and strides actually used, per sequence (the alignment text says what was done).
+  std::vector<std::pair<double, std::pair<int64_t, int64_t>>> rates_done;
+  for (const auto& q : out.sequences) {
+    const int64_t pred_stride = q.gt_stride == 1 && q.pred_fps > d.fps ? metrics::integer_ratio(q.pred_fps / d.fps) : 1;
+    rates_done.push_back({q.pred_fps, {q.gt_stride, std::max<int64_t>(1, pred_stride)}});
+  }
+  nlohmann::json region_blocks = nlohmann::json::object();
+  auto region_block = [&](const char* role, const std::optional<Region>& r, const std::string& region_names) {
+    if (!r) return;
+    nlohmann::json known = nlohmann::json::array();
+    bool match = false;
+    for (const auto& [known_role, k] : p.known_regions)
+      if (known_role == role) {
+        known.push_back({{"file", k.second}, {"sha256", k.first}});
+        match = match || k.first == r->sha256();
+      }
+    region_blocks[role] = {{"regions", region_names}, {"size", r->indices.size()}, {"sha256", r->sha256()}, {"known", known},
+                           {"matches_known", known.empty() ? nlohmann::json(nullptr) : nlohmann::json(match)}};
+    if (!known.empty() && !match) {
+      std::string files;  // every known file of the role: the one the user meant may be any of them
+      for (size_t i = 0; i < known.size(); ++i)
+        files += (i == 0 ? "" : i + 1 == known.size() ? " or " : ", ") + known[i]["file"].get<std::string>();
+      warnings.push_back("protocol " + p.name + ": region '" + region_names + "' (" + std::to_string(r->indices.size()) +
+                         " vertices, sha256 " + r->sha256().substr(0, 12) + "...) is not the codebase's own (" + files +
+                         "): values are not comparable with its tables");
+    }
+  };
+  region_block("lips", regions.lips, req.lips_region);
+  region_block("upper_face", regions.upper, req.upper_face);
+  if (!regions.named_files.empty())  // --region: the file(s) each role's regions came from
+    for (auto* role : {"lips", "upper_face"}) {
+      if (!region_blocks.contains(role)) continue;
+      nlohmann::json files = nlohmann::json::array();
+      for (const auto& n : split_commas(region_blocks[role]["regions"].get<std::string>()))
+        if (regions.set.regions.count(n)) files.push_back(regions.set.regions.at(n).source);
+      region_blocks[role]["files"] = files;
+    }
+  nlohmann::json block = {{"name", p.name},
+                          {"summary", p.summary},
+                          {"source", p.sources},
+                          {"metrics", p.metrics},
+                          {"regions", region_blocks},
+                          {"lip_source", prov.lip_source.is_null() ? nlohmann::json(nullptr) : prov.lip_source},
+                          {"pred_fps", req.pred_fps},
+                          {"data_fps", d.fps},
+                          {"alignment", protocol_alignment_text(p, d.fps, rates_done)},
+                          {"aggregation", p.aggregation},
+                          // JSON text (the result's contract): the CLI flags a preset refuses
+                          {"flags", "--metrics, --lip-pair, --landmark-ids, --upper-face, --lips-region, --landmarks (unless "
+                                    "the preset reads landmarks) and a different --pred-fps are refused with a protocol"}};
+  if (!preset_fits(p, d.layout, d.fps)) {
+    block["forced"] = true;
+    block["made_for"] = p.made_for;
+  }
+  if (p.imitator_running_mean) {
+    nlohmann::json running = nlohmann::json::object();
+    for (const auto& name : out.metrics) {
+      std::vector<double> v;
+      for (const auto& q : out.sequences) v.push_back(q.score.values.at(name));
+      const RunningMeanAggregate mean = imitator_running_mean(v);
+      running[name] = {{"in_sequence_order", mean.in_order}, {"min_over_orders", mean.min_over_orders},
+                       {"max_over_orders", mean.max_over_orders}};
+    }
+    block["imitator_running_mean"] = running;
+    block["imitator_running_mean_order"] = "in_sequence_order: the order of 'sequences' (sorted ids)";
+  }
+  if (!matched.protocol_conditions.empty()) {
+    // Per condition: the metrics aggregated over that condition's files as over all of them.
+    std::map<std::string, std::vector<metrics::SequenceScore>> by_condition;
+    for (const auto& q : out.sequences) by_condition[q.condition].push_back(q.score);
+    nlohmann::json per = nlohmann::json::object();
+    for (const auto& [c, scores] : by_condition) {
+      nlohmann::json agg = metrics::aggregate(scores, out.metrics);
+      agg["files"] = scores.size();
+      per[c] = agg;
+    }
+    nlohmann::json over_all = nlohmann::json::object();
+    for (const auto& [name, v] : out.summary) over_all[name] = v;
+    block["conditions"] = per;
+    block["condition_aggregate"] = over_all;
+    block["condition_selection"] = matched.protocol_conditions;
+  }
+  return block;
+}
+
 }  // namespace
 
 EvalRun evaluate_predictions(const EvalRequest& request) {
@@ -154,265 +580,28 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   // What the layout implies when the flags (and the preset) leave it open (io::layout_defaults;
   // BIWI: 25 fps predictions, FDD on fdd.txt, no lip pair). Empty for the VOCASET layouts.
   apply_layout_defaults(req, d);
-  const io::LayoutDefaults defaults = io::layout_defaults(d);
   const int64_t V = d.sequences.empty() ? 0 : d.sequences.begin()->second.vertices.vertices;
   run.notes.push_back(format_string("data: %s (%s layout, %zu sequences, %lld vertices, %g fps)", req.data.c_str(),
                              d.layout.c_str(), d.sequences.size(), static_cast<long long>(V), d.fps));
   if (protocol) check_preset_fits(*protocol, d, req.protocol_force, run.warnings);
 
+  // ---- 1. regions and the lip source ----
   std::vector<std::string> names = metrics::parse_metric_list(req.metrics);
-  const bool all = req.metrics == "all";
-  auto needs = [&](metrics::RegionKind region) {
-    return std::any_of(names.begin(), names.end(),
-                       [&](const std::string& n) { return metrics::metric_info(n).region == region; });
-  };
-
-  // ---- regions ----
-  io::RegionSet region_set;
-  const auto region_files = io::parse_region_files(req.region_files);  // --region NAME=FILE
-  if (!req.regions.empty()) {
-    region_set = io::read_regions(req.regions, V);
-  } else if (!d.regions.empty()) {
-    region_set.regions = d.regions;
-    region_set.lip_pair = d.lip_pair;
-    region_set.source = d.regions_source;
-    io::check_regions(region_set, V);
-  } else if (region_files.empty() && (needs(metrics::RegionKind::kLips) || needs(metrics::RegionKind::kUpperFace))) {
-    throw InputError(req.data, "no regions file found beside the data (regions.json, masks.pkl); pass " + option_ref("regions") + " "
-                             "FLAME_masks.pkl|regions.json|index file, or " + option_ref("region") + " NAME=FILE");
-  }
-  io::add_region_files(region_set, region_files, V);
-  // A preset names its regions; a folder that names them otherwise gets them with --region.
-  auto check_named = [&](const std::vector<std::string>& parts) {
-    for (const auto& n : parts)
-      if (protocol && !region_set.regions.count(n)) {
-        std::string has;
-        for (const auto& [k, r] : region_set.regions) has += (has.empty() ? "" : ", ") + k;
-        throw InputError(region_set.source, "no region '" + n + "' (has: " + has + "), which protocol " + protocol->name +
-                                        " reads; pass " + option_ref("region") + " " + n + "=FILE (an index file such as lve.txt / fdd.txt)");
-      }
-  };
   reports::Provenance prov;
-  std::optional<Region> lips, upper;
-  if (needs(metrics::RegionKind::kLips)) {
-    check_named({req.lips_region});
-    lips = region_set.at(req.lips_region);
-    prov.regions["lips"] = reports::region_json(*lips);
-  }
-  if (needs(metrics::RegionKind::kUpperFace)) {
-    std::vector<std::string> parts = split_commas(req.upper_face);
-    bool have = std::all_of(parts.begin(), parts.end(), [&](const std::string& p) { return region_set.regions.count(p) > 0; });
-    if (have) {
-      upper = io::region_union(region_set, parts);
-      prov.regions["upper_face"] = reports::region_json(*upper);
-    } else if (all) {
-      run.warnings.push_back("no upper-face regions '" + req.upper_face + "' in " + region_set.source +
-                             "; FDD metrics skipped (use --upper-face)");
-      names.erase(std::remove_if(names.begin(), names.end(),
-                                 [](const std::string& n) { return metrics::metric_info(n).region == metrics::RegionKind::kUpperFace; }),
-                  names.end());
-    } else {
-      check_named(parts);
-      upper = io::region_union(region_set, parts);  // throws naming the missing region
-    }
-  }
-  for (const auto& n : names) {
-    const metrics::RegionKind r = metrics::metric_info(n).region;
-    if (r == metrics::RegionKind::kLips || r == metrics::RegionKind::kUpperFace) prov.metric_region[n] = metrics::to_string(r);
-  }
+  const EvalRegions regions = select_regions(req, d, protocol, V, names, prov, run.warnings);
+  const metrics::ScoreSettings settings = score_settings(req, d, regions, V, names, prov, run.warnings);
 
-  // ---- lip distance source ----
-  metrics::ScoreSettings settings;
-  settings.metrics = names;
-  if (lips) settings.lips = &lips->indices;
-  if (upper) settings.upper_face = &upper->indices;
-  if (needs(metrics::RegionKind::kLipPair) && all && defaults.lip_pair_optional && req.lip_pair.empty() && req.landmarks.empty() &&
-      !region_set.lip_pair) {
-    run.warnings.push_back("no lip pair is known for the " + d.layout + " mesh (V = " + std::to_string(V) +
-                           "); lip_sync skipped (pass --lip-pair U,L or --landmarks)");
-    names.erase(std::remove_if(names.begin(), names.end(),
-                               [](const std::string& n) { return metrics::metric_info(n).region == metrics::RegionKind::kLipPair; }),
-                names.end());
-    settings.metrics = names;
-  }
-  if (needs(metrics::RegionKind::kLipPair)) {
-    LipSource lip_source = resolve_lip_source(req, d, region_set.lip_pair, region_set.source, V);
-    settings.lip_pair = lip_source.pair;
-    settings.lip_landmarks = lip_source.landmarks;
-    prov.lip_source = std::move(lip_source.provenance);
-  }
-
-  // ---- predictions ----
+  // ---- 2. match the predictions to the data ----
   const PredictionConventions conventions = prediction_conventions(req);
-  io::PredictionSet pred_set = io::scan_predictions(req.pred, scan_options(req));
-  // A preset whose script scores every condition (CodeTalker's test-B output: <id>_condition_<train
-  // subject> for each training subject) takes several conditions without --condition as "all".
-  std::string protocol_conditions;  // how the preset chose the conditions (protocol block)
-  if (protocol && protocol->every_condition && req.condition.empty() && several_conditions(pred_set)) {
-    req.condition = "all";
-    protocol_conditions = "every condition of each sequence scored (no --condition given), each (sequence, condition) "
-                          "file one item: LVE pooled over the frames of all files, FDD the mean over them";
-    run.notes.push_back("note: protocol " + protocol->name + ": the predictions have several conditions per sequence; "
-                        "every condition is scored (--condition NAME scores one)");
-  }
-  const bool all_conditions = req.condition == "all";
-  if (req.sample < -1) throw OptionError("sample", "must be a sample number (0, 1, 2, ...), not " + std::to_string(req.sample));
-  const bool one_sample = req.sample >= 0;
-  std::vector<io::PredictionFile> chosen;
-  std::set<std::string> conditions;
-  if (all_conditions) {
-    for (const auto& [id, files] : pred_set.by_id)
-      for (const auto& f : files) {
-        chosen.push_back(f);
-        conditions.insert(f.condition);
-      }
-  } else {
-    chosen = io::select_condition(pred_set, req.condition);
-  }
-  if (one_sample) chosen = io::select_sample(pred_set, chosen, req.sample);
-  std::set<std::string> in_split;
-  if (!req.split.empty())
-    for (const auto& id : io::split_ids(d, req.split)) in_split.insert(id);
-  std::vector<io::PredictionFile> scored;
-  int outside_split = 0;
-  std::set<std::string> unmatched;
-  for (const auto& f : chosen) {
-    if (!d.sequences.count(f.id)) {
-      unmatched.insert(f.id);
-      continue;
-    }
-    if (!req.split.empty() && !in_split.count(f.id)) {
-      ++outside_split;
-      continue;
-    }
-    scored.push_back(f);
-  }
-  run.unmatched.assign(unmatched.begin(), unmatched.end());
-  if (scored.empty()) {
-    if (!run.unmatched.empty() && outside_split == 0)
-      throw InputError(req.pred, "none of its " + std::to_string(run.unmatched.size()) + " predictions has ground truth in " +
-                                   req.data + " (e.g. '" + run.unmatched.front() + "')");
-    throw InputError(req.pred, req.split.empty() ? "no predictions to score"
-                                             : "no prediction belongs to split '" + req.split + "'");
-  }
-  if (outside_split > 0)
-    run.notes.push_back("note: " + std::to_string(outside_split) + " predictions outside split '" + req.split + "' ignored");
-  // _sample_<k> files among the scored: every sample is scored (each weighs the same) unless
-  // --sample picked one; sample metrics read the samples of each (sequence, condition).
-  const bool by_sample = !one_sample && std::any_of(scored.begin(), scored.end(), [](const io::PredictionFile& f) {
-    return f.sample >= 0;
-  });
-  if (by_sample) {
-    std::set<std::string> seqs;
-    for (const auto& f : scored) seqs.insert(f.id);
-    run.notes.push_back("note: " + std::to_string(scored.size()) + " predictions (_sample_<k> files) of " +
-                        std::to_string(seqs.size()) + " sequences scored, each weighs the same (--sample K scores one)");
-  }
-  if (!run.unmatched.empty())
-    run.warnings.push_back(std::to_string(run.unmatched.size()) + " predictions have no ground truth in " + req.data +
-                           " and were not scored: " + join_comma(run.unmatched));
-  if (!req.split.empty()) {
-    std::set<std::string> have;
-    for (const auto& f : scored) have.insert(f.id);
-    for (const auto& id : in_split)
-      if (!have.count(id)) run.missing.push_back(id);
-    if (!run.missing.empty()) {
-      run.warnings.push_back(std::to_string(run.missing.size()) + " ground-truth sequences of split '" + req.split +
-                             "' have no prediction: " + join_comma(run.missing));
-    }
-  }
-  // Without --split: the sequences the predictions should cover (the smallest split holding every
-  // predicted sequence, else every sequence of the data), and a warning for those without one.
-  nlohmann::json coverage_reference;
-  if (req.split.empty()) {
-    std::set<std::string> have;
-    for (const auto& f : scored) have.insert(f.id);
-    std::string ref_name;
-    std::vector<std::string> ref;
-    for (const auto& [name, members] : d.splits) {
-      std::vector<std::string> ids = io::split_ids(d, name);
-      if (ids.empty() || (!ref_name.empty() && ids.size() >= ref.size())) continue;
-      const std::set<std::string> in(ids.begin(), ids.end());
-      if (std::all_of(have.begin(), have.end(), [&](const std::string& id) { return in.count(id) > 0; })) {
-        ref_name = name;
-        ref = std::move(ids);
-      }
-    }
-    if (ref_name.empty())
-      for (const auto& [id, seq] : d.sequences) ref.push_back(id);
-    std::vector<std::string> uncovered;
-    for (const auto& id : ref)
-      if (!have.count(id)) uncovered.push_back(id);
-    const std::string of = ref_name.empty() ? "of " + req.data + " (no --split given, and they lie in no single split)"
-                                            : "of split '" + ref_name + "' of " + req.data + " (no --split given)";
-    if (!uncovered.empty()) {
-      std::string list;
-      for (size_t i = 0; i < uncovered.size() && i < 10; ++i) list += (i ? ", " : "") + uncovered[i];
-      if (uncovered.size() > 10) list += ", ... (" + std::to_string(uncovered.size() - 10) + " more)";
-      run.warnings.push_back("predictions cover " + std::to_string(ref.size() - uncovered.size()) + " of the " +
-                             std::to_string(ref.size()) + " sequences " + of + ": " + std::to_string(uncovered.size()) +
-                             " without a prediction: " + list + "; pass --split " + (ref_name.empty() ? "NAME" : ref_name) +
-                             " to score a split and list what it misses");
-    }
-    coverage_reference = {{"reference", ref_name.empty() ? "all sequences" : "split '" + ref_name + "'"},
-                          {"reference_split", ref_name.empty() ? nlohmann::json(nullptr) : nlohmann::json(ref_name)},
-                          {"reference_sequences", ref.size()},
-                          {"covered", ref.size() - uncovered.size()},
-                          {"uncovered", uncovered}};
-  }
-  if (req.require_complete) {
-    if (req.split.empty())
-      throw OptionError("require_complete", "needs " + option_ref("split") + " (the sequences that must all have a prediction)");
-    if (!run.missing.empty())
-      throw OptionError("require_complete", std::to_string(run.missing.size()) + " ground-truth sequences of split '" +
-                                                 req.split + "' have no prediction in " + req.pred + ": " +
-                                                 join_comma(run.missing));
-    if (!run.unmatched.empty())
-      throw OptionError("require_complete", std::to_string(run.unmatched.size()) + " predictions in " + req.pred +
-                                                 " have no ground truth: " + join_comma(run.unmatched));
-  }
+  const MatchedPredictions matched = match_predictions(req, d, protocol, run);
 
-  std::vector<metrics::EvalItem> items;
-  std::vector<std::string> ids;
-  CheckedPredictions predictions(pred_set, scored, d, conventions, V);
-  for (const auto& f : scored) {
-    const Sequence& s = d.sequences.at(f.id);
-    metrics::EvalItem item;
-    item.id = f.id;
-    item.subject = s.subject;
-    if (all_conditions) item.condition = f.condition;
-    item.sample = f.sample;
-    item.gt = s.vertices;
-    item.gt_source = s.source;
-    item.pred_source = f.path;
-    auto t = d.templates.find(s.subject);
-    const Template* tmpl = t != d.templates.end() ? &t->second : nullptr;
-    item.template_positions = tmpl && !tmpl->positions_f64.empty() ? tmpl->positions_f64.data() : nullptr;
-    if (needs(metrics::RegionKind::kUpperFace) && item.template_positions == nullptr && upper)
-      throw InputError(req.data, "FDD needs the template of subject '" + s.subject + "' (templates.pkl / template mesh)");
-    items.push_back(std::move(item));
-    ids.push_back(f.id);
-  }
-
-  // Sample metrics are checked before the scoring work.
-  std::vector<std::string> sample_names = split_commas(req.sample_metrics);
+  // ---- 3. score ----
+  CheckedPredictions predictions(matched.set, matched.scored, d, conventions, V);
+  const std::vector<metrics::EvalItem> items =
+      eval_items(req, d, matched, needs_region(names, metrics::RegionKind::kUpperFace) && regions.upper.has_value());
   std::optional<Region> sample_lips;
-  for (const auto& n : sample_names) {
-    if (n != "diversity_facediffuser" && n != "diversity_probtalk3d" && n != "mee_probtalk3d" && n != "ce_probtalk3d")
-      throw OptionError("sample_metrics", "unknown sample metric '" + n +
-                                               "' (valid: diversity_facediffuser, diversity_probtalk3d, mee_probtalk3d, "
-                                               "ce_probtalk3d)");
-    if (one_sample)
-      throw OptionError("sample_metrics", "reads every sample of a sequence; it cannot be combined with " + option_ref("sample"));
-    if (!all_conditions && !by_sample)
-      throw OptionError("sample_metrics", "needs " + option_ref("condition") + " all, or _sample_<k> files (the several predictions of "
-                                           "each sequence)");
-    if ((n == "mee_probtalk3d" || n == "ce_probtalk3d") && !sample_lips) sample_lips = region_set.at(req.lips_region);
-    if (n == "diversity_probtalk3d") check_probtalk3d_groups(scored, by_sample);
-  }
-
+  const std::vector<std::string> sample_names = checked_sample_metrics(req, regions, matched, sample_lips);
   if (!sample_names.empty()) predictions.keep_scored();  // the sample metrics reuse the engine's loads
-
   metrics::EvalOptions engine_options;
   engine_options.gt_fps = d.fps;
   engine_options.pred_fps = req.pred_fps;
@@ -420,155 +609,44 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   engine_options.progress = req.progress;
   metrics::EvalOutcome out = metrics::score_items(items, predictions, settings, engine_options);
   run.warnings.insert(run.warnings.end(), out.warnings.begin(), out.warnings.end());
-
   nlohmann::json sample_json;
   if (!sample_names.empty())
-    sample_json = sample_metrics_json(sample_names, scored, predictions.kept(), by_sample, V, sample_lips, protocol);
+    sample_json = sample_metrics_json(sample_names, matched.scored, predictions.kept(), matched.by_sample, V, sample_lips, protocol);
 
+  // ---- 4. provenance and the result JSON ----
+  std::vector<std::string> ids;
+  for (const auto& f : matched.scored) ids.push_back(f.id);
   prov.command = req.command_line;
   prov.data = {{"path", req.data}, {"layout", d.layout}, {"fps", d.fps}, {"sha256", data_manifest_sha256(d, ids)},
                {"sha256_of", "manifest: file names + sizes + sequence ids + frame counts"}};
-  // The prediction rate actually used: --pred-fps, or the store's own when it records one.
-  std::set<double> rates;
-  for (const auto& q : out.sequences) rates.insert(q.pred_fps);
-  prov.pred = {{"path", req.pred},
-               {"fps", rates.size() == 1 ? nlohmann::json(*rates.begin()) : nlohmann::json("per_sequence")},
-               {"condition", req.condition.empty() ? nlohmann::json(nullptr) : nlohmann::json(req.condition)},
-               {"kind", pred_set.kind},
-               {"units", conventions.units},
-               {"offsets", conventions.offsets},
-               {"sanity_checks", conventions.checks}};
-  if (auto rec = resample_record(predictions.resampled(), d.fps); !rec.is_null()) {
-    if (rates.size() == 1) prov.pred["fps"] = rec["from_fps"];  // the files' rate, not the interpolated one
-    const std::string how = "pred interpolated linearly from " +
-                            (rec["from_fps"].is_number() ? fps_text(rec["from_fps"].get<double>()) : "its rates") + " to " +
-                            fps_text(d.fps) + " fps";
-    out.alignment_policy = how + ", " + out.alignment_policy;  // the metrics' "alignment" and the summary say it
-    run.notes.push_back("note: " + how + " (--pred-resample linear; recorded as pred.resample)");
-    prov.pred["resample"] = std::move(rec);
-  }
-  add_dtype_provenance(prov.pred, pred_set, scored, predictions.dtypes());
-  if (all_conditions) {
-    prov.pred["conditions"] = conditions;
-    prov.pred["condition_aggregation"] = "each (sequence, condition) pair is one item of the mean";
-  }
-  if (by_sample || one_sample) {
-    std::set<int64_t> ks;
-    for (const auto& f : scored)
-      if (f.sample >= 0) ks.insert(f.sample);
-    prov.pred["samples"] = ks;
-    if (one_sample) prov.pred["sample"] = req.sample;
-    else prov.pred["sample_aggregation"] = "each (sequence, condition, sample) is one item of the mean";
-  }
+  prov.pred = pred_provenance(req, d, matched, conventions, predictions, out, run);
   if (!req.split.empty()) prov.data["split"] = req.split;
   run.json = reports::result_json(out, prov);
   record_absolute_paths(run.json);  // data.abs_path, pred.abs_path: report finds them from any folder
   run.json["missing"] = run.missing;
   run.json["unmatched"] = run.unmatched;
   run.json["coverage"] = {{"split", req.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(req.split)},
-                          {"expected", req.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(in_split.size())},
+                          {"expected", req.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(matched.split_ids.size())},
                           {"scored", out.sequences.size()},
                           {"missing", run.missing.size()},
                           {"unmatched", run.unmatched.size()}};
-  if (!coverage_reference.is_null()) run.json["coverage"].update(coverage_reference);
+  if (!matched.coverage_reference.is_null()) run.json["coverage"].update(matched.coverage_reference);
   // Which model (and which Imitator code version) made the predictions, when `lipbench run` did
   // (pipeline/run_provenance.hpp); absent otherwise, so other methods' results are unchanged.
-  // Per-file records (<file>.run.json) of the scored files are honoured (pipeline/run_provenance.hpp).
+  // Per-file records (<file>.run.json) of the scored files are honoured, looked up in the folder's
+  // listing of the match stage (the folder is listed once).
   std::vector<std::string> scored_paths;
-  for (const auto& f : scored) scored_paths.push_back(f.path);
-  if (auto pp = prediction_provenance(req.pred, scored_paths, &run.notes, &run.warnings))
-    run.json["prediction_provenance"] = std::move(*pp);
+  for (const auto& f : matched.scored) scored_paths.push_back(f.path);
+  const std::set<std::string>* listing = matched.set.kind == "h5" ? nullptr : &matched.set.names;
+  if (auto record = prediction_provenance(req.pred, scored_paths, &run.notes, &run.warnings, listing))
+    run.json["prediction_provenance"] = std::move(*record);
   if (!sample_json.is_null()) run.json["sample_metrics"] = std::move(sample_json);
-  if (!region_files.empty()) {  // --region: which file each named region came from
-    nlohmann::json rf = nlohmann::json::object();
-    for (const auto& [name, path] : region_files) rf[name] = path;
-    run.json["region_files"] = rf;
+  if (!regions.named_files.empty()) {  // --region: which file each named region came from
+    nlohmann::json files = nlohmann::json::object();
+    for (const auto& [name, path] : regions.named_files) files[name] = path;
+    run.json["region_files"] = files;
   }
-  if (protocol) {
-    const ProtocolPreset& p = *protocol;
-    // The rates and strides actually used, per sequence (the alignment text says what was done).
-    std::vector<std::pair<double, std::pair<int64_t, int64_t>>> rates_done;
-    for (const auto& q : out.sequences) {
-      const int64_t ps_stride = q.gt_stride == 1 && q.pred_fps > d.fps ? metrics::integer_ratio(q.pred_fps / d.fps) : 1;
-      rates_done.push_back({q.pred_fps, {q.gt_stride, std::max<int64_t>(1, ps_stride)}});
-    }
-    nlohmann::json regions = nlohmann::json::object();
-    auto region_block = [&](const char* role, const std::optional<Region>& r, const std::string& region_names) {
-      if (!r) return;
-      nlohmann::json known = nlohmann::json::array();
-      bool match = false;
-      for (const auto& [kr, k] : p.known_regions)
-        if (kr == role) {
-          known.push_back({{"file", k.second}, {"sha256", k.first}});
-          match = match || k.first == r->sha256();
-        }
-      regions[role] = {{"regions", region_names}, {"size", r->indices.size()}, {"sha256", r->sha256()}, {"known", known},
-                       {"matches_known", known.empty() ? nlohmann::json(nullptr) : nlohmann::json(match)}};
-      if (!known.empty() && !match) {
-        std::string files;  // every known file of the role: the one the user meant may be any of them
-        for (size_t i = 0; i < known.size(); ++i)
-          files += (i == 0 ? "" : i + 1 == known.size() ? " or " : ", ") + known[i]["file"].get<std::string>();
-        run.warnings.push_back("protocol " + p.name + ": region '" + region_names + "' (" + std::to_string(r->indices.size()) +
-                               " vertices, sha256 " + r->sha256().substr(0, 12) + "...) is not the codebase's own (" +
-                               files + "): values are not comparable with its tables");
-      }
-    };
-    region_block("lips", lips, req.lips_region);
-    region_block("upper_face", upper, req.upper_face);
-    if (!region_files.empty())  // --region: the file(s) each role's regions came from
-      for (auto* role : {"lips", "upper_face"}) {
-        if (!regions.contains(role)) continue;
-        nlohmann::json files = nlohmann::json::array();
-        for (const auto& n : split_commas(regions[role]["regions"].get<std::string>()))
-          if (region_set.regions.count(n)) files.push_back(region_set.regions.at(n).source);
-        regions[role]["files"] = files;
-      }
-    nlohmann::json protocol_json = {{"name", p.name},
-                         {"summary", p.summary},
-                         {"source", p.sources},
-                         {"metrics", p.metrics},
-                         {"regions", regions},
-                         {"lip_source", prov.lip_source.is_null() ? nlohmann::json(nullptr) : prov.lip_source},
-                         {"pred_fps", req.pred_fps},
-                         {"data_fps", d.fps},
-                         {"alignment", protocol_alignment_text(p, d.fps, rates_done)},
-                         {"aggregation", p.aggregation},
-                         {"flags", "--metrics, --lip-pair, --landmark-ids, --upper-face, --lips-region, --landmarks (unless "
-                                   "the preset reads landmarks) and a different --pred-fps are refused with a protocol"}};
-    if (!preset_fits(p, d.layout, d.fps)) {
-      protocol_json["forced"] = true;
-      protocol_json["made_for"] = p.made_for;
-    }
-    if (p.imitator_running_mean) {
-      nlohmann::json rm = nlohmann::json::object();
-      for (const auto& name : out.metrics) {
-        std::vector<double> v;
-        for (const auto& q : out.sequences) v.push_back(q.score.values.at(name));
-        const RunningMeanAggregate r = imitator_running_mean(v);
-        rm[name] = {{"in_sequence_order", r.in_order}, {"min_over_orders", r.min_over_orders},
-                    {"max_over_orders", r.max_over_orders}};
-      }
-      protocol_json["imitator_running_mean"] = rm;
-      protocol_json["imitator_running_mean_order"] = "in_sequence_order: the order of 'sequences' (sorted ids)";
-    }
-    if (!protocol_conditions.empty()) {
-      // Per condition: the metrics aggregated over that condition's files as over all of them.
-      std::map<std::string, std::vector<metrics::SequenceScore>> by_condition;
-      for (const auto& q : out.sequences) by_condition[q.condition].push_back(q.score);
-      nlohmann::json per = nlohmann::json::object();
-      for (const auto& [c, scores] : by_condition) {
-        nlohmann::json m = metrics::aggregate(scores, out.metrics);
-        m["files"] = scores.size();
-        per[c] = m;
-      }
-      nlohmann::json over_all = nlohmann::json::object();
-      for (const auto& [name, v] : out.summary) over_all[name] = v;
-      protocol_json["conditions"] = per;
-      protocol_json["condition_aggregate"] = over_all;
-      protocol_json["condition_selection"] = protocol_conditions;
-    }
-    run.json["protocol"] = protocol_json;
-  }
+  if (protocol) run.json["protocol"] = protocol_block(*protocol, req, d, regions, prov, matched, out, run.warnings);
   run.json["warnings"] = run.warnings;
   add_as_printed(run.json);  // metrics.<name>.as_printed with a protocol (pipeline/printed_scale.hpp)
   run.method = std::filesystem::path(req.pred).filename().string();

@@ -105,7 +105,8 @@ std::optional<nlohmann::json> prediction_provenance(const std::string& pred, std
 
 std::optional<nlohmann::json> prediction_provenance(const std::string& pred, const std::vector<std::string>& files,
                                                     std::vector<std::string>* notes,
-                                                    std::vector<std::string>* warnings) {
+                                                    std::vector<std::string>* warnings,
+                                                    const std::set<std::string>* listing) {
   std::error_code ec;
   if (!fs::is_directory(pred, ec)) return prediction_provenance(pred, notes);
   const std::string folder_path = run_record_path(pred, true);
@@ -116,11 +117,14 @@ std::optional<nlohmann::json> prediction_provenance(const std::string& pred, con
   // The folder is listed once instead of one stat per scored file: a file whose sidecar is not
   // among the folder's names has none (files elsewhere, or a folder that cannot be listed, are
   // looked up one by one).
-  std::set<std::string> names;
+  std::set<std::string> own_listing;
   bool listed = true;
-  for (fs::directory_iterator it(pred, ec), end; !ec && it != end; it.increment(ec))
-    names.insert(it->path().filename().string());
-  if (ec) listed = false;
+  if (!listing) {
+    for (fs::directory_iterator it(pred, ec), end; !ec && it != end; it.increment(ec))
+      own_listing.insert(it->path().filename().string());
+    if (ec) listed = false;
+  }
+  const std::set<std::string>& names = listing ? *listing : own_listing;
   auto dir_of = [](fs::path p) {  // lexically, without a trailing separator
     p = p.lexically_normal();
     return p.has_filename() ? p : p.parent_path();

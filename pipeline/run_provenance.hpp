@@ -18,6 +18,7 @@
 #include <future>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -68,9 +69,12 @@ std::optional<nlohmann::json> prediction_provenance(const std::string& pred, std
 /// "several", "models" counts the distinct model hashes and "without_record" the files with no
 /// record. Several models are a note, several first_token values a warning (appended to `notes`,
 /// `warnings`). Without any per-file record, or for a store or single file: as above, unchanged.
+/// `listing`, when given, is the folder's entries (file names) as the caller listed them
+/// (io::PredictionSet::names): the folder is then not listed again.
 /// \throw FormatError naming the record that says it is a lipbench record but lacks a field
 std::optional<nlohmann::json> prediction_provenance(const std::string& pred, const std::vector<std::string>& files,
                                                     std::vector<std::string>* notes,
-                                                    std::vector<std::string>* warnings);
+                                                    std::vector<std::string>* warnings,
+                                                    const std::set<std::string>* listing = nullptr);
 
 }  // namespace lipbench::pipeline

@@ -36,6 +36,15 @@ if [ ! -e "$in/.done" ]; then
   g baseline predict "$in/biwi_mean.safetensors" --data "$in/biwi" --split test-a --out "$in/pred_biwi" --quiet
   g run --model "$model" --data "$in/data" --split test --out "$in/pred_imitator" --quiet
   g run --model "$model" --data "$in/data" --split val --out "$in/pred_imitator_val" --quiet
+  # per-file run records (<file>.run.json, as `run --audio --out DIR/<id>.npy` writes them): two
+  # files with the folder's record, one with a record of another style, the rest with none
+  mkdir -p "$in/pred_perfile"
+  cp "$in"/pred_imitator/*.npy "$in/pred_perfile/"
+  set -- "$in"/pred_perfile/*.npy
+  cp "$in/pred_imitator/run.json" "$1.run.json"
+  cp "$in/pred_imitator/run.json" "$2.run.json"
+  "$py" -c "import json,sys; r=json.load(open(sys.argv[1])); r['style']='5'; json.dump(r, open(sys.argv[2],'w'))" \
+    "$in/pred_imitator/run.json" "$3.run.json" || exit 3
   # broken and converted predictions, written with numpy from the mean baseline's
   "$py" - "$in" <<'EOF' || exit 3
 import sys, os, shutil, numpy as np
@@ -124,6 +133,8 @@ c eval_static eval --data "$in/data" --pred "$in/pred_static" --json @O@/r.json
 c eval_ridge eval --data "$in/data" --pred "$in/pred_ridge" --json -
 c eval_imitator eval --data "$in/data" --pred "$in/pred_imitator" --split test --json @O@/r.json
 c eval_imitator_val eval --data "$in/data" --pred "$in/pred_imitator_val" --split val --json @O@/r.json
+c eval_perfile eval --data "$in/data" --pred "$in/pred_perfile" --split test --json @O@/r.json
+c eval_perfile_slash eval --data "$in/data" --pred "$in/pred_perfile/" --split test --json @O@/r.json
 c eval_threads1 eval --data "$in/data" $P --threads 1 --json @O@/r.json
 c eval_metrics eval --data "$in/data" $P --metrics lve_codetalker,fdd_codetalker,mve --json @O@/r.json
 c eval_lippair eval --data "$in/data" $P --lip-pair 10,20 --json @O@/r.json
