@@ -129,7 +129,7 @@ TEST_CASE("ScanTalk layout: Biwi_6's vertices/, templates/*.obj, index .npy regi
   test::ScratchDir dir("st-mf");
   fs::copy(root, dir.path / "S", fs::copy_options::recursive);
   fs::rename(dir.path / "S" / "templates" / "F8.obj", dir.path / "S" / "templates" / "20181017.obj");
-  CHECK_THROWS_WITH(io::load_dataset(dir / "S"), Contains("pass --data-fps"));
+  CHECK_THROWS_WITH(io::load_dataset(dir / "S"), Contains("pass data_fps"));
   io::LoadOptions o;
   o.data_fps = 30;
   CHECK(io::load_dataset(dir / "S", o).fps == 30);

@@ -353,7 +353,7 @@ TEST_CASE("metric table, names and list parsing", "[metrics][evaluate]") {
     metric_info("lip_vertex_error");
     FAIL("expected InputError");
   } catch (const InputError& e) {
-    CHECK(e.file() == "--metrics");
+    CHECK(e.file() == "metrics");
     CHECK_THAT(e.what(), Catch::Contains("unknown metric 'lip_vertex_error'") && Catch::Contains("lip_sync, lip_max"));
   }
   CHECK(parse_metric_list("all") == all_names);

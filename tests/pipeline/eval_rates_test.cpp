@@ -44,7 +44,7 @@ TEST_CASE("a 30 fps prediction on 25 fps BIWI: the first hint is the whole fix, 
   const std::string file = d.pred + "/F2_e37.npy";
   // BIWI's default prediction rate is 25; the frame count fits 30 fps, which 25 fps cannot stride.
   auto r = rate_request(d);
-  CHECK_THAT(test::eval_error(r), Contains(file) && Contains("try --pred-fps 30 --pred-resample linear"));
+  CHECK_THAT(test::eval_error(r), Contains(file) && Contains("try pred_fps 30 pred_resample linear"));
   // pred_fps 30 alone: the rates are not in an integer ratio; the message names the file.
   test::with_pred_fps(r, 30);
   CHECK_THAT(test::eval_error(r), Contains(file) && Contains("30 fps") && Contains("25 fps") && Contains("pred_resample linear"));

@@ -116,16 +116,16 @@ TEST_CASE("evaluate_predictions: bad input is an error naming the file", "[pipel
       {e + "lying", "", "all", "", 0, false, "FaceTalk_170728_03272_TA_sentence22.npy"},
       {e + "garbage", "", "all", "", 0, false, "FaceTalk_170728_03272_TA_sentence22.npy"},
       {e + "empty", "", "all", "", 0, false, "no predictions"},
-      {e + "conditions", "", "all", "", 0, false, "--condition"},
+      {e + "conditions", "", "all", "", 0, false, "choose one with condition NAME"},
       {e + "does_not_exist", "", "all", "", 0, false, "does_not_exist"},
       {e + "pred", e + "regions_out_of_range.json", "all", "", 0, false, "index 20"},
       {e + "pred", e + "hostile.pkl", "all", "", 0, false, "os.system"},
       {e + "pred", e + "truncated.pkl", "all", "", 0, false, "truncated.pkl"},
       {e + "pred", "", "lip_maxx", "", 0, false, "lip_maxx"},
-      {e + "pred", "", "all", "3", 0, false, "--lip-pair"},
+      {e + "pred", "", "all", "3", 0, false, "lip_pair: expected two non-negative integers"},
       {e + "pred", "", "all", "3,500", 0, false, "500"},
       // 25 fps cannot be aligned with 60 fps ground truth; the frame count fits 30 fps.
-      {e + "pred", "", "all", "", 25, false, "try --pred-fps 30"},
+      {e + "pred", "", "all", "", 25, false, "try pred_fps 30"},
       {e + "pred", "", "all", "", 25, true, "integer ratio"},
   };
   REQUIRE(cases.size() == 18);

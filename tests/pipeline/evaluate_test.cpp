@@ -105,7 +105,7 @@ TEST_CASE("split_sequence_ids names --split for an unknown split", "[pipeline][e
     pipeline::split_sequence_ids(d, "nope", "somewhere");
     FAIL("expected InputError");
   } catch (const InputError& e) {
-    CHECK(e.file() == "--split");
+    CHECK(e.file() == "split");
   }
 }
 

@@ -173,14 +173,14 @@ TEST_CASE("as_printed: nothing without a protocol, and --as-printed needs one", 
     pipeline::as_printed_values(j, "old.json");
   } catch (const InputError& e) {
     CHECK(std::string(e.what()).find("old.json") != std::string::npos);
-    CHECK(std::string(e.what()).find("--protocol") != std::string::npos);
+    CHECK(std::string(e.what()).find("evaluate with protocol NAME") != std::string::npos);
   }
   CHECK_NOTHROW(pipeline::require_protocol_for_as_printed("codetalker-biwi"));
   try {
     pipeline::require_protocol_for_as_printed("");
     FAIL("no error");
   } catch (const InputError& e) {
-    CHECK(std::string(e.what()).find("--as-printed") != std::string::npos);
+    CHECK_THAT(std::string(e.what()), Catch::StartsWith("as_printed: needs protocol NAME"));
     CHECK(std::string(e.what()).find("codetalker-biwi") != std::string::npos);  // the hint names the presets
   }
 }

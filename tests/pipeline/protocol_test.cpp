@@ -221,19 +221,19 @@ TEST_CASE("a protocol refuses options that contradict the preset, and unknown pr
   const auto base = request("voca", "pred30");
   auto metrics = with_protocol(base, "3diface");
   metrics.metrics = "lip_max";
-  check_refused(metrics, {"--metrics"});
+  check_refused(metrics, {"metrics"});
   auto pair = with_protocol(base, "3diface");
   pair.lip_pair = "1,2";
-  check_refused(pair, {"--lip-pair"});
+  check_refused(pair, {"lip_pair"});
   auto upper = with_protocol(base, "codetalker-vocaset");
   upper.upper_face = "forehead";
-  check_refused(upper, {"--upper-face"});
+  check_refused(upper, {"upper_face"});
   auto lips = with_protocol(base, "imitator-vocaset");
   lips.lips_region = "upper_face";
-  check_refused(lips, {"--lips-region"});
+  check_refused(lips, {"lips_region"});
   auto fps = with_protocol(base, "codetalker-biwi");
   test::with_pred_fps(fps, 30);
-  check_refused(fps, {"--pred-fps"});
+  check_refused(fps, {"pred_fps"});
   check_refused(with_protocol(base, "codetalker-biwi"), {"25 fps"});  // 60 fps data without data_fps 25
   check_refused(with_protocol(base, "nope"), {"unknown protocol 'nope'"});
 }
@@ -272,7 +272,7 @@ TEST_CASE("condition all with sample metrics gives FaceDiffuser's diversity and 
   // Without condition all there is one prediction per sequence: refused.
   auto one = request("voca", "pred30");
   one.sample_metrics = "diversity_facediffuser";
-  check_refused(one, {"--condition all"});
+  check_refused(one, {"condition all"});
 }
 
 TEST_CASE("the leaderboard with a protocol scores the methods as eval with it does (in-process)", "[pipeline][protocol]") {
@@ -357,15 +357,15 @@ TEST_CASE("_sample_<k> files: every sample scored, each weighing the same, and o
 
   auto five = base;
   five.sample = 5;
-  check_refused(five, {"--sample", "has no sample 5 (has: 0, 1, 2)"});
+  check_refused(five, {"sample", "has no sample 5 (has: 0, 1, 2)"});
   auto nosamples = request("voca", "predc");
   nosamples.metrics = "lip_max";
   nosamples.condition = "all";
   nosamples.sample = 1;
-  check_refused(nosamples, {"--sample", "holds no sample files"});
+  check_refused(nosamples, {"sample", "holds no sample files"});
   auto both = r1;
   both.sample_metrics = "mee_probtalk3d";
-  check_refused(both, {"--sample-metrics", "--sample"});
+  check_refused(both, {"sample_metrics", "sample"});
 }
 
 TEST_CASE("_condition_<c>_sample_<k> files: sample metrics per (sequence, condition) (in-process)", "[pipeline][samples]") {
@@ -390,7 +390,7 @@ TEST_CASE("_condition_<c>_sample_<k> files: sample metrics per (sequence, condit
   // Several conditions and none chosen: refused as before.
   auto none = request("voca", "predcs");
   none.metrics = "lip_max";
-  check_refused(none, {"several conditions (A, B)", "--condition NAME, or --condition all to score every one"});
+  check_refused(none, {"several conditions (A, B)", "condition NAME, or condition all to score every one"});
 }
 
 TEST_CASE("sample folders that cannot be read unambiguously are refused (in-process)", "[pipeline][samples]") {
@@ -442,7 +442,7 @@ TEST_CASE("sample_naming facediffuser reads FaceDiffuser's _condition_<subject>_
   auto other = request("voca", "predfd");
   other.metrics = "lip_max";
   other.sample_naming = "other";
-  check_refused(other, {"--sample-naming", "unknown naming 'other'"});
+  check_refused(other, {"sample_naming", "unknown naming 'other'"});
 }
 
 TEST_CASE("a protocol on data the preset was not made for is refused, naming the preset that fits (in-process)",
@@ -454,14 +454,14 @@ TEST_CASE("a protocol on data the preset was not made for is refused, naming the
                 {"protocol: protocol codetalker-vocaset is for VOCASET (60 fps ground truth read [::2]); this data is "
                  "biwi at 25 fps: use protocol codetalker-biwi (also fit: facediffuser, torchmetrics)",
                  "protocol_force"});
-  check_refused(with_protocol(request("biwib", "predb"), "imitator-vocaset"), {"use --protocol codetalker-biwi"});
+  check_refused(with_protocol(request("biwib", "predb"), "imitator-vocaset"), {"use protocol codetalker-biwi"});
   check_refused(with_protocol(request("biwib", "predb"), "3diface"), {"is for VOCASET"});
   // A BIWI preset on 60 fps VOCASET-like data: the VOCASET preset of the same codebase first.
   check_refused(with_protocol(request("voca", "pred30"), "codetalker-biwi"),
-                {"this data is faceformer at 60 fps: use --protocol codetalker-vocaset", "--data-fps 25"});
+                {"this data is faceformer at 60 fps: use protocol codetalker-vocaset", "data_fps 25"});
   auto force = request("voca", "pred30");
   force.protocol_force = true;
-  check_refused(force, {"--protocol-force", "needs --protocol"});
+  check_refused(force, {"protocol_force", "needs protocol"});
 }
 
 TEST_CASE("protocol_force scores anyway, with a warning and the alignment that was done (in-process)", "[pipeline][protocol]") {
@@ -560,12 +560,12 @@ TEST_CASE("protocol facediffuser on a VOCASET-like folder with region files lips
   for (const auto& [name, m] : got.at("metrics").items()) CHECK(list.at("metrics").at(name).at("value") == m.at("value"));
   auto bare = base;
   bare.region_files = {"lips"};
-  check_refused(bare, {"--region", "expected NAME=FILE"});
+  check_refused(bare, {"region", "expected NAME=FILE"});
   // A region the preset reads but the folder does not name: the hint is --region.
   auto forced = with_protocol(biwi_request("pred25"), "codetalker-vocaset");
   test::with_pred_fps(forced, 25);
   forced.protocol_force = true;
-  check_refused(forced, {"no region 'forehead' (has: lips, upper_face), which protocol codetalker-vocaset reads; pass --region "
+  check_refused(forced, {"no region 'forehead' (has: lips, upper_face), which protocol codetalker-vocaset reads; pass region "
                          "forehead=FILE"});
   auto none = base;
   none.region_files = {"lips=" + (d / "fd_regions/none.txt")};

@@ -25,7 +25,7 @@ std::string error_of(const std::string& cond, const runner::ImitatorConfig& c) {
   try {
     pipeline::resolve_condition(cond, c);
   } catch (const InputError& e) {
-    CHECK(e.file() == "--condition");
+    CHECK(e.file() == "condition");
     return e.reason();
   }
   FAIL("no error for --condition " << cond);

@@ -71,14 +71,14 @@ TEST_CASE("trust in-process: millimetres are refused with a hint, and pred_units
           "[pipeline][trust]") {
   auto r = test::eval_request(kData, kTrust + "/mm");
   CHECK_THAT(test::eval_error(r), Contains(kTrust + "/mm/") && Contains("looks like millimetres") &&
-                                      Contains("lipbench expects metres: pass --pred-units mm"));
+                                      Contains("lipbench expects metres: pass pred_units mm"));
   r.pred_units = "mm";
   const auto j = test::eval_result(r);
   check_summary(j, test::read_json(test::fixture("eval/expected.json"))["summary"], 1e-5);
   CHECK(j["pred"]["units"] == "mm");
   // Centimetres get their own hint.
   r = test::eval_request(kData, kTrust + "/cm");
-  CHECK_THAT(test::eval_error(r), Contains("looks like centimetres") && Contains("pass --pred-units cm"));
+  CHECK_THAT(test::eval_error(r), Contains("looks like centimetres") && Contains("pass pred_units cm"));
   // Metres declared as millimetres do not fit either.
   r = test::eval_request(kData, test::fixture("eval/pred"));
   r.pred_units = "mm";
@@ -90,7 +90,7 @@ TEST_CASE("trust in-process: millimetres are refused with a hint, and pred_units
 
 TEST_CASE("trust in-process: offsets without the template are refused, and pred_offsets adds it", "[pipeline][trust]") {
   auto r = test::eval_request(kData, kTrust + "/offsets");
-  CHECK_THAT(test::eval_error(r), Contains("looks like offsets from the template") && Contains("pass --pred-offsets"));
+  CHECK_THAT(test::eval_error(r), Contains("looks like offsets from the template") && Contains("pass pred_offsets"));
   r.pred_offsets = true;
   check_summary(test::eval_result(r), test::read_json(test::fixture("eval/expected.json"))["summary"], 1e-5);
   // no_sanity_checks scores them as given (the confident wrong number of before, now on request).
@@ -103,7 +103,7 @@ TEST_CASE("trust in-process: offsets without the template are refused, and pred_
 
 TEST_CASE("trust in-process: 60 fps predictions at pred_fps 30 are refused with 'try --pred-fps 60'", "[pipeline][trust]") {
   auto r = test::eval_request(kData, kTrust + "/fps60");
-  CHECK_THAT(test::eval_error(r), Contains("as many as the ground truth has at 60 fps") && Contains("try --pred-fps 60"));
+  CHECK_THAT(test::eval_error(r), Contains("as many as the ground truth has at 60 fps") && Contains("try pred_fps 60"));
   auto at60 = r;
   test::with_pred_fps(at60, 60);
   check_summary(test::eval_result(at60), test::read_json(kTrust + "/expected.json")["summary"], 1e-6);
@@ -181,7 +181,7 @@ TEST_CASE("trust in-process: the leaderboard takes eval's prediction options and
   auto r = leaderboard_request(data, {test::fixture("eval/pred"), kTrust + "/incomplete", kTrust + "/fps60"}, dir / "lb");
   test::with_pred_fps(r.predictions, 60);
   // pred_fps 60 applies to every given folder: the 30 fps ones are now refused, naming the fix.
-  CHECK_THAT(leaderboard_error(r), Contains("try --pred-fps 30"));
+  CHECK_THAT(leaderboard_error(r), Contains("try pred_fps 30"));
   r = leaderboard_request(data, {test::fixture("eval/pred"), kTrust + "/incomplete"}, dir / "lb");
   const auto res = pipeline::run_leaderboard(r);
   const std::string md = test::slurp(dir / "lb/leaderboard.md");
@@ -261,7 +261,7 @@ TEST_CASE("trust in-process: the leaderboard takes a condition (one or all) as e
   const std::string data = data_with_split(dir);
   const std::string pred = test::fixture("eval/conditions");
   // Two conditions and none chosen: the error names the flag the leaderboard takes.
-  CHECK_THAT(leaderboard_error(leaderboard_request(data, {pred}, dir / "lb0")), Contains("choose one with --condition"));
+  CHECK_THAT(leaderboard_error(leaderboard_request(data, {pred}, dir / "lb0")), Contains("choose one with condition"));
   auto r = leaderboard_request(data, {pred}, dir / "all");
   r.predictions.condition = "all";
   pipeline::run_leaderboard(r);
@@ -292,10 +292,10 @@ TEST_CASE("trust in-process: a duration no frame rate explains is refused, namin
   auto r = test::eval_request(kData, test::fixture("eval/pred"));
   r.data_fps = 30;
   CHECK_THAT(test::eval_error(r), Contains(test::fixture("eval/pred") + "/") && Contains("the ground truth lasts") &&
-                                      Contains("check --pred-fps and --data-fps"));
+                                      Contains("check pred_fps and data_fps"));
   auto lb = leaderboard_request(kData, {test::fixture("eval/pred")}, dir / "lb");
   lb.predictions.data_fps = 30;
-  CHECK_THAT(leaderboard_error(lb), Contains("check --pred-fps and --data-fps"));
+  CHECK_THAT(leaderboard_error(lb), Contains("check pred_fps and data_fps"));
   // The right rates score it.
   r.data_fps = 60;
   CHECK(test::eval_result(r)["sequences"].size() == 4);

@@ -429,7 +429,7 @@ TEST_CASE("compare_results: results of different datasets or protocols are not c
   CHECK_THROWS_AS(reports::compare_results(voca, biwi, opt, "voca.json", "biwi.json"), InputError);
   CHECK_THROWS_WITH(reports::compare_results(voca, biwi, opt, "voca.json", "biwi.json"),
                     "biwi.json: not comparable with voca.json: data.layout differs (base faceformer → new biwi), "
-                    "data.fps differs (base 60.0 → new 25.0); pass --allow-dataset-change to compare them anyway");
+                    "data.fps differs (base 60.0 → new 25.0); pass allow_dataset_change to compare them anyway");
   // another split; another protocol (absent on one side counts)
   nlohmann::json split = voca;
   split["data"]["split"] = "test";

@@ -198,7 +198,7 @@ TEST_CASE("load_model: an Imitator file is a runner::Model with PyTorch's vertic
     CHECK(std::memcmp(same.data(), got.data(), got.size() * sizeof(float)) == 0);
     auto e = test::catch_error([&] { m->predict(audio.data(), audio.size(), templ.data(), 8); });
     CHECK(e.kind == "InputError");
-    CHECK_THAT(e.what, Catch::StartsWith("--condition"));
+    CHECK_THAT(e.what, Catch::StartsWith("condition:"));
   }
 }
 
