@@ -51,9 +51,9 @@ std::string data_manifest_sha256(const Dataset& d, const std::vector<std::string
 }  // namespace
 
 void apply_layout_defaults(EvalRequest& r, const Dataset& d) {
-  const io::LayoutDefaults ld = io::layout_defaults(d);
-  if (ld.pred_fps > 0 && !r.pred_fps_given) r.pred_fps = ld.pred_fps;
-  if (!ld.upper_face.empty() && r.upper_face == EvalRequest{}.upper_face) r.upper_face = ld.upper_face;
+  const io::LayoutDefaults layout = io::layout_defaults(d);
+  if (layout.pred_fps > 0 && !r.pred_fps_given) r.pred_fps = layout.pred_fps;
+  if (!layout.upper_face.empty() && r.upper_face == EvalRequest{}.upper_face) r.upper_face = layout.upper_face;
 }
 
 namespace {
