@@ -17,6 +17,7 @@
 ///   auto chosen = select_predictions(ps, "");          // "" = no --condition
 ///   VertexArray p = load_prediction(ps, chosen[0], 5023);
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,7 @@ struct PredictionSet {
   std::string kind;  ///< "folder" (.npy files), "meshes" (mesh folders), "folder+meshes" (both) or "h5"
   std::map<std::string, std::vector<PredictionFile>> by_id;
   std::vector<std::string> ignored;  ///< files in the folder that are not .npy predictions
+  std::set<std::string> names;       ///< every entry of the folder (file names), as the scan listed it; empty for a store
   /// Some file has a `_sample_<k>` part. Then each id's files are ordered by (condition, sample);
   /// otherwise they keep the scan order (.npy files by name, then mesh folders by name).
   bool has_samples = false;
@@ -64,7 +66,7 @@ PredictionSet scan_predictions(const std::string& path, const ScanOptions& opt =
 std::vector<PredictionFile> select_condition(const PredictionSet& ps, const std::string& condition);
 
 /// The files of `files` (from select_condition, or every file) with sample number `sample` (>= 0),
-/// one per (id, condition). \throw InputError("--sample") when the set has no sample files, or a
+/// one per (id, condition). \throw OptionError("sample") when the set has no sample files, or a
 /// sequence has sample files but not this one (naming the sequence and the samples it has)
 std::vector<PredictionFile> select_sample(const PredictionSet& ps, const std::vector<PredictionFile>& files,
                                           int64_t sample);

@@ -139,7 +139,7 @@ std::unique_ptr<Model> load_model(const std::string& path, const LoadOptions& o)
                                " runner");
   if (r.dataset.empty())
     throw InputError(path, "the tensor shapes do not say which dataset set-up the " + r.arch +
-                               " model is for: give --dataset vocaset or --dataset biwi");
+                               " model is for: give " + option_ref("dataset") + " vocaset or " + option_ref("dataset") + " biwi");
   LoadOptions lo = o;
   lo.arch = r.arch;
   lo.dataset = r.dataset;
@@ -164,7 +164,7 @@ std::unique_ptr<Model> load_model(const std::string& path, const LoadOptions& o)
     return m;
   }
   if (!o.vqvae.empty())
-    throw InputError("--vqvae", "is for CodeTalker's stage-1 VQ-VAE; " + path + " is a " + r.arch + " model");
+    throw OptionError("vqvae", "is for CodeTalker's stage-1 VQ-VAE; " + path + " is a " + r.arch + " model");
   std::unique_ptr<Model> m = f.load(t, lo);
   if (r.arch == "imitator") info.configs = split_commas(o.config);  // read by imitator_config
   m->loaded_ = std::move(info);

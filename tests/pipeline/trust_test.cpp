@@ -72,26 +72,26 @@ TEST_CASE("trust in-process: millimetres are refused with a hint, and pred_units
           "[pipeline][trust]") {
   auto r = test::eval_request(kData, kTrust + "/mm");
   CHECK_THAT(test::eval_error(r), Contains(kTrust + "/mm/") && Contains("looks like millimetres") &&
-                                      Contains("lipbench expects metres: pass --pred-units mm"));
+                                      Contains("lipbench expects metres: pass pred_units mm"));
   r.pred_units = "mm";
   const auto j = test::eval_result(r);
   check_summary(j, test::read_json(test::fixture("eval/expected.json"))["summary"], 1e-5);
   CHECK(j["pred"]["units"] == "mm");
   // Centimetres get their own hint.
   r = test::eval_request(kData, kTrust + "/cm");
-  CHECK_THAT(test::eval_error(r), Contains("looks like centimetres") && Contains("pass --pred-units cm"));
+  CHECK_THAT(test::eval_error(r), Contains("looks like centimetres") && Contains("pass pred_units cm"));
   // Metres declared as millimetres do not fit either.
   r = test::eval_request(kData, test::fixture("eval/pred"));
   r.pred_units = "mm";
-  CHECK_THAT(test::eval_error(r), Contains("the ground truth's scale") && Contains("--pred-units"));
+  CHECK_THAT(test::eval_error(r), Contains("the ground truth's scale") && Contains("pred_units"));
   r = test::eval_request(kData, kTrust + "/mm");
   r.pred_units = "km";
-  CHECK_THAT(test::eval_error(r), Contains("--pred-units: expected m, cm or mm"));
+  CHECK_THAT(test::eval_error(r), Contains("pred_units: expected m, cm or mm"));
 }
 
 TEST_CASE("trust in-process: offsets without the template are refused, and pred_offsets adds it", "[pipeline][trust]") {
   auto r = test::eval_request(kData, kTrust + "/offsets");
-  CHECK_THAT(test::eval_error(r), Contains("looks like offsets from the template") && Contains("pass --pred-offsets"));
+  CHECK_THAT(test::eval_error(r), Contains("looks like offsets from the template") && Contains("pass pred_offsets"));
   r.pred_offsets = true;
   check_summary(test::eval_result(r), test::read_json(test::fixture("eval/expected.json"))["summary"], 1e-5);
   // no_sanity_checks scores them as given (the confident wrong number of before, now on request).
@@ -104,7 +104,7 @@ TEST_CASE("trust in-process: offsets without the template are refused, and pred_
 
 TEST_CASE("trust in-process: 60 fps predictions at pred_fps 30 are refused with 'try --pred-fps 60'", "[pipeline][trust]") {
   auto r = test::eval_request(kData, kTrust + "/fps60");
-  CHECK_THAT(test::eval_error(r), Contains("as many as the ground truth has at 60 fps") && Contains("try --pred-fps 60"));
+  CHECK_THAT(test::eval_error(r), Contains("as many as the ground truth has at 60 fps") && Contains("try pred_fps 60"));
   auto at60 = r;
   test::with_pred_fps(at60, 60);
   check_summary(test::eval_result(at60), test::read_json(kTrust + "/expected.json")["summary"], 1e-6);
@@ -129,7 +129,7 @@ TEST_CASE("trust in-process: a .h5 prediction store's per-sequence fps is honour
   CHECK(j["sequences"][0]["frames_dropped"] == 0);
   // A pred_fps given that contradicts the store is refused.
   test::with_pred_fps(r, 30);
-  CHECK_THAT(test::eval_error(r), Contains("the store records fps = 60") && Contains("--pred-fps 30"));
+  CHECK_THAT(test::eval_error(r), Contains("the store records fps = 60") && Contains("pred_fps 30"));
 }
 
 TEST_CASE("trust in-process: missing and unmatched sequences are in the result, and require_complete refuses them",
@@ -153,10 +153,10 @@ TEST_CASE("trust in-process: missing and unmatched sequences are in the result, 
   CHECK_THAT(run.warnings[0], Contains("1 ground-truth sequences"));
 
   r.require_complete = true;
-  CHECK_THAT(test::eval_error(r), Contains("--require-complete: 1 ground-truth sequences of split 'test' have no prediction") &&
+  CHECK_THAT(test::eval_error(r), Contains("require_complete: 1 ground-truth sequences of split 'test' have no prediction") &&
                                       Contains(expected["missing"][0].get<std::string>()));
   r.split.clear();
-  CHECK_THAT(test::eval_error(r), Contains("--require-complete: needs --split"));
+  CHECK_THAT(test::eval_error(r), Contains("require_complete: needs split"));
 
   // A prediction without ground truth is listed, not scored (and refused with require_complete).
   const fs::path extra = dir.path / "extra";
@@ -182,7 +182,7 @@ TEST_CASE("trust in-process: the leaderboard takes eval's prediction options and
   auto r = leaderboard_request(data, {test::fixture("eval/pred"), kTrust + "/incomplete", kTrust + "/fps60"}, dir / "lb");
   test::with_pred_fps(r.predictions, 60);
   // pred_fps 60 applies to every given folder: the 30 fps ones are now refused, naming the fix.
-  CHECK_THAT(leaderboard_error(r), Contains("try --pred-fps 30"));
+  CHECK_THAT(leaderboard_error(r), Contains("try pred_fps 30"));
   r = leaderboard_request(data, {test::fixture("eval/pred"), kTrust + "/incomplete"}, dir / "lb");
   const auto res = pipeline::run_leaderboard(r);
   const std::string md = test::slurp(dir / "lb/leaderboard.md");
@@ -199,7 +199,7 @@ TEST_CASE("trust in-process: the leaderboard takes eval's prediction options and
   // require_complete refuses the incomplete method.
   r = leaderboard_request(data, {kTrust + "/incomplete"}, dir / "lb2");
   r.predictions.require_complete = true;
-  CHECK_THAT(leaderboard_error(r), Contains("--require-complete"));
+  CHECK_THAT(leaderboard_error(r), Contains("require_complete"));
 }
 
 TEST_CASE("trust in-process: the lip-distance plot refuses millimetres like eval", "[pipeline][trust][plot]") {
@@ -214,7 +214,7 @@ TEST_CASE("trust in-process: the lip-distance plot refuses millimetres like eval
 TEST_CASE("trust in-process: condition 'all' scores every condition, each pair weighing the same", "[pipeline][trust]") {
   const std::string pred = test::fixture("eval/conditions");
   auto r = test::eval_request(kData, pred);
-  CHECK_THAT(test::eval_error(r), Contains("--condition"));  // two conditions and no condition chosen
+  CHECK_THAT(test::eval_error(r), Contains("condition"));  // two conditions and no condition chosen
   r.condition = "all";
   const auto all = test::eval_result(r);
   r.condition = "FaceTalk_170904_00128_TA";
@@ -262,7 +262,7 @@ TEST_CASE("trust in-process: the leaderboard takes a condition (one or all) as e
   const std::string data = data_with_split(dir);
   const std::string pred = test::fixture("eval/conditions");
   // Two conditions and none chosen: the error names the flag the leaderboard takes.
-  CHECK_THAT(leaderboard_error(leaderboard_request(data, {pred}, dir / "lb0")), Contains("choose one with --condition"));
+  CHECK_THAT(leaderboard_error(leaderboard_request(data, {pred}, dir / "lb0")), Contains("choose one with condition"));
   auto r = leaderboard_request(data, {pred}, dir / "all");
   r.predictions.condition = "all";
   pipeline::run_leaderboard(r);
@@ -293,10 +293,10 @@ TEST_CASE("trust in-process: a duration no frame rate explains is refused, namin
   auto r = test::eval_request(kData, test::fixture("eval/pred"));
   r.data_fps = 30;
   CHECK_THAT(test::eval_error(r), Contains(test::fixture("eval/pred") + "/") && Contains("the ground truth lasts") &&
-                                      Contains("check --pred-fps and --data-fps"));
+                                      Contains("check pred_fps and data_fps"));
   auto lb = leaderboard_request(kData, {test::fixture("eval/pred")}, dir / "lb");
   lb.predictions.data_fps = 30;
-  CHECK_THAT(leaderboard_error(lb), Contains("check --pred-fps and --data-fps"));
+  CHECK_THAT(leaderboard_error(lb), Contains("check pred_fps and data_fps"));
   // The right rates score it.
   r.data_fps = 60;
   CHECK(test::eval_result(r)["sequences"].size() == 4);

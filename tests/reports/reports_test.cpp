@@ -131,7 +131,7 @@ TEST_CASE("parse_tolerance: relative percentages and absolute values", "[reports
   for (const char* bad : {"", "%", "abc", "-1%", "-0.1", "2%%", "nan", "inf", "2 percent", "1,5%"}) {
     INFO(bad);
     CHECK_THROWS_AS(reports::parse_tolerance(bad), InputError);
-    CHECK_THROWS_WITH(reports::parse_tolerance(bad), Contains("--tolerance"));
+    CHECK_THROWS_WITH(reports::parse_tolerance(bad), Contains("tolerance"));
   }
 }
 
@@ -283,7 +283,7 @@ TEST_CASE("parse_tolerance_spec: a default and per-metric tolerances", "[reports
   for (const char* bad : {"nope=1%", "1%,2%", "lip_max=1%,lip_max=2%", "lip_max=", "=1%", "lip_max=-1%"}) {
     INFO(bad);
     CHECK_THROWS_AS(reports::parse_tolerance_spec(bad), InputError);
-    CHECK_THROWS_WITH(reports::parse_tolerance_spec(bad), Contains("--tolerance"));
+    CHECK_THROWS_WITH(reports::parse_tolerance_spec(bad), Contains("tolerance"));
   }
   CHECK_THROWS_WITH(reports::parse_tolerance_spec("nope=1%"), Contains("unknown metric 'nope'"));
 }
@@ -430,7 +430,7 @@ TEST_CASE("compare_results: results of different datasets or protocols are not c
   CHECK_THROWS_AS(reports::compare_results(voca, biwi, opt, "voca.json", "biwi.json"), InputError);
   CHECK_THROWS_WITH(reports::compare_results(voca, biwi, opt, "voca.json", "biwi.json"),
                     "biwi.json: not comparable with voca.json: data.layout differs (base faceformer → new biwi), "
-                    "data.fps differs (base 60.0 → new 25.0); pass --allow-dataset-change to compare them anyway");
+                    "data.fps differs (base 60.0 → new 25.0); pass allow_dataset_change to compare them anyway");
   // another split; another protocol (absent on one side counts)
   nlohmann::json split = voca;
   split["data"]["split"] = "test";
