@@ -3,6 +3,7 @@
 #include <sys/mman.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdlib>
 #include <map>
 #include <mutex>
@@ -112,6 +113,12 @@ float* alloc_floats(size_t n) {
 size_t cached_block_bytes() noexcept { return block_pool().cached(); }
 
 void release_cached_blocks() noexcept { block_pool().drop_cached(); }
+
+void advise_huge_pages(const void* p, size_t bytes) noexcept {
+  const uintptr_t a = reinterpret_cast<uintptr_t>(p);
+  const uintptr_t lo = (a + kHugeBlock - 1) / kHugeBlock * kHugeBlock, hi = (a + bytes) / kHugeBlock * kHugeBlock;
+  if (p != nullptr && hi > lo) ::madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
+}
 
 void free_floats(float* p) noexcept {
   if (p != nullptr && !block_pool().give_back(p)) std::free(p);

@@ -30,6 +30,11 @@ size_t cached_block_bytes() noexcept;
 /// Releases the kept blocks: called when a stage that used them is over and what comes next is
 /// allocated elsewhere (the runner's output vectors), so that they do not add to the peak.
 void release_cached_blocks() noexcept;
+/// Advises the 2 MiB-aligned interior of [p, p + bytes) as transparent huge pages, for memory that
+/// is not from alloc_floats but is about to be touched for the first time (a std::vector the
+/// runner returns: reserve, advise, then fill), so that its first touch takes one fault per 2 MiB
+/// instead of one per 4 KiB. Advice only; a no-op for blocks under 2 MiB.
+void advise_huge_pages(const void* p, size_t bytes) noexcept;
 
 /// A float buffer whose contents start uninitialised (no zero-fill pass over large activations).
 class FloatBuffer {

@@ -93,10 +93,15 @@ void linear(const float* x, int T, int in, const float* W, const float* b, int o
 }
 
 void permute_conv_weight(const float* W, int O, int Cin, int K, float* p) {
+  // Runs at load, on fresh memory: the kernel's page zeroing is split between the threads too.
+#pragma omp parallel for num_threads(g_threads) schedule(static) if (g_threads > 1 && double(O) * Cin * K > kParallelElems)
+  // Written in order (the reads of one output channel, Cin·K floats, stay in the L1 cache).
   for (int o = 0; o < O; ++o)
-    for (int i = 0; i < Cin; ++i)
-      for (int k = 0; k < K; ++k)
-        p[(static_cast<size_t>(o) * K + k) * Cin + i] = W[(static_cast<size_t>(o) * Cin + i) * K + k];
+    for (int k = 0; k < K; ++k) {
+      const float* w = W + static_cast<size_t>(o) * Cin * K + k;
+      float* d = p + (static_cast<size_t>(o) * K + k) * Cin;
+      for (int i = 0; i < Cin; ++i) d[i] = w[static_cast<size_t>(i) * K];
+    }
 }
 
 std::vector<float> permute_conv_weight(const float* W, int O, int Cin, int K) {

@@ -7,6 +7,8 @@
 
 #include "core/error.hpp"
 #include "io/safetensors.hpp"
+#include "runner/block_pool.hpp"
+#include "runner/kernels.hpp"
 
 namespace lipbench::runner {
 namespace {
@@ -76,11 +78,20 @@ void MotionDecoder::hidden(const float* features, int T, const float* style, flo
 std::vector<float> MotionDecoder::vertices(const std::vector<float>& features, const float* style,
                                            const float* template_xyz) const {
   const int T = static_cast<int>(features.size() / static_cast<size_t>(feature_dim));
-  const size_t vd = static_cast<size_t>(vertice_dim);
-  std::vector<float> out(static_cast<size_t>(T) * vd);
+  const size_t vd = static_cast<size_t>(vertice_dim), n = static_cast<size_t>(T) * vd;
+  // The output is the largest fresh block of a run (T × 15069 floats for VOCASET): advised as huge
+  // pages before its first touch, it faults in 2 MiB at a time (bench/RESULTS.md, "Machine notes").
+  std::vector<float> out;
+  out.reserve(n);
+  advise_huge_pages(out.data(), n * sizeof(float));
+  out.resize(n);
   forward(features.data(), T, style, out.data());
-  for (size_t t = 0; t < static_cast<size_t>(T); ++t)
-    for (size_t i = 0; i < vd; ++i) out[t * vd + i] += template_xyz[i];
+  const int threads = kernel_threads();
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && n > (size_t{1} << 16))
+  for (int t = 0; t < T; ++t) {
+    float* row = out.data() + static_cast<size_t>(t) * vd;
+    for (size_t i = 0; i < vd; ++i) row[i] += template_xyz[i];
+  }
   return out;
 }
 
@@ -89,9 +100,12 @@ void MotionDecoder::forward(const float* features, int T, const float* style, fl
   std::vector<float> H(static_cast<size_t>(T) * static_cast<size_t>(feature_dim));
   hidden(features, T, style, H.data());
   const size_t D = static_cast<size_t>(vertice_dim);
+  const int threads = kernel_threads();
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && static_cast<size_t>(T) * D > (size_t{1} << 16))
   for (int t = 0; t < T; ++t)
     for (size_t j = 0; j < D; ++j) offsets[static_cast<size_t>(t) * D + j] = final_bias[j];
-  // offsets (T × D) += H (T × fd) · final_weightᵀ (fd × D)
+  // offsets (T × D) += H (T × fd) · final_weightᵀ (fd × D): one sgemm call (the column chunks of
+  // gemm_abt would round differently: the predictions stay those of earlier versions).
   cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, T, vertice_dim, feature_dim, 1.0f, H.data(), feature_dim,
               final_weight.data(), feature_dim, 1.0f, offsets, vertice_dim);
 }
