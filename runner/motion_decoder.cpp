@@ -75,17 +75,32 @@ void MotionDecoder::hidden(const float* features, int T, const float* style, flo
   }
 }
 
+namespace {
+// offsets (T × D, holding the bias) += H (T × fd) · final_weightᵀ (fd × D): one sgemm call (the
+// column chunks of kernels.hpp's gemm_abt would round differently from the predictions of earlier
+// versions).
+void add_final_layer(const MotionDecoder& m, const float* features, int T, const float* style, float* offsets) {
+  std::vector<float> H(static_cast<size_t>(T) * static_cast<size_t>(m.feature_dim));
+  m.hidden(features, T, style, H.data());
+  cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, T, m.vertice_dim, m.feature_dim, 1.0f, H.data(), m.feature_dim,
+              m.final_weight.data(), m.feature_dim, 1.0f, offsets, m.vertice_dim);
+}
+}  // namespace
+
 std::vector<float> MotionDecoder::vertices(const std::vector<float>& features, const float* style,
                                            const float* template_xyz) const {
   const int T = static_cast<int>(features.size() / static_cast<size_t>(feature_dim));
   const size_t vd = static_cast<size_t>(vertice_dim), n = static_cast<size_t>(T) * vd;
+  if (T <= 0) return {};
+  check_sizes(*this);
   // The output is the largest fresh block of a run (T × 15069 floats for VOCASET): advised as huge
-  // pages before its first touch, it faults in 2 MiB at a time (bench/RESULTS.md, "Machine notes").
+  // pages before its first touch (which writes the bias: no zero-fill pass), it faults in 2 MiB at
+  // a time instead of 4 KiB (bench/RESULTS.md, "Machine notes").
   std::vector<float> out;
   out.reserve(n);
   advise_huge_pages(out.data(), n * sizeof(float));
-  out.resize(n);
-  forward(features.data(), T, style, out.data());
+  for (int t = 0; t < T; ++t) out.insert(out.end(), final_bias.begin(), final_bias.end());
+  add_final_layer(*this, features.data(), T, style, out.data());
   const int threads = kernel_threads();
 #pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && n > (size_t{1} << 16))
   for (int t = 0; t < T; ++t) {
@@ -97,17 +112,11 @@ std::vector<float> MotionDecoder::vertices(const std::vector<float>& features, c
 
 void MotionDecoder::forward(const float* features, int T, const float* style, float* offsets) const {
   if (T <= 0) return;
-  std::vector<float> H(static_cast<size_t>(T) * static_cast<size_t>(feature_dim));
-  hidden(features, T, style, H.data());
+  check_sizes(*this);
   const size_t D = static_cast<size_t>(vertice_dim);
-  const int threads = kernel_threads();
-#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && static_cast<size_t>(T) * D > (size_t{1} << 16))
   for (int t = 0; t < T; ++t)
     for (size_t j = 0; j < D; ++j) offsets[static_cast<size_t>(t) * D + j] = final_bias[j];
-  // offsets (T × D) += H (T × fd) · final_weightᵀ (fd × D): one sgemm call (the column chunks of
-  // gemm_abt would round differently: the predictions stay those of earlier versions).
-  cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, T, vertice_dim, feature_dim, 1.0f, H.data(), feature_dim,
-              final_weight.data(), feature_dim, 1.0f, offsets, vertice_dim);
+  add_final_layer(*this, features, T, style, offsets);
 }
 
 MotionDecoder read_motion_decoder(const io::SafeTensors& st, float leaky_slope) {

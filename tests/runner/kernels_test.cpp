@@ -3,7 +3,11 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstdint>
+#include <fstream>
 #include <random>
+#include <sstream>
+#include <string>
 #include <vector>
 
 #include "runner/kernels.hpp"
@@ -368,4 +372,55 @@ TEST_CASE("freed activation blocks are reused for requests of about their size o
   for (size_t i = 0; i < again.size(); ++i)
     for (size_t j = i + 1; j < again.size(); ++j) CHECK(again[i] != again[j]);
   for (float* p : again) free_floats(p);
+}
+
+TEST_CASE("the conv weight permutation is [O, K, Cin] of PyTorch's [O, Cin, K], for any thread count",
+          "[runner][kernels]") {
+  // Large enough (512 × 512 × 3, as wav2vec 2.0's) for the copy to be split between threads.
+  const int O = 512, Cin = 512, K = 3;
+  const auto W = randn(size_t(O) * Cin * K, 41);
+  for (int threads : {1, 2}) {
+    set_kernel_threads(threads);
+    const auto p = permute_conv_weight(W.data(), O, Cin, K);
+    REQUIRE(p.size() == W.size());
+    size_t wrong = 0;
+    for (int o = 0; o < O; ++o)
+      for (int i = 0; i < Cin; ++i)
+        for (int k = 0; k < K; ++k)
+          wrong += p[(size_t(o) * K + k) * Cin + i] != W[(size_t(o) * Cin + i) * K + k] ? 1 : 0;
+    CHECK(wrong == 0);
+  }
+  set_kernel_threads(1);
+}
+
+TEST_CASE("advise_huge_pages marks the 2 MiB-aligned interior of a block for transparent huge pages",
+          "[runner][kernels]") {
+  // The kernel lists the advice as the "hg" VmFlag of the mapping in /proc/self/smaps.
+  constexpr size_t kMiB = size_t(1) << 20;
+  std::vector<float> v;
+  v.reserve(9 * kMiB / sizeof(float));  // malloc maps a block this large on its own
+  advise_huge_pages(v.data(), 9 * kMiB);
+  const uintptr_t a = reinterpret_cast<uintptr_t>(v.data());
+  const uintptr_t inside = (a + 2 * kMiB - 1) / (2 * kMiB) * (2 * kMiB) + kMiB;  // within the interior
+  std::ifstream smaps("/proc/self/smaps");
+  REQUIRE(smaps.good());
+  std::string line, flags;
+  bool in_range = false;
+  while (std::getline(smaps, line)) {
+    unsigned long lo = 0, hi = 0;
+    char dash = 0;
+    std::istringstream head(line);
+    if (line.find("VmFlags:") == 0) {
+      if (in_range) flags = line;
+      in_range = false;
+    } else if (head >> std::hex >> lo >> dash >> hi && dash == '-' && line.find(':') > line.find(' ')) {
+      in_range = lo <= inside && inside < hi;
+    }
+  }
+  INFO(flags);
+  CHECK((" " + flags + " ").find(" hg ") != std::string::npos);
+  // Advice is never fatal: a null or small block is a no-op.
+  advise_huge_pages(nullptr, 0);
+  float small[16];
+  advise_huge_pages(small, sizeof small);
 }
