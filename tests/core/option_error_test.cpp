@@ -18,7 +18,7 @@ std::string as_flag(std::string_view option) {
 }
 }  // namespace
 
-TEST_CASE("OptionError names the option as the library knows it; a front end spells it", "[core]") {
+TEST_CASE("OptionError names the option as the library knows it, and a front end spells it", "[core]") {
   const OptionError e("pred_units", "expected m, cm or mm, got 'km'");
   CHECK(e.option() == "pred_units");
   CHECK(e.file() == "pred_units");
