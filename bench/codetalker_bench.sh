@@ -25,20 +25,7 @@ reps=${LIPBENCH_BENCH_REPS:-3}
 official_max=${LIPBENCH_BENCH_OFFICIAL_MAX_SECONDS:-20}
 mkdir -p "$work"
 export OPENBLAS_NUM_THREADS=$threads OMP_NUM_THREADS=$threads LIPBENCH_NO_PROGRESS=1 XDG_CACHE_HOME=$work/cache
-$py - "$work" <<'PY'
-import sys, wave, numpy as np
-w = sys.argv[1]
-for v in (15069, 70110):
-    np.save("%s/template_%d.npy" % (w, v), np.zeros(v, np.float32))
-rng = np.random.default_rng(0)
-for sec in (4, 20, 60):
-    n = 16000 * sec
-    t = np.arange(n) / 16000.0
-    x = 0.3 * np.sin(2 * np.pi * 180 * t) * (0.5 + 0.5 * np.sin(2 * np.pi * 3 * t)) + 0.05 * rng.standard_normal(n)
-    pcm = np.clip(np.round(x * 32768), -32768, 32767).astype("<i2")
-    with wave.open("%s/a%d.wav" % (w, sec), "wb") as f:
-        f.setnchannels(1); f.setsampwidth(2); f.setframerate(16000); f.writeframes(pcm.tobytes())
-PY
+$py "$here/bench_audio.py" "$work" --template template_15069.npy=15069 --template template_70110.npy=70110
 echo "lipbench: $bin ($("$bin" --version 2>/dev/null | head -1)); $threads threads; each side run $reps times, alternating; medians (min–max)"
 echo "speed-up = official predict() / lipbench whole process; CPU = user + system seconds (lipbench: the whole process; PyTorch: predict() alone, process_time)"
 echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg)"

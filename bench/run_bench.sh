@@ -29,19 +29,7 @@ model=$work/full.safetensors
 [[ -f $model ]] || $py "$root/tools/reference_imitator.py" random --preset full --seed 0 --out "$model" >/dev/null
 # Older than the cache's 2 s margin (core/file_hash.hpp), so that a run may store its hash.
 touch -d '1 minute ago' "$model"
-$py - "$work" <<'PY'
-import sys, wave, numpy as np
-w = sys.argv[1]
-np.save(w + "/template.npy", np.zeros((5023, 3), np.float32))
-rng = np.random.default_rng(0)
-for sec in (4, 20, 60):
-    n = 16000 * sec
-    t = np.arange(n) / 16000.0
-    x = 0.3 * np.sin(2 * np.pi * 180 * t) * (0.5 + 0.5 * np.sin(2 * np.pi * 3 * t)) + 0.05 * rng.standard_normal(n)
-    pcm = np.clip(np.round(x * 32768), -32768, 32767).astype("<i2")
-    with wave.open("%s/a%d.wav" % (w, sec), "wb") as f:
-        f.setnchannels(1); f.setsampwidth(2); f.setframerate(16000); f.writeframes(pcm.tobytes())
-PY
+$py "$here/bench_audio.py" "$work" --template template.npy=5023,3
 
 # run_lb OUT_TIMES SEC [ENV...]: one whole `lipbench run`; appends "seconds peak_kB".
 run_lb() {

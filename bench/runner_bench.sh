@@ -16,19 +16,7 @@ mkdir -p "$work"
 export LIPBENCH_NO_PROGRESS=1
 
 [[ -f $work/full.safetensors ]] || $py "$root/tools/reference_imitator.py" random --preset full --seed 0 --out "$work/full.safetensors" >/dev/null
-$py - "$work" <<'PY'
-import sys, wave, numpy as np
-w = sys.argv[1]
-np.save(w + "/template.npy", np.zeros((5023, 3), np.float32))
-rng = np.random.default_rng(0)
-for sec in (4, 20):
-    n = 16000 * sec
-    t = np.arange(n) / 16000.0
-    x = 0.3 * np.sin(2 * np.pi * 180 * t) * (0.5 + 0.5 * np.sin(2 * np.pi * 3 * t)) + 0.05 * rng.standard_normal(n)
-    pcm = np.clip(np.round(x * 32768), -32768, 32767).astype("<i2")
-    with wave.open("%s/a%d.wav" % (w, sec), "wb") as f:
-        f.setnchannels(1); f.setsampwidth(2); f.setframerate(16000); f.writeframes(pcm.tobytes())
-PY
+$py "$here/bench_audio.py" "$work" --template template.npy=5023,3
 cfg=$($py -c "import json,sys; sys.path.insert(0,'$root/tools'); import reference_imitator as r; print(json.dumps(r.preset('full')))")
 ceiling=$(OPENBLAS_NUM_THREADS=$threads $py -c "
 import numpy as np, time
