@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "test_cache.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
 
@@ -59,33 +60,20 @@ inline std::string names(const std::map<std::string, std::string>& m) {
 }
 
 /// A synthetic dataset (`lipbench synth --preset P`), generated once per build into the fixtures
-/// folder and reused by later test processes (ctest runs every test case in its own process).
-/// The stamp holds the lipbench binary's size and mtime, so a rebuilt binary regenerates it.
+/// folder and reused by later test processes (ctest runs every test case in its own process), through
+/// the shared cache of tests/test_cache.hpp (one process generates while the others wait). The key is
+/// the lipbench binary's size and mtime, so a rebuilt binary regenerates it.
 inline std::string synth_dataset(const std::string& preset) {
-  const fs::path dir = fs::path(LIPBENCH_FIXTURES) / "reliability" / ("synth_" + preset);
   struct stat st {};
   REQUIRE(::stat(LIPBENCH_BIN, &st) == 0);
-  const std::string stamp = std::to_string(st.st_size) + " " + std::to_string(st.st_mtim.tv_sec) + "." +
-                            std::to_string(st.st_mtim.tv_nsec) + "\n";
-  const std::string stamp_file = dir.string() + ".stamp";
-  fs::create_directories(dir.parent_path());
-  // Test processes run in parallel: one generates while the others wait on the lock (otherwise a
-  // second one could delete the folder the first has just made and is reading).
-  const int lock = ::open((dir.string() + ".lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-  REQUIRE(lock >= 0);
-  REQUIRE(::flock(lock, LOCK_EX) == 0);
-  struct Unlock {
-    int fd;
-    ~Unlock() { ::close(fd); }  // closing releases the lock
-  } unlock{lock};
-  if (fs::is_directory(dir) && slurp(stamp_file) == stamp) return dir.string();
-  std::error_code ec;
-  fs::remove_all(dir, ec);
-  auto r = test::lipbench("synth --preset " + preset + " --out " + dir.string() + " -q");
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  std::ofstream(stamp_file) << stamp;
-  return dir.string();
+  const std::string key = std::to_string(st.st_size) + " " + std::to_string(st.st_mtim.tv_sec) + "." +
+                          std::to_string(st.st_mtim.tv_nsec);
+  return cached_folder("synth_" + preset, key, [&preset](const std::string& out) {
+           auto r = test::lipbench("synth --preset " + preset + " --out " + out + "/data -q");
+           INFO(r.err);
+           REQUIRE(r.exit_code == 0);
+         }) +
+         "/data";
 }
 
 /// A running lipbench: stderr on a pseudo-terminal (progress bars drawn), stdout to a file.
