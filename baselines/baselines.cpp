@@ -57,7 +57,7 @@ RowMatrixXd motion_offsets(const Dataset& d, const Sequence& s) {
   try {
     stride = metrics::ground_truth_stride(motion_fps(d), d.fps);
   } catch (const InputError& e) {
-    throw InputError(d.path, e.marked_reason());
+    throw InputError(d.path, e.located_reason());
   }
   VertexArray half = s.vertices.every(stride);
   const int64_t V3 = half.vertices * 3;

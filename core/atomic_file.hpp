@@ -97,7 +97,7 @@ bool writes_to_stdout(const std::string& path);
 /// Checks the output flags of one command, `{{"--json", json}, {"--csv", csv}, ...}` (empty paths
 /// are not given): at most one may be "-". Returns whether one of them goes to standard output
 /// (writes_to_stdout).
-/// \throw InputError(the second "-" flag, "only one output can be '-' (standard output); --json already is")
+/// \throw InputError(the second "-" output's name, "only one output can be '-' (standard output); <the first's> already is")
 bool check_stdout_outputs(const std::vector<std::pair<std::string, std::string>>& flag_paths);
 
 }  // namespace lipbench

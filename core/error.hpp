@@ -50,22 +50,42 @@ inline std::string spell_options(const std::string& text, const OptionSpelling& 
   return out;
 }
 
-/// Base of all lipbench errors. `file()` is the file (or input) the error is about, may be empty;
-/// for an OptionError it is the option's name.
+/// The name of an in-memory input an error is about, where the code that finds the fault has no
+/// file to name: the argument as its caller knows it ("lip region", "frame rates", "sequence").
+/// A caller that knows the file the input came from re-locates the error there
+/// (rethrow_located), keeping the input's name at the head of the reason:
+///
+///   throw lipbench::InputError(lipbench::InputName("lip region"), "index 5100 is outside [0, 5023)");
+///   // what(): "lip region: index 5100 is outside [0, 5023)"
+///   // re-located by the scoring engine: "pred/s01.npy: lip region: index 5100 is outside [0, 5023)"
+struct InputName {
+  explicit InputName(std::string input) : name(std::move(input)) {}
+  std::string name;
+};
+
+/// Base of all lipbench errors. `file()` is the file the error is about; for an OptionError it is
+/// the option's name, for an error built from an InputName the input's name. Every error a
+/// library throws names one of the three (a source rule: tests/source_rules.py).
 class Error : public std::runtime_error {
  public:
-  Error(std::string file, const std::string& reason) : Error(std::move(file), reason, false) {}
+  Error(std::string file, const std::string& reason) : Error(std::move(file), reason, Names::kFile) {}
+  Error(InputName input, const std::string& reason) : Error(std::move(input.name), reason, Names::kInput) {}
   const std::string& file() const noexcept { return file_; }
   /// The reason, options written bare.
   const std::string& reason() const noexcept { return reason_; }
   /// True when file() is an option's name (OptionError), which a front end spells.
-  bool names_option() const noexcept { return names_option_; }
+  bool names_option() const noexcept { return names_ == Names::kOption; }
+  /// True when file() is an in-memory input's name (InputName), not a path.
+  bool names_input() const noexcept { return names_ == Names::kInput; }
   /// file() as a front end shows it: an option's name spelled by `spell`, a path as it is.
   std::string file_text(const OptionSpelling& spell) const {
-    return names_option_ && spell ? spell(file_) : file_;
+    return names_option() && spell ? spell(file_) : file_;
   }
   /// The reason with its option_ref() marks, for an error that re-throws it under another file.
   const std::string& marked_reason() const noexcept { return marked_reason_; }
+  /// marked_reason(), led by the input's name when the error names an input ("lip region: ..."):
+  /// the reason of this error re-thrown under a file.
+  std::string located_reason() const { return names_input() ? file_ + ": " + marked_reason_ : marked_reason_; }
   /// The reason with its option_ref()s spelled by `spell`.
   std::string reason_text(const OptionSpelling& spell) const { return spell_options(marked_reason_, spell); }
   /// The one line, "FILE: REASON", in a front end's spelling; what() is text({}).
@@ -75,16 +95,16 @@ class Error : public std::runtime_error {
   }
 
  protected:
-  Error(std::string file, const std::string& reason, bool names_option)
+  enum class Names { kFile, kOption, kInput };
+  Error(std::string file, const std::string& reason, Names names)
       : std::runtime_error(file.empty() ? spell_options(reason, {}) : file + ": " + spell_options(reason, {})),
-        file_(std::move(file)), reason_(spell_options(reason, {})), marked_reason_(reason),
-        names_option_(names_option) {}
+        file_(std::move(file)), reason_(spell_options(reason, {})), marked_reason_(reason), names_(names) {}
 
  private:
   std::string file_;
   std::string reason_;
   std::string marked_reason_;
-  bool names_option_;
+  Names names_;
 };
 
 /// Bad arguments or unusable input files (missing, wrong kind, inconsistent with each other).
@@ -93,8 +113,7 @@ class InputError : public Error {
   using Error::Error;
 
  protected:
-  InputError(std::string file, const std::string& reason, bool names_option)
-      : Error(std::move(file), reason, names_option) {}
+  InputError(std::string file, const std::string& reason, Names names) : Error(std::move(file), reason, names) {}
 };
 
 /// A bad value of one of a job's options, or options that do not go together: `option` is its
@@ -102,7 +121,7 @@ class InputError : public Error {
 /// front end's flag. An InputError (exit code 2, the same catch sites); file() is the option.
 class OptionError : public InputError {
  public:
-  OptionError(std::string option, const std::string& reason) : InputError(std::move(option), reason, true) {}
+  OptionError(std::string option, const std::string& reason) : InputError(std::move(option), reason, Names::kOption) {}
   const std::string& option() const noexcept { return file(); }
 };
 
@@ -137,5 +156,28 @@ class Interrupted : public Error {
  public:
   Interrupted() : Error("", "interrupted") {}
 };
+
+/// Inside a catch block: re-throws the exception being handled located in `file` when it is a
+/// lipbench::Error that names no file (an empty name, or an InputName, which then leads the reason
+/// as located_reason() writes it), of the same class; an error that names a file, an option's
+/// error, an interruption and every other exception propagate unchanged.
+[[noreturn]] inline void rethrow_located(const std::string& file) {
+  try {
+    throw;
+  } catch (const OptionError&) {
+    throw;
+  } catch (const Interrupted&) {
+    throw;
+  } catch (const Error& e) {
+    if (!e.file().empty() && !e.names_input()) throw;
+    const std::string reason = e.located_reason();
+    if (dynamic_cast<const NotFoundError*>(&e)) throw NotFoundError(file, reason);
+    if (dynamic_cast<const UnsupportedFormatError*>(&e)) throw UnsupportedFormatError(file, reason);
+    if (dynamic_cast<const FormatError*>(&e)) throw FormatError(file, reason);
+    if (dynamic_cast<const InputError*>(&e)) throw InputError(file, reason);
+    if (dynamic_cast<const IOError*>(&e)) throw IOError(file, reason);
+    throw Error(file, reason);
+  }
+}
 
 }  // namespace lipbench

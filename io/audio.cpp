@@ -154,13 +154,13 @@ std::vector<float> resample_samples(const std::vector<float>& samples, int from,
 
 Audio resample(const Audio& in, int rate) {
   if (in.sample_rate <= 0 || rate <= 0)
-    throw InputError("", "cannot resample from " + std::to_string(in.sample_rate) + " Hz to " +
-                             std::to_string(rate) + " Hz: rates must be positive");
+    throw InputError(InputName("audio"), "cannot resample from " + std::to_string(in.sample_rate) + " Hz to " +
+                                             std::to_string(rate) + " Hz: rates must be positive");
   if (rate == in.sample_rate) return in;
   const double ratio = static_cast<double>(rate) / static_cast<double>(in.sample_rate);
   if (!src_is_valid_ratio(ratio))
-    throw InputError("", "cannot resample from " + std::to_string(in.sample_rate) + " Hz to " +
-                             std::to_string(rate) + " Hz: ratio outside libsamplerate's [1/256, 256]");
+    throw InputError(InputName("audio"), "cannot resample from " + std::to_string(in.sample_rate) + " Hz to " +
+                                             std::to_string(rate) + " Hz: ratio outside libsamplerate's [1/256, 256]");
   Audio out;
   out.sample_rate = rate;
   const size_t n = in.samples.size();
@@ -169,7 +169,7 @@ Audio resample(const Audio& in, int rate) {
 
   int err = 0;
   std::unique_ptr<SRC_STATE, SrcDeleter> state(src_new(SRC_SINC_BEST_QUALITY, 1, &err));
-  if (!state) throw InputError("", std::string("libsamplerate: ") + src_strerror(err));
+  if (!state) throw InputError(InputName("audio"), std::string("libsamplerate: ") + src_strerror(err));
   out.samples.reserve(target + 16);
 
   constexpr size_t kBlock = 1 << 15;
@@ -186,9 +186,9 @@ Audio resample(const Audio& in, int rate) {
     d.end_of_input = (take == left) ? 1 : 0;
     d.src_ratio = ratio;
     if (int e = src_process(state.get(), &d); e != 0)
-      throw InputError("", std::string("libsamplerate: ") + src_strerror(e));
+      throw InputError(InputName("audio"), std::string("libsamplerate: ") + src_strerror(e));
     if (!d.end_of_input && d.input_frames_used == 0 && d.output_frames_gen == 0)
-      throw InputError("", "libsamplerate made no progress");  // cannot happen with this buffer size
+      throw InputError(InputName("audio"), "libsamplerate made no progress");  // cannot happen with this buffer size
     pos += static_cast<size_t>(d.input_frames_used);
     out.samples.insert(out.samples.end(), buf.begin(), buf.begin() + d.output_frames_gen);
     // After the last input the converter flushes its filter tail; it is done when it makes no more.

@@ -100,7 +100,7 @@ void convert_any(const DType& dt, const uint8_t* src, size_t n, Dst* dst) {
       break;
   }
   // DType::parse never produces other combinations; a hand-built DType may.
-  throw FormatError("", "unsupported dtype " + dt.descr());
+  throw FormatError(InputName("array"), "unsupported dtype " + dt.descr());
 }
 
 // Reorders a Fortran-order (column-major) array into C order. Fortran order of shape
@@ -168,7 +168,7 @@ std::vector<Dst> convert_array(const NdArray& a) {
   try {
     convert_any(a.dtype, a.bytes, n, out.data());
   } catch (const FormatError& e) {
-    throw FormatError(a.source, e.marked_reason());
+    throw FormatError(a.source, e.located_reason());
   }
   if (needs_reorder(a)) return fortran_to_c(out, a.shape);
   return out;

@@ -454,7 +454,7 @@ NdArray map_npy(const std::string& path) {
 }
 
 NdArray map_npy(const std::shared_ptr<const MappedFile>& file) {
-  if (!file) throw InputError("", "map_npy: no file");
+  if (!file) throw InputError(InputName("npy file"), "map_npy was given no mapped file");
   return parse_npy(file->data(), file->size(), file, file->path());
 }
 
@@ -577,8 +577,8 @@ std::string npy_header(const DType& dt, const std::vector<int64_t>& shape, bool 
 
 std::string npy_bytes(const DType& dt, const std::vector<int64_t>& shape, const void* data) {
   auto nb = shape_nbytes(shape, dt.itemsize);
-  if (!nb) throw InputError("", "cannot encode an array of shape " + format_shape(shape));
-  if (*nb > 0 && data == nullptr) throw InputError("", "npy_bytes: no data");
+  if (!nb) throw InputError(InputName("array"), "cannot encode an array of shape " + format_shape(shape));
+  if (*nb > 0 && data == nullptr) throw InputError(InputName("array"), "npy_bytes was given no data");
   std::string out = npy_header(dt, shape);
   if (*nb > 0) out.append(static_cast<const char*>(data), *nb);
   return out;

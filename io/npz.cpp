@@ -72,7 +72,7 @@ std::map<std::string, NdArray> read_npz(const std::string& path) {
     try {
       out.emplace(key, read_member(z, e, path));
     } catch (const FormatError& err) {
-      throw FormatError(path, "member '" + e.name + "': " + err.marked_reason());
+      throw FormatError(path, "member '" + e.name + "': " + err.located_reason());
     }
   }
   return out;

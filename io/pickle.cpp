@@ -42,7 +42,7 @@ std::string PyValue::kind_name() const {
 
 namespace {
 [[noreturn]] void kind_mismatch(const char* want, const PyValue& v) {
-  throw FormatError("", std::string("expected ") + want + ", got " + v.kind_name());
+  throw FormatError(InputName("pickle value"), std::string("expected ") + want + ", got " + v.kind_name());
 }
 }  // namespace
 
@@ -1522,7 +1522,7 @@ class Writer {
   }
 
   void save(const PyValue& v, size_t depth) {
-    if (depth > 10000) throw InputError("", "value nested too deeply to pickle");
+    if (depth > 10000) throw InputError(InputName("value to pickle"), "nested too deeply");
     if (v.is_none()) {
       out += 'N';
     } else if (v.is_bool()) {
@@ -1535,7 +1535,7 @@ class Writer {
       for (int j = 7; j >= 0; --j) out += static_cast<char>((u >> (8 * j)) & 0xFF);
     } else if (v.is_str()) {
       const std::string& s = v.as_str();
-      if (!valid_utf8(s)) throw InputError("", "str value is not valid UTF-8: '" + printable(s) + "'");
+      if (!valid_utf8(s)) throw InputError(InputName("value to pickle"), "str value is not valid UTF-8: '" + printable(s) + "'");
       save_unicode(s);
     } else if (v.is_bytes()) {
       // As Python 3 writes bytes at protocol 2: _codecs.encode(<latin1 text>, 'latin1'). Loads
@@ -1570,7 +1570,7 @@ class Writer {
     } else if (v.is_array()) {
       save_array(v.as_array());
     } else {
-      throw InputError("", "a " + v.kind_name() + " value cannot be written to a pickle");
+      throw InputError(InputName("value to pickle"), "a " + v.kind_name() + " value cannot be written to a pickle");
     }
   }
 
@@ -1604,7 +1604,7 @@ class Writer {
     }
   }
   void save_unicode(const std::string& s) {
-    if (s.size() > std::numeric_limits<uint32_t>::max()) throw InputError("", "str value over 4 GiB");
+    if (s.size() > std::numeric_limits<uint32_t>::max()) throw InputError(InputName("value to pickle"), "str value over 4 GiB");
     out += 'X';
     le_bytes(s.size(), 4);
     out += s;
@@ -1615,7 +1615,7 @@ class Writer {
       out += static_cast<char>(s.size());
     } else {
       if (s.size() > static_cast<size_t>(std::numeric_limits<int32_t>::max()))
-        throw InputError("", "array data of " + std::to_string(s.size()) + " bytes is too large for pickle protocol 2 (at most 2 GiB)");
+        throw InputError(InputName("value to pickle"), "array data of " + std::to_string(s.size()) + " bytes is too large for pickle protocol 2 (at most 2 GiB)");
       out += 'T';
       le_bytes(s.size(), 4);
     }
@@ -1637,7 +1637,7 @@ class Writer {
     DType::parse(typestr, "");  // refuses anything lipbench cannot read back
     const auto need = shape_nbytes(a.shape, dt.itemsize);
     if (!need || *need != a.nbytes || (a.nbytes > 0 && a.bytes == nullptr))
-      throw InputError("", "array of shape " + format_shape(a.shape) + " " + dt.descr() + " has " + std::to_string(a.nbytes) +
+      throw InputError(InputName("value to pickle"), "array of shape " + format_shape(a.shape) + " " + dt.descr() + " has " + std::to_string(a.nbytes) +
                                " bytes of data");
     raw("cnumpy.core.multiarray\n_reconstruct\n");
     raw("cnumpy\nndarray\n");
@@ -1695,7 +1695,7 @@ void write_pickle(const std::string& path, const PyValue& v) {
   std::string bytes;
   try {
     bytes = pickle_bytes(v);
-  } catch (const Error& e) {
+  } catch (const Error& e) {  // the value to pickle is what `path` will hold: its name adds nothing
     throw InputError(path, e.marked_reason());
   }
   write_file_atomic(path, bytes);

@@ -101,7 +101,7 @@ class PyValue {
   bool is_tensor() const noexcept { return std::holds_alternative<std::shared_ptr<TorchTensorRef>>(v_); }
   bool is_object() const noexcept { return std::holds_alternative<std::shared_ptr<OpaqueObject>>(v_); }
 
-  /// Accessors throw FormatError("", "expected <kind>, got <kind>") on a kind mismatch; callers
+  /// Accessors throw FormatError(InputName("pickle value"), "expected <kind>, got <kind>") on a kind mismatch; callers
   /// that know the file rethrow with it (see `kind_name`).
   bool as_bool() const;
   int64_t as_int() const;       ///< also accepts bool

@@ -105,7 +105,7 @@ RegionSet read_pickle_regions(const std::string& path) {
       try {
         idx = val.as_array().to_int64();
       } catch (const Error& e) {
-        throw FormatError(path, "region '" + name + "': " + e.marked_reason());
+        throw FormatError(path, "region '" + name + "': " + e.located_reason());
       }
     } else if (val.is_list()) {
       for (const auto& e : val.as_list()) {

@@ -50,7 +50,7 @@ ZipData read_member(const ZipArchive& z, const ZipMember& m, size_t max_bytes, b
   try {
     return z.read(m, max_bytes, crc);
   } catch (const FormatError& e) {
-    throw FormatError(path, "member '" + m.name + "': " + e.marked_reason());
+    throw FormatError(path, "member '" + m.name + "': " + e.located_reason());
   }
 }
 
@@ -326,7 +326,7 @@ std::map<std::string, TensorView> strip_prefix(const std::map<std::string, Tenso
     v.name = has ? name.substr(prefix.size()) : name;
     const std::string key = v.name;
     if (!out.emplace(key, std::move(v)).second)
-      throw FormatError("", "tensor '" + key + "' appears twice once the prefix '" + prefix + "' is removed");
+      throw FormatError(InputName("state_dict"), "tensor '" + key + "' appears twice once the prefix '" + prefix + "' is removed");
   }
   return out;
 }

@@ -123,7 +123,7 @@ bool is_torch_checkpoint(const std::string& path);
 std::string common_name_prefix(const std::map<std::string, TensorView>& tensors);
 
 /// The tensors with `prefix` removed from the names that start with it (the others unchanged);
-/// each view's `name` follows. \throw FormatError("", "tensor 'x' ... twice") when removing it makes
+/// each view's `name` follows. \throw FormatError(InputName("state_dict"), "tensor 'x' ... twice") when removing it makes
 /// two names equal.
 std::map<std::string, TensorView> strip_prefix(const std::map<std::string, TensorView>& tensors,
                                                const std::string& prefix);

@@ -19,9 +19,9 @@ std::string fps_text(double fps) {
 
 void check_rates(double pred_fps, double gt_fps) {
   if (!(std::isfinite(pred_fps) && pred_fps > 0))
-    throw InputError("", "prediction frame rate must be positive, got " + fps_text(pred_fps));
+    throw InputError(InputName("frame rates"), "the prediction's rate must be positive, got " + fps_text(pred_fps));
   if (!(std::isfinite(gt_fps) && gt_fps > 0))
-    throw InputError("", "ground-truth frame rate must be positive, got " + fps_text(gt_fps));
+    throw InputError(InputName("frame rates"), "the ground truth's rate must be positive, got " + fps_text(gt_fps));
 }
 
 }  // namespace
@@ -51,8 +51,8 @@ AlignmentPlan plan_alignment(int64_t pred_frames, double pred_fps, int64_t gt_fr
     p = (pred_frames + kp - 1) / kp;
     out.stride_policy = "pred[::" + std::to_string(kp) + "]";
   } else {
-    throw InputError("", "frame rates " + fps_text(pred_fps) + " and " + fps_text(gt_fps) +
-                             " are not in an integer ratio; resample first");
+    throw InputError(InputName("frame rates"), fps_text(pred_fps) + " and " + fps_text(gt_fps) +
+                                                   " are not in an integer ratio; resample first");
   }
   out.frames = std::min(p, g);
   out.frames_dropped = std::max(p, g) - out.frames;
@@ -63,7 +63,7 @@ int64_t ground_truth_stride(double pred_fps, double gt_fps) {
   check_rates(pred_fps, gt_fps);
   const int64_t k = integer_ratio(gt_fps / pred_fps);
   if (k < 1)
-    throw InputError("", "ground truth at " + fps_text(gt_fps) + " fps cannot be strided to " + fps_text(pred_fps) +
+    throw InputError(InputName("frame rates"), "ground truth at " + fps_text(gt_fps) + " fps cannot be strided to " + fps_text(pred_fps) +
                              " fps (not an integer multiple)");
   return k;
 }

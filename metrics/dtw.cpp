@@ -15,12 +15,12 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 void check_inputs(const double* a, size_t n, const double* b, size_t m) {
   if (n == 0 || m == 0)
-    throw InputError("", "DTW needs two non-empty curves, got lengths " + std::to_string(n) + " and " +
+    throw InputError(InputName("DTW curves"), "DTW needs two non-empty curves, got lengths " + std::to_string(n) + " and " +
                              std::to_string(m));
   for (size_t i = 0; i < n; ++i)
-    if (!std::isfinite(a[i])) throw InputError("", "DTW input value " + std::to_string(i) + " of the first curve is not finite");
+    if (!std::isfinite(a[i])) throw InputError(InputName("DTW curves"), "value " + std::to_string(i) + " of the first curve is not finite");
   for (size_t j = 0; j < m; ++j)
-    if (!std::isfinite(b[j])) throw InputError("", "DTW input value " + std::to_string(j) + " of the second curve is not finite");
+    if (!std::isfinite(b[j])) throw InputError(InputName("DTW curves"), "value " + std::to_string(j) + " of the second curve is not finite");
 }
 
 }  // namespace
@@ -42,7 +42,7 @@ double dtw_cost(const double* a, size_t n, const double* b, size_t m) {
 
 double dtw_cost_matrix(const double* cost, size_t n, size_t m) {
   if (n == 0 || m == 0)
-    throw InputError("", "DTW needs two non-empty sequences, got lengths " + std::to_string(n) + " and " +
+    throw InputError(InputName("DTW cost matrix"), "DTW needs two non-empty sequences, got lengths " + std::to_string(n) + " and " +
                              std::to_string(m));
   std::vector<double> prev(m + 1, kInf), cur(m + 1, kInf);
   prev[0] = 0.0;
@@ -59,7 +59,7 @@ DtwResult dtw_path(const double* a, size_t n, const double* b, size_t m) {
   check_inputs(a, n, b, m);
   constexpr size_t kMaxCells = size_t{1} << 26;
   if (n + 1 > kMaxCells / (m + 1))
-    throw InputError("", "DTW path for curves of " + std::to_string(n) + " and " + std::to_string(m) +
+    throw InputError(InputName("DTW curves"), "a DTW path for curves of " + std::to_string(n) + " and " + std::to_string(m) +
                              " values needs too much memory; use dtw_cost");
   const size_t w = m + 1;
   std::vector<double> D((n + 1) * w, kInf);

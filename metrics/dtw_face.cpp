@@ -11,7 +11,7 @@ namespace lipbench::metrics {
 
 double dtw_face_mm(const float* gt, int64_t gt_frames, const float* pred, int64_t pred_frames, int64_t vertices) {
   if (gt_frames <= 0 || pred_frames <= 0 || vertices <= 0)
-    throw InputError("", "whole-face DTW needs frames and vertices, got " + std::to_string(gt_frames) + " and " +
+    throw InputError(InputName("sequence"), "whole-face DTW needs frames and vertices, got " + std::to_string(gt_frames) + " and " +
                              std::to_string(pred_frames) + " frames of " + std::to_string(vertices) + " vertices");
   const auto n = static_cast<size_t>(gt_frames), m = static_cast<size_t>(pred_frames);
   const auto k = static_cast<size_t>(vertices) * 3;

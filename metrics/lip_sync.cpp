@@ -7,7 +7,7 @@
 namespace lipbench::metrics {
 
 double lip_sync_curves_mm(const std::vector<double>& d_gt, const std::vector<double>& d_pred) {
-  if (d_gt.empty() || d_pred.empty()) throw InputError("", "lip_sync needs non-empty lip distance curves");
+  if (d_gt.empty() || d_pred.empty()) throw InputError(InputName("lip distance curves"), "lip_sync needs non-empty curves");
   return dtw_cost(d_gt.data(), d_gt.size(), d_pred.data(), d_pred.size()) / static_cast<double>(d_gt.size());
 }
 

@@ -24,7 +24,7 @@ double lve_codetalker_pooled(const std::vector<LveSums>& sequences) {
     sum += s.sum_m2;
     frames += s.frames;
   }
-  if (frames == 0) throw InputError("", "lve_codetalker: no frames to pool");
+  if (frames == 0) throw InputError(InputName("sequences"), "lve_codetalker: no frames to pool");
   return sum / static_cast<double>(frames);
 }
 

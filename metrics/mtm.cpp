@@ -13,9 +13,9 @@ namespace lipbench::metrics {
 namespace {
 
 void check_curve(const std::vector<double>& x, const char* what) {
-  if (x.empty()) throw InputError("", std::string("MTM: the ") + what + " lip distance curve is empty");
+  if (x.empty()) throw InputError(InputName(std::string(what) + " lip distance curve"), "MTM needs a non-empty curve");
   for (double v : x)
-    if (!std::isfinite(v)) throw InputError("", std::string("MTM: the ") + what + " lip distance curve is not finite");
+    if (!std::isfinite(v)) throw InputError(InputName(std::string(what) + " lip distance curve"), "MTM needs finite values");
 }
 
 /// scipy's 'reflect' extension: index i of the infinite half-sample-symmetric continuation.
@@ -30,7 +30,7 @@ size_t reflect_index(int64_t i, int64_t n) {
 
 std::vector<double> gaussian_smooth(const std::vector<double>& x, double sigma) {
   if (x.empty()) return {};
-  if (!(sigma > 0)) throw InputError("", "gaussian smoothing needs sigma > 0");
+  if (!(sigma > 0)) throw InputError(InputName("sigma"), "gaussian smoothing needs sigma > 0");
   const auto r = static_cast<int64_t>(4.0 * sigma + 0.5);
   std::vector<double> w(static_cast<size_t>(2 * r + 1));
   double sum = 0;

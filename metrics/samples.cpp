@@ -26,8 +26,8 @@ double mean_distance(const float* a, const float* b, size_t n) {
 }  // namespace
 
 double diversity_m(const std::vector<const float*>& samples, int64_t frames, int64_t vertices) {
-  if (samples.size() < 2) throw InputError("", "diversity needs at least 2 predictions of a sequence");
-  if (frames <= 0 || vertices <= 0) throw InputError("", "diversity needs frames and vertices");
+  if (samples.size() < 2) throw InputError(InputName("samples"), "diversity needs at least 2 predictions of a sequence");
+  if (frames <= 0 || vertices <= 0) throw InputError(InputName("samples"), "diversity needs frames and vertices");
   const auto n = static_cast<size_t>(frames * vertices);
   double total = 0;
   size_t pairs = 0;
@@ -67,12 +67,12 @@ double diversity_halves_m(const std::vector<const float*>& samples, const std::v
                           int64_t vertices) {
   const size_t m = samples.size();
   if (m < 2 || m % 2 != 0)
-    throw InputError("", "ProbTalk3D's diversity needs an even number of predictions (2 halves), got " + std::to_string(m));
-  if (frames <= 0 || vertices <= 0) throw InputError("", "diversity needs frames and vertices");
+    throw InputError(InputName("samples"), "ProbTalk3D's diversity needs an even number of predictions (2 halves), got " + std::to_string(m));
+  if (frames <= 0 || vertices <= 0) throw InputError(InputName("samples"), "diversity needs frames and vertices");
   std::vector<bool> seen(m, false);
-  if (order.size() != m) throw InputError("", "diversity: the order does not have one entry per prediction");
+  if (order.size() != m) throw InputError(InputName("sample order"), "does not have one entry per prediction (diversity)");
   for (size_t k : order) {
-    if (k >= m || seen[k]) throw InputError("", "diversity: the order is not a permutation of the predictions");
+    if (k >= m || seen[k]) throw InputError(InputName("sample order"), "is not a permutation of the predictions (diversity)");
     seen[k] = true;
   }
   const auto n = static_cast<size_t>(frames * vertices);
@@ -84,9 +84,9 @@ double diversity_halves_m(const std::vector<const float*>& samples, const std::v
 
 MeeCe mee_ce(const float* gt, const std::vector<const float*>& samples, int64_t frames, int64_t vertices,
              const std::vector<int32_t>& lips) {
-  if (samples.empty()) throw InputError("", "MEE/CE need at least one prediction of a sequence");
-  if (frames <= 0 || vertices <= 0) throw InputError("", "MEE/CE need frames and vertices");
-  if (lips.empty()) throw InputError("", "MEE/CE need the lip region");
+  if (samples.empty()) throw InputError(InputName("samples"), "MEE/CE need at least one prediction of a sequence");
+  if (frames <= 0 || vertices <= 0) throw InputError(InputName("samples"), "MEE/CE need frames and vertices");
+  if (lips.empty()) throw InputError(InputName("lip region"), "MEE/CE need the lip region, which is empty");
   const auto V = static_cast<size_t>(vertices);
   const double inv_n = 1.0 / static_cast<double>(samples.size());
   MeeCe r;

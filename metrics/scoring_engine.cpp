@@ -165,13 +165,7 @@ SequenceOutcome score_one(size_t index, const EvalItem& item, PredictionSource& 
   if (pred_file.vertices != item.gt.vertices)
     throw FormatError(item.pred_source, "has " + std::to_string(pred_file.vertices) + " vertices, the ground truth of '" +
                                             item.id + "' has " + std::to_string(item.gt.vertices));
-  AlignedPair a;
-  try {
-    a = align_frames(pred_file, pred_fps, item.gt, opt.gt_fps);
-  } catch (const InputError& e) {  // rates that cannot be aligned: this file's
-    if (!e.file().empty()) throw;
-    throw InputError(item.pred_source, e.marked_reason());
-  }
+  const AlignedPair a = align_frames(pred_file, pred_fps, item.gt, opt.gt_fps);  // its errors: located_in
   if (a.gt.frames == 0) throw FormatError(item.pred_source, "no frames to compare after alignment");
   ScoreSettings s = base;
   s.template_positions = item.template_positions;
@@ -205,6 +199,17 @@ SequenceOutcome score_one(size_t index, const EvalItem& item, PredictionSource& 
   return o;
 }
 
+/// The error being handled, placed in `item`'s prediction file when it names no file (an error
+/// of the alignment or of the scorer about this sequence: core/error.hpp rethrow_located).
+std::exception_ptr located_in(const EvalItem& item) {
+  if (item.pred_source.empty()) return std::current_exception();  // arrays in memory (Python)
+  try {
+    rethrow_located(item.pred_source);
+  } catch (...) {
+    return std::current_exception();
+  }
+}
+
 }  // namespace
 
 void PredictionSource::scored(size_t, const LoadedPrediction&, const AlignedPair&) {}
@@ -227,7 +232,7 @@ EvalOutcome score_items(const std::vector<EvalItem>& items, PredictionSource& so
       try {
         out.sequences[i] = score_one(i, items[i], source, settings, opt, bufs);
       } catch (...) {
-        errors[i] = std::current_exception();
+        errors[i] = located_in(items[i]);
         failed.store(true);
       }
       std::lock_guard<std::mutex> lock(progress_mutex);

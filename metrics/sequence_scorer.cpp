@@ -91,8 +91,8 @@ struct SequenceScorer::State {
 };
 
 SequenceScorer::SequenceScorer(int64_t frames, int64_t vertices, const ScoreSettings& s) : st_(std::make_unique<State>()) {
-  if (frames <= 0) throw InputError("", "no frames to score (empty sequence after alignment)");
-  if (vertices <= 0) throw InputError("", "no vertices to score");
+  if (frames <= 0) throw InputError(InputName("sequence"), "no frames to score (empty after alignment)");
+  if (vertices <= 0) throw InputError(InputName("sequence"), "no vertices to score");
   if (s.metrics.empty()) throw OptionError("metrics", "no metrics requested");
   State& z = *st_;
   z.s = s;
@@ -108,20 +108,20 @@ SequenceScorer::SequenceScorer(int64_t frames, int64_t vertices, const ScoreSett
   for (const MetricDescriptor* m : z.want) {
     const std::string& name = m->name;
     if (m->region == RegionKind::kLips && s.lips == nullptr)
-      throw InputError("", "metric " + name + " needs the lip region");
+      throw OptionError("metrics", "metric " + name + " needs the lip region");
     if (m->region == RegionKind::kUpperFace && s.upper_face == nullptr)
-      throw InputError("", "metric " + name + " needs the upper-face region");
+      throw OptionError("metrics", "metric " + name + " needs the upper-face region");
     if (m->region == RegionKind::kUpperFace && s.template_positions == nullptr)
-      throw InputError("", "metric " + name + " needs the subject's template mesh");
+      throw InputError(InputName("subject template"), "metric " + name + " needs the subject's template mesh");
     if (m->region == RegionKind::kLipPair && !has_lip_points)
-      throw InputError("", "metric " + name + " needs a lip pair (" + option_ref("lip_pair") + " U,L) or lip landmarks");
+      throw OptionError("metrics", "metric " + name + " needs a lip pair (" + option_ref("lip_pair") + " U,L) or lip landmarks");
     acc |= m->accumulators;
     uses_lips = uses_lips || m->region == RegionKind::kLips;
     uses_upper = uses_upper || m->region == RegionKind::kUpperFace;
   }
   for (const MetricDescriptor* m : z.want)
     if (T < m->min_frames)
-      throw InputError("", m->name + " needs at least " + std::to_string(m->min_frames) + " frames, got " +
+      throw InputError(InputName("sequence"), m->name + " needs at least " + std::to_string(m->min_frames) + " frames, got " +
                                std::to_string(T));
   // Regions are checked when something uses them (a dataset's unused region may not fit).
   if (s.lips && uses_lips) check_region(*s.lips, V, "lip region");
@@ -144,7 +144,7 @@ SequenceScorer::SequenceScorer(int64_t frames, int64_t vertices, const ScoreSett
     } else if (s.lip_pair) {
       for (int32_t v : {s.lip_pair->upper, s.lip_pair->lower})
         if (v < 0 || v >= V)
-          throw InputError("", "lip pair vertex " + std::to_string(v) + " is outside [0, " + std::to_string(V) + ")");
+          throw OptionError("lip_pair", "vertex " + std::to_string(v) + " is outside [0, " + std::to_string(V) + ")");
     }
   }
 
@@ -273,13 +273,13 @@ SequenceScore score_sequence(const VertexArray& pred, const VertexArray& gt, con
 }
 
 std::map<std::string, double> aggregate(const std::vector<SequenceScore>& seqs, const std::vector<std::string>& metrics) {
-  if (seqs.empty()) throw InputError("", "no sequences to aggregate");
+  if (seqs.empty()) throw InputError(InputName("sequences"), "none to aggregate");
   std::map<std::string, double> out;
   for (const std::string& name : metrics) {
     const MetricDescriptor& info = metric_info(name);
     for (size_t i = 0; i < seqs.size(); ++i)
       if (seqs[i].values.count(name) == 0)
-        throw InputError("", "sequence " + std::to_string(i) + " has no value for metric " + name);
+        throw InputError(InputName("sequences"), "sequence " + std::to_string(i) + " has no value for metric " + name);
     if (info.aggregation != Aggregation::kMeanOverSequences) {
       // Pooled frames, or the mean over the sequences with a value (each pools 1 or 0).
       double sum = 0;
@@ -294,7 +294,7 @@ std::map<std::string, double> aggregate(const std::vector<SequenceScore>& seqs, 
         out[name] = std::numeric_limits<double>::quiet_NaN();  // no sequence has a value (JSON null)
         continue;
       }
-      if (frames == 0) throw InputError("", name + ": no frames to pool");
+      if (frames == 0) throw InputError(InputName("sequences"), name + ": no frames to pool");
       out[name] = sum / static_cast<double>(frames);
     } else {
       double sum = 0;

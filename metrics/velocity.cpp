@@ -20,7 +20,7 @@ void VelocityErrorAccumulator::add_frame(const float* p, const float* g) noexcep
 
 double VelocityErrorAccumulator::result_mm() const {
   if (frames_ < 2)
-    throw InputError("", "velocity_error needs at least 2 frames, got " + std::to_string(frames_));
+    throw InputError(InputName("sequence"), "velocity_error needs at least 2 frames, got " + std::to_string(frames_));
   return sum_ * 1000.0 / (static_cast<double>(frames_ - 1) * static_cast<double>(vertices_));
 }
 

@@ -18,6 +18,7 @@ add_library(lipbench_pipeline
   run_provenance.cpp
   run_inputs.cpp
   run.cpp
+  shard.cpp
 )
 add_library(lipbench::pipeline ALIAS lipbench_pipeline)
 target_include_directories(lipbench_pipeline PUBLIC ${PROJECT_SOURCE_DIR})

@@ -131,7 +131,7 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     try {
       if (io::split_ids(probe, a.split).empty()) throw OptionError("split", "split '" + a.split + "' has no sequences");
     } catch (const InputError& e) {
-      throw OptionError("split", e.marked_reason());
+      throw OptionError("split", e.located_reason());
     }
   }
 

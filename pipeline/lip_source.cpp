@@ -49,7 +49,7 @@ std::pair<metrics::Landmark, metrics::Landmark> lip_landmarks_of(const std::vect
     metrics::check_landmark(out.second, V, "lower lip landmark");
     return out;
   } catch (const Error& e) {
-    throw InputError(source, e.marked_reason());
+    throw InputError(source, e.located_reason());
   }
 }
 

@@ -45,8 +45,8 @@ std::vector<const PrintedScale*> printed_scales_of(const std::string& protocol);
 /// when label_verified is false.
 std::string printed_label(const PrintedScale& s);
 
-/// `--as-printed` needs a preset: the printed scale is one paper's.
-/// \throw InputError(flag, "needs --protocol NAME ...") when `protocol` is empty
+/// The option `as_printed` needs a preset: the printed scale is one paper's.
+/// \throw OptionError(option, "needs protocol NAME ...") when `protocol` is empty
 void require_protocol_for_as_printed(const std::string& protocol, const std::string& option = "as_printed");
 
 /// One printed number of a result.

@@ -258,7 +258,7 @@ const ProtocolPreset& protocol_preset(const std::string& name) {
 }
 
 RunningMeanAggregate imitator_running_mean(const std::vector<double>& values) {
-  if (values.empty()) throw InputError("", "no sequences to aggregate");
+  if (values.empty()) throw InputError(InputName("sequences"), "none to aggregate");
   const size_t n = values.size();
   // w_i = (1/N) Σ_{k=i..N} 1/k, 1-based; decreasing in i.
   std::vector<double> w(n);

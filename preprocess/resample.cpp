@@ -14,7 +14,7 @@ void check_rate(double fps, const char* what) {
   if (!(fps > 0) || !std::isfinite(fps)) {
     std::ostringstream s;
     s << what << " must be a positive frame rate, got " << fps;
-    throw InputError("", s.str());
+    throw InputError(InputName(what), s.str());
   }
 }
 
@@ -52,7 +52,7 @@ VertexArray stride_fps(const VertexArray& v, double in_fps, double out_fps) {
   check_rate(out_fps, "output fps");
   const int64_t k = integer_fps_ratio(in_fps, out_fps);
   if (k == 0)
-    throw InputError("", "cannot take every k-th frame from " + fmt(in_fps) + " fps to " + fmt(out_fps) +
+    throw InputError(InputName("frame rates"), "cannot take every k-th frame from " + fmt(in_fps) + " fps to " + fmt(out_fps) +
                              " fps: the ratio " + fmt(in_fps / out_fps) +
                              " is not an integer >= 1 (use linear resampling)");
   return v.every(k);
@@ -61,13 +61,13 @@ VertexArray stride_fps(const VertexArray& v, double in_fps, double out_fps) {
 int64_t resampled_length(int64_t frames, double in_fps, double out_fps) {
   check_rate(in_fps, "input fps");
   check_rate(out_fps, "output fps");
-  if (frames < 0) throw InputError("", "negative frame count");
+  if (frames < 0) throw InputError(InputName("frames"), "negative frame count");
   if (frames == 0) return 0;
   // Exact for whole-number rates (the usual 25, 30, 60): floor((T-1)·out/in) in integers.
   if (whole(in_fps) && whole(out_fps))
     return muldiv_floor(frames - 1, static_cast<int64_t>(out_fps), static_cast<int64_t>(in_fps)) + 1;
   const double x = static_cast<double>(frames - 1) * out_fps / in_fps;
-  if (x > 1e15) throw InputError("", "resampled length out of range");
+  if (x > 1e15) throw InputError(InputName("frames"), "resampled length out of range");
   return static_cast<int64_t>(std::floor(x)) + 1;
 }
 
@@ -108,8 +108,8 @@ io::Audio resample_audio(const io::Audio& a, int rate) { return io::resample(a, 
 
 LengthReconciliation reconcile_lengths(int64_t frames, double fps, int64_t audio_samples, int sample_rate) {
   check_rate(fps, "fps");
-  if (sample_rate <= 0) throw InputError("", "sample rate must be positive, got " + std::to_string(sample_rate));
-  if (frames < 0 || audio_samples < 0) throw InputError("", "negative frame or sample count");
+  if (sample_rate <= 0) throw InputError(InputName("sample rate"), "must be positive, got " + std::to_string(sample_rate));
+  if (frames < 0 || audio_samples < 0) throw InputError(InputName("lengths"), "negative frame or sample count");
   LengthReconciliation r;
   r.frames = frames;
   r.fps = fps;

@@ -82,7 +82,7 @@ std::string ablation_label(const nlohmann::json& a) {
   if (a.is_object() && a.value("kind", "") == "stages" && a.contains("stage") && a["stage"].is_string() &&
       stage_index(a["stage"].get<std::string>()) >= 0)
     return kStageLabel[stage_index(a["stage"].get<std::string>())];
-  throw InputError("", "not an ablation variant: " + a.dump());
+  throw InputError(InputName("ablation result"), "not an ablation variant: " + a.dump());
 }
 
 AblationTable build_ablation_table(const std::vector<AblationSource>& results, const std::string& layout_arg,
@@ -233,9 +233,9 @@ std::string ablation_latex(const AblationTable& t) {
 
 AblationFiles ablation_table_files(const std::string& kind, const std::vector<nlohmann::json>& results,
                                    const nlohmann::json& provenance) {
-  if (kind != "refs" && kind != "stages") throw InputError("", "unknown ablation kind '" + kind + "' (refs, stages)");
+  if (kind != "refs" && kind != "stages") throw InputError(InputName("ablation kind"), "unknown kind '" + kind + "' (refs, stages)");
   if (!provenance.is_object() || !provenance.contains("subject") || !provenance["subject"].is_string())
-    throw InputError("", "ablation provenance needs a \"subject\"");
+    throw InputError(InputName("ablation provenance"), "needs a \"subject\"");
   std::vector<AblationSource> sources;
   for (size_t i = 0; i < results.size(); ++i) {
     const nlohmann::json& r = results[i];

@@ -54,7 +54,7 @@ PublishedTable read_published_table(const nlohmann::json& j, const std::string& 
   } catch (const FormatError&) {
     throw;
   } catch (const InputError& e) {
-    throw FormatError(path, e.marked_reason());
+    throw FormatError(path, e.located_reason());
   }
   return t;
 }

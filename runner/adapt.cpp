@@ -155,13 +155,13 @@ void check_inputs(const MotionDecoder& m, const std::vector<AdaptSequence>& refs
   s.validate();
   const int fd = m.feature_dim, D = m.vertice_dim;
   if (fd <= 0 || D <= 0 || m.final_weight.size() != zu(D) * zu(fd) || m.final_bias.size() != zu(D))
-    throw InputError("", "motion decoder: final_out_layer does not match feature_dim / vertice_dim");
+    throw InputError(InputName("motion decoder"), "final_out_layer does not match feature_dim / vertice_dim");
   for (int l = 0; l < 4; ++l)
     if (m.weight[zu(l)].size() != zu(fd) * zu(fd) || m.bias[zu(l)].size() != zu(fd))
-      throw InputError("", "motion decoder: decoder layer " + std::to_string(l) + " does not match feature_dim");
-  if (refs.empty()) throw InputError("", "adaptation needs at least one reference sequence");
+      throw InputError(InputName("motion decoder"), "decoder layer " + std::to_string(l) + " does not match feature_dim");
+  if (refs.empty()) throw InputError(InputName("reference sequences"), "none given (adaptation needs at least one)");
   check_sequences(m, refs);
-  if (D % 3 != 0) throw InputError("", "vertice_dim " + std::to_string(D) + " is not a multiple of 3");
+  if (D % 3 != 0) throw InputError(InputName("motion decoder"), "vertice_dim " + std::to_string(D) + " is not a multiple of 3");
   for (int32_t v : lip)
     if (v < 0 || int64_t(v) * 3 >= D)
       throw InputError("lips", "lip vertex " + std::to_string(v) + " is outside [0, " + std::to_string(D / 3) + ")");
@@ -637,7 +637,7 @@ AdaptResult adapt(const MotionDecoder& start, const std::vector<float>& style0, 
     throw OptionError("val_sentences", "selection 'best-val' needs validation sequences (or pass " + option_ref("select") + " last)");
   const int fd = start.feature_dim, D = start.vertice_dim;
   if (style0.size() != zu(fd))
-    throw InputError("", "start style has " + std::to_string(style0.size()) + " values, expected " + std::to_string(fd));
+    throw InputError(InputName("start style"), "has " + std::to_string(style0.size()) + " values, expected " + std::to_string(fd));
   const BlasSingleThread blas_single;
   std::vector<AdaptSequence> refs = refs_in, val = val_in;  // the hook may replace their features
   MotionDecoder m = start;  // final_weight / final_bias are updated in place

@@ -26,7 +26,7 @@ void check_sizes(const MotionDecoder& m) {
             m.final_weight.size() == static_cast<size_t>(m.vertice_dim) * fd &&
             m.final_bias.size() == static_cast<size_t>(m.vertice_dim);
   for (int l = 0; l < 4; ++l) ok = ok && m.weight[l].size() == fd * fd && m.bias[l].size() == fd;
-  if (!ok) throw InputError("", "motion decoder: tensor sizes do not match feature_dim / vertice_dim");
+  if (!ok) throw InputError(InputName("motion decoder"), "tensor sizes do not match feature_dim / vertice_dim");
 }
 
 }  // namespace
@@ -44,7 +44,7 @@ std::vector<float> MotionDecoder::style_for_condition(int condition) const {
 
 std::vector<float> MotionDecoder::style_for_weights(const std::vector<float>& w) const {
   if (w.size() != static_cast<size_t>(num_classes))
-    throw InputError("", "style weights: expected " + std::to_string(num_classes) + " values, got " +
+    throw InputError(InputName("style weights"), "expected " + std::to_string(num_classes) + " values, got " +
                              std::to_string(w.size()));
   std::vector<float> s(static_cast<size_t>(feature_dim));
   for (int i = 0; i < feature_dim; ++i) {

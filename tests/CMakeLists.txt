@@ -135,6 +135,7 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/mesh_pred_test.cpp
   pipeline/run_test.cpp
   pipeline/run_load_test.cpp
+  pipeline/shard_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
@@ -166,6 +167,11 @@ lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nloh
 lipbench_test(test_codetalker LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/codetalker_test.cpp)
 lipbench_test(test_adapt LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/adapt_test.cpp)
 lipbench_test(test_reliability LIBS nlohmann_json::nlohmann_json SOURCES reliability/determinism_test.cpp reliability/interrupt_test.cpp reliability/fault_test.cpp)
+
+# Rules of the source tree a compiler does not check: every library error names its file, option
+# or input; libraries spell no command-line flag; test files keep their unity-build namespace.
+add_test(NAME source_rules COMMAND ${LIPBENCH_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/source_rules.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(source_rules PROPERTIES LABELS source TIMEOUT ${LIPBENCH_TEST_TIMEOUT})
 
 # The Python module (python/, docs/PYTHON.md): pytest files run with the system Python against
 # build/python and the lipbench executable of this tree. Label `python`, so the sanitized pass of

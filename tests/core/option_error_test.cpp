@@ -52,4 +52,45 @@ TEST_CASE("option_ref names other options inside any error's reason", "[core]") 
   CHECK(spell_options("x \x01open", as_flag) == "x \x01open");
 }
 
+TEST_CASE("InputName names an in-memory input, and rethrow_located places it in a file", "[core]") {
+  const FormatError e(InputName("lip region"), "index 5100 is outside [0, 5023)");
+  CHECK(e.names_input());
+  CHECK(!e.names_option());
+  CHECK(e.file() == "lip region");
+  CHECK(std::string(e.what()) == "lip region: index 5100 is outside [0, 5023)");
+  CHECK(e.located_reason() == "lip region: index 5100 is outside [0, 5023)");
+
+  // Re-located: the class is kept, the input's name leads the reason, option marks survive.
+  auto relocate = [](auto make) -> std::string {
+    try {
+      try {
+        make();
+      } catch (...) {
+        rethrow_located("/p/s01.npy");
+      }
+    } catch (const FormatError& x) {
+      return "FormatError|" + x.file() + "|" + x.text(as_flag);
+    } catch (const OptionError& x) {
+      return "OptionError|" + x.file() + "|" + x.text(as_flag);
+    } catch (const InputError& x) {
+      return "InputError|" + x.file() + "|" + x.text(as_flag);
+    } catch (const Error& x) {
+      return "Error|" + x.file() + "|" + x.text(as_flag);
+    } catch (const std::exception& x) {
+      return std::string("std|") + x.what();
+    }
+    return "nothing";
+  };
+  CHECK(relocate([&] { throw e; }) == "FormatError|/p/s01.npy|/p/s01.npy: lip region: index 5100 is outside [0, 5023)");
+  CHECK(relocate([] { throw InputError(InputName("sequence"), "needs " + option_ref("min_frames") + " 2"); }) ==
+        "InputError|/p/s01.npy|/p/s01.npy: sequence: needs --min-frames 2");
+  // An empty name is located as it is (no name to keep).
+  CHECK(relocate([] { throw InputError("", "no frames"); }) == "InputError|/p/s01.npy|/p/s01.npy: no frames");
+  // An error that names its file, an option's error, an interruption and other exceptions pass unchanged.
+  CHECK(relocate([] { throw FormatError("/p/gt.npy", "NaN in frame 3"); }) == "FormatError|/p/gt.npy|/p/gt.npy: NaN in frame 3");
+  CHECK(relocate([] { throw OptionError("metrics", "unknown metric 'x'"); }) == "OptionError|metrics|--metrics: unknown metric 'x'");
+  CHECK(relocate([] { throw Interrupted(); }) == "Error||interrupted");
+  CHECK(relocate([] { throw std::runtime_error("not ours"); }) == "std|not ours");
+}
+
 }  // namespace LIPBENCH_UNITY_ID

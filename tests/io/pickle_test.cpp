@@ -507,7 +507,7 @@ TEST_CASE("PyValue accessors check the kind", "[io][pickle]") {
     v.as_list();
     FAIL("no error");
   } catch (const FormatError& e) {
-    CHECK(std::string(e.what()) == "expected list, got dict");
+    CHECK(std::string(e.what()) == "pickle value: expected list, got dict");
   }
   CHECK_THROWS_AS(v.get("a")->as_str(), FormatError);
   CHECK(PyValue(true).as_int() == 1);

@@ -103,7 +103,9 @@ TEST_CASE("non-integer frame-rate ratios and bad rates are rejected", "[metrics]
     align_frames(x, 30.0, x, 25.0);
     FAIL("expected InputError");
   } catch (const InputError& e) {
-    CHECK(std::string(e.what()) == "frame rates 30 and 25 are not in an integer ratio; resample first");
+    CHECK(std::string(e.what()) == "frame rates: 30 and 25 are not in an integer ratio; resample first");
+    CHECK(e.names_input());  // an in-memory input: a caller that knows the file re-locates it
+    CHECK(e.file() == "frame rates");
   }
   CHECK_THROWS_AS(align_frames(x, 30.0, x, 59.9), InputError);
   CHECK_THROWS_AS(align_frames(x, 0.0, x, 60.0), InputError);

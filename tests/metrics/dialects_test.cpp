@@ -393,7 +393,7 @@ TEST_CASE("aggregation: mean over sequences, lve_codetalker pooled over frames",
   CHECK(m.at("lve_codetalker") == 0.5);  // (2 + 0) / (1 + 3), not (2 + 0) / 2
   CHECK(m.at("fdd_codetalker") == 1.0);  // signed values cancel
   CHECK(m.size() == 3);
-  CHECK_THROWS_WITH(aggregate({}, {"lip_max"}), Catch::Contains("no sequences"));
+  CHECK_THROWS_WITH(aggregate({}, {"lip_max"}), Catch::Contains("sequences: none to aggregate"));
   CHECK_THROWS_WITH(aggregate({a, b}, {"l2_face"}), Catch::Contains("sequence 0 has no value for metric l2_face"));
   CHECK_THROWS_AS(aggregate({a}, {"bogus"}), InputError);
 }
@@ -401,7 +401,7 @@ TEST_CASE("aggregation: mean over sequences, lve_codetalker pooled over frames",
 TEST_CASE("the scorer rejects missing or invalid inputs", "[metrics][evaluate]") {
   ScoreSettings s = hand_settings();
   SECTION("shape mismatch and empty sequences") {
-    CHECK_THROWS_WITH(score_sequence(hand_pred(), zeros(3, 3), s), Catch::Contains("prediction has 2 frames"));
+    CHECK_THROWS_WITH(score_sequence(hand_pred(), zeros(3, 3), s), Catch::Contains("prediction: has 2 frames"));
     CHECK_THROWS_WITH(score_sequence(hand_pred(), zeros(2, 4), s), Catch::Contains("4 vertices"));
     CHECK_THROWS_WITH(score_sequence(zeros(0, 3), zeros(0, 3), s), Catch::Contains("no frames"));
   }
@@ -435,11 +435,11 @@ TEST_CASE("the scorer rejects missing or invalid inputs", "[metrics][evaluate]")
     CHECK_THROWS_WITH(score_sequence(hand_pred(), zeros(2, 3), s), Catch::Contains("upper-face region: index 3"));
     s = hand_settings();
     s.lip_pair = LipPair{0, 5};
-    CHECK_THROWS_WITH(score_sequence(hand_pred(), zeros(2, 3), s), Catch::Contains("lip pair vertex 5"));
+    CHECK_THROWS_WITH(score_sequence(hand_pred(), zeros(2, 3), s), Catch::Contains("lip_pair: vertex 5"));
     std::vector<int32_t> empty;
     s = hand_settings();
     s.lips = &empty;
-    CHECK_THROWS_WITH(score_sequence(hand_pred(), zeros(2, 3), s), Catch::Contains("lip region is empty"));
+    CHECK_THROWS_WITH(score_sequence(hand_pred(), zeros(2, 3), s), Catch::Contains("lip region: is empty"));
   }
   SECTION("inputs that no requested metric uses are not checked") {
     std::vector<int32_t> outside{0, 7};

@@ -94,7 +94,7 @@ TEST_CASE("Imitator picks landmarks 45 and 49 (0-based) of the static embedding"
   CHECK(u2.vertices == std::array<int32_t, 3>{50, 51, 52});
   CHECK(l2.vertices == std::array<int32_t, 3>{0, 1, 2});
   lm.resize(40);
-  CHECK_THROWS_WITH(imitator_lip_landmarks(lm), Catch::Contains("lip landmark 45 is outside [0, 40)"));
+  CHECK_THROWS_WITH(imitator_lip_landmarks(lm), Catch::Contains("lip landmarks: landmark 45 is outside [0, 40)"));
 }
 
 TEST_CASE("malformed landmark embeddings are rejected", "[metrics][lip_distance]") {
@@ -108,7 +108,7 @@ TEST_CASE("malformed landmark embeddings are rejected", "[metrics][lip_distance]
   CHECK_THROWS_WITH(landmarks_from_embedding(bad, {0}, {1, 0, 0}), Catch::Contains("negative vertex -4"));
   // A landmark on a vertex the sequence does not have.
   Landmark far{{0, 1, 7}, {0.2, 0.3, 0.5}}, ok{{0, 1, 2}, {1, 0, 0}};
-  CHECK_THROWS_WITH(lip_distance_mm(tiny(), far, ok), Catch::Contains("upper lip landmark uses vertex 7"));
+  CHECK_THROWS_WITH(lip_distance_mm(tiny(), far, ok), Catch::Contains("upper lip landmark: uses vertex 7"));
   CHECK_THROWS_WITH(lip_distance_mm(tiny(), ok, far), Catch::Contains("lower lip landmark"));
 }
 

@@ -112,4 +112,39 @@ TEST_CASE("score_items names the prediction whose rate cannot be aligned", "[met
   CHECK(source.scores[0].load() == 0);
 }
 
+// One-frame predictions: after alignment a sequence too short for velocity_error (at least 2).
+struct OneFrameSource final : PredictionSource {
+  LoadedPrediction load(size_t) override { return {shifted(1), 60}; }
+};
+
+TEST_CASE("score_items places a sequence's error in its prediction file, and leaves the options' errors alone",
+          "[metrics][engine]") {
+  const VertexArray gt = filled(4, 0.0f);
+  const std::vector<EvalItem> items = two_items(gt);
+  EvalOptions opt;
+  opt.gt_fps = 60;
+  opt.progress = false;
+  OneFrameSource source;
+  ScoreSettings s;
+  s.metrics = {"velocity_error"};
+  try {
+    score_items(items, source, s, opt);
+    FAIL("expected an InputError");
+  } catch (const InputError& e) {
+    // The scorer knows only "the sequence" (an InputName); the engine knows the file it came from.
+    CHECK(e.file() == "p0.npy");
+    CHECK(!e.names_input());
+    CHECK(std::string(e.what()) == "p0.npy: sequence: velocity_error needs at least 2 frames, got 1");
+  }
+  // A metric that needs a region the settings lack is the option's fault, not the file's.
+  s.metrics = {"lip_max"};
+  try {
+    score_items(items, source, s, opt);
+    FAIL("expected an OptionError");
+  } catch (const lipbench::OptionError& e) {
+    CHECK(e.option() == "metrics");
+    CHECK(std::string(e.what()) == "metrics: metric lip_max needs the lip region");
+  }
+}
+
 }  // namespace LIPBENCH_UNITY_ID

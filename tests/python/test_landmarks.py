@@ -95,7 +95,7 @@ def test_landmark_errors(tiny, emb):
         lipbench.score(g, p, landmarks=emb["pkl"], metrics=["lip_sync"])
     with pytest.raises(lipbench.InputError, match="lip_pair or landmarks, not both"):
         lipbench.score(g, p, landmarks=emb["pkl"], faces=emb["faces"], lip_pair=(1, 2))
-    with pytest.raises(lipbench.InputError, match=r"emb.pkl: lip landmark 51 is outside \[0, 51\)"):
+    with pytest.raises(lipbench.InputError, match=r"emb.pkl: lip landmarks: landmark 51 is outside \[0, 51\)"):
         lipbench.score(g, p, landmarks=emb["pkl"], faces=emb["faces"], landmark_ids=(45, 51))
     with pytest.raises(lipbench.InputError, match="only used with landmarks"):
         lipbench.score(g, p, faces=emb["faces"])

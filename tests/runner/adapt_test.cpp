@@ -392,7 +392,7 @@ TEST_CASE("adapt: bad settings and inputs give clear errors", "[adapt]") {
   r = c.refs;
   r[0].features[3] = std::nanf("");
   CHECK(run(r, {}, {}).what == "r0: NaN/Inf in the viseme features");
-  CHECK(run({}, {}, {}).what == "adaptation needs at least one reference sequence");
+  CHECK(run({}, {}, {}).what == "reference sequences: none given (adaptation needs at least one)");
   CHECK(run(c.refs, {3}, {}).what == "lips: lip vertex 3 is outside [0, 3)");
   AdaptSettings lipset;
   lipset.lambda_lip = 1;
