@@ -11,6 +11,7 @@ add_library(lipbench_io
   ndarray.cpp
   npy.cpp
   npz.cpp
+  flame_model.cpp
   pickle.cpp
   predictions.cpp
   regions.cpp

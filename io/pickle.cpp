@@ -284,8 +284,14 @@ enum class GlobalId : uint8_t {
   Reconstruct, NdArrayClass, DtypeClass, Scalar, FromBuffer, CodecsEncode, BytesClass,
   // PyTorch mode only (parse_torch_pickle)
   OrderedDict, RebuildTensorV2, RebuildTensor, RebuildParameter, RebuildParameterWithState, Storage, TorchSize,
-  CopyregReconstructor, SetClass, DefaultDict, RecordedCall, Opaque
+  CopyregReconstructor, SetClass, DefaultDict, RecordedCall, Opaque,
+  // face-model files (FLAME 2020's generic_model.pkl): recorded, never imported or called
+  ChumpyCh, SparseMatrix, ObjectClass
 };
+
+/// The classes of face-model files that an instance may be created of (NEWOBJ or
+/// copyreg._reconstructor) outside PyTorch mode: chumpy arrays and scipy sparse matrices.
+bool model_class(GlobalId id) { return id == GlobalId::ChumpyCh || id == GlobalId::SparseMatrix; }
 
 std::optional<GlobalId> allowed_global(std::string_view module, std::string_view name) {
   struct Entry {
@@ -308,6 +314,26 @@ std::optional<GlobalId> allowed_global(std::string_view module, std::string_view
       // ...and of writing b'' there: bytes() with no arguments (anything else is refused)
       {"__builtin__", "bytes", GlobalId::BytesClass},
       {"builtins", "bytes", GlobalId::BytesClass},
+      // Face-model files (FLAME 2020's generic_model.pkl, written by Python 2): chumpy arrays
+      // (a Ch whose state holds the array in 'x' and a set), scipy sparse matrices (state: shape,
+      // data, indices, indptr) under scipy's old and new module names. An instance of these is
+      // recorded with its state; nothing is imported or called. A Ch reads as its array.
+      {"chumpy.ch", "Ch", GlobalId::ChumpyCh},
+      {"scipy.sparse.csc", "csc_matrix", GlobalId::SparseMatrix},
+      {"scipy.sparse._csc", "csc_matrix", GlobalId::SparseMatrix},
+      {"scipy.sparse.csr", "csr_matrix", GlobalId::SparseMatrix},
+      {"scipy.sparse._csr", "csr_matrix", GlobalId::SparseMatrix},
+      // set([...]) in protocols 0-3 (chumpy's state; an nn.Module's _non_persistent_buffers_set): read as a list
+      {"builtins", "set", GlobalId::SetClass},
+      {"__builtin__", "set", GlobalId::SetClass},
+      {"builtins", "frozenset", GlobalId::SetClass},
+      {"__builtin__", "frozenset", GlobalId::SetClass},
+      // copyreg._reconstructor(cls, object, None): how protocols 0-1 create an instance without
+      // calling its class (only of the classes above outside PyTorch mode)
+      {"copyreg", "_reconstructor", GlobalId::CopyregReconstructor},
+      {"copy_reg", "_reconstructor", GlobalId::CopyregReconstructor},
+      {"builtins", "object", GlobalId::ObjectClass},
+      {"__builtin__", "object", GlobalId::ObjectClass},
   };
   for (const Entry& e : table)
     if (module == e.module && name == e.name) return e.id;
@@ -329,13 +355,6 @@ std::optional<GlobalId> torch_global(std::string_view module, std::string_view n
       {"torch._utils", "_rebuild_parameter", GlobalId::RebuildParameter},
       {"torch._utils", "_rebuild_parameter_with_state", GlobalId::RebuildParameterWithState},
       {"torch", "Size", GlobalId::TorchSize},
-      {"copyreg", "_reconstructor", GlobalId::CopyregReconstructor},
-      {"copy_reg", "_reconstructor", GlobalId::CopyregReconstructor},
-      // set([...]) in protocols 2-3 (an nn.Module's _non_persistent_buffers_set): read as a list
-      {"builtins", "set", GlobalId::SetClass},
-      {"__builtin__", "set", GlobalId::SetClass},
-      {"builtins", "frozenset", GlobalId::SetClass},
-      {"__builtin__", "frozenset", GlobalId::SetClass},
       // collections.defaultdict(factory) + SETITEMS: read as a dict (the factory is not called)
       {"collections", "defaultdict", GlobalId::DefaultDict},
       // value classes whose constructors only store their arguments, as Lightning's
@@ -1006,6 +1025,10 @@ class Parser {
         o->has_state = true;
         return v;
       }
+      case GlobalId::ChumpyCh:
+      case GlobalId::SparseMatrix:
+      case GlobalId::ObjectClass:
+        fail("pickle calls '" + f->name + "', which is not allowed (lipbench records instances of it, never calls it)");
       case GlobalId::Storage:
         fail("pickle calls the storage type '" + f->name + "', which is not allowed (storages come only through persistent IDs)");
       case GlobalId::Opaque:
@@ -1065,7 +1088,21 @@ class Parser {
       return;
     }
     if (o && o->kind == OK::Array) fail_op("numpy array state given twice");
-    if (torch_ && o && o->kind == OK::Instance) {
+    if (o && o->kind == OK::Instance && o->global == GlobalId::ChumpyCh) {
+      // chumpy's __getstate__: the instance dict, the value in 'x'. The Ch becomes that array in
+      // place, so that every memo reference to it reads as the array.
+      const Obj& d = expect(state, OK::Dict, "chumpy Ch state");
+      const Obj* x = nullptr;
+      for (size_t k = 0; k + 1 < d.items.size(); k += 2) {
+        const Obj* key = as_obj(d.items[k]);
+        if (key && (key->kind == OK::Str || key->kind == OK::Py2Str) && key->text() == "x") x = as_obj(d.items[k + 1]);
+      }
+      if (!x || x->kind != OK::Array) fail_op("chumpy Ch state without a numpy array 'x'");
+      o->array = x->array;
+      o->kind = OK::Array;
+      return;
+    }
+    if (o && o->kind == OK::Instance && (torch_ || model_class(o->global))) {
       o->state = state;
       o->has_state = true;
       return;
@@ -1083,22 +1120,26 @@ class Parser {
     return out;
   }
 
-  /// PyTorch mode: an object of an opaque class, created without calling anything.
+  /// An object of an opaque class (PyTorch mode) or of a face-model class (model_class), created
+  /// without calling anything.
   Val new_instance(const Obj& cls) {
-    if (cls.global == GlobalId::OrderedDict) return new_obj(OK::Dict);
-    if (cls.global != GlobalId::Opaque)
+    if (torch_ && cls.global == GlobalId::OrderedDict) return new_obj(OK::Dict);
+    if (!(torch_ && cls.global == GlobalId::Opaque) && !model_class(cls.global))
       fail_op("instantiates '" + cls.name + "', which is not a class lipbench records");
     const std::string name = cls.name;
+    const GlobalId id = cls.global;
     Obj* o;
     Val v = new_obj(OK::Instance, &o);
     o->name = name;
+    o->global = id;
     return v;
   }
 
-  /// NEWOBJ / NEWOBJ_EX: an opaque instance in PyTorch mode, refused otherwise.
+  /// NEWOBJ / NEWOBJ_EX: an opaque instance in PyTorch mode, an instance of a face-model class in
+  /// any mode, refused otherwise.
   Val instantiate(const Val& cls) {
     Obj* o = as_obj(cls);
-    if (!torch_ || !o || o->kind != OK::Global) refuse_instantiation(cls);
+    if (!o || o->kind != OK::Global || !(torch_ || model_class(o->global))) refuse_instantiation(cls);
     return new_instance(*o);
   }
 
@@ -1298,9 +1339,21 @@ class Parser {
         dst.insert(dst.end(), items.begin(), items.end());
         break;
       }
-      case 0x8f:
-      case 0x90:
-      case 0x91: fail_op("the pickle holds a set; sets are not supported (lipbench only loads plain data and numpy arrays)");
+      case 0x8f: push(new_obj(OK::List)); break;  // EMPTY_SET: read as a list (chumpy's state holds one)
+      case 0x90: {                                 // ADDITEMS
+        std::vector<Val> items = pop_mark();
+        std::vector<Val>& dst = expect(top(), OK::List, "ADDITEMS target").items;
+        dst.insert(dst.end(), items.begin(), items.end());
+        break;
+      }
+      case 0x91: {  // FROZENSET
+        std::vector<Val> items = pop_mark();
+        Obj* o;
+        Val v = new_obj(OK::List, &o);
+        o->items = std::move(items);
+        push(v);
+        break;
+      }
       case 'g': memo_get(parse_memo_index(line())); break;
       case 'h': memo_get(le(1)); break;
       case 'j': memo_get(le(4)); break;

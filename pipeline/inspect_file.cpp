@@ -16,6 +16,7 @@
 #include "io/mesh.hpp"
 #include "io/npy.hpp"
 #include "io/npz.hpp"
+#include "io/flame_model.hpp"
 #include "io/pickle.hpp"
 #include "io/safetensors.hpp"
 #include "io/torch_checkpoint.hpp"
@@ -86,6 +87,20 @@ struct Limits {
   size_t items(size_t n) const { return full ? n : std::min(n, kShownItems); }
   bool descend(int depth) const { return full || depth < kShownDepth; }
 };
+
+/// What the FLAME layer reads from a FLAME model file (io/flame_model.hpp).
+json flame_model_json(const io::FlameModel& m) {
+  const int64_t expression = m.shape_dirs > 300 ? m.shape_dirs - 300 : 0;
+  return {{"vertices", m.vertices},
+          {"faces", m.faces.size()},
+          {"shape_directions", std::min<int64_t>(m.shape_dirs, 300)},
+          {"expression_directions", expression},
+          {"pose_directions", m.pose_dirs},
+          {"joints", m.joints},
+          {"parents", m.parents},
+          {"j_regressor", {{"storage", m.j_regressor_storage}, {"nonzeros", m.j_regressor_nonzeros}}},
+          {"note", "read as the FLAME layer uses it: arrays rounded to float32, parents[0] = -1; the file's J is not used"}};
+}
 
 std::string pickle_key(const io::PyValue& k) {
   if (k.is_str()) return k.as_str();
@@ -305,7 +320,14 @@ json inspect_one_file(const std::string& path, const Limits& lim) {
     j["arrays"] = members;
   } else if (ext == ".pkl" || ext == ".pickle") {
     j["type"] = "pickle";
-    j["content"] = pickle_json(io::read_pickle(path), 0, lim);
+    const io::PyValue root = io::read_pickle(path);
+    j["content"] = pickle_json(root, 0, lim);
+    if (root.is_dict()) {
+      std::vector<std::string> keys;
+      for (const auto& kv : root.as_dict())
+        if (kv.first.is_str()) keys.push_back(kv.first.as_str());
+      if (io::looks_like_flame_model(keys)) j["flame_model"] = flame_model_json(io::flame_model_from_pickle(root, path));
+    }
   } else if (ext == ".json") {
     json summary = json_file_summary(path, lim);
     for (auto& [k, v] : summary.items()) j[k] = v;

@@ -11,6 +11,7 @@ add_library(lipbench_preprocess
   faceformer_layout.cpp
   pack.cpp
   references.cpp
+  flame.cpp
 )
 add_library(lipbench::preprocess ALIAS lipbench_preprocess)
 target_include_directories(lipbench_preprocess PUBLIC ${PROJECT_SOURCE_DIR})

@@ -29,6 +29,7 @@ MODULES = [
     "biwi_fixtures",
     "multiface_fixtures",
     "faceformer_pth_fixtures",
+    "flame_fixtures",
 ]
 
 

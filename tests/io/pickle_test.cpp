@@ -210,6 +210,10 @@ TEST_CASE("Python 3 pickles of every protocol load with the values Python reads"
   check_fixture("big_p4");
 }
 
+TEST_CASE("sets and frozensets of every protocol read as lists in the pickle's order", "[io][pickle]") {
+  for (int p = 0; p <= 5; ++p) check_fixture("sets_p" + std::to_string(p));
+}
+
 TEST_CASE("Python-2 pickles (VOCASET, FLAME_masks) load as pickle.load(encoding='latin1')", "[io][pickle]") {
   for (const char* name : {"py2_flame_masks_p0", "py2_misc_p0", "py2_misc_p2", "py2_raw_audio_p2", "py2_templates_p2",
                            "py2_subj_seq_to_idx_p2", "py2_escapes_p0"})
@@ -360,7 +364,7 @@ TEST_CASE("malformed pickles are FormatErrors with specific messages", "[io][pic
   CHECK(error_of("\x80\x02\x82\x01.").find("EXT1 at byte 2: the pickle uses the copyreg extension registry") != std::string::npos);
   CHECK(error_of("\x80\x05\x97.").find("NEXT_BUFFER at byte 2: the pickle uses out-of-band buffers") != std::string::npos);
   CHECK(error_of("\x80\x05N\x98.").find("READONLY_BUFFER at byte 3") != std::string::npos);
-  CHECK(error_of("\x80\x04\x8f.").find("EMPTY_SET at byte 2: the pickle holds a set; sets are not supported") != std::string::npos);
+  CHECK(error_of("\x80\x04\x8f\x90.").find("ADDITEMS at byte 3") != std::string::npos);  // no MARK
 
   // strings
   CHECK(error_of("Sabc\n.").find("STRING at byte 0: the STRING argument must be quoted") != std::string::npos);

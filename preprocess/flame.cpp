@@ -1,0 +1,228 @@
+#include "preprocess/flame.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <string>
+#include <thread>
+
+#include "core/error.hpp"
+
+namespace lipbench::preprocess {
+namespace {
+
+using Mat3 = std::array<double, 9>;   // row-major 3 × 3
+using Affine = std::array<double, 12>;  // row-major 3 × 4: [R | t]
+
+constexpr int kJoints = 5;
+
+void check_block(const std::vector<float>& v, int64_t frames, int64_t width, const char* name) {
+  if (v.empty()) return;
+  if (static_cast<int64_t>(v.size()) != frames * width)
+    throw InputError(InputName("FLAME parameters"), std::string(name) + " holds " + std::to_string(v.size()) +
+                                                        " values, expected " + std::to_string(frames) + " frames x " +
+                                                        std::to_string(width));
+  for (size_t i = 0; i < v.size(); ++i)
+    if (!std::isfinite(v[i]))
+      throw InputError(InputName("FLAME parameters"), std::string(name) + " of frame " +
+                                                          std::to_string(static_cast<int64_t>(i) / width) +
+                                                          " is not finite (NaN or Inf)");
+}
+
+/// smplx's batch_rodrigues: angle = ‖r + 1e-8‖ (ε added to each component), direction r / angle,
+/// R = I + sin θ K + (1 − cos θ) K².
+Mat3 rodrigues(const float* r) {
+  const double x = r[0], y = r[1], z = r[2];
+  const double ex = x + 1e-8, ey = y + 1e-8, ez = z + 1e-8;
+  const double angle = std::sqrt(ex * ex + ey * ey + ez * ez);
+  const double rx = x / angle, ry = y / angle, rz = z / angle;
+  const double s = std::sin(angle), c1 = 1.0 - std::cos(angle);
+  // K = [[0, -rz, ry], [rz, 0, -rx], [-ry, rx, 0]]; K² = r rᵀ − ‖r‖² I
+  const Mat3 K = {0, -rz, ry, rz, 0, -rx, -ry, rx, 0};
+  Mat3 R{};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      double kk = 0;
+      for (int m = 0; m < 3; ++m) kk += K[static_cast<size_t>(3 * i + m)] * K[static_cast<size_t>(3 * m + j)];
+      R[static_cast<size_t>(3 * i + j)] = (i == j ? 1.0 : 0.0) + s * K[static_cast<size_t>(3 * i + j)] + c1 * kk;
+    }
+  return R;
+}
+
+/// a · b for [R | t] transforms (the implicit last row 0 0 0 1).
+Affine compose(const Affine& a, const Affine& b) {
+  Affine out{};
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 4; ++j) {
+      double v = 0;
+      for (int m = 0; m < 3; ++m) v += a[static_cast<size_t>(4 * i + m)] * b[static_cast<size_t>(4 * m + j)];
+      if (j == 3) v += a[static_cast<size_t>(4 * i + 3)];
+      out[static_cast<size_t>(4 * i + j)] = v;
+    }
+  }
+  return out;
+}
+
+const float* row(const std::vector<float>& v, int64_t t, int64_t width) {
+  return v.empty() ? nullptr : v.data() + t * width;
+}
+
+}  // namespace
+
+std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p, int threads, int64_t chunk) {
+  if (m.joints != kJoints)
+    throw FormatError(m.source, "has " + std::to_string(m.joints) + " joints; the FLAME layer needs FLAME's 5 "
+                                "(global, neck, jaw, left eye, right eye)");
+  if (m.shape_dirs < kFlameShapeSpace)
+    throw FormatError(m.source, "has " + std::to_string(m.shape_dirs) + " shape directions, fewer than FLAME's " +
+                                    std::to_string(kFlameShapeSpace) + " identity directions");
+  const int64_t T = p.frames, V = m.vertices, K = m.shape_dirs, P = m.pose_dirs;
+  if (T < 0) throw InputError(InputName("FLAME parameters"), "negative frame count");
+  if (p.shape_count < 0 || p.shape_count > kFlameShapeSpace)
+    throw InputError(InputName("FLAME parameters"), "shape has " + std::to_string(p.shape_count) +
+                                                        " coefficients per frame, the model at most " +
+                                                        std::to_string(kFlameShapeSpace));
+  if (p.expression_count < 0 || p.expression_count > K - kFlameShapeSpace)
+    throw InputError(InputName("FLAME parameters"), "expression has " + std::to_string(p.expression_count) +
+                                                        " coefficients per frame, the model at most " +
+                                                        std::to_string(K - kFlameShapeSpace));
+  check_block(p.shape, T, p.shape_count, "shape");
+  check_block(p.expression, T, p.expression_count, "expression");
+  check_block(p.global_pose, T, 3, "global pose");
+  check_block(p.neck_pose, T, 3, "neck pose");
+  check_block(p.jaw_pose, T, 3, "jaw pose");
+  check_block(p.eye_pose, T, 6, "eye pose");
+  check_block(p.translation, T, 3, "translation");
+
+  std::vector<float> out(static_cast<size_t>(T * V * 3));
+  if (T == 0) return out;
+  chunk = std::max<int64_t>(1, chunk);
+  const int n_threads = std::max(1, threads);
+  const int64_t N = V * 3;
+
+  for (int64_t t0 = 0; t0 < T; t0 += chunk) {
+    const int64_t n = std::min(chunk, T - t0);
+    // Rotations and pose features per frame.
+    std::vector<std::array<Mat3, kJoints>> rots(static_cast<size_t>(n));
+    std::vector<float> feat(static_cast<size_t>(n * P));
+    std::vector<float> coef(static_cast<size_t>(n * K), 0.0f);  // [shape 300 | expression K − 300]
+    for (int64_t i = 0; i < n; ++i) {
+      const int64_t t = t0 + i;
+      for (int64_t k = 0; k < p.shape_count && !p.shape.empty(); ++k)
+        coef[static_cast<size_t>(i * K + k)] = p.shape[static_cast<size_t>(t * p.shape_count + k)];
+      for (int64_t k = 0; k < p.expression_count && !p.expression.empty(); ++k)
+        coef[static_cast<size_t>(i * K + kFlameShapeSpace + k)] = p.expression[static_cast<size_t>(t * p.expression_count + k)];
+      const float zero3[3] = {0, 0, 0};
+      const float* g = row(p.global_pose, t, 3);
+      const float* nk = row(p.neck_pose, t, 3);
+      const float* jw = row(p.jaw_pose, t, 3);
+      const float* ey = row(p.eye_pose, t, 6);
+      const float* poses[kJoints] = {g ? g : zero3, nk ? nk : zero3, jw ? jw : zero3, ey ? ey : zero3, ey ? ey + 3 : zero3};
+      for (int j = 0; j < kJoints; ++j) rots[static_cast<size_t>(i)][static_cast<size_t>(j)] = rodrigues(poses[j]);
+      for (int j = 1; j < kJoints; ++j)
+        for (int e = 0; e < 9; ++e)
+          feat[static_cast<size_t>(i * P + (j - 1) * 9 + e)] =
+              static_cast<float>(rots[static_cast<size_t>(i)][static_cast<size_t>(j)][static_cast<size_t>(e)] -
+                                 (e % 4 == 0 ? 1.0 : 0.0));
+    }
+    // v_shaped = v_template + Σ_k coef_k · shapedirs_k and the pose offsets Σ_p feat_p · posedirs_p,
+    // in float32, each element summed over k in order: a frame's result does not depend on the
+    // chunk or on the other frames (blocks of 8 frames share each direction's pass through memory).
+    std::vector<float> shaped(static_cast<size_t>(n * N)), offsets(static_cast<size_t>(n * N), 0.0f);
+    auto blend = [&](int64_t begin, int64_t end) {
+      for (int64_t b0 = begin; b0 < end; b0 += 8) {
+        const int64_t nb = std::min<int64_t>(8, end - b0);
+        for (int64_t i = b0; i < b0 + nb; ++i)
+          std::copy(m.v_template.begin(), m.v_template.end(), shaped.begin() + static_cast<std::ptrdiff_t>(i * N));
+        for (int64_t k = 0; k < K; ++k) {
+          const float* dir = m.shapedirs.data() + static_cast<size_t>(k * N);
+          for (int64_t i = b0; i < b0 + nb; ++i) {
+            const float c = coef[static_cast<size_t>(i * K + k)];
+            if (c == 0.0f) continue;  // adding 0 · d changes no float (d is finite)
+            float* dst = shaped.data() + static_cast<size_t>(i * N);
+            for (int64_t x = 0; x < N; ++x) dst[x] += c * dir[x];
+          }
+        }
+        for (int64_t q = 0; q < P; ++q) {
+          const float* dir = m.posedirs.data() + static_cast<size_t>(q * N);
+          for (int64_t i = b0; i < b0 + nb; ++i) {
+            const float c = feat[static_cast<size_t>(i * P + q)];
+            if (c == 0.0f) continue;
+            float* dst = offsets.data() + static_cast<size_t>(i * N);
+            for (int64_t x = 0; x < N; ++x) dst[x] += c * dir[x];
+          }
+        }
+      }
+    };
+    const int64_t nt = std::min<int64_t>(n_threads, n);
+    auto on_threads = [&](const auto& fn) {
+      if (nt <= 1) {
+        fn(int64_t{0}, n);
+        return;
+      }
+      std::vector<std::thread> pool;
+      for (int64_t k = 0; k < nt; ++k) pool.emplace_back(fn, k * n / nt, (k + 1) * n / nt);
+      for (auto& th : pool) th.join();
+    };
+    on_threads(blend);
+
+    auto frames_of = [&](int64_t begin, int64_t end) {
+      for (int64_t i = begin; i < end; ++i) {
+        const int64_t t = t0 + i;
+        const float* vs = shaped.data() + static_cast<size_t>(i * N);
+        // Joints from the shaped mesh.
+        std::array<std::array<double, 3>, kJoints> Jt{};
+        for (int j = 0; j < kJoints; ++j) {
+          const float* w = m.j_regressor.data() + static_cast<size_t>(j) * static_cast<size_t>(V);
+          double a = 0, b = 0, c = 0;
+          for (int64_t v = 0; v < V; ++v) {
+            if (w[v] == 0.0f) continue;
+            a += static_cast<double>(w[v]) * vs[3 * v];
+            b += static_cast<double>(w[v]) * vs[3 * v + 1];
+            c += static_cast<double>(w[v]) * vs[3 * v + 2];
+          }
+          Jt[static_cast<size_t>(j)] = {a, b, c};
+        }
+        // The kinematic chain and the transforms relative to the rest joints.
+        std::array<Affine, kJoints> G{}, A{};
+        for (int j = 0; j < kJoints; ++j) {
+          const Mat3& R = rots[static_cast<size_t>(i)][static_cast<size_t>(j)];
+          const int par = m.parents[static_cast<size_t>(j)];
+          Affine local{};
+          for (int r = 0; r < 3; ++r) {
+            for (int c = 0; c < 3; ++c) local[static_cast<size_t>(4 * r + c)] = R[static_cast<size_t>(3 * r + c)];
+            local[static_cast<size_t>(4 * r + 3)] =
+                Jt[static_cast<size_t>(j)][static_cast<size_t>(r)] - (par < 0 ? 0.0 : Jt[static_cast<size_t>(par)][static_cast<size_t>(r)]);
+          }
+          G[static_cast<size_t>(j)] = par < 0 ? local : compose(G[static_cast<size_t>(par)], local);
+          A[static_cast<size_t>(j)] = G[static_cast<size_t>(j)];
+          for (int r = 0; r < 3; ++r) {
+            double d = 0;
+            for (int c = 0; c < 3; ++c)
+              d += G[static_cast<size_t>(j)][static_cast<size_t>(4 * r + c)] * Jt[static_cast<size_t>(j)][static_cast<size_t>(c)];
+            A[static_cast<size_t>(j)][static_cast<size_t>(4 * r + 3)] -= d;
+          }
+        }
+        const float* po = offsets.data() + static_cast<size_t>(i * N);
+        const float* tr = row(p.translation, t, 3);
+        float* dst = out.data() + static_cast<size_t>(t * V * 3);
+        for (int64_t v = 0; v < V; ++v) {
+          Affine Tv{};
+          const float* w = m.weights.data() + static_cast<size_t>(v * kJoints);
+          for (int j = 0; j < kJoints; ++j)
+            for (int e = 0; e < 12; ++e) Tv[static_cast<size_t>(e)] += static_cast<double>(w[j]) * A[static_cast<size_t>(j)][static_cast<size_t>(e)];
+          const double x = static_cast<double>(vs[3 * v]) + po[3 * v], y = static_cast<double>(vs[3 * v + 1]) + po[3 * v + 1],
+                       z = static_cast<double>(vs[3 * v + 2]) + po[3 * v + 2];
+          for (int r = 0; r < 3; ++r)
+            dst[3 * v + r] = static_cast<float>(Tv[static_cast<size_t>(4 * r)] * x + Tv[static_cast<size_t>(4 * r + 1)] * y +
+                                                Tv[static_cast<size_t>(4 * r + 2)] * z + Tv[static_cast<size_t>(4 * r + 3)] +
+                                                (tr ? tr[r] : 0.0f));
+        }
+      }
+    };
+    on_threads(frames_of);
+  }
+  return out;
+}
+
+}  // namespace lipbench::preprocess

@@ -1,0 +1,157 @@
+// The FLAME layer (preprocess/flame.hpp) and FLAME model files (io/flame_model.hpp), against the
+// public PyTorch implementations run as written (tools/fixtures/flame_reference.py: FLAME_PyTorch
+// @ 5a85f60 and smplx @ 1265df7) on the synthetic FLAME 2020 file of tools/fixtures/flame_fixtures.py.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "core/error.hpp"
+#include "io/flame_model.hpp"
+#include "io/npy.hpp"
+#include "preprocess/flame.hpp"
+#include "test_files.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
+
+using namespace lipbench;
+
+namespace {
+
+std::string fx(const std::string& name) { return std::string(LIPBENCH_FIXTURES) + "/flame/" + name; }
+std::string committed(const std::string& name) { return std::string(LIPBENCH_SOURCE_DIR) + "/tests/fixtures/flame/" + name; }
+
+/// params.npy's rows [shape 300, expression 100, global 3, neck 3, jaw 3, eyes 6, translation 3].
+preprocess::FlameParams params_of(const io::NdArray& a) {
+  REQUIRE(a.shape.size() == 2);
+  REQUIRE(a.shape[1] == 418);
+  const std::vector<float> v = a.to_float();
+  const int64_t T = a.shape[0];
+  preprocess::FlameParams p(T);
+  p.shape_count = 300;
+  p.expression_count = 100;
+  auto block = [&](std::vector<float>& dst, int64_t from, int64_t width) {
+    for (int64_t t = 0; t < T; ++t)
+      for (int64_t k = 0; k < width; ++k) dst.push_back(v[static_cast<size_t>(t * 418 + from + k)]);
+  };
+  block(p.shape, 0, 300);
+  block(p.expression, 300, 100);
+  block(p.global_pose, 400, 3);
+  block(p.neck_pose, 403, 3);
+  block(p.jaw_pose, 406, 3);
+  block(p.eye_pose, 409, 6);
+  block(p.translation, 415, 3);
+  return p;
+}
+
+double max_abs(const std::vector<float>& a, const std::vector<float>& b) {
+  REQUIRE(a.size() == b.size());
+  double m = 0;
+  for (size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(static_cast<double>(a[i]) - b[i]));
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("FLAME 2020's generic_model.pkl reads through the allow-listed unpickler: chumpy arrays, a csc J_regressor",
+          "[preprocess][flame]") {
+  test::require_fixture(fx("generic_model.pkl"));
+  const io::FlameModel m = io::read_flame_model(fx("generic_model.pkl"));
+  CHECK(m.vertices == 5023);
+  CHECK(m.faces.size() == 9976);
+  CHECK(m.shape_dirs == 400);
+  CHECK(m.pose_dirs == 36);
+  CHECK(m.joints == 5);
+  CHECK(m.parents == std::vector<int32_t>{-1, 0, 1, 1, 1});  // the file stores 2**32 - 1 at 0
+  CHECK(m.j_regressor_storage == "csc");
+  CHECK(m.j_regressor_nonzeros == 60);  // 12 vertices per joint (flame_fixtures.py)
+  // FLAME 2023's layout (plain arrays, scipy >= 1.8's module name, protocol 4) reads the same.
+  const io::FlameModel n = io::read_flame_model(fx("flame2023.pkl"));
+  CHECK(n.v_template == m.v_template);
+  CHECK(n.shapedirs == m.shapedirs);
+  CHECK(n.j_regressor == m.j_regressor);
+  CHECK(n.weights == m.weights);
+  CHECK(n.j_regressor_storage == "csc");
+}
+
+TEST_CASE("FLAME vertices equal FLAME_PyTorch's and smplx's, run as written", "[preprocess][flame]") {
+  test::require_fixture(fx("generic_model.pkl"));
+  const nlohmann::json ref = nlohmann::json::parse(test::slurp(committed("reference.json")));
+  REQUIRE(ref["frames"] == 3);
+  const io::FlameModel m = io::read_flame_model(fx("generic_model.pkl"));
+  const preprocess::FlameParams p = params_of(io::read_npy(fx("params.npy")));
+  const std::vector<float> v = preprocess::flame_vertices(m, p);
+  REQUIRE(v.size() == 3u * 5023u * 3u);
+  for (const char* impl : {"ref_flame_pytorch.npy", "ref_smplx.npy"}) {
+    const io::NdArray r = io::read_npy(committed(impl));
+    REQUIRE(r.shape == std::vector<int64_t>{3, 5023, 3});
+    const double d = max_abs(v, r.to_float());
+    std::printf("FLAME layer: max |lipbench - %s| = %.3g m\n", impl, d);
+    CHECK(d <= 1e-6);
+  }
+  // The frames really move the mesh: the template (frame 0) and frames 1 and 2 differ by cm.
+  const std::vector<float> tmpl = m.v_template;
+  std::vector<float> f0(v.begin(), v.begin() + 5023 * 3), f2(v.begin() + 2 * 5023 * 3, v.end());
+  CHECK(max_abs(f0, tmpl) <= 1e-7);
+  CHECK(max_abs(f2, tmpl) > 0.05);
+}
+
+TEST_CASE("FLAME vertices do not depend on threads or chunking", "[preprocess][flame]") {
+  test::require_fixture(fx("generic_model.pkl"));
+  const io::FlameModel m = io::read_flame_model(fx("generic_model.pkl"));
+  const preprocess::FlameParams p = params_of(io::read_npy(fx("params.npy")));
+  const std::vector<float> a = preprocess::flame_vertices(m, p, 1, 64);
+  CHECK(preprocess::flame_vertices(m, p, 2, 64) == a);
+  CHECK(preprocess::flame_vertices(m, p, 2, 1) == a);
+  CHECK(preprocess::flame_vertices(m, p, 1, 2) == a);
+}
+
+TEST_CASE("FLAME model files that cannot be what they claim are refused, naming the file and the key",
+          "[preprocess][flame]") {
+  test::require_fixture(fx("bad.json"));
+  const nlohmann::json cases = nlohmann::json::parse(test::slurp(fx("bad.json")));
+  REQUIRE(cases.size() == 7);
+  for (const auto& c : cases) {
+    const std::string path = fx(c["file"].get<std::string>());
+    INFO(path);
+    try {
+      io::read_flame_model(path);
+      FAIL("no error");
+    } catch (const FormatError& e) {
+      CHECK(e.file() == path);
+      CHECK_THAT(std::string(e.what()), Catch::Contains(c["message"].get<std::string>()));
+    }
+  }
+  CHECK_THROWS_AS(io::read_flame_model(fx("no_such.pkl")), NotFoundError);
+}
+
+TEST_CASE("FLAME parameters that do not fit are refused, naming the block and the frame", "[preprocess][flame]") {
+  test::require_fixture(fx("generic_model.pkl"));
+  const io::FlameModel m = io::read_flame_model(fx("generic_model.pkl"));
+  auto error = [&](const preprocess::FlameParams& p) -> std::string {
+    try {
+      preprocess::flame_vertices(m, p);
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "no error";
+  };
+  preprocess::FlameParams p(2);
+  p.jaw_pose = {0, 0, 0, 0, std::nanf(""), 0};
+  CHECK(error(p) == "FLAME parameters: jaw pose of frame 1 is not finite (NaN or Inf)");
+  p.jaw_pose = {0, 0, 0};
+  CHECK(error(p) == "FLAME parameters: jaw pose holds 3 values, expected 2 frames x 3");
+  p.jaw_pose.clear();
+  p.expression_count = 101;
+  p.expression.assign(2 * 101, 0.0f);
+  CHECK(error(p) == "FLAME parameters: expression has 101 coefficients per frame, the model at most 100");
+  // Zero parameters: the template itself, every frame.
+  preprocess::FlameParams z(2);
+  const std::vector<float> v = preprocess::flame_vertices(m, z);
+  std::vector<float> f1(v.begin() + 5023 * 3, v.end());
+  CHECK(max_abs(f1, m.v_template) <= 1e-7);
+}
+
+}  // namespace LIPBENCH_UNITY_ID
