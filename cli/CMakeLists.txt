@@ -13,6 +13,7 @@ add_executable(lipbench
   run.cpp
   adapt.cpp
   ablate.cpp
+  merge.cpp
   option_names.cpp
 )
 target_link_libraries(lipbench PRIVATE lipbench::core lipbench::io lipbench::metrics lipbench::reports lipbench::render lipbench::preprocess lipbench::baselines lipbench::runner lipbench::pipeline CLI11::CLI11)

@@ -50,5 +50,6 @@ void add_compare(CLI::App& app);
 void add_run(CLI::App& app);
 void add_adapt(CLI::App& app);
 void add_ablate(CLI::App& app);
+void add_merge(CLI::App& app);
 
 }  // namespace lipbench::cli

@@ -15,6 +15,7 @@
 #include "metrics/registry.hpp"
 #include "pipeline/evaluate.hpp"
 #include "pipeline/printed_scale.hpp"
+#include "pipeline/shard.hpp"
 #include "reports/tables.hpp"
 
 namespace lipbench::cli {
@@ -23,6 +24,7 @@ namespace {
 struct EvalArgs {
   pipeline::EvalRequest r;
   std::string json, csv, markdown;
+  std::string shard;  ///< --shard K/N | auto (pipeline/shard.hpp)
   bool quiet = false;
   bool as_printed = false;  ///< also show the preset's paper's printed scale (pipeline/printed_scale.hpp)
 };
@@ -60,6 +62,7 @@ void run_eval(EvalArgs& a) {
   if (a.as_printed) pipeline::require_protocol_for_as_printed(a.r.protocol);
   a.r.progress = !a.quiet;
   a.r.command_line = g_command_line;
+  if (!a.shard.empty()) a.r.shard = pipeline::parse_shard(a.shard, "shard");
   pipeline::EvalRun run = pipeline::evaluate_predictions(a.r);
   print_messages(run.notes, run.warnings, a.quiet);
   const metrics::EvalOutcome& out = run.outcome;
@@ -115,6 +118,10 @@ void add_eval(CLI::App& app) {
   c->add_option("--lips-region", r.lips_region, "Name of the lip region in the regions file")->capture_default_str();
   c->add_option("--subject", r.subject, "Subject name of an external-sequence folder (default: the folder's name)");
   c->add_option("--threads", r.threads, "Worker threads (default: all cores); results are identical for any count");
+  c->add_option("--shard", a->shard,
+                "K/N: score only shard K of N of the sorted sequence ids (missing and unmatched ids included), and "
+                "add the shard block that `lipbench merge` needs; auto: K and N of this Slurm array task "
+                "(SLURM_ARRAY_TASK_ID, _MIN, _COUNT, _STEP; docs/SCALE.md)");
   c->add_option("--json", a->json, "Write the result JSON here ('-' = stdout)");
   c->add_option("--csv", a->csv, "Write one CSV row per sequence plus a summary row here ('-' = stdout)");
   c->add_option("--markdown", a->markdown, "Write the summary table (Markdown) here ('-' = stdout)");

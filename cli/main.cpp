@@ -60,6 +60,7 @@ int main(int argc, char** argv) {
   cli::add_run(app);
   cli::add_adapt(app);
   cli::add_ablate(app);
+  cli::add_merge(app);
   cli::learn_flags(app);
   try {
     app.parse(argc, argv);

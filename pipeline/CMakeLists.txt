@@ -2,6 +2,8 @@
 # `cli/` file parses flags, calls one function here and prints what it returns.
 add_library(lipbench_pipeline
   evaluate.cpp
+  eval_result.cpp
+  merge.cpp
   lip_source.cpp
   protocols.cpp
   sample_metrics.cpp

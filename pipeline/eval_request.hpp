@@ -3,8 +3,11 @@
 /// What `lipbench eval` (and every command that scores predictions) asks the evaluation job for:
 /// EvalRequest, the flags of `lipbench eval` one to one (pipeline/evaluate.hpp runs it).
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "pipeline/shard.hpp"
 
 namespace lipbench::pipeline {
 
@@ -62,6 +65,10 @@ struct EvalRequest {
   /// them, the conditions of a sequence (condition "all" needed). Written as the result JSON's
   /// top-level "sample_metrics"; empty = none.
   std::string sample_metrics;
+  /// --shard K/N: score only shard K of N of the job's sequences (pipeline/shard.hpp; docs/SCALE.md)
+  /// and add the `shard` block `lipbench merge` needs; unset = the whole job, no shard block (1/1
+  /// still writes one). Not with `sample_metrics`.
+  std::optional<Shard> shard;
 };
 
 }  // namespace lipbench::pipeline

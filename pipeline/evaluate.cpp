@@ -18,11 +18,13 @@
 #include "metrics/sequence_scorer.hpp"
 #include "metrics/alignment.hpp"
 #include "metrics/lip_distance.hpp"
+#include "pipeline/eval_result.hpp"
 #include "pipeline/prediction_checks.hpp"
 #include "pipeline/printed_scale.hpp"
 #include "pipeline/result_paths.hpp"
 #include "pipeline/run_provenance.hpp"
 #include "pipeline/sample_metrics.hpp"
+#include "pipeline/shard.hpp"
 
 namespace lipbench::pipeline {
 namespace {
@@ -58,28 +60,19 @@ void apply_layout_defaults(EvalRequest& r, const Dataset& d) {
 
 namespace {
 
-/// The `pred` block's "dtype" (the .npy files' numpy dtype, "mixed" with "dtypes" counting each) and
-/// "rounded_to_float32": lipbench scores float32, so a wider dtype (float64, 32/64-bit integers) was
-/// rounded on loading. Both null for stores and mesh folders (their readers convert to float32).
-void add_dtype_provenance(nlohmann::json& pred, const io::PredictionSet& ps, const std::vector<io::PredictionFile>& files,
-                          const std::vector<io::DType>& loaded) {
-  std::map<std::string, int64_t> counts;
-  bool wider = false, known = ps.kind == "folder";
-  if (known)
-    for (size_t i = 0; i < files.size(); ++i) {
-      // The dtype the scorer's load read (no second open); a file it did not load is read again.
-      const io::DType t = i < loaded.size() && loaded[i].kind != 0 ? loaded[i] : io::read_npy_header(files[i].path).dtype;
-      ++counts[io::dtype_name(t)];
-      wider = wider || t.itemsize > 4 || (t.kind != 'f' && t.itemsize >= 4);
-    }
-  if (!known || counts.empty()) {
-    pred["dtype"] = nullptr;
-    pred["rounded_to_float32"] = nullptr;
-    return;
+/// Per scored file of a folder, its numpy dtype name and whether it is wider than float32 (the
+/// `pred` block's "dtype" and "rounded_to_float32", pipeline/eval_result.cpp); empty for stores
+/// and mesh folders (their readers convert to float32).
+std::vector<std::pair<std::string, bool>> scored_dtypes(const io::PredictionSet& ps, const std::vector<io::PredictionFile>& files,
+                                                        const std::vector<io::DType>& loaded) {
+  std::vector<std::pair<std::string, bool>> out;
+  if (ps.kind != "folder") return out;
+  for (size_t i = 0; i < files.size(); ++i) {
+    // The dtype the scorer's load read (no second open); a file it did not load is read again.
+    const io::DType t = i < loaded.size() && loaded[i].kind != 0 ? loaded[i] : io::read_npy_header(files[i].path).dtype;
+    out.emplace_back(io::dtype_name(t), t.itemsize > 4 || (t.kind != 'f' && t.itemsize >= 4));
   }
-  pred["dtype"] = counts.size() == 1 ? counts.begin()->first : std::string("mixed");
-  if (counts.size() > 1) pred["dtypes"] = counts;
-  pred["rounded_to_float32"] = wider;
+  return out;
 }
 
 /// The predictions of one evaluation, as the scoring engine asks for them (metrics::PredictionSource):
@@ -390,9 +383,9 @@ MatchedPredictions match_predictions(EvalRequest& req, const Dataset& d, const P
 
 /// The scoring engine's items of `scored`: ground truth, template and sources per file.
 std::vector<metrics::EvalItem> eval_items(const EvalRequest& req, const Dataset& d, const MatchedPredictions& matched,
-                                          bool fdd_needs_template) {
+                                          const std::vector<io::PredictionFile>& files, bool fdd_needs_template) {
   std::vector<metrics::EvalItem> items;
-  for (const auto& f : matched.scored) {
+  for (const auto& f : files) {
     const Sequence& s = d.sequences.at(f.id);
     metrics::EvalItem item;
     item.id = f.id;
@@ -433,58 +426,32 @@ std::vector<std::string> checked_sample_metrics(const EvalRequest& req, const Ev
   return names;
 }
 
-/// The `pred` block of the result: path, rate, condition, kind, conventions, resampling, dtypes,
-/// conditions and samples. Notes the resampling in `run` and says it in `out.alignment_policy`.
-nlohmann::json pred_provenance(const EvalRequest& req, const Dataset& d, const MatchedPredictions& matched,
-                               const PredictionConventions& conventions, const CheckedPredictions& predictions,
-                               metrics::EvalOutcome& out, EvalRun& run) {
-  // The prediction rate actually used: --pred-fps, or the store's own when it records one.
-  std::set<double> rates;
-  for (const auto& q : out.sequences) rates.insert(q.pred_fps);
+/// The `pred` block of the result as far as the loads do not decide it: path, condition, kind,
+/// conventions, conditions and how samples are counted (the rate, the resampling, the dtypes and
+/// the sample numbers: pipeline/eval_result.cpp).
+nlohmann::json pred_context(const EvalRequest& req, const MatchedPredictions& matched, const PredictionConventions& conventions) {
   nlohmann::json pred = {{"path", req.pred},
-                         {"fps", rates.size() == 1 ? nlohmann::json(*rates.begin()) : nlohmann::json("per_sequence")},
                          {"condition", req.condition.empty() ? nlohmann::json(nullptr) : nlohmann::json(req.condition)},
                          {"kind", matched.set.kind},
                          {"units", conventions.units},
                          {"offsets", conventions.offsets},
                          {"sanity_checks", conventions.checks}};
-  if (auto rec = resample_record(predictions.resampled(), d.fps); !rec.is_null()) {
-    if (rates.size() == 1) pred["fps"] = rec["from_fps"];  // the files' rate, not the interpolated one
-    const std::string how = "pred interpolated linearly from " +
-                            (rec["from_fps"].is_number() ? fps_text(rec["from_fps"].get<double>()) : "its rates") + " to " +
-                            fps_text(d.fps) + " fps";
-    out.alignment_policy = how + ", " + out.alignment_policy;  // the metrics' "alignment" and the summary say it
-    run.notes.push_back("note: " + how + " (--pred-resample linear; recorded as pred.resample)");
-    pred["resample"] = std::move(rec);
-  }
-  add_dtype_provenance(pred, matched.set, matched.scored, predictions.dtypes());
   if (matched.all_conditions) {
     pred["conditions"] = matched.conditions;
     pred["condition_aggregation"] = "each (sequence, condition) pair is one item of the mean";
   }
-  if (matched.by_sample || matched.one_sample) {
-    std::set<int64_t> ks;
-    for (const auto& f : matched.scored)
-      if (f.sample >= 0) ks.insert(f.sample);
-    pred["samples"] = ks;
-    if (matched.one_sample) pred["sample"] = req.sample;
-    else pred["sample_aggregation"] = "each (sequence, condition, sample) is one item of the mean";
-  }
+  if (matched.one_sample) pred["sample"] = req.sample;
+  else if (matched.by_sample) pred["sample_aggregation"] = "each (sequence, condition, sample) is one item of the mean";
   return pred;
 }
 
-/// The result's "protocol" block: the preset, the regions it reads against the codebase's own
-/// (a warning in `warnings` when they differ), the rates used, Imitator's running mean and the
-/// per-condition aggregates.
-nlohmann::json protocol_block(const ProtocolPreset& p, const EvalRequest& req, const Dataset& d, const EvalRegions& regions,
-                              const reports::Provenance& prov, const MatchedPredictions& matched,
-                              const metrics::EvalOutcome& out, std::vector<std::string>& warnings) {
-  // The rates and strides actually used, per sequence (the alignment text says what was done).
-  std::vector<std::pair<double, std::pair<int64_t, int64_t>>> rates_done;
-  for (const auto& q : out.sequences) {
-    const int64_t pred_stride = q.gt_stride == 1 && q.pred_fps > d.fps ? metrics::integer_ratio(q.pred_fps / d.fps) : 1;
-    rates_done.push_back({q.pred_fps, {q.gt_stride, std::max<int64_t>(1, pred_stride)}});
-  }
+/// The result's "protocol" block as far as the scores do not decide it: the preset, the regions it
+/// reads against the codebase's own (a warning in `warnings` when they differ), the rates asked
+/// for (the alignment done, Imitator's running mean and the per-condition aggregates:
+/// pipeline/eval_result.cpp).
+nlohmann::json protocol_context(const ProtocolPreset& p, const EvalRequest& req, const Dataset& d, const EvalRegions& regions,
+                                const reports::Provenance& prov, const MatchedPredictions& matched,
+                                std::vector<std::string>& warnings) {
   nlohmann::json region_blocks = nlohmann::json::object();
   auto region_block = [&](const char* role, const std::optional<Region>& r, const std::string& region_names) {
     if (!r) return;
@@ -524,7 +491,6 @@ nlohmann::json protocol_block(const ProtocolPreset& p, const EvalRequest& req, c
                           {"lip_source", prov.lip_source.is_null() ? nlohmann::json(nullptr) : prov.lip_source},
                           {"pred_fps", req.pred_fps},
                           {"data_fps", d.fps},
-                          {"alignment", protocol_alignment_text(p, d.fps, rates_done)},
                           {"aggregation", p.aggregation},
                           // JSON text (the result's contract): the CLI flags a preset refuses
                           {"flags", "--metrics, --lip-pair, --landmark-ids, --upper-face, --lips-region, --landmarks (unless "
@@ -533,35 +499,82 @@ nlohmann::json protocol_block(const ProtocolPreset& p, const EvalRequest& req, c
     block["forced"] = true;
     block["made_for"] = p.made_for;
   }
-  if (p.imitator_running_mean) {
-    nlohmann::json running = nlohmann::json::object();
-    for (const auto& name : out.metrics) {
-      std::vector<double> v;
-      for (const auto& q : out.sequences) v.push_back(q.score.values.at(name));
-      const RunningMeanAggregate mean = imitator_running_mean(v);
-      running[name] = {{"in_sequence_order", mean.in_order}, {"min_over_orders", mean.min_over_orders},
-                       {"max_over_orders", mean.max_over_orders}};
-    }
-    block["imitator_running_mean"] = running;
-    block["imitator_running_mean_order"] = "in_sequence_order: the order of 'sequences' (sorted ids)";
-  }
-  if (!matched.protocol_conditions.empty()) {
-    // Per condition: the metrics aggregated over that condition's files as over all of them.
-    std::map<std::string, std::vector<metrics::SequenceScore>> by_condition;
-    for (const auto& q : out.sequences) by_condition[q.condition].push_back(q.score);
-    nlohmann::json per = nlohmann::json::object();
-    for (const auto& [c, scores] : by_condition) {
-      nlohmann::json agg = metrics::aggregate(scores, out.metrics);
-      agg["files"] = scores.size();
-      per[c] = agg;
-    }
-    nlohmann::json over_all = nlohmann::json::object();
-    for (const auto& [name, v] : out.summary) over_all[name] = v;
-    block["conditions"] = per;
-    block["condition_aggregate"] = over_all;
-    block["condition_selection"] = matched.protocol_conditions;
-  }
+  if (!matched.protocol_conditions.empty()) block["condition_selection"] = matched.protocol_conditions;
   return block;
+}
+
+/// A shard's share of the job (docs/SCALE.md "Shards"): the job's ids are the distinct ids it
+/// reports, scored, missing (in --split without a prediction) and unmatched (a prediction without
+/// ground truth), sorted; the shard holds the ids shard_select gives it, and every scored file
+/// (each condition, each sample) of those ids.
+struct ShardShare {
+  std::vector<std::string> job_ids;        ///< sorted, distinct
+  std::vector<std::string> ids;            ///< the shard's, sorted
+  std::vector<io::PredictionFile> files;   ///< the scored files of `ids`, in the job's order
+  nlohmann::json first_file = nullptr;     ///< position of files[0] among the job's files (null: none)
+};
+
+ShardShare shard_share(const std::vector<io::PredictionFile>& scored, const std::vector<std::string>& missing,
+                       const std::vector<std::string>& unmatched, const Shard& shard) {
+  ShardShare s;
+  std::set<std::string> all(missing.begin(), missing.end());
+  all.insert(unmatched.begin(), unmatched.end());
+  for (const auto& f : scored) all.insert(f.id);
+  s.job_ids.assign(all.begin(), all.end());
+  for (size_t i : shard_select(s.job_ids, shard, "sequence ids")) s.ids.push_back(s.job_ids[i]);
+  for (size_t i = 0; i < scored.size(); ++i)
+    if (std::binary_search(s.ids.begin(), s.ids.end(), scored[i].id)) {
+      if (s.files.empty()) s.first_file = i;
+      s.files.push_back(scored[i]);
+    }
+  return s;
+}
+
+/// The result's context (pipeline/eval_result.hpp) of the whole job: data (with the manifest hash
+/// of every scored sequence), the prediction settings, regions, lip source, missing and unmatched
+/// ids, coverage, the model record, --region files, the protocol's regions. Warnings raised here
+/// (the model record's, the protocol's regions) go to `warnings_after`, notes to `run.notes`.
+nlohmann::json eval_context(const EvalRequest& req, const Dataset& d, const EvalRegions& regions, const MatchedPredictions& matched,
+                            const metrics::ScoreSettings& settings, reports::Provenance& prov,
+                            const PredictionConventions& conventions, const ProtocolPreset* protocol, EvalRun& run,
+                            std::vector<std::string>& warnings_after) {
+  std::vector<std::string> ids;
+  for (const auto& f : matched.scored) ids.push_back(f.id);
+  nlohmann::json ctx;
+  ctx["metrics"] = settings.metrics;
+  prov.data = {{"path", req.data}, {"layout", d.layout}, {"fps", d.fps}, {"sha256", data_manifest_sha256(d, ids)},
+               {"sha256_of", "manifest: file names + sizes + sequence ids + frame counts"}};
+  if (!req.split.empty()) prov.data["split"] = req.split;
+  nlohmann::json paths = {{"data", prov.data}, {"pred", pred_context(req, matched, conventions)}};
+  record_absolute_paths(paths);  // data.abs_path, pred.abs_path: report finds them from any folder
+  ctx["data"] = paths["data"];
+  ctx["pred"] = paths["pred"];
+  ctx["pred_samples"] = matched.by_sample || matched.one_sample;
+  ctx["regions"] = prov.regions;
+  ctx["lip_source"] = prov.lip_source;
+  ctx["metric_region"] = prov.metric_region;
+  ctx["missing"] = run.missing;
+  ctx["unmatched"] = run.unmatched;
+  ctx["coverage"] = {{"split", req.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(req.split)},
+                     {"expected", req.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(matched.split_ids.size())}};
+  if (!matched.coverage_reference.is_null()) ctx["coverage"].update(matched.coverage_reference);
+  // Which model (and which Imitator code version) made the predictions, when `lipbench run` did
+  // (pipeline/run_provenance.hpp); absent otherwise, so other methods' results are unchanged.
+  // Per-file records (<file>.run.json) of the scored files are honoured, looked up in the folder's
+  // listing of the match stage (the folder is listed once).
+  std::vector<std::string> scored_paths;
+  for (const auto& f : matched.scored) scored_paths.push_back(f.path);
+  const std::set<std::string>* listing = matched.set.kind == "h5" ? nullptr : &matched.set.names;
+  auto record = prediction_provenance(req.pred, scored_paths, &run.notes, &warnings_after, listing);
+  ctx["prediction_provenance"] = record ? std::move(*record) : nlohmann::json(nullptr);
+  ctx["region_files"] = nullptr;
+  if (!regions.named_files.empty()) {  // --region: which file each named region came from
+    nlohmann::json files = nlohmann::json::object();
+    for (const auto& [name, path] : regions.named_files) files[name] = path;
+    ctx["region_files"] = files;
+  }
+  ctx["protocol"] = protocol ? protocol_context(*protocol, req, d, regions, prov, matched, warnings_after) : nlohmann::json(nullptr);
+  return ctx;
 }
 
 }  // namespace
@@ -569,6 +582,10 @@ nlohmann::json protocol_block(const ProtocolPreset& p, const EvalRequest& req, c
 EvalRun evaluate_predictions(const EvalRequest& request) {
   if (request.protocol_force && request.protocol.empty())
     throw OptionError("protocol_force", "needs " + option_ref("protocol") + " (the preset to insist on)");
+  if (request.shard && !request.sample_metrics.empty())
+    throw OptionError("shard", "cannot be combined with " + option_ref("sample_metrics") +
+                                   ": merge does not combine the metrics over several predictions yet; score them in "
+                                   "one unsharded run");
   const ProtocolPreset* protocol = request.protocol.empty() ? nullptr : &protocol_preset(request.protocol);
   EvalRequest req = protocol ? apply_protocol(request, *protocol) : request;
   EvalRun run;
@@ -595,10 +612,14 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   const PredictionConventions conventions = prediction_conventions(req);
   const MatchedPredictions matched = match_predictions(req, d, protocol, run);
 
+  // ---- 2b. with a shard, its share of the job's sequences (docs/SCALE.md "Shards") ----
+  const ShardShare share = req.shard ? shard_share(matched.scored, run.missing, run.unmatched, *req.shard) : ShardShare{};
+  const std::vector<io::PredictionFile>& files = req.shard ? share.files : matched.scored;
+
   // ---- 3. score ----
-  CheckedPredictions predictions(matched.set, matched.scored, d, conventions, V);
+  CheckedPredictions predictions(matched.set, files, d, conventions, V);
   const std::vector<metrics::EvalItem> items =
-      eval_items(req, d, matched, needs_region(names, metrics::RegionKind::kUpperFace) && regions.upper.has_value());
+      eval_items(req, d, matched, files, needs_region(names, metrics::RegionKind::kUpperFace) && regions.upper.has_value());
   std::optional<Region> sample_lips;
   const std::vector<std::string> sample_names = checked_sample_metrics(req, regions, matched, sample_lips);
   if (!sample_names.empty()) predictions.keep_scored();  // the sample metrics reuse the engine's loads
@@ -607,51 +628,67 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   engine_options.pred_fps = req.pred_fps;
   engine_options.threads = req.threads > 0 ? req.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   engine_options.progress = req.progress;
-  metrics::EvalOutcome out = metrics::score_items(items, predictions, settings, engine_options);
+  // A shard may hold no sequence (more shards than sequences): it scores nothing.
+  const std::vector<std::string> warnings_before = run.warnings;
+  metrics::EvalOutcome out;
+  if (!items.empty()) out = metrics::score_items(items, predictions, settings, engine_options);
   run.warnings.insert(run.warnings.end(), out.warnings.begin(), out.warnings.end());
   nlohmann::json sample_json;
   if (!sample_names.empty())
     sample_json = sample_metrics_json(sample_names, matched.scored, predictions.kept(), matched.by_sample, V, sample_lips, protocol);
 
   // ---- 4. provenance and the result JSON ----
-  std::vector<std::string> ids;
-  for (const auto& f : matched.scored) ids.push_back(f.id);
-  prov.command = req.command_line;
-  prov.data = {{"path", req.data}, {"layout", d.layout}, {"fps", d.fps}, {"sha256", data_manifest_sha256(d, ids)},
-               {"sha256_of", "manifest: file names + sizes + sequence ids + frame counts"}};
-  prov.pred = pred_provenance(req, d, matched, conventions, predictions, out, run);
-  if (!req.split.empty()) prov.data["split"] = req.split;
-  run.json = reports::result_json(out, prov);
-  record_absolute_paths(run.json);  // data.abs_path, pred.abs_path: report finds them from any folder
-  run.json["missing"] = run.missing;
-  run.json["unmatched"] = run.unmatched;
-  run.json["coverage"] = {{"split", req.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(req.split)},
-                          {"expected", req.split.empty() ? nlohmann::json(nullptr) : nlohmann::json(matched.split_ids.size())},
-                          {"scored", out.sequences.size()},
-                          {"missing", run.missing.size()},
-                          {"unmatched", run.unmatched.size()}};
-  if (!matched.coverage_reference.is_null()) run.json["coverage"].update(matched.coverage_reference);
-  // Which model (and which Imitator code version) made the predictions, when `lipbench run` did
-  // (pipeline/run_provenance.hpp); absent otherwise, so other methods' results are unchanged.
-  // Per-file records (<file>.run.json) of the scored files are honoured, looked up in the folder's
-  // listing of the match stage (the folder is listed once).
-  std::vector<std::string> scored_paths;
-  for (const auto& f : matched.scored) scored_paths.push_back(f.path);
-  const std::set<std::string>* listing = matched.set.kind == "h5" ? nullptr : &matched.set.names;
-  if (auto record = prediction_provenance(req.pred, scored_paths, &run.notes, &run.warnings, listing))
-    run.json["prediction_provenance"] = std::move(*record);
-  if (!sample_json.is_null()) run.json["sample_metrics"] = std::move(sample_json);
-  if (!regions.named_files.empty()) {  // --region: which file each named region came from
-    nlohmann::json files = nlohmann::json::object();
-    for (const auto& [name, path] : regions.named_files) files[name] = path;
-    run.json["region_files"] = files;
+  // The context (pipeline/eval_result.hpp): what the result says besides the scores, of the whole
+  // job (every shard computes the same), then the result from it and the scores.
+  std::vector<std::string> warnings_after;
+  nlohmann::json ctx = eval_context(req, d, regions, matched, settings, prov, conventions, protocol, run, warnings_after);
+  ctx["warnings_before"] = warnings_before;
+  run.warnings.insert(run.warnings.end(), warnings_after.begin(), warnings_after.end());
+  ctx["warnings_after"] = std::move(warnings_after);
+  EvalScored scored;
+  scored.sequences = out.sequences;
+  scored.dtypes = scored_dtypes(matched.set, files, predictions.dtypes());
+  scored.resampled_from = predictions.resampled().rates();
+  scored.warnings = out.warnings;
+  scored.alignment_policy = out.alignment_policy;
+  if (!req.shard) {
+    run.json = assemble_eval_result(ctx, scored, req.command_line, sample_json, &run.notes, &run.outcome);
+  } else {
+    // The shard's own result: its sequences and its share of the missing and unmatched ids; the
+    // `shard` block holds the job's context and the exact scores for `lipbench merge`.
+    nlohmann::json own = ctx;
+    std::vector<std::string> own_ids, own_paths;
+    for (const auto& f : files) {
+      own_ids.push_back(f.id);
+      own_paths.push_back(f.path);
+    }
+    own["data"]["sha256"] = data_manifest_sha256(d, own_ids);
+    own["missing"] = nlohmann::json::array();
+    own["unmatched"] = nlohmann::json::array();
+    int64_t expected = 0;
+    for (const auto& id : share.ids) {
+      if (std::binary_search(run.missing.begin(), run.missing.end(), id)) own["missing"].push_back(id);
+      if (std::binary_search(run.unmatched.begin(), run.unmatched.end(), id)) own["unmatched"].push_back(id);
+      expected += matched.split_ids.count(id) ? 1 : 0;
+    }
+    if (!req.split.empty()) own["coverage"]["expected"] = expected;
+    const std::set<std::string>* listing = matched.set.kind == "h5" ? nullptr : &matched.set.names;
+    auto record = files.empty() ? std::nullopt : prediction_provenance(req.pred, own_paths, nullptr, nullptr, listing);
+    own["prediction_provenance"] = record ? *record : nlohmann::json(nullptr);
+    run.json = assemble_eval_result(own, scored, req.command_line, nullptr, &run.notes, &run.outcome);
+    run.json["shard"] = {{"format", kEvalShardFormat},
+                         {"index", req.shard->index},
+                         {"count", req.shard->count},
+                         {"ids", share.job_ids.size()},
+                         {"ids_sha256", shard_ids_sha256(share.job_ids)},
+                         {"shard_ids", share.ids},
+                         {"files", matched.scored.size()},
+                         {"first_file", share.first_file},
+                         {"context", std::move(ctx)},
+                         {"scored", eval_scored_json(scored)}};
   }
-  if (protocol) run.json["protocol"] = protocol_block(*protocol, req, d, regions, prov, matched, out, run.warnings);
-  run.json["warnings"] = run.warnings;
-  add_as_printed(run.json);  // metrics.<name>.as_printed with a protocol (pipeline/printed_scale.hpp)
   run.method = std::filesystem::path(req.pred).filename().string();
   if (run.method.empty()) run.method = std::filesystem::path(req.pred).parent_path().filename().string();
-  run.outcome = std::move(out);
   return run;
 }
 
