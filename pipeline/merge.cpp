@@ -87,7 +87,7 @@ MergeOutcome merge_results(const std::vector<MergeInput>& inputs, const std::str
     if (!kind.recognises(inputs.front().json)) continue;
     for (const auto& in : inputs)
       if (!kind.recognises(in.json))
-        throw InputError(in.file, "shard: not a " + std::string(kind.name) + " result like " + inputs.front().file +
+        throw InputError(in.file, "shard: not an " + std::string(kind.name) + " result like " + inputs.front().file +
                                       " (merge takes results of one kind)");
     MergeOutcome m = kind.merge(inputs, command);
     m.kind = kind.name;
@@ -135,14 +135,11 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
     const auto same = [&](const nlohmann::json& a, const nlohmann::json& b, const std::string& field, const std::string& what) {
       const std::string d = first_difference(a, b, field);
       if (!d.empty())
-        throw InputError(in.file, d + ": " + what + " differs from " + ref.in->file + "'s; shards of one job must agree");
+        throw InputError(in.file, d + ": not as in " + ref.in->file + " (" + what + "); the shards of one job must agree");
     };
     if ((*p.shard)["count"] != (*ref.shard)["count"])
       throw InputError(in.file, "shard.count: " + short_text((*p.shard)["count"]) + " shards, but " + ref.in->file + " is of " +
                                     short_text((*ref.shard)["count"]));
-    same((*p.shard)["ids"], (*ref.shard)["ids"], "shard.ids", "the number of the job's sequence ids");
-    same((*p.shard)["ids_sha256"], (*ref.shard)["ids_sha256"], "shard.ids_sha256", "the hash of the job's sequence ids");
-    same((*p.shard)["files"], (*ref.shard)["files"], "shard.files", "the number of the job's prediction files");
     const nlohmann::json& c = *p.context;
     const nlohmann::json& rc = *ref.context;
     for (const char* key : {"protocol", "metrics", "regions", "metric_region", "lip_source", "region_files"})
@@ -163,6 +160,9 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
       ref_rest[key] = without_abs_path(ref_rest[key]);
     }
     same(rest, ref_rest, "shard.context", "the job's context");
+    same((*p.shard)["ids"], (*ref.shard)["ids"], "shard.ids", "the number of the job's sequence ids");
+    same((*p.shard)["ids_sha256"], (*ref.shard)["ids_sha256"], "shard.ids_sha256", "the hash of the job's sequence ids");
+    same((*p.shard)["files"], (*ref.shard)["files"], "shard.files", "the number of the job's prediction files");
   }
   // Each shard once, all of them.
   const int count = (*ref.shard)["count"].get<int>();

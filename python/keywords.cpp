@@ -51,6 +51,7 @@ constexpr std::array kEval{
     Keyword{"sample-naming", "sample_naming", Kind::kText},
     Keyword{"pred-resample", "pred_resample", Kind::kText},
     Keyword{"protocol-force", "protocol_force", Kind::kSwitch, "protocol_force=True"},
+    Keyword{"shard", "shard", Kind::kText},
 };
 
 // lipbench.score / lipbench.Scorer: the ground truth's rate is gt_fps=, the mesh faces= .

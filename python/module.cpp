@@ -30,6 +30,8 @@
 #include "metrics/lip_distance.hpp"
 #include "metrics/registry.hpp"
 #include "pipeline/evaluate.hpp"
+#include "pipeline/merge.hpp"
+#include "pipeline/shard.hpp"
 #include "pipeline/prediction_checks.hpp"
 #include "python/arrays.hpp"
 #include "python/extras.hpp"
@@ -149,7 +151,7 @@ py::object eval(py::object data, py::object pred, py::object split, py::object r
                 py::object condition, py::object landmarks, py::object mesh, std::string pred_units,
                 bool pred_offsets, bool sanity_checks, bool require_complete, int threads, py::object subject,
                 py::object protocol, std::optional<int64_t> sample, py::object sample_metrics, std::string sample_naming,
-                py::object pred_resample, bool protocol_force) {
+                py::object pred_resample, bool protocol_force, py::object shard) {
   pipeline::EvalRequest r;
   r.data = path_text(data);
   r.pred = path_text(pred);
@@ -180,10 +182,31 @@ py::object eval(py::object data, py::object pred, py::object split, py::object r
   r.sample_naming = sample_naming;
   r.pred_resample = pred_resample.is_none() ? "" : pred_resample.cast<std::string>();
   r.protocol_force = protocol_force;
+  if (!shard.is_none()) r.shard = pipeline::parse_shard(py::str(shard).cast<std::string>(), "shard");
   r.progress = false;
   r.command_line = "lipbench.eval(data=" + r.data + ", pred=" + r.pred + ")";
   pipeline::EvalRun run = run_released([&] { return pipeline::evaluate_predictions(r); });
   return to_python(run.json);
+}
+
+/// lipbench.merge(results, json=None): shard results (dicts as eval returns them, or paths of
+/// their JSON files) into the unsharded result (pipeline/merge.hpp); written to `json` when given.
+py::object merge_shards(py::list results, py::object json_path) {
+  std::vector<pipeline::MergeInput> inputs;
+  py::object dumps = py::module_::import("json").attr("dumps");
+  for (size_t i = 0; i < results.size(); ++i) {
+    py::object o = results[i];
+    if (py::isinstance<py::dict>(o)) {
+      const std::string name = "results[" + std::to_string(i) + "]";
+      inputs.push_back({name, nlohmann::json::parse(dumps(o).cast<std::string>())});
+    } else {
+      const std::string path = path_text(o);
+      inputs.push_back(pipeline::read_merge_inputs({path}).front());
+    }
+  }
+  pipeline::MergeOutcome m = pipeline::merge_results(inputs, "lipbench.merge(" + std::to_string(inputs.size()) + " results)");
+  if (!json_path.is_none()) write_file_atomic(path_text(json_path), m.json.dump(2) + "\n");
+  return to_python(m.json);
 }
 
 // ---- score / Scorer ------------------------------------------------------------------------------
@@ -554,7 +577,10 @@ PYBIND11_MODULE(_lipbench, m) {
         py::arg("pred_offsets") = false, py::arg("sanity_checks") = true, py::arg("require_complete") = false,
         py::arg("threads") = 0, py::arg("subject") = py::none(), py::arg("protocol") = py::none(),
         py::arg("sample") = py::none(), py::arg("sample_metrics") = py::none(), py::arg("sample_naming") = "sample",
-        py::arg("pred_resample") = py::none(), py::arg("protocol_force") = false);
+        py::arg("pred_resample") = py::none(), py::arg("protocol_force") = false, py::arg("shard") = py::none());
+  m.def(
+      "merge", [](py::list results, py::object json) { return in_call(Call::kEval, [&] { return merge_shards(results, json); }); },
+      py::arg("results"), py::kw_only(), py::arg("json") = py::none());
   m.def("score", keyworded<Call::kScore>(&score), py::arg("gt"), py::arg("pred"), py::kw_only(),
         py::arg("template") = py::none(), py::arg("regions") = py::none(), py::arg("metrics") = py::none(),
         py::arg("gt_fps") = 30.0, py::arg("pred_fps") = 30.0, py::arg("lip_pair") = py::none(),

@@ -83,6 +83,10 @@ try:
     from ._lipbench import read  # noqa: F401
 except ImportError:
     pass
+try:
+    from ._lipbench import merge  # noqa: F401
+except ImportError:
+    pass
 
 __all__ = ["Error", "InputError", "FormatError", "UnsupportedFormat", "IOError", "FileNotFound", "Group", "eval", "score", "Scorer",
-           "Imitator", "read", "__version__"]
+           "Imitator", "read", "merge", "__version__"]
