@@ -136,6 +136,7 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/run_test.cpp
   pipeline/run_load_test.cpp
   pipeline/shard_test.cpp
+  pipeline/shard_eval_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
@@ -151,6 +152,7 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_rates_test.cpp
   cli/fs_error_test.cpp
   cli/no_renderer_test.cpp
+  cli/merge_test.cpp
 )
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
 # The rendering tests read the drawn PNGs and videos back with OpenCV; without the renderer they are not built.
@@ -178,7 +180,7 @@ set_tests_properties(source_rules PROPERTIES LABELS source TIMEOUT ${LIPBENCH_TE
 # run.sh (which selects its labels) leaves them out: an ASan-instrumented extension cannot be
 # loaded into an uninstrumented interpreter.
 if(LIPBENCH_BUILD_PYTHON)
-  foreach(f eval score scorer imitator_read model model_ckpt read_h5 landmarks protocol errors)
+  foreach(f eval score scorer imitator_read model model_ckpt read_h5 landmarks protocol errors shard)
     add_test(NAME python_${f}
       COMMAND ${LIPBENCH_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
     set_tests_properties(python_${f} PROPERTIES LABELS python TIMEOUT ${LIPBENCH_TEST_TIMEOUT}
