@@ -112,7 +112,7 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
   };
   std::vector<Part> parts;
   for (const auto& in : inputs) {
-    if (!is_eval_shard(in.json)) throw InputError(in.file, "shard: missing: not the result of eval --shard K/N");
+    if (!is_eval_shard(in.json)) throw InputError(in.file, "shard: missing: not a shard result (eval with " + option_ref("shard") + " K/N writes one)");
     const nlohmann::json& s = in.json["shard"];
     for (const char* key : {"index", "count", "ids", "ids_sha256", "shard_ids", "files", "first_file", "context", "scored"})
       member(in, s, key, std::string("shard.") + key);

@@ -8,6 +8,7 @@
    library folders spells a command-line flag ("--pred-units"); they write option_ref("pred_units").
 3. Every test file wraps its body in `namespace LIPBENCH_UNITY_ID {` (its names stay its own in a
    unity build, tests/CMakeLists.txt).
+4. No Catch test name holds a ';': ctest's list splits there and runs two tests that do not exist.
 
     source_rules.py SOURCE_DIR     exit 0 when the tree keeps every rule, 1 with one line per breach
 
@@ -41,6 +42,13 @@ def unity_breach(text):
     return "namespace LIPBENCH_UNITY_ID {" not in text
 
 
+TEST_NAME = re.compile(r'TEST_CASE\(\s*"((?:[^"\\]|\\.)*)"')
+
+
+def semicolon_names(text):
+    return [m.group(1) for m in TEST_NAME.finditer(text) if ";" in m.group(1)]
+
+
 def self_test():
     bad = ['  throw InputError("", "no frames to score");',
            '    throw lipbench::FormatError("", "x");',
@@ -56,6 +64,7 @@ def self_test():
     assert empty_name_breaches(good) == [], "rule 1 flags a named error"
     assert flag_breaches(good) == [], "rule 2 flags a line without a flag"
     assert unity_breach("TEST_CASE(\"x\") {}") and not unity_breach("namespace LIPBENCH_UNITY_ID {  // x\n}")
+    assert semicolon_names('TEST_CASE("a; b", "[x]") {}\nTEST_CASE("c, d", "[x]")') == ["a; b"], "rule 4"
 
 
 def main():
@@ -76,8 +85,11 @@ def main():
                             % (rel, i, lines[i - 1].strip()))
     tests = sorted((root / "tests").rglob("*_test.cpp"))
     for p in tests:
-        if unity_breach(p.read_text(encoding="utf-8")):
+        text = p.read_text(encoding="utf-8")
+        if unity_breach(text):
             breaches.append("%s: no `namespace LIPBENCH_UNITY_ID {` around the file's body" % p.relative_to(root))
+        for name in semicolon_names(text):
+            breaches.append("%s: the test name '%s' holds a ';' (ctest splits it)" % (p.relative_to(root), name))
     for b in breaches:
         print(b)
     print("source rules: %d library sources, %d test files, %d breaches" % (len(sources), len(tests), len(breaches)))
