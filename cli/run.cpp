@@ -11,6 +11,7 @@ namespace {
 struct RunArgs {
   pipeline::RunRequest q;
   std::vector<std::string> configs;
+  std::string shard;
   bool quiet = false;
 };
 
@@ -52,12 +53,18 @@ void add_run(CLI::App& app) {
   c->add_option("--out", q.out, "Output: P.npy with --audio, a folder of <id>.npy / <id>_condition_<subject>.npy with --data")
       ->required();
   c->add_option("--threads", q.threads, "Threads (default: all cores); results are identical for any count");
-  c->add_flag("--force", q.force, "Replace an existing non-empty output folder (--data)");
+  c->add_option("--shard", a->shard,
+                "With --data: predict only shard K of N (K/N, 1-based) of the split's sorted sequence ids, each with "
+                "every condition of the rule, into --out beside the other shards' files, with the record "
+                "run.shard-KKKK-of-NNNN.json; auto: the task of a Slurm job array. `lipbench merge` joins the "
+                "records into the run.json of the whole run (docs/SCALE.md)");
+  c->add_flag("--force", q.force, "Replace an existing non-empty output folder (--data; with --shard: remove its run.json)");
   c->add_flag("--quiet", a->quiet, "No progress or summary");
   c->callback([a] {
     a->q.config.clear();
     for (const std::string& f : a->configs) a->q.config += (a->q.config.empty() ? "" : ",") + f;
     a->q.progress = !a->quiet;
+    if (!a->shard.empty()) a->q.shard = pipeline::parse_shard(a->shard);
     a->q.command_line = g_command_line;
     const pipeline::RunSummary s = pipeline::run(a->q);
     if (!a->quiet) std::printf("%s\n", s.message.c_str());

@@ -19,6 +19,8 @@ add_library(lipbench_pipeline
   run_inputs.cpp
   run.cpp
   shard.cpp
+  shard_records.cpp
+  merge_runs.cpp
 )
 add_library(lipbench::pipeline ALIAS lipbench_pipeline)
 target_include_directories(lipbench_pipeline PUBLIC ${PROJECT_SOURCE_DIR})

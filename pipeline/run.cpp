@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <functional>
+#include <map>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -21,6 +22,7 @@
 #include "io/dataset_loader.hpp"
 #include "io/npy.hpp"
 #include "pipeline/evaluate.hpp"
+#include "pipeline/merge_runs.hpp"
 #include "pipeline/run_inputs.hpp"
 #include "pipeline/run_provenance.hpp"
 #include "preprocess/output_folder.hpp"
@@ -173,6 +175,90 @@ RunSummary run_single(const RunRequest& a, const runner::Model& m, const Conditi
   return s;
 }
 
+using Plan = std::map<std::string, std::vector<std::pair<std::string, int>>>;
+
+/// `run --data D --shard K/N`: the shard's share of the sequence ids `ids`, each prediction
+/// committed on its own into the output folder (which holds the other shards' files), then the
+/// shard's record run.shard-KKKK-of-NNNN.json (pipeline/merge_runs.hpp).
+RunSummary run_dataset_shard(const RunRequest& a, const runner::Model& m, const Conditioning& c, const RecordFn& record,
+                             const Dataset& d, const std::vector<std::string>& ids, const Plan& plan, size_t split_files,
+                             std::chrono::steady_clock::time_point t0) {
+  const Shard& shard = *a.shard;
+  std::vector<std::string> mine;
+  for (size_t i : shard_select(ids, shard, "split " + a.split)) mine.push_back(ids[i]);
+  std::vector<std::string> names;
+  for (const std::string& id : mine)
+    for (const auto& [name, k] : plan.at(id)) names.push_back(name);
+  const std::string record_name = run_shard_record_name(shard);
+  // The folder is shared with the other shards: a complete run's record (run.json) or the records
+  // of a split into another number of shards mean it holds another run.
+  std::error_code ec;
+  const std::string merged = run_record_path(a.out, true);
+  if (fs::exists(merged, ec) && !a.force)
+    throw InputError(merged, "the output folder holds a complete run (run.json); a shard adds to a folder of shards (use " +
+                                 option_ref("force") + " to remove run.json and add the shard)");
+  if (!a.force && fs::is_directory(a.out, ec))
+    for (fs::directory_iterator it(a.out, ec), end; !ec && it != end; it.increment(ec)) {
+      const std::string f = it->path().filename().string();
+      if (!is_run_shard_record_name(f)) continue;
+      char suffix[32];
+      std::snprintf(suffix, sizeof suffix, "-of-%04d.json", shard.count);
+      const std::string want = suffix;
+      if (f.size() < want.size() || f.compare(f.size() - want.size(), want.size(), want) != 0)
+        throw InputError(it->path().string(), "is the record of a shard of another split (this one is " + shard.text() +
+                                                  "): the folder holds another sharded run (use " + option_ref("force") +
+                                                  " to add to it all the same)");
+    }
+  if (!fs::create_directories(a.out, ec) && ec) throw IOError(a.out, "cannot create the output folder: " + ec.message());
+  Progress bar("run " + shard.text(), static_cast<int64_t>(names.size()), a.progress && Progress::default_enabled());
+  RunSummary sum;
+  const int vd = m.vertice_dim();
+  for (const std::string& id : mine) {
+    check_interrupted();
+    const Sequence& s = d.sequences.at(id);
+    std::vector<float> x = audio_16k(s.audio, s.sample_rate, s.source);
+    if (m.output_frames(x.size()) < 1) throw InputError(s.source, "audio of sequence " + id + " is too short");
+    for (const auto& [name, k] : plan.at(id)) {
+      std::vector<float> out = predict(m, x, d.templates.at(s.subject).positions.data(), k,
+                                       c.rule == kRuleFixed ? &c.weights : nullptr);
+      const int64_t T = static_cast<int64_t>(out.size()) / vd;
+      sum.frames += T;
+      // Each file on its own: a re-run of an interrupted shard replaces what it had written.
+      AtomicFile f((fs::path(a.out) / name).string());
+      io::write_npy(f.temp_path(), out.data(), {T, vd});
+      f.commit();
+      sum.files.push_back(name);
+      bar.tick();
+    }
+  }
+  bar.done();
+  nlohmann::json rec = record();
+  rec["inputs"]["sequences"] = mine.size();
+  if (c.rule == kRuleSeenSelf) {
+    rec["conditions"]["train_subjects"] = c.subjects;
+    rec["conditions"]["train_subjects_source"] = c.subjects_source;
+    rec["conditions"]["files"] = names.size();
+  }
+  rec["shard"] = {{"kind", "run"},
+                  {"index", shard.index},
+                  {"count", shard.count},
+                  {"unit", "sequence"},
+                  {"split_sequences", ids.size()},
+                  {"split_files", split_files},
+                  {"sequences", mine},
+                  {"files", names}};
+  check_interrupted();
+  if (a.force) fs::remove(merged, ec);
+  write_file_atomic((fs::path(a.out) / record_name).string(), rec.dump(2) + "\n");
+  sum.record = std::move(rec);
+  char line[512];
+  std::snprintf(line, sizeof line, "predicted %zu of the %zu sequences of split '%s' (shard %s) in %zu file%s (%lld frames) in %.2f s → %s/%s",
+                mine.size(), ids.size(), a.split.c_str(), shard.text().c_str(), names.size(), names.size() == 1 ? "" : "s",
+                static_cast<long long>(sum.frames), seconds_since(t0), a.out.c_str(), record_name.c_str());
+  sum.message = line;
+  return sum;
+}
+
 RunSummary run_dataset(const RunRequest& a, const runner::Model& m, Conditioning c, const RecordFn& record) {
   const auto t0 = std::chrono::steady_clock::now();
   io::LoadOptions lo;
@@ -191,7 +277,7 @@ RunSummary run_dataset(const RunRequest& a, const runner::Model& m, Conditioning
                                    " vertices but the model predicts " + std::to_string(vd / 3));
   }
   // The (file name, one-hot index) of each sequence's predictions.
-  std::map<std::string, std::vector<std::pair<std::string, int>>> plan;
+  Plan plan;
   size_t files = 0;
   if (c.rule == kRuleSeenSelf) {
     std::vector<std::string> data_subjects;
@@ -204,6 +290,7 @@ RunSummary run_dataset(const RunRequest& a, const runner::Model& m, Conditioning
     for (const std::string& id : ids) plan[id].emplace_back(id + ".npy", c.index);
   }
   for (const auto& [id, v] : plan) files += v.size();
+  if (a.shard) return run_dataset_shard(a, m, c, record, d, ids, plan, files, t0);
   std::error_code ec;
   if (fs::exists(a.out, ec) && !fs::is_empty(a.out, ec) && !a.force)
     throw InputError(a.out, "output folder exists and is not empty (use " + option_ref("force") + " to replace it)");
@@ -325,6 +412,9 @@ RunSummary run(const RunRequest& a) {
   lo.hash = default_hash_cache();
   std::unique_ptr<runner::Model> m = runner::load_model(a.model, lo);
   Conditioning c = choose_conditions(a, *m);
+  if (a.shard && a.data.empty())
+    throw OptionError("shard", "splits the sequences of a dataset split; give " + option_ref("data") + " D (one " +
+                                   option_ref("audio") + " file is not split)");
   if (!a.data.empty() && (!a.audio.empty() || !a.templ.empty() || !a.subject.empty()))
     throw InputError("lipbench run", option_ref("data") + " runs a whole split; do not combine it with " + option_ref("audio") + "/" + option_ref("template") + "/" + option_ref("subject"));
   // The provenance record (pipeline/run_provenance.hpp), built when it is written.

@@ -10,10 +10,12 @@
 ///   std::puts(s.message.c_str());
 #include <cstdint>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "pipeline/run_provenance.hpp"
+#include "pipeline/shard.hpp"
 #include "runner/model.hpp"
 
 namespace lipbench::pipeline {
@@ -36,6 +38,10 @@ struct RunRequest {
   std::string onehot;          ///< --subject-onehot (Imitator)
   int threads = 0;             ///< 0 = all cores
   bool force = false;
+  /// --shard: predict only this shard's share of the split's sorted sequence ids (dataset mode),
+  /// each file written atomically into `out`, which may hold the other shards' files, and the
+  /// record as `out/run.shard-KKKK-of-NNNN.json` (pipeline/merge_runs.hpp); none = the whole split.
+  std::optional<Shard> shard;
   bool progress = true;        ///< a progress bar (when stderr is a terminal)
   std::string command_line;    ///< for the run record
 };

@@ -133,6 +133,19 @@ std::optional<nlohmann::json> prediction_provenance(const std::string& pred, con
     if (listed && dir_of(sp.parent_path()) == folder_fs && !names.count(sp.filename().string())) continue;
     if (auto r = read_run_record(sidecar, notes)) own.emplace(f, std::move(*r));
   }
+  if (!folder_rec && notes) {
+    // The records of `run --shard K/N` and no run.json: the shards have not been merged (yet).
+    std::vector<std::string> shard_records;
+    for (const std::string& name : names)
+      if (name.rfind("run.shard-", 0) == 0 && name.size() > 5 && name.compare(name.size() - 5, 5, ".json") == 0)
+        shard_records.push_back(name);
+    if (!shard_records.empty())
+      notes->push_back("note: " + pred + " holds the records of " + std::to_string(shard_records.size()) +
+                       " shards (" + shard_records.front() + (shard_records.size() > 1 ? ", ..." : "") +
+                       ") but no run.json: the predictions' provenance is not in the result until the shards are "
+                       "merged (lipbench merge " + (fs::path(pred) / "run.shard-*.json").string() + " --json " +
+                       folder_path + ", docs/SCALE.md)");
+  }
   if (own.empty()) return folder_rec ? std::optional<nlohmann::json>(model_part(*folder_rec, folder_path)) : std::nullopt;
 
   // Per file: its own record, else the folder's, else none. Files of one model agree on the
