@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <functional>
 #include <map>
+#include <set>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -197,18 +198,18 @@ RunSummary run_dataset_shard(const RunRequest& a, const runner::Model& m, const 
   if (fs::exists(merged, ec) && !a.force)
     throw InputError(merged, "the output folder holds a complete run (run.json); a shard adds to a folder of shards (use " +
                                  option_ref("force") + " to remove run.json and add the shard)");
+  std::set<std::string> present;  // sorted, so that the record named is the same on every file system
   if (!a.force && fs::is_directory(a.out, ec))
-    for (fs::directory_iterator it(a.out, ec), end; !ec && it != end; it.increment(ec)) {
-      const std::string f = it->path().filename().string();
-      if (!is_run_shard_record_name(f)) continue;
-      char suffix[32];
-      std::snprintf(suffix, sizeof suffix, "-of-%04d.json", shard.count);
-      const std::string want = suffix;
-      if (f.size() < want.size() || f.compare(f.size() - want.size(), want.size(), want) != 0)
-        throw InputError(it->path().string(), "is the record of a shard of another split (this one is " + shard.text() +
-                                                  "): the folder holds another sharded run (use " + option_ref("force") +
-                                                  " to add to it all the same)");
-    }
+    for (fs::directory_iterator it(a.out, ec), end; !ec && it != end; it.increment(ec))
+      present.insert(it->path().filename().string());
+  char suffix[32];
+  std::snprintf(suffix, sizeof suffix, "-of-%04d.json", shard.count);
+  const std::string want = suffix;
+  for (const std::string& f : present)
+    if (is_run_shard_record_name(f) && (f.size() < want.size() || f.compare(f.size() - want.size(), want.size(), want) != 0))
+      throw InputError((fs::path(a.out) / f).string(), "is the record of a shard of another split (this one is " + shard.text() +
+                                                           "): the folder holds another sharded run (use " +
+                                                           option_ref("force") + " to add to it all the same)");
   if (!fs::create_directories(a.out, ec) && ec) throw IOError(a.out, "cannot create the output folder: " + ec.message());
   Progress bar("run " + shard.text(), static_cast<int64_t>(names.size()), a.progress && Progress::default_enabled());
   RunSummary sum;
