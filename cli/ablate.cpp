@@ -13,6 +13,7 @@ namespace lipbench::cli {
 void add_ablate(CLI::App& app) {
   struct Args {
     pipeline::AblateRequest r;
+    std::string shard;
     bool quiet = false;
   };
   auto* c = app.add_subcommand("ablate", "The Imitator paper's adaptation ablations: Table 1 (refs) and Table 2 (stages)");
@@ -32,14 +33,28 @@ void add_ablate(CLI::App& app) {
     s->add_option("--test-split", r.test_split, "Split holding the subject's test sentences")->capture_default_str();
     s->add_option("--sequence", r.sequence, "Test sequence of the figure (default: the first)");
     s->add_option("--out", r.out, "Output folder: tables, figure, results/, pred/, logs/")->required();
-    s->add_flag("--force", r.force, "Replace an existing non-empty output folder");
+    s->add_flag("--force", r.force, "Replace an existing non-empty output folder (with --shard: remove a complete sweep's tables)");
+    s->add_option("--shard", a->shard,
+                  "Run only shard K of N (K/N, 1-based) of the sweep's jobs (refs: one per count; stages: the initial "
+                  "style and the two-stage adaptation), sorted by id, into --out beside the other shards' outputs, with "
+                  "the result ablation.shard-KKKK-of-NNNN.json instead of the tables and figure; auto: the task of a "
+                  "Slurm job array. `lipbench merge` joins the shards into the tables (docs/SCALE.md)");
     s->add_flag("--quiet", a->quiet, "No summary and no prediction progress");
     s->callback([a, kind] {
-      reports::require_renderer("ablate " + kind);  // its figure: before the adaptations, not after
+      if (!a->shard.empty()) a->r.shard = pipeline::parse_shard(a->shard);
+      // Its figure: before the adaptations, not after (a shard draws none).
+      if (!a->r.shard) reports::require_renderer("ablate " + kind);
       a->r.adapt.command_line = g_command_line;
       a->r.progress = !a->quiet;
       const pipeline::AblateResult res = pipeline::run_ablate(a->r);
       if (a->quiet) return;
+      if (a->r.shard) {
+        std::string jobs;
+        for (const std::string& j : res.jobs) jobs += (jobs.empty() ? "" : ", ") + j;
+        std::printf("ran %zu job%s of the sweep (shard %s)%s%s → %s\n", res.jobs.size(), res.jobs.size() == 1 ? "" : "s",
+                    a->r.shard->text().c_str(), jobs.empty() ? "" : ": ", jobs.c_str(), res.shard_file.c_str());
+        return;
+      }
       std::printf("%s\n", res.table_markdown.c_str());
       std::printf("wrote %s/%s.{md,csv,json,tex}, %s, results/, pred/, logs/\n", a->r.out.c_str(), res.table_stem.c_str(),
                   res.figure.c_str());

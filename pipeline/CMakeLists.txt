@@ -21,6 +21,7 @@ add_library(lipbench_pipeline
   shard.cpp
   shard_records.cpp
   merge_runs.cpp
+  merge_ablation.cpp
 )
 add_library(lipbench::pipeline ALIAS lipbench_pipeline)
 target_include_directories(lipbench_pipeline PUBLIC ${PROJECT_SOURCE_DIR})

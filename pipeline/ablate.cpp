@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
@@ -20,6 +22,7 @@
 #include "io/dataset_loader.hpp"
 #include "io/npy.hpp"
 #include "pipeline/evaluate.hpp"
+#include "pipeline/merge_ablation.hpp"
 #include "pipeline/result_paths.hpp"
 #include "pipeline/plot_data.hpp"
 #include "preprocess/output_folder.hpp"
@@ -72,7 +75,64 @@ Variant adapted(const runner::MotionDecoder& start, const runner::AdaptState& r)
   return v;
 }
 
+/// `ablate --shard` into a folder shared with the other shards: refused when it holds a complete
+/// sweep (its tables) or the results of a split into another number of shards, unless --force
+/// (which removes the complete sweep's tables and figure: they no longer describe the folder).
+void check_shard_folder(const AblateRequest& a, const Shard& shard) {
+  std::error_code ec;
+  if (!fs::is_directory(a.out, ec)) return;
+  std::set<std::string> present;  // sorted: the file named is the same on every file system
+  for (fs::directory_iterator it(a.out, ec), end; !ec && it != end; it.increment(ec)) present.insert(it->path().filename().string());
+  char suffix[32];
+  std::snprintf(suffix, sizeof suffix, "-of-%04d.json", shard.count);
+  for (const std::string& f : present) {
+    const fs::path p = fs::path(a.out) / f;
+    const bool table = f.rfind("table1.", 0) == 0 || f.rfind("table2.", 0) == 0 || f == "figure1.png" || f == "figure2.png";
+    if (table && !a.force)
+      throw InputError(p.string(), "the output folder holds a complete sweep; a shard adds to a folder of shards (use " +
+                                       option_ref("force") + " to remove its tables and add the shard)");
+    const bool other_split = f.rfind("ablation.shard-", 0) == 0 && (f.size() < std::strlen(suffix) ||
+                                                                    f.compare(f.size() - std::strlen(suffix), std::strlen(suffix), suffix) != 0);
+    if (other_split && !a.force)
+      throw InputError(p.string(), "is the result of a shard of another split (this one is " + shard.text() +
+                                       "): the folder holds another sharded sweep (use " + option_ref("force") +
+                                       " to add to it all the same)");
+  }
+}
+
+/// Moves `from` onto `to` (a file or a folder), replacing what is there: a re-run of a shard
+/// replaces its own outputs. A folder is swapped with a rename each way.
+void replace_path(const fs::path& from, const fs::path& to) {
+  std::error_code ec;
+  if (fs::is_directory(to, ec)) {
+    const fs::path old = to.string() + ".old-" + std::to_string(getpid());
+    fs::rename(to, old, ec);
+    if (ec) throw IOError(to.string(), "cannot replace it: " + ec.message());
+    fs::rename(from, to, ec);
+    if (ec) throw IOError(to.string(), "cannot move it into place: " + ec.message());
+    fs::remove_all(old, ec);
+    return;
+  }
+  fs::rename(from, to, ec);
+  if (ec) throw IOError(to.string(), "cannot move it into place: " + ec.message());
+}
+
 }  // namespace
+
+std::vector<AblationJob> ablation_jobs(const std::string& kind, const std::string& refs_list) {
+  std::vector<AblationJob> jobs;
+  if (kind == "refs") {
+    std::set<int> seen;
+    for (int n : parse_counts(refs_list, "refs")) {
+      if (!seen.insert(n).second) throw OptionError("refs", "the count " + std::to_string(n) + " is given twice");
+      jobs.push_back({"refs_" + std::to_string(n), {"refs_" + std::to_string(n)}});
+    }
+  } else {
+    jobs.push_back({"stage_initial", {"stage_initial"}});
+    jobs.push_back({"stages", {"stage_style", "stage_basis"}});
+  }
+  return jobs;
+}
 
 AblateResult run_ablate(const AblateRequest& a) {
   const AdaptRequest aa = with_protocol_defaults(a.adapt);
@@ -83,8 +143,18 @@ AblateResult run_ablate(const AblateRequest& a) {
   if (a.kind == "stages" && a.stage_refs < 1) throw OptionError("refs", "must be ≥ 1");
   if (a.kind == "stages" && (base.stages.size() != 2 || base.stages[0] != "style" || base.stages[1] != "basis"))
     throw OptionError("stages", "ablate stages runs style then basis; give " + option_ref("epochs") + " for both");
-  if (fs::exists(a.out) && !fs::is_empty(a.out) && !a.force)
+  // The jobs this process runs: all of them, or the shard's share of their sorted ids.
+  const std::vector<AblationJob> jobs = a.shard ? ablation_jobs(a.kind, a.refs_list) : std::vector<AblationJob>{};
+  std::set<std::string> mine;
+  if (a.shard) {
+    std::vector<std::string> ids;
+    for (const AblationJob& j : jobs) ids.push_back(j.id);
+    for (size_t i : shard_select(ids, *a.shard, "ablation jobs")) mine.insert(ids[i]);
+    check_shard_folder(a, *a.shard);
+  } else if (fs::exists(a.out) && !fs::is_empty(a.out) && !a.force) {
     throw InputError(a.out, "output folder exists and is not empty (use " + option_ref("force") + " to replace it)");
+  }
+  auto runs = [&](const std::string& job) { return !a.shard || mine.count(job) > 0; };
 
   runner::set_runner_threads(base.threads);
   runner::ImitatorModel model = runner::ImitatorModel::load(aa.model);
@@ -146,6 +216,7 @@ AblateResult run_ablate(const AblateRequest& a) {
   };
   if (a.kind == "refs") {
     for (int n : counts) {
+      if (!runs("refs_" + std::to_string(n))) continue;
       std::vector<runner::AdaptSequence> refs(all_refs.begin(), all_refs.begin() + n);
       runner::AdaptResult r =
           runner::adapt(start, style0, refs, lip, base, progress("refs=" + std::to_string(n)), val, {},
@@ -165,7 +236,9 @@ AblateResult run_ablate(const AblateRequest& a) {
     init.ablation = {{"kind", "stages"}, {"stage", "initial"}};
     init.label = reports::ablation_label(init.ablation);
     init.log = {{"stages", json::array()}, {"references", json::array()}};
-    vars.push_back(init);
+    if (runs("stage_initial")) vars.push_back(init);
+  }
+  if (a.kind != "refs" && runs("stages")) {
     // One two-stage run (as `lipbench adapt`); the rows are the states its stages end in.
     runner::AdaptResult r = runner::adapt(start, style0, all_refs, lip, base, progress("stages"), val, {},
                                           first_visit_features(aa, model, d, all_refs, val, style0));
@@ -254,6 +327,47 @@ AblateResult run_ablate(const AblateRequest& a) {
     log["provenance"] = provenance;
     write_file_atomic((tmp.path / "logs" / (v.key + ".log.json")).string(), log.dump(1) + "\n");
     results.push_back(std::move(r.json));
+  }
+  if (a.shard) {
+    // A shard: its variants' outputs join the common folder, each replacing a re-run's, and last
+    // the shard's result, which marks it done (pipeline/merge_ablation.hpp).
+    json all_jobs = json::array();
+    for (const AblationJob& j : jobs) all_jobs.push_back({{"id", j.id}, {"rows", j.rows}});
+    json by_key = json::object();
+    for (size_t i = 0; i < vars.size(); ++i) by_key[vars[i].key] = results[i];
+    const json shard_result = {{"format", kAblationShardFormat},
+                               {"kind", a.kind},
+                               {"provenance", provenance},
+                               {"jobs", all_jobs},
+                               {"results", by_key},
+                               {"shard", {{"kind", "ablate"},
+                                          {"index", a.shard->index},
+                                          {"count", a.shard->count},
+                                          {"unit", "adaptation job"},
+                                          {"jobs", std::vector<std::string>(mine.begin(), mine.end())}}}};
+    const std::string name = ablation_shard_name(*a.shard);
+    write_file_atomic((tmp.path / name).string(), shard_result.dump(1) + "\n");
+    check_interrupted();
+    std::error_code ec;
+    for (const char* sub : {"pred", "results", "logs"}) {
+      fs::create_directories(fs::path(a.out) / sub, ec);
+      if (ec) throw IOError((fs::path(a.out) / sub).string(), "cannot create the folder: " + ec.message());
+    }
+    if (a.force)
+      for (const std::string f : {"table1.md", "table1.csv", "table1.tex", "table1.json", "table2.md", "table2.csv",
+                                  "table2.tex", "table2.json", "figure1.png", "figure2.png"})
+        fs::remove(fs::path(a.out) / f, ec);
+    for (const Variant& v : vars) {
+      replace_path(tmp.path / "pred" / v.key, fs::path(a.out) / "pred" / v.key);
+      replace_path(tmp.path / "results" / (v.key + ".json"), fs::path(a.out) / "results" / (v.key + ".json"));
+      replace_path(tmp.path / "logs" / (v.key + ".log.json"), fs::path(a.out) / "logs" / (v.key + ".log.json"));
+    }
+    replace_path(tmp.path / name, fs::path(a.out) / name);
+    AblateResult r;
+    r.table_stem = a.kind == "refs" ? "table1" : "table2";
+    r.shard_file = (fs::path(a.out) / name).string();
+    r.jobs.assign(mine.begin(), mine.end());
+    return r;
   }
   // Table 1 / Table 2 in the Imitator paper's layout (reports/ablation_table.hpp owns them).
   const reports::AblationFiles tables = reports::ablation_table_files(a.kind, results, provenance);

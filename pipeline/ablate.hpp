@@ -11,9 +11,12 @@
 ///   r.kind = "stages";  r.adapt.model = "imitator.safetensors";  r.adapt.data = "data/synth";
 ///   r.adapt.subject = "S";  r.out = "ablation/";
 ///   std::printf("%s", pipeline::run_ablate(r).table_markdown.c_str());
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "pipeline/adapt.hpp"
+#include "pipeline/shard.hpp"
 
 namespace lipbench::pipeline {
 
@@ -27,12 +30,31 @@ struct AblateRequest {
   std::string out;                      ///< output folder
   bool force = false;                   ///< replace a non-empty output folder
   bool progress = true;                 ///< progress bars on stderr
+  /// --shard: run only this shard's share of the sweep's jobs (ablation_jobs) into `out`, beside
+  /// the other shards' outputs, and write the shard's result ablation.shard-KKKK-of-NNNN.json
+  /// instead of the tables and the figure (pipeline/merge_ablation.hpp joins the shards into the
+  /// tables). None = the whole sweep.
+  std::optional<Shard> shard;
 };
 
+/// One job of the sweep: an id (what the shards split) and the table rows (variant keys) it gives.
+struct AblationJob {
+  std::string id;
+  std::vector<std::string> rows;
+};
+
+/// The jobs of `ablate refs|stages`, in the order the unsharded sweep runs them: refs → one
+/// adaptation per count ("refs_4" → row refs_4); stages → "stage_initial" (no adaptation: the
+/// model's own style) and "stages" (one style-then-basis adaptation → rows stage_style,
+/// stage_basis). 	hrow OptionError("refs") for an invalid or repeated count
+std::vector<AblationJob> ablation_jobs(const std::string& kind, const std::string& refs_list);
+
 struct AblateResult {
-  std::string table_markdown;  ///< the table as written to <table_stem>.md
+  std::string table_markdown;  ///< the table as written to <table_stem>.md ("" for a shard)
   std::string table_stem;      ///< "table1" | "table2"
   std::string figure;          ///< "figure1.png" | "figure2.png"
+  std::string shard_file;      ///< a shard: the result written (<out>/ablation.shard-KKKK-of-NNNN.json)
+  std::vector<std::string> jobs;  ///< a shard: the ids of the jobs it ran
 };
 
 /// \throw lipbench::Error naming the flag or file

@@ -137,6 +137,7 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/run_load_test.cpp
   pipeline/shard_test.cpp
   pipeline/run_shards_test.cpp
+  pipeline/ablate_shards_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
