@@ -13,7 +13,7 @@ namespace lipbench::cli {
 void add_leaderboard(CLI::App& app) {
   struct Args {
     pipeline::LeaderboardRequest r;
-    std::string methods, models;
+    std::string methods, models, shard;
     bool quiet = false;
   };
   auto a = std::make_shared<Args>();
@@ -34,6 +34,11 @@ void add_leaderboard(CLI::App& app) {
   add_prediction_options(c, r.predictions);  // for the given prediction folders, as in eval
   c->add_flag("--require-complete", r.predictions.require_complete,
               "Exit 2 when a method lacks a prediction for a sequence of the split (or has one without ground truth)");
+  c->add_option("--shard", a->shard,
+                "Fit, run and score only shard K of N (K/N, 1-based) of the methods (each --methods entry and each "
+                "--models NAME, sorted), writing their <method>.json and leaderboard.shard-KKKK-of-NNNN.json into --out "
+                "instead of the table; auto: the task of a Slurm job array. `lipbench merge` joins the shards into "
+                "the table (docs/SCALE.md)");
   c->add_flag("--quiet", a->quiet, "No table on stdout, no progress or notes on stderr");
   c->add_flag("--as-printed", r.as_printed,
               "With --protocol: also the metrics in the scale the preset's paper prints them, on stdout and in "
@@ -47,9 +52,19 @@ void add_leaderboard(CLI::App& app) {
     }
     a->r.progress = !a->quiet;
     a->r.command_line = g_command_line;
+    if (!a->shard.empty()) a->r.shard = pipeline::parse_shard(a->shard);
     if (!a->quiet) a->r.on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
     const pipeline::LeaderboardResult res = pipeline::run_leaderboard(a->r);
     print_messages({}, res.warnings, false);
+    if (a->r.shard) {
+      if (a->quiet) return;
+      std::string list;
+      for (const std::string& m : res.shard_methods) list += (list.empty() ? "" : ", ") + m;
+      std::printf("scored %zu method%s (shard %s)%s%s → %s\n", res.shard_methods.size(),
+                  res.shard_methods.size() == 1 ? "" : "s", a->r.shard->text().c_str(), list.empty() ? "" : ": ",
+                  list.c_str(), res.shard_file.c_str());
+      return;
+    }
     if (!a->quiet) std::printf("%s%s", res.markdown.c_str(), res.as_printed_markdown.c_str());
   });
 }

@@ -22,6 +22,7 @@ add_library(lipbench_pipeline
   shard_records.cpp
   merge_runs.cpp
   merge_ablation.cpp
+  merge_leaderboard.cpp
 )
 add_library(lipbench::pipeline ALIAS lipbench_pipeline)
 target_include_directories(lipbench_pipeline PUBLIC ${PROJECT_SOURCE_DIR})

@@ -16,8 +16,10 @@
 #include "io/npy.hpp"
 #include "metrics/registry.hpp"
 #include "pipeline/evaluate.hpp"
+#include "pipeline/merge_leaderboard.hpp"
 #include "pipeline/printed_scale.hpp"
 #include "pipeline/run.hpp"
+#include "pipeline/shard.hpp"
 #include "reports/tables.hpp"
 
 namespace lipbench::pipeline {
@@ -135,9 +137,18 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     }
   }
 
+  // The methods in table order: the entries given, then the models. Their names are fixed here,
+  // over all of them, so that a method has the same name whichever shard scores it.
+  const std::vector<std::string> ids = leaderboard_method_ids(a);
+  std::set<std::string> mine;
+  if (a.shard)
+    for (size_t i : shard_select(ids, *a.shard, "leaderboard methods")) mine.insert(ids[i]);
+  auto scores = [&](size_t i) { return !a.shard || mine.count(ids[i]) > 0; };
+
   // Each model's predictions of the split (pipeline::run), then scored like a prediction folder.
   std::map<std::string, std::string> model_of;  // prediction folder -> model file
-  for (const auto& [name, path] : a.models) {
+  for (size_t k = 0; k < a.models.size(); ++k) {
+    const auto& [name, path] = a.models[k];
     RunRequest q;
     q.model = path;
     q.data = a.data;
@@ -147,6 +158,9 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     q.threads = a.threads;
     q.progress = a.progress;
     q.command_line = a.command_line;
+    model_of[q.out] = path;
+    methods.push_back(q.out);
+    if (!scores(methods.size() - 1)) continue;  // another shard's
     const auto t0 = std::chrono::steady_clock::now();
     const RunSummary s = run(q);
     if (a.on_note) {
@@ -154,20 +168,30 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
       std::snprintf(took, sizeof took, "%.2f", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       a.on_note("ran " + name + " (" + path + ") in " + took + " s: " + s.message);
     }
-    model_of[q.out] = path;
-    methods.push_back(q.out);
+  }
+  std::vector<std::string> names;
+  {
+    std::set<std::string> used_names;
+    for (const auto& m : methods) {
+      const bool base = baselines::is_baseline_name(m);
+      // eval's method name of a prediction folder or store (EvalRun::method): its file name.
+      std::string own = fs::path(m).filename().string();
+      if (own.empty()) own = fs::path(m).parent_path().filename().string();
+      std::string name = base ? m : own;
+      if (name.empty()) name = "method";
+      for (int k = 2; used_names.count(name); ++k) name = (base ? m : own) + "_" + std::to_string(k);
+      used_names.insert(name);
+      names.push_back(name);
+    }
   }
 
   Dataset storage;
   Dataset* data = nullptr;
-  std::vector<reports::MethodSummary> rows;
-  std::vector<std::string> metric_names;
-  json methods_json = json::array();
-  std::set<std::string> used_names;
-  std::vector<std::pair<std::string, json>> results;
-  std::vector<std::set<std::string>> sets;  // scored sequence ids per method
+  std::vector<LeaderboardRow> rows;
   LeaderboardResult out;
-  for (const auto& m : methods) {
+  for (size_t i = 0; i < methods.size(); ++i) {
+    if (!scores(i)) continue;
+    const std::string& m = methods[i];
     const bool base = baselines::is_baseline_name(m);
     const std::string pred = base ? ensure_baseline(m, a, work, data, storage) : m;
     const auto model = model_of.find(m);
@@ -188,21 +212,58 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     ea.progress = false;
     ea.command_line = a.command_line;
     EvalRun run = evaluate_predictions(ea);
-    std::set<std::string> ids;
-    for (const auto& q : run.outcome.sequences) ids.insert(q.id);
-    std::string name = base ? m : run.method;
-    if (name.empty()) name = "method";
-    for (int k = 2; used_names.count(name); ++k) name = (base ? m : run.method) + "_" + std::to_string(k);
-    used_names.insert(name);
-    if (metric_names.empty()) metric_names = run.outcome.metrics;
-    rows.emplace_back(name, run.outcome.summary);
-    for (const auto& w : run.warnings) out.warnings.push_back(name + ": " + w);
-    methods_json.push_back({{"name", name}, {"kind", base ? "baseline" : model != model_of.end() ? "model" : "predictions"},
-                            {"pred", pred}, {"result", name + ".json"}, {"sequences", run.outcome.sequences.size()},
-                            {"missing", run.missing.size()}, {"summary", run.outcome.summary}});
-    if (model != model_of.end()) methods_json.back()["model"] = model->second;
-    results.emplace_back(name, std::move(run.json));
-    sets.push_back(std::move(ids));
+    LeaderboardRow row;
+    for (const auto& q : run.outcome.sequences) row.sequences.insert(q.id);
+    row.name = names[i];
+    row.metrics = run.outcome.metrics;
+    row.summary = run.outcome.summary;
+    for (const auto& w : run.warnings) out.warnings.push_back(row.name + ": " + w);
+    row.method = {{"name", row.name}, {"kind", base ? "baseline" : model != model_of.end() ? "model" : "predictions"},
+                  {"pred", pred}, {"result", row.name + ".json"}, {"sequences", run.outcome.sequences.size()},
+                  {"missing", run.missing.size()}, {"summary", run.outcome.summary}};
+    if (model != model_of.end()) row.method["model"] = model->second;
+    row.result = std::move(run.json);
+    rows.push_back(std::move(row));
+  }
+  if (a.shard) {
+    // A shard: its methods' results, then its share of the table (pipeline/merge_leaderboard.hpp).
+    const std::string file = (fs::path(a.out) / leaderboard_shard_name(*a.shard)).string();
+    for (const LeaderboardRow& r : rows)
+      write_file_atomic((fs::path(a.out) / (r.name + ".json")).string(), r.result.dump(2) + "\n");
+    write_file_atomic(file, leaderboard_shard_json(a, ids, names, rows).dump(1) + "\n");
+    out.shard_file = file;
+    out.shard_methods.assign(mine.begin(), mine.end());
+    return out;
+  }
+  const LeaderboardFiles files = leaderboard_files(rows, a.data, a.split, a.command_line, a.as_printed);
+  out.as_printed_markdown = files.as_printed_markdown;
+  // Everything is computed; now write, each file atomically.
+  for (const LeaderboardRow& r : rows) write_file_atomic((fs::path(a.out) / (r.name + ".json")).string(), r.result.dump(2) + "\n");
+  write_file_atomic((fs::path(a.out) / "leaderboard.md").string(), files.markdown);
+  write_file_atomic((fs::path(a.out) / "leaderboard.csv").string(), files.csv);
+  write_file_atomic((fs::path(a.out) / "leaderboard.json").string(), files.json);
+  if (a.as_printed) write_file_atomic((fs::path(a.out) / "leaderboard_as_printed.md").string(), out.as_printed_markdown);
+  out.markdown = files.markdown;
+  return out;
+}
+
+std::vector<std::string> leaderboard_method_ids(const LeaderboardRequest& r) {
+  std::vector<std::string> ids = r.methods;
+  for (const auto& [name, path] : r.models) ids.push_back("model:" + name);
+  return ids;
+}
+
+LeaderboardFiles leaderboard_files(const std::vector<LeaderboardRow>& rows_in, const std::string& data_path,
+                                   const std::string& split, const std::string& command_line, bool as_printed) {
+  std::vector<reports::MethodSummary> rows;
+  std::vector<std::string> metric_names;
+  json methods_json = json::array();
+  std::vector<std::set<std::string>> sets;  // scored sequence ids per method
+  for (const LeaderboardRow& r : rows_in) {
+    if (metric_names.empty()) metric_names = r.metrics;
+    rows.emplace_back(r.name, r.summary);
+    methods_json.push_back(r.method);
+    sets.push_back(r.sequences);
   }
   // Methods scored on a different set of sequences than the largest one are marked (†).
   std::vector<std::string> names;
@@ -231,7 +292,8 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     }
     if (!bn.empty()) best[metric] = bn;
   }
-  const std::string md = reports::summary_markdown(shown, metric_names) + footnote;
+  LeaderboardFiles f;
+  f.markdown = reports::summary_markdown(shown, metric_names) + footnote;
   std::string csv = "method";
   for (const auto& metric : metric_names) csv += "," + csv_escape(reports::metric_header(metric));
   csv += ",sequences\n";
@@ -245,28 +307,23 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
     }
     csv += "," + std::to_string(sets[i].size()) + "\n";
   }
+  f.csv = std::move(csv);
   json units = json::object();
   for (const auto& metric : metric_names) units[metric] = metrics::metric_info(metric).unit;
-  json lb = {{"lipbench", {{"version", kVersion}, {"command", a.command_line}}},
-             {"data", a.data},
-             {"split", a.split},
+  json lb = {{"lipbench", {{"version", kVersion}, {"command", command_line}}},
+             {"data", data_path},
+             {"split", split},
              {"metrics", metric_names},
              {"units", units},
              {"methods", methods_json},
              {"best", best}};
-  if (a.as_printed) {
+  f.json = lb.dump(2) + "\n";
+  if (as_printed) {
     std::vector<std::pair<std::string, std::vector<PrintedValue>>> printed;
-    for (const auto& [name, j] : results) printed.emplace_back(name, as_printed_values(j, name));
-    out.as_printed_markdown = as_printed_markdown(printed);
+    for (const LeaderboardRow& r : rows_in) printed.emplace_back(r.name, as_printed_values(r.result, r.name));
+    f.as_printed_markdown = as_printed_markdown(printed);
   }
-  // Everything is computed; now write, each file atomically.
-  for (const auto& [name, j] : results) write_file_atomic((fs::path(a.out) / (name + ".json")).string(), j.dump(2) + "\n");
-  write_file_atomic((fs::path(a.out) / "leaderboard.md").string(), md);
-  write_file_atomic((fs::path(a.out) / "leaderboard.csv").string(), csv);
-  write_file_atomic((fs::path(a.out) / "leaderboard.json").string(), lb.dump(2) + "\n");
-  if (a.as_printed) write_file_atomic((fs::path(a.out) / "leaderboard_as_printed.md").string(), out.as_printed_markdown);
-  out.markdown = md;
-  return out;
+  return f;
 }
 
 }  // namespace lipbench::pipeline

@@ -138,6 +138,7 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/shard_test.cpp
   pipeline/run_shards_test.cpp
   pipeline/ablate_shards_test.cpp
+  pipeline/leaderboard_shards_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
