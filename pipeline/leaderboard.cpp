@@ -120,6 +120,14 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
   for (const auto& m : methods)
     if (!baselines::is_baseline_name(m) && !fs::exists(m))
       throw InputError(m, "neither a baseline (static, mean, ridge, retrieval) nor an existing prediction folder");
+  // The methods in table order: the entries given, then the models. Their names are fixed below,
+  // over all of them, so that a method has the same name whichever shard scores it.
+  const std::vector<std::string> ids = leaderboard_method_ids(a);
+  std::set<std::string> mine;
+  if (a.shard)
+    for (size_t i : shard_select(ids, *a.shard, "leaderboard methods")) mine.insert(ids[i]);
+  auto scores = [&](size_t i) { return !a.shard || mine.count(ids[i]) > 0; };
+
   const std::string work = a.work.empty() ? (fs::path(a.out) / "work").string() : a.work;
   std::error_code ec;
   fs::create_directories(work, ec);
@@ -136,14 +144,6 @@ LeaderboardResult run_leaderboard(const LeaderboardRequest& a) {
       throw OptionError("split", e.located_reason());
     }
   }
-
-  // The methods in table order: the entries given, then the models. Their names are fixed here,
-  // over all of them, so that a method has the same name whichever shard scores it.
-  const std::vector<std::string> ids = leaderboard_method_ids(a);
-  std::set<std::string> mine;
-  if (a.shard)
-    for (size_t i : shard_select(ids, *a.shard, "leaderboard methods")) mine.insert(ids[i]);
-  auto scores = [&](size_t i) { return !a.shard || mine.count(ids[i]) > 0; };
 
   // Each model's predictions of the split (pipeline::run), then scored like a prediction folder.
   std::map<std::string, std::string> model_of;  // prediction folder -> model file
