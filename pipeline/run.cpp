@@ -226,7 +226,11 @@ RunSummary run_dataset_shard(const RunRequest& a, const runner::Model& m, const 
       sum.frames += T;
       // Each file on its own: a re-run of an interrupted shard replaces what it had written.
       AtomicFile f((fs::path(a.out) / name).string());
-      io::write_npy(f.temp_path(), out.data(), {T, vd});
+      try {
+        io::write_npy(f.temp_path(), out.data(), {T, vd});
+      } catch (const IOError& e) {
+        throw IOError(f.final_path(), e.reason());  // the file as the user looks for it
+      }
       f.commit();
       sum.files.push_back(name);
       bar.tick();

@@ -57,7 +57,7 @@ std::string dotted(const std::string& pointer) {
 
 Shard shard_of(const std::string& file, const json& j, const std::string& kind) {
   if (!j.is_object() || !j.contains("shard") || !j["shard"].is_object())
-    throw FormatError(file, "shard: not the output of a shard (no \"shard\" block); only the outputs of --shard K/N merge");
+    throw FormatError(file, "shard: not the output of a shard (no \"shard\" block); only the outputs of " + option_ref("shard") + " K/N merge");
   const json& s = j["shard"];
   if (!s.contains("kind") || s["kind"] != kind)
     throw FormatError(file, "shard.kind: is " + (s.contains("kind") ? s["kind"].dump() : std::string("missing")) +
