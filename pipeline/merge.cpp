@@ -9,6 +9,9 @@
 #include "core/version.hpp"
 #include "io/json_file.hpp"
 #include "pipeline/eval_result.hpp"
+#include "pipeline/merge_ablation.hpp"
+#include "pipeline/merge_leaderboard.hpp"
+#include "pipeline/merge_runs.hpp"
 #include "pipeline/shard.hpp"
 
 namespace lipbench::pipeline {
@@ -29,8 +32,49 @@ struct MergeKind {
 /// other input must be of the same kind. A new kind is one entry: its recognizer (a look at the
 /// JSON's own format key) and its merge function, in a file of its own (e.g. run records,
 /// ablation results, leaderboards), declared in merge.hpp.
+std::vector<std::pair<std::string, nlohmann::json>> file_json_pairs(const std::vector<MergeInput>& inputs) {
+  std::vector<std::pair<std::string, nlohmann::json>> out;
+  out.reserve(inputs.size());
+  for (const auto& in : inputs) out.emplace_back(in.file, in.json);
+  return out;
+}
+
+/// run.shard-KKKK-of-NNNN.json records into the run.json of the unsharded run (written as run writes it).
+MergeOutcome merge_run_kind(const std::vector<MergeInput>& inputs, const std::string& command) {
+  MergeOutcome m;
+  m.json = merge_run_records(file_json_pairs(inputs), command);
+  return m;
+}
+
+/// ablate --shard results into table1.* / table2.* of the unsharded sweep.
+MergeOutcome merge_ablation_kind(const std::vector<MergeInput>& inputs, const std::string& command) {
+  const reports::AblationFiles f = merge_ablation_files(file_json_pairs(inputs), command);
+  MergeOutcome m;
+  m.json = nlohmann::json::parse(f.json);
+  m.json_text = f.json;
+  m.markdown_text = f.markdown;
+  m.csv_text = f.csv;
+  m.latex_text = f.latex;
+  return m;
+}
+
+/// leaderboard --shard results into leaderboard.* of the unsharded leaderboard.
+MergeOutcome merge_leaderboard_kind(const std::vector<MergeInput>& inputs, const std::string& command) {
+  const LeaderboardFiles f = merge_leaderboard_files(file_json_pairs(inputs), command);
+  MergeOutcome m;
+  m.json = nlohmann::json::parse(f.json);
+  m.json_text = f.json;
+  m.markdown_text = f.markdown;
+  m.csv_text = f.csv;
+  if (!f.as_printed_markdown.empty()) m.notes.push_back("the shards were run with --as-printed: leaderboard_as_printed.md is not written by merge");
+  return m;
+}
+
 const MergeKind kMergeKinds[] = {
     {"eval shard", is_eval_shard, merge_eval_shards},
+    {"run shard record", is_run_shard_record, merge_run_kind},
+    {"ablate shard", is_ablation_shard, merge_ablation_kind},
+    {"leaderboard shard", is_leaderboard_shard, merge_leaderboard_kind},
 };
 
 std::string kinds_text() {
@@ -87,7 +131,7 @@ MergeOutcome merge_results(const std::vector<MergeInput>& inputs, const std::str
     if (!kind.recognises(inputs.front().json)) continue;
     for (const auto& in : inputs)
       if (!kind.recognises(in.json))
-        throw InputError(in.file, "shard: not an " + std::string(kind.name) + " result like " + inputs.front().file +
+        throw InputError(in.file, "shard: not a " + std::string(kind.name) + " like " + inputs.front().file +
                                       " (merge takes results of one kind)");
     MergeOutcome m = kind.merge(inputs, command);
     m.kind = kind.name;

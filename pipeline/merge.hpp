@@ -2,8 +2,9 @@
 /// \file merge.hpp
 /// `lipbench merge`: the results of the shards of one job (docs/SCALE.md "Merge") put together
 /// into the result one unsharded run gives, byte for byte apart from `lipbench.command`. The kind
-/// of the inputs (eval shard results; more kinds are added as one entry each of the table in
-/// merge.cpp) is recognised from their JSON.
+/// of the inputs is recognised from their JSON: eval shard results, run shard records
+/// (pipeline/merge_runs.hpp), ablate shards (merge_ablation.hpp) and leaderboard shards
+/// (merge_leaderboard.hpp); a new kind is one entry of the table in merge.cpp.
 ///
 ///   std::vector<pipeline::MergeInput> in = pipeline::read_merge_inputs({"s1.json", "s2.json"});
 ///   pipeline::MergeOutcome m = pipeline::merge_results(in, "lipbench merge s1.json s2.json --json all.json");
@@ -32,6 +33,9 @@ struct MergeOutcome {
   std::string method;                           ///< eval shards: the name of the prediction folder (tables)
   std::vector<std::string> notes;               ///< informational lines
   std::vector<std::string> warnings;            ///< what the user should look at
+  /// Kinds whose unsharded job writes its own files (ablate's table1.*, leaderboard.*): their
+  /// exact text. `json_text`, when set, is what `--json` writes instead of json.dump(2).
+  std::string json_text, markdown_text, csv_text, latex_text;
 };
 
 /// Reads each file (io::read_json_file). \throw InputError / FormatError naming the file
