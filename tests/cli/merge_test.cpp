@@ -86,7 +86,7 @@ TEST_CASE("merge of eval shards in any order writes the unsharded JSON, CSV and 
   CHECK_THAT(r.err, Contains("merged 5 eval shards: 3 scored files of 4 sequence ids"));
 }
 
-TEST_CASE("eval --shard auto reads the Slurm array task; an empty shard still writes a shard JSON", "[cli][merge][shard]") {
+TEST_CASE("eval --shard auto reads the Slurm array task, and an empty shard still writes a shard JSON", "[cli][merge][shard]") {
   const std::string d = merge_data();
   test::ScratchDir dir("merge-auto");
   const std::string eval = "eval --data " + d + "/tiny --pred " + d + "/pred --split train --quiet";
