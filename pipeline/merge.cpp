@@ -99,7 +99,7 @@ MergeOutcome merge_results(const std::vector<MergeInput>& inputs, const std::str
                                     short_text(in.json["shard"].is_object() ? in.json["shard"].value("format", nlohmann::json("?"))
                                                                             : in.json["shard"]) + ")"
                               : "shard: missing: not a shard result (merge takes " + kinds_text() +
-                                    ", e.g. the JSONs of eval --shard K/N)";
+                                    ", e.g. the JSONs of eval with " + option_ref("shard") + " K/N)";
   throw InputError(in.file, why);
 }
 
@@ -112,7 +112,7 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
   };
   std::vector<Part> parts;
   for (const auto& in : inputs) {
-    if (!is_eval_shard(in.json)) throw InputError(in.file, "shard: missing: not the result of eval --shard K/N");
+    if (!is_eval_shard(in.json)) throw InputError(in.file, "shard: missing: not the result of an eval with " + option_ref("shard") + " K/N");
     const nlohmann::json& s = in.json["shard"];
     for (const char* key : {"index", "count", "ids", "ids_sha256", "shard_ids", "files", "first_file", "context", "scored"})
       member(in, s, key, std::string("shard.") + key);
