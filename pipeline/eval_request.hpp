@@ -67,7 +67,7 @@ struct EvalRequest {
   std::string sample_metrics;
   /// --shard K/N: score only shard K of N of the job's sequences (pipeline/shard.hpp; docs/SCALE.md)
   /// and add the `shard` block `lipbench merge` needs; unset = the whole job, no shard block (1/1
-  /// still writes one). Not with `sample_metrics`.
+  /// still writes one).
   std::optional<Shard> shard;
 };
 

@@ -184,6 +184,34 @@ EvalScored eval_scored_from_json(const nlohmann::json& j, const std::string& fil
   return s;
 }
 
+nlohmann::json sample_groups_json(const SampleGroups& g) {
+  nlohmann::json sums = nlohmann::json::object();
+  for (const auto& [key, v] : g.sums)
+    sums[key] = {v.diversity ? exact_number(*v.diversity) : nlohmann::json(nullptr),
+                 v.diversity_probtalk3d ? exact_number(*v.diversity_probtalk3d) : nlohmann::json(nullptr),
+                 exact_number(v.mee_sum), exact_number(v.ce_sum), v.frames};
+  return {{"per", g.per}, {"sums", sums}};
+}
+
+SampleGroups sample_groups_from_json(const nlohmann::json& j, const std::string& file) {
+  SampleGroups g;
+  const std::string at = "shard.sample_groups";
+  try {
+    g.per = j.at("per");
+    for (const auto& [key, v] : j.at("sums").items()) {
+      SampleGroupSums& s = g.sums[key];
+      if (!v.at(0).is_null()) s.diversity = exact_number_from(v.at(0), file, at + ".sums");
+      if (!v.at(1).is_null()) s.diversity_probtalk3d = exact_number_from(v.at(1), file, at + ".sums");
+      s.mee_sum = exact_number_from(v.at(2), file, at + ".sums");
+      s.ce_sum = exact_number_from(v.at(3), file, at + ".sums");
+      s.frames = v.at(4).get<int64_t>();
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw FormatError(file, at + " is malformed (" + std::string(e.what()) + ")");
+  }
+  return g;
+}
+
 nlohmann::json assemble_eval_result(const nlohmann::json& context, const EvalScored& scored, const std::string& command,
                                     const nlohmann::json& sample_metrics, std::vector<std::string>* notes,
                                     metrics::EvalOutcome* outcome) {

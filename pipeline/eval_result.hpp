@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "metrics/scoring_engine.hpp"
+#include "pipeline/sample_metrics.hpp"
 
 namespace lipbench::pipeline {
 
@@ -53,6 +54,12 @@ std::string shard_ids_sha256(const std::vector<std::string>& sorted_ids);
 nlohmann::json eval_scored_json(const EvalScored& s);
 /// The inverse of eval_scored_json. \throw FormatError(file, ...) naming the field that is wrong
 EvalScored eval_scored_from_json(const nlohmann::json& j, const std::string& file);
+
+/// SampleGroups as JSON that round-trips bit for bit: {"per": ..., "sums": {key: [diversity or
+/// null, diversity_probtalk3d or null, mee_sum, ce_sum, frames]}}.
+nlohmann::json sample_groups_json(const SampleGroups& g);
+/// The inverse of sample_groups_json. \throw FormatError(file, ...) naming the field that is wrong
+SampleGroups sample_groups_from_json(const nlohmann::json& j, const std::string& file);
 
 /// The result JSON of `context` (its keys: docs/SCALE.md "The shard block") and `scored`, as
 /// `eval` writes it; `command` is lipbench.command, `sample_metrics` the "sample_metrics" block

@@ -511,6 +511,7 @@ struct ShardShare {
   std::vector<std::string> job_ids;        ///< sorted, distinct
   std::vector<std::string> ids;            ///< the shard's, sorted
   std::vector<io::PredictionFile> files;   ///< the scored files of `ids`, in the job's order
+  std::vector<size_t> positions;           ///< files[i]'s position among the job's files
   nlohmann::json first_file = nullptr;     ///< position of files[0] among the job's files (null: none)
 };
 
@@ -526,6 +527,7 @@ ShardShare shard_share(const std::vector<io::PredictionFile>& scored, const std:
     if (std::binary_search(s.ids.begin(), s.ids.end(), scored[i].id)) {
       if (s.files.empty()) s.first_file = i;
       s.files.push_back(scored[i]);
+      s.positions.push_back(i);
     }
   return s;
 }
@@ -582,10 +584,6 @@ nlohmann::json eval_context(const EvalRequest& req, const Dataset& d, const Eval
 EvalRun evaluate_predictions(const EvalRequest& request) {
   if (request.protocol_force && request.protocol.empty())
     throw OptionError("protocol_force", "needs " + option_ref("protocol") + " (the preset to insist on)");
-  if (request.shard && !request.sample_metrics.empty())
-    throw OptionError("shard", "cannot be combined with " + option_ref("sample_metrics") +
-                                   ": merge does not combine the metrics over several predictions yet; score them in "
-                                   "one unsharded run");
   const ProtocolPreset* protocol = request.protocol.empty() ? nullptr : &protocol_preset(request.protocol);
   EvalRequest req = protocol ? apply_protocol(request, *protocol) : request;
   EvalRun run;
@@ -633,9 +631,21 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   metrics::EvalOutcome out;
   if (!items.empty()) out = metrics::score_items(items, predictions, settings, engine_options);
   run.warnings.insert(run.warnings.end(), out.warnings.begin(), out.warnings.end());
-  nlohmann::json sample_json;
-  if (!sample_names.empty())
-    sample_json = sample_metrics_json(sample_names, matched.scored, predictions.kept(), matched.by_sample, V, sample_lips, protocol);
+  // The sample metrics over the groups (a shard: its own groups, pipeline/sample_metrics.hpp).
+  nlohmann::json sample_json, sample_region;
+  SampleGroups sample_groups;
+  if (!sample_names.empty()) {
+    if (sample_lips) sample_region = reports::region_json(*sample_lips);
+    if (!req.shard) {
+      sample_groups = sample_metric_groups(sample_names, matched.scored, predictions.kept(), matched.by_sample, V, sample_lips, protocol);
+    } else {  // the job's files, with this shard's kept where they are among them
+      std::vector<ScoredPrediction> kept(matched.scored.size());
+      for (size_t i = 0; i < predictions.kept().size(); ++i) kept[share.positions[i]] = predictions.kept()[i];
+      const std::set<std::string> own(share.ids.begin(), share.ids.end());
+      sample_groups = sample_metric_groups(sample_names, matched.scored, kept, matched.by_sample, V, sample_lips, protocol, &own);
+    }
+    sample_json = sample_metrics_block(sample_names, sample_groups, matched.by_sample, sample_region, protocol);
+  }
 
   // ---- 4. provenance and the result JSON ----
   // The context (pipeline/eval_result.hpp): what the result says besides the scores, of the whole
@@ -643,6 +653,9 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   std::vector<std::string> warnings_after;
   nlohmann::json ctx = eval_context(req, d, regions, matched, settings, prov, conventions, protocol, run, warnings_after);
   ctx["warnings_before"] = warnings_before;
+  ctx["sample_metrics"] = sample_names.empty() ? nlohmann::json(nullptr)
+                                               : nlohmann::json{{"names", sample_names}, {"by_sample", matched.by_sample},
+                                                                {"region", sample_region}};
   run.warnings.insert(run.warnings.end(), warnings_after.begin(), warnings_after.end());
   ctx["warnings_after"] = std::move(warnings_after);
   EvalScored scored;
@@ -675,7 +688,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
     const std::set<std::string>* listing = matched.set.kind == "h5" ? nullptr : &matched.set.names;
     auto record = files.empty() ? std::nullopt : prediction_provenance(req.pred, own_paths, nullptr, nullptr, listing);
     own["prediction_provenance"] = record ? *record : nlohmann::json(nullptr);
-    run.json = assemble_eval_result(own, scored, req.command_line, nullptr, &run.notes, &run.outcome);
+    run.json = assemble_eval_result(own, scored, req.command_line, sample_json, &run.notes, &run.outcome);
     run.json["shard"] = {{"format", kEvalShardFormat},
                          {"index", req.shard->index},
                          {"count", req.shard->count},
@@ -685,7 +698,8 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
                          {"files", matched.scored.size()},
                          {"first_file", share.first_file},
                          {"context", std::move(ctx)},
-                         {"scored", eval_scored_json(scored)}};
+                         {"scored", eval_scored_json(scored)},
+                         {"sample_groups", sample_names.empty() ? nlohmann::json(nullptr) : sample_groups_json(sample_groups)}};
   }
   run.method = std::filesystem::path(req.pred).filename().string();
   if (run.method.empty()) run.method = std::filesystem::path(req.pred).parent_path().filename().string();

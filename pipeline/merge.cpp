@@ -9,6 +9,8 @@
 #include "core/version.hpp"
 #include "io/json_file.hpp"
 #include "pipeline/eval_result.hpp"
+#include "pipeline/protocols.hpp"
+#include "pipeline/sample_metrics.hpp"
 #include "pipeline/shard.hpp"
 
 namespace lipbench::pipeline {
@@ -142,9 +144,10 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
                                     short_text((*ref.shard)["count"]));
     const nlohmann::json& c = *p.context;
     const nlohmann::json& rc = *ref.context;
+    same(without_abs_path(member(in, c, "data", "data")), without_abs_path(member(*ref.in, rc, "data", "data")), "data",
+         "the data (path, layout, rate or manifest hash of the whole job)");
     for (const char* key : {"protocol", "metrics", "regions", "metric_region", "lip_source", "region_files"})
       same(member(in, c, key, std::string("shard.context.") + key), member(*ref.in, rc, key, key), key, key);
-    same(without_abs_path(member(in, c, "data", "data")), without_abs_path(rc.at("data")), "data", "the data (path, layout, rate or manifest hash of the whole job)");
     same(without_abs_path(member(in, c, "pred", "pred")), without_abs_path(rc.at("pred")), "pred", "the prediction settings");
     const nlohmann::json& record = member(in, c, "prediction_provenance", "prediction_provenance");
     const nlohmann::json& ref_record = rc.at("prediction_provenance");
@@ -185,6 +188,7 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
   // Every id of the job in exactly one shard, and each shard's files where the job has them.
   std::map<std::string, const Part*> owner;
   EvalScored merged;
+  SampleGroups groups;  // the sample metrics' groups, when the job has them
   size_t next_file = 0;
   for (const auto& [k, p] : by_index) {
     const MergeInput& in = *p->in;
@@ -212,6 +216,15 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
     merged.dtypes.insert(merged.dtypes.end(), s.dtypes.begin(), s.dtypes.end());
     merged.resampled_from.insert(s.resampled_from.begin(), s.resampled_from.end());
     merged.warnings.insert(merged.warnings.end(), s.warnings.begin(), s.warnings.end());
+    if (!ref.context->at("sample_metrics").is_null()) {
+      SampleGroups g = sample_groups_from_json(member(in, *p->shard, "sample_groups", "shard.sample_groups"), in.file);
+      for (auto& [key, v] : g.sums) {
+        if (groups.sums.count(key))
+          throw InputError(in.file, "shard.sample_groups: group '" + key + "' is also in another shard (the shards overlap)");
+        groups.sums[key] = v;
+      }
+      for (auto& [key, v] : g.per.items()) groups.per[key] = v;
+    }
   }
   std::vector<std::string> ids;
   for (const auto& [id, p] : owner) ids.push_back(id);  // sorted (std::map)
@@ -225,7 +238,14 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
   MergeOutcome m;
   metrics::EvalOutcome out;
   try {
-    m.json = assemble_eval_result(*ref.context, merged, command, nullptr, &m.notes, &out);
+    nlohmann::json sample_json;
+    if (const nlohmann::json& sm = ref.context->at("sample_metrics"); !sm.is_null()) {
+      const nlohmann::json& protocol = ref.context->at("protocol");
+      sample_json = sample_metrics_block(sm.at("names").get<std::vector<std::string>>(), groups, sm.at("by_sample").get<bool>(),
+                                         sm.at("region"),
+                                         protocol.is_null() ? nullptr : &protocol_preset(protocol.at("name").get<std::string>()));
+    }
+    m.json = assemble_eval_result(*ref.context, merged, command, sample_json, &m.notes, &out);
   } catch (const nlohmann::json::exception& e) {
     throw FormatError(ref.in->file, "shard.context: malformed (" + std::string(e.what()) + ")");
   }

@@ -35,9 +35,10 @@ void check_probtalk3d_groups(const std::vector<io::PredictionFile>& scored, bool
                                            " predictions");
 }
 
-nlohmann::json sample_metrics_json(const std::vector<std::string>& sample_names, const std::vector<io::PredictionFile>& scored,
-                                   const std::vector<ScoredPrediction>& kept, bool by_sample, int64_t V,
-                                   const std::optional<Region>& sample_lips, const ProtocolPreset* protocol) {
+SampleGroups sample_metric_groups(const std::vector<std::string>& sample_names, const std::vector<io::PredictionFile>& scored,
+                                  const std::vector<ScoredPrediction>& kept, bool by_sample, int64_t V,
+                                  const std::optional<Region>& sample_lips, const ProtocolPreset* protocol,
+                                  const std::set<std::string>* only_ids) {
   // Each sequence's predictions, aligned with its ground truth as eval aligned them, cut to the
   // shortest of the group (the peers' scripts need equally long samples).
   // Without samples a sequence's predictions are its conditions (key: the id); with samples, the
@@ -45,16 +46,21 @@ nlohmann::json sample_metrics_json(const std::vector<std::string>& sample_names,
   if (kept.size() != scored.size()) throw std::logic_error("sample_metrics_json: one kept prediction per scored file");
   std::map<std::string, std::vector<size_t>> groups;
   for (size_t i = 0; i < scored.size(); ++i) groups[sample_group_key(scored[i], by_sample)].push_back(i);
-  double div_sum = 0, mee_sum = 0, ce_sum = 0, pt_div_sum = 0;
-  int64_t div_n = 0, frames_total = 0, pt_div_n = 0;
+  SampleGroups out;
   auto wants = [&](const char* name) { return std::count(sample_names.begin(), sample_names.end(), name) > 0; };
   // FaceDiffuser's compute_diversity reads only the predictions (never the ground truth): under its
   // preset a sequence's predictions are cut to their shortest, not to the ground truth.
   const bool fd_script = protocol && protocol->diversity_without_gt;
   // ProbTalk3D's shuffles follow one another through the sequences (numpy's seeded generator).
   metrics::ProbTalk3dShuffle pt_shuffle;
-  nlohmann::json per = nlohmann::json::object();
   for (const auto& [key, members] : groups) {
+    if (only_ids && !only_ids->count(scored[members.front()].id)) {
+      // Another shard's group: its shuffle is drawn all the same, so that the next group's is the
+      // one the unsharded run draws (docs/SCALE.md).
+      if (wants("diversity_probtalk3d")) pt_shuffle.next_order(members.size());
+      continue;
+    }
+    SampleGroupSums& sums = out.sums[key];
     std::vector<const io::PredictionFile*> files;
     std::vector<const VertexArray*> loaded;
     std::vector<const metrics::AlignedPair*> aligned;
@@ -106,8 +112,7 @@ nlohmann::json sample_metrics_json(const std::vector<std::string>& sample_names,
         dv = metrics::diversity_m(ptrs, T, V);
       }
       q["diversity_facediffuser"] = dv;
-      div_sum += dv;
-      ++div_n;
+      sums.diversity = dv;
     }
     if (wants("diversity_probtalk3d")) {  // 10 predictions each: check_probtalk3d_groups
       const std::vector<size_t> order = pt_shuffle.next_order(files.size());
@@ -119,8 +124,7 @@ nlohmann::json sample_metrics_json(const std::vector<std::string>& sample_names,
       for (size_t i = 0; i < order.size() / 2; ++i) halves.push_back({label(order[i]), label(order[order.size() / 2 + i])});
       q["diversity_probtalk3d"] = dv;
       q["diversity_probtalk3d_pairs"] = halves;
-      pt_div_sum += dv;
-      ++pt_div_n;
+      sums.diversity_probtalk3d = dv;
     }
     if (sample_lips) {
       const metrics::MeeCe e = metrics::mee_ce(gt.data(), ptrs, T, V, sample_lips->indices);
@@ -128,12 +132,34 @@ nlohmann::json sample_metrics_json(const std::vector<std::string>& sample_names,
       q["ce_probtalk3d"] = e.ce_sum_m2 / static_cast<double>(T);
       const io::PredictionFile& closest = *files[static_cast<size_t>(e.closest)];
       q["ce_closest"] = by_sample ? nlohmann::json(closest.sample) : nlohmann::json(closest.condition);
-      mee_sum += e.mee_sum_m2;
-      ce_sum += e.ce_sum_m2;
-      frames_total += T;
+      sums.mee_sum = e.mee_sum_m2;
+      sums.ce_sum = e.ce_sum_m2;
+      sums.frames = T;
     }
-    per[key] = q;
+    out.per[key] = q;
   }
+  return out;
+}
+
+nlohmann::json sample_metrics_block(const std::vector<std::string>& sample_names, const SampleGroups& groups, bool by_sample,
+                                    const nlohmann::json& sample_lips_region, const ProtocolPreset* protocol) {
+  // The aggregates add the groups up in the order of their keys, as the groups were scored.
+  double div_sum = 0, mee_sum = 0, ce_sum = 0, pt_div_sum = 0;
+  int64_t div_n = 0, frames_total = 0, pt_div_n = 0;
+  for (const auto& [key, g] : groups.sums) {
+    if (g.diversity) {
+      div_sum += *g.diversity;
+      ++div_n;
+    }
+    if (g.diversity_probtalk3d) {
+      pt_div_sum += *g.diversity_probtalk3d;
+      ++pt_div_n;
+    }
+    mee_sum += g.mee_sum;
+    ce_sum += g.ce_sum;
+    frames_total += g.frames;
+  }
+  const bool fd_script = protocol && protocol->diversity_without_gt;
   nlohmann::json sample_json = nlohmann::json::object();
   const nlohmann::json fd_src = src(kFaceDiffuser, "evaluation/compute_objective_metrics.py", kFaceDiffuserCommit);
   const nlohmann::json pt_src = src(kProbTalk3D, "evaluation.py", kProbTalk3DCommit);
@@ -160,17 +186,24 @@ nlohmann::json sample_metrics_json(const std::vector<std::string>& sample_names,
     } else {
       const bool mee = n == "mee_probtalk3d";
       m = {{"value", (mee ? mee_sum : ce_sum) / static_cast<double>(frames_total)}, {"unit", "m^2"}, {"better", "lower"},
-           {"aggregation", "pooled_frames"}, {"region", reports::region_json(*sample_lips)}, {"source", pt_src},
+           {"aggregation", "pooled_frames"}, {"region", sample_lips_region}, {"source", pt_src},
            {"description", mee ? "lve_codetalker of the mean of a sequence's predictions, pooled over all frames"
                                : "lve_codetalker of the prediction with the smallest summed LVE, pooled over all frames"}};
     }
     sample_json[n] = m;
   }
-  sample_json["sequences"] = per;
+  sample_json["sequences"] = groups.per;
   sample_json["alignment"] = "each prediction aligned as eval aligns it, then a sequence's predictions cut to the shortest";
   if (by_sample) sample_json["predictions"] = "the _sample_<k> files of each (sequence, condition)";
   return sample_json;
 }
 
+nlohmann::json sample_metrics_json(const std::vector<std::string>& sample_names, const std::vector<io::PredictionFile>& scored,
+                                   const std::vector<ScoredPrediction>& kept, bool by_sample, int64_t V,
+                                   const std::optional<Region>& sample_lips, const ProtocolPreset* protocol) {
+  const SampleGroups g = sample_metric_groups(sample_names, scored, kept, by_sample, V, sample_lips, protocol);
+  return sample_metrics_block(sample_names, g, by_sample,
+                              sample_lips ? reports::region_json(*sample_lips) : nlohmann::json(nullptr), protocol);
+}
 
 }  // namespace lipbench::pipeline

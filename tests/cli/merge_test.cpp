@@ -128,6 +128,11 @@ TEST_CASE("merge refuses with exit 2, one line naming the file and the field, an
   const std::string t2 = make("t2.json", "--shard 2/3"), p2 = make("p2.json", "--shard 2/2 --protocol imitator-vocaset");
   const std::string m2 = make("m2.json", "--shard 2/2 --metrics lip_max"), r2 = make("r2.json", "--shard 2/2 --lips-region nose");
   const std::string u2 = make("u2.json", "--shard 2/2 --no-sanity-checks"), plain = make("plain.json", "");
+  fs::create_directory_symlink(d + "/tiny", dir / "same_data");  // the same files under another path
+  auto r0 = test::lipbench("eval --data " + (dir / "same_data") + " --pred " + d + "/pred --split train --quiet --shard 2/2 --json " +
+                           (dir / "d2.json"));
+  REQUIRE(r0.exit_code == 0);
+  const std::string d2 = dir / "d2.json";
   nlohmann::json edited = test::read_json(s2);
   edited["shard"]["context"]["prediction_provenance"] = {{"model_sha256", "ab"}};
   const std::string h2 = dir / "h2.json";
@@ -145,6 +150,7 @@ TEST_CASE("merge refuses with exit 2, one line naming the file and the field, an
       {s1 + " " + m2, m2 + ": metrics: not as in " + s1},
       {s1 + " " + r2, r2 + ": regions.lips."},
       {s1 + " " + u2, u2 + ": pred.sanity_checks: not as in " + s1},
+      {s1 + " " + d2, d2 + ": data.path: not as in " + s1},
       {s1 + " " + h2, h2 + ": prediction_provenance.model_sha256: ab, but " + s1 + " has null"},
       {s1 + " " + v2, v2 + ": lipbench.version: 0.0.1, but this lipbench is "},
       {plain, plain + ": shard: missing: not a shard result"},

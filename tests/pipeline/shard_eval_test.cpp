@@ -3,6 +3,7 @@
 // independent oracle) byte for byte apart from lipbench.command; the shares follow the split of
 // the sorted ids worked by hand; every refusal names the file and the field.
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -10,6 +11,7 @@
 
 #include "core/error.hpp"
 #include "core/sha256.hpp"
+#include "io/npy.hpp"
 #include "pipeline/evaluate.hpp"
 #include "pipeline/merge.hpp"
 #include "pipeline_test_util.hpp"
@@ -26,7 +28,9 @@ namespace {
 /// The synthetic tiny set (train: 2 subjects × 2 sentences, val 1, test 1: 6 sequences) with the
 /// static baseline's predictions of every split in pred/, and in pred_gaps/ the same without
 /// SynthTalk_000001_TA_sentence02 (missing from train), with a prediction of an unknown sequence
-/// (unmatched) and with SynthTalk_000002_TA_sentence01 as two _sample_<k> files.
+/// (unmatched) and with SynthTalk_000002_TA_sentence01 as two _sample_<k> files; in pred_samples/
+/// 10 _sample_<k> files of each training sequence, the baseline's prediction plus a different
+/// deterministic ripple of about a millimetre each (the sample metrics need distinct samples).
 std::string shard_data() {
   return test::cached_folder("shard_eval", sha256_file(LIPBENCH_BIN), [](const std::string& out) {
     auto ok = [](const std::string& args) {
@@ -46,6 +50,18 @@ std::string shard_data() {
     fs::copy_file(out + "/pred/SynthTalk_000002_TA_sentence01.npy", g + "SynthTalk_000002_TA_sentence01_sample_0.npy");
     fs::copy_file(out + "/pred/SynthTalk_000002_TA_sentence02.npy", g + "SynthTalk_000002_TA_sentence01_sample_1.npy");
     fs::remove(g + "SynthTalk_000002_TA_sentence01.npy");
+    fs::create_directories(out + "/pred_samples");
+    for (const char* id : {"SynthTalk_000001_TA_sentence01", "SynthTalk_000001_TA_sentence02", "SynthTalk_000002_TA_sentence01",
+                           "SynthTalk_000002_TA_sentence02"}) {
+      const io::NdArray a = io::read_npy(out + "/pred/" + id + ".npy");
+      const std::vector<float> v = a.to_float();
+      for (int k = 0; k < 10; ++k) {
+        std::vector<float> w(v.size());
+        for (size_t i = 0; i < v.size(); ++i)
+          w[i] = v[i] + static_cast<float>(1e-3 * std::sin(0.37 * static_cast<double>(i) + 1.3 * k));
+        io::write_npy(out + "/pred_samples/" + id + "_sample_" + std::to_string(k) + ".npy", w.data(), a.shape);
+      }
+    }
   });
 }
 
@@ -134,6 +150,19 @@ TEST_CASE("merged eval shards equal the unsharded result with a protocol and wit
   check_merges_exactly(r);
 }
 
+TEST_CASE("merged eval shards equal the unsharded result with the sample metrics", "[pipeline][shard][merge]") {
+  const std::string dir = shard_data();
+  pipeline::EvalRequest r = test::eval_request(dir + "/tiny", dir + "/pred_samples");
+  r.split = "train";
+  // ProbTalk3D's shuffles run through the groups in turn: a shard draws the orders of the groups
+  // before its own, so its groups get the unsharded run's orders.
+  r.sample_metrics = "diversity_facediffuser,diversity_probtalk3d,mee_probtalk3d,ce_probtalk3d";
+  const nlohmann::json whole = pipeline::evaluate_predictions(r).json;
+  REQUIRE(whole["sample_metrics"]["sequences"].size() == 4);
+  REQUIRE(whole["sample_metrics"]["diversity_probtalk3d"]["value"].get<double>() > 0);
+  check_merges_exactly(r);
+}
+
 TEST_CASE("eval --shard holds the shard's share of the sorted ids, missing and unmatched included", "[pipeline][shard]") {
   const std::string dir = shard_data();
   pipeline::EvalRequest r = test::eval_request(dir + "/tiny", dir + "/pred_gaps");
@@ -214,11 +243,6 @@ TEST_CASE("merge refuses shards that do not make one job, naming the file and th
   nlohmann::json plain = pipeline::evaluate_predictions(r).json;
   CHECK_THAT(merge_error({{"plain.json", plain}}), Contains("plain.json: shard: missing: not a shard result"));
   CHECK_THAT(merge_error({{"s1.json", s[0]}, {"plain.json", plain}}), Contains("plain.json: shard: not an eval shard result"));
-  // Sample metrics (several predictions of a sequence) are not sharded: refused before any work.
-  pipeline::EvalRequest sm = r;
-  sm.sample_metrics = "diversity_facediffuser";
-  sm.shard = pipeline::Shard{1, 2};
-  CHECK_THAT(test::eval_error(sm), Contains("shard: cannot be combined with sample_metrics"));
 }
 
 }  // namespace LIPBENCH_UNITY_ID
