@@ -28,9 +28,16 @@ struct MergeKind {
 };
 
 /// The kinds of result `lipbench merge` combines, tried in this order on the first input; every
-/// other input must be of the same kind. A new kind is one entry: its recognizer (a look at the
-/// JSON's own format key) and its merge function, in a file of its own (e.g. run records,
-/// ablation results, leaderboards), declared in merge.hpp.
+/// other input must be of the same kind (else exit 2 naming the file). A new kind is one entry:
+/// - its recognizer, `bool is_x(const nlohmann::json&)`: a look at the JSON's own format key
+///   (never at the file name), true only for that kind's shard results;
+/// - its merge, `MergeOutcome merge_x(const std::vector<MergeInput>&, const std::string& command)`,
+///   in a file of its own, declared in merge.hpp: it checks the shards (InputError(file,
+///   "field: ...") for each refusal) and returns the merged JSON in MergeOutcome::json, which
+///   `lipbench merge --json` and `lipbench.merge` write; `eval` and `method` stay empty for kinds
+///   without eval tables. E.g. {"run record", is_run_record, merge_run_records},
+///   {"ablation result", is_ablation_result, merge_ablation_results},
+///   {"leaderboard", is_leaderboard, merge_leaderboards}.
 const MergeKind kMergeKinds[] = {
     {"eval shard", is_eval_shard, merge_eval_shards},
 };
