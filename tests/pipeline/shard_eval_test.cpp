@@ -32,7 +32,7 @@ namespace {
 /// 10 _sample_<k> files of each training sequence, the baseline's prediction plus a different
 /// deterministic ripple of about a millimetre each (the sample metrics need distinct samples).
 std::string shard_data() {
-  return test::cached_folder("shard_eval", sha256_file(LIPBENCH_BIN), [](const std::string& out) {
+  return test::cached_folder("shard_eval", sha256_file(LIPBENCH_BIN) + " pred_samples", [](const std::string& out) {
     auto ok = [](const std::string& args) {
       auto r = test::lipbench(args);
       INFO(args << "\n" << r.err);
