@@ -4,9 +4,13 @@
 /// callback does the work; errors derived from lipbench::Error propagate to main(), which prints
 /// one line and exits 2.
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+namespace lipbench::metrics {
+struct EvalOutcome;
+}
 namespace lipbench::pipeline {
 struct EvalRequest;
 struct AdaptRequest;
@@ -28,6 +32,10 @@ void add_prediction_options(CLI::App* c, pipeline::EvalRequest& r);
 
 /// `--protocol` (pipeline::protocol_presets()), shared by eval and leaderboard.
 void add_protocol_option(CLI::App* c, pipeline::EvalRequest& r);
+
+/// The summary `eval` prints on stdout: what the mean is over and the alignment, the metrics'
+/// table, the sample metrics' rows of `result` (its result JSON). `merge` prints the same.
+void print_eval_summary(const metrics::EvalOutcome& out, const nlohmann::json& result);
 
 /// A pipeline's notes (unless `quiet`) and warnings ("warning: ...") on stderr, one per line.
 void print_messages(const std::vector<std::string>& notes, const std::vector<std::string>& warnings, bool quiet);

@@ -76,22 +76,26 @@ void run_eval(EvalArgs& a) {
   if (!a.markdown.empty()) files.add(a.markdown, reports::summary_markdown({{run.method, out.summary}}, out.metrics));
   files.commit();
   if (a.quiet || output_on_stdout) return;
-  std::printf("%s, %s\n%s", scored_text(out).c_str(), out.alignment_policy.c_str(),
-              reports::summary_text(out).c_str());
-  // --sample-metrics: one more row each, over the groups of several predictions (JSON sample_metrics)
-  if (run.json.contains("sample_metrics"))
-    for (const auto& [name, m] : run.json["sample_metrics"].items()) {
-      if (!m.is_object() || !m.contains("value")) continue;
-      const std::string value = m["value"].is_number() ? reports::format_value(m["value"].get<double>()) : "–";
-      std::printf("%-16s %14s  %-9s %-13s %s\n", name.c_str(), value.c_str(), m.value("unit", "").c_str(),
-                  "(samples)", m.value("aggregation", "").c_str());
-    }
+  print_eval_summary(out, run.json);
   // --as-printed: the preset's metrics in its paper's printed scale (JSON metrics.<name>.as_printed)
   if (a.as_printed)
     std::printf("%s", pipeline::as_printed_text(pipeline::as_printed_values(run.json, a.r.pred), a.r.protocol).c_str());
 }
 
 }  // namespace
+
+void print_eval_summary(const metrics::EvalOutcome& out, const nlohmann::json& result) {
+  std::printf("%s, %s\n%s", scored_text(out).c_str(), out.alignment_policy.c_str(),
+              reports::summary_text(out).c_str());
+  // --sample-metrics: one more row each, over the groups of several predictions (JSON sample_metrics)
+  if (result.contains("sample_metrics"))
+    for (const auto& [name, m] : result["sample_metrics"].items()) {
+      if (!m.is_object() || !m.contains("value")) continue;
+      const std::string value = m["value"].is_number() ? reports::format_value(m["value"].get<double>()) : "–";
+      std::printf("%-16s %14s  %-9s %-13s %s\n", name.c_str(), value.c_str(), m.value("unit", "").c_str(),
+                  "(samples)", m.value("aggregation", "").c_str());
+    }
+}
 
 void add_eval(CLI::App& app) {
   auto a = std::make_shared<EvalArgs>();

@@ -35,8 +35,7 @@ void run_merge(const MergeArgs& a) {
   files.commit();
   print_messages(m.notes, m.warnings, a.quiet);  // the job's warnings, as the unsharded eval prints them
   if (a.quiet || output_on_stdout || !m.eval) return;
-  std::printf("%zu predictions, %s\n%s", m.eval->sequences.size(), m.eval->alignment_policy.c_str(),
-              reports::summary_text(*m.eval).c_str());
+  print_eval_summary(*m.eval, m.json);  // as the unsharded eval prints it
 }
 
 }  // namespace

@@ -78,11 +78,14 @@ TEST_CASE("merge of eval shards in any order writes the unsharded JSON, CSV and 
     CHECK(test::slurp(dir / "all.md") == test::slurp(dir / "whole.md"));
     CHECK_THAT(test::slurp(dir / "all.json"), Contains("\"command\": \"" + std::string(LIPBENCH_BIN) + " merge"));
   }
-  // Without --quiet, the summary of the merged result (as eval prints it) on stdout.
+  // Without --quiet, the summary of the merged result on stdout, as the unsharded eval prints it.
+  const auto whole_run = test::lipbench(eval.substr(0, eval.size() - std::string(" --quiet").size()));
+  REQUIRE(whole_run.exit_code == 0);
+  REQUIRE_THAT(whole_run.out, Contains("lve_codetalker"));
   r = test::lipbench("merge " + (dir / "s1.json") + " " + (dir / "s2.json") + " " + (dir / "s3.json") + " " + (dir / "s4.json") +
                      " " + (dir / "s5.json"));
   REQUIRE(r.exit_code == 0);
-  CHECK_THAT(r.out, Contains("lve_codetalker"));
+  CHECK(r.out == whole_run.out);
   CHECK_THAT(r.err, Contains("merged 5 eval shards: 3 scored files of 4 sequence ids"));
 }
 
