@@ -101,7 +101,8 @@ TEST_CASE("merge: leaderboard shards make leaderboard.json, .md and .csv of the 
     REQUIRE(fs::exists(full + "/" + f));
     CHECK(without_command(sh + "/" + f) == without_command(full + "/" + f));
   }
-  auto e = test::lipbench("merge " + sh + "/leaderboard.shard-0001-of-0002.json --latex " + dir / "t.tex");
+  auto e = test::lipbench("merge " + sh + "/leaderboard.shard-0001-of-0002.json " + sh + "/leaderboard.shard-0002-of-0002.json --latex " +
+                          dir / "t.tex");
   CHECK(e.exit_code == 2);
   CHECK(e.err == "lipbench: --latex: is written for ablate shards only, not for leaderboard shards\n");
 }
