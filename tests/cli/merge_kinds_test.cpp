@@ -30,6 +30,13 @@ std::string without_command(const std::string& path) {
   return s;
 }
 
+/// `text` with every `from` replaced by `to`: the unsharded job ran into another folder, which its
+/// files name (the leaderboard's per-method work folders).
+std::string moved(std::string text, const std::string& from, const std::string& to) {
+  for (size_t at = 0; (at = text.find(from, at)) != std::string::npos; at += to.size()) text.replace(at, from.size(), to);
+  return text;
+}
+
 }  // namespace
 
 TEST_CASE("merge: run shard records make the unsharded run.json, the predictions byte-identical", "[cli][merge][shard]") {
@@ -47,7 +54,7 @@ TEST_CASE("merge: run shard records make the unsharded run.json, the predictions
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   CHECK(r.out == "merged 3 run shard records\n");
-  CHECK(without_command(sh + "/run.json") == without_command(full + "/run.json"));
+  CHECK(without_command(sh + "/run.json") == moved(without_command(full + "/run.json"), full, sh));
   CHECK(test::read_json(sh + "/run.json").at("lipbench").at("command").get<std::string>().find("merge") != std::string::npos);
   size_t files = 0;
   for (const auto& e : fs::directory_iterator(full)) {
@@ -99,7 +106,7 @@ TEST_CASE("merge: leaderboard shards make leaderboard.json, .md and .csv of the 
   for (const char* f : {"leaderboard.json", "leaderboard.md", "leaderboard.csv"}) {
     INFO(f);
     REQUIRE(fs::exists(full + "/" + f));
-    CHECK(without_command(sh + "/" + f) == without_command(full + "/" + f));
+    CHECK(without_command(sh + "/" + f) == moved(without_command(full + "/" + f), full, sh));
   }
   auto e = test::lipbench("merge " + sh + "/leaderboard.shard-0001-of-0002.json " + sh + "/leaderboard.shard-0002-of-0002.json --latex " +
                           dir / "t.tex");
@@ -126,7 +133,7 @@ TEST_CASE("merge: ablate shards make Table 1 of the unsharded sweep", "[cli][mer
   for (const char* f : {"table1.json", "table1.md", "table1.csv", "table1.tex"}) {
     INFO(f);
     REQUIRE(fs::exists(full + "/" + f));
-    CHECK(without_command(sh + "/" + f) == without_command(full + "/" + f));
+    CHECK(without_command(sh + "/" + f) == moved(without_command(full + "/" + f), full, sh));
   }
 }
 
