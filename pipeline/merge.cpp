@@ -1,6 +1,7 @@
 #include "pipeline/merge.hpp"
 
 #include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <set>
@@ -139,8 +140,8 @@ MergeOutcome merge_results(const std::vector<MergeInput>& inputs, const std::str
     if (!kind.recognises(inputs.front().json)) continue;
     for (const auto& in : inputs)
       if (!kind.recognises(in.json))
-        throw InputError(in.file, "shard: not a " + std::string(kind.name) + " like " + inputs.front().file +
-                                      " (merge takes results of one kind)");
+        throw InputError(in.file, std::string("shard: not ") + (std::strchr("aeiou", kind.name[0]) ? "an " : "a ") + kind.name +
+                                      " result like " + inputs.front().file + " (merge takes results of one kind)");
     MergeOutcome m = kind.merge(inputs, command);
     m.kind = kind.name;
     return m;

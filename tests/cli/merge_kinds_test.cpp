@@ -84,7 +84,7 @@ TEST_CASE("merge: run shard records make the unsharded run.json, the predictions
   CHECK_FALSE(fs::exists(none));
   e = test::lipbench("merge " + recs + " " + ea + " --json " + none);
   CHECK(e.exit_code == 2);
-  CHECK_THAT(e.err, StartsWith("lipbench: " + ea + ": shard: not a run shard record like"));
+  CHECK_THAT(e.err, StartsWith("lipbench: " + ea + ": shard: not a run shard record result like"));
   CHECK_FALSE(fs::exists(none));
 }
 
