@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # lipbench's commands (README):
 #   ./run.sh demo       install what is missing, build lipbench, run the main job on the embedded dataset
-#   ./run.sh test       install what is missing, build everything, run the whole normal suite (ctest)
+#   ./run.sh test       install what is missing (and, when apt can, TEST_PACKAGES: Slurm, Dask), build
+#                       everything, run the whole normal suite (ctest)
 #   ./run.sh sanitize   install what is missing, build the parsers, metrics, runner and CLI with
 #                       AddressSanitizer + UndefinedBehaviorSanitizer (-O1, tree build-asan, no renderer)
 #                       and run their tests there (SANITIZE_TARGETS): the code that reads other
@@ -26,6 +27,41 @@ PACKAGES=(
   # libcrypto.so.3, loaded at run time for SHA-256 (core/sha256.cpp; without it, the slower built-in code)
   libssl3
 )
+# Packages only some tests need (tests/CMakeLists.txt): the Slurm tests (label slurm) start a
+# single-node Slurm from slurm-wlm and munge, the Dask test (tests/python/test_dask.py) runs
+# python3-distributed. `test` installs them too, each on its own, and goes on without the ones that
+# cannot be installed: their tests then report themselves skipped (ctest "Skipped", pytest "s").
+TEST_PACKAGES=(slurm-wlm munge python3-distributed)
+
+# missing_packages NAME...: the names dpkg does not list as installed.
+missing_packages() {
+  local p
+  for p in "$@"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || echo "$p"
+  done
+}
+
+# The optional test packages: installed when apt can, one at a time so that one that cannot be
+# installed (no such package on this release, no network, no root) leaves the others; never fatal.
+install_test_packages() {
+  local missing=() p sudo=()
+  mapfile -t missing < <(missing_packages "${TEST_PACKAGES[@]}")
+  ((${#missing[@]} == 0)) && return 0
+  if [[ $(id -u) -ne 0 ]]; then
+    if ! command -v sudo >/dev/null || ! sudo -n true 2>/dev/null; then
+      echo "run.sh: not installing ${missing[*]} (no root and no sudo): their tests will say they are skipped" >&2
+      return 0
+    fi
+    sudo=(sudo -n)
+  fi
+  export DEBIAN_FRONTEND=noninteractive
+  "${sudo[@]}" apt-get update -qq || true
+  for p in "${missing[@]}"; do
+    echo "run.sh: installing the test package $p" >&2
+    "${sudo[@]}" apt-get install -y -qq --no-install-recommends "$p" ||
+      echo "run.sh: could not install $p: the tests that need it will say they are skipped" >&2
+  done
+}
 
 install_packages() {
   local missing=()
@@ -103,6 +139,7 @@ case "$cmd" in
     ;;
   test)
     install_packages
+    install_test_packages
     build
     (cd "${BUILD_DIR:-build}" && ctest --output-on-failure -j"$(nproc)" --timeout 600)
     ;;

@@ -186,6 +186,16 @@ if(LIPBENCH_BUILD_PYTHON)
   endforeach()
 endif()
 
+# A real single-node Slurm on localhost (tests/slurm/start_slurm.sh; docs/SCALE.md "Slurm"): the
+# test starts munged, slurmctld and slurmd in a temporary folder and submits lipbench job arrays.
+# Without Debian's slurm-wlm and munge the script exits 77: ctest reports it skipped, not passed.
+# RESOURCE_LOCK: one test cluster at a time (each has its own folder and ports; the lock spares the cores).
+foreach(mode cluster)
+  add_test(NAME slurm_${mode} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_test.sh ${mode} $<TARGET_FILE:lipbench>)
+  set_tests_properties(slurm_${mode} PROPERTIES LABELS slurm TIMEOUT ${LIPBENCH_TEST_TIMEOUT} SKIP_RETURN_CODE 77
+    RESOURCE_LOCK lipbench_slurm)
+endforeach()
+
 # FaceFormer's whole-process prediction from a .pth, for bench/faceformer_bench.sh (not a test).
 add_executable(faceformer_predict runner/faceformer_predict.cpp)
 target_link_libraries(faceformer_predict PRIVATE lipbench::runner lipbench::io lipbench::core)

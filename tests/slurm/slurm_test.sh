@@ -1,0 +1,77 @@
+#!/usr/bin/env bash
+# The Slurm tests (ctest label `slurm`, tests/CMakeLists.txt; docs/SCALE.md "Slurm"): each starts a
+# real single-node Slurm on localhost (start_slurm.sh), submits lipbench jobs to it and checks what
+# they wrote against the same job run here without Slurm, on the synthetic `mini` set and the tiny
+# Imitator of tools/models/.
+#
+#   tests/slurm/slurm_test.sh cluster  LIPBENCH   a job array of plain (unsharded) `lipbench eval`s,
+#                                                 each equal to the local one; the task variables
+#                                                 each task saw; a job held by --dependency=afterok
+#   tests/slurm/slurm_test.sh run_eval LIPBENCH   tools/slurm/run_eval.sh with 3 shards: the merged
+#                                                 eval.json and run.json equal the unsharded ones but
+#                                                 for lipbench.command, every .npy byte-identical
+# Exit 77 (ctest's SKIP_RETURN_CODE) when Slurm is not installed.
+set -euo pipefail
+mode=$1
+lipbench=$(realpath "$2")
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+root=$(cd "$here/../.." && pwd)
+py=/usr/bin/python3
+model=$root/tools/models/imitator_tiny.safetensors
+
+# shellcheck source=start_slurm.sh
+source "$here/start_slurm.sh"
+slurm_start
+work=$SLURM_TEST_DIR/work
+mkdir -p "$work"
+cd "$work"
+
+fail() {
+  echo "slurm_test: FAILED: $*" >&2
+  exit 1
+}
+
+# The inputs and the unsharded reference, here, without Slurm.
+timeout 120 "$lipbench" synth --preset mini --out MINI -q
+timeout 120 "$lipbench" run --model "$model" --data MINI --split test --out ref_pred --quiet
+timeout 120 "$lipbench" eval --data MINI --pred ref_pred --split test --json ref_eval.json >/dev/null
+
+case "$mode" in
+  cluster)
+    # shellcheck disable=SC2016  # expanded by the job
+    array=$(sbatch --parsable --array=0-2 --output="$work/task-%a.out" --wrap \
+      'echo "task $SLURM_ARRAY_TASK_ID of $SLURM_ARRAY_TASK_COUNT from $SLURM_ARRAY_TASK_MIN" > '"$work"'/task-$SLURM_ARRAY_TASK_ID.env
+       exec '"$lipbench"' eval --data MINI --pred ref_pred --split test --json '"$work"'/eval-$SLURM_ARRAY_TASK_ID.json')
+    after=$(sbatch --parsable --dependency=afterok:"$array" --output="$work/after.out" --wrap \
+      "ls $work/eval-0.json $work/eval-1.json $work/eval-2.json > $work/after.txt")
+    slurm_wait_jobs 240 "$array" "$after"
+    for k in 0 1 2; do
+      [[ $(cat "task-$k.env") == "task $k of 3 from 0" ]] || fail "task $k saw: $(cat "task-$k.env")"
+      $py "$here/same_result.py" ref_eval.json "eval-$k.json" || fail "the job's eval-$k.json differs from the local one"
+    done
+    [[ $(wc -l <after.txt) == 3 ]] || fail "the afterok job did not see the three results: $(cat after.txt)"
+    echo "slurm_test cluster: 3 array tasks and 1 dependent job completed; each eval equals the local one"
+    ;;
+  run_eval)
+    LIPBENCH=$lipbench DATA=$work/MINI SPLIT=test MODEL=$model OUT=$work/out SHARDS=3 RUN_ARGS="--quiet" \
+      timeout 60 "$root/tools/slurm/run_eval.sh" | tee submit.txt
+    read -r -a jobs <<<"$(sed -n 's/^jobs: //p' submit.txt)"
+    ((${#jobs[@]} == 4)) || fail "run_eval.sh printed no four job ids"
+    slurm_wait_jobs 480 "${jobs[@]}"
+    $py "$here/same_result.py" ref_eval.json out/eval.json || fail "the merged eval.json differs from the unsharded one"
+    $py "$here/same_result.py" ref_pred/run.json out/pred/run.json || fail "the merged run.json differs from the unsharded one"
+    n=0
+    for f in ref_pred/*.npy; do
+      cmp "$f" "out/pred/$(basename "$f")" || fail "out/pred/$(basename "$f") differs from the unsharded prediction"
+      n=$((n + 1))
+    done
+    ((n == 6)) || fail "expected the 6 test sequences, the unsharded run wrote $n"
+    extra=$(comm -13 <(cd ref_pred && ls) <(cd out/pred && ls) | grep -v '^run\.shard-' || true)
+    [[ -z $extra ]] || fail "the sharded folder holds files the unsharded one does not: $extra"
+    ls out/eval/eval.shard-000{1,2,3}-of-0003.json >/dev/null || fail "the three shard results are not in out/eval"
+    echo "slurm_test run_eval: 3 shards of run and eval merged; eval.json and run.json equal the unsharded ones but for the command, $n .npy byte-identical"
+    ;;
+  *)
+    fail "unknown mode '$mode'"
+    ;;
+esac
