@@ -470,7 +470,11 @@ py::dict score(py::object gt, py::object pred, py::object templ, py::object regi
   return values_dict(out.sequences.at(0).score, s->names);
 }
 
-/// Accumulates sequences; result() is the result JSON of `lipbench eval` over them.
+/// Accumulates sequences; result() is the result JSON of `lipbench eval` over them. Safe to share
+/// between threads: add() scores without the GIL and without the lock (calls from several threads
+/// overlap), and holds the lock only to set up, reserve the id and append, in the order the calls
+/// finish. The lock is never waited for with the GIL held (lock_without_gil), so a thread inside
+/// add() that needs the GIL back cannot deadlock with one waiting for the lock.
 class Scorer {
  public:
   Scorer(ScoreArgs a) : args_(std::move(a)) {}
@@ -478,30 +482,39 @@ class Scorer {
   py::dict add(py::object gt, py::object pred, py::object sequence_id, std::string subject, py::object templ) {
     HeldVertices g = held_vertices(gt, "gt");
     HeldVertices p = held_vertices(pred, "pred");
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (!setup_) setup_ = make_setup(args_, g.view.vertices, !templ.is_none());
-    const std::string id = sequence_id.is_none() ? "sequence_" + std::to_string(outcome_.sequences.size())
-                                                 : py::str(sequence_id).cast<std::string>();
-    if (!ids_.insert(id).second) throw InputError("sequence_id", "'" + id + "' was already added");
-    std::optional<Template> own;
-    if (!templ.is_none()) own = template_from(templ, setup_->vertices, "template");
-    const Template* t = own ? &*own : setup_->tmpl ? &*setup_->tmpl : nullptr;
-    if (setup_->upper && !t) throw InputError("template", "FDD metrics need the subject's template (template=)");
+    const ScoreSetup* setup = nullptr;
+    std::string id;
+    {
+      std::unique_lock<std::mutex> lock = lock_without_gil();
+      if (!setup_) setup_ = make_setup(args_, g.view.vertices, !templ.is_none());
+      setup = setup_.get();  // never replaced once made: read below without the lock
+      // ids_ holds the sequences added and those being added (a failed add removes its id)
+      id = sequence_id.is_none() ? "sequence_" + std::to_string(ids_.size()) : py::str(sequence_id).cast<std::string>();
+      if (!ids_.insert(id).second) throw InputError("sequence_id", "'" + id + "' was already added");
+    }
     metrics::EvalOutcome one;
+    py::dict values;
     try {
-      one = run_released([&] { return score_pair(*setup_, g, p, id, subject, t); });
+      std::optional<Template> own;
+      if (!templ.is_none()) own = template_from(templ, setup->vertices, "template");
+      const Template* t = own ? &*own : setup->tmpl ? &*setup->tmpl : nullptr;
+      if (setup->upper && !t) throw InputError("template", "FDD metrics need the subject's template (template=)");
+      one = run_released([&] { return score_pair(*setup, g, p, id, subject, t); });
+      values = values_dict(one.sequences.at(0).score, setup->names);
     } catch (...) {
+      std::unique_lock<std::mutex> lock = lock_without_gil();
       ids_.erase(id);
       throw;
     }
+    std::unique_lock<std::mutex> lock = lock_without_gil();
     if (outcome_.alignment_policy.empty()) outcome_.alignment_policy = one.alignment_policy;
     outcome_.warnings.insert(outcome_.warnings.end(), one.warnings.begin(), one.warnings.end());
     outcome_.sequences.push_back(std::move(one.sequences.at(0)));
-    return values_dict(outcome_.sequences.back().score, setup_->names);
+    return values;
   }
 
   py::object result() {
-    std::lock_guard<std::mutex> lock(mutex_);
+    std::unique_lock<std::mutex> lock = lock_without_gil();
     if (!setup_ || outcome_.sequences.empty()) throw InputError("Scorer", "no sequences were added");
     metrics::EvalOutcome out = outcome_;
     out.metrics = setup_->names;
@@ -522,11 +535,21 @@ class Scorer {
   }
 
   size_t size() {
-    std::lock_guard<std::mutex> lock(mutex_);
+    std::unique_lock<std::mutex> lock = lock_without_gil();
     return outcome_.sequences.size();
   }
 
  private:
+  /// The lock, waited for with the GIL released (the GIL is held again on return).
+  std::unique_lock<std::mutex> lock_without_gil() {
+    std::unique_lock<std::mutex> lock(mutex_, std::try_to_lock);
+    if (!lock.owns_lock()) {
+      py::gil_scoped_release nogil;
+      lock.lock();
+    }
+    return lock;
+  }
+
   ScoreArgs args_;
   std::mutex mutex_;
   std::unique_ptr<ScoreSetup> setup_;
