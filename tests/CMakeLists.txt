@@ -180,10 +180,13 @@ set_tests_properties(source_rules PROPERTIES LABELS source TIMEOUT ${LIPBENCH_TE
 if(LIPBENCH_BUILD_PYTHON)
   foreach(f eval score scorer imitator_read model model_ckpt read_h5 landmarks protocol errors threads dask)
     add_test(NAME python_${f}
-      COMMAND ${LIPBENCH_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
+      COMMAND ${LIPBENCH_PYTHON} -m pytest -q -rs -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
     set_tests_properties(python_${f} PROPERTIES LABELS python TIMEOUT ${LIPBENCH_TEST_TIMEOUT}
       ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;LIPBENCH_BIN=${PROJECT_BINARY_DIR}/bin/lipbench;PYTHONDONTWRITEBYTECODE=1")
   endforeach()
+  # Without Dask's distributed, test_dask.py skips itself with a reason starting with the marker
+  # (printed by -rs): ctest reports the test as skipped, not passed.
+  set_tests_properties(python_dask PROPERTIES SKIP_REGULAR_EXPRESSION LIPBENCH_TEST_SKIPPED)
 endif()
 
 # A real single-node Slurm on localhost (tests/slurm/start_slurm.sh; docs/SCALE.md "Slurm"): the
