@@ -7,6 +7,9 @@
 #   tests/slurm/slurm_test.sh cluster  LIPBENCH   a job array of plain (unsharded) `lipbench eval`s,
 #                                                 each equal to the local one; the task variables
 #                                                 each task saw; a job held by --dependency=afterok
+#   tests/slurm/slurm_test.sh eval     LIPBENCH   tools/slurm/run_eval.sh with PRED (eval only), 3 shards:
+#                                                 the merged eval.json equals the unsharded one but
+#                                                 for lipbench.command
 #   tests/slurm/slurm_test.sh run_eval LIPBENCH   tools/slurm/run_eval.sh with 3 shards: the merged
 #                                                 eval.json and run.json equal the unsharded ones but
 #                                                 for lipbench.command, every .npy byte-identical
@@ -34,14 +37,14 @@ fail() {
 # The inputs and the unsharded reference, here, without Slurm.
 timeout 120 "$lipbench" synth --preset mini --out MINI -q
 timeout 120 "$lipbench" run --model "$model" --data MINI --split test --out ref_pred --quiet
-timeout 120 "$lipbench" eval --data MINI --pred ref_pred --split test --json ref_eval.json >/dev/null
+timeout 120 "$lipbench" eval --data "$work/MINI" --pred "$work/ref_pred" --split test --json ref_eval.json >/dev/null
 
 case "$mode" in
   cluster)
     # shellcheck disable=SC2016  # expanded by the job
     array=$(sbatch --parsable --array=0-2 --output="$work/task-%a.out" --wrap \
       'echo "task $SLURM_ARRAY_TASK_ID of $SLURM_ARRAY_TASK_COUNT from $SLURM_ARRAY_TASK_MIN" > '"$work"'/task-$SLURM_ARRAY_TASK_ID.env
-       exec '"$lipbench"' eval --data MINI --pred ref_pred --split test --json '"$work"'/eval-$SLURM_ARRAY_TASK_ID.json')
+       exec '"$lipbench"' eval --data '"$work"'/MINI --pred '"$work"'/ref_pred --split test --json '"$work"'/eval-$SLURM_ARRAY_TASK_ID.json')
     after=$(sbatch --parsable --dependency=afterok:"$array" --output="$work/after.out" --wrap \
       "ls $work/eval-0.json $work/eval-1.json $work/eval-2.json > $work/after.txt")
     slurm_wait_jobs 240 "$array" "$after"
@@ -51,6 +54,20 @@ case "$mode" in
     done
     [[ $(wc -l <after.txt) == 3 ]] || fail "the afterok job did not see the three results: $(cat after.txt)"
     echo "slurm_test cluster: 3 array tasks and 1 dependent job completed; each eval equals the local one"
+    ;;
+  eval)
+    LIPBENCH=$lipbench DATA=$work/MINI SPLIT=test PRED=$work/ref_pred OUT=$work/out SHARDS=3 \
+      timeout 60 "$root/tools/slurm/run_eval.sh" | tee submit.txt
+    read -r -a jobs <<<"$(sed -n 's/^jobs: //p' submit.txt)"
+    ((${#jobs[@]} == 2)) || fail "run_eval.sh printed no two job ids"
+    slurm_wait_jobs 300 "${jobs[@]}"
+    ls out/eval/eval.shard-000{1,2,3}-of-0003.json >/dev/null || fail "the three shard results are not in out/eval"
+    for k in 1 2 3; do
+      n=$($py -c 'import json, sys; print(len(json.load(open(sys.argv[1]))["sequences"]))' "out/eval/eval.shard-000$k-of-0003.json")
+      ((n == 2)) || fail "shard $k/3 scored $n sequences, expected 2 of the 6"
+    done
+    $py "$here/same_result.py" ref_eval.json out/eval.json || fail "the merged eval.json differs from the unsharded one"
+    echo "slurm_test eval: 3 eval shards merged by the afterok job; eval.json equals the unsharded one but for the command"
     ;;
   run_eval)
     LIPBENCH=$lipbench DATA=$work/MINI SPLIT=test MODEL=$model OUT=$work/out SHARDS=3 RUN_ARGS="--quiet" \
