@@ -136,6 +136,8 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/run_test.cpp
   pipeline/run_load_test.cpp
   pipeline/shard_test.cpp
+  pipeline/run_shards_test.cpp
+  pipeline/ablate_shards_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
@@ -151,6 +153,7 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_rates_test.cpp
   cli/fs_error_test.cpp
   cli/no_renderer_test.cpp
+  cli/run_shard_test.cpp
 )
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
 # The rendering tests read the drawn PNGs and videos back with OpenCV; without the renderer they are not built.
