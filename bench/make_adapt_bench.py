@@ -4,7 +4,7 @@ outputs, random weights at the scale of a trained model) as a lipbench model fil
 motion-decoder tensors, and 4 reference sequences of 4 s (120 frames at 30 fps): viseme features
 and aligned ground-truth offsets (meters), plus 2 validation sequences of the same size, as the npz that `lipbench adapt --features-npz` and
 tools/reference_adapt.py --features read.
-    make_adapt_bench.py WORK_DIR
+    make_adapt_bench.py WORK_DIR [REFS]     (REFS reference sequences, default 4; bench/adapt_sweep_cost.sh)
 """
 import json
 import os
@@ -19,7 +19,8 @@ import adapt_fixtures  # noqa: E402  (its safetensors writer and target generato
 def main():
     work = sys.argv[1]
     os.makedirs(work, exist_ok=True)
-    fd, V, frames = 64, 5023, [120, 120, 120, 120, 120, 120]  # 4 references + 2 validation sequences
+    refs = int(sys.argv[2]) if len(sys.argv) > 2 else 4
+    fd, V, frames = 64, 5023, [120] * (refs + 2)  # the references + 2 validation sequences
     dec, obj, style0, seqs = adapt_fixtures.make_case(2024, fd, V, frames)
     tensors = dict(dec)
     tensors["obj_vector.weight"] = obj
@@ -27,10 +28,10 @@ def main():
     adapt_fixtures.write_safetensors(os.path.join(work, "decoder.safetensors"), tensors,
                                      {"format": "lipbench-imitator-v1", "config": json.dumps(cfg)})
     feats = {}
-    for i, (X, Y) in enumerate(seqs[:4]):
+    for i, (X, Y) in enumerate(seqs[:refs]):
         feats[f"features_{i}"] = X
         feats[f"offsets_{i}"] = Y
-    for i, (X, Y) in enumerate(seqs[4:]):  # the official protocol's held-out sentences (19, 20)
+    for i, (X, Y) in enumerate(seqs[refs:]):  # the official protocol's held-out sentences (19, 20)
         feats[f"val_features_{i}"] = X
         feats[f"val_offsets_{i}"] = Y
     np.savez(os.path.join(work, "features.npz"), **feats)
