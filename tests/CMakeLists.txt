@@ -138,6 +138,7 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/shard_test.cpp
   pipeline/run_shards_test.cpp
   pipeline/ablate_shards_test.cpp
+  pipeline/shard_eval_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
@@ -154,6 +155,7 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/fs_error_test.cpp
   cli/no_renderer_test.cpp
   cli/run_shard_test.cpp
+  cli/merge_test.cpp
 )
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
 # The rendering tests read the drawn PNGs and videos back with OpenCV; without the renderer they are not built.
@@ -181,7 +183,7 @@ set_tests_properties(source_rules PROPERTIES LABELS source TIMEOUT ${LIPBENCH_TE
 # run.sh (which selects its labels) leaves them out: an ASan-instrumented extension cannot be
 # loaded into an uninstrumented interpreter.
 if(LIPBENCH_BUILD_PYTHON)
-  foreach(f eval score scorer imitator_read model model_ckpt read_h5 landmarks protocol errors threads dask)
+  foreach(f eval score scorer imitator_read model model_ckpt read_h5 landmarks protocol errors shard threads dask)
     add_test(NAME python_${f}
       COMMAND ${LIPBENCH_PYTHON} -m pytest -q -rs -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
     set_tests_properties(python_${f} PROPERTIES LABELS python TIMEOUT ${LIPBENCH_TEST_TIMEOUT}
