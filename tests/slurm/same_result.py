@@ -1,5 +1,6 @@
 """same_result.py A.json B.json: exit 0 when the two lipbench JSON files are equal but for
-"lipbench.command" (the command line each records), else print the first difference and exit 1.
+"lipbench.command" (the command line each records; wherever a "lipbench" object holds one, e.g.
+Table 1's provenance.lipbench.command), else print the first difference and exit 1.
 The comparison is of the parsed values and, with the command removed from both, of the bytes:
 lipbench writes its JSON with one fixed layout, so equal values in a different layout or key
 order would be a difference too."""
@@ -7,12 +8,25 @@ import json
 import sys
 
 
+def pop_commands(j, found):
+    """Removes "command" from every "lipbench" object in j (in document order), appending each to found."""
+    if isinstance(j, dict):
+        for k, v in j.items():
+            if k == "lipbench" and isinstance(v, dict) and "command" in v:
+                found.append(v.pop("command"))
+            pop_commands(v, found)
+    elif isinstance(j, list):
+        for v in j:
+            pop_commands(v, found)
+
+
 def without_command(path):
     with open(path, "rb") as f:
         raw = f.read()
     j = json.loads(raw)
-    command = j.get("lipbench", {}).pop("command", None)
-    return j, raw, command
+    commands = []
+    pop_commands(j, commands)
+    return j, raw, commands
 
 
 def first_difference(a, b, where="$"):
@@ -45,8 +59,11 @@ def main():
         print(f"{sys.argv[1]} and {sys.argv[2]} differ at {d}")
         return 1
     # The bytes, with each file's own command line replaced by the other's.
-    if cmd_a is not None and cmd_b is not None:
-        raw_a = raw_a.replace(json.dumps(cmd_a, ensure_ascii=False).encode(), json.dumps(cmd_b, ensure_ascii=False).encode(), 1)
+    if len(cmd_a) != len(cmd_b):
+        print(f"{sys.argv[1]} records {len(cmd_a)} commands, {sys.argv[2]} {len(cmd_b)}")
+        return 1
+    for x, y in zip(cmd_a, cmd_b):
+        raw_a = raw_a.replace(json.dumps(x, ensure_ascii=False).encode(), json.dumps(y, ensure_ascii=False).encode(), 1)
     if raw_a != raw_b:
         print(f"{sys.argv[1]} and {sys.argv[2]} hold the same values but differ in their bytes")
         return 1
