@@ -537,23 +537,31 @@ class Scorer {
   }
 
   py::object result() {
-    std::unique_lock<std::mutex> lock = lock_without_gil();
-    if (!setup_ || outcome_.sequences.empty()) throw InputError("Scorer", "no sequences were added");
-    metrics::EvalOutcome out = outcome_;
-    out.metrics = setup_->names;
-    std::vector<metrics::SequenceScore> scores;
-    for (const auto& q : out.sequences) scores.push_back(q.score);
-    out.summary = metrics::aggregate(scores, out.metrics);
-    reports::Provenance prov = setup_->prov;
-    prov.command = "lipbench.Scorer";
-    prov.data = {{"path", nullptr}, {"layout", "arrays"}, {"fps", setup_->gt_fps}};
-    prov.pred = {{"path", nullptr},        {"fps", setup_->pred_fps},          {"condition", nullptr}, {"kind", "arrays"},
-                 {"units", setup_->conventions.units}, {"offsets", setup_->conventions.offsets},
-                 {"sanity_checks", setup_->conventions.checks}};
-    nlohmann::json j = reports::result_json(out, prov);
-    j["missing"] = nlohmann::json::array();
-    j["unmatched"] = nlohmann::json::array();
-    j["coverage"] = {{"split", nullptr}, {"expected", nullptr}, {"scored", out.sequences.size()}, {"missing", 0}, {"unmatched", 0}};
+    nlohmann::json j;
+    {
+      std::unique_lock<std::mutex> lock = lock_without_gil();
+      if (!setup_ || outcome_.sequences.empty()) throw InputError("Scorer", "no sequences were added");
+      // The aggregation and the JSON are C++ work on C++ values: without the GIL (the lock is held;
+      // a thread waiting for it waits without the GIL, so taking the GIL back cannot deadlock).
+      j = run_released([&] {
+        metrics::EvalOutcome out = outcome_;
+        out.metrics = setup_->names;
+        std::vector<metrics::SequenceScore> scores;
+        for (const auto& q : out.sequences) scores.push_back(q.score);
+        out.summary = metrics::aggregate(scores, out.metrics);
+        reports::Provenance prov = setup_->prov;
+        prov.command = "lipbench.Scorer";
+        prov.data = {{"path", nullptr}, {"layout", "arrays"}, {"fps", setup_->gt_fps}};
+        prov.pred = {{"path", nullptr},        {"fps", setup_->pred_fps},          {"condition", nullptr}, {"kind", "arrays"},
+                     {"units", setup_->conventions.units}, {"offsets", setup_->conventions.offsets},
+                     {"sanity_checks", setup_->conventions.checks}};
+        nlohmann::json r = reports::result_json(out, prov);
+        r["missing"] = nlohmann::json::array();
+        r["unmatched"] = nlohmann::json::array();
+        r["coverage"] = {{"split", nullptr}, {"expected", nullptr}, {"scored", out.sequences.size()}, {"missing", 0}, {"unmatched", 0}};
+        return r;
+      });
+    }
     return to_python(j);
   }
 

@@ -65,13 +65,29 @@ def test_one_scorer_shared_by_threads():
         for i in range(k, len(ps), THREADS):
             per_sequence[f"seq{i:02d}"] = s.add(ps[i][0], ps[i][1], sequence_id=f"seq{i:02d}", subject="S")
 
+    done = threading.Event()
+    reads = []
+
+    def reader():  # result() and len() while the adds run: each sees a consistent Scorer
+        while not done.is_set():
+            n = len(s)
+            if n:
+                r = s.result()
+                reads.append((n, len(r["sequences"]), r["coverage"]["scored"]))
+            time.sleep(0)
+
     threads = [threading.Thread(target=work, args=(k,), daemon=True) for k in range(THREADS)]
+    watcher = threading.Thread(target=reader, daemon=True)
+    watcher.start()
     for t in threads:
         t.start()
     deadline = time.monotonic() + 120
     for t in threads:
         t.join(timeout=max(0.0, deadline - time.monotonic()))
-    assert not any(t.is_alive() for t in threads), "Scorer.add from several threads did not finish (deadlock)"
+    done.set()
+    watcher.join(timeout=max(1.0, deadline - time.monotonic()))
+    assert not any(t.is_alive() for t in threads + [watcher]), "Scorer calls from several threads did not finish (deadlock)"
+    assert all(n <= m == c <= len(ps) for n, m, c in reads), reads
     assert len(s) == len(ps)
     shared = s.result()
 
