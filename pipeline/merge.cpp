@@ -9,6 +9,8 @@
 #include "core/version.hpp"
 #include "io/json_file.hpp"
 #include "pipeline/eval_result.hpp"
+#include "pipeline/protocols.hpp"
+#include "pipeline/sample_metrics.hpp"
 #include "pipeline/shard.hpp"
 
 namespace lipbench::pipeline {
@@ -26,9 +28,16 @@ struct MergeKind {
 };
 
 /// The kinds of result `lipbench merge` combines, tried in this order on the first input; every
-/// other input must be of the same kind. A new kind is one entry: its recognizer (a look at the
-/// JSON's own format key) and its merge function, in a file of its own (e.g. run records,
-/// ablation results, leaderboards), declared in merge.hpp.
+/// other input must be of the same kind (else exit 2 naming the file). A new kind is one entry:
+/// - its recognizer, `bool is_x(const nlohmann::json&)`: a look at the JSON's own format key
+///   (never at the file name), true only for that kind's shard results;
+/// - its merge, `MergeOutcome merge_x(const std::vector<MergeInput>&, const std::string& command)`,
+///   in a file of its own, declared in merge.hpp: it checks the shards (InputError(file,
+///   "field: ...") for each refusal) and returns the merged JSON in MergeOutcome::json, which
+///   `lipbench merge --json` and `lipbench.merge` write; `eval` and `method` stay empty for kinds
+///   without eval tables. E.g. {"run record", is_run_record, merge_run_records},
+///   {"ablation result", is_ablation_result, merge_ablation_results},
+///   {"leaderboard", is_leaderboard, merge_leaderboards}.
 const MergeKind kMergeKinds[] = {
     {"eval shard", is_eval_shard, merge_eval_shards},
 };
@@ -99,7 +108,7 @@ MergeOutcome merge_results(const std::vector<MergeInput>& inputs, const std::str
                                     short_text(in.json["shard"].is_object() ? in.json["shard"].value("format", nlohmann::json("?"))
                                                                             : in.json["shard"]) + ")"
                               : "shard: missing: not a shard result (merge takes " + kinds_text() +
-                                    ", e.g. the JSONs of eval --shard K/N)";
+                                    ", e.g. the JSONs of eval with " + option_ref("shard") + " K/N)";
   throw InputError(in.file, why);
 }
 
@@ -112,7 +121,7 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
   };
   std::vector<Part> parts;
   for (const auto& in : inputs) {
-    if (!is_eval_shard(in.json)) throw InputError(in.file, "shard: missing: not the result of eval --shard K/N");
+    if (!is_eval_shard(in.json)) throw InputError(in.file, "shard: missing: not the result of an eval with " + option_ref("shard") + " K/N");
     const nlohmann::json& s = in.json["shard"];
     for (const char* key : {"index", "count", "ids", "ids_sha256", "shard_ids", "files", "first_file", "context", "scored"})
       member(in, s, key, std::string("shard.") + key);
@@ -142,9 +151,10 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
                                     short_text((*ref.shard)["count"]));
     const nlohmann::json& c = *p.context;
     const nlohmann::json& rc = *ref.context;
+    same(without_abs_path(member(in, c, "data", "data")), without_abs_path(member(*ref.in, rc, "data", "data")), "data",
+         "the data (path, layout, rate or manifest hash of the whole job)");
     for (const char* key : {"protocol", "metrics", "regions", "metric_region", "lip_source", "region_files"})
       same(member(in, c, key, std::string("shard.context.") + key), member(*ref.in, rc, key, key), key, key);
-    same(without_abs_path(member(in, c, "data", "data")), without_abs_path(rc.at("data")), "data", "the data (path, layout, rate or manifest hash of the whole job)");
     same(without_abs_path(member(in, c, "pred", "pred")), without_abs_path(rc.at("pred")), "pred", "the prediction settings");
     const nlohmann::json& record = member(in, c, "prediction_provenance", "prediction_provenance");
     const nlohmann::json& ref_record = rc.at("prediction_provenance");
@@ -185,6 +195,7 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
   // Every id of the job in exactly one shard, and each shard's files where the job has them.
   std::map<std::string, const Part*> owner;
   EvalScored merged;
+  SampleGroups groups;  // the sample metrics' groups, when the job has them
   size_t next_file = 0;
   for (const auto& [k, p] : by_index) {
     const MergeInput& in = *p->in;
@@ -212,6 +223,15 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
     merged.dtypes.insert(merged.dtypes.end(), s.dtypes.begin(), s.dtypes.end());
     merged.resampled_from.insert(s.resampled_from.begin(), s.resampled_from.end());
     merged.warnings.insert(merged.warnings.end(), s.warnings.begin(), s.warnings.end());
+    if (!ref.context->at("sample_metrics").is_null()) {
+      SampleGroups g = sample_groups_from_json(member(in, *p->shard, "sample_groups", "shard.sample_groups"), in.file);
+      for (auto& [key, v] : g.sums) {
+        if (groups.sums.count(key))
+          throw InputError(in.file, "shard.sample_groups: group '" + key + "' is also in another shard (the shards overlap)");
+        groups.sums[key] = v;
+      }
+      for (auto& [key, v] : g.per.items()) groups.per[key] = v;
+    }
   }
   std::vector<std::string> ids;
   for (const auto& [id, p] : owner) ids.push_back(id);  // sorted (std::map)
@@ -225,7 +245,14 @@ MergeOutcome merge_eval_shards(const std::vector<MergeInput>& inputs, const std:
   MergeOutcome m;
   metrics::EvalOutcome out;
   try {
-    m.json = assemble_eval_result(*ref.context, merged, command, nullptr, &m.notes, &out);
+    nlohmann::json sample_json;
+    if (const nlohmann::json& sm = ref.context->at("sample_metrics"); !sm.is_null()) {
+      const nlohmann::json& protocol = ref.context->at("protocol");
+      sample_json = sample_metrics_block(sm.at("names").get<std::vector<std::string>>(), groups, sm.at("by_sample").get<bool>(),
+                                         sm.at("region"),
+                                         protocol.is_null() ? nullptr : &protocol_preset(protocol.at("name").get<std::string>()));
+    }
+    m.json = assemble_eval_result(*ref.context, merged, command, sample_json, &m.notes, &out);
   } catch (const nlohmann::json::exception& e) {
     throw FormatError(ref.in->file, "shard.context: malformed (" + std::string(e.what()) + ")");
   }
