@@ -15,8 +15,11 @@
 # style and the two-stage adaptation), so SHARDS beyond their number leaves tasks with nothing to do
 # (they still succeed). The paper's sweep over subjects and seeds is one submission per pair:
 #   for s in $SUBJECTS; do for seed in 0 1 2; do SUBJECT=$s SEED=$seed OUT=/shared/abl/${s}_$seed tools/slurm/ablate.sh; done; done
-# A failed task can be submitted again alone (`sbatch --array=K`, LIPBENCH_SLURM_STAGE=ablate):
-# every shard writes only its own files, atomically.
+# A failed task is run again with its shard given (not `sbatch --array=K`, which would make it shard
+# 1/1), by hand or as a job, with the same environment, then the merge stage; every shard writes
+# only its own files, atomically, so this is safe:
+#   LIPBENCH_SLURM_STAGE=ablate LIPBENCH_SHARD=2/4 sbatch --export=ALL tools/slurm/ablate.sh
+#   LIPBENCH_SLURM_STAGE=ablate-merge tools/slurm/ablate.sh
 #
 # Environment (the jobs get the submitter's environment, sbatch --export=ALL):
 #   LIPBENCH     the lipbench executable, a path every node can run (default: `lipbench` on PATH)
@@ -31,6 +34,7 @@
 #   SBATCH_ARGS  more flags for every sbatch (e.g. "--time=02:00:00 --cpus-per-task=2")
 #   WAIT=1       wait for the jobs and exit 0 when the merged table was written
 #   WAIT_TIMEOUT seconds to wait with WAIT=1 (default: 86400)
+#   LIPBENCH_SHARD  K/N for a stage run again by hand (default: auto, the array task's shard)
 # Outputs: OUT/table1.{json,md,csv,tex} (or table2.*), OUT/pred/, OUT/results/, OUT/logs/ (the
 # rows', as the unsharded sweep writes them), OUT/ablation.shard-*.json, OUT/slurm/ (the jobs' logs).
 set -euo pipefail
@@ -55,7 +59,7 @@ stage=${LIPBENCH_SLURM_STAGE:-submit}
 case "$stage" in
   ablate)
     exec "$LIPBENCH" ablate "$TABLE" --model "$MODEL" --data "$DATA" --subject "$SUBJECT" --seed "$SEED" \
-      "${ablate_args[@]}" --shard auto --out "$OUT" --quiet
+      "${ablate_args[@]}" --shard "${LIPBENCH_SHARD:-auto}" --out "$OUT" --quiet
     ;;
   ablate-merge)
     shopt -s nullglob

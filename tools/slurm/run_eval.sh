@@ -13,8 +13,11 @@
 #                                              --json OUT/eval/eval.shard-K.json
 #   4. eval-merge                lipbench merge OUT/eval/eval.shard-*.json --json OUT/eval.json
 # Without MODEL, PRED names predictions already there and only 3 and 4 are submitted.
-# A failed task can be re-run alone (`sbatch --array=K ...` with the same environment): every shard
-# writes only its own files, atomically.
+# A failed task is run again with its shard given (not `sbatch --array=K`, which would make it shard
+# 1/1), by hand or as a job, with the same environment; every shard writes only its own files,
+# atomically, so this is safe. Then the merge stage:
+#   LIPBENCH_SLURM_STAGE=eval LIPBENCH_SHARD=3/8 sbatch --export=ALL tools/slurm/run_eval.sh
+#   LIPBENCH_SLURM_STAGE=eval-merge tools/slurm/run_eval.sh
 #
 # Environment (the jobs get the submitter's environment, sbatch --export=ALL):
 #   LIPBENCH     the lipbench executable, a path every node can run (default: `lipbench` on PATH)
@@ -29,6 +32,7 @@
 #   SBATCH_ARGS  more flags for every sbatch (e.g. "--partition=gpu --time=01:00:00 --cpus-per-task=4")
 #   WAIT=1       wait for the last job and exit with its status (0 when every job completed)
 #   WAIT_TIMEOUT seconds to wait with WAIT=1 (default: 86400)
+#   LIPBENCH_SHARD  K/N for a stage run again by hand (default: auto, the array task's shard)
 # Outputs: OUT/pred/ (the predictions, run.json), OUT/eval.json, OUT/eval/ (the shards' JSON),
 # OUT/logs/ (one log per job and task).
 set -euo pipefail
@@ -47,7 +51,8 @@ read -r -a eval_args <<<"${EVAL_ARGS:-}"
 stage=${LIPBENCH_SLURM_STAGE:-submit}
 case "$stage" in
   run)
-    exec "$LIPBENCH" run --model "$MODEL" --data "$DATA" --split "$SPLIT" --shard auto --out "$OUT/pred" "${run_args[@]}"
+    exec "$LIPBENCH" run --model "$MODEL" --data "$DATA" --split "$SPLIT" --shard "${LIPBENCH_SHARD:-auto}" --out "$OUT/pred" \
+      "${run_args[@]}"
     ;;
   run-merge)
     shopt -s nullglob
@@ -56,11 +61,19 @@ case "$stage" in
     exec "$LIPBENCH" merge "${records[@]}" --json "$OUT/pred/run.json"
     ;;
   eval)
-    # The shard's own file name, from the task's shard (pipeline/shard.hpp: K = (ID - MIN) / STEP + 1).
-    k=$(((SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN) / ${SLURM_ARRAY_TASK_STEP:-1} + 1))
-    name=$(printf 'eval.shard-%04d-of-%04d.json' "$k" "$SLURM_ARRAY_TASK_COUNT")
-    exec "$LIPBENCH" eval --data "$DATA" --pred "$PRED" --split "$SPLIT" --shard auto --json "$OUT/eval/$name" \
-      "${eval_args[@]}"
+    # The shard's own file name: LIPBENCH_SHARD, or the task's shard (pipeline/shard.hpp:
+    # K = (ID - MIN) / STEP + 1, N = COUNT).
+    if [[ -n ${LIPBENCH_SHARD:-} ]]; then
+      [[ $LIPBENCH_SHARD =~ ^([0-9]+)/([0-9]+)$ ]] || die "LIPBENCH_SHARD: expected K/N, got '$LIPBENCH_SHARD'"
+      k=$((10#${BASH_REMATCH[1]})) n=$((10#${BASH_REMATCH[2]}))
+    else
+      [[ -n ${SLURM_ARRAY_TASK_ID:-} ]] || die "not a task of a Slurm job array: set LIPBENCH_SHARD=K/N"
+      k=$(((SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN) / ${SLURM_ARRAY_TASK_STEP:-1} + 1)) n=$SLURM_ARRAY_TASK_COUNT
+    fi
+    name=$(printf 'eval.shard-%04d-of-%04d.json' "$k" "$n")
+    mkdir -p "$OUT/eval"
+    exec "$LIPBENCH" eval --data "$DATA" --pred "$PRED" --split "$SPLIT" --shard "${LIPBENCH_SHARD:-auto}" \
+      --json "$OUT/eval/$name" "${eval_args[@]}"
     ;;
   eval-merge)
     shopt -s nullglob
