@@ -9,6 +9,7 @@
 #include "core/version.hpp"
 #include "io/json_file.hpp"
 #include "pipeline/eval_result.hpp"
+#include "pipeline/merge_runs.hpp"
 #include "pipeline/protocols.hpp"
 #include "pipeline/sample_metrics.hpp"
 #include "pipeline/shard.hpp"
@@ -18,6 +19,16 @@ namespace {
 
 bool is_eval_shard(const nlohmann::json& j) {
   return j.is_object() && j.contains("shard") && j["shard"].is_object() && j["shard"].value("format", "") == kEvalShardFormat;
+}
+
+/// The shard records of `run --shard` (pipeline/merge_runs.hpp) into the unsharded run.json, which
+/// `merge --json` writes as run writes it (dump(2) + "\n").
+MergeOutcome merge_run_shards(const std::vector<MergeInput>& inputs, const std::string& command) {
+  std::vector<std::pair<std::string, nlohmann::json>> shards;
+  for (const auto& in : inputs) shards.emplace_back(in.file, in.json);
+  MergeOutcome m;
+  m.json = merge_run_records(shards, command);
+  return m;
 }
 
 /// One kind of result `merge` knows: how to recognise one, and how to merge several.
@@ -40,6 +51,7 @@ struct MergeKind {
 ///   {"leaderboard", is_leaderboard, merge_leaderboards}.
 const MergeKind kMergeKinds[] = {
     {"eval shard", is_eval_shard, merge_eval_shards},
+    {"run record", is_run_shard_record, merge_run_shards},
 };
 
 std::string kinds_text() {
