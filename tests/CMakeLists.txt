@@ -158,6 +158,7 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/run_shard_test.cpp
   cli/merge_test.cpp
   cli/sweep_shard_test.cpp
+  cli/merge_run_test.cpp
 )
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
 # The rendering tests read the drawn PNGs and videos back with OpenCV; without the renderer they are not built.
