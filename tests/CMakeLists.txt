@@ -159,6 +159,7 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/run_shard_test.cpp
   cli/sweep_shard_test.cpp
   cli/merge_kinds_test.cpp
+  cli/merge_run_test.cpp
 )
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
 # The rendering tests read the drawn PNGs and videos back with OpenCV; without the renderer they are not built.
@@ -186,13 +187,26 @@ set_tests_properties(source_rules PROPERTIES LABELS source TIMEOUT ${LIPBENCH_TE
 # run.sh (which selects its labels) leaves them out: an ASan-instrumented extension cannot be
 # loaded into an uninstrumented interpreter.
 if(LIPBENCH_BUILD_PYTHON)
-  foreach(f eval score scorer imitator_read model model_ckpt read_h5 landmarks protocol errors shard)
+  foreach(f eval score scorer imitator_read model model_ckpt read_h5 landmarks protocol errors shard threads dask)
     add_test(NAME python_${f}
-      COMMAND ${LIPBENCH_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
+      COMMAND ${LIPBENCH_PYTHON} -m pytest -q -rs -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
     set_tests_properties(python_${f} PROPERTIES LABELS python TIMEOUT ${LIPBENCH_TEST_TIMEOUT}
       ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;LIPBENCH_BIN=${PROJECT_BINARY_DIR}/bin/lipbench;PYTHONDONTWRITEBYTECODE=1")
   endforeach()
+  # Without Dask's distributed, test_dask.py skips itself with a reason starting with the marker
+  # (printed by -rs): ctest reports the test as skipped, not passed.
+  set_tests_properties(python_dask PROPERTIES SKIP_REGULAR_EXPRESSION LIPBENCH_TEST_SKIPPED)
 endif()
+
+# A real single-node Slurm on localhost (tests/slurm/start_slurm.sh; docs/SCALE.md "Slurm"): the
+# test starts munged, slurmctld and slurmd in a temporary folder and submits lipbench job arrays.
+# Without Debian's slurm-wlm and munge the script exits 77: ctest reports it skipped, not passed.
+# RESOURCE_LOCK: one test cluster at a time (each has its own folder and ports; the lock spares the cores).
+foreach(mode cluster eval run_eval)
+  add_test(NAME slurm_${mode} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_test.sh ${mode} $<TARGET_FILE:lipbench>)
+  set_tests_properties(slurm_${mode} PROPERTIES LABELS slurm TIMEOUT ${LIPBENCH_TEST_TIMEOUT} SKIP_RETURN_CODE 77
+    RESOURCE_LOCK lipbench_slurm)
+endforeach()
 
 # FaceFormer's whole-process prediction from a .pth, for bench/faceformer_bench.sh (not a test).
 add_executable(faceformer_predict runner/faceformer_predict.cpp)
