@@ -202,7 +202,7 @@ endif()
 # test starts munged, slurmctld and slurmd in a temporary folder and submits lipbench job arrays.
 # Without Debian's slurm-wlm and munge the script exits 77: ctest reports it skipped, not passed.
 # RESOURCE_LOCK: one test cluster at a time (each has its own folder and ports; the lock spares the cores).
-foreach(mode cluster eval run_eval)
+foreach(mode cluster eval run_eval ablate)
   add_test(NAME slurm_${mode} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_test.sh ${mode} $<TARGET_FILE:lipbench>)
   set_tests_properties(slurm_${mode} PROPERTIES LABELS slurm TIMEOUT ${LIPBENCH_TEST_TIMEOUT} SKIP_RETURN_CODE 77
     RESOURCE_LOCK lipbench_slurm)

@@ -13,6 +13,9 @@
 #   tests/slurm/slurm_test.sh run_eval LIPBENCH   tools/slurm/run_eval.sh with 3 shards: the merged
 #                                                 eval.json and run.json equal the unsharded ones but
 #                                                 for lipbench.command, every .npy byte-identical
+#   tests/slurm/slurm_test.sh ablate   LIPBENCH   tools/slurm/ablate.sh (ablate refs, 2 shards): the
+#                                                 merged Table 1 files equal the unsharded ones but for
+#                                                 the command, every .npy byte-identical
 # Exit 77 (ctest's SKIP_RETURN_CODE) when Slurm is not installed.
 set -euo pipefail
 mode=$1
@@ -92,6 +95,35 @@ case "$mode" in
     extra=$(comm -13 <(cd ref/pred && ls) <(cd out/pred && ls) | grep -v '^run\.shard-' || true)
     [[ -z $extra ]] || fail "the sharded folder holds files the unsharded one does not: $extra"
     echo "slurm_test run_eval: 3 shards of run and of eval merged by afterok jobs; run.json and eval.json equal the unsharded ones but for the command, $n .npy byte-identical"
+    ;;
+  ablate)
+    # Table 1 of the test subject with 1 and 4 references, 20 + 20 epochs (the default 300 + 300
+    # would take minutes); unsharded into abl, moved aside, then 2 Slurm shards into abl.
+    args=(--refs 1,4 --epochs 20,20 --threads 1)
+    timeout 240 "$lipbench" ablate refs --model "$model" --data "$work/MINI" --subject SynthTalk_000006_TA --seed 1 \
+      "${args[@]}" --out "$work/abl" --quiet
+    mv abl abl_ref
+    LIPBENCH=$lipbench MODEL=$model DATA=$work/MINI SUBJECT=SynthTalk_000006_TA SEED=1 OUT=$work/abl SHARDS=2 \
+      ABLATE_ARGS="${args[*]}" timeout 60 "$root/tools/slurm/ablate.sh" | tee submit.txt
+    read -r -a jobs <<<"$(sed -n 's/^jobs: //p' submit.txt)"
+    ((${#jobs[@]} == 2)) || fail "ablate.sh printed no two job ids"
+    slurm_wait_jobs 480 "${jobs[@]}"
+    ls abl/ablation.shard-000{1,2}-of-0002.json >/dev/null || fail "the two shard results are not in abl"
+    $py "$here/same_result.py" abl_ref/table1.json abl/table1.json || fail "the merged table1.json differs from the unsharded one"
+    for f in table1.md table1.csv table1.tex; do
+      [[ -f abl/$f ]] || fail "the merge wrote no abl/$f"
+      cmp abl_ref/$f abl/$f || fail "abl/$f differs from the unsharded sweep's"
+    done
+    for f in abl_ref/results/*.json abl_ref/logs/*.json; do
+      $py "$here/same_result.py" "$f" "abl/${f#abl_ref/}" || fail "abl/${f#abl_ref/} differs from the unsharded sweep's"
+    done
+    n=0
+    while read -r f; do
+      cmp "abl_ref/$f" "abl/$f" || fail "abl/$f differs from the unsharded prediction"
+      n=$((n + 1))
+    done < <(cd abl_ref && find pred -name '*.npy' | sort)
+    ((n == 12)) || fail "expected 2 rows x 6 test predictions, the unsharded sweep wrote $n"
+    echo "slurm_test ablate: 2 shards of ablate refs merged by an afterok job; Table 1 equals the unsharded one but for the command, $n .npy byte-identical"
     ;;
   *)
     fail "unknown mode '$mode'"
