@@ -52,16 +52,20 @@ slurm_stop() {
   local d=$SLURM_TEST_DIR pid f
   if [[ -f $d/slurm.conf ]]; then
     SLURM_CONF=$d/slurm.conf timeout 10 scancel --quiet --partition=lipbench >/dev/null 2>&1 || true
-    SLURM_CONF=$d/slurm.conf timeout 10 scontrol shutdown >/dev/null 2>&1 || true
   fi
-  # Whatever did not stop on its own within 10 s: by the pid files this file's daemons wrote.
+  # The daemons, by the pid files this file's daemons wrote: TERM to all three at once (the test
+  # cluster's state is thrown away, so `scontrol shutdown`'s orderly save, 4-5 s, and waiting for
+  # munged, which it does not stop, are not needed), then up to 10 s each before KILL.
+  local pids=()
   for f in "$d"/run/slurmctld.pid "$d"/run/slurmd.pid "$d"/run/munged.pid; do
     [[ -f $f ]] || continue
     pid=$(cat "$f" 2>/dev/null) || continue
     [[ $pid =~ ^[0-9]+$ ]] || continue
-    for _ in $(seq 1 20); do kill -0 "$pid" 2>/dev/null || break; sleep 0.5; done
-    kill -0 "$pid" 2>/dev/null && kill -TERM "$pid" 2>/dev/null
-    sleep 0.5
+    kill -TERM "$pid" 2>/dev/null
+    pids+=("$pid")
+  done
+  for pid in "${pids[@]}"; do
+    for _ in $(seq 1 100); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
     kill -0 "$pid" 2>/dev/null && kill -KILL "$pid" 2>/dev/null
   done
   [[ -n ${SLURM_GUARD_PID:-} ]] && kill "$SLURM_GUARD_PID" 2>/dev/null
