@@ -37,13 +37,8 @@ W="$OUT/work"
 rm -rf "$W" && mkdir -p "$W"
 EVAL=("$BIN" eval --data "$OUT/data" --pred "$OUT/pred" --quiet "${EXTRA[@]}")
 
-# timed LABEL CMD...: runs CMD under /usr/bin/time; sets WALL and CPU (seconds).
-timed() {
-  local label=$1; shift
-  /usr/bin/time -f "%e %U %S" -o "$W/time.$label" "$@"
-  read -r WALL U S < "$W/time.$label"
-  CPU=$(awk -v u="$U" -v s="$S" 'BEGIN { printf "%.2f", u + s }')
-}
+# timed LABEL CMD...: WALL and CPU of one run (bench/timed.sh)
+source bench/timed.sh
 # same A B: byte-identical but for the first lipbench.command line
 same() {
   cmp -s <(sed '0,/^    "command": /{/^    "command": /d}' "$1") <(sed '0,/^    "command": /{/^    "command": /d}' "$2") && echo yes || echo NO

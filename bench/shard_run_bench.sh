@@ -36,13 +36,8 @@ rm -rf "$W" && mkdir -p "$W"
 RUN=("$BIN" run --model "$MODEL" --data "$DATA" --split "$SPLIT" --quiet)
 [ -n "${RULE:-}" ] && RUN+=(--condition-rule "$RULE")
 
-# timed LABEL CMD...: runs CMD under /usr/bin/time; sets WALL and CPU (seconds).
-timed() {
-  local label=$1; shift
-  /usr/bin/time -f "%e %U %S" -o "$W/time.$label" "$@"
-  read -r WALL U S < "$W/time.$label"
-  CPU=$(awk -v u="$U" -v s="$S" 'BEGIN { printf "%.2f", u + s }')
-}
+# timed LABEL CMD...: WALL and CPU of one run (bench/timed.sh)
+source bench/timed.sh
 # same_npy A B: B holds exactly A's .npy files, each byte for byte (cmp)
 same_npy() {
   [ "$(cd "$1" && ls -1 *.npy)" = "$(cd "$2" && ls -1 *.npy)" ] || { echo NO; return; }

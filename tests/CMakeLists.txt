@@ -204,8 +204,10 @@ endif()
 # RESOURCE_LOCK: one test cluster at a time (each has its own folder and ports; the lock spares the cores).
 foreach(mode cluster eval run_eval ablate)
   add_test(NAME slurm_${mode} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_test.sh ${mode} $<TARGET_FILE:lipbench>)
+  # COST: started first, so that their chain (one cluster at a time, ~60 s) runs beside the other
+  # tests instead of after them (a fresh build has no ctest cost data).
   set_tests_properties(slurm_${mode} PROPERTIES LABELS slurm TIMEOUT ${LIPBENCH_TEST_TIMEOUT} SKIP_RETURN_CODE 77
-    RESOURCE_LOCK lipbench_slurm)
+    RESOURCE_LOCK lipbench_slurm COST 1000)
 endforeach()
 
 # FaceFormer's whole-process prediction from a .pth, for bench/faceformer_bench.sh (not a test).
