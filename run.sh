@@ -128,7 +128,10 @@ sanitize_tests() {
   build build-asan "${SANITIZE_OPTIONS[@]}" -- "${targets[@]}"
   local re
   re="^($(IFS='|'; echo "${labels[*]}"))\$"
-  (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900 -L "$re")
+  # -LE sweep: the N-shard oracles (every N of run, leaderboard and merge against the unsharded job,
+  # tagged [sweep]) run in the normal pass; the sanitized pass keeps the shard code's refusal and
+  # single-merge tests.
+  (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900 -L "$re" -LE '^sweep$')
 }
 
 cmd=${1:-}

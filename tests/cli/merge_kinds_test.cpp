@@ -39,7 +39,7 @@ std::string moved(std::string text, const std::string& from, const std::string& 
 
 }  // namespace
 
-TEST_CASE("merge: run shard records make the unsharded run.json, the predictions byte-identical", "[cli][merge][shard]") {
+TEST_CASE("merge: run shard records make the unsharded run.json, the predictions byte-identical", "[cli][merge][shard][sweep]") {
   test::ScratchDir dir("cli-merge-run");
   const std::string data = dir / "mini";
   REQUIRE(test::lipbench("synth --preset mini --out " + data + " -q").exit_code == 0);
@@ -88,7 +88,7 @@ TEST_CASE("merge: run shard records make the unsharded run.json, the predictions
   CHECK_FALSE(fs::exists(none));
 }
 
-TEST_CASE("merge: leaderboard shards make leaderboard.json, .md and .csv of the unsharded leaderboard", "[cli][merge][shard]") {
+TEST_CASE("merge: leaderboard shards make leaderboard.json, .md and .csv of the unsharded leaderboard", "[cli][merge][shard][sweep]") {
   test::ScratchDir dir("cli-merge-leaderboard");
   const std::string data = dir / "mini";
   REQUIRE(test::lipbench("synth --preset mini --out " + data + " -q").exit_code == 0);
@@ -114,7 +114,7 @@ TEST_CASE("merge: leaderboard shards make leaderboard.json, .md and .csv of the 
   CHECK(e.err == "lipbench: --latex: is written for ablate shards only, not for leaderboard shards\n");
 }
 
-TEST_CASE("merge: ablate shards make Table 1 of the unsharded sweep", "[cli][merge][shard][adapt]") {
+TEST_CASE("merge: ablate shards make Table 1 of the unsharded sweep", "[cli][merge][shard][adapt][render]") {
   test::ScratchDir dir("cli-merge-ablate");
   const std::string data = dir / "mini";
   REQUIRE(test::lipbench("synth --preset mini --out " + data + " -q").exit_code == 0);

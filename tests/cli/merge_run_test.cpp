@@ -27,7 +27,7 @@ std::string without_command(const std::string& path) {
   return text.erase(at, end - at);
 }
 
-TEST_CASE("merge: the records of run --shard give the unsharded run.json, a missing shard exits 2", "[cli][merge][shard]") {
+TEST_CASE("merge: the records of run --shard give the unsharded run.json, a missing shard exits 2", "[cli][merge][shard][sweep]") {
   test::ScratchDir dir("cli-merge-run");
   const std::string data = dir / "mini";
   REQUIRE(test::lipbench("synth --preset mini --out " + data + " -q").exit_code == 0);

@@ -137,15 +137,15 @@ void check_against_oracle(const std::string& kind, const std::vector<int>& count
 
 }  // namespace
 
-TEST_CASE("ablate refs --shard: 1, 2, 3 and 5 shards (3 jobs) merged are the unsharded Table 1", "[pipeline][ablate][shard]") {
+TEST_CASE("ablate refs --shard: 1, 2, 3 and 5 shards (3 jobs) merged are the unsharded Table 1", "[pipeline][ablate][shard][render]") {
   check_against_oracle("refs", {1, 2, 3, 5});
 }
 
-TEST_CASE("ablate stages --shard: 1, 2 and 3 shards (2 jobs) merged are the unsharded Table 2", "[pipeline][ablate][shard]") {
+TEST_CASE("ablate stages --shard: 1, 2 and 3 shards (2 jobs) merged are the unsharded Table 2", "[pipeline][ablate][shard][render]") {
   check_against_oracle("stages", {1, 2, 3});
 }
 
-TEST_CASE("ablate --shard: the jobs of each kind, and the refusals of the merge and of a shard", "[pipeline][ablate][shard]") {
+TEST_CASE("ablate --shard: the jobs of each kind, and the refusals of the merge and of a shard", "[pipeline][ablate][shard][render]") {
   Setup& s = setup();
   // The jobs, by hand: refs one per count in the order given, stages the initial style and the two-stage run.
   const std::vector<pipeline::AblationJob> refs = pipeline::ablation_jobs("refs", "1,4,10,20");

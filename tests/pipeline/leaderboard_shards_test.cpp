@@ -98,7 +98,7 @@ json without_command(json j) {
 }  // namespace
 
 TEST_CASE("leaderboard --shard: 1, 2, 3 and 7 shards (5 methods) merged are the unsharded leaderboard",
-          "[pipeline][leaderboard][shard]") {
+          "[pipeline][leaderboard][shard][sweep]") {
   Setup& s = setup();
   CHECK(pipeline::leaderboard_method_ids(request("x")) ==
         std::vector<std::string>{"static", s.pred, "mean", s.pred + "/", "model:tiny"});

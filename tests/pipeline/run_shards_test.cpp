@@ -103,7 +103,7 @@ std::vector<int> reversed(int n) {
 }  // namespace
 
 TEST_CASE("run --shard: N shards in any order, merged, are the unsharded run (files by cmp, run.json, eval)",
-          "[pipeline][run][shard]") {
+          "[pipeline][run][shard][sweep]") {
   Setup& s = setup();
   for (const std::string rule : {pipeline::kRuleFixed, pipeline::kRuleSeenSelf}) {
     const std::string oracle = s.dir / ("oracle_" + rule);
