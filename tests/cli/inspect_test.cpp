@@ -408,4 +408,33 @@ TEST_CASE("inspect of a refused PyTorch file exits 2 with one line naming it", "
   }
 }
 
+TEST_CASE("inspect recognises a FLAME model pickle: chumpy arrays and a scipy csc J_regressor, read without running them",
+          "[cli][inspect][flame]") {
+  // tools/fixtures/flame_fixtures.py: FLAME 2020's layout (chumpy.ch.Ch v_template and shapedirs,
+  // scipy.sparse.csc.csc_matrix J_regressor with 12 entries per joint, kintree_table[0][0] = 2**32 - 1).
+  auto r = test::lipbench("inspect --json " + test::fixture("flame/generic_model.pkl"));
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  auto j = nlohmann::json::parse(r.out);
+  CHECK(j["type"] == "pickle");
+  const auto& items = j["content"]["items"];
+  CHECK(items["v_template"]["type"] == "ndarray");  // the Ch reads as its array
+  CHECK(items["v_template"]["shape"] == nlohmann::json::array({5023, 3}));
+  CHECK(items["shapedirs"]["shape"] == nlohmann::json::array({5023, 3, 400}));
+  CHECK(items["J_regressor"]["class"] == "scipy.sparse.csc.csc_matrix");
+  const auto& f = j["flame_model"];
+  CHECK(f["vertices"] == 5023);
+  CHECK(f["faces"] == 9976);
+  CHECK(f["shape_directions"] == 300);
+  CHECK(f["expression_directions"] == 100);
+  CHECK(f["pose_directions"] == 36);
+  CHECK(f["joints"] == 5);
+  CHECK(f["parents"] == nlohmann::json::array({-1, 0, 1, 1, 1}));
+  CHECK(f["j_regressor"]["storage"] == "csc");
+  CHECK(f["j_regressor"]["nonzeros"] == 60);
+  // Not a FLAME file: no flame_model block.
+  auto m = test::lipbench("inspect --json " + test::fixture("regions/masks_p0.pkl"));
+  CHECK_FALSE(nlohmann::json::parse(m.out).contains("flame_model"));
+}
+
 }  // namespace LIPBENCH_UNITY_ID
