@@ -181,6 +181,40 @@ using Plan = std::map<std::string, std::vector<std::pair<std::string, int>>>;
 /// `run --data D --shard K/N`: the shard's share of the sequence ids `ids`, each prediction
 /// committed on its own into the output folder (which holds the other shards' files), then the
 /// shard's record run.shard-KKKK-of-NNNN.json (pipeline/merge_runs.hpp).
+/// Predicts the files `plan` gives each of `ids`, in order (a sequence's audio resampled once),
+/// hands each to `write(name, data, frames)`, and counts its frames and name into `sum`.
+template <typename Write>
+void predict_files(const runner::Model& m, const Conditioning& c, const Dataset& d, const std::vector<std::string>& ids,
+                   const Plan& plan, RunSummary& sum, Progress& bar, const Write& write) {
+  const int vd = m.vertice_dim();
+  for (const std::string& id : ids) {
+    check_interrupted();
+    const Sequence& s = d.sequences.at(id);
+    std::vector<float> x = audio_16k(s.audio, s.sample_rate, s.source);
+    if (m.output_frames(x.size()) < 1) throw InputError(s.source, "audio of sequence " + id + " is too short");
+    for (const auto& [name, k] : plan.at(id)) {
+      std::vector<float> out = predict(m, x, d.templates.at(s.subject).positions.data(), k,
+                                       c.rule == kRuleFixed ? &c.weights : nullptr);
+      const int64_t T = static_cast<int64_t>(out.size()) / vd;
+      sum.frames += T;
+      write(name, out, T);
+      sum.files.push_back(name);
+      bar.tick();
+    }
+  }
+  bar.done();
+}
+
+/// The record's inputs and conditions of `sequences` sequences in `files` files.
+void record_counts(nlohmann::json& rec, const Conditioning& c, size_t sequences, size_t files) {
+  rec["inputs"]["sequences"] = sequences;
+  if (c.rule == kRuleSeenSelf) {
+    rec["conditions"]["train_subjects"] = c.subjects;
+    rec["conditions"]["train_subjects_source"] = c.subjects_source;
+    rec["conditions"]["files"] = files;
+  }
+}
+
 RunSummary run_dataset_shard(const RunRequest& a, const runner::Model& m, const Conditioning& c, const RecordFn& record,
                              const Dataset& d, const std::vector<std::string>& ids, const Plan& plan, size_t split_files,
                              std::chrono::steady_clock::time_point t0) {
@@ -213,37 +247,19 @@ RunSummary run_dataset_shard(const RunRequest& a, const runner::Model& m, const 
   if (!fs::create_directories(a.out, ec) && ec) throw IOError(a.out, "cannot create the output folder: " + ec.message());
   Progress bar("run " + shard.text(), static_cast<int64_t>(names.size()), a.progress && Progress::default_enabled());
   RunSummary sum;
-  const int vd = m.vertice_dim();
-  for (const std::string& id : mine) {
-    check_interrupted();
-    const Sequence& s = d.sequences.at(id);
-    std::vector<float> x = audio_16k(s.audio, s.sample_rate, s.source);
-    if (m.output_frames(x.size()) < 1) throw InputError(s.source, "audio of sequence " + id + " is too short");
-    for (const auto& [name, k] : plan.at(id)) {
-      std::vector<float> out = predict(m, x, d.templates.at(s.subject).positions.data(), k,
-                                       c.rule == kRuleFixed ? &c.weights : nullptr);
-      const int64_t T = static_cast<int64_t>(out.size()) / vd;
-      sum.frames += T;
-      // Each file on its own: a re-run of an interrupted shard replaces what it had written.
-      AtomicFile f((fs::path(a.out) / name).string());
-      try {
-        io::write_npy(f.temp_path(), out.data(), {T, vd});
-      } catch (const IOError& e) {
-        throw IOError(f.final_path(), e.reason());  // the file as the user looks for it
-      }
-      f.commit();
-      sum.files.push_back(name);
-      bar.tick();
+  const int64_t vd = m.vertice_dim();
+  predict_files(m, c, d, mine, plan, sum, bar, [&](const std::string& name, const std::vector<float>& out, int64_t T) {
+    // Each file on its own: a re-run of an interrupted shard replaces what it had written.
+    AtomicFile f((fs::path(a.out) / name).string());
+    try {
+      io::write_npy(f.temp_path(), out.data(), {T, vd});
+    } catch (const IOError& e) {
+      throw IOError(f.final_path(), e.reason());  // the file as the user looks for it
     }
-  }
-  bar.done();
+    f.commit();
+  });
   nlohmann::json rec = record();
-  rec["inputs"]["sequences"] = mine.size();
-  if (c.rule == kRuleSeenSelf) {
-    rec["conditions"]["train_subjects"] = c.subjects;
-    rec["conditions"]["train_subjects_source"] = c.subjects_source;
-    rec["conditions"]["files"] = names.size();
-  }
+  record_counts(rec, c, mine.size(), names.size());
   rec["shard"] = {{"kind", "run"},
                   {"index", shard.index},
                   {"count", shard.count},
@@ -305,36 +321,18 @@ RunSummary run_dataset(const RunRequest& a, const runner::Model& m, Conditioning
   if (!fs::create_directories(tmp.path, ec) && ec) throw IOError(a.out, "cannot create the output folder: " + ec.message());
   Progress bar("run", static_cast<int64_t>(files), a.progress && Progress::default_enabled());
   RunSummary sum;
-  for (const std::string& id : ids) {
-    check_interrupted();
-    const Sequence& s = d.sequences.at(id);
-    std::vector<float> x = audio_16k(s.audio, s.sample_rate, s.source);
-    if (m.output_frames(x.size()) < 1) throw InputError(s.source, "audio of sequence " + id + " is too short");
-    for (const auto& [name, k] : plan.at(id)) {
-      std::vector<float> out = predict(m, x, d.templates.at(s.subject).positions.data(), k,
-                                       c.rule == kRuleFixed ? &c.weights : nullptr);
-      const int64_t T = static_cast<int64_t>(out.size()) / vd;
-      sum.frames += T;
-      try {
-        io::write_npy((tmp.path / name).string(), out.data(), {T, vd});
-      } catch (const IOError& e) {
-        // Name the file as the user will look for it, not inside the temporary folder.
-        throw IOError((fs::path(a.out) / name).string(), e.reason());
-      }
-      sum.files.push_back(name);
-      bar.tick();
+  predict_files(m, c, d, ids, plan, sum, bar, [&](const std::string& name, const std::vector<float>& out, int64_t T) {
+    try {
+      io::write_npy((tmp.path / name).string(), out.data(), {T, vd});
+    } catch (const IOError& e) {
+      // Name the file as the user will look for it, not inside the temporary folder.
+      throw IOError((fs::path(a.out) / name).string(), e.reason());
     }
-  }
-  bar.done();
+  });
   // DIR/run.json: inside the folder, so that it moves (and is replaced) with the predictions it
   // describes; every reader of prediction folders takes only .npy files and mesh sub-folders.
   nlohmann::json rec = record();  // joins the model hash, computed while the model ran
-  rec["inputs"]["sequences"] = ids.size();
-  if (c.rule == kRuleSeenSelf) {
-    rec["conditions"]["train_subjects"] = c.subjects;
-    rec["conditions"]["train_subjects_source"] = c.subjects_source;
-    rec["conditions"]["files"] = files;
-  }
+  record_counts(rec, c, ids.size(), files);
   try {
     write_file_atomic(run_record_path(tmp.path.string(), true), rec.dump(2) + "\n");
   } catch (const IOError& e) {

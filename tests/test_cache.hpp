@@ -5,6 +5,7 @@
 // by later runs, until the key changes.
 #include <fcntl.h>
 #include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
@@ -46,6 +47,23 @@ inline std::string cached_folder(const std::string& name, const std::string& key
   build(dir.string());
   std::ofstream(stamp_file, std::ios::binary) << key << "\n";
   return dir.string();
+}
+
+/// A synthetic dataset (`lipbench synth --preset P`), generated once per build into the fixtures
+/// folder and reused by later test processes (ctest runs every test case in its own process), through
+/// the shared cache of tests/test_cache.hpp (one process generates while the others wait). The key is
+/// the lipbench binary's size and mtime, so a rebuilt binary regenerates it.
+inline std::string synth_dataset(const std::string& preset) {
+  struct stat st {};
+  REQUIRE(::stat(LIPBENCH_BIN, &st) == 0);
+  const std::string key = std::to_string(st.st_size) + " " + std::to_string(st.st_mtim.tv_sec) + "." +
+                          std::to_string(st.st_mtim.tv_nsec);
+  return cached_folder("synth_" + preset, key, [&preset](const std::string& out) {
+           auto r = test::lipbench("synth --preset " + preset + " --out " + out + "/data -q");
+           INFO(r.err);
+           REQUIRE(r.exit_code == 0);
+         }) +
+         "/data";
 }
 
 /// The committed tiny model on the synthetic mini set, built once per run for every test executable

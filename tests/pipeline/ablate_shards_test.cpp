@@ -14,6 +14,7 @@
 #include "pipeline/ablate.hpp"
 #include "pipeline/merge_ablation.hpp"
 #include "test_errors.hpp"
+#include "test_cache.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
 namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
@@ -29,13 +30,7 @@ namespace {
 /// few epochs (the sweep's cost, not its quality, is what these tests need small).
 struct Setup {
   test::ScratchDir dir{"pipeline-ablate-shards"};
-  std::string data;
-  Setup() {
-    data = dir / "mini";
-    auto r = test::lipbench("synth --preset mini --out " + data + " -q");
-    INFO(r.err);
-    REQUIRE(r.exit_code == 0);
-  }
+  std::string data = test::synth_dataset("mini");  // shared by the test processes (tests/test_cache.hpp)
 };
 
 Setup& setup() {

@@ -14,6 +14,7 @@
 #include "pipeline/merge_leaderboard.hpp"
 #include "pipeline/run.hpp"
 #include "test_errors.hpp"
+#include "test_cache.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
 namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
@@ -30,10 +31,7 @@ struct Setup {
   test::ScratchDir dir{"pipeline-leaderboard-shards"};
   std::string data, pred;
   Setup() {
-    data = dir / "mini";
-    auto r = test::lipbench("synth --preset mini --out " + data + " -q");
-    INFO(r.err);
-    REQUIRE(r.exit_code == 0);
+    data = test::synth_dataset("mini");  // shared by the test processes (tests/test_cache.hpp)
     pred = dir / "tiny_pred";
     pipeline::RunRequest q;
     q.model = test::kTinyModel;

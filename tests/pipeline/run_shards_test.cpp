@@ -17,6 +17,7 @@
 #include "pipeline/merge_runs.hpp"
 #include "pipeline/run.hpp"
 #include "test_errors.hpp"
+#include "test_cache.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
 namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
@@ -32,13 +33,7 @@ namespace {
 /// tiny Imitator model (4 identity classes, none of them the test subject).
 struct Setup {
   test::ScratchDir dir{"pipeline-run-shards"};
-  std::string data;
-  Setup() {
-    data = dir / "mini";
-    auto r = test::lipbench("synth --preset mini --out " + data + " -q");
-    INFO(r.err);
-    REQUIRE(r.exit_code == 0);
-  }
+  std::string data = test::synth_dataset("mini");  // shared by the test processes (tests/test_cache.hpp)
 };
 
 Setup& setup() {

@@ -33,6 +33,7 @@ namespace lipbench::test::rel {
 namespace fs = std::filesystem;
 
 using test::kTinyModel;
+using test::synth_dataset;  // tests/test_cache.hpp
 /// The test subject of the synthetic presets (splits.json: test and adapt).
 inline const std::string kTestSubject = "SynthTalk_000006_TA";
 
@@ -57,23 +58,6 @@ inline std::string names(const std::map<std::string, std::string>& m) {
   std::string s;
   for (const auto& [k, v] : m) s += (s.empty() ? "" : ", ") + k;
   return "[" + s + "]";
-}
-
-/// A synthetic dataset (`lipbench synth --preset P`), generated once per build into the fixtures
-/// folder and reused by later test processes (ctest runs every test case in its own process), through
-/// the shared cache of tests/test_cache.hpp (one process generates while the others wait). The key is
-/// the lipbench binary's size and mtime, so a rebuilt binary regenerates it.
-inline std::string synth_dataset(const std::string& preset) {
-  struct stat st {};
-  REQUIRE(::stat(LIPBENCH_BIN, &st) == 0);
-  const std::string key = std::to_string(st.st_size) + " " + std::to_string(st.st_mtim.tv_sec) + "." +
-                          std::to_string(st.st_mtim.tv_nsec);
-  return cached_folder("synth_" + preset, key, [&preset](const std::string& out) {
-           auto r = test::lipbench("synth --preset " + preset + " --out " + out + "/data -q");
-           INFO(r.err);
-           REQUIRE(r.exit_code == 0);
-         }) +
-         "/data";
 }
 
 /// A running lipbench: stderr on a pseudo-terminal (progress bars drawn), stdout to a file.
