@@ -184,6 +184,14 @@ void add_prediction_options(CLI::App* c, pipeline::EvalRequest& r) {
   c->add_option("--pred-units", r.pred_units, "Unit of the predictions, converted to metres: m, cm or mm")
       ->capture_default_str();
   c->add_flag("--pred-offsets", r.pred_offsets, "Predictions are offsets from the subject's template (the template is added)");
+  c->add_option("--pred-params", r.pred_params,
+                "The predictions are FLAME parameters, turned into vertices with --flame-model: 3dmead ((1, T, 403) .npy: "
+                "shape 300, expression 100, jaw 3), diffposetalk or beat2 (their .npz files), or flame:BLOCKS, the .npy's "
+                "columns in order, e.g. flame:shape300,exp100,jaw3 (blocks shapeN expN jaw3 neck3 global3 eyes6 trans3 "
+                "skipN; docs/FORMATS.md)");
+  c->add_option("--flame-model", r.flame_model,
+                "FLAME model file (FLAME 2020 generic_model.pkl or FLAME 2023) that parameter predictions "
+                "(--pred-params) are turned into vertices with; its SHA-256 is recorded");
   c->add_flag("--no-sanity-checks", r.no_sanity_checks,
               "Score predictions whose scale, offset or frame count does not fit the ground truth (docs/CLI.md)");
 }

@@ -59,15 +59,14 @@ bool ends_with(const std::string& s, const std::string& suf) {
 
 std::string key_of(const std::string& name) { return ends_with(name, ".npy") ? name.substr(0, name.size() - 4) : name; }
 
-}  // namespace
-
-std::map<std::string, NdArray> read_npz(const std::string& path) {
+std::map<std::string, NdArray> read_npz_filtered(const std::string& path, const std::vector<std::string>* keys) {
   const ZipArchive z = ZipArchive::open(path, "zip/npz archive");
   std::map<std::string, NdArray> out;
   for (const ZipMember& e : z.members()) {
     if (ends_with(e.name, "/")) continue;  // a directory entry
-    if (!ends_with(e.name, ".npy")) throw FormatError(path, "member '" + e.name + "' is not an .npy array");
     const std::string key = key_of(e.name);
+    if (keys && std::find(keys->begin(), keys->end(), key) == keys->end()) continue;
+    if (!ends_with(e.name, ".npy")) throw FormatError(path, "member '" + e.name + "' is not an .npy array");
     if (out.count(key)) throw FormatError(path, "member '" + e.name + "' appears twice");
     try {
       out.emplace(key, read_member(z, e, path));
@@ -76,6 +75,14 @@ std::map<std::string, NdArray> read_npz(const std::string& path) {
     }
   }
   return out;
+}
+
+}  // namespace
+
+std::map<std::string, NdArray> read_npz(const std::string& path) { return read_npz_filtered(path, nullptr); }
+
+std::map<std::string, NdArray> read_npz_members(const std::string& path, const std::vector<std::string>& keys) {
+  return read_npz_filtered(path, &keys);
 }
 
 std::vector<std::string> list_npz(const std::string& path) {

@@ -27,6 +27,10 @@ inline constexpr size_t kMaxNpzMemberBytes = size_t{16} << 30;
 /// Errors about a member name it: "outputs.npz: member 'pred.npy': CRC-32 mismatch ...".
 /// Each array's `source` is "path[member.npy]".
 std::map<std::string, NdArray> read_npz(const std::string& path);
+/// The members named in `keys` (without ".npy") only; a key the archive does not have is absent
+/// from the result. The other members are not parsed, so an archive may also hold arrays lipbench
+/// cannot read (BEAT2's string scalars `model` and `gender`). \throw as read_npz for the members read
+std::map<std::string, NdArray> read_npz_members(const std::string& path, const std::vector<std::string>& keys);
 /// Names of the members (without ".npy"), in archive order, without decompressing.
 std::vector<std::string> list_npz(const std::string& path);
 

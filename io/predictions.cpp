@@ -200,7 +200,7 @@ PredictionSet scan_predictions(const std::string& path, const ScanOptions& opt) 
   for (const auto& e : fs::directory_iterator(path)) {
     ps.names.insert(e.path().filename().string());
     std::error_code ec2;
-    if (e.is_regular_file(ec2) && e.path().extension() == ".npy") files.push_back(e.path());
+    if (e.is_regular_file(ec2) && e.path().extension() == opt.extension) files.push_back(e.path());
     else if (e.is_directory(ec2) && holds_mesh_file(e.path())) mesh_dirs.push_back(e.path());
     else ps.ignored.push_back(e.path().filename().string());
   }
@@ -225,7 +225,7 @@ PredictionSet scan_predictions(const std::string& path, const ScanOptions& opt) 
     same_id.push_back(pf);
   }
   if (ps.by_id.empty())
-    throw InputError(path, "no predictions (<subject>_<sentence>[_condition_<name>].npy, or such a folder of per-frame "
+    throw InputError(path, "no predictions (<subject>_<sentence>[_condition_<name>]" + opt.extension + ", or such a folder of per-frame "
                            "meshes) in the folder");
   check_samples(ps);
   return ps;

@@ -40,6 +40,9 @@ struct ScanOptions {
   /// --num_samples > 1) as sample k of condition <name>: a condition ending in `_<digits>` is split
   /// there. Off by default: such a condition name (e.g. an intensity `happy_2`) stays a condition.
   bool facediffuser_samples = false;
+  /// The files of a folder that are predictions: ".npy" (vertices, or FLAME parameters in a .npy
+  /// layout), or ".npz" (FLAME parameters of an .npz layout: DiffPoseTalk, BEAT2).
+  std::string extension = ".npy";
 };
 
 struct PredictionSet {

@@ -14,6 +14,7 @@ add_library(lipbench_pipeline
   report.cpp
   result_paths.cpp
   prediction_checks.cpp
+  param_predictions.cpp
   printed_scale.cpp
   inspect.cpp
   inspect_file.cpp

@@ -42,6 +42,11 @@ struct EvalRequest {
   bool pred_fps_given = false;  ///< --pred-fps was given: a store's own fps must agree with it
   std::string pred_units = "m";  ///< "m", "cm" or "mm": the predictions' unit (converted to metres)
   bool pred_offsets = false;     ///< predictions are offsets from the subject's template (it is added)
+  /// --pred-params LAYOUT: the prediction files are FLAME parameters in LAYOUT (3dmead,
+  /// diffposetalk, beat2, flame:BLOCKS; pipeline/param_predictions.hpp); "" = vertex files
+  std::string pred_params;
+  /// --flame-model PATH: the FLAME model file parameters are turned into vertices with
+  std::string flame_model;
   bool no_sanity_checks = false; ///< skip the scale/offset/frame-rate checks (pipeline/prediction_checks.hpp)
   /// "" or "linear" (--pred-resample): a prediction whose rate and the ground truth's are not in an
   /// integer ratio is interpolated to the ground truth's rate (pipeline/prediction_checks.hpp)

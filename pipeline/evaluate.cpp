@@ -436,6 +436,7 @@ nlohmann::json pred_context(const EvalRequest& req, const MatchedPredictions& ma
                          {"units", conventions.units},
                          {"offsets", conventions.offsets},
                          {"sanity_checks", conventions.checks}};
+  if (conventions.params) pred["params"] = conventions.params->record();
   if (matched.all_conditions) {
     pred["conditions"] = matched.conditions;
     pred["condition_aggregation"] = "each (sequence, condition) pair is one item of the mean";
@@ -711,6 +712,12 @@ io::ScanOptions scan_options(const std::string& sample_naming) {
   if (sample_naming == "facediffuser") o.facediffuser_samples = true;
   else if (sample_naming != "sample")
     throw OptionError("sample_naming", "unknown naming '" + sample_naming + "' (valid: sample, facediffuser)");
+  return o;
+}
+
+io::ScanOptions scan_options(const EvalRequest& r) {
+  io::ScanOptions o = scan_options(r.sample_naming);
+  if (!r.pred_params.empty() && parse_param_layout(r.pred_params).container == "npz") o.extension = ".npz";
   return o;
 }
 

@@ -48,12 +48,14 @@ void apply_layout_defaults(EvalRequest& r, const Dataset& d);
 /// The io::ScanOptions of a --sample-naming value (sample | facediffuser).
 /// \throw OptionError("sample_naming") for an unknown value
 io::ScanOptions scan_options(const std::string& sample_naming);
-/// scan_options(r.sample_naming)
-inline io::ScanOptions scan_options(const EvalRequest& r) { return scan_options(r.sample_naming); }
+/// scan_options(r.sample_naming), scanning for .npz files when r.pred_params is an .npz layout.
+/// \throw OptionError("pred_params") for an unknown layout
+io::ScanOptions scan_options(const EvalRequest& r);
 
 /// The prediction options of `r` (pipeline/prediction_checks.hpp).
 inline PredictionFlags prediction_flags(const EvalRequest& r) {
-  return {r.pred_units, r.pred_offsets, r.pred_fps, r.pred_fps_given, !r.no_sanity_checks, r.pred_resample};
+  return {r.pred_units, r.pred_offsets, r.pred_fps, r.pred_fps_given, !r.no_sanity_checks, r.pred_resample,
+          r.pred_params, r.flame_model};
 }
 /// prediction_conventions(prediction_flags(r)). \throw InputError as prediction_conventions
 inline PredictionConventions prediction_conventions(const EvalRequest& r) { return prediction_conventions(prediction_flags(r)); }

@@ -136,6 +136,10 @@ PredictionConventions prediction_conventions(const PredictionFlags& flags) {
   if (!flags.resample.empty() && flags.resample != "linear")
     throw OptionError("pred_resample", "expected linear, got '" + flags.resample + "'");
   c.resample = flags.resample;
+  c.params = param_predictions(flags.params, flags.flame_model);
+  if (c.params && (c.to_metres != 1.0 || c.offsets))
+    throw OptionError("pred_params", "FLAME parameters give vertices in metres, not offsets: drop " +
+                                         option_ref(c.offsets ? "pred_offsets" : "pred_units"));
   return c;
 }
 
@@ -192,7 +196,20 @@ CheckedPrediction load_checked_prediction(const io::PredictionSet& ps, const io:
   const std::string name = f.path == ps.path ? ps.path + ":" + f.id : f.path;
   double file_fps = 0;
   CheckedPrediction out;
-  out.vertices = io::load_prediction(ps, f, vertices, scan_finite, &file_fps, &out.dtype);
+  if (c.params) {
+    if (ps.kind == "h5" || f.meshes)
+      throw InputError(name, "is not a FLAME parameter file (" + option_ref("pred_params") + " " + c.params->layout().spec +
+                                 " reads " + c.params->extension() + " files)");
+    if (vertices > 0 && c.params->model().vertices != vertices)
+      throw InputError(name, "its FLAME model " + c.params->model().source + " gives " +
+                                 std::to_string(c.params->model().vertices) + " vertices, but the ground truth has " +
+                                 std::to_string(vertices) + ": the predictions are not on the data's topology");
+    int64_t T = 0;
+    std::vector<float> v = c.params->vertices(f.path, &T);
+    out.vertices = VertexArray::from_vector(std::move(v), T, c.params->model().vertices);
+  } else {
+    out.vertices = io::load_prediction(ps, f, vertices, scan_finite, &file_fps, &out.dtype);
+  }
   out.fps = c.fps;
   if (file_fps > 0) {
     if (c.fps_given && std::abs(file_fps - c.fps) > 1e-9)

@@ -19,6 +19,7 @@
 #include "core/dataset_model.hpp"
 #include "core/vertex_array.hpp"
 #include "io/predictions.hpp"
+#include "pipeline/param_predictions.hpp"
 
 namespace lipbench::pipeline {
 
@@ -50,6 +51,9 @@ struct PredictionConventions {
   /// "linear" (--pred-resample linear): rates not in an integer ratio are interpolated to the ground
   /// truth's (preprocess::resample_fps); "" refuses them, naming the file.
   std::string resample;
+  /// --pred-params: the files are FLAME parameters, turned into vertices on loading; null for
+  /// vertex predictions (pipeline/param_predictions.hpp)
+  std::shared_ptr<const ParamPredictions> params;
 };
 
 /// The prediction options of a request, as given (EvalRequest's pred_* fields; `lipbench eval`'s
@@ -61,10 +65,14 @@ struct PredictionFlags {
   bool fps_given = false;        ///< `fps` was given (a store's own fps must then agree)
   bool sanity_checks = true;     ///< false: score what cannot be what the user meant
   std::string resample;          ///< "" or "linear"
+  std::string params;            ///< --pred-params LAYOUT ("" = vertex files)
+  std::string flame_model;       ///< --flame-model PATH (needed with `params`)
 };
 
 /// \throw OptionError("pred_units", ...) for anything but m, cm, mm; ("pred_resample", ...) for
-///        anything but "" and "linear"
+///        anything but "" and "linear"; ("pred_params", ...) for a layout param_predictions refuses,
+///        or a layout with units other than m or with offsets (FLAME gives metres, not offsets);
+///        errors of the FLAME model file as io::read_flame_model
 PredictionConventions prediction_conventions(const PredictionFlags& flags);
 
 struct CheckedPrediction {

@@ -140,6 +140,7 @@ lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json
   pipeline/run_shards_test.cpp
   pipeline/ablate_shards_test.cpp
   pipeline/leaderboard_shards_test.cpp
+  pipeline/param_predictions_test.cpp
 )
 lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/eval_test.cpp
@@ -158,6 +159,7 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/merge_test.cpp
   cli/run_shard_test.cpp
   cli/sweep_shard_test.cpp
+  cli/param_predictions_test.cpp
   cli/merge_kinds_test.cpp
   cli/merge_run_test.cpp
 )

@@ -1,0 +1,339 @@
+#include "pipeline/param_predictions.hpp"
+
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <mutex>
+#include <utility>
+
+#include "core/error.hpp"
+#include "core/file_hash.hpp"
+#include "io/ndarray.hpp"
+#include "io/npy.hpp"
+#include "io/npz.hpp"
+
+namespace lipbench::pipeline {
+namespace {
+
+// The widths a block must have (0: any whole number > 0).
+int64_t fixed_width(const std::string& name) {
+  if (name == "jaw" || name == "neck" || name == "global" || name == "trans") return 3;
+  if (name == "eyes") return 6;
+  return 0;
+}
+
+const std::vector<std::string>& block_names() {
+  static const std::vector<std::string> names = {"shape", "exp", "jaw", "neck", "global", "eyes", "trans", "skip"};
+  return names;
+}
+
+std::string blocks_text(const ParamLayout& l) {
+  std::string s;
+  for (const auto& b : l.blocks) s += (s.empty() ? "" : " + ") + b.name + std::to_string(b.width);
+  return s;
+}
+
+ParamLayout npy_layout(std::string spec, std::string name, const std::vector<std::pair<std::string, int64_t>>& blocks,
+                       std::string source) {
+  ParamLayout l;
+  l.spec = std::move(spec);
+  l.name = std::move(name);
+  l.container = "npy";
+  l.source = std::move(source);
+  for (const auto& [n, w] : blocks) {
+    l.blocks.push_back({n, w, l.width});
+    l.width += w;
+  }
+  return l;
+}
+
+ParamLayout preset_3dmead() {
+  return npy_layout("3dmead", "3dmead", {{"shape", 300}, {"exp", 100}, {"jaw", 3}},
+                    "ProbTalk3D @ c7d157a: datasets/3DMEAD_preprocess/process_animation.py, pre_process/param_to_vert.py");
+}
+
+ParamLayout npz_layout(const std::string& name, std::string source) {
+  ParamLayout l;
+  l.spec = name;
+  l.name = name;
+  l.container = "npz";
+  l.source = std::move(source);
+  return l;
+}
+
+ParamLayout preset_diffposetalk() {
+  return npz_layout("diffposetalk", "DiffPoseTalk @ 2c761f1: demo.py save_coef_file (keys exp, pose, shape), "
+                                    "utils/common.py get_coef_dict and coef_dict_to_vertices, models/flame.py FLAME.forward");
+}
+
+ParamLayout preset_beat2() {
+  return npz_layout("beat2", "PantoMatrix (BEAT2) @ c7356f3: emage_utils/motion_io.py (keys poses, expressions, betas, trans), "
+                             "emage_utils/fast_render.py (jaw_pose = poses[:, 66:69], leye/reye = poses[:, 69:75])");
+}
+
+ParamLayout parse_flame_spec(const std::string& spec) {
+  const std::string body = spec.substr(6);
+  if (body.empty())
+    throw OptionError("pred_params", "'" + spec + "' names no blocks: spell the columns out, e.g. flame:shape300,exp100,jaw3");
+  std::vector<std::pair<std::string, int64_t>> blocks;
+  size_t start = 0;
+  while (start <= body.size()) {
+    const size_t comma = std::min(body.find(',', start), body.size());
+    const std::string tok = body.substr(start, comma - start);
+    start = comma + 1;
+    size_t k = 0;
+    while (k < tok.size() && tok[k] >= 'a' && tok[k] <= 'z') ++k;
+    std::string name = tok.substr(0, k);
+    const std::string digits = tok.substr(k);
+    if (name == "expression") name = "exp";
+    if (std::find(block_names().begin(), block_names().end(), name) == block_names().end())
+      throw OptionError("pred_params", "'" + tok + "' in '" + spec +
+                                           "' is not a block: expected shapeN, expN, jaw3, neck3, global3, eyes6, trans3 or skipN");
+    if (!std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; }) || digits.size() > 6)
+      throw OptionError("pred_params", "'" + tok + "' in '" + spec + "': the width after '" + name + "' is not a whole number");
+    const int64_t fixed = fixed_width(name);
+    int64_t w = digits.empty() ? fixed : std::stoll(digits);
+    if (w <= 0)
+      throw OptionError("pred_params", "'" + tok + "' in '" + spec + "' needs its width (" + name + "N, N columns)");
+    if (fixed > 0 && w != fixed)
+      throw OptionError("pred_params", "'" + tok + "' in '" + spec + "': " + name + " is " + std::to_string(fixed) +
+                                           " columns (axis-angle" + (name == "trans" ? "" : " per joint") + "), not " +
+                                           std::to_string(w));
+    if (name == "shape" && w > preprocess::kFlameShapeSpace)
+      throw OptionError("pred_params", "'" + tok + "' in '" + spec + "': FLAME has " +
+                                           std::to_string(preprocess::kFlameShapeSpace) + " shape directions");
+    if (name != "skip")
+      for (const auto& b : blocks)
+        if (b.first == name) throw OptionError("pred_params", "block '" + name + "' is given twice in '" + spec + "'");
+    blocks.emplace_back(name, w);
+    if (comma == body.size()) break;
+  }
+  return npy_layout(spec, "flame", blocks, "as spelled out in " + spec);
+}
+
+std::string shape_text(const io::NdArray& a) { return io::format_shape(a.shape); }
+
+void check_finite(const std::vector<float>& v, int64_t width, const std::string& block, const std::string& file) {
+  for (size_t i = 0; i < v.size(); ++i)
+    if (!std::isfinite(v[i]))
+      throw InputError(file, block + " of frame " + std::to_string(static_cast<int64_t>(i) / width) + " (column " +
+                                 std::to_string(static_cast<int64_t>(i) % width) + ") is " +
+                                 (std::isnan(v[i]) ? "NaN" : "infinite"));
+}
+
+// The rows × `width` columns of `a` starting at column `first` of its `cols` (row-major floats).
+std::vector<float> columns(const std::vector<float>& a, int64_t rows, int64_t cols, int64_t first, int64_t width) {
+  std::vector<float> out(static_cast<size_t>(rows * width));
+  for (int64_t t = 0; t < rows; ++t)
+    std::copy_n(a.begin() + t * cols + first, width, out.begin() + t * width);
+  return out;
+}
+
+void check_expression(int64_t width, const io::FlameModel& m, const std::string& file) {
+  const int64_t room = m.shape_dirs - preprocess::kFlameShapeSpace;
+  if (width > room)
+    throw InputError(file, "has " + std::to_string(width) + " expression coefficients per frame, but the FLAME model " +
+                               m.source + " has " + std::to_string(room));
+}
+
+preprocess::FlameParams read_npy_params(const std::string& file, const ParamLayout& l, const io::FlameModel& m) {
+  const io::NdArray a = io::read_npy(file);
+  int64_t T = 0, W = 0;
+  if (a.shape.size() == 2) {
+    T = a.shape[0];
+    W = a.shape[1];
+  } else if (a.shape.size() == 3 && a.shape[0] == 1) {
+    T = a.shape[1];
+    W = a.shape[2];
+  } else {
+    throw InputError(file, "has shape " + shape_text(a) + ": FLAME parameters of layout " + l.spec +
+                               " are (T, " + std::to_string(l.width) + ") or (1, T, " + std::to_string(l.width) + ")");
+  }
+  if (W != l.width)
+    throw InputError(file, "has " + std::to_string(W) + " parameters per frame, but layout " + l.spec + " is " +
+                               std::to_string(l.width) + " wide (" + blocks_text(l) + ")");
+  if (T < 1) throw InputError(file, "has no frames");
+  const std::vector<float> v = a.to_float();
+  preprocess::FlameParams p(T);
+  for (const auto& b : l.blocks) {
+    if (b.name == "skip") continue;
+    std::vector<float> c = columns(v, T, W, b.offset, b.width);
+    check_finite(c, b.width, b.name, file);
+    if (b.name == "shape") p.shape = std::move(c), p.shape_count = b.width;
+    else if (b.name == "exp") check_expression(b.width, m, file), p.expression = std::move(c), p.expression_count = b.width;
+    else if (b.name == "jaw") p.jaw_pose = std::move(c);
+    else if (b.name == "neck") p.neck_pose = std::move(c);
+    else if (b.name == "global") p.global_pose = std::move(c);
+    else if (b.name == "eyes") p.eye_pose = std::move(c);
+    else if (b.name == "trans") p.translation = std::move(c);
+  }
+  return p;
+}
+
+std::string keys_text(const std::string& file) {
+  std::string s;
+  for (const auto& k : io::list_npz(file)) s += (s.empty() ? "" : ", ") + k;
+  return s.empty() ? "none" : s;
+}
+
+// A (T, width) array, or (1, T, width): its rows and floats.
+std::pair<int64_t, std::vector<float>> frames_of(const std::map<std::string, io::NdArray>& arrs, const std::string& key,
+                                                 int64_t width, const std::string& file, const std::string& what) {
+  const auto it = arrs.find(key);
+  if (it == arrs.end())
+    throw InputError(file, "has no '" + key + "' array (" + what + "; the file has: " + keys_text(file) + ")");
+  const io::NdArray& a = it->second;
+  const bool two = a.shape.size() == 2, three = a.shape.size() == 3 && a.shape[0] == 1;
+  const int64_t w = two ? a.shape[1] : three ? a.shape[2] : -1;
+  if (!(two || three) || (width > 0 && w != width) || w < 1)
+    throw InputError(file, "'" + key + "' has shape " + shape_text(a) + ", expected (T, " +
+                               (width > 0 ? std::to_string(width) : std::string("K")) + ") (" + what + ")");
+  const int64_t T = two ? a.shape[0] : a.shape[1];
+  std::vector<float> v = a.to_float();
+  check_finite(v, w, key, file);
+  return {T, std::move(v)};
+}
+
+void same_frames(int64_t T, int64_t other, const std::string& key, const std::string& file, const std::string& first) {
+  if (other != T)
+    throw InputError(file, "'" + key + "' has " + std::to_string(other) + " frames but '" + first + "' has " + std::to_string(T));
+}
+
+preprocess::FlameParams read_diffposetalk(const std::string& file, const io::FlameModel& m) {
+  const auto arrs = io::read_npz_members(file, {"exp", "pose", "shape"});
+  auto [T, exp] = frames_of(arrs, "exp", 0, file, "DiffPoseTalk's expression coefficients, (T, 50)");
+  const int64_t K = static_cast<int64_t>(exp.size()) / std::max<int64_t>(T, 1);
+  auto [Tp, pose] = frames_of(arrs, "pose", 6, file, "DiffPoseTalk's pose: global rotation 3 + jaw 3, axis-angle");
+  same_frames(T, Tp, "pose", file, "exp");
+  if (T < 1) throw InputError(file, "has no frames");
+  check_expression(K, m, file);
+  preprocess::FlameParams p(T);
+  p.expression = std::move(exp);
+  p.expression_count = K;
+  p.global_pose = columns(pose, T, 6, 0, 3);
+  p.jaw_pose = columns(pose, T, 6, 3, 3);
+  // shape: demo.py writes the subject's coefficients repeated per frame, (T, 100); one row, (100,)
+  // or (1, 100), is taken for every frame.
+  if (const auto it = arrs.find("shape"); it != arrs.end()) {
+    const io::NdArray& a = it->second;
+    const int64_t S = a.shape.empty() ? 0 : a.shape.back();
+    const int64_t rows = a.size() / std::max<int64_t>(S, 1);
+    if (S < 1 || S > preprocess::kFlameShapeSpace || a.shape.size() > 3 || (rows != 1 && rows != T))
+      throw InputError(file, "'shape' has shape " + shape_text(a) + ", expected (T, S), (1, S) or (S,) with S <= 300");
+    std::vector<float> s = a.to_float();
+    check_finite(s, S, "shape", file);
+    if (rows == 1) {
+      std::vector<float> all(static_cast<size_t>(T * S));
+      for (int64_t t = 0; t < T; ++t) std::copy(s.begin(), s.end(), all.begin() + t * S);
+      s = std::move(all);
+    }
+    p.shape = std::move(s);
+    p.shape_count = S;
+  }
+  return p;
+}
+
+preprocess::FlameParams read_beat2(const std::string& file, const io::FlameModel& m) {
+  const auto arrs = io::read_npz_members(file, {"expressions", "poses"});
+  auto [T, exp] = frames_of(arrs, "expressions", 0, file, "BEAT2's FLAME expression coefficients, (T, 100)");
+  const int64_t K = static_cast<int64_t>(exp.size()) / std::max<int64_t>(T, 1);
+  auto [Tp, poses] = frames_of(arrs, "poses", 165, file, "BEAT2's SMPL-X poses, 55 joints x 3 axis-angle");
+  same_frames(T, Tp, "poses", file, "expressions");
+  if (T < 1) throw InputError(file, "has no frames");
+  check_expression(K, m, file);
+  preprocess::FlameParams p(T);
+  p.expression = std::move(exp);
+  p.expression_count = K;
+  p.jaw_pose = columns(poses, T, 165, 66, 3);  // SMPL-X joint 22
+  p.eye_pose = columns(poses, T, 165, 69, 6);  // joints 23, 24: left eye, right eye
+  return p;
+}
+
+struct CachedModel {
+  int64_t size = 0, mtime_ns = 0, inode = 0;
+  std::shared_ptr<const io::FlameModel> model;
+};
+
+}  // namespace
+
+std::vector<ParamLayout> param_layout_presets() { return {preset_3dmead(), preset_diffposetalk(), preset_beat2()}; }
+
+ParamLayout parse_param_layout(const std::string& spec) {
+  if (spec.rfind("flame:", 0) == 0) return parse_flame_spec(spec);
+  for (const auto& l : param_layout_presets())
+    if (l.spec == spec) return l;
+  throw OptionError("pred_params", "unknown layout '" + spec +
+                                       "': expected 3dmead, diffposetalk, beat2 or flame:BLOCKS (e.g. flame:shape300,exp100,jaw3)");
+}
+
+preprocess::FlameParams read_param_file(const std::string& file, const ParamLayout& layout, const io::FlameModel& model) {
+  if (layout.name == "diffposetalk") return read_diffposetalk(file, model);
+  if (layout.name == "beat2") return read_beat2(file, model);
+  return read_npy_params(file, layout, model);
+}
+
+std::shared_ptr<const io::FlameModel> shared_flame_model(const std::string& path) {
+  static std::mutex mutex;
+  static std::map<std::string, CachedModel> cache;
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return std::make_shared<const io::FlameModel>(io::read_flame_model(path));
+  const int64_t mtime = static_cast<int64_t>(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
+  std::lock_guard<std::mutex> lock(mutex);
+  CachedModel& c = cache[path];
+  if (!c.model || c.size != st.st_size || c.mtime_ns != mtime || c.inode != static_cast<int64_t>(st.st_ino)) {
+    c.model = std::make_shared<const io::FlameModel>(io::read_flame_model(path));
+    c.size = st.st_size;
+    c.mtime_ns = mtime;
+    c.inode = static_cast<int64_t>(st.st_ino);
+  }
+  return c.model;
+}
+
+ParamPredictions::ParamPredictions(ParamLayout layout, std::string model_path, std::shared_ptr<const io::FlameModel> model)
+    : layout_(std::move(layout)), model_path_(std::move(model_path)), model_(std::move(model)) {}
+
+std::vector<float> ParamPredictions::vertices(const std::string& file, int64_t* frames, int threads) const {
+  const preprocess::FlameParams p = read_param_file(file, layout_, *model_);
+  if (frames) *frames = p.frames;
+  try {
+    return preprocess::flame_vertices(*model_, p, threads);
+  } catch (const Error&) {
+    rethrow_located(file);
+  }
+}
+
+nlohmann::json ParamPredictions::record() const {
+  nlohmann::json r = {{"layout", layout_.spec}, {"container", layout_.container}, {"source", layout_.source}};
+  if (layout_.container == "npy") {
+    nlohmann::json blocks = nlohmann::json::array();
+    for (const auto& b : layout_.blocks) blocks.push_back({{"name", b.name}, {"columns", {b.offset, b.offset + b.width}}});
+    r["width"] = layout_.width;
+    r["blocks"] = blocks;
+  } else if (layout_.name == "diffposetalk") {
+    r["keys"] = {{"exp", "expression"}, {"pose", "[:, 0:3] global rotation, [:, 3:6] jaw"}, {"shape", "shape (optional)"}};
+  } else {
+    r["keys"] = {{"expressions", "expression"},
+                 {"poses", "[:, 66:69] jaw, [:, 69:75] left and right eye; the body joints, global_orient, betas "
+                           "(SMPL-X's body shape) and trans are not used: the face alone, through FLAME"}};
+  }
+  r["unset_blocks"] = "zero";
+  r["flame_model"] = {{"path", model_path_},
+                      {"sha256", sha256_file_cached(model_path_)},
+                      {"vertices", model_->vertices},
+                      {"shape_directions", model_->shape_dirs},
+                      {"j_regressor", model_->j_regressor_storage}};
+  return r;
+}
+
+std::shared_ptr<const ParamPredictions> param_predictions(const std::string& spec, const std::string& flame_model) {
+  if (spec.empty()) return nullptr;
+  ParamLayout layout = parse_param_layout(spec);
+  if (flame_model.empty())
+    throw OptionError("flame_model", "is needed with " + option_ref("pred_params") + " " + spec +
+                                         ": give the FLAME model file the parameters belong to (FLAME 2020 generic_model.pkl)");
+  return std::make_shared<const ParamPredictions>(std::move(layout), flame_model, shared_flame_model(flame_model));
+}
+
+}  // namespace lipbench::pipeline

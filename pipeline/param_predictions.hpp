@@ -1,0 +1,88 @@
+#pragma once
+/// \file param_predictions.hpp
+/// Predictions stored as FLAME parameters (`--pred-params LAYOUT --flame-model PATH`,
+/// docs/FORMATS.md "FLAME parameter predictions"): each file is read, laid out into the FLAME
+/// layer's blocks and turned into vertices (preprocess/flame.hpp) when the scorer loads it, one
+/// sequence at a time, so a parameter prediction is scored like the vertex file it stands for.
+///
+///   ParamPredictions pp = param_predictions("3dmead", "generic_model.pkl");
+///   std::vector<float> v = pp.vertices("pred/M003_001_angry_1.npy");   // T × 5023 × 3, metres
+///   result["pred"]["params"] = pp.record();                              // layout, model, hash
+///
+/// Layouts: `3dmead` (ProbTalk3D's (1, T, 403) = shape 300, expression 100, jaw 3),
+/// `flame:BLOCKS` (a .npy (T, W) or (1, T, W) whose columns are the comma-separated blocks in
+/// order: shapeN, expN, jaw3, neck3, global3, eyes6, trans3, skipN), and the .npz files of
+/// DiffPoseTalk (`diffposetalk`) and BEAT2 (`beat2`).
+#include <cstdint>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "io/flame_model.hpp"
+#include "preprocess/flame.hpp"
+
+namespace lipbench::pipeline {
+
+/// One block of a .npy layout: `width` columns starting at `offset`.
+struct ParamBlock {
+  std::string name;    ///< shape, exp, jaw, neck, global, eyes, trans or skip
+  int64_t width = 0;
+  int64_t offset = 0;
+};
+
+struct ParamLayout {
+  std::string spec;        ///< as given: "3dmead", "flame:shape300,exp100,jaw3", "diffposetalk", "beat2"
+  std::string name;        ///< "3dmead", "flame", "diffposetalk" or "beat2"
+  std::string container;   ///< "npy" (columns) or "npz" (named arrays)
+  std::vector<ParamBlock> blocks;  ///< npy layouts: the columns, in order
+  int64_t width = 0;       ///< npy layouts: the row width the blocks add up to
+  std::string source;      ///< where the layout is defined (repository @ commit: file)
+};
+
+/// The layouts `--pred-params` names, with their sources, for --help and errors.
+std::vector<ParamLayout> param_layout_presets();
+
+/// \throw OptionError("pred_params", ...) for an unknown preset, a block name that is not one of
+///        the list, a block given twice, a width that is missing, not a whole number, or not the
+///        block's (jaw, neck, global and trans are 3 wide, eyes 6; shape at most 300)
+ParamLayout parse_param_layout(const std::string& spec);
+
+/// The FLAME parameters of one file in `layout` (a .npy for the npy layouts, a .npz for the others).
+/// \throw InputError(file, ...) when the array's width does not fit the layout, a needed .npz key
+///        is missing or mis-shaped, the expression block is wider than the model's, or a value is
+///        not finite (naming the block and the frame); FormatError for a file that is not npy/npz
+preprocess::FlameParams read_param_file(const std::string& file, const ParamLayout& layout, const io::FlameModel& model);
+
+/// A FLAME model read once per process (the same path and file identity are not read again):
+/// `inspect`, `eval`, `plot` and `report` share it. \throw as io::read_flame_model
+std::shared_ptr<const io::FlameModel> shared_flame_model(const std::string& path);
+
+/// A layout and the model its files are turned into vertices with.
+class ParamPredictions {
+ public:
+  ParamPredictions(ParamLayout layout, std::string model_path, std::shared_ptr<const io::FlameModel> model);
+  const ParamLayout& layout() const noexcept { return layout_; }
+  const io::FlameModel& model() const noexcept { return *model_; }
+  /// ".npy" or ".npz": the files a prediction folder is scanned for.
+  std::string extension() const { return layout_.container == "npz" ? ".npz" : ".npy"; }
+  /// T × V × 3 vertices (float32, metres) of `file`, computed on `threads` threads.
+  std::vector<float> vertices(const std::string& file, int64_t* frames, int threads = 1) const;
+  /// The JSON record: {"layout", "container", "blocks" | "keys", "source", "flame_model":
+  /// {"path", "sha256", "vertices", "shape_directions", "j_regressor"}}. Hashes the model file
+  /// (core/file_hash.hpp's cache) on the first call.
+  nlohmann::json record() const;
+
+ private:
+  ParamLayout layout_;
+  std::string model_path_;
+  std::shared_ptr<const io::FlameModel> model_;
+};
+
+/// `--pred-params` and `--flame-model` as given. Both empty: nullptr (vertex predictions).
+/// \throw OptionError("flame_model", ...) when a layout is given without a model;
+///        OptionError("pred_params", ...) as parse_param_layout; errors of the model file as
+///        io::read_flame_model
+std::shared_ptr<const ParamPredictions> param_predictions(const std::string& spec, const std::string& flame_model);
+
+}  // namespace lipbench::pipeline

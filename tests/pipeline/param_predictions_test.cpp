@@ -1,0 +1,131 @@
+// Predictions as FLAME parameters (--pred-params, #26), in-process. Each layout's file was written
+// by numpy (tools/fixtures/flame_param_fixtures.py) beside a flame:BLOCKS .npy whose columns numpy
+// concatenated from the layout's definition in its source (ProbTalk3D, DiffPoseTalk, BEAT2): both
+// must give the same vertices, bit for bit. The FLAME layer itself is checked against FLAME_PyTorch
+// and smplx in tests/preprocess/flame_test.cpp; tests/cli/param_predictions_test.cpp scores a whole
+// parameter prediction against FLAME_PyTorch's vertices.
+#include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
+
+#include "core/error.hpp"
+#include "pipeline/param_predictions.hpp"
+#include "test_files.hpp"
+#include "test_util.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
+
+using namespace lipbench;
+using Catch::Contains;
+
+namespace {
+std::string fx(const std::string& name) { return test::fixture("flame_params/" + name); }
+std::string model_file() { return test::fixture("flame/generic_model.pkl"); }
+
+std::vector<float> vertices_of(const std::string& spec, const std::string& file, int64_t* frames = nullptr) {
+  const auto pp = pipeline::param_predictions(spec, model_file());
+  return pp->vertices(file, frames);
+}
+
+std::string option_error(const std::string& spec) {
+  try {
+    (void)pipeline::parse_param_layout(spec);
+  } catch (const OptionError& e) {
+    CHECK(e.file() == "pred_params");
+    return e.reason();
+  }
+  FAIL("no OptionError for " << spec);
+  return "";
+}
+}  // namespace
+
+TEST_CASE("parse_param_layout: the presets and flame:BLOCKS spelled out", "[pipeline][params]") {
+  const auto mead = pipeline::parse_param_layout("3dmead");
+  CHECK(mead.container == "npy");
+  CHECK(mead.width == 403);
+  REQUIRE(mead.blocks.size() == 3);
+  CHECK(mead.blocks[2].name == "jaw");
+  CHECK(mead.blocks[2].offset == 400);
+
+  const auto l = pipeline::parse_param_layout("flame:skip2,jaw3,expression50,shape10,eyes,trans3");
+  REQUIRE(l.blocks.size() == 6);
+  CHECK(l.width == 2 + 3 + 50 + 10 + 6 + 3);
+  CHECK(l.blocks[2].name == "exp");  // "expression" is exp
+  CHECK(l.blocks[2].offset == 5);
+  CHECK(l.blocks[4].width == 6);     // eyes: its width may be left out
+  CHECK(l.blocks[5].offset == 71);
+
+  CHECK(pipeline::parse_param_layout("diffposetalk").container == "npz");
+  CHECK(pipeline::parse_param_layout("beat2").container == "npz");
+}
+
+TEST_CASE("parse_param_layout refuses what is not a layout, naming --pred-params", "[pipeline][params]") {
+  CHECK_THAT(option_error("vocaset"), Contains("unknown layout 'vocaset'"));
+  CHECK_THAT(option_error("flame:"), Contains("names no blocks"));
+  CHECK_THAT(option_error("flame:shape300,lips20"), Contains("'lips20' in 'flame:shape300,lips20' is not a block"));
+  CHECK_THAT(option_error("flame:jaw4"), Contains("jaw is 3 columns"));
+  CHECK_THAT(option_error("flame:shape"), Contains("needs its width"));
+  CHECK_THAT(option_error("flame:shape301"), Contains("FLAME has 300 shape directions"));
+  CHECK_THAT(option_error("flame:exp50,jaw3,exp50"), Contains("block 'exp' is given twice"));
+  CHECK_THAT(option_error("flame:exp5x"), Contains("is not a whole number"));
+  CHECK(pipeline::parse_param_layout("flame:skip1,jaw3,skip2").width == 6);  // skip may repeat
+}
+
+TEST_CASE("each layout's file gives the vertices of its columns spelled out as flame:BLOCKS", "[pipeline][params]") {
+  const std::vector<std::array<std::string, 3>> cases = {
+      {"3dmead", "3dmead/s01_a.npy", "flame:shape300,exp100,jaw3"},
+      {"diffposetalk", "diffposetalk/s01_a.npz", "flame:shape100,exp50,global3,jaw3"},
+      {"beat2", "beat2/s01_a.npz", "flame:exp100,jaw3,eyes6"},
+  };
+  for (const auto& [layout, file, spec] : cases) {
+    INFO(layout);
+    int64_t frames = 0, frames_equiv = 0;
+    const std::vector<float> v = vertices_of(layout, fx(file), &frames);
+    const std::vector<float> e = vertices_of(spec, fx("equiv_" + layout + "/s01_a.npy"), &frames_equiv);
+    CHECK(frames == 5);
+    CHECK(frames_equiv == 5);
+    REQUIRE(v.size() == static_cast<size_t>(5 * 5023 * 3));
+    CHECK(v == e);
+  }
+  // The comparison can fail: DiffPoseTalk's pose read the other way round moves the vertices.
+  CHECK(vertices_of("diffposetalk", fx("diffposetalk/s01_a.npz")) !=
+        vertices_of("flame:shape100,exp50,jaw3,global3", fx("equiv_diffposetalk/s01_a.npy")));
+}
+
+TEST_CASE("bad parameter files are refused with one line naming the file", "[pipeline][params]") {
+  const auto cases = test::read_json(fx("bad.json"));
+  REQUIRE(cases.size() == 4);
+  for (const auto& c : cases) {
+    const std::string dir = fx("bad/" + c["dir"].get<std::string>());
+    const std::string file = dir + "/s01_a" + (c["layout"] == "diffposetalk" ? ".npz" : ".npy");
+    INFO(file);
+    const auto pp = pipeline::param_predictions(c["layout"].get<std::string>(), model_file());
+    try {
+      (void)pp->vertices(file, nullptr);
+      FAIL("not refused");
+    } catch (const InputError& e) {
+      CHECK(e.file() == file);
+      CHECK_THAT(e.reason(), Contains(c["message"].get<std::string>()));
+    }
+  }
+}
+
+TEST_CASE("param_predictions: the model is needed, read once, and recorded with its SHA-256", "[pipeline][params]") {
+  CHECK(pipeline::param_predictions("", "") == nullptr);
+  try {
+    (void)pipeline::param_predictions("3dmead", "");
+    FAIL("no error");
+  } catch (const OptionError& e) {
+    CHECK(e.file() == "flame_model");
+  }
+  CHECK(pipeline::shared_flame_model(model_file()) == pipeline::shared_flame_model(model_file()));
+  const auto pp = pipeline::param_predictions("3dmead", model_file());
+  const nlohmann::json r = pp->record();
+  // hashlib's digest of the file flame_fixtures.py writes (tests/fixtures/flame/reference.json)
+  const auto ref = test::read_json(std::string(LIPBENCH_SOURCE_DIR) + "/tests/fixtures/flame/reference.json");
+  CHECK(r["flame_model"]["sha256"] == ref["generic_model_sha256"]);
+  CHECK(r["flame_model"]["vertices"] == 5023);
+  CHECK(r["layout"] == "3dmead");
+  CHECK(r["width"] == 403);
+  CHECK_THAT(r["source"].get<std::string>(), Contains("ProbTalk3D @ c7d157a"));
+}
+
+}  // namespace LIPBENCH_UNITY_ID
