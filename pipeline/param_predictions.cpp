@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <cmath>
 #include <map>
 #include <mutex>
@@ -319,12 +320,27 @@ nlohmann::json ParamPredictions::record() const {
                            "(SMPL-X's body shape) and trans are not used: the face alone, through FLAME"}};
   }
   r["unset_blocks"] = "zero";
+  std::error_code ec;
+  const std::filesystem::path abs = std::filesystem::absolute(model_path_, ec);
   r["flame_model"] = {{"path", model_path_},
+                      {"abs_path", ec ? model_path_ : abs.lexically_normal().string()},
                       {"sha256", sha256_file_cached(model_path_)},
                       {"vertices", model_->vertices},
                       {"shape_directions", model_->shape_dirs},
                       {"j_regressor", model_->j_regressor_storage}};
   return r;
+}
+
+void result_params(const nlohmann::json& result, std::string& pred_params, std::string& flame_model) {
+  if (!pred_params.empty() || !result.contains("pred") || !result["pred"].is_object()) return;
+  const auto it = result["pred"].find("params");
+  if (it == result["pred"].end() || !it->is_object() || !it->contains("layout") || !(*it)["layout"].is_string()) return;
+  pred_params = (*it)["layout"].get<std::string>();
+  if (!flame_model.empty() || !it->contains("flame_model") || !(*it)["flame_model"].is_object()) return;
+  const nlohmann::json& m = (*it)["flame_model"];
+  const std::string path = m.value("path", std::string()), abs = m.value("abs_path", std::string());
+  std::error_code ec;
+  flame_model = (path.empty() || (!std::filesystem::exists(path, ec) && !abs.empty())) ? abs : path;
 }
 
 std::shared_ptr<const ParamPredictions> param_predictions(const std::string& spec, const std::string& flame_model) {

@@ -79,6 +79,11 @@ class ParamPredictions {
   std::shared_ptr<const io::FlameModel> model_;
 };
 
+/// When `pred_params` is empty and `result` (an eval result JSON) scored FLAME parameters
+/// (pred.params): its layout, and its model file unless `flame_model` is given (the path as
+/// recorded, else its absolute path when the recorded one is not there from here).
+void result_params(const nlohmann::json& result, std::string& pred_params, std::string& flame_model);
+
 /// `--pred-params` and `--flame-model` as given. Both empty: nullptr (vertex predictions).
 /// \throw OptionError("flame_model", ...) when a layout is given without a model;
 ///        OptionError("pred_params", ...) as parse_param_layout; errors of the model file as

@@ -15,6 +15,7 @@
 #include "io/json_file.hpp"
 #include "io/predictions.hpp"
 #include "io/regions.hpp"
+#include "pipeline/param_predictions.hpp"
 #include "pipeline/plot_data.hpp"
 #include "pipeline/printed_scale.hpp"
 #include "pipeline/result_paths.hpp"
@@ -187,6 +188,8 @@ ReportFolder write_report_folder(ReportRequest a) {
     if (!a.e.pred_fps_given && inputs[0].result.contains("pred") && inputs[0].result["pred"].contains("fps") &&
         inputs[0].result["pred"]["fps"].is_number())
       a.e.pred_fps = inputs[0].result["pred"]["fps"].get<double>();
+    // ... and its FLAME parameter layout and model, unless --pred-params says otherwise
+    result_params(inputs[0].result, a.e.pred_params, a.e.flame_model);
     // sequences to plot: --sequences, else the first ones every method has predicted and every
     // result has scored (a folder may hold more than its result covers: another split, another subject)
     std::vector<std::string> seqs = split_commas(a.sequences);

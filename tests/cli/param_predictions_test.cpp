@@ -4,6 +4,7 @@
 // the distance between lipbench's FLAME layer and the public one (≤ 1e-6 m), and the result JSON
 // records the layout and the model's SHA-256 as hashlib computed it.
 #include <catch2/catch.hpp>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 
 #include "test_files.hpp"
@@ -79,6 +80,21 @@ TEST_CASE("eval --pred-params refuses a FLAME model whose topology is not the da
   CHECK(r.exit_code == 2);
   CHECK_THAT(r.err, Contains("gives 5023 vertices, but the ground truth has"));
   CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+}
+
+TEST_CASE("report draws the lip distance of FLAME-parameter predictions with the result's own layout and model",
+          "[cli][params][render]") {
+  test::ScratchDir dir("param-pred-report");
+  const std::string out = dir / "r.json";
+  auto e = test::lipbench(eval_args(kE2E + "/pred", "--pred-params " + kFull + " --flame-model " + kModel + " --metrics lip_max,lip_sync --json " + out));
+  INFO(e.err);
+  REQUIRE(e.exit_code == 0);
+  // no --pred-params: report reads pred.params of r.json (without it the 418-wide rows are not vertices)
+  auto r = test::lipbench("report --results " + out + " --data " + kE2E + "/gt --data-fps 30 --regions " + kE2E +
+                          "/lips.txt --lip-pair 3533,3509 --out " + (dir / "rep"));
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(std::filesystem::file_size(std::filesystem::path(dir / "rep") / "lip_distance_s01_a.png") > 1000);
 }
 
 }  // namespace LIPBENCH_UNITY_ID
