@@ -162,7 +162,34 @@ bool next_utf8(std::string_view s, size_t& i, uint32_t& cp) {
   return true;
 }
 
+/// Decodes `s`, UTF-8 made of U+0000..U+00FF only (what numpy's array data pickled as a latin1
+/// str is), into one byte per character at `out` (room for s.size() bytes); the number written,
+/// or -1 when `s` holds anything else (another character, or invalid UTF-8: the caller then takes
+/// the general path, which says what is wrong). Branch-free per character: such data is random.
+int64_t latin1_from_utf8(std::string_view s, char* out) {
+  const auto* p = reinterpret_cast<const uint8_t*>(s.data());
+  const size_t n = s.size();
+  size_t i = 0, j = 0;
+  uint32_t bad = 0;
+  while (i + 1 < n) {
+    const uint32_t c = p[i], d = p[i + 1];
+    const uint32_t hi = c >> 7;  // a lead byte: it must be 0xC2 or 0xC3, then a continuation byte
+    bad |= hi & (static_cast<uint32_t>((c & 0xFEu) != 0xC2u) | static_cast<uint32_t>((d & 0xC0u) != 0x80u));
+    const uint32_t two = ((c & 0x1Fu) << 6) | (d & 0x3Fu);
+    if (out) out[j] = static_cast<char>(hi ? two : c);
+    ++j;
+    i += 1 + hi;
+  }
+  if (i < n) {
+    if (p[i] >= 0x80) return -1;
+    if (out) out[j] = static_cast<char>(p[i]);
+    ++j;
+  }
+  return bad ? -1 : static_cast<int64_t>(j);
+}
+
 bool valid_utf8(std::string_view s) {
+  if (s.size() > 64 && latin1_from_utf8(s, nullptr) >= 0) return true;
   size_t i = 0;
   uint32_t cp;
   while (i < s.size())
@@ -792,8 +819,12 @@ class Parser {
     fail_op(std::string(what) + " must be bytes, got " + kind_of(v));
   }
   std::string utf8_to_latin1(std::string_view s, const char* what) {
-    std::string out;
-    out.reserve(s.size());
+    std::string out(s.size(), '\0');
+    if (const int64_t n = latin1_from_utf8(s, out.data()); n >= 0) {
+      out.resize(static_cast<size_t>(n));
+      return out;
+    }
+    out.clear();
     size_t i = 0;
     uint32_t cp;
     while (i < s.size()) {

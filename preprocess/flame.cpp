@@ -63,6 +63,45 @@ Affine compose(const Affine& a, const Affine& b) {
   return out;
 }
 
+/// dst[0, n) += c · src[0, n), element by element in float32: a multiply, then an add (no fused
+/// multiply-add, whose single rounding would give other bits), so every build and every CPU
+/// computes the same values; vectorised with AVX2 where the CPU has it (the lanes are independent).
+__attribute__((target_clones("avx2", "default"))) void blend_axpy(float* __restrict dst, const float* __restrict src,
+                                                                    float c, int64_t n) {
+  for (int64_t x = 0; x < n; ++x) dst[x] += c * src[x];
+}
+
+/// `weights` is joint-major (J × V). Linear blend skinning of V vertices: T_v = Σ_j w_vj A_j (the joints in order, in double), then
+/// v = T_v · [v_shaped + offsets; 1] + translation, rounded to float32. Vertices are taken in tiles
+/// whose 12 transform entries are summed across the tile (vectorised with AVX2 where the CPU has
+/// it, no fused multiply-add): every vertex gets the same operations in the same order as one
+/// vertex at a time.
+__attribute__((target_clones("avx2", "default"))) void skin_vertices(const float* __restrict weights, const double* A,
+                                                                     const float* __restrict shaped,
+                                                                     const float* __restrict offsets, const double* tr,
+                                                                     int64_t V, float* __restrict dst) {
+  constexpr int64_t kTile = 128;
+  double T[12][kTile];
+  for (int64_t v0 = 0; v0 < V; v0 += kTile) {
+    const int64_t n = std::min(kTile, V - v0);
+    for (int e = 0; e < 12; ++e)
+      for (int64_t v = 0; v < n; ++v) T[e][v] = 0.0;
+    for (int j = 0; j < kJoints; ++j)
+      for (int e = 0; e < 12; ++e) {
+        const double a = A[j * 12 + e];
+        const float* wj = weights + j * V + v0;
+        for (int64_t v = 0; v < n; ++v) T[e][v] += static_cast<double>(wj[v]) * a;
+      }
+    for (int64_t v = 0; v < n; ++v) {
+      const int64_t g = v0 + v;
+      const double x = static_cast<double>(shaped[3 * g]) + offsets[3 * g], y = static_cast<double>(shaped[3 * g + 1]) + offsets[3 * g + 1],
+                   z = static_cast<double>(shaped[3 * g + 2]) + offsets[3 * g + 2];
+      for (int r = 0; r < 3; ++r)
+        dst[3 * g + r] = static_cast<float>(T[4 * r][v] * x + T[4 * r + 1][v] * y + T[4 * r + 2][v] * z + T[4 * r + 3][v] + tr[r]);
+    }
+  }
+}
+
 const float* row(const std::vector<float>& v, int64_t t, int64_t width) {
   return v.empty() ? nullptr : v.data() + t * width;
 }
@@ -127,31 +166,77 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
     }
     // v_shaped = v_template + Σ_k coef_k · shapedirs_k and the pose offsets Σ_p feat_p · posedirs_p,
     // in float32, each element summed over k in order: a frame's result does not depend on the
-    // chunk or on the other frames (blocks of 8 frames share each direction's pass through memory).
-    std::vector<float> shaped(static_cast<size_t>(n * N)), offsets(static_cast<size_t>(n * N), 0.0f);
+    // chunk, the threads or the other frames. Blocks of kBlock frames share each direction's pass
+    // through a tile of kTile elements (the tile of every frame stays in cache). A frame whose 300
+    // shape coefficients are those of the frame before it (a sequence's constant identity) starts
+    // from that frame's sum after the shape directions: the same additions in the same order, so
+    // the same bits, done once.
+    // Scratch kept between calls (eval converts one sequence after another on each thread): no
+    // page faults and no zeroing of fresh memory per sequence. Every element is written before it
+    // is read: `shaped` from the template or a leader, `offsets` zeroed tile by tile below.
+    // (References, so that the worker threads below use the calling thread's buffers.)
+    thread_local std::vector<float> shaped_kept, offsets_kept;
+    std::vector<float>& shaped = shaped_kept;
+    std::vector<float>& offsets = offsets_kept;
+    if (shaped.size() < static_cast<size_t>(n * N)) shaped.resize(static_cast<size_t>(n * N));
+    if (offsets.size() < static_cast<size_t>(n * N)) offsets.resize(static_cast<size_t>(n * N));
     auto blend = [&](int64_t begin, int64_t end) {
-      for (int64_t b0 = begin; b0 < end; b0 += 8) {
-        const int64_t nb = std::min<int64_t>(8, end - b0);
-        for (int64_t i = b0; i < b0 + nb; ++i)
-          std::copy(m.v_template.begin(), m.v_template.end(), shaped.begin() + static_cast<std::ptrdiff_t>(i * N));
-        for (int64_t k = 0; k < K; ++k) {
-          const float* dir = m.shapedirs.data() + static_cast<size_t>(k * N);
-          for (int64_t i = b0; i < b0 + nb; ++i) {
-            const float c = coef[static_cast<size_t>(i * K + k)];
-            if (c == 0.0f) continue;  // adding 0 · d changes no float (d is finite)
-            float* dst = shaped.data() + static_cast<size_t>(i * N);
-            for (int64_t x = 0; x < N; ++x) dst[x] += c * dir[x];
+      constexpr int64_t kBlock = 16, kTile = 512;
+      const int64_t S = std::min<int64_t>(kFlameShapeSpace, K);
+      std::vector<float> cache(static_cast<size_t>(N));  // the sum after the shape block of `cache_of`
+      int64_t cache_of = -1;                              // a frame (of this range) whose shape is cached
+      auto same_shape = [&](int64_t a, int64_t b) {
+        return std::equal(coef.begin() + a * K, coef.begin() + a * K + S, coef.begin() + b * K);
+      };
+      for (int64_t b0 = begin; b0 < end; b0 += kBlock) {
+        const int64_t nb = std::min<int64_t>(kBlock, end - b0);
+        // leader[i]: the frame whose shape sum frame b0 + i copies (itself: it computes it; -2: the cache)
+        std::array<int64_t, kBlock> leader{};
+        int64_t last_leader = -1;
+        for (int64_t i = 0; i < nb; ++i) {
+          const int64_t f = b0 + i;
+          if (i > 0 && same_shape(f, f - 1)) leader[static_cast<size_t>(i)] = leader[static_cast<size_t>(i - 1)];
+          else if (i == 0 && cache_of >= 0 && same_shape(f, cache_of)) leader[0] = -2;
+          else leader[static_cast<size_t>(i)] = f, last_leader = f;
+        }
+        for (int64_t x0 = 0; x0 < N; x0 += kTile) {
+          const int64_t w = std::min<int64_t>(kTile, N - x0);
+          auto tile = [&](std::vector<float>& buf, int64_t f) { return buf.data() + static_cast<size_t>(f * N + x0); };
+          for (int64_t i = 0; i < nb; ++i)
+            if (leader[static_cast<size_t>(i)] == b0 + i)
+              std::copy_n(m.v_template.data() + x0, w, tile(shaped, b0 + i));
+          for (int64_t k = 0; k < S; ++k) {
+            const float* dir = m.shapedirs.data() + static_cast<size_t>(k * N + x0);
+            for (int64_t i = 0; i < nb; ++i) {
+              const int64_t f = b0 + i;
+              const float c = coef[static_cast<size_t>(f * K + k)];
+              // adding 0 · d changes no float (d is finite)
+              if (leader[static_cast<size_t>(i)] == f && c != 0.0f) blend_axpy(tile(shaped, f), dir, c, w);
+            }
+          }
+          for (int64_t i = 0; i < nb; ++i) {
+            const int64_t l = leader[static_cast<size_t>(i)];
+            if (l == -2) std::copy_n(cache.data() + x0, w, tile(shaped, b0 + i));
+            else if (l != b0 + i) std::copy_n(tile(shaped, l), w, tile(shaped, b0 + i));
+          }
+          if (last_leader >= 0) std::copy_n(tile(shaped, last_leader), w, cache.data() + x0);
+          for (int64_t k = S; k < K; ++k) {
+            const float* dir = m.shapedirs.data() + static_cast<size_t>(k * N + x0);
+            for (int64_t i = 0; i < nb; ++i) {
+              const float c = coef[static_cast<size_t>((b0 + i) * K + k)];
+              if (c != 0.0f) blend_axpy(tile(shaped, b0 + i), dir, c, w);
+            }
+          }
+          for (int64_t i = 0; i < nb; ++i) std::fill_n(tile(offsets, b0 + i), w, 0.0f);
+          for (int64_t q = 0; q < P; ++q) {
+            const float* dir = m.posedirs.data() + static_cast<size_t>(q * N + x0);
+            for (int64_t i = 0; i < nb; ++i) {
+              const float c = feat[static_cast<size_t>((b0 + i) * P + q)];
+              if (c != 0.0f) blend_axpy(tile(offsets, b0 + i), dir, c, w);
+            }
           }
         }
-        for (int64_t q = 0; q < P; ++q) {
-          const float* dir = m.posedirs.data() + static_cast<size_t>(q * N);
-          for (int64_t i = b0; i < b0 + nb; ++i) {
-            const float c = feat[static_cast<size_t>(i * P + q)];
-            if (c == 0.0f) continue;
-            float* dst = offsets.data() + static_cast<size_t>(i * N);
-            for (int64_t x = 0; x < N; ++x) dst[x] += c * dir[x];
-          }
-        }
+        if (last_leader >= 0) cache_of = last_leader;
       }
     };
     const int64_t nt = std::min<int64_t>(n_threads, n);
@@ -166,6 +251,10 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
     };
     on_threads(blend);
 
+    std::vector<float> weights_jv(static_cast<size_t>(kJoints * V));  // the skinning weights, joint-major
+    for (int64_t v = 0; v < V; ++v)
+      for (int j = 0; j < kJoints; ++j)
+        weights_jv[static_cast<size_t>(j * V + v)] = m.weights[static_cast<size_t>(v * kJoints + j)];
     auto frames_of = [&](int64_t begin, int64_t end) {
       for (int64_t i = begin; i < end; ++i) {
         const int64_t t = t0 + i;
@@ -206,18 +295,11 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
         const float* po = offsets.data() + static_cast<size_t>(i * N);
         const float* tr = row(p.translation, t, 3);
         float* dst = out.data() + static_cast<size_t>(t * V * 3);
-        for (int64_t v = 0; v < V; ++v) {
-          Affine Tv{};
-          const float* w = m.weights.data() + static_cast<size_t>(v * kJoints);
-          for (int j = 0; j < kJoints; ++j)
-            for (int e = 0; e < 12; ++e) Tv[static_cast<size_t>(e)] += static_cast<double>(w[j]) * A[static_cast<size_t>(j)][static_cast<size_t>(e)];
-          const double x = static_cast<double>(vs[3 * v]) + po[3 * v], y = static_cast<double>(vs[3 * v + 1]) + po[3 * v + 1],
-                       z = static_cast<double>(vs[3 * v + 2]) + po[3 * v + 2];
-          for (int r = 0; r < 3; ++r)
-            dst[3 * v + r] = static_cast<float>(Tv[static_cast<size_t>(4 * r)] * x + Tv[static_cast<size_t>(4 * r + 1)] * y +
-                                                Tv[static_cast<size_t>(4 * r + 2)] * z + Tv[static_cast<size_t>(4 * r + 3)] +
-                                                (tr ? tr[r] : 0.0f));
-        }
+        double flat[kJoints * 12];
+        for (int j = 0; j < kJoints; ++j)
+          for (int e = 0; e < 12; ++e) flat[j * 12 + e] = A[static_cast<size_t>(j)][static_cast<size_t>(e)];
+        const double tz[3] = {tr ? tr[0] : 0.0f, tr ? tr[1] : 0.0f, tr ? tr[2] : 0.0f};
+        skin_vertices(weights_jv.data(), flat, vs, po, tz, V, dst);
       }
     };
     on_threads(frames_of);

@@ -108,6 +108,41 @@ TEST_CASE("FLAME vertices do not depend on threads or chunking", "[preprocess][f
   CHECK(preprocess::flame_vertices(m, p, 1, 2) == a);
 }
 
+TEST_CASE("FLAME vertices of a sequence with a constant shape equal each frame computed alone", "[preprocess][flame]") {
+  // The layer reuses a frame's sum over the shape directions for the next frames with the same
+  // shape (pipeline/param_predictions.hpp's sequences): the result must be the frame's own, bit for
+  // bit, across blocks (16 frames), chunks and threads. Frames 0-20 share one shape, 21-39 another.
+  test::require_fixture(fx("generic_model.pkl"));
+  const io::FlameModel m = io::read_flame_model(fx("generic_model.pkl"));
+  const preprocess::FlameParams base = params_of(io::read_npy(fx("params.npy")));
+  const int64_t T = 40;
+  preprocess::FlameParams p(T);
+  p.shape_count = 300;
+  p.expression_count = 100;
+  for (int64_t t = 0; t < T; ++t) {
+    const int64_t src = t < 21 ? 1 : 2;
+    for (int64_t k = 0; k < 300; ++k) p.shape.push_back(base.shape[static_cast<size_t>(src * 300 + k)]);
+    for (int64_t k = 0; k < 100; ++k)
+      p.expression.push_back(base.expression[static_cast<size_t>(((t + k) % 3) * 100 + k)] * (1.0f + 0.01f * static_cast<float>(t)));
+    for (int64_t k = 0; k < 3; ++k) p.jaw_pose.push_back(0.01f * static_cast<float>(t % 7) + 0.001f * static_cast<float>(k));
+  }
+  const std::vector<float> all = preprocess::flame_vertices(m, p, 1, 64);
+  const size_t N = static_cast<size_t>(m.vertices * 3);
+  for (int64_t t = 0; t < T; ++t) {
+    preprocess::FlameParams one(1);
+    one.shape_count = 300;
+    one.expression_count = 100;
+    one.shape.assign(p.shape.begin() + t * 300, p.shape.begin() + (t + 1) * 300);
+    one.expression.assign(p.expression.begin() + t * 100, p.expression.begin() + (t + 1) * 100);
+    one.jaw_pose.assign(p.jaw_pose.begin() + t * 3, p.jaw_pose.begin() + (t + 1) * 3);
+    const std::vector<float> v = preprocess::flame_vertices(m, one);
+    INFO("frame " << t);
+    CHECK(std::equal(v.begin(), v.end(), all.begin() + static_cast<std::ptrdiff_t>(static_cast<size_t>(t) * N)));
+  }
+  CHECK(preprocess::flame_vertices(m, p, 2, 7) == all);
+  CHECK(preprocess::flame_vertices(m, p, 2, 17) == all);
+}
+
 TEST_CASE("FLAME model files that cannot be what they claim are refused, naming the file and the key",
           "[preprocess][flame]") {
   test::require_fixture(fx("bad.json"));
