@@ -95,6 +95,16 @@ void print_eval_summary(const metrics::EvalOutcome& out, const nlohmann::json& r
       std::printf("%-16s %14s  %-9s %-13s %s\n", name.c_str(), value.c_str(), m.value("unit", "").c_str(),
                   "(samples)", m.value("aggregation", "").c_str());
     }
+  // --metrics ...,slcc: the set-level correlation (JSON slcc), overall and per emotion level
+  if (result.contains("slcc") && result["slcc"].is_object()) {
+    const nlohmann::json& m = result["slcc"];
+    auto r_text = [](const nlohmann::json& r) { return r.is_number() ? reports::format_value(r.get<double>()) : std::string("–"); };
+    std::printf("%-16s %14s  %-9s %-13s Pearson r of per-identity z-scores over %lld predictions\n", "slcc",
+                r_text(m["value"]).c_str(), "r", "(set)", static_cast<long long>(m.value("n", 0)));
+    for (const auto& [level, l] : m["levels"].items())
+      std::printf("%-16s %14s  %-9s %-13s %lld predictions\n", ("slcc " + level).c_str(), r_text(l["r"]).c_str(), "r",
+                  "(set)", static_cast<long long>(l.value("n", 0)));
+  }
 }
 
 void add_eval(CLI::App& app) {
@@ -107,7 +117,9 @@ void add_eval(CLI::App& app) {
   c->add_option("--region", r.region_files,
                 "NAME=FILE: region NAME from FILE (an index file such as lve.txt / fdd.txt); repeatable, or a comma "
                 "list lips=lve.txt,upper_face=fdd.txt; replaces or adds to the regions of --regions / the data's own");
-  c->add_option("--metrics", r.metrics, "all, or a comma list of: " + metrics::metric_names_text())->capture_default_str();
+  c->add_option("--metrics", r.metrics, "all, or a comma list of: " + metrics::metric_names_text() +
+                                          "; also slcc (the set's speech-lip intensity correlation, JSON key slcc)")
+      ->capture_default_str();
   c->add_option("--split", r.split,
                 "Score only this split's sequences: train|val|test (VOCASET, Multiface, ScanTalk), train|val|test-a|test-b "
                 "(BIWI), test-unseen (Multiface), or a split of splits.json");

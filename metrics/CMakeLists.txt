@@ -12,6 +12,7 @@ add_library(lipbench_metrics
   per_vertex_error.cpp
   registry.cpp
   samples.cpp
+  slcc.cpp
   scoring_engine.cpp
   sequence_scorer.cpp
   velocity.cpp

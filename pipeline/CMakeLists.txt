@@ -7,6 +7,7 @@ add_library(lipbench_pipeline
   lip_source.cpp
   protocols.cpp
   sample_metrics.cpp
+  slcc_eval.cpp
   plot_data.cpp
   leaderboard.cpp
   adapt.cpp

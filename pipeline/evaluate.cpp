@@ -24,6 +24,7 @@
 #include "pipeline/result_paths.hpp"
 #include "pipeline/run_provenance.hpp"
 #include "pipeline/sample_metrics.hpp"
+#include "pipeline/slcc_eval.hpp"
 #include "pipeline/shard.hpp"
 
 namespace lipbench::pipeline {
@@ -500,6 +501,9 @@ nlohmann::json protocol_context(const ProtocolPreset& p, const EvalRequest& req,
     block["made_for"] = p.made_for;
   }
   if (!matched.protocol_conditions.empty()) block["condition_selection"] = matched.protocol_conditions;
+  if (p.first_sample_only && matched.by_sample)
+    block["sample_selection"] = "the ordinary metrics on the first sample (lowest k) of each (sequence, condition), as the "
+                                "script's motion_set[0]; the sample metrics on every sample";
   return block;
 }
 
@@ -585,12 +589,17 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   if (request.protocol_force && request.protocol.empty())
     throw OptionError("protocol_force", "needs " + option_ref("protocol") + " (the preset to insist on)");
   const ProtocolPreset* protocol = request.protocol.empty() ? nullptr : &protocol_preset(request.protocol);
-  EvalRequest req = protocol ? apply_protocol(request, *protocol) : request;
+  // SLCC (--metrics ...,slcc) is a set-level metric beside the registry's (pipeline/slcc_eval.hpp).
+  EvalRequest asked = request;
+  const bool want_slcc = take_slcc(asked.metrics);
+  if (want_slcc && asked.metrics.empty() && protocol) asked.metrics = EvalRequest().metrics;
+  EvalRequest req = protocol ? apply_protocol(asked, *protocol) : asked;
   EvalRun run;
   io::LoadOptions load_options;
   load_options.data_fps = req.data_fps;
   load_options.subject = req.subject;
-  load_options.verify_finite = false;  // the scorer checks the frames it uses (metrics/scoring_engine.cpp)
+  load_options.verify_finite = false;
+  load_options.load_audio = want_slcc;  // the scorer checks the frames it uses (metrics/scoring_engine.cpp)
   Dataset d = io::load_dataset(req.data, load_options);
   // What the layout implies when the flags (and the preset) leave it open (io::layout_defaults;
   // BIWI: 25 fps predictions, FDD on fdd.txt, no lip pair). Empty for the VOCASET layouts.
@@ -601,7 +610,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   if (protocol) check_preset_fits(*protocol, d, req.protocol_force, run.warnings);
 
   // ---- 1. regions and the lip source ----
-  std::vector<std::string> names = metrics::parse_metric_list(req.metrics);
+  std::vector<std::string> names = req.metrics.empty() ? std::vector<std::string>{} : metrics::parse_metric_list(req.metrics);
   reports::Provenance prov;
   const EvalRegions regions = select_regions(req, d, protocol, V, names, prov, run.warnings);
   const metrics::ScoreSettings settings = score_settings(req, d, regions, V, names, prov, run.warnings);
@@ -609,6 +618,28 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   // ---- 2. match the predictions to the data ----
   const PredictionConventions conventions = prediction_conventions(req);
   const MatchedPredictions matched = match_predictions(req, d, protocol, run);
+  if (want_slcc) {
+    if (req.shard)
+      throw OptionError("metrics", "slcc correlates over the whole set of predictions; it cannot be combined with " +
+                                       option_ref("shard"));
+    check_slcc_inputs(d, matched.scored, req.data);
+  }
+  // ProbTalk3D's evaluation.py: with _sample_<k> files, its MEE, CE and diversity (the latter only
+  // when every group has the 10 samples it splits), and the ordinary metrics on the first sample.
+  const bool first_sample_only = protocol && protocol->first_sample_only && matched.by_sample;
+  if (protocol && matched.by_sample && req.sample_metrics.empty() && !protocol->sample_metrics.empty()) {
+    std::map<std::string, size_t> group_sizes;
+    for (const auto& f : matched.scored) ++group_sizes[sample_group_key(f, true)];
+    const bool ten = std::all_of(group_sizes.begin(), group_sizes.end(), [](const auto& g) { return g.second == 10; });
+    for (const auto& n : protocol->sample_metrics) {
+      if (n == "diversity_probtalk3d" && !ten) {
+        run.warnings.push_back("protocol " + protocol->name + ": diversity_probtalk3d not computed: evaluation.py splits "
+                               "10 samples of each sequence into two halves of 5, and some sequence has another count");
+        continue;
+      }
+      req.sample_metrics += (req.sample_metrics.empty() ? "" : ",") + n;
+    }
+  }
 
   // ---- 2b. with a shard, its share of the job's sequences (docs/SCALE.md "Shards") ----
   const ShardShare share = req.shard ? shard_share(matched.scored, run.missing, run.unmatched, *req.shard) : ShardShare{};
@@ -620,7 +651,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
       eval_items(req, d, matched, files, needs_region(names, metrics::RegionKind::kUpperFace) && regions.upper.has_value());
   std::optional<Region> sample_lips;
   const std::vector<std::string> sample_names = checked_sample_metrics(req, regions, matched, sample_lips);
-  if (!sample_names.empty()) predictions.keep_scored();  // the sample metrics reuse the engine's loads
+  if (!sample_names.empty() || want_slcc) predictions.keep_scored();  // the sample metrics reuse the engine's loads
   metrics::EvalOptions engine_options;
   engine_options.gt_fps = d.fps;
   engine_options.pred_fps = req.pred_fps;
@@ -631,6 +662,22 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   metrics::EvalOutcome out;
   if (!items.empty()) out = metrics::score_items(items, predictions, settings, engine_options);
   run.warnings.insert(run.warnings.end(), out.warnings.begin(), out.warnings.end());
+  if (first_sample_only) {  // the ordinary metrics of the first sample (lowest k) of each (sequence, condition)
+    std::map<std::string, int64_t> first;
+    for (const auto& q : out.sequences) {
+      const std::string key = q.id + "\n" + q.condition;
+      auto it = first.find(key);
+      if (it == first.end() || q.sample < it->second) first[key] = q.sample;
+    }
+    out.sequences.erase(std::remove_if(out.sequences.begin(), out.sequences.end(),
+                                       [&](const metrics::SequenceOutcome& q) { return q.sample != first[q.id + "\n" + q.condition]; }),
+                        out.sequences.end());
+    run.notes.push_back("note: protocol " + protocol->name + ": " + std::to_string(out.sequences.size()) +
+                        " first samples scored with the ordinary metrics (the script's motion_set[0]); the sample "
+                        "metrics read every sample");
+  }
+  nlohmann::json slcc_json;
+  if (want_slcc) slcc_json = slcc_block(d, matched.scored, predictions.kept(), req.data);
   // The sample metrics over the groups (a shard: its own groups, pipeline/sample_metrics.hpp).
   nlohmann::json sample_json, sample_region;
   SampleGroups sample_groups;
@@ -666,6 +713,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   scored.alignment_policy = out.alignment_policy;
   if (!req.shard) {
     run.json = assemble_eval_result(ctx, scored, req.command_line, sample_json, &run.notes, &run.outcome);
+    if (want_slcc) run.json["slcc"] = slcc_json;
   } else {
     // The shard's own result: its sequences and its share of the missing and unmatched ids; the
     // `shard` block holds the job's context and the exact scores for `lipbench merge`.

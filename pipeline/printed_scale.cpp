@@ -118,6 +118,15 @@ std::vector<PrintedScale> make_scales() {
                   {"lip_distance_bias", "lip_distance_metric (mm)"}},
            d3);
 
+  // ProbTalk3D: evaluation.py logs '{:.4e}' of the raw values (FLAME vertices: metres, m^2).
+  PrintedScale pt;
+  pt.printed_by = "ProbTalk3D's evaluation.py";
+  pt.paper = "ProbTalk3D (Wu et al., MIG 2024)";
+  pt.table = "the script's log ('{:.4e}', metres)";
+  pt.label_note = "the script's log label; the paper's table header (its scale) not read";
+  pt.source = src(kProbTalk3D, "evaluation.py", "c7d157a6a17676f15414912acc93075bf7e9e981");
+  unscaled("probtalk3d", Labels{{"mve_pooled", "MVE"}, {"lve_codetalker", "LVE"}, {"fdd_codetalker", "FDD"}}, pt);
+
   PrintedScale t;
   t.protocol = "torchmetrics";
   t.metric = "lve_codetalker";

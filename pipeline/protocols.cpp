@@ -21,6 +21,9 @@ constexpr const char* kFdVocaFddSha = "08f089cc558f8c34bdb6ce8915d88c72f46f3fde2
 // FaceDiffuser's Multiface masks as its compute_objective_metrics.py thresholds them (weight > 0.1,
 // > 0.4), which is what the multiface layout reads (io/dataset_loader.hpp).
 constexpr const char* kFdMultifaceLipsSha = "f13c0bd47c797cb65018a162433d74fa350cad43ea00e1a674b083f93c47d9cc";  // 1438 vertices
+// ProbTalk3D's datasets/regions/lve.txt and fdd.txt (evaluation.py's region_path) are, index for
+// index, FaceDiffuser's data/vocaset/regions files: the same hashes.
+constexpr const char* kProbTalk3DAtHead = "c7d157a6a17676f15414912acc93075bf7e9e981";  // evaluation.py unchanged since 277ebf3
 constexpr const char* kFdMultifaceUpperSha = "ff3d3f7717402ea78fe3861b67e8ca250e395901f6ea11a14e9accd34d2017c6";  // 656 vertices
 
 /// What a VOCASET preset is made for: VOCASET's layouts (io::detect_layout; an .h5 store records
@@ -139,6 +142,29 @@ std::vector<ProtocolPreset> make_presets() {
     p.sources = {src(kTorchmetrics, "src/torchmetrics/multimodal/lve.py", kTorchmetricsCommit),
                  src(kTorchmetrics, "src/torchmetrics/functional/multimodal/lve.py",
                      kTorchmetricsCommit)};
+    out.push_back(std::move(p));
+  }
+  {
+    ProtocolPreset p;
+    p.name = "probtalk3d";
+    p.summary = "ProbTalk3D's evaluation.py: mve_pooled, lve_codetalker (pooled), fdd_codetalker on its lve.txt/fdd.txt; "
+                "with _sample_<k> files also mee_probtalk3d, ce_probtalk3d, diversity_probtalk3d";
+    p.metrics = {"mve_pooled", "lve_codetalker", "fdd_codetalker"};
+    p.upper_face = "upper_face";
+    p.known_regions = {{"lips", {kFdVocaLveSha, "uuembodiedsocialai/ProbTalk3D datasets/regions/lve.txt (= FaceDiffuser's data/vocaset/regions/lve.txt)"}},
+                       {"upper_face", {kFdVocaFddSha, "uuembodiedsocialai/ProbTalk3D datasets/regions/fdd.txt (= FaceDiffuser's data/vocaset/regions/fdd.txt)"}}};
+    p.made_for = "3D MEAD as ProbTalk3D scores it (FLAME vertices; ground truth and predictions at one rate)";
+    p.sample_metrics = {"mee_probtalk3d", "ce_probtalk3d", "diversity_probtalk3d"};
+    p.first_sample_only = true;
+    p.alignment = "ground truth cut to the first sample's length (the script asserts every sample is as long); "
+                  "lipbench: both cut to the shorter";
+    p.aggregation = "MVE, LVE, MEE, CE: one mean over all frames of all sequences; FDD (signed) and diversity: mean over "
+                    "sequences; MVE, LVE and FDD on the first sample of each sequence (motion_set[0]), FDD against one "
+                    "template for every sequence (datasets/flame_zero_pose.npy; lipbench: the data's template of the subject)";
+    p.sources = {src(kProbTalk3D, "evaluation.py", kProbTalk3DAtHead),
+                 src(kProbTalk3D, "configs/evaluation.yaml", kProbTalk3DAtHead),
+                 src(kProbTalk3D, "datasets/regions/lve.txt", kProbTalk3DAtHead),
+                 src(kProbTalk3D, "datasets/regions/fdd.txt", kProbTalk3DAtHead)};
     out.push_back(std::move(p));
   }
   return out;

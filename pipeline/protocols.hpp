@@ -45,6 +45,13 @@ struct ProtocolPreset {
   /// The script's diversity reads only the predictions (FaceDiffuser's compute_diversity): a
   /// sequence's predictions are cut to their shortest, not to the ground truth.
   bool diversity_without_gt = false;
+  /// Sample metrics (pipeline/sample_metrics.hpp) the script computes when the predictions have
+  /// `_sample_<k>` files and --sample-metrics is not given (ProbTalk3D's MEE, CE and diversity; the
+  /// diversity only when every group has the 10 samples it needs).
+  std::vector<std::string> sample_metrics;
+  /// With `_sample_<k>` files, the ordinary metrics score only the first sample (lowest k) of each
+  /// (sequence, condition), as the script's motion_set[0]; the sample metrics read every sample.
+  bool first_sample_only = false;
   /// Known region hashes (Region::sha256) of the codebase's own region files: name → (sha256, file).
   std::vector<std::pair<std::string, std::pair<std::string, std::string>>> known_regions;
   std::string alignment;             ///< what the codebase does to frame counts, and what lipbench does
@@ -54,7 +61,7 @@ struct ProtocolPreset {
 };
 
 /// Every preset: imitator-vocaset, codetalker-biwi, codetalker-vocaset, facediffuser, 3diface,
-/// torchmetrics.
+/// torchmetrics, probtalk3d.
 const std::vector<ProtocolPreset>& protocol_presets();
 
 /// \throw OptionError("protocol", "unknown protocol 'x' (valid: ...)")
