@@ -85,8 +85,11 @@ void run_eval(EvalArgs& a) {
 }  // namespace
 
 void print_eval_summary(const metrics::EvalOutcome& out, const nlohmann::json& result) {
-  std::printf("%s, %s\n%s", scored_text(out).c_str(), out.alignment_policy.c_str(),
-              reports::summary_text(out).c_str());
+  if (out.sequences.empty() && result.contains("slcc") && result["slcc"].is_object())  // --metrics slcc alone
+    std::printf("%zu predictions, slcc only (no per-sequence metric)\n%s", result["slcc"]["rows"].size(),
+                reports::summary_text(out).c_str());
+  else
+    std::printf("%s, %s\n%s", scored_text(out).c_str(), out.alignment_policy.c_str(), reports::summary_text(out).c_str());
   // --sample-metrics: one more row each, over the groups of several predictions (JSON sample_metrics)
   if (result.contains("sample_metrics"))
     for (const auto& [name, m] : result["sample_metrics"].items()) {

@@ -18,6 +18,7 @@
 #include "metrics/sequence_scorer.hpp"
 #include "metrics/alignment.hpp"
 #include "metrics/lip_distance.hpp"
+#include "metrics/slcc.hpp"
 #include "pipeline/eval_result.hpp"
 #include "pipeline/prediction_checks.hpp"
 #include "pipeline/printed_scale.hpp"
@@ -90,6 +91,8 @@ class CheckedPredictions final : public metrics::PredictionSource {
 
   /// Keep each prediction as the engine scored it (the sample metrics read them again).
   void keep_scored() { kept_.resize(files_.size()); }
+  /// Compute SLCC's lip intensity of each prediction as loaded (pipeline/slcc_eval.hpp).
+  void keep_lip_intensity() { lip_.assign(files_.size(), std::nan("")); }
 
   metrics::LoadedPrediction load(size_t i) override {
     const io::PredictionFile& f = files_[i];
@@ -104,7 +107,15 @@ class CheckedPredictions final : public metrics::PredictionSource {
 
   void scored(size_t i, const metrics::LoadedPrediction& prediction, const metrics::AlignedPair& aligned) override {
     if (!kept_.empty()) kept_[i] = ScoredPrediction{prediction.vertices, aligned};  // one slot per file
+    if (!lip_.empty()) lip_[i] = metrics::slcc_lip_intensity(prediction.vertices, metrics::slcc_mouth_map());
   }
+  /// SLCC without any engine metric: loads every file and takes its lip intensity.
+  void lip_intensity_without_scoring() {
+    for (size_t i = 0; i < files_.size(); ++i)
+      lip_[i] = metrics::slcc_lip_intensity(load(i).vertices, metrics::slcc_mouth_map());
+  }
+  /// After keep_lip_intensity() and the scoring: file i's lip intensity.
+  const std::vector<double>& lip_intensity() const noexcept { return lip_; }
 
   /// The rates --pred-resample interpolated from (pred.resample).
   const ResampleLog& resampled() const noexcept { return resampled_; }
@@ -122,6 +133,7 @@ class CheckedPredictions final : public metrics::PredictionSource {
   ResampleLog resampled_;
   std::vector<io::DType> dtypes_;
   std::vector<ScoredPrediction> kept_;
+  std::vector<double> lip_;
 };
 
 /// Some sequence of `ps` has files of more than one condition.
@@ -651,7 +663,8 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
       eval_items(req, d, matched, files, needs_region(names, metrics::RegionKind::kUpperFace) && regions.upper.has_value());
   std::optional<Region> sample_lips;
   const std::vector<std::string> sample_names = checked_sample_metrics(req, regions, matched, sample_lips);
-  if (!sample_names.empty() || want_slcc) predictions.keep_scored();  // the sample metrics reuse the engine's loads
+  if (!sample_names.empty()) predictions.keep_scored();  // the sample metrics reuse the engine's loads
+  if (want_slcc) predictions.keep_lip_intensity();
   metrics::EvalOptions engine_options;
   engine_options.gt_fps = d.fps;
   engine_options.pred_fps = req.pred_fps;
@@ -660,7 +673,8 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   // A shard may hold no sequence (more shards than sequences): it scores nothing.
   const std::vector<std::string> warnings_before = run.warnings;
   metrics::EvalOutcome out;
-  if (!items.empty()) out = metrics::score_items(items, predictions, settings, engine_options);
+  if (!items.empty() && !names.empty()) out = metrics::score_items(items, predictions, settings, engine_options);
+  else if (want_slcc) predictions.lip_intensity_without_scoring();  // --metrics slcc alone
   run.warnings.insert(run.warnings.end(), out.warnings.begin(), out.warnings.end());
   if (first_sample_only) {  // the ordinary metrics of the first sample (lowest k) of each (sequence, condition)
     std::map<std::string, int64_t> first;
@@ -677,7 +691,7 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
                         "metrics read every sample");
   }
   nlohmann::json slcc_json;
-  if (want_slcc) slcc_json = slcc_block(d, matched.scored, predictions.kept(), req.data);
+  if (want_slcc) slcc_json = slcc_block(d, matched.scored, predictions.lip_intensity(), req.data);
   // The sample metrics over the groups (a shard: its own groups, pipeline/sample_metrics.hpp).
   nlohmann::json sample_json, sample_region;
   SampleGroups sample_groups;

@@ -65,12 +65,16 @@ void check_slcc_inputs(const Dataset& d, const std::vector<io::PredictionFile>& 
     if (s.audio.empty())
       throw InputError(audio_file(data, f.id), "SLCC needs the audio of sequence '" + f.id + "' (none found for its prediction " +
                                                    f.path + ")");
-    (void)metrics::parse_slcc_name(f.id, s.subject);  // a level or code outside the tables: exit 2 naming the id
+    try {
+      (void)metrics::parse_slcc_name(f.id, s.subject);
+    } catch (const InputError& e) {  // a level or code outside the tables: named by the prediction's file
+      throw InputError(f.path, e.reason());
+    }
   }
 }
 
-nlohmann::json slcc_block(const Dataset& d, const std::vector<io::PredictionFile>& scored,
-                          const std::vector<ScoredPrediction>& kept, const std::string& data) {
+nlohmann::json slcc_block(const Dataset& d, const std::vector<io::PredictionFile>& scored, const std::vector<double>& lip,
+                          const std::string& data) {
   check_slcc_inputs(d, scored, data);
   const auto& map = metrics::slcc_mouth_map();
   std::vector<metrics::SlccRow> rows;
@@ -81,7 +85,7 @@ nlohmann::json slcc_block(const Dataset& d, const std::vector<io::PredictionFile
     r.key = std::filesystem::path(f.path).stem().string();
     r.name = metrics::parse_slcc_name(f.id, s.subject);
     r.speech = metrics::slcc_speech_rms(s.audio);
-    r.lip = metrics::slcc_lip_intensity(kept.at(i).vertices, map);
+    r.lip = lip.at(i);
     rows.push_back(std::move(r));
   }
   const metrics::SlccResult res = metrics::slcc(rows);

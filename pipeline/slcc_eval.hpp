@@ -5,14 +5,13 @@
 /// written as the result JSON's top-level "slcc" block.
 ///
 ///   const bool slcc = take_slcc(req.metrics);   // "lve_codetalker,slcc" -> "lve_codetalker"
-///   nlohmann::json block = slcc_block(d, scored, kept, req.data);
+///   nlohmann::json block = slcc_block(d, scored, lip_intensities, req.data);
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "core/dataset_model.hpp"
 #include "io/predictions.hpp"
-#include "pipeline/sample_metrics.hpp"
 
 namespace lipbench::pipeline {
 
@@ -20,12 +19,12 @@ namespace lipbench::pipeline {
 /// it was there. A list of only "slcc" becomes "" (no per-sequence metric).
 bool take_slcc(std::string& metrics);
 
-/// The "slcc" block: one row per scored file (`scored[i]` as loaded: `kept[i].vertices`, the whole
-/// prediction at its own rate, as the script reads the file), its sequence's audio from `d`.
-/// \throw InputError naming the sequence's file when it has no audio, InputError(data) when the
-///        mesh is too small for the mouth map, InputError(id) for a level or code outside the tables
-nlohmann::json slcc_block(const Dataset& d, const std::vector<io::PredictionFile>& scored,
-                          const std::vector<ScoredPrediction>& kept, const std::string& data);
+/// The "slcc" block: one row per scored file, `lip[i]` the lip intensity of `scored[i]` as loaded
+/// (metrics::slcc_lip_intensity of the whole prediction at its own rate, as the script reads the
+/// file), its sequence's audio from `d`.
+/// \throw as check_slcc_inputs
+nlohmann::json slcc_block(const Dataset& d, const std::vector<io::PredictionFile>& scored, const std::vector<double>& lip,
+                          const std::string& data);
 
 /// Refuses SLCC before any scoring when the data cannot give it: a mesh smaller than the mouth map,
 /// a scored sequence without audio (naming its file), a name with a level or code outside the tables.

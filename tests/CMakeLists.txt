@@ -113,6 +113,7 @@ lipbench_test(test_metrics LIBS lipbench::metrics lipbench::io nlohmann_json::nl
   metrics/registry_test.cpp
   metrics/peer_dialects_test.cpp
   metrics/samples_test.cpp
+  metrics/slcc_test.cpp
   metrics/scoring_engine_test.cpp
 )
 lipbench_test(test_preprocess LIBS lipbench::preprocess lipbench::io SOURCES preprocess/synth_test.cpp preprocess/resample_test.cpp preprocess/faceformer_layout_test.cpp preprocess/pack_test.cpp preprocess/references_test.cpp preprocess/biwi_test.cpp preprocess/flame_test.cpp)
@@ -160,6 +161,9 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/sweep_shard_test.cpp
   cli/merge_kinds_test.cpp
   cli/merge_run_test.cpp
+  # the metric dialects end to end against their peers' scripts (they run lipbench eval)
+  metrics/probtalk3d_eval_test.cpp
+  metrics/slcc_eval_test.cpp
 )
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
 # The rendering tests read the drawn PNGs and videos back with OpenCV; without the renderer they are not built.
