@@ -153,11 +153,20 @@ std::vector<ProtocolPreset> make_presets() {
     p.upper_face = "upper_face";
     p.known_regions = {{"lips", {kFdVocaLveSha, "uuembodiedsocialai/ProbTalk3D datasets/regions/lve.txt (= FaceDiffuser's data/vocaset/regions/lve.txt)"}},
                        {"upper_face", {kFdVocaFddSha, "uuembodiedsocialai/ProbTalk3D datasets/regions/fdd.txt (= FaceDiffuser's data/vocaset/regions/fdd.txt)"}}};
-    p.made_for = "3D MEAD as ProbTalk3D scores it (FLAME vertices; ground truth and predictions at one rate)";
+    // configs/data/mead_pred.yaml: video_framerate 25; the 3D MEAD layout (3dmead) and FaceFormer-like
+    // folders or stores read at 25 fps
+    p.layouts = {"3dmead", "faceformer", "h5"};
+    p.pred_fps = 25;
+    p.data_fps = 25;
+    p.native_gt_fps = 25;
+    p.native_pred_fps = 25;
+    p.made_for = "3D MEAD (25 fps ground truth and predictions, FLAME vertices)";
     p.sample_metrics = {"mee_probtalk3d", "ce_probtalk3d", "diversity_probtalk3d"};
     p.first_sample_only = true;
-    p.alignment = "ground truth cut to the first sample's length (the script asserts every sample is as long); "
-                  "lipbench: both cut to the shorter";
+    p.alignment = "25 fps on both sides, no stride; the ground truth cut to the first sample's length (the script "
+                  "asserts every sample is as long); lipbench: both cut to the shorter";
+    p.script_alignment = "ProbTalk3D's script reads 25 fps parameters on both sides and cuts the ground truth to the "
+                         "first sample's length";
     p.aggregation = "MVE, LVE, MEE, CE: one mean over all frames of all sequences; FDD (signed) and diversity: mean over "
                     "sequences; MVE, LVE and FDD on the first sample of each sequence (motion_set[0]), FDD against one "
                     "template for every sequence (datasets/flame_zero_pose.npy; lipbench: the data's template of the subject)";

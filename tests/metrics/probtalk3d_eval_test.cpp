@@ -26,7 +26,7 @@ json reference() { return lipbench::test::read_json(std::string(LIPBENCH_SOURCE_
 
 std::string base_args() {
   const auto& d = fixtures();
-  return "--data " + (d / "mead") + " --pred " + (d / "pred") + " --data-fps 30 --region lips=" + (d / "regions/lve.txt") +
+  return "--data " + (d / "mead") + " --pred " + (d / "pred") + " --data-fps 25 --region lips=" + (d / "regions/lve.txt") +
          " --region upper_face=" + (d / "regions/fdd.txt");
 }
 
@@ -92,7 +92,7 @@ TEST_CASE("eval --protocol probtalk3d: the summary on stdout, and diversity need
 TEST_CASE("eval --protocol probtalk3d: a region that does not fit the mesh exits 2 naming the file", "[cli][protocol][probtalk3d]") {
   const auto& d = fixtures();
   { std::ofstream(d / "big_lve.txt") << "1,2,5023"; }
-  auto r = lipbench::test::lipbench("eval --data " + (d / "mead") + " --pred " + (d / "pred") + " --data-fps 30 --region lips=" +
+  auto r = lipbench::test::lipbench("eval --data " + (d / "mead") + " --pred " + (d / "pred") + " --data-fps 25 --region lips=" +
                                     (d / "big_lve.txt") + " --region upper_face=" + (d / "regions/fdd.txt") +
                                     " --protocol probtalk3d --quiet");
   CHECK(r.exit_code == 2);
