@@ -11,8 +11,8 @@
 #include "cli/commands.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "cli/option_names.hpp"
 #include "core/strings.hpp"
-#include "io/audio.hpp"
 #include "pipeline/plot_data.hpp"
 #include "reports/headless.hpp"
 #include "reports/video.hpp"
@@ -23,7 +23,7 @@ namespace {
 struct PlotArgs {
   pipeline::EvalRequest e;
   std::vector<std::string> preds, outs;
-  std::string sequence, out, svg, pdf, names, subject, csv, size, gt;
+  std::string sequence, out, svg, pdf, names, subject, csv, size, gt, panels;
   double range_max = 0, fps = 0;
   bool dtw = false, quiet = false;
 };
@@ -132,40 +132,64 @@ std::pair<int, int> parse_size(const std::string& s) {
   return {num(s.substr(0, x)), num(s.substr(x + 1))};
 }
 
+/// --panels "gt,pred,error,curves" (any of them, in any order).
+reports::VideoPanels parse_panels(const std::string& s) {
+  reports::VideoPanels p{false, false, false, false};
+  for (const std::string& x : split_commas(s)) {
+    if (x == "gt") p.gt = true;
+    else if (x == "pred") p.pred = true;
+    else if (x == "error") p.error = true;
+    else if (x == "curves") p.curves = true;
+    else throw InputError("--panels", "'" + x + "' is not one of gt, pred, error, curves");
+  }
+  if (!p.gt && !p.pred && !p.error) throw InputError("--panels", "'" + s + "' has no mesh panel (gt, pred or error)");
+  return p;
+}
+
 void run_video(const PlotArgs& args) {
   PlotArgs p = args;
   if (p.fps < 0 || !std::isfinite(p.fps)) throw InputError("--fps", "frame rate must be positive");
+  if (p.range_max < 0 || !std::isfinite(p.range_max)) throw InputError("--range-max", "must be a positive number of mm");
   const auto [w, h] = parse_size(p.size);
+  const reports::VideoPanels panels = parse_panels(p.panels);
   {
-    // A folder that cannot be written fails now, naming --out with the system's reason (not the
-    // temporary audio file beside it, after the frames were computed).
+    // A folder that cannot be written fails now, naming --out with the system's reason (not a
+    // temporary file beside it, after the frames were computed).
     AtomicFile probe(p.out);
     probe.write("");
   }
   Dataset d = pipeline::load_for_plot(p.e, /*audio=*/true);
-  reports::SideBySideVideo v = pipeline::video_frames(p.e, d, p.preds.at(0), p.sequence, p.names);
+  pipeline::VideoExtras extras;
+  reports::SideBySideVideo v = pipeline::video_frames(p.e, d, p.preds.at(0), p.sequence, p.names, &extras);
   const Sequence& s = pipeline::find_sequence(d, p.sequence);
   v.video_fps = p.fps > 0 ? p.fps : v.frames_fps;
   v.width = w;
   v.height = h;
-  // The sentence's audio, as a temporary wav for ffmpeg (removed afterwards, also on errors).
-  std::optional<AtomicFile> wav;
+  const bool had_curves = v.panels.curves;
+  v.panels.gt = panels.gt;
+  v.panels.pred = panels.pred;
+  v.panels.error = panels.error;
+  v.panels.curves = panels.curves && had_curves;
+  if (p.range_max > 0) v.error_max = p.range_max;
+  if (!v.panels.error) v.errors.clear();
   if (!s.audio.empty() && s.sample_rate > 0) {
-    wav.emplace(p.out + ".audio.wav");
-    io::Audio a;
-    a.samples = s.audio;
-    a.sample_rate = s.sample_rate;
-    io::write_wav_pcm16(wav->temp_path(), a);
-    v.audio_wav = wav->temp_path();
+    v.audio = s.audio;
+    v.sample_rate = s.sample_rate;
   }
   reports::HeadlessDisplay x;
   reports::VideoResult r = reports::render_side_by_side_video(v, p.out);
   if (p.quiet) return;
-  for (const auto& n : r.notes) std::fprintf(stderr, "note: %s\n", n.c_str());
-  if (v.audio_wav.empty())
+  auto spell = [](std::string_view o) { return flag_of(o); };
+  for (const auto& n : r.notes) std::fprintf(stderr, "note: %s\n", spell_options(n, spell).c_str());
+  for (const auto& n : extras.missing)
+    if (panels.curves || n.find("lip distance strip") == std::string::npos)
+      std::fprintf(stderr, "note: %s\n", spell_options(n, spell).c_str());
+  if (v.audio.empty())
     std::fprintf(stderr, "note: the data has no audio for '%s': %s has no sound\n", p.sequence.c_str(), r.path.c_str());
+  char audio[64] = ", no audio";
+  if (r.audio) std::snprintf(audio, sizeof audio, ", with audio (%.2f s)", r.audio_seconds);
   std::printf("wrote %s (%lld frames, %dx%d, %g fps, %s%s)\n", r.path.c_str(), static_cast<long long>(r.frames), w, h,
-              v.video_fps, r.codec.c_str(), r.audio ? ", with audio" : ", no audio");
+              v.video_fps, r.codec.c_str(), audio);
 }
 
 }  // namespace
@@ -217,14 +241,24 @@ void add_plot(CLI::App& app) {
 
   auto vp = std::make_shared<PlotArgs>();
   vp->size = "1280x640";
-  auto* v = plot->add_subcommand("video", "Side-by-side video of ground truth and prediction for one sequence (mp4; audio muxed with ffmpeg when on PATH)");
+  vp->panels = "gt,pred,error,curves";
+  auto* v = plot->add_subcommand(
+      "video",
+      "Video of one sequence: ground truth | prediction | per-vertex error, the lip-distance curves with a cursor under "
+      "them, a title with the metrics, and the sentence's audio (mp4: H.264 + AAC)");
   add_eval_like_options(v, *vp);
   v->add_option("--pred", vp->preds, "Prediction folder or .h5 store")->required()->expected(1);
   v->add_option("--sequence", vp->sequence, "Sequence id, <subject>_<sentence>")->required();
-  v->add_option("--out", vp->out, "Video to write: .mp4 (MPEG-4; falls back to Motion JPEG .avi) or .avi")->required();
+  v->add_option("--out", vp->out, "Video to write: .mp4 (H.264 or MPEG-4 with AAC; falls back to Motion JPEG .avi) or .avi")
+      ->required();
   v->add_option("--fps", vp->fps, "Video frame rate (default: the aligned rate, the prediction's)");
-  v->add_option("--size", vp->size, "WIDTHxHEIGHT in pixels, both halves together (even numbers)")->capture_default_str();
+  v->add_option("--size", vp->size, "WIDTHxHEIGHT in pixels, the whole frame (even numbers)")->capture_default_str();
   v->add_option("--names", vp->names, "Label of the prediction (default: the folder's name)");
+  v->add_option("--panels", vp->panels,
+                "What to draw, comma-separated: gt, pred, error (mesh panels, left to right) and curves (the "
+                "lip-distance strip)")
+      ->capture_default_str();
+  v->add_option("--range-max", vp->range_max, "Top of the error panel's colour scale in mm (default: the largest error)");
   v->callback([vp] {
     reports::require_renderer("plot video");
     run_video(*vp);

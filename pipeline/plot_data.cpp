@@ -16,6 +16,8 @@
 #include "metrics/alignment.hpp"
 #include "metrics/dtw.hpp"
 #include "metrics/lip_distance.hpp"
+#include "metrics/lip_sync.hpp"
+#include "metrics/vertex_error.hpp"
 #include "metrics/per_vertex_error.hpp"
 #include "pipeline/prediction_checks.hpp"
 
@@ -292,8 +294,16 @@ std::string curves_csv(const reports::LipDistanceCurves& c) {
 }
 
 
+namespace {
+std::string mm2(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", x);
+  return b;
+}
+}  // namespace
+
 reports::SideBySideVideo video_frames(const EvalRequest& a, const Dataset& d, const std::string& pred,
-                                      const std::string& sequence, const std::string& label) {
+                                      const std::string& sequence, const std::string& label, VideoExtras* extras) {
   const int64_t V = vertex_count(d);
   const Sequence& s = find_sequence(d, sequence);
   std::vector<std::array<int32_t, 3>> faces = d.faces;
@@ -311,8 +321,60 @@ reports::SideBySideVideo video_frames(const EvalRequest& a, const Dataset& d, co
   v.right = al.pred.to_vector();
   v.faces = std::move(faces);
   v.right_label = label.empty() ? prediction_name(pred) : label;
-  v.title = sequence;
   v.frames_fps = al.fps;
+  VideoExtras x;
+
+  // The heat-map panel: every vertex's ‖P − G‖ per frame, by the metrics' per-frame kernel.
+  const auto T = static_cast<size_t>(v.frames), nv = static_cast<size_t>(V);
+  v.errors.resize(T * nv);
+  std::vector<double> sq(nv);
+  double emax = 0;
+  for (size_t t = 0; t < T; ++t) {
+    metrics::frame_error_stats(al.pred.frame(static_cast<int64_t>(t)), al.gt.frame(static_cast<int64_t>(t)), V, nullptr,
+                               0, /*all_vertices=*/true, sq.data());
+    for (size_t k = 0; k < nv; ++k) {
+      const double e = std::sqrt(sq[k]) * 1000.0;
+      if (!std::isfinite(e))
+        throw FormatError(s.source, "non-finite vertex data in frame " + std::to_string(t) + " compared with " + f.path);
+      v.errors[t * nv + k] = static_cast<float>(e);
+      emax = std::max(emax, e);
+    }
+  }
+  v.error_max = emax > 0 ? emax : 1.0;
+
+  // The strip and lip_sync: the lip distance curves as `plot lip-distance` and eval compute them;
+  // a mesh with no known lip pair gets no strip (said in x.missing).
+  std::string title = sequence + "    " + v.right_label;
+  try {
+    const CurveFn curve = lip_curve(a, d, V);
+    v.curve_left = curve(al.gt);
+    v.curve_right = curve(al.pred);
+    check_curve(v.curve_left, s.source, al.gt_stride, "ground-truth");
+    check_curve(v.curve_right, f.path, al.pred_stride, "predicted");
+    x.lip_sync_mm = metrics::lip_sync_curves_mm(v.curve_left, v.curve_right);
+  } catch (const InputError& e) {
+    v.curve_left.clear();
+    v.curve_right.clear();
+    v.panels.curves = false;
+    x.missing.push_back("no lip distance strip and no lip_sync (" + e.marked_reason() + ")");
+  }
+  // lip_max over the lip region eval reads (--lips-region of --regions or the data's regions).
+  std::optional<Region> lips;
+  if (!a.regions.empty()) {
+    io::RegionSet rs = io::read_regions(a.regions, V);
+    if (rs.regions.count(a.lips_region)) lips = rs.regions.at(a.lips_region);
+  } else if (d.regions.count(a.lips_region)) {
+    lips = d.regions.at(a.lips_region);
+  }
+  if (lips && !lips->indices.empty()) {
+    x.lip_max_mm = metrics::vertex_errors(al.pred, al.gt, lips->indices).lip_max_mm;
+    title += "    lip_max " + mm2(*x.lip_max_mm) + " mm";
+  } else {
+    x.missing.push_back("no lip_max (no region '" + a.lips_region + "' in the data or " + option_ref("regions") + ")");
+  }
+  if (x.lip_sync_mm) title += "    lip_sync " + mm2(*x.lip_sync_mm) + " mm";
+  v.title = title;
+  if (extras) *extras = std::move(x);
   return v;
 }
 

@@ -9,6 +9,7 @@
 ///   Dataset d = pipeline::load_for_plot(r);
 ///   reports::LipDistanceCurves c = pipeline::lip_distance_curves(r, d, {"pred/a", "pred/b"}, {}, "S_sentence01", false);
 ///   std::string csv = pipeline::curves_csv(c);
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -66,11 +67,23 @@ std::string curves_csv(const reports::LipDistanceCurves& c);
 reports::Heatmap error_heatmap(const EvalRequest& r, const Dataset& d, const std::string& pred, const std::string& subject,
                                const std::string& sequence, const std::set<std::string>* only = nullptr);
 
+/// What video_frames computed besides the frames: the title's metric values, each from the metrics
+/// library as eval computes it (lip_max: metrics::vertex_errors over the lip region eval reads;
+/// lip_sync: metrics::lip_sync_curves_mm of the lip distance curves), and why one is missing.
+struct VideoExtras {
+  std::optional<double> lip_max_mm, lip_sync_mm;
+  std::vector<std::string> missing;  ///< e.g. "no lip_max (no region 'lips' ...)"
+};
+
 /// Ground truth and prediction of `sequence`, aligned, as the frames of a side-by-side video
-/// (faces from the data or r.mesh; no audio, size or frame rate set).
-/// \throw InputError / FormatError naming the flag or file
+/// (faces from the data or r.mesh), with the per-vertex error of every frame (mm, the heat-map
+/// panel; colour scale up to the largest), both lip distance curves (the strip; none when the
+/// mesh has no known lip pair) and the title "sequence  method  lip_max … mm  lip_sync … mm".
+/// No audio, size or video frame rate set.
+/// 	hrow InputError / FormatError naming the flag or file
 reports::SideBySideVideo video_frames(const EvalRequest& r, const Dataset& d, const std::string& pred,
-                                      const std::string& sequence, const std::string& label);
+                                      const std::string& sequence, const std::string& label,
+                                      VideoExtras* extras = nullptr);
 
 /// The sequence `id` of `d`. \throw OptionError("sequence", ...) listing a few ids that exist
 const Sequence& find_sequence(const Dataset& d, const std::string& id);

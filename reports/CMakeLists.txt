@@ -27,7 +27,9 @@ lipbench_warnings(lipbench_reports)
 # built: render_loader.cpp then says that this build has no renderer (exit 2).
 find_package(X11 REQUIRED)
 if(LIPBENCH_RENDER)
-  find_package(OpenCV REQUIRED COMPONENTS core videoio)
+  # The video is encoded with Debian's FFmpeg libraries (reports/video_encode.cpp, docs/REPORTS.md).
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(LIPBENCH_LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libavutil libswscale)
   # VTK 9.1 on Debian needs MPI's C component found first.
   find_package(MPI REQUIRED COMPONENTS C)
   find_package(VTK REQUIRED COMPONENTS CommonCore RenderingCore RenderingOpenGL2 ChartsCore
@@ -38,6 +40,7 @@ if(LIPBENCH_RENDER)
     plot_vtk.cpp
     heatmap_vtk.cpp
     video_vtk.cpp
+    video_encode.cpp
   )
   set_target_properties(lipbench_render_plugin PROPERTIES
     OUTPUT_NAME lipbench_render
@@ -45,7 +48,7 @@ if(LIPBENCH_RENDER)
     CXX_VISIBILITY_PRESET hidden
     VISIBILITY_INLINES_HIDDEN ON)
   target_include_directories(lipbench_render_plugin PRIVATE ${PROJECT_SOURCE_DIR})
-  target_link_libraries(lipbench_render_plugin PRIVATE ${VTK_LIBRARIES} opencv_core opencv_videoio)
+  target_link_libraries(lipbench_render_plugin PRIVATE ${VTK_LIBRARIES} PkgConfig::LIPBENCH_LIBAV)
   target_link_options(lipbench_render_plugin PRIVATE -Wl,--no-undefined)
   vtk_module_autoinit(TARGETS lipbench_render_plugin MODULES ${VTK_LIBRARIES})
   lipbench_warnings(lipbench_render_plugin)

@@ -25,6 +25,7 @@
 #include <cmath>
 
 #include "core/error.hpp"
+#include "reports/error_colours_vtk.hpp"
 #include "reports/render_plugin.hpp"
 #include "reports/render_util.hpp"
 
@@ -60,12 +61,7 @@ void draw_heatmap(const Heatmap& h, const plugin::Target& png) {
   normals->ConsistencyOn();
 
   vtkNew<vtkLookupTable> lut;
-  lut->SetHueRange(0.667, 0.0);  // blue (0 mm) → red (max)
-  lut->SetSaturationRange(0.85, 0.85);
-  lut->SetValueRange(0.95, 0.95);
-  lut->SetNumberOfTableValues(256);
-  lut->SetTableRange(0.0, vmax);
-  lut->Build();
+  build_error_lut(lut, vmax);  // error_colours_vtk.hpp, shared with the video's heat-map panel
 
   vtkNew<vtkPolyDataMapper> mapper;
   mapper->SetInputConnection(normals->GetOutputPort());

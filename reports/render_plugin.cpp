@@ -62,8 +62,8 @@ void heatmap(const Heatmap& h, const Target& png, Failure& fail) {
 }
 
 void video(const SideBySideVideo& v, const std::string& file, const std::vector<std::string>& codecs,
-           bool (*cancelled)(), std::string& used, int64_t& frames, Failure& fail) {
-  guarded(fail, [&] { detail::draw_video(v, file, codecs, cancelled, used, frames); });
+           bool (*cancelled)(), VideoOutput& out, Failure& fail) {
+  guarded(fail, [&] { detail::draw_video(v, file, codecs, cancelled, out); });
 }
 
 }  // namespace

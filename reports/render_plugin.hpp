@@ -13,6 +13,7 @@
 /// <dir of the executable>/../lib/liblipbench_render.so, <dir of the executable>/liblipbench_render.so,
 /// the build tree's copy.
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -23,7 +24,7 @@
 namespace lipbench::reports::plugin {
 
 /// Bumped whenever Api or a type passed through it changes.
-inline constexpr int kAbiVersion = 3;
+inline constexpr int kAbiVersion = 4;
 
 /// An error inside the plugin. kind: 0 none, 1 InputError, 2 FormatError, 3 IOError,
 /// 4 DisplayError, 5 anything else (std::exception), 6 interrupted (the cancel callback said so),
@@ -39,6 +40,16 @@ struct Target {
   std::string temp, final_path, format = "png";
 };
 
+/// What draw_video wrote: the codec's fourcc (empty when no encoder of `codecs` opened: no
+/// error, the caller falls back), the frames, and whether the audio went in (else `audio_note` says why).
+struct VideoOutput {
+  std::string codec;
+  int64_t frames = 0, rendered = 0;
+  bool audio = false;
+  double audio_seconds = 0;
+  std::string audio_note;
+};
+
 struct Api {
   int abi_version = kAbiVersion;
   size_t sizeof_line_chart = sizeof(LineChart);
@@ -48,11 +59,11 @@ struct Api {
   void (*draw_line_chart)(const LineChart& chart, const std::vector<Target>& outs, Failure& fail) = nullptr;
   /// Draws a validated heat map into png.
   void (*draw_heatmap)(const Heatmap& h, const Target& png, Failure& fail) = nullptr;
-  /// Renders a validated video into `file` (its extension picks the container) with the first
-  /// fourcc of `codecs` whose writer opens; `used` gets it (empty when none opened: no error).
+  /// Renders a validated video into `file` (its extension picks the container: mp4 or avi) with
+  /// the first fourcc of `codecs` whose encoder opens, muxing `v.audio` in.
   /// `cancelled()` is asked after every frame (Ctrl-C: Failure kind 6).
   void (*draw_video)(const SideBySideVideo& v, const std::string& file, const std::vector<std::string>& codecs,
-                     bool (*cancelled)(), std::string& used, int64_t& frames, Failure& fail) = nullptr;
+                     bool (*cancelled)(), VideoOutput& out, Failure& fail) = nullptr;
 };
 
 /// The plugin's one exported symbol.
@@ -75,5 +86,5 @@ void draw_line_chart(const LineChart& chart, const std::vector<plugin::Target>& 
 void draw_heatmap(const Heatmap& h, const plugin::Target& png);
 struct Cancelled {};  // thrown by draw_video when cancelled() says so
 void draw_video(const SideBySideVideo& v, const std::string& file, const std::vector<std::string>& codecs,
-                bool (*cancelled)(), std::string& used, int64_t& frames);
+                bool (*cancelled)(), plugin::VideoOutput& out);
 }  // namespace lipbench::reports::detail

@@ -1,25 +1,14 @@
 #include "reports/video.hpp"
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
-#include <cstdio>
 #include <cstdlib>
-#include <cstring>
 #include <filesystem>
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/signals.hpp"
-#include "reports/headless.hpp"
 #include "reports/render_plugin.hpp"
-
-extern char** environ;
 
 namespace lipbench::reports {
 namespace {
@@ -50,6 +39,24 @@ void validate(const SideBySideVideo& v, const std::string& out) {
                                    ": width and height must be even and within 64x64 .. 7680x4320");
   for (double f : {v.frames_fps, v.video_fps})
     if (!std::isfinite(f) || f <= 0 || f > 1000) throw OptionError("fps", "frame rate must be in (0, 1000]");
+  const VideoPanels& p = v.panels;
+  if (!p.gt && !p.pred && !p.error) throw OptionError("panels", "choose at least one of gt, pred, error");
+  const size_t tv = static_cast<size_t>(v.frames) * static_cast<size_t>(v.vertices);
+  if (p.error && v.errors.size() != tv)
+    throw InputError(out, "the error panel needs " + std::to_string(tv) + " per-vertex errors, got " +
+                              std::to_string(v.errors.size()));
+  if (p.error && (!std::isfinite(v.error_max) || v.error_max <= 0))
+    throw OptionError("range_max", "the top of the error colour scale must be a positive number of mm");
+  if (p.curves && (v.curve_left.size() != static_cast<size_t>(v.frames) ||
+                   v.curve_right.size() != static_cast<size_t>(v.frames)))
+    throw InputError(out, "the lip-distance strip needs " + std::to_string(v.frames) + " values per curve, got " +
+                              std::to_string(v.curve_left.size()) + " and " + std::to_string(v.curve_right.size()));
+  if (p.curves)
+    for (const std::vector<double>* c : {&v.curve_left, &v.curve_right})
+      for (double x : *c)
+        if (!std::isfinite(x)) throw InputError(out, "non-finite lip distance in the curves");
+  if (!v.audio.empty() && (v.sample_rate < 1000 || v.sample_rate > 384000))
+    throw InputError(out, "audio sample rate " + std::to_string(v.sample_rate) + " Hz is outside 1000 .. 384000");
 }
 
 std::string lower_extension(const std::string& p) {
@@ -58,70 +65,36 @@ std::string lower_extension(const std::string& p) {
   return e;
 }
 
-/// Removes a file at scope exit (the encoder's intermediate file, which needs a real extension
-/// and so cannot be an AtomicFile temporary itself).
-struct RemoveAtExit {
-  std::string path;
-  ~RemoveAtExit() {
-    std::error_code ec;
-    fs::remove(path, ec);
-  }
-};
-
 bool cancelled() { return interrupted(); }
 
-/// Encodes into `out`'s temporary path (via an intermediate file with `ext`) with the first codec
-/// that opens; false when none did. Muxes `wav` when ffmpeg is given.
+/// Encodes into `out`'s temporary path (via an intermediate file with `ext`, which the muxer
+/// needs to pick the container) with the first codec that opens; false when none did.
 bool encode(const plugin::Api& api, const SideBySideVideo& v, AtomicFile& out, const std::string& ext,
             const std::vector<std::string>& codecs, VideoResult& r) {
-  RemoveAtExit work{out.temp_path() + ext};
-  plugin::Failure fail;
-  std::string used;
-  int64_t frames = 0;
-  api.draw_video(v, work.path, codecs, &cancelled, used, frames, fail);
-  plugin::rethrow(fail);
-  if (used.empty()) return false;
-  std::error_code ec;
-  if (!fs::exists(work.path, ec) || fs::file_size(work.path, ec) == 0)
-    throw IOError(out.final_path(), "the video encoder wrote nothing (codec " + used + ")");
-  r.codec = used;
-  r.frames = frames;
-
-  const std::string ffmpeg = v.audio_wav.empty() ? "" : find_on_path("ffmpeg");
-  if (!v.audio_wav.empty() && ffmpeg.empty())
-    r.notes.push_back("ffmpeg not found on PATH: " + out.final_path() +
-                      " has no sound (install ffmpeg to mux the sentence's audio)");
-  if (!ffmpeg.empty()) {
-    const bool avi = ext == ".avi";
-    std::vector<std::string> args = {ffmpeg, "-nostdin", "-y", "-loglevel", "error", "-i", work.path, "-i", v.audio_wav,
-                                     "-map", "0:v:0", "-map", "1:a:0", "-c:v", "copy", "-c:a", avi ? "pcm_s16le" : "aac",
-                                     "-shortest", "-f", avi ? "avi" : "mp4", out.temp_path()};
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-    posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
-    pid_t pid = -1;
-    const int rc = posix_spawn(&pid, ffmpeg.c_str(), &fa, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&fa);
-    int status = -1;
-    if (rc == 0)
-      while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-      }
-    check_interrupted();
-    if (rc == 0 && WIFEXITED(status) && WEXITSTATUS(status) == 0 && fs::file_size(out.temp_path(), ec) > 0 && !ec) {
-      r.audio = true;
-      return true;
+  const std::string work = out.temp_path() + ext;
+  struct RemoveAtExit {
+    std::string path;
+    ~RemoveAtExit() {
+      std::error_code ec;
+      fs::remove(path, ec);
     }
-    r.notes.push_back("ffmpeg could not mux the audio (" +
-                      (rc != 0 ? std::string("cannot start: ") + std::strerror(rc)
-                               : "exit status " + std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1)) +
-                      "): " + out.final_path() + " has no sound");
-  }
-  fs::rename(work.path, out.temp_path(), ec);
+  } guard{work};
+  plugin::Failure fail;
+  plugin::VideoOutput o;
+  api.draw_video(v, work, codecs, &cancelled, o, fail);
+  check_interrupted();
+  plugin::rethrow(fail);
+  if (o.codec.empty()) return false;
+  std::error_code ec;
+  if (!fs::exists(work, ec) || fs::file_size(work, ec) == 0)
+    throw IOError(out.final_path(), "the video encoder wrote nothing (codec " + o.codec + ")");
+  r.codec = o.codec;
+  r.frames = o.frames;
+  r.rendered = o.rendered;
+  r.audio = o.audio;
+  r.audio_seconds = o.audio_seconds;
+  if (!o.audio_note.empty()) r.notes.push_back(o.audio_note + ": " + out.final_path() + " has no sound");
+  fs::rename(work, out.temp_path(), ec);
   if (ec) throw IOError(out.final_path(), "cannot move the encoded video into place: " + ec.message());
   return true;
 }
@@ -140,17 +113,17 @@ VideoResult render_side_by_side_video(const SideBySideVideo& v, const std::strin
     const char* no_mp4 = std::getenv("LIPBENCH_VIDEO_NO_MP4");
     const bool skip = no_mp4 && *no_mp4 && std::string(no_mp4) != "0";
     AtomicFile out(out_path);
-    if (!skip && encode(api, v, out, ext, {"mp4v", "avc1"}, r)) {
+    if (!skip && encode(api, v, out, ext, {"avc1", "mp4v"}, r)) {
       out.commit();
       r.path = out_path;
       return r;
     }
-    r.notes.push_back("no MPEG-4 video encoder (mp4v, avc1) in this OpenCV build: writing Motion JPEG (.avi) instead");
+    r.notes.push_back("no MPEG-4 video encoder (avc1, mp4v) in this FFmpeg: writing Motion JPEG (.avi) instead");
   }
   const std::string avi = fs::path(out_path).replace_extension(".avi").string();
   AtomicFile out(avi);
   if (!encode(api, v, out, ".avi", {"MJPG"}, r))
-    throw IOError(avi, "OpenCV could not open a video writer (tried " + std::string(ext == ".mp4" ? "mp4v, avc1, " : "") +
+    throw IOError(avi, "FFmpeg could not open a video encoder (tried " + std::string(ext == ".mp4" ? "avc1, mp4v, " : "") +
                            "MJPG)");
   out.commit();
   r.path = avi;
