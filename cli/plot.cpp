@@ -13,6 +13,7 @@
 #include "core/error.hpp"
 #include "cli/option_names.hpp"
 #include "core/strings.hpp"
+#include "io/audio.hpp"
 #include "pipeline/plot_data.hpp"
 #include "reports/headless.hpp"
 #include "reports/video.hpp"
@@ -173,8 +174,8 @@ void run_video(const PlotArgs& args) {
   if (p.range_max > 0) v.error_max = p.range_max;
   if (!v.panels.error) v.errors.clear();
   if (!s.audio.empty() && s.sample_rate > 0) {
-    v.audio = s.audio;
-    v.sample_rate = s.sample_rate;
+    v.sample_rate = reports::video_audio_rate(s.sample_rate);
+    v.audio = io::resample_samples(s.audio, s.sample_rate, v.sample_rate);
   }
   reports::HeadlessDisplay x;
   reports::VideoResult r = reports::render_side_by_side_video(v, p.out);

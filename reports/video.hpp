@@ -69,6 +69,15 @@ inline int64_t video_frame_count(int64_t frames, double frames_fps, double video
   return n < 1 ? 1 : static_cast<int64_t>(n);
 }
 
+/// The sample rate the sentence's audio is muxed at: `rate` when AAC (MPEG-4 audio) has it, else
+/// the next one up that it has (VOCASET's 22000 Hz → 22050 Hz); the caller resamples.
+inline int video_audio_rate(int rate) {
+  constexpr int kAac[] = {7350, 8000, 11025, 12000, 16000, 22050, 24000, 32000, 44100, 48000, 64000, 88200, 96000};
+  for (int r : kAac)
+    if (r >= rate) return r;
+  return 96000;
+}
+
 /// Renders and writes the video atomically (a partial file is never left behind).
 /// \throw InputError for bad input (sizes, faces, non-finite vertices, odd size, extension other
 ///        than .mp4 / .avi, no panel), IOError when it cannot be written, DisplayError / InputError

@@ -4,8 +4,8 @@
 // read back once (glReadPixels) and handed to the FFmpeg encoder (video_encode.hpp).
 //
 // Speed (bench/RESULTS.md, "Videos"): the window has no multisampling — under Mesa's software
-// rasteriser (llvmpipe, what a headless machine has) 8× MSAA took ~85 % of the time — and FXAA
-// smooths the edges instead; vertex normals are computed here from the faces (one pass) instead
+// rasteriser (llvmpipe, what a headless machine has) 8× MSAA took ~85 % of the time, and FXAA
+// still half (no visible difference after H.264); vertex normals are computed here from the faces (one pass) instead
 // of by vtkPolyDataNormals (cell links rebuilt every frame); a data frame shown by several video
 // frames (--fps above the data's rate) is rendered once.
 #include <vtkActor.h>
@@ -130,7 +130,6 @@ void setup_panel(Panel& p, Mesh& m, vtkCellArray* tris, const std::string& label
   p.ren->SetViewport(x0, y0, x1, y1);
   p.ren->AddActor(p.actor);
   p.ren->AddViewProp(p.label);
-  p.ren->UseFXAAOn();
 }
 
 /// A 2D polyline in the strip renderer's normalized viewport coordinates.

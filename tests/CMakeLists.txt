@@ -170,6 +170,13 @@ if(LIPBENCH_RENDER)
   set(LIPBENCH_RENDER_TESTS reports/render_test.cpp reports/plot_output_test.cpp)
   set(LIPBENCH_RENDER_TEST_LIBS opencv_core opencv_imgcodecs opencv_videoio)
 endif()
+# The video tests (reports/video_test.cpp) probe the files with FFmpeg's libavformat, as ffprobe does.
+if(LIPBENCH_RENDER)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(LIPBENCH_TEST_LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libavutil)
+  list(APPEND LIPBENCH_RENDER_TESTS reports/video_test.cpp)
+  list(APPEND LIPBENCH_RENDER_TEST_LIBS PkgConfig::LIPBENCH_TEST_LIBAV)
+endif()
 lipbench_test(test_reports LIBS lipbench::reports lipbench::render lipbench::io nlohmann_json::nlohmann_json ${LIPBENCH_RENDER_TEST_LIBS} SOURCES reports/reports_test.cpp ${LIPBENCH_RENDER_TESTS} reports/ablation_table_test.cpp reports/published_match_test.cpp reports/report_paths_test.cpp)
 lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/kernels_test.cpp runner/imitator_test.cpp runner/tiny_model_test.cpp runner/features_test.cpp runner/faceformer_test.cpp
   runner/families_test.cpp)

@@ -1,5 +1,5 @@
 // Rendering tests: the headless X display (Xvfb started and stopped by lipbench), the lip-distance
-// plot and the heat map. Images are decoded with OpenCV and checked for size and content; the
+// plot and the heat map (the video's tests: video_test.cpp). Images are decoded with OpenCV and checked for size and content; the
 // plotted curves are checked against numpy.
 #include <catch2/catch.hpp>
 #include <cerrno>
@@ -9,7 +9,6 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/core.hpp>
-#include <opencv2/videoio.hpp>
 #include <sstream>
 #include <stdexcept>
 
@@ -286,157 +285,6 @@ TEST_CASE("report with --data draws the lip-distance plots and embeds them", "[r
   CHECK(html.find("http://") == std::string::npos);
   CHECK(html.find("src=\"file") == std::string::npos);
   CHECK_THAT(slurp(out + "/report.md"), Contains("](lip_distance_"));
-}
-
-namespace {
-/// Frames of the aligned pair of kSeq by numpy: min(len(gt[::2]), len(pred)).
-int numpy_aligned_frames() {
-  auto r = test::run(std::string(LIPBENCH_PYTHON) + " -c \"import numpy as np,sys\n"
-                     "g=np.load(sys.argv[1]); p=np.load(sys.argv[2]); print(min(len(g[::2]), len(p)))\n\" " + kData +
-                     "/vertices_npy/" + kSeq + ".npy " + test::fixture("eval/pred/" + kSeq + ".npy"));
-  REQUIRE(r.exit_code == 0);
-  return std::stoi(r.out);
-}
-
-struct VideoInfo {
-  int frames = 0, width = 0, height = 0;
-  cv::Mat first;
-};
-
-VideoInfo read_video(const std::string& path) {
-  VideoInfo v;
-  cv::VideoCapture cap(path);
-  REQUIRE(cap.isOpened());
-  cv::Mat m;
-  while (cap.read(m)) {
-    if (v.frames == 0) v.first = m.clone();
-    ++v.frames;
-  }
-  v.width = static_cast<int>(cap.get(cv::CAP_PROP_FRAME_WIDTH));
-  v.height = static_cast<int>(cap.get(cv::CAP_PROP_FRAME_HEIGHT));
-  return v;
-}
-
-/// A folder holding only an Xvfb symlink (and what the test adds): PATH without ffmpeg.
-std::string path_with_xvfb_only(const test::ScratchDir& dir) {
-  const std::string bin = dir / "bin";
-  fs::create_directories(bin);
-  const std::string xvfb = reports::find_on_path("Xvfb");
-  REQUIRE_FALSE(xvfb.empty());
-  fs::create_symlink(xvfb, fs::path(bin) / "Xvfb");
-  return bin;
-}
-
-const std::string kVideoArgs = "plot video --data " + kData + " --pred " + test::fixture("eval/pred") + " --sequence " +
-                               kSeq + " --mesh " + test::fixture("dataset/external/actor_a/template.obj");
-}  // namespace
-
-TEST_CASE("plot video writes a side-by-side mp4 without a display, frames and size as asked", "[reports][render][video]") {
-  test::ScratchDir dir("video");
-  const std::string bin = path_with_xvfb_only(dir);
-  const int T = numpy_aligned_frames();
-  REQUIRE(T > 2);
-  auto r = test::run("env -u DISPLAY PATH=" + bin + " " + std::string(LIPBENCH_BIN) + " " + kVideoArgs + " --out " +
-                     (dir / "v.mp4"));
-  INFO(r.out << r.err);
-  REQUIRE(r.exit_code == 0);
-  CHECK_THAT(r.err, Contains("ffmpeg not found on PATH") && Contains("no sound"));
-  CHECK_THAT(r.out, Contains("mp4v") || Contains("avc1"));
-  VideoInfo v = read_video(dir / "v.mp4");
-  CHECK(v.frames == T);
-  CHECK(v.width == 1280);
-  CHECK(v.height == 640);
-  // ground truth labelled in red on the left half, the prediction in blue on the right
-  cv::Mat left = v.first(cv::Rect(0, 0, 640, 640)), right = v.first(cv::Rect(640, 0, 640, 640));
-  CHECK(count_colour(left, 214, 39, 40, 40) > 100);
-  CHECK(count_colour(right, 214, 39, 40, 40) < 20);
-  CHECK(count_colour(right, 31, 119, 180, 40) > 100);
-  CHECK(count_colour(left, 31, 119, 180, 40) < 20);
-  CHECK(count_colour(v.first, 255, 255, 255, 8) > 1280 * 640 / 2);  // white background
-  CHECK(count_colour(v.first, 219, 204, 189, 60) > 2000);             // the meshes
-  // no temporaries left next to the output
-  for (const auto& e : fs::directory_iterator(dir.path)) CHECK_THAT(e.path().filename().string(), !Contains("tmp"));
-
-  // --fps 60 doubles the frames (each shown twice), --size sets the size
-  auto s = test::run("env -u DISPLAY PATH=" + bin + " " + std::string(LIPBENCH_BIN) + " " + kVideoArgs + " --out " +
-                     (dir / "s.mp4") + " --fps 60 --size 320x240");
-  INFO(s.err);
-  REQUIRE(s.exit_code == 0);
-  VideoInfo w = read_video(dir / "s.mp4");
-  CHECK(w.frames == 2 * T);
-  CHECK(w.width == 320);
-  CHECK(w.height == 240);
-}
-
-TEST_CASE("plot video: Motion JPEG .avi fallback, and audio handed to ffmpeg", "[reports][render][video]") {
-  test::ScratchDir dir("video-fb");
-  const std::string bin = path_with_xvfb_only(dir);
-  const int T = numpy_aligned_frames();
-  auto r = test::run("env -u DISPLAY PATH=" + bin + " LIPBENCH_VIDEO_NO_MP4=1 " + std::string(LIPBENCH_BIN) + " " +
-                     kVideoArgs + " --out " + (dir / "v.mp4"));
-  INFO(r.out << r.err);
-  REQUIRE(r.exit_code == 0);
-  CHECK_THAT(r.err, Contains("Motion JPEG") && Contains(".avi"));
-  CHECK_FALSE(fs::exists(dir / "v.mp4"));
-  REQUIRE(fs::exists(dir / "v.avi"));
-  CHECK(read_video(dir / "v.avi").frames == T);
-
-  // A stand-in ffmpeg on PATH: records its arguments, checks that the wav exists and copies the
-  // video stream input to the output (the last argument).
-  {
-    std::ofstream f(fs::path(bin) / "ffmpeg");
-    f << "#!/bin/sh\necho \"$@\" > " << (dir / "ffmpeg-args") << "\nwav=\"\"; vid=\"\"; prev=\"\"\n"
-      << "for a in \"$@\"; do if [ \"$prev\" = -i ]; then if [ -z \"$vid\" ]; then vid=\"$a\"; else wav=\"$a\"; fi; fi; "
-         "prev=\"$a\"; out=\"$a\"; done\n"
-      << "head -c 4 \"$wav\" | grep -q RIFF || exit 3\ncp \"$vid\" \"$out\"\n";
-  }
-  fs::permissions(fs::path(bin) / "ffmpeg", fs::perms::owner_all);
-  auto m = test::run("env -u DISPLAY PATH=" + bin + ":/bin:/usr/bin " + std::string(LIPBENCH_BIN) + " " + kVideoArgs +
-                     " --out " + (dir / "m.mp4"));
-  INFO(m.out << m.err);
-  REQUIRE(m.exit_code == 0);
-  CHECK_THAT(m.out, Contains("with audio"));
-  const std::string args = slurp(dir / "ffmpeg-args");
-  CHECK_THAT(args, Contains("-c:v copy") && Contains("-c:a aac") && Contains("-shortest") && Contains("-f mp4"));
-  CHECK(read_video(dir / "m.mp4").frames == T);
-  for (const auto& e : fs::directory_iterator(dir.path)) CHECK_THAT(e.path().filename().string(), !Contains("tmp"));
-
-  // an ffmpeg that fails: the video is still written, without sound, and the user is told
-  {
-    std::ofstream f(fs::path(bin) / "ffmpeg");
-    f << "#!/bin/sh\nexit 1\n";
-  }
-  auto b = test::run("env -u DISPLAY PATH=" + bin + ":/bin:/usr/bin " + std::string(LIPBENCH_BIN) + " " + kVideoArgs +
-                     " --out " + (dir / "b.mp4"));
-  INFO(b.err);
-  REQUIRE(b.exit_code == 0);
-  CHECK_THAT(b.err, Contains("ffmpeg could not mux the audio") && Contains("exit status 1"));
-  CHECK(read_video(dir / "b.mp4").frames == T);
-}
-
-TEST_CASE("plot video: bad arguments exit 2 with one line and write nothing", "[reports][render][video]") {
-  test::ScratchDir dir("video-bad");
-  const std::string base = "plot video --data " + kData + " --pred " + test::fixture("eval/pred") + " --mesh " +
-                           test::fixture("dataset/external/actor_a/template.obj");
-  struct Case {
-    std::string args, expect;
-  } cases[] = {
-      {base + " --sequence nope --out " + (dir / "x.mp4"), "--sequence: no sequence 'nope'"},
-      {kVideoArgs + " --out " + (dir / "x.mp4") + " --size 321x240", "--size: 321x240"},
-      {kVideoArgs + " --out " + (dir / "x.mp4") + " --size big", "not WIDTHxHEIGHT"},
-      {kVideoArgs + " --out " + (dir / "x.mov"), "must end in .mp4 or .avi"},
-      {"plot video --data " + kData + " --pred " + test::fixture("eval/pred") + " --sequence " + kSeq + " --out " +
-           (dir / "x.mp4"),
-       "needs mesh faces"},
-  };
-  for (const auto& c : cases) {
-    auto r = test::run("env -u DISPLAY " + std::string(LIPBENCH_BIN) + " " + c.args);
-    INFO(c.args << "\n" << r.err);
-    CHECK(r.exit_code == 2);
-    CHECK_THAT(r.err, Contains(c.expect));
-    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
-  }
-  CHECK(fs::is_empty(dir.path));
 }
 
 }  // namespace LIPBENCH_UNITY_ID
