@@ -24,6 +24,8 @@ PACKAGES=(
   libopenblas-dev libespeak-ng-dev espeak-ng-data libbenchmark-dev xvfb
   python3 python3-numpy python3-h5py python3-torch python3-yaml
   python3-dev pybind11-dev python3-pybind11 python3-pytest
+  # FFmpeg's libraries: `plot video` encodes H.264 + AAC with them in-process (reports/video_encode.cpp)
+  libavformat-dev libavcodec-dev libswscale-dev
   # libcrypto.so.3, loaded at run time for SHA-256 (core/sha256.cpp; without it, the slower built-in code)
   libssl3
 )

@@ -2,7 +2,7 @@
 # The main job, run by `./run.sh demo`: the embedded default dataset → baselines → eval → report.
 #   tools/demo.sh LIPBENCH_BINARY OUT_DIR
 # Writes OUT_DIR/report.html, report.md, metrics.json, the lip-distance plots (PNG), a heat map and
-# a side-by-side video (video_ridge.mp4, or .avi where OpenCV has no MPEG-4 encoder) and, under
+# a side-by-side video with the sentence's audio (video_ridge.mp4, or .avi without an MPEG-4 encoder) and, under
 # OUT_DIR/leaderboard, each method's result JSON and the leaderboard table. Runs without a display
 # (lipbench starts its own Xvfb for the plots).
 set -euo pipefail
@@ -53,8 +53,14 @@ for m in static mean ridge retrieval imitator_tiny; do
 done
 ridge=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['pred']['path'])" "$out/leaderboard/ridge.json")
 "$bin" plot heatmap --data "$out/data" --pred "$ridge" --subject "$subject" --out "$out/heatmap_ridge.png"
-# side-by-side video (audio muxed when ffmpeg is on PATH; otherwise a note says so)
+# the video: ground truth | prediction | error, the lip-distance strip, the sentence's audio (H.264 + AAC)
 "$bin" plot video --data "$out/data" --pred "$ridge" --names ridge --sequence "$seq" --out "$out/video_ridge.mp4"
+# its audio track, checked without ffprobe: the AAC sample entry ('mp4a') of the mp4's track table
+if [[ -f "$out/video_ridge.mp4" ]] && LC_ALL=C grep -q mp4a "$out/video_ridge.mp4"; then
+  say "video_ridge.mp4 has an audio track (AAC)"
+else
+  say "warning: video_ridge.mp4 has no audio track"
+fi
 "$bin" report --results "${results[@]}" --out "$out" --title "lipbench demo: baselines and the tiny Imitator on the synthetic mini set"
 say "8/8 BIWI's processed layout (synth --preset biwi-mini: V = 23370, 25 fps), baselines on CodeTalker's Test-A"
 "$bin" synth --preset biwi-mini --out "$out/biwi" --force -q
