@@ -189,8 +189,18 @@ void run_video(const PlotArgs& args) {
     std::fprintf(stderr, "note: the data has no audio for '%s': %s has no sound\n", p.sequence.c_str(), r.path.c_str());
   char audio[64] = ", no audio";
   if (r.audio) std::snprintf(audio, sizeof audio, ", with audio (%.2f s)", r.audio_seconds);
-  std::printf("wrote %s (%lld frames, %dx%d, %g fps, %s%s)\n", r.path.c_str(), static_cast<long long>(r.frames), w, h,
-              v.video_fps, r.codec.c_str(), audio);
+  std::string metrics;  // the title's values, in full
+  char buf[64];
+  if (extras.lip_max_mm) {
+    std::snprintf(buf, sizeof buf, "; lip_max %.6g mm", *extras.lip_max_mm);
+    metrics += buf;
+  }
+  if (extras.lip_sync_mm) {
+    std::snprintf(buf, sizeof buf, "%s lip_sync %.6g mm", metrics.empty() ? ";" : ",", *extras.lip_sync_mm);
+    metrics += buf;
+  }
+  std::printf("wrote %s (%lld frames, %dx%d, %g fps, %s%s%s)\n", r.path.c_str(), static_cast<long long>(r.frames), w, h,
+              v.video_fps, r.codec.c_str(), audio, metrics.c_str());
 }
 
 }  // namespace

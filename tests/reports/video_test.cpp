@@ -12,6 +12,7 @@ extern "C" {
 #include <filesystem>
 #include <opencv2/core.hpp>
 #include <opencv2/videoio.hpp>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,36 @@ double wav_seconds(const std::string& wav) {
                      "print(repr(w.getnframes()/w.getframerate()))\n\" " + wav);
   REQUIRE(r.exit_code == 0);
   return std::stod(r.out);
+}
+
+/// lip_max and lip_sync of kSeq by numpy, from the fixture's regions.json (lips [3, 4, 5, 5, 6]
+/// de-duplicated, lip pair 4, 6): mean over t of max over the lips of |P - G| * 1000, and the
+/// DTW (|a - b|, steps (1,1), (1,0), (0,1)) of the lip distance curves divided by T.
+std::pair<double, double> numpy_title_metrics() {
+  auto r = test::run(std::string(LIPBENCH_PYTHON) + " -c \"import numpy as np,sys,json\n"
+                     "g=np.load(sys.argv[1]); p=np.load(sys.argv[2]); reg=json.load(open(sys.argv[3]))\n"
+                     "g=g.reshape(len(g),-1,3)[::2]; p=p.reshape(len(p),-1,3); T=min(len(g),len(p))\n"
+                     "g=g[:T].astype(np.float64); p=p[:T].astype(np.float64)\n"
+                     "L=sorted(set(reg['regions']['lips'])); u=reg['lip_pair']['upper']; lo=reg['lip_pair']['lower']\n"
+                     "lm=(np.linalg.norm(p[:,L]-g[:,L],axis=2).max(axis=1)*1000).mean()\n"
+                     "a=np.linalg.norm(g[:,u]-g[:,lo],axis=1)*1000; b=np.linalg.norm(p[:,u]-p[:,lo],axis=1)*1000\n"
+                     "D=np.full((T+1,T+1),np.inf); D[0,0]=0\n"
+                     "for i in range(1,T+1):\n"
+                     "  for j in range(1,T+1): D[i,j]=abs(a[i-1]-b[j-1])+min(D[i-1,j-1],D[i-1,j],D[i,j-1])\n"
+                     "print(repr(lm), repr(D[T,T]/T))\n\" " + kData + "/vertices_npy/" + kSeq + ".npy " +
+                     test::fixture("eval/pred/" + kSeq + ".npy") + " " + kData + "/regions.json");
+  REQUIRE(r.exit_code == 0);
+  std::istringstream in(r.out);
+  double lm = 0, ls = 0;
+  in >> lm >> ls;
+  return {lm, ls};
+}
+
+/// The number after `key` in `text` (e.g. "lip_max 4.24331 mm").
+double value_after(const std::string& text, const std::string& key) {
+  const size_t p = text.find(key);
+  REQUIRE(p != std::string::npos);
+  return std::stod(text.substr(p + key.size()));
 }
 
 struct Stream {
@@ -135,7 +166,7 @@ std::string video_cmd(const std::string& data, const std::string& extra) {
 }
 }  // namespace
 
-TEST_CASE("plot video: the sentence's audio in sync, T frames at the prediction's rate", "[reports][render][video]") {
+TEST_CASE("plot video: the sentence's audio in sync, T frames at the prediction's rate, the title's metrics", "[reports][render][video]") {
   test::ScratchDir dir("video-audio");
   const int T = numpy_aligned_frames();
   REQUIRE(T > 2);
@@ -144,6 +175,10 @@ TEST_CASE("plot video: the sentence's audio in sync, T frames at the prediction'
   REQUIRE(r.exit_code == 0);
   CHECK_THAT(r.out, Contains("with audio"));
   CHECK_THAT(r.out, Contains(std::to_string(T) + " frames"));
+  // the title's metric values (also in the summary line, in full) are eval's, here by numpy
+  const auto [lip_max, lip_sync] = numpy_title_metrics();
+  CHECK(value_after(r.out, "lip_max ") == Approx(lip_max).epsilon(1e-5));
+  CHECK(value_after(r.out, "lip_sync ") == Approx(lip_sync).epsilon(1e-5));
   const std::vector<Stream> s = probe(dir / "v.mp4");
   const Stream* video = find_stream(s, "video");
   const Stream* audio = find_stream(s, "audio");
