@@ -257,7 +257,7 @@ TEST_CASE("plot video: three panels that differ, and a cursor that moves along t
   CHECK(count_non_white(g[0](cv::Rect(W / 4, y0, W / 2, y1 - y0))) > 2000);
 }
 
-TEST_CASE("plot video: a sequence without audio is a note, not a failure", "[reports][render][video]") {
+TEST_CASE("plot video: no audio, no lip pair and no lip region are notes, not failures", "[reports][render][video]") {
   test::ScratchDir dir("video-noaudio");
   const std::string data = dir / "data";
   fs::copy(kData, data, fs::copy_options::recursive);
@@ -272,6 +272,18 @@ TEST_CASE("plot video: a sequence without audio is a note, not a failure", "[rep
   CHECK(find_stream(s, "audio") == nullptr);
   REQUIRE(find_stream(s, "video"));
   CHECK(find_stream(s, "video")->frames == T);
+
+  // without regions.json: no lip pair (20 vertices, not FLAME's) and no lip region; the video is
+  // still written, without the strip, and the notes say what is missing
+  fs::remove(fs::path(data) / "regions.json");
+  auto n = test::run(video_cmd(data, "--out " + (dir / "n.mp4") + " --size 320x240"));
+  INFO(n.out << n.err);
+  REQUIRE(n.exit_code == 0);
+  CHECK_THAT(n.err, Contains("note: no lip distance strip and no lip_sync") && Contains("--lip-pair"));
+  CHECK_THAT(n.err, Contains("note: no lip_max (no region 'lips'") && Contains("--regions"));
+  CHECK_THAT(n.out, !Contains("lip_max") && !Contains("lip_sync"));
+  REQUIRE(find_stream(probe(dir / "n.mp4"), "video"));
+  CHECK(find_stream(probe(dir / "n.mp4"), "video")->frames == T);
 }
 
 TEST_CASE("plot video: Motion JPEG .avi fallback with PCM audio", "[reports][render][video]") {
