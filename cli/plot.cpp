@@ -9,9 +9,9 @@
 #include <optional>
 
 #include "cli/commands.hpp"
+#include "cli/option_names.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
-#include "cli/option_names.hpp"
 #include "core/strings.hpp"
 #include "io/audio.hpp"
 #include "pipeline/plot_data.hpp"

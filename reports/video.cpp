@@ -82,6 +82,7 @@ bool encode(const plugin::Api& api, const SideBySideVideo& v, AtomicFile& out, c
   plugin::Failure fail;
   plugin::VideoOutput o;
   api.draw_video(v, work, codecs, &cancelled, o, fail);
+  if (fail.file == work) fail.file = out.final_path();  // errors name the file the user asked for
   check_interrupted();
   plugin::rethrow(fail);
   if (o.codec.empty()) return false;
