@@ -18,7 +18,7 @@ option(LIPBENCH_TESTS "Build the tests" ON)
 option(LIPBENCH_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; see bench/fuzz.sh)" OFF)
 option(LIPBENCH_BENCH "Build the Google Benchmark programs in bench/ (see bench/run_benchmarks.sh)" OFF)
 option(LIPBENCH_PYTHON_MODULE "Build the Python module build/python/lipbench (docs/PYTHON.md)" ON)
-# The rendering plugin lib/liblipbench_render.so (reports/CMakeLists.txt): VTK, MPI and OpenCV's videoio are
+# The rendering plugin lib/liblipbench_render.so (reports/CMakeLists.txt): VTK, MPI and FFmpeg's libraries are
 # looked for only when it is ON. OFF: everything else builds; plot, report --data and ablate exit 2 saying this
 # build has no renderer, and the tests that draw are not registered (tests/CMakeLists.txt).
 option(LIPBENCH_RENDER "Build the VTK rendering plugin (plot, report figures, ablate figures)" ON)
@@ -79,7 +79,7 @@ endif()
 
 # ---- dependencies (Debian bookworm packages; run.sh installs them) ----
 # Only what (nearly) every library needs is found here; a dependency of one folder is found in that
-# folder: OpenCV's core in lazy/ (baselines' FFT), VTK, MPI and OpenCV's videoio in reports/ (the
+# folder: OpenCV's core in lazy/ (baselines' FFT), VTK, MPI and FFmpeg's libraries in reports/ (the
 # rendering plugin, LIPBENCH_RENDER), OpenMP in runner/, Catch2 and OpenCV's image codecs in tests/.
 find_package(PkgConfig REQUIRED)
 find_package(Threads REQUIRED)

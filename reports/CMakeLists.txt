@@ -23,7 +23,7 @@ lipbench_warnings(lipbench_reports)
 #   headless.hpp — validation, atomic files, Xvfb; libX11 is dlopen'ed by headless.cpp;
 # - lipbench_render_plugin = lib/liblipbench_render.so: the VTK drawing, dlopen'ed by
 #   render_loader.cpp the first time something is drawn (render_plugin.hpp).
-# With -DLIPBENCH_RENDER=OFF neither VTK, MPI nor OpenCV's videoio is looked for and the plugin is not
+# With -DLIPBENCH_RENDER=OFF neither VTK, MPI nor FFmpeg's libraries are looked for and the plugin is not
 # built: render_loader.cpp then says that this build has no renderer (exit 2).
 find_package(X11 REQUIRED)
 if(LIPBENCH_RENDER)

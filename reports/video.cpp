@@ -110,11 +110,17 @@ VideoResult render_side_by_side_video(const SideBySideVideo& v, const std::strin
 
   VideoResult r;
   if (ext == ".mp4") {
-    // LIPBENCH_VIDEO_NO_MP4=1 pretends the MPEG-4 encoders are missing (tests the fallback).
-    const char* no_mp4 = std::getenv("LIPBENCH_VIDEO_NO_MP4");
-    const bool skip = no_mp4 && *no_mp4 && std::string(no_mp4) != "0";
+    // LIPBENCH_VIDEO_NO_MP4=1 pretends the MPEG-4 encoders are missing, LIPBENCH_VIDEO_NO_H264=1
+    // that libx264 is (tests the fallbacks).
+    auto env_on = [](const char* name) {
+      const char* e = std::getenv(name);
+      return e && *e && std::string(e) != "0";
+    };
+    const bool skip = env_on("LIPBENCH_VIDEO_NO_MP4");
+    const std::vector<std::string> codecs =
+        env_on("LIPBENCH_VIDEO_NO_H264") ? std::vector<std::string>{"mp4v"} : std::vector<std::string>{"avc1", "mp4v"};
     AtomicFile out(out_path);
-    if (!skip && encode(api, v, out, ext, {"avc1", "mp4v"}, r)) {
+    if (!skip && encode(api, v, out, ext, codecs, r)) {
       out.commit();
       r.path = out_path;
       return r;

@@ -303,6 +303,21 @@ TEST_CASE("plot video: Motion JPEG .avi fallback with PCM audio", "[reports][ren
   CHECK(static_cast<int>(decode(dir / "v.avi").size()) == T);
 }
 
+TEST_CASE("plot video: MPEG-4 Part 2 when there is no H.264 encoder, still with AAC audio", "[reports][render][video]") {
+  test::ScratchDir dir("video-mp4v");
+  const int T = numpy_aligned_frames();
+  auto r = test::run("LIPBENCH_VIDEO_NO_H264=1 " + video_cmd(kData, "--out " + (dir / "v.mp4") + " --size 320x240"));
+  INFO(r.out << r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Contains("mp4v") && Contains("with audio"));
+  const std::vector<Stream> s = probe(dir / "v.mp4");
+  REQUIRE(find_stream(s, "video"));
+  CHECK(find_stream(s, "video")->codec == "mpeg4");
+  CHECK(find_stream(s, "video")->frames == T);
+  REQUIRE(find_stream(s, "audio"));
+  CHECK(find_stream(s, "audio")->codec == "aac");
+}
+
 TEST_CASE("plot video: bad arguments exit 2 with one line and write nothing", "[reports][render][video]") {
   test::ScratchDir dir("video-bad");
   const std::string base = "plot video --data " + kData + " --pred " + test::fixture("eval/pred") + " --mesh " +
