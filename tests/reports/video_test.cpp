@@ -170,7 +170,7 @@ TEST_CASE("plot video: the sentence's audio in sync, T frames at the prediction'
   test::ScratchDir dir("video-audio");
   const int T = numpy_aligned_frames();
   REQUIRE(T > 2);
-  auto r = test::run(video_cmd(kData, "--out " + (dir / "v.mp4")));
+  auto r = test::run(video_cmd(kData, "--out " + (dir / "v.mp4") + " --size 320x240"));
   INFO(r.out << r.err);
   REQUIRE(r.exit_code == 0);
   CHECK_THAT(r.out, Contains("with audio"));
@@ -215,12 +215,12 @@ TEST_CASE("plot video: the sentence's audio in sync, T frames at the prediction'
 TEST_CASE("plot video: three panels that differ, and a cursor that moves along the curves", "[reports][render][video]") {
   test::ScratchDir dir("video-panels");
   const int T = numpy_aligned_frames();
-  auto r = test::run(video_cmd(kData, "--out " + (dir / "v.mp4") + " --size 960x480"));
+  auto r = test::run(video_cmd(kData, "--out " + (dir / "v.mp4") + " --size 640x320"));
   INFO(r.out << r.err);
   REQUIRE(r.exit_code == 0);
   const std::vector<cv::Mat> f = decode(dir / "v.mp4");
   REQUIRE(f.size() == static_cast<size_t>(T));
-  const int W = 960, H = 480;
+  const int W = 640, H = 320;
   // the three mesh panels: thirds of the band between the title (top 10 %) and the strip (bottom 24 %)
   const int y0 = H / 10 + 30, y1 = H - H * 24 / 100 - 4;  // below the labels
   std::vector<cv::Mat> panel;
@@ -247,8 +247,8 @@ TEST_CASE("plot video: three panels that differ, and a cursor that moves along t
   CHECK(cm > W / 3);
   CHECK(cm < W * 2 / 3);
 
-  // --panels gt,pred without the strip: two panels, nothing coloured, no cursor in the bottom band
-  auto two = test::run(video_cmd(kData, "--out " + (dir / "two.mp4") + " --size 960x480 --panels gt,pred"));
+  // --panels gt,pred without the strip: two panels (a mesh in the middle), nothing coloured
+  auto two = test::run(video_cmd(kData, "--out " + (dir / "two.mp4") + " --size 640x320 --panels gt,pred"));
   INFO(two.err);
   REQUIRE(two.exit_code == 0);
   const std::vector<cv::Mat> g = decode(dir / "two.mp4");
@@ -263,7 +263,7 @@ TEST_CASE("plot video: no audio, no lip pair and no lip region are notes, not fa
   fs::copy(kData, data, fs::copy_options::recursive);
   fs::remove(fs::path(data) / "wav" / (kSeq + ".wav"));
   const int T = numpy_aligned_frames();
-  auto r = test::run(video_cmd(data, "--out " + (dir / "v.mp4")));
+  auto r = test::run(video_cmd(data, "--out " + (dir / "v.mp4") + " --size 320x240"));
   INFO(r.out << r.err);
   REQUIRE(r.exit_code == 0);
   CHECK_THAT(r.err, Contains("note: the data has no audio for '" + kSeq + "'") && Contains("has no sound"));
