@@ -169,9 +169,7 @@ if(LIPBENCH_RENDER)
   find_package(OpenCV REQUIRED COMPONENTS core imgcodecs videoio)
   set(LIPBENCH_RENDER_TESTS reports/render_test.cpp reports/plot_output_test.cpp)
   set(LIPBENCH_RENDER_TEST_LIBS opencv_core opencv_imgcodecs opencv_videoio)
-endif()
-# The video tests (reports/video_test.cpp) probe the files with FFmpeg's libavformat, as ffprobe does.
-if(LIPBENCH_RENDER)
+  # The video tests (reports/video_test.cpp) probe the files with FFmpeg's libavformat, as ffprobe does.
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(LIPBENCH_TEST_LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libavutil)
   list(APPEND LIPBENCH_RENDER_TESTS reports/video_test.cpp)

@@ -55,12 +55,6 @@ ridge=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))
 "$bin" plot heatmap --data "$out/data" --pred "$ridge" --subject "$subject" --out "$out/heatmap_ridge.png"
 # the video: ground truth | prediction | error, the lip-distance strip, the sentence's audio (H.264 + AAC)
 "$bin" plot video --data "$out/data" --pred "$ridge" --names ridge --sequence "$seq" --out "$out/video_ridge.mp4"
-# its audio track, checked without ffprobe: the AAC sample entry ('mp4a') of the mp4's track table
-if [[ -f "$out/video_ridge.mp4" ]] && LC_ALL=C grep -q mp4a "$out/video_ridge.mp4"; then
-  say "video_ridge.mp4 has an audio track (AAC)"
-else
-  say "warning: video_ridge.mp4 has no audio track"
-fi
 "$bin" report --results "${results[@]}" --out "$out" --title "lipbench demo: baselines and the tiny Imitator on the synthetic mini set"
 say "8/8 BIWI's processed layout (synth --preset biwi-mini: V = 23370, 25 fps), baselines on CodeTalker's Test-A"
 "$bin" synth --preset biwi-mini --out "$out/biwi" --force -q
@@ -71,6 +65,12 @@ say "the same with CodeTalker's protocol (--protocol codetalker-biwi: LVE pooled
 "$bin" leaderboard --data "$out/biwi" --split test-a --methods static,mean,ridge,retrieval --protocol codetalker-biwi \
   --out "$out/biwi_codetalker" --quiet
 cat "$out/biwi_codetalker/leaderboard.md"
+# the video's audio track, checked without ffprobe: the AAC sample entry ('mp4a') of the mp4's track table
+if [[ -f "$out/video_ridge.mp4" ]] && LC_ALL=C grep -q mp4a "$out/video_ridge.mp4"; then
+  say "video_ridge.mp4 has an audio track (AAC)"
+else
+  say "warning: video_ridge.mp4 has no audio track"
+fi
 say "done in $(( $(date +%s) - start )) s"
 say "report: $out/report.html (also report.md, metrics.json, lip_distance_*.png, heatmap_ridge.png, video_ridge.mp4)"
 say "BIWI: $out/biwi_leaderboard/leaderboard.md"
