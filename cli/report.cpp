@@ -2,6 +2,7 @@
 // eval result JSONs; with --data, lip-distance plots (and heat maps) of the methods are drawn too
 // (pipeline/report.hpp).
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 
 #include "cli/commands.hpp"
@@ -33,6 +34,13 @@ void add_report(CLI::App& app) {
   c->add_option("--sequences", a->sequences, "Sequences to plot, comma-separated (default: the first --plots sequences all methods have)");
   c->add_option("--plots", a->plots, "Number of lip-distance plots when --sequences is not given")->capture_default_str();
   c->add_flag("--heatmaps", a->heatmaps, "Also draw per-vertex error heat maps (first plotted subject)");
+  auto* viewer = c->add_option("--viewer", a->viewer.sequences,
+                               "Sequences of the interactive viewer in report.html, comma-separated (needs --data; default: "
+                               "the worst and the best sequence of the first result by lip_max)");
+  c->add_flag("!--no-viewer", a->viewer.on, "No interactive viewer in report.html")->excludes(viewer);
+  c->add_option("--viewer-limit", a->viewer.limit_mb,
+                "Most MB (10^6 bytes) of viewer data in report.html; sequences that would exceed it are left out, with a note")
+      ->capture_default_str();
   c->add_flag("!--no-dtw", a->dtw, "No DTW alignment lines in the plots");
   add_region_options(c, a->e);
   add_prediction_options(c, a->e);  // without --pred-fps, the first result's pred.fps
@@ -40,7 +48,10 @@ void add_report(CLI::App& app) {
   c->add_flag("--as-printed", a->as_printed,
               "Also an \"As printed\" section (report.md, report.html, stdout): each result's metrics in the scale its "
               "preset's paper prints them; every result needs a protocol block (eval --protocol)");
-  c->callback([a, quiet] {
+  c->callback([a, quiet, viewer] {
+    a->viewer_given = viewer->count() > 0;
+    // where Debian's libjs-three is (LIPBENCH_THREE_DIR overrides it: another copy, or none for a test)
+    if (const char* dir = std::getenv("LIPBENCH_THREE_DIR")) a->viewer.three_dir = dir;
     if (!a->e.data.empty()) reports::require_renderer("report --data");  // its figures: before any work
     if (!*quiet) a->on_note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
     const pipeline::ReportFolder f = pipeline::write_report_folder(*a);

@@ -12,6 +12,7 @@ add_library(lipbench_pipeline
   adapt.cpp
   ablate.cpp
   report.cpp
+  report_viewer.cpp
   result_paths.cpp
   prediction_checks.cpp
   printed_scale.cpp

@@ -174,6 +174,9 @@ ReportFolder write_report_folder(ReportRequest a) {
     image_paths.push_back(im);
   }
 
+  if (a.e.data.empty() && a.viewer_given)
+    throw OptionError("viewer", "the viewer needs the ground truth: give " + option_ref("data"));
+  pipeline::ViewerBlock viewer;
   // ---- plots from the data and the predictions ----
   if (!a.e.data.empty()) {
     std::vector<std::string> preds = a.preds;
@@ -182,7 +185,7 @@ ReportFolder write_report_folder(ReportRequest a) {
         if (auto p = resolve_result_path(in.path, in.result, "pred", "give the predictions with " + option_ref("pred")))
           preds.push_back(*p);
     if (preds.empty()) throw OptionError("pred", "no prediction folders for the plots (give " + option_ref("pred") + ")");
-    Dataset d = load_for_plot(a.e);
+    Dataset d = load_for_plot(a.e, /*audio=*/a.viewer.on);  // the viewer plays the sentences' audio
     // the results' own prediction rate, unless --pred-fps says otherwise
     if (!a.e.pred_fps_given && inputs[0].result.contains("pred") && inputs[0].result["pred"].contains("fps") &&
         inputs[0].result["pred"]["fps"].is_number())
@@ -215,6 +218,10 @@ ReportFolder write_report_folder(ReportRequest a) {
     const std::string no_pair = missing_lip_pair(a.e, d);
     if (!no_pair.empty() && !seqs.empty() && a.on_note)
       a.on_note("note: " + no_pair + "; lip-distance plots skipped (pass --lip-pair U,L or --landmarks)");
+    viewer = build_viewer(a.e, d, preds, names, inputs[0].result, no_pair, a.viewer, scored ? &*scored : nullptr);
+    if (a.on_note)
+      for (const auto& n : viewer.notes) a.on_note("note: " + n);
+    opt.viewer_html = viewer.html;
     create_output_folder(a.out);  // after every check above: a refused report leaves no folder
     std::optional<reports::HeadlessDisplay> x;
     if ((no_pair.empty() && !seqs.empty()) || (a.heatmaps && !seqs.empty())) x.emplace();
@@ -290,6 +297,8 @@ ReportFolder write_report_folder(ReportRequest a) {
   r.figures = opt.images.size();
   r.warnings = f.warnings;
   r.as_printed_markdown = printed_md;
+  r.viewer = viewer.shown;
+  r.viewer_bytes = viewer.bytes;
   return r;
 }
 

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "pipeline/evaluate.hpp"
+#include "pipeline/report_viewer.hpp"
 
 namespace lipbench::pipeline {
 
@@ -36,6 +37,10 @@ struct ReportRequest {
   /// its preset's paper prints them (pipeline/printed_scale.hpp). A result without a protocol
   /// block is an InputError naming the file.
   bool as_printed = false;
+  /// The interactive viewer in report.html (needs e.data; pipeline/report_viewer.hpp). Its notes
+  /// (what it shows, its size, what was left out) go to on_note.
+  ViewerOptions viewer;
+  bool viewer_given = false;  ///< viewer.sequences was given (then e.data is required)
   std::function<void(const std::string&)> on_note;  ///< "wrote <png>" as figures are drawn (may be empty)
 };
 
@@ -44,6 +49,8 @@ struct ReportFolder {
   size_t figures = 0;  ///< figures in the report
   std::vector<std::string> warnings;  ///< e.g. the methods' models differ in first_token (reports::ReportFiles)
   std::string as_printed_markdown;    ///< with ReportRequest::as_printed: the section added to report.md
+  std::vector<std::string> viewer;    ///< the sequences in report.html's viewer
+  size_t viewer_bytes = 0;            ///< its data in the page (reports/viewer.hpp)
 };
 
 /// \throw InputError / FormatError naming the file or flag

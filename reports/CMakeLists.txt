@@ -9,10 +9,13 @@ add_library(lipbench_reports
   render_md.cpp
   render_html.cpp
   render_tex.cpp
+  viewer.cpp
+  viewer_page.cpp
 )
 add_library(lipbench::reports ALIAS lipbench_reports)
 target_include_directories(lipbench_reports PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(lipbench_reports PUBLIC lipbench::core lipbench::metrics nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(lipbench_reports PUBLIC lipbench::core lipbench::metrics nlohmann_json::nlohmann_json Threads::Threads
+  PRIVATE ZLIB::ZLIB)  # the viewer's data is deflated (viewer.cpp)
 # bundled published tables (report --published seed-table1)
 target_compile_definitions(lipbench_reports PRIVATE LIPBENCH_PUBLISHED_DIR="${CMAKE_CURRENT_SOURCE_DIR}/published")
 lipbench_warnings(lipbench_reports)

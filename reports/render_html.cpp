@@ -110,6 +110,9 @@ std::string render_html(const ReportModel& m) {
         << "\"><figcaption>" << html_escape(f.caption) << "</figcaption></figure>\n";
   }
 
+  // The viewer goes here, after the tables are wrapped below (its script is not scanned for "<table").
+  const std::string viewer_mark = "<!--lipbench-viewer-->";
+  if (!m.viewer_html.empty()) h << viewer_mark;
   h << "<h2>Per sequence</h2>\n";
   for (const auto& x : m.methods) {
     h << "<details><summary>" << html_escape(x.name) << ": " << x.sequences.size() << " sequences</summary>\n<table>\n";
@@ -134,6 +137,10 @@ std::string render_html(const ReportModel& m) {
   std::string html = h.str();
   for (size_t p = 0; (p = html.find("<table", p)) != std::string::npos; p += 22) html.insert(p, "<div class=\"wide\">");
   for (size_t p = 0; (p = html.find("</table>", p)) != std::string::npos; p += 14) html.insert(p + 8, "</div>");
+  if (!m.viewer_html.empty()) {
+    const size_t at = html.find(viewer_mark);
+    html.replace(at, viewer_mark.size(), m.viewer_html);
+  }
   return html;
 }
 

@@ -305,6 +305,7 @@ ReportModel report_model(const std::vector<ReportInput>& results, const ReportOp
   for (auto& m : methods) m.provenance = provenance_of(m, metrics);
   model_notes(model);
   model.published = opt.published;
+  model.viewer_html = opt.viewer_html;
   if (!opt.layout.empty()) model.ablation = ablation_table(results, opt.layout);
   for (const auto& im : opt.images) {
     ReportFigure f;

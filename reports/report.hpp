@@ -74,6 +74,8 @@ struct ReportOptions {
   bool latex = false;
   int bootstrap = 0;        ///< resamples for 95 % CIs over sequences (0 = none)
   uint64_t seed = 12345;    ///< of the bootstrap (deterministic)
+  /// report.html's viewer section (reports/viewer.hpp, viewer_html), placed after the figures; "" = none
+  std::string viewer_html;
 };
 
 struct ReportFiles {

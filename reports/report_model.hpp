@@ -67,6 +67,7 @@ struct ReportModel {
   std::vector<PublishedTable> published;
   std::optional<AblationTable> ablation;  ///< with a --layout
   std::vector<ReportFigure> figures;
+  std::string viewer_html;  ///< the viewer's section of the HTML (reports/viewer.hpp), "" = none
   /// Methods scored on a different set of sequences than the method with the most (marked †
   /// in the summary): their means are not comparable. `coverage_note` explains it ("" when all agree).
   std::vector<bool> different_set;
