@@ -26,12 +26,15 @@ PACKAGES=(
   python3-dev pybind11-dev python3-pybind11 python3-pytest
   # libcrypto.so.3, loaded at run time for SHA-256 (core/sha256.cpp; without it, the slower built-in code)
   libssl3
+  # three.js r111, inlined into report.html's interactive viewer (reports/viewer.hpp; without it, a note)
+  libjs-three
 )
 # Packages only some tests need (tests/CMakeLists.txt): the Slurm tests (label slurm) start a
 # single-node Slurm from slurm-wlm and munge, the Dask test (tests/python/test_dask.py) runs
-# python3-distributed. `test` installs them too, each on its own, and goes on without the ones that
+# python3-distributed, the viewer's browser test (label browser) drives headless chromium. `test` installs them too, each on its own, and goes on without the ones that
 # cannot be installed: their tests then report themselves skipped (ctest "Skipped", pytest "s").
-TEST_PACKAGES=(slurm-wlm munge python3-distributed)
+TEST_PACKAGES=(slurm-wlm munge python3-distributed
+  chromium)  # the browser test of report.html's viewer (tests/browser/)
 
 # missing_packages NAME...: the names dpkg does not list as installed.
 missing_packages() {

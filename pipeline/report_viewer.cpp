@@ -80,6 +80,12 @@ ViewerBlock build_viewer(const EvalRequest& e, const Dataset& d, const std::vect
     b.html = reports::viewer_note_html({"No interactive viewer: " + n.substr(n.find("three.js")) + "."});
     return b;
   }
+  if (d.faces.empty() && e.mesh.empty()) {  // a mesh is needed to draw: a note, as for the plots without a lip pair
+    const std::string n = "no viewer in report.html: the data has no mesh faces (pass --mesh)";
+    b.notes.push_back(n);
+    b.html = reports::viewer_note_html({"No interactive viewer: the data has no mesh faces (pass --mesh)."});
+    return b;
+  }
   if (ids.empty()) {
     const std::string n = "no viewer in report.html: the first result lists no sequence with a metric to rank by";
     b.notes.push_back(n);

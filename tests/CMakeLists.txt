@@ -170,7 +170,8 @@ if(LIPBENCH_RENDER)
   set(LIPBENCH_RENDER_TESTS reports/render_test.cpp reports/plot_output_test.cpp)
   set(LIPBENCH_RENDER_TEST_LIBS opencv_core opencv_imgcodecs opencv_videoio)
 endif()
-lipbench_test(test_reports LIBS lipbench::reports lipbench::render lipbench::io nlohmann_json::nlohmann_json ${LIPBENCH_RENDER_TEST_LIBS} SOURCES reports/reports_test.cpp ${LIPBENCH_RENDER_TESTS} reports/ablation_table_test.cpp reports/published_match_test.cpp reports/report_paths_test.cpp)
+lipbench_test(test_reports LIBS lipbench::reports lipbench::render lipbench::io nlohmann_json::nlohmann_json ZLIB::ZLIB ${LIPBENCH_RENDER_TEST_LIBS} SOURCES reports/reports_test.cpp ${LIPBENCH_RENDER_TESTS} reports/ablation_table_test.cpp reports/published_match_test.cpp reports/report_paths_test.cpp
+  reports/viewer_test.cpp)
 lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/kernels_test.cpp runner/imitator_test.cpp runner/tiny_model_test.cpp runner/features_test.cpp runner/faceformer_test.cpp
   runner/families_test.cpp)
 lipbench_test(test_codetalker LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/codetalker_test.cpp)
@@ -209,6 +210,18 @@ foreach(mode cluster eval run_eval ablate)
   set_tests_properties(slurm_${mode} PROPERTIES LABELS slurm TIMEOUT ${LIPBENCH_TEST_TIMEOUT} SKIP_RETURN_CODE 77
     RESOURCE_LOCK lipbench_slurm COST 1000)
 endforeach()
+
+# report.html's viewer in headless Chromium (tests/browser/viewer_test.py; docs/REPORTS.md "Viewer"): the
+# script makes a tiny set, a report with the viewer, and drives Chromium through the DevTools protocol over
+# --remote-debugging-pipe (cdp.py, standard library only). Label browser, so the sanitized pass (which
+# selects its labels; it has no renderer for report --data) leaves it out. Without Debian's chromium it
+# exits 77: ctest reports it skipped, not passed. COST: started early, beside the other tests (~10-25 s).
+if(LIPBENCH_RENDER)
+  add_test(NAME browser_viewer
+    COMMAND ${LIPBENCH_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/browser/viewer_test.py --lipbench $<TARGET_FILE:lipbench>)
+  set_tests_properties(browser_viewer PROPERTIES LABELS browser TIMEOUT ${LIPBENCH_TEST_TIMEOUT} SKIP_RETURN_CODE 77
+    COST 500 ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+endif()
 
 # FaceFormer's whole-process prediction from a .pth, for bench/faceformer_bench.sh (not a test).
 add_executable(faceformer_predict runner/faceformer_predict.cpp)
