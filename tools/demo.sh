@@ -55,7 +55,7 @@ ridge=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))
 "$bin" plot heatmap --data "$out/data" --pred "$ridge" --subject "$subject" --out "$out/heatmap_ridge.png"
 # side-by-side video (audio muxed when ffmpeg is on PATH; otherwise a note says so)
 "$bin" plot video --data "$out/data" --pred "$ridge" --names ridge --sequence "$seq" --out "$out/video_ridge.mp4"
-"$bin" report --results "${results[@]}" --out "$out" --title "lipbench demo: baselines and the tiny Imitator on the synthetic mini set"
+"$bin" report --results "${results[@]}" --out "$out" --title "lipbench demo: baselines and the tiny Imitator on the synthetic mini set" --data "$out/data" --plots 0  # --data: the interactive viewer
 say "8/8 BIWI's processed layout (synth --preset biwi-mini: V = 23370, 25 fps), baselines on CodeTalker's Test-A"
 "$bin" synth --preset biwi-mini --out "$out/biwi" --force -q
 "$bin" leaderboard --data "$out/biwi" --split test-a --methods static,mean,ridge,retrieval \
