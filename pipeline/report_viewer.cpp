@@ -141,7 +141,10 @@ ViewerBlock build_viewer(const EvalRequest& e, const Dataset& d, const std::vect
       v.curve_note = "No lip-distance curve: " + no_curve + ".";
     }
     if (!s.audio.empty() && s.sample_rate > 0) v.wav = reports::wav_bytes(s.audio, s.sample_rate);
-    else v.audio_note = "the data has no audio for " + id;
+    else {
+      v.audio_note = "the data has no audio for " + id;
+      b.notes.push_back("viewer: " + v.audio_note + ": it plays silently");
+    }
     packed.push_back(reports::pack_viewer_sequence(v));
   }
   const std::string faces_blob = reports::pack_viewer_faces(faces);

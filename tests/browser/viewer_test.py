@@ -8,8 +8,8 @@ protocol (cdp.py) and checks: no console errors; the frame counter advances when
 on the lip-distance plot lands on the frame computed here from the click's x and the plot's axis
 ticks; the decoded vertices of that frame equal the prediction .npy (numpy) to half the recorded
 quantisation step; a screenshot shows a face in every panel, each prediction's differing from the
-ground truth's; the error colours change the prediction panels only; and without WebGL the panel
-says so. Exit 77 (skipped) without Chromium.
+ground truth's; the error colours change the prediction panels only; without WebGL the panel says
+so, and without audio the viewer says it plays silently. Exit 77 (skipped) without Chromium.
 """
 import argparse
 import json
@@ -73,6 +73,10 @@ def decode_png(data):
     return out.reshape(height, width, ch)[:, :, :3]
 
 
+def seq_id(tmp):
+    return json.load(open(os.path.join(tmp, "lb", "ridge.json")))["sequences"][0]["id"]
+
+
 def run(cmd, cwd, env=None):
     r = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
     if r.returncode != 0:
@@ -130,6 +134,13 @@ def main():
         rep = run([lipbench, "report", "--results", "lb/ridge.json", "lb/static.json", "--data", "data", "--plots", "0",
                    "--out", "rep"], tmp)
         check("note: viewer:" in rep.stderr, "report says what the viewer holds: " + rep.stderr.strip().splitlines()[-1])
+        # the same data without its audio, for the page without WebGL
+        shutil.copytree(os.path.join(tmp, "data"), os.path.join(tmp, "mute"),
+                        ignore=shutil.ignore_patterns("raw_audio_fixed.pkl"))
+        mute = run([lipbench, "report", "--results", "lb/ridge.json", "lb/static.json", "--data", "mute", "--plots", "0",
+                    "--out", "rep_mute"], tmp)
+        check("note: viewer: the data has no audio for %s: it plays silently" % seq_id(tmp) in mute.stderr,
+              "without audio, report says the viewer plays silently")
         results = {m: json.load(open(os.path.join(tmp, "lb", m + ".json"))) for m in ("ridge", "static")}
         seq = results["ridge"]["sequences"][0]
         fps = results["ridge"]["pred"]["fps"]
@@ -145,6 +156,8 @@ def main():
             meta = b.evaluate("lipbenchViewer.meta.sequences[0]", page)
             check(meta["id"] == seq["id"] and meta["names"] == ["ground truth", "ridge_test", "static_test"],
                   "the sequence and the panels: %s %s" % (meta["id"], meta["names"]))
+            check(meta["audio"] and b.evaluate("document.querySelector('.lbv-audio').textContent", page) == "",
+                  "the sentence's audio is in the page")
 
             # play: the frame counter advances
             b.evaluate("document.getElementById('lbv').scrollIntoView()", page)
@@ -229,17 +242,20 @@ def main():
             errors = b.errors(page)
             check(not errors, "no console errors: %s" % errors)
 
-            # no WebGL: the panel says so (and the plot still works)
+            # no WebGL: the panel says so (and the plot still works); no audio: the viewer says so
             page2 = b.new_page()
             b.send("Page.addScriptToEvaluateOnNewDocument", {"source":
                    "(function(){var g=HTMLCanvasElement.prototype.getContext;HTMLCanvasElement.prototype.getContext="
                    "function(t){return /webgl/.test(t)?null:g.apply(this,arguments);};})();"}, page2)
-            b.send("Page.navigate", {"url": url}, page2)
+            b.send("Page.navigate", {"url": "file://" + os.path.join(tmp, "rep_mute", "report.html")}, page2)
             b.wait_for("window.lipbenchViewer && lipbenchViewer.ready", page2, 40)
             msg = b.evaluate("(document.querySelector('.lbv-stage .lbv-msg')||{}).textContent||''", page2)
             check("WebGL is not available" in msg, "without WebGL the panel says: " + msg[:60] + "...")
             check(b.evaluate("document.querySelectorAll('.lbv-plot polyline').length", page2) == 3,
                   "without WebGL the plot is still drawn")
+            silent = b.evaluate("document.querySelector('.lbv-audio').textContent", page2)
+            check(silent == "No audio for this sentence (the data has no audio for %s): the viewer plays silently." % seq["id"],
+                  "without audio the viewer says: " + silent)
             check(not b.errors(page2), "no console errors without WebGL: %s" % b.errors(page2))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
