@@ -175,6 +175,27 @@ TEST_CASE("report --data: the viewer by default, without three.js a note and a p
   CHECK_THAT(r.err, Contains("note: viewer: ") && Contains("(worst and best by lip_max)") && Contains("three.js r"));
   const std::string page = test::slurp(dir / "a/report.html");
   CHECK_THAT(page, Contains("<h2 id=\"viewer\">Viewer</h2>") && Contains("id=\"lbv-meta\"") && Contains("id=\"lbv-blob-0\""));
+  // the default: the result's worst and best sequence by lip_max, found here from the JSON
+  const auto seqs = test::read_json(res)["sequences"];
+  REQUIRE(seqs.size() >= 3);
+  std::string worst, best, other;
+  double hi = -1, lo = 1e300;
+  for (const auto& q : seqs) {
+    const double v = q["metrics"]["lip_max"].get<double>();
+    if (v > hi) hi = v, worst = q["id"].get<std::string>();
+    if (v < lo) lo = v, best = q["id"].get<std::string>();
+  }
+  for (const auto& q : seqs)
+    if (q["id"] != worst && q["id"] != best) other = q["id"].get<std::string>();
+  CHECK_THAT(r.err, Contains("note: viewer: " + worst + ", " + best + " (worst and best by lip_max)"));
+  CHECK_THAT(page, Contains("\"id\":\"" + worst + "\"") && Contains("\"id\":\"" + best + "\"") && !Contains("\"id\":\"" + other + "\""));
+  // --viewer: the sequences given, in that order
+  r = test::run(base + (dir / "g") + " --viewer " + other + "," + best);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.err, Contains("note: viewer: " + other + ", " + best + ", "));
+  const std::string g = test::slurp(dir / "g/report.html");
+  CHECK(g.find("\"id\":\"" + other + "\"") < g.find("\"id\":\"" + best + "\""));
+  CHECK_THAT(g, !Contains("\"id\":\"" + worst + "\""));
 
   // --no-viewer: the page as before; every other file byte-identical with and without the viewer
   r = test::run(base + (dir / "b") + " --no-viewer");
@@ -220,6 +241,9 @@ TEST_CASE("report --viewer: the sequences given, an unknown one, no --data or a 
   r = test::run(base + " --data " + kData + " --plots 0 --viewer-limit 0");
   CHECK(r.exit_code == 2);
   CHECK(r.err == "lipbench: --viewer-limit: must be a positive number of MB\n");
+  r = test::run(base + " --data " + kData + " --plots 0 --viewer a --no-viewer");
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Contains("--viewer excludes --no-viewer"));
   CHECK_FALSE(fs::exists(dir.path / "o"));
 }
 
