@@ -102,12 +102,16 @@ ViewerBlock build_viewer(const EvalRequest& e, const Dataset& d, const std::vect
     v.subject = s.subject;
     v.names = {"ground truth"};
     std::vector<reports::SideBySideVideo> al;
+    std::vector<std::string> kept_preds, kept_names;  // the methods in this sequence's panels
     for (size_t k = 0; k < preds.size(); ++k) {
       al.push_back(video_frames(e, d, preds[k], id, names[k]));
       if (al.back().frames_fps != al.front().frames_fps) {
         b.notes.push_back("viewer: " + names[k] + " is left out of " + id + ": its aligned rate differs from " + names[0] + "'s");
         al.pop_back();
+        continue;
       }
+      kept_preds.push_back(preds[k]);
+      kept_names.push_back(names[k]);
     }
     int64_t T = al.front().frames;
     for (const auto& a : al) T = std::min(T, a.frames);
@@ -126,14 +130,6 @@ ViewerBlock build_viewer(const EvalRequest& e, const Dataset& d, const std::vect
     if (t != d.templates.end() && t->second.positions.size() == static_cast<size_t>(3 * V)) v.reference = t->second.positions;
     else v.reference.assign(v.tracks[0].begin(), v.tracks[0].begin() + 3 * V);  // no template: the first frame
     if (no_curve.empty()) {
-      std::vector<std::string> kept_preds, kept_names;
-      for (size_t k = 0; k < preds.size(); ++k)
-        for (const auto& a : al)
-          if (a.right_label == names[k]) {
-            kept_preds.push_back(preds[k]);
-            kept_names.push_back(names[k]);
-            break;
-          }
       const reports::LipDistanceCurves c = lip_distance_curves(e, d, kept_preds, kept_names, id, false);
       v.lip_gt = c.gt;
       for (const auto& m : c.methods) v.lip_methods.push_back(m.second);
