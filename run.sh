@@ -31,8 +31,9 @@ PACKAGES=(
 )
 # Packages only some tests need (tests/CMakeLists.txt): the Slurm tests (label slurm) start a
 # single-node Slurm from slurm-wlm and munge, the Dask test (tests/python/test_dask.py) runs
-# python3-distributed, the viewer's browser test (label browser) drives headless chromium. `test` installs them too, each on its own, and goes on without the ones that
-# cannot be installed: their tests then report themselves skipped (ctest "Skipped", pytest "s").
+# python3-distributed, the viewer's browser test (label browser) drives headless chromium. `test`
+# installs them too, each on its own, and goes on without the ones that cannot be installed: their
+# tests then report themselves skipped (ctest "Skipped", pytest "s").
 TEST_PACKAGES=(slurm-wlm munge python3-distributed
   chromium)  # the browser test of report.html's viewer (tests/browser/)
 
