@@ -13,6 +13,7 @@ add_library(lipbench_pipeline
   adapt.cpp
   ablate.cpp
   report.cpp
+  report_viewer.cpp
   result_paths.cpp
   prediction_checks.cpp
   param_predictions.cpp
