@@ -95,6 +95,8 @@ void print_eval_summary(const metrics::EvalOutcome& out, const nlohmann::json& r
       std::printf("%-16s %14s  %-9s %-13s %s\n", name.c_str(), value.c_str(), m.value("unit", "").c_str(),
                   "(samples)", m.value("aggregation", "").c_str());
     }
+  // 3D MEAD: the metrics per emotion and per intensity (JSON breakdown)
+  if (result.contains("breakdown")) std::printf("\nby emotion and intensity:\n%s", reports::breakdown_text(result["breakdown"], out.metrics).c_str());
 }
 
 void add_eval(CLI::App& app) {
@@ -172,6 +174,9 @@ void add_prediction_options(CLI::App* c, pipeline::EvalRequest& r) {
                 "sample: samples are <id>[_condition_<name>]_sample_<k>.npy; facediffuser: also "
                 "<id>_condition_<name>_<k>.npy (FaceDiffuser's main.py with --num_samples > 1)")
       ->capture_default_str();
+  c->add_option("--flame-model", r.flame_model,
+                "FLAME model file (FLAME 2020 generic_model.pkl, FLAME 2023, or a .npz with the same keys): turns a "
+                "parameter dataset's ground truth (3D MEAD's param/*.npy) into vertices; required for one");
   c->add_option("--data-fps", r.data_fps, "Ground-truth frame rate (default: the layout's: 60 VOCASET, 25 BIWI, 30 Multiface; required for external sequences)");
   c->add_option_function<double>(
        "--pred-fps", [&r](const double& v) { r.pred_fps = v; r.pred_fps_given = true; },

@@ -1,4 +1,4 @@
-// `lipbench synth --preset mini|full|tiny|biwi-mini --out DIR [--seed N] [--threads N] [--force]`: the embedded
+// `lipbench synth --preset mini|full|tiny|biwi-mini|mead-mini --out DIR [--seed N] [--threads N] [--force]`: the embedded
 // default dataset in the raw VOCASET layout (docs/SYNTH.md).
 #include <cstdio>
 #include <memory>
@@ -13,7 +13,7 @@ void add_synth(CLI::App& app) {
   auto opt = std::make_shared<preprocess::SynthOptions>();
   auto quiet = std::make_shared<bool>(false);
   auto* c = app.add_subcommand("synth", "Generate the embedded default dataset (raw VOCASET layout)");
-  c->add_option("--preset", opt->preset, "mini (the demo, ~160 MB), full (VOCASET's scale, ~5 GB), tiny (for tests) or biwi-mini (BIWI's processed layout, V = 23370, 25 fps, 46 MB)")
+  c->add_option("--preset", opt->preset, "mini (the demo, ~160 MB), full (VOCASET's scale, ~5 GB), tiny (for tests), biwi-mini (BIWI's processed layout, V = 23370, 25 fps, 46 MB) or mead-mini (3D MEAD's FLAME parameters with a synthetic FLAME model, 25 fps)")
       ->capture_default_str();
   c->add_option("--out", opt->out, "Output folder (must not exist or be empty, unless --force)")->required();
   c->add_option("--seed", opt->seed, "Random seed: the same seed gives byte-identical files")->capture_default_str();

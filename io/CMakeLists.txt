@@ -7,6 +7,7 @@ add_library(lipbench_io
   h5tree.cpp
   json_file.cpp
   mapped_file.cpp
+  mead_layout.cpp
   mesh.cpp
   ndarray.cpp
   npy.cpp

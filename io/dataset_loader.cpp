@@ -13,6 +13,7 @@
 #include "io/audio.hpp"
 #include "io/h5store.hpp"
 #include "io/mapped_file.hpp"
+#include "io/mead_layout.hpp"
 #include "io/mesh.hpp"
 #include "io/npy.hpp"
 #include "io/pickle.hpp"
@@ -696,6 +697,10 @@ LayoutDefaults layout_defaults(const Dataset& d) {
     out.upper_face = "upper_face";
     out.lip_pair_optional = true;
   }
+  if (d.layout == "3dmead") {  // ProbTalk3D: predictions at the data's 25 fps, FDD on regions/fdd.txt
+    out.pred_fps = d.fps;
+    if (d.regions.count("upper_face")) out.upper_face = "upper_face";
+  }
   if (d.layout == "biwi") {
     out.pred_fps = kBiwiFps;
     out.upper_face = "upper_face";
@@ -728,6 +733,7 @@ std::string detect_layout(const std::string& path) {
   if (is_dir(p / "vertices_npy"))
     return looks_like_biwi(p) ? "biwi" : looks_like_multiface(p) ? "multiface" : "faceformer";
   if (looks_like_scantalk(p)) return "scantalk";
+  if (looks_like_mead(path)) return "3dmead";
   for (const char* n : {"template.obj", "template.ply", "template.off", "template.stl"})
     if (is_file(p / n)) return "external";
   throw InputError(path, "not a dataset folder: found " + list_some(p) +
@@ -756,13 +762,15 @@ Dataset load_dataset(const std::string& path, const LoadOptions& opt) {
     d = load_multiface(path, opt);
   } else if (layout == "scantalk") {
     d = load_scantalk(path, opt);
+  } else if (layout == "3dmead") {
+    d = load_mead(path, opt.flame_model, opt.data_fps, opt.load_audio);
   } else {
     d = load_external(path, opt);
   }
   check_vertex_counts(d);
   if (layout != "h5") {
     if (opt.load_regions) pick_up_regions(d, path, dataset_vertices(d));
-    if (opt.load_regions && layout == "biwi" && d.regions.empty()) pick_up_biwi_regions(d, path, dataset_vertices(d));
+    if (opt.load_regions && (layout == "biwi" || layout == "3dmead") && d.regions.empty()) pick_up_biwi_regions(d, path, dataset_vertices(d));
     if (opt.load_regions && layout == "multiface" && d.regions.empty()) pick_up_multiface_regions(d, path, dataset_vertices(d));
     if (opt.load_regions && layout == "scantalk" && d.regions.empty()) pick_up_scantalk_regions(d, path, dataset_vertices(d));
     if (d.faces.empty() && layout == "multiface" && is_file(fs::path(path) / "templates" / "face_template.obj"))
@@ -770,7 +778,8 @@ Dataset load_dataset(const std::string& path, const LoadOptions& opt) {
     if (d.faces.empty() && is_file(fs::path(path) / "template.ply")) d.faces = read_mesh((fs::path(path) / "template.ply").string()).faces;
     if (d.faces.empty() && layout == "biwi" && is_file(fs::path(path) / "BIWI.ply"))  // CodeTalker's BIWI/BIWI.ply
       d.faces = read_mesh((fs::path(path) / "BIWI.ply").string()).faces;
-    pick_up_splits(d, path);
+    if (layout != "3dmead") pick_up_splits(d, path);  // 3D MEAD: ProbTalk3D's splits (io/mead_layout.cpp)
+    else if (is_file(fs::path(path) / "splits.json")) apply_splits_file(d, (fs::path(path) / "splits.json").string());
   }
   return d;
 }

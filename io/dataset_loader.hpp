@@ -16,6 +16,10 @@
 ///                   ScanTalk's subject split (train, val, test)
 ///  - "external":    template.obj|ply + <sequence>/ per-frame meshes or <sequence>.npy
 ///                   (+ <sequence>.wav); fps from LoadOptions::data_fps (required)
+///  - "3dmead":      ProbTalk3D's 3D MEAD (param/<subj>_<seq>_<emotion>_<intensity>.npy FLAME 2020
+///                   parameters (1, T, 403) + wav/; 25 fps; io/mead_layout.hpp): sequences without
+///                   vertex data, turned into vertices per sequence (preprocess/mead_layout.hpp);
+///                   needs LoadOptions::flame_model
 ///  - "h5":          a lipbench HDF5 store
 /// Regions (regions.json, else masks.pkl / FLAME_masks.pkl beside the data) and splits
 /// (splits.json, else VOCASET's standard split when the subjects are VOCASET's) are picked up.
@@ -29,6 +33,8 @@
 
 namespace lipbench::io {
 
+struct FlameModel;
+
 struct LoadOptions {
   double data_fps = 0;       ///< overrides the layout's frame rate; required for "external"
   std::string subject;       ///< subject name for "external" (default: the folder's name)
@@ -37,6 +43,8 @@ struct LoadOptions {
   /// Scan every ground-truth frame for NaN/Inf at load (FormatError naming file and frame). `eval`
   /// turns this off and checks only the frames it scores, as it reads them.
   bool verify_finite = true;
+  /// The FLAME model that turns a parameter dataset ("3dmead") into vertices; required for one.
+  const FlameModel* flame_model = nullptr;
 };
 
 /// BIWI's frame rate (scans and predictions), frames per second.
@@ -47,7 +55,7 @@ inline constexpr double kMultifaceFps = 30.0;
 inline constexpr double kMultifaceMouthThreshold = 0.1;
 inline constexpr double kMultifaceForeheadThreshold = 0.4;
 
-/// What `path` holds: "vocaset_raw", "faceformer", "biwi", "multiface", "scantalk", "external" or "h5".
+/// What `path` holds: "vocaset_raw", "faceformer", "biwi", "multiface", "scantalk", "3dmead", "external" or "h5".
 /// \throw InputError saying what was found instead.
 std::string detect_layout(const std::string& path);
 

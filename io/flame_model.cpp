@@ -6,6 +6,7 @@
 
 #include "core/error.hpp"
 #include "io/ndarray.hpp"
+#include "io/npz.hpp"
 #include "io/pickle.hpp"
 
 namespace lipbench::io {
@@ -137,6 +138,11 @@ bool looks_like_flame_model(const std::vector<std::string>& keys) {
 FlameModel read_flame_model(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw NotFoundError(path, "no such FLAME model file");
+  if (std::filesystem::path(path).extension() == ".npz") {  // the same keys as arrays (np.savez), J_regressor dense
+    PyValue::Dict d;
+    for (auto& [k, a] : read_npz(path)) d.emplace_back(PyValue(k), PyValue(std::move(a)));
+    return flame_model_from_pickle(PyValue::dict(std::move(d)), path);
+  }
   return flame_model_from_pickle(read_pickle(path), path);
 }
 

@@ -14,6 +14,10 @@
 /// file's `kintree_table[0][0]` is replaced by −1 (FLAME_PyTorch and smplx both do: FLAME 2020
 /// stores 2**32 − 1 there). The file's `J` (the rest joints) is never read: joints come from
 /// `J_regressor` applied to the shaped mesh.
+///
+/// A `.npz` archive with the same keys (np.savez; J_regressor a dense J × V array) reads alike:
+/// `lipbench synth --preset mead-mini` writes its synthetic model so, as C++ cannot write chumpy
+/// pickles (docs/FORMATS.md "FLAME model files").
 #include <array>
 #include <cstdint>
 #include <string>
@@ -41,7 +45,8 @@ struct FlameModel {
 };
 
 /// Reads a FLAME model pickle (FLAME 2020 generic_model.pkl, FLAME 2023, or any file with the same
-/// keys: f, v_template, shapedirs, posedirs, J_regressor, kintree_table, weights).
+/// keys: f, v_template, shapedirs, posedirs, J_regressor, kintree_table, weights), or a `.npz`
+/// with those keys.
 /// \throw NotFoundError(path, ...) when the file does not exist; FormatError(path, reason) naming
 ///        the key for a missing key, a shape that does not fit the others ("shapedirs has shape
 ///        (5023, 3) but v_template (5023, 3) needs (5023, 3, K)"), non-finite values, a face or

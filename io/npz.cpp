@@ -4,6 +4,7 @@
 #include <cstring>
 #include <memory>
 
+#include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "io/npy.hpp"
 #include "io/zip_archive.hpp"
@@ -84,6 +85,66 @@ std::vector<std::string> list_npz(const std::string& path) {
   for (const ZipMember& e : z.members())
     if (!ends_with(e.name, "/")) out.push_back(key_of(e.name));
   return out;
+}
+
+namespace {
+
+void put16(std::string& o, uint32_t v) {
+  o.push_back(static_cast<char>(v & 0xff));
+  o.push_back(static_cast<char>((v >> 8) & 0xff));
+}
+void put32(std::string& o, uint32_t v) {
+  put16(o, v & 0xffff);
+  put16(o, v >> 16);
+}
+
+}  // namespace
+
+void write_npz(const std::string& path, const std::vector<std::pair<std::string, std::string>>& members) {
+  std::string out, central;
+  for (const auto& [name, bytes] : members) {
+    const std::string file = name + ".npy";
+    if (bytes.size() >= 0xffffffffu || out.size() + bytes.size() >= 0xffffffffu)
+      throw InputError(path, "member '" + file + "' would need zip64 (4 GiB or more)");
+    const uint32_t crc = zip_crc32(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
+    const uint32_t offset = static_cast<uint32_t>(out.size()), size = static_cast<uint32_t>(bytes.size());
+    auto header = [&](std::string& o, bool central_entry) {
+      put32(o, central_entry ? 0x02014b50u : 0x04034b50u);
+      if (central_entry) put16(o, 20);  // made by
+      put16(o, 20);                     // version needed
+      put16(o, 0);                      // flags
+      put16(o, 0);                      // stored
+      put16(o, 0);                      // time
+      put16(o, 0x21);                   // date 1980-01-01
+      put32(o, crc);
+      put32(o, size);
+      put32(o, size);
+      put16(o, static_cast<uint32_t>(file.size()));
+      put16(o, 0);  // extra
+      if (central_entry) {
+        put16(o, 0);  // comment
+        put16(o, 0);  // disk
+        put16(o, 0);  // internal attributes
+        put32(o, 0);  // external attributes
+        put32(o, offset);
+      }
+      o += file;
+    };
+    header(out, false);
+    out += bytes;
+    header(central, true);
+  }
+  const uint32_t cd_offset = static_cast<uint32_t>(out.size()), cd_size = static_cast<uint32_t>(central.size());
+  out += central;
+  put32(out, 0x06054b50u);
+  put16(out, 0);
+  put16(out, 0);
+  put16(out, static_cast<uint32_t>(members.size()));
+  put16(out, static_cast<uint32_t>(members.size()));
+  put32(out, cd_size);
+  put32(out, cd_offset);
+  put16(out, 0);
+  write_file_atomic(path, out);
 }
 
 }  // namespace lipbench::io

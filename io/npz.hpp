@@ -30,4 +30,9 @@ std::map<std::string, NdArray> read_npz(const std::string& path);
 /// Names of the members (without ".npy"), in archive order, without decompressing.
 std::vector<std::string> list_npz(const std::string& path);
 
+/// Writes an uncompressed archive as np.savez does (members stored, `<name>.npy`, in the order
+/// given; each member's bytes a whole .npy file, e.g. npy_bytes()), atomically (temp + rename).
+/// Members and the archive stay below 4 GiB (no zip64). 	hrow IOError, InputError (too large)
+void write_npz(const std::string& path, const std::vector<std::pair<std::string, std::string>>& members);
+
 }  // namespace lipbench::io

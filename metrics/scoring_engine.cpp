@@ -165,7 +165,8 @@ SequenceOutcome score_one(size_t index, const EvalItem& item, PredictionSource& 
   if (pred_file.vertices != item.gt.vertices)
     throw FormatError(item.pred_source, "has " + std::to_string(pred_file.vertices) + " vertices, the ground truth of '" +
                                             item.id + "' has " + std::to_string(item.gt.vertices));
-  const AlignedPair a = align_frames(pred_file, pred_fps, item.gt, opt.gt_fps);  // its errors: located_in
+  const VertexArray gt = item.load_gt ? item.load_gt() : item.gt;
+  const AlignedPair a = align_frames(pred_file, pred_fps, gt, opt.gt_fps);  // its errors: located_in
   if (a.gt.frames == 0) throw FormatError(item.pred_source, "no frames to compare after alignment");
   ScoreSettings s = base;
   s.template_positions = item.template_positions;

@@ -10,6 +10,7 @@
 ///   MySource source;                              // a PredictionSource: loads item i's prediction
 ///   EvalOutcome out = score_items(items, source, settings, {.threads = 2});
 #include <cstddef>
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
@@ -38,6 +39,10 @@ struct EvalItem {
   std::string gt_source;                 ///< file of the ground truth (for error messages)
   std::string pred_source;               ///< file of the prediction
   const double* template_positions = nullptr;  ///< V×3, meters, Template::positions_f64 (FDD), may be null
+  /// Set when the ground truth is computed per sequence (3D MEAD's FLAME parameters): called once,
+  /// on the scoring thread, in place of reading `gt` (which then only holds the frame and vertex
+  /// counts), so that only the sequences being scored are in memory.
+  std::function<VertexArray()> load_gt;
 };
 
 /// Where the engine gets the predictions from. The caller implements it (pipeline/ loads a file,

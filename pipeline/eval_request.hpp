@@ -37,6 +37,10 @@ struct EvalRequest {
   std::string subject;     ///< subject name of an external-sequence folder
   std::string upper_face = "forehead,eye_region";  ///< regions whose union is FDD's upper face
   std::string lips_region = "lips";
+  /// A FLAME model file (FLAME 2020 generic_model.pkl, FLAME 2023, or a .npz with the same keys;
+  /// io/flame_model.hpp): turns a parameter dataset's ground truth (3D MEAD, "3dmead") into
+  /// vertices, one sequence at a time (preprocess/mead_layout.hpp). Required for such a dataset.
+  std::string flame_model;
   double data_fps = 0;     ///< 0 = the layout's
   double pred_fps = 30;    ///< prediction frame rate, unless a .h5 store records its own per sequence
   bool pred_fps_given = false;  ///< --pred-fps was given: a store's own fps must agree with it

@@ -1,5 +1,7 @@
 #include "pipeline/eval_result.hpp"
 
+#include "io/mead_layout.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -119,6 +121,37 @@ void add_scored_protocol_fields(nlohmann::json& block, const nlohmann::json& con
     block["conditions"] = per;
     block["condition_aggregate"] = over_all;
   }
+}
+
+/// 3D MEAD's breakdown: the metrics aggregated over each emotion's and each intensity's
+/// sequences as over all of them (the codes from the ids, io/mead_layout.hpp).
+nlohmann::json mead_breakdown(const metrics::EvalOutcome& out) {
+  std::map<int, std::vector<metrics::SequenceScore>> by_emotion, by_intensity;
+  std::map<std::pair<int, int>, std::vector<metrics::SequenceScore>> by_both;
+  for (const auto& q : out.sequences) {
+    const io::MeadName n = io::parse_mead_name(q.id, q.pred_source);
+    by_emotion[n.emotion].push_back(q.score);
+    by_intensity[n.intensity].push_back(q.score);
+    by_both[{n.emotion, n.intensity}].push_back(q.score);
+  }
+  auto group = [&](int code, const std::vector<metrics::SequenceScore>& scores) {
+    nlohmann::json g = {{"code", code}, {"sequences", scores.size()}};
+    g["metrics"] = metrics::aggregate(scores, out.metrics);
+    return g;
+  };
+  nlohmann::json b = {{"emotion", nlohmann::json::object()}, {"intensity", nlohmann::json::object()},
+                      {"emotion_intensity", nlohmann::json::object()},
+                      {"codes", "ProbTalk3D's: emotion 0 neutral .. 7 contempt, intensity 0 level_1 .. 2 level_3"},
+                      {"aggregation", "each group's sequences aggregated as the summary aggregates all of them"}};
+  for (const auto& [e, scores] : by_emotion) b["emotion"][io::mead_emotions()[static_cast<size_t>(e)]] = group(e, scores);
+  for (const auto& [i, scores] : by_intensity) b["intensity"][io::mead_intensities()[static_cast<size_t>(i)]] = group(i, scores);
+  for (const auto& [k, scores] : by_both) {
+    nlohmann::json g = group(k.first, scores);
+    g.erase("code");
+    b["emotion_intensity"][io::mead_emotions()[static_cast<size_t>(k.first)] + "/" +
+                           io::mead_intensities()[static_cast<size_t>(k.second)]] = g;
+  }
+  return b;
 }
 
 }  // namespace
@@ -244,6 +277,7 @@ nlohmann::json assemble_eval_result(const nlohmann::json& context, const EvalSco
   coverage["missing"] = context.at("missing").size();
   coverage["unmatched"] = context.at("unmatched").size();
   j["coverage"] = coverage;
+  if (context.at("data").value("layout", std::string()) == "3dmead" && !out.sequences.empty()) j["breakdown"] = mead_breakdown(out);
   if (!context.at("prediction_provenance").is_null()) j["prediction_provenance"] = context.at("prediction_provenance");
   if (!sample_metrics.is_null()) j["sample_metrics"] = sample_metrics;
   if (!context.at("region_files").is_null()) j["region_files"] = context.at("region_files");

@@ -11,7 +11,10 @@
 #include "core/error.hpp"
 #include "core/sha256.hpp"
 #include "core/strings.hpp"
+#include "core/file_hash.hpp"
 #include "io/dataset_loader.hpp"
+#include "io/flame_model.hpp"
+#include "io/mead_layout.hpp"
 #include "io/npy.hpp"
 #include "io/predictions.hpp"
 #include "io/regions.hpp"
@@ -25,6 +28,7 @@
 #include "pipeline/run_provenance.hpp"
 #include "pipeline/sample_metrics.hpp"
 #include "pipeline/shard.hpp"
+#include "preprocess/mead_layout.hpp"
 
 namespace lipbench::pipeline {
 namespace {
@@ -383,7 +387,8 @@ MatchedPredictions match_predictions(EvalRequest& req, const Dataset& d, const P
 
 /// The scoring engine's items of `scored`: ground truth, template and sources per file.
 std::vector<metrics::EvalItem> eval_items(const EvalRequest& req, const Dataset& d, const MatchedPredictions& matched,
-                                          const std::vector<io::PredictionFile>& files, bool fdd_needs_template) {
+                                          const std::vector<io::PredictionFile>& files, bool fdd_needs_template,
+                                          const io::FlameModel* flame) {
   std::vector<metrics::EvalItem> items;
   for (const auto& f : files) {
     const Sequence& s = d.sequences.at(f.id);
@@ -394,6 +399,8 @@ std::vector<metrics::EvalItem> eval_items(const EvalRequest& req, const Dataset&
     item.sample = f.sample;
     item.gt = s.vertices;
     item.gt_source = s.source;
+    if (d.layout == "3dmead" && flame != nullptr)  // FLAME parameters: vertices per sequence, on the scoring thread
+      item.load_gt = [flame, file = s.source] { return preprocess::mead_vertices(*flame, file); };
     item.pred_source = f.path;
     auto t = d.templates.find(s.subject);
     const Template* tmpl = t != d.templates.end() ? &t->second : nullptr;
@@ -547,6 +554,14 @@ nlohmann::json eval_context(const EvalRequest& req, const Dataset& d, const Eval
   prov.data = {{"path", req.data}, {"layout", d.layout}, {"fps", d.fps}, {"sha256", data_manifest_sha256(d, ids)},
                {"sha256_of", "manifest: file names + sizes + sequence ids + frame counts"}};
   if (!req.split.empty()) prov.data["split"] = req.split;
+  if (d.layout == "3dmead") {  // the ground truth is FLAME parameters (io/mead_layout.hpp, preprocess/mead_layout.hpp)
+    prov.data["params"] = {{"layout", "3dmead"},
+                           {"width", io::kMeadWidth},
+                           {"blocks", "shape 0:300, expression 300:400, jaw 400:403; global, neck and eye pose and "
+                                      "translation zero"},
+                           {"source", "ProbTalk3D pre_process/param_to_vert.py @ c7d157a (through FLAME_PyTorch)"}};
+    prov.data["flame_model"] = {{"path", req.flame_model}, {"sha256", sha256_file_cached(req.flame_model)}};
+  }
   nlohmann::json paths = {{"data", prov.data}, {"pred", pred_context(req, matched, conventions)}};
   record_absolute_paths(paths);  // data.abs_path, pred.abs_path: report finds them from any folder
   ctx["data"] = paths["data"];
@@ -591,6 +606,12 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   load_options.data_fps = req.data_fps;
   load_options.subject = req.subject;
   load_options.verify_finite = false;  // the scorer checks the frames it uses (metrics/scoring_engine.cpp)
+  // The FLAME model of a parameter dataset (3D MEAD): read once, shared by the scoring threads.
+  std::optional<io::FlameModel> flame;
+  if (!req.flame_model.empty()) {
+    flame = io::read_flame_model(req.flame_model);
+    load_options.flame_model = &*flame;
+  }
   Dataset d = io::load_dataset(req.data, load_options);
   // What the layout implies when the flags (and the preset) leave it open (io::layout_defaults;
   // BIWI: 25 fps predictions, FDD on fdd.txt, no lip pair). Empty for the VOCASET layouts.
@@ -617,7 +638,8 @@ EvalRun evaluate_predictions(const EvalRequest& request) {
   // ---- 3. score ----
   CheckedPredictions predictions(matched.set, files, d, conventions, V);
   const std::vector<metrics::EvalItem> items =
-      eval_items(req, d, matched, files, needs_region(names, metrics::RegionKind::kUpperFace) && regions.upper.has_value());
+      eval_items(req, d, matched, files, needs_region(names, metrics::RegionKind::kUpperFace) && regions.upper.has_value(),
+                 flame ? &*flame : nullptr);
   std::optional<Region> sample_lips;
   const std::vector<std::string> sample_names = checked_sample_metrics(req, regions, matched, sample_lips);
   if (!sample_names.empty()) predictions.keep_scored();  // the sample metrics reuse the engine's loads

@@ -61,12 +61,16 @@ void check_scale(const VertexArray& pred, const VertexArray& gt, const Template*
                  const std::string& file) {
   const int64_t V = pred.vertices;
   if (V < 3 || pred.frames == 0 || gt.frames == 0 || gt.vertices != V) return;
-  const FrameShape p = shape_of(pred.frame(0), V), g = shape_of(gt.frame(0), V);
+  const bool has_template = tmpl && tmpl->vertices == V && tmpl->positions.size() == static_cast<size_t>(3 * V);
+  // A ground truth computed per sequence (3D MEAD's parameters) has no frame yet: its template,
+  // the model's mean face, gives the scale.
+  if (gt.data == nullptr && !has_template) return;
+  const float* g0 = gt.data != nullptr ? gt.frame(0) : tmpl->positions.data();
+  const FrameShape p = shape_of(pred.frame(0), V), g = shape_of(g0, V);
   if (!(g.scale > 0) || !std::isfinite(p.scale)) return;
   const double ratio = p.scale / g.scale;
   const std::string times = num(ratio, ratio >= 100 ? "%.0f" : "%.3g") + "× the ground truth's scale";  // 999×, not 1e+03×
-  const bool has_template = tmpl && tmpl->vertices == V && tmpl->positions.size() == static_cast<size_t>(3 * V);
-  if (!c.offsets && c.units == "m" && has_template && ratio < 0.5) {
+  if (!c.offsets && c.units == "m" && has_template && gt.data != nullptr && ratio < 0.5) {
     const double plain = rms_difference(pred.frame(0), gt.frame(0), nullptr, V);
     const double plus = rms_difference(pred.frame(0), gt.frame(0), tmpl->positions.data(), V);
     if (plus * kOffsetsGain < plain)

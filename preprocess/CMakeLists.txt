@@ -12,6 +12,7 @@ add_library(lipbench_preprocess
   pack.cpp
   references.cpp
   flame.cpp
+  mead_layout.cpp
 )
 add_library(lipbench::preprocess ALIAS lipbench_preprocess)
 target_include_directories(lipbench_preprocess PUBLIC ${PROJECT_SOURCE_DIR})

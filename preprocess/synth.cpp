@@ -2,6 +2,7 @@
 #include "preprocess/synth.hpp"
 #include "core/signals.hpp"
 #include "preprocess/output_folder.hpp"
+#include "preprocess/mead_layout.hpp"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -56,7 +57,7 @@ SynthPreset synth_preset(const std::string& name) {
     p.groups = {{"train", 8, range(1, 40)}, {"val", 2, range(1, 40)}, {"test", 2, range(1, 40)}};
     p.split_sentences = {{"train", {1, 40}}, {"val", {21, 40}}, {"test", {21, 40}}, {"adapt", {1, 20}}};
   } else {
-    throw OptionError("preset", "unknown preset '" + name + "' (expected mini, full, tiny or biwi-mini)");
+    throw OptionError("preset", "unknown preset '" + name + "' (expected mini, full, tiny, biwi-mini or mead-mini)");
   }
   return p;
 }
@@ -173,6 +174,7 @@ Utterance speak(const std::string& text, VoiceSettings v, double lead, double tr
 
 SynthSummary generate_synth(const SynthOptions& opt) {
   if (opt.preset == "biwi-mini") return generate_synth_biwi(opt);  // BIWI's processed layout (synth_biwi.cpp)
+  if (opt.preset == "mead-mini") return generate_synth_mead(opt);  // ProbTalk3D's 3D MEAD layout (mead_layout.cpp)
   const SynthPreset preset = synth_preset(opt.preset);
   if (opt.out.empty()) throw OptionError("out", "no output folder given");
   refuse_nonempty_output(opt.out, opt.force);

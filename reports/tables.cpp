@@ -79,6 +79,54 @@ std::string summary_text(const metrics::EvalOutcome& out) {
   return s.str();
 }
 
+std::vector<BreakdownRow> breakdown_rows(const nlohmann::json& breakdown) {
+  std::vector<BreakdownRow> rows;
+  for (const char* kind : {"emotion", "intensity"}) {
+    if (!breakdown.contains(kind) || !breakdown[kind].is_object()) continue;
+    std::vector<std::pair<int64_t, BreakdownRow>> groups;
+    for (const auto& [name, g] : breakdown[kind].items()) {
+      BreakdownRow r;
+      r.kind = kind;
+      r.group = name;
+      r.sequences = g.value("sequences", int64_t{0});
+      if (g.contains("metrics") && g["metrics"].is_object())
+        for (const auto& [m, v] : g["metrics"].items())
+          if (v.is_number()) r.values[m] = v.get<double>();
+      groups.emplace_back(g.value("code", int64_t{0}), std::move(r));
+    }
+    std::stable_sort(groups.begin(), groups.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (auto& [code, r] : groups) rows.push_back(std::move(r));
+  }
+  return rows;
+}
+
+std::string breakdown_text(const nlohmann::json& breakdown, const std::vector<std::string>& metrics) {
+  const std::vector<BreakdownRow> rows = breakdown_rows(breakdown);
+  std::vector<std::string> cols;
+  for (const auto& m : metrics)
+    if (std::any_of(rows.begin(), rows.end(), [&](const BreakdownRow& r) { return r.values.count(m) > 0; })) cols.push_back(m);
+  std::ostringstream s;
+  char cell[64];
+  std::snprintf(cell, sizeof cell, "%-10s %-10s %5s", "by", "group", "seqs");
+  s << cell;
+  for (const auto& m : cols) {
+    std::snprintf(cell, sizeof cell, " %14s", m.c_str());
+    s << cell;
+  }
+  s << '\n';
+  for (const auto& r : rows) {
+    std::snprintf(cell, sizeof cell, "%-10s %-10s %5lld", r.kind.c_str(), r.group.c_str(), static_cast<long long>(r.sequences));
+    s << cell;
+    for (const auto& m : cols) {
+      auto it = r.values.find(m);
+      std::snprintf(cell, sizeof cell, " %14s", it == r.values.end() ? "–" : format_value(it->second).c_str());
+      s << cell;
+    }
+    s << '\n';
+  }
+  return s.str();
+}
+
 static std::string csv_number(double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.17g", v);

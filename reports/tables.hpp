@@ -4,7 +4,9 @@
 /// sequence plus a summary row) and a plain-text table for the terminal.
 ///
 ///   std::string md = summary_markdown({{"ridge", out.summary}}, out.metrics);
+#include <cstdint>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <string>
 #include <utility>
@@ -35,6 +37,16 @@ SequenceSetMarks sequence_set_marks(const std::vector<std::string>& names, const
 
 /// Plain text for the terminal: one metric per line with value, unit, dialect, aggregation.
 std::string summary_text(const metrics::EvalOutcome& out);
+/// A result's "breakdown" (3D MEAD: per emotion and per intensity, pipeline/eval_result.cpp) as
+/// rows of (kind, group, sequences, metric → value), emotions first, in code order.
+struct BreakdownRow {
+  std::string kind, group;  ///< "emotion" / "intensity", "happy" / "level_2"
+  int64_t sequences = 0;
+  std::map<std::string, double> values;
+};
+std::vector<BreakdownRow> breakdown_rows(const nlohmann::json& breakdown);
+/// Plain text: one row per group, one column per metric of `metrics` that some group has.
+std::string breakdown_text(const nlohmann::json& breakdown, const std::vector<std::string>& metrics);
 /// CSV: header id,subject,frames,frames_dropped,<metric>...; one row per sequence; last row "summary".
 std::string sequences_csv(const metrics::EvalOutcome& out);
 
