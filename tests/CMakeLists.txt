@@ -115,8 +115,10 @@ lipbench_test(test_metrics LIBS lipbench::metrics lipbench::io nlohmann_json::nl
   metrics/samples_test.cpp
   metrics/scoring_engine_test.cpp
 )
-lipbench_test(test_preprocess LIBS lipbench::preprocess lipbench::io SOURCES preprocess/synth_test.cpp preprocess/resample_test.cpp preprocess/faceformer_layout_test.cpp preprocess/pack_test.cpp preprocess/references_test.cpp preprocess/biwi_test.cpp preprocess/flame_test.cpp)
-lipbench_test(test_io_data LIBS lipbench::io SOURCES io/regions_test.cpp io/dataset_test.cpp io/mesh_predictions_test.cpp io/biwi_dataset_test.cpp io/multiface_dataset_test.cpp)
+lipbench_test(test_preprocess LIBS lipbench::preprocess lipbench::io SOURCES preprocess/synth_test.cpp preprocess/resample_test.cpp preprocess/faceformer_layout_test.cpp preprocess/pack_test.cpp preprocess/references_test.cpp preprocess/biwi_test.cpp preprocess/flame_test.cpp
+  preprocess/mead_test.cpp)
+lipbench_test(test_io_data LIBS lipbench::io SOURCES io/regions_test.cpp io/dataset_test.cpp io/mesh_predictions_test.cpp io/biwi_dataset_test.cpp io/multiface_dataset_test.cpp
+  io/mead_layout_test.cpp)
 lipbench_test(test_io_fuzz LIBS lipbench::io SOURCES io/fuzz_regressions_test.cpp)
 lipbench_test(test_io_errors LIBS lipbench::io SOURCES io/error_kinds_test.cpp)
 lipbench_test(test_pipeline LIBS lipbench::pipeline nlohmann_json::nlohmann_json SOURCES
@@ -161,6 +163,10 @@ lipbench_test(test_cli LIBS nlohmann_json::nlohmann_json SOURCES
   cli/merge_kinds_test.cpp
   cli/merge_run_test.cpp
 )
+# 3D MEAD end to end (synth mead-mini, eval with --flame-model, the breakdown against numpy): the
+# normal pass only (FLAME's 5023 vertices are slow under ASan; the refusals of the reader and of the
+# conversion run sanitized in test_io_data and test_preprocess).
+lipbench_test(test_mead LIBS lipbench::preprocess lipbench::io nlohmann_json::nlohmann_json SOURCES cli/mead_eval_test.cpp)
 lipbench_test(test_baselines LIBS lipbench::baselines lipbench::io nlohmann_json::nlohmann_json SOURCES baselines/baselines_test.cpp)
 # The rendering tests read the drawn PNGs and videos back with OpenCV; without the renderer they are not built.
 set(LIPBENCH_RENDER_TESTS "")

@@ -30,6 +30,7 @@ MODULES = [
     "multiface_fixtures",
     "faceformer_pth_fixtures",
     "flame_fixtures",
+    "mead_fixtures",
 ]
 
 
