@@ -102,6 +102,18 @@ std::string render_html(const ReportModel& m) {
     h << "</tr>\n";
   }
   h << "</table>\n";
+  if (!m.breakdown.empty()) {
+    h << "<h2>By emotion and intensity</h2>\n<p class=\"note\">Each group's sequences aggregated as the summary aggregates "
+         "all of them.</p>\n<table>\n";
+    header_row(h, {"method", "by", "group", "sequences"});
+    for (const auto& [method, r] : m.breakdown) {
+      h << "<tr><td>" << html_escape(method) << "</td><td>" << r.kind << "</td><td>" << html_escape(r.group)
+        << "</td><td class=\"num\">" << r.sequences << "</td>";
+      for (const auto& n : metrics) h << value_cell(r.values, n);
+      h << "</tr>\n";
+    }
+    h << "</table>\n";
+  }
 
   if (!m.figures.empty()) {
     h << "<h2>Figures</h2>\n";

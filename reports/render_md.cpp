@@ -76,6 +76,17 @@ std::string render_markdown(const ReportModel& m) {
     md << '\n';
   }
 
+  if (!m.breakdown.empty()) {
+    md << "\n## By emotion and intensity\n\nEach group's sequences aggregated as the summary aggregates all of them "
+          "(3D MEAD's codes, ProbTalk3D's tables).\n\n";
+    metric_table_header(md, "| method | by | group | sequences |", "|---|---|---|---:|", metrics);
+    for (const auto& [method, r] : m.breakdown) {
+      md << "| " << md_escape(method) << " | " << r.kind << " | " << md_escape(r.group) << " | " << r.sequences << " |";
+      for (const auto& n : metrics) md << ' ' << value_or_dash(r.values, n) << " |";
+      md << '\n';
+    }
+  }
+
   md << "\n## Per sequence\n\n";
   for (const auto& x : m.methods) {
     md << "<details><summary>" << html_escape(x.name) << ": " << x.sequences.size() << " sequences</summary>\n\n";

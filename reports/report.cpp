@@ -302,6 +302,9 @@ ReportModel report_model(const std::vector<ReportInput>& results, const ReportOp
       model.subjects.push_back(std::move(r));
     }
   }
+  for (const auto& m : methods)  // 3D MEAD: the result's own per-emotion / per-intensity aggregates
+    if (m.result && m.result->contains("breakdown"))
+      for (auto& r : breakdown_rows((*m.result)["breakdown"])) model.breakdown.emplace_back(m.name, std::move(r));
   for (auto& m : methods) m.provenance = provenance_of(m, metrics);
   model_notes(model);
   model.published = opt.published;

@@ -18,6 +18,7 @@
 
 #include "reports/ablation_table.hpp"
 #include "reports/report.hpp"
+#include "reports/tables.hpp"
 
 namespace lipbench::reports {
 
@@ -64,6 +65,9 @@ struct ReportModel {
   int bootstrap = 0;   ///< resamples behind `ci`
   uint64_t seed = 0;   ///< their seed
   std::vector<SubjectRow> subjects;
+  /// A result's "breakdown" (3D MEAD: by emotion and by intensity), method by method; empty when
+  /// no result has one (the report is then as before).
+  std::vector<std::pair<std::string, BreakdownRow>> breakdown;
   std::vector<PublishedTable> published;
   std::optional<AblationTable> ablation;  ///< with a --layout
   std::vector<ReportFigure> figures;

@@ -6,6 +6,8 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -23,6 +25,13 @@ namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity buil
 using namespace lipbench;
 using Catch::Contains;
 namespace fs = std::filesystem;
+
+/// A value as the report prints it (6 significant digits, reports/tables.cpp format_value).
+std::string reports_value(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, v != 0 && (std::abs(v) < 1e-3 || std::abs(v) >= 1e6) ? "%.5e" : "%.6g", v);
+  return buf;
+}
 
 /// mead-mini's test split as vertices, converted by lipbench's own FLAME layer (in-process).
 void write_exact_predictions(const std::string& data, const fs::path& out, int* count) {
@@ -140,12 +149,19 @@ TEST_CASE("3D MEAD eval: mead-mini against itself, numpy's conversion and a pert
       ++groups;
     }
   CHECK(groups == 7);
-  // the printed summary has the table
+  // the printed summary has the table, and so has the report
   auto r = test::lipbench("eval --data " + data + " --pred " + (dir / "noisy") + " --flame-model " + model +
-                          " --split test --metrics lip_max");
+                          " --split test --metrics lip_max --json " + (dir / "noisy.json"));
   REQUIRE(r.exit_code == 0);
   CHECK_THAT(r.out, Contains("by emotion and intensity:") && Contains("emotion    happy          6") &&
                         Contains("intensity  level_1        8"));
+  auto rep = test::lipbench("report --results " + (dir / "noisy.json") + " --out " + (dir / "report"));
+  INFO(rep.err);
+  REQUIRE(rep.exit_code == 0);
+  const std::string md = test::slurp((dir / "report") + "/report.md");
+  const double happy = got["breakdown"]["emotion"]["happy"]["metrics"]["lip_max"].get<double>();
+  CHECK_THAT(md, Contains("## By emotion and intensity") && Contains("| noisy | emotion | happy | 6 | " + reports_value(happy)) &&
+                     Contains("| noisy | intensity | level_3 | 6 |"));
 }
 
 TEST_CASE("3D MEAD eval: refusals are one line, exit 2 (no model, bad code, bad width, NaN)", "[cli][mead]") {
