@@ -65,7 +65,17 @@ say "the same with CodeTalker's protocol (--protocol codetalker-biwi: LVE pooled
 "$bin" leaderboard --data "$out/biwi" --split test-a --methods static,mean,ridge,retrieval --protocol codetalker-biwi \
   --out "$out/biwi_codetalker" --quiet
 cat "$out/biwi_codetalker/leaderboard.md"
+say "3D MEAD's FLAME parameters (synth --preset mead-mini, with a synthetic FLAME model): eval by emotion and intensity"
+"$bin" synth --preset mead-mini --out "$out/mead" --force -q
+# A "method" that under-articulates: the ground truth's expression and jaw parameters × 0.7, turned
+# into vertices by numpy (tools/mead_to_vertices.py, ProbTalk3D's param_to_vert.py conversion).
+test_ids=$(cd "$out/mead/param" && ls M003_* W009_* | sed 's/\.npy$//' | paste -sd, -)
+/usr/bin/python3 "$root/tools/mead_to_vertices.py" --data "$out/mead" --flame-model "$out/mead/generic_model.npz" \
+  --out "$out/mead_pred" --expression-scale 0.7 --jaw-scale 0.7 --ids "$test_ids"
+"$bin" eval --data "$out/mead" --pred "$out/mead_pred" --flame-model "$out/mead/generic_model.npz" --split test \
+  --metrics lip_max,lve_codetalker,fdd_codetalker,mve --json "$out/mead_eval.json" 2>/dev/null
 say "done in $(( $(date +%s) - start )) s"
 say "report: $out/report.html (also report.md, metrics.json, lip_distance_*.png, heatmap_ridge.png, video_ridge.mp4)"
 say "BIWI: $out/biwi_leaderboard/leaderboard.md"
+say "3D MEAD: $out/mead_eval.json (its breakdown: per emotion and per intensity)"
 say "adaptation: $out/ablation_stages/table2.md, figure2.png; $out/ablation_refs/table1.md, figure1.png; report $out/ablation/report.html"
