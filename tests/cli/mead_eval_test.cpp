@@ -160,6 +160,19 @@ TEST_CASE("3D MEAD eval: mead-mini against itself, numpy's conversion and a pert
   REQUIRE(rep.exit_code == 0);
   const std::string md = test::slurp((dir / "report") + "/report.md");
   const double happy = got["breakdown"]["emotion"]["happy"]["metrics"]["lip_max"].get<double>();
+  // shards and merge: the merged result has the unsharded breakdown
+  for (const char* k : {"1", "2"}) {
+    auto sh = test::lipbench("eval --data " + data + " --pred " + (dir / "noisy") + " --flame-model " + model +
+                             " --split test --metrics lip_max,l2_face,lve_codetalker --shard " + k + "/2 --quiet --json " +
+                             (dir / ("shard" + std::string(k) + ".json")));
+    INFO(sh.err);
+    REQUIRE(sh.exit_code == 0);
+  }
+  auto mg = test::lipbench("merge " + (dir / "shard1.json") + " " + (dir / "shard2.json") + " --json " + (dir / "merged.json") +
+                           " --quiet");
+  INFO(mg.err);
+  REQUIRE(mg.exit_code == 0);
+  CHECK(test::read_json(dir / "merged.json")["breakdown"] == got["breakdown"]);
   CHECK_THAT(md, Contains("## By emotion and intensity") && Contains("| noisy | emotion | happy | 6 | " + reports_value(happy)) &&
                      Contains("| noisy | intensity | level_3 | 6 |"));
 }
@@ -192,6 +205,26 @@ TEST_CASE("3D MEAD eval: refusals are one line, exit 2 (no model, bad code, bad 
     CHECK_THAT(e.err, Contains(c["file"].get<std::string>()) && Contains(c["message"].get<std::string>()));
     CHECK(std::count(e.err.begin(), e.err.end(), '\n') == 1);
   }
+}
+
+TEST_CASE("synth mead-mini: the same seed gives the same files, another seed other parameters", "[cli][mead][synth]") {
+  const std::string cached = test::synth_dataset("mead-mini");  // seed 1, written by another process
+  test::ScratchDir dir("mead_synth");
+  for (const auto& [name, seed] : {std::pair<const char*, const char*>{"a", "1"}, {"c", "3"}}) {
+    auto r = test::lipbench("synth --preset mead-mini -q --seed " + std::string(seed) + " --out " + (dir / name));
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+  }
+  int files = 0;
+  for (const auto& e : fs::recursive_directory_iterator(dir / "a")) {
+    if (!e.is_regular_file()) continue;
+    const std::string rel = fs::relative(e.path(), dir / "a").string();
+    INFO(rel);
+    CHECK(test::slurp(e.path().string()) == test::slurp(cached + "/" + rel));
+    ++files;
+  }
+  CHECK(files == 21 + 21 + 2 + 3);  // param/, wav/, regions/lve.txt + fdd.txt, regions.json + synth.json + the model
+  CHECK(test::slurp((dir / "a") + "/param/M003_028_1_0.npy") != test::slurp((dir / "c") + "/param/M003_028_1_0.npy"));
 }
 
 }  // namespace LIPBENCH_UNITY_ID
