@@ -11,6 +11,8 @@
 #include "core/dataset_model.hpp"
 #include "core/error.hpp"
 #include "io/dataset_loader.hpp"
+#include "io/flame_model.hpp"
+#include "io/mead_layout.hpp"
 #include "io/npy.hpp"
 #include "io/predictions.hpp"
 
@@ -28,7 +30,9 @@ json audio_presence(const Dataset& d, const std::string& path) {
     return {{"present", present}, {"source", present ? json((dir / "raw_audio_fixed.pkl").string()) : json(nullptr)}};
   }
   const fs::path wav_dir =
-      d.layout == "faceformer" || d.layout == "biwi" || d.layout == "multiface" || d.layout == "scantalk" ? dir / "wav" : dir;
+      d.layout == "faceformer" || d.layout == "biwi" || d.layout == "multiface" || d.layout == "scantalk" || d.layout == "3dmead"
+          ? dir / "wav"
+          : dir;
   int64_t n = 0;
   for (const auto& [id, s] : d.sequences) n += is_file(wav_dir / (id + ".wav")) ? 1 : 0;
   return {{"present", n > 0}, {"sequences_with_audio", n}, {"source", wav_dir.string()}};
@@ -42,6 +46,10 @@ json dataset_summary(const std::string& path) {
   // External sequences do not record their frame rate; any positive value lets them load (the
   // frame rate is not used here) and the summary reports null rather than a made-up number.
   if (layout == "external") opt.data_fps = 1;
+  // 3D MEAD holds FLAME parameters: the summary reads their headers only, no model is needed (the
+  // vertex count is the model's: null here).
+  const io::FlameModel no_model;
+  if (layout == "3dmead") opt.flame_model = &no_model;
   const Dataset d = io::load_dataset(path, opt);
 
   json j;
@@ -74,6 +82,19 @@ json dataset_summary(const std::string& path) {
   for (const auto& [name, ids] : d.splits) splits[name] = ids.size();
   j["splits"] = splits;
   j["audio"] = audio_presence(d, path);
+  if (layout == "3dmead") {
+    j["vertices"] = nullptr;
+    json emotions = json::object(), intensities = json::object();
+    for (const auto& [id, s] : d.sequences) {
+      const io::MeadName n = io::parse_mead_name(id, s.source);
+      emotions[n.emotion_name()] = emotions.value(n.emotion_name(), 0) + 1;
+      intensities[n.intensity_name()] = intensities.value(n.intensity_name(), 0) + 1;
+    }
+    j["emotions"] = emotions;
+    j["intensities"] = intensities;
+    j["params"] = {{"layout", "3dmead"}, {"width", io::kMeadWidth},
+                   {"note", "FLAME 2020 parameters (300 shape, 100 expression, 3 jaw): eval needs --flame-model"}};
+  }
   return j;
 }
 

@@ -207,6 +207,24 @@ TEST_CASE("3D MEAD eval: refusals are one line, exit 2 (no model, bad code, bad 
   }
 }
 
+TEST_CASE("inspect of a 3D MEAD folder: its sequences by emotion and intensity, without a FLAME model", "[cli][mead]") {
+  const std::string data = test::synth_dataset("mead-mini");
+  auto r = test::lipbench("inspect " + data + " --json");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  CHECK(j["layout"] == "3dmead");
+  CHECK(j["sequences"] == 21);
+  CHECK(j["fps"] == 25);
+  CHECK(j["vertices"].is_null());
+  CHECK(j["emotions"] == nlohmann::json{{"neutral", 3}, {"happy", 6}, {"sad", 6}, {"angry", 6}});
+  CHECK(j["intensities"] == nlohmann::json{{"level_1", 9}, {"level_2", 6}, {"level_3", 6}});
+  CHECK(j["splits"]["test"] == 20);
+  CHECK(j["splits"]["rest"] == 1);
+  CHECK(j["audio"]["sequences_with_audio"] == 21);
+  CHECK(j["regions"]["lips"].get<int>() > 0);
+}
+
 TEST_CASE("synth mead-mini: the same seed gives the same files, another seed other parameters", "[cli][mead][synth]") {
   const std::string cached = test::synth_dataset("mead-mini");  // seed 1, written by another process
   test::ScratchDir dir("mead_synth");
