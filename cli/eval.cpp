@@ -103,7 +103,7 @@ void add_eval(CLI::App& app) {
   auto a = std::make_shared<EvalArgs>();
   pipeline::EvalRequest& r = a->r;
   auto* c = app.add_subcommand("eval", "Score predictions against ground truth with every metric dialect (METRICS.md)");
-  c->add_option("--data", r.data, "Ground truth: raw VOCASET folder, FaceFormer-layout folder, external-sequence folder or lipbench .h5")->required();
+  c->add_option("--data", r.data, "Ground truth: raw VOCASET folder, FaceFormer-layout folder, BIWI / Multiface / ScanTalk / 3D MEAD folder, external-sequence folder or lipbench .h5")->required();
   c->add_option("--pred", r.pred, "Predictions: folder of <subject>_<sentence>[_condition_<name>][_sample_<k>].npy, or a .h5 store")->required();
   add_region_options(c, r);
   c->add_option("--region", r.region_files,

@@ -175,6 +175,8 @@ TEST_CASE("3D MEAD eval: mead-mini against itself, numpy's conversion and a pert
   CHECK(test::read_json(dir / "merged.json")["breakdown"] == got["breakdown"]);
   CHECK_THAT(md, Contains("## By emotion and intensity") && Contains("| noisy | emotion | happy | 6 | " + reports_value(happy)) &&
                      Contains("| noisy | intensity | level_3 | 6 |"));
+  CHECK_THAT(test::slurp((dir / "report") + "/report.html"), Contains("<h2>By emotion and intensity</h2>") &&
+                                                                 Contains("<td>emotion</td><td>happy</td><td class=\"num\">6</td>"));
 }
 
 TEST_CASE("3D MEAD eval: refusals are one line, exit 2 (no model, bad code, bad width, NaN)", "[cli][mead]") {
