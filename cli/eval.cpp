@@ -108,13 +108,15 @@ void print_eval_summary(const metrics::EvalOutcome& out, const nlohmann::json& r
       std::printf("%-16s %14s  %-9s %-13s %lld predictions\n", ("slcc " + level).c_str(), r_text(l["r"]).c_str(), "r",
                   "(set)", static_cast<long long>(l.value("n", 0)));
   }
+  // 3D MEAD: the metrics per emotion and per intensity (JSON breakdown)
+  if (result.contains("breakdown")) std::printf("\nby emotion and intensity:\n%s", reports::breakdown_text(result["breakdown"], out.metrics).c_str());
 }
 
 void add_eval(CLI::App& app) {
   auto a = std::make_shared<EvalArgs>();
   pipeline::EvalRequest& r = a->r;
   auto* c = app.add_subcommand("eval", "Score predictions against ground truth with every metric dialect (METRICS.md)");
-  c->add_option("--data", r.data, "Ground truth: raw VOCASET folder, FaceFormer-layout folder, external-sequence folder or lipbench .h5")->required();
+  c->add_option("--data", r.data, "Ground truth: raw VOCASET folder, FaceFormer-layout folder, BIWI / Multiface / ScanTalk / 3D MEAD folder, external-sequence folder or lipbench .h5")->required();
   c->add_option("--pred", r.pred, "Predictions: folder of <subject>_<sentence>[_condition_<name>][_sample_<k>].npy, or a .h5 store")->required();
   add_region_options(c, r);
   c->add_option("--region", r.region_files,
@@ -187,6 +189,10 @@ void add_prediction_options(CLI::App* c, pipeline::EvalRequest& r) {
                 "sample: samples are <id>[_condition_<name>]_sample_<k>.npy; facediffuser: also "
                 "<id>_condition_<name>_<k>.npy (FaceDiffuser's main.py with --num_samples > 1)")
       ->capture_default_str();
+  c->add_option("--flame-model", r.flame_model,
+                "FLAME model file (FLAME 2020 generic_model.pkl, FLAME 2023, or a .npz with the same keys): turns a "
+                "parameter dataset's ground truth (3D MEAD's param/*.npy) and parameter predictions (--pred-params) "
+                "into vertices; required for either; its SHA-256 is recorded");
   c->add_option("--data-fps", r.data_fps, "Ground-truth frame rate (default: the layout's: 60 VOCASET, 25 BIWI, 30 Multiface; required for external sequences)");
   c->add_option_function<double>(
        "--pred-fps", [&r](const double& v) { r.pred_fps = v; r.pred_fps_given = true; },
@@ -204,9 +210,6 @@ void add_prediction_options(CLI::App* c, pipeline::EvalRequest& r) {
                 "shape 300, expression 100, jaw 3), diffposetalk or beat2 (their .npz files), or flame:BLOCKS, the .npy's "
                 "columns in order, e.g. flame:shape300,exp100,jaw3 (blocks shapeN expN jaw3 neck3 global3 eyes6 trans3 "
                 "skipN; docs/FORMATS.md)");
-  c->add_option("--flame-model", r.flame_model,
-                "FLAME model file (FLAME 2020 generic_model.pkl or FLAME 2023) that parameter predictions "
-                "(--pred-params) are turned into vertices with; its SHA-256 is recorded");
   c->add_flag("--no-sanity-checks", r.no_sanity_checks,
               "Score predictions whose scale, offset or frame count does not fit the ground truth (docs/CLI.md)");
 }

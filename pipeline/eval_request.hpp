@@ -37,6 +37,11 @@ struct EvalRequest {
   std::string subject;     ///< subject name of an external-sequence folder
   std::string upper_face = "forehead,eye_region";  ///< regions whose union is FDD's upper face
   std::string lips_region = "lips";
+  /// A FLAME model file (FLAME 2020 generic_model.pkl, FLAME 2023, or a .npz with the same keys;
+  /// io/flame_model.hpp): turns a parameter dataset's ground truth (3D MEAD, "3dmead") into
+  /// vertices, one sequence at a time (preprocess/mead_layout.hpp), and the prediction files of
+  /// `pred_params`. Required for either.
+  std::string flame_model;
   double data_fps = 0;     ///< 0 = the layout's
   double pred_fps = 30;    ///< prediction frame rate, unless a .h5 store records its own per sequence
   bool pred_fps_given = false;  ///< --pred-fps was given: a store's own fps must agree with it
@@ -45,8 +50,6 @@ struct EvalRequest {
   /// --pred-params LAYOUT: the prediction files are FLAME parameters in LAYOUT (3dmead,
   /// diffposetalk, beat2, flame:BLOCKS; pipeline/param_predictions.hpp); "" = vertex files
   std::string pred_params;
-  /// --flame-model PATH: the FLAME model file parameters are turned into vertices with
-  std::string flame_model;
   bool no_sanity_checks = false; ///< skip the scale/offset/frame-rate checks (pipeline/prediction_checks.hpp)
   /// "" or "linear" (--pred-resample): a prediction whose rate and the ground truth's are not in an
   /// integer ratio is interpolated to the ground truth's rate (pipeline/prediction_checks.hpp)
