@@ -179,6 +179,30 @@ TEST_CASE("3D MEAD eval: mead-mini against itself, numpy's conversion and a pert
                                                                  Contains("<td>emotion</td><td>happy</td><td class=\"num\">6</td>"));
 }
 
+TEST_CASE("3D MEAD eval: FLAME-parameter predictions (--pred-params 3dmead) of the ground truth's own parameters score 0",
+          "[cli][mead][params]") {
+  // Both sides are parameters: the ground truth through the 3D MEAD layout, the predictions
+  // (ProbTalk3D's own param/*.npy files) through --pred-params, with one model read once. The same
+  // parameters through the same layer must give the same vertices: every error exactly 0, and the
+  // JSON names both conversions.
+  const std::string data = test::synth_dataset("mead-mini");
+  test::ScratchDir dir("mead-params");
+  const std::string out = dir / "e.json";
+  auto r = test::lipbench("eval --data " + data + " --flame-model " + data + "/generic_model.npz --pred " + data +
+                          "/param --pred-params 3dmead --split test --quiet --json " + out);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto j = test::read_json(out);
+  REQUIRE(j["sequences"].size() == 20);
+  for (const auto& [name, m] : j["metrics"].items()) {
+    INFO(name);
+    CHECK(m["value"].get<double>() == 0.0);
+  }
+  CHECK(j["pred"]["params"]["layout"] == "3dmead");
+  CHECK(j["pred"]["params"]["flame_model"]["sha256"] == j["data"]["flame_model"]["sha256"]);
+  CHECK(j["breakdown"]["emotion"].size() == 4);
+}
+
 TEST_CASE("3D MEAD eval: refusals are one line, exit 2 (no model, bad code, bad width, NaN)", "[cli][mead]") {
   const std::string data = test::synth_dataset("mead-mini");
   test::require_fixture(test::fixture("mead/bad.json"));
