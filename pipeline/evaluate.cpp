@@ -398,6 +398,13 @@ MatchedPredictions match_predictions(EvalRequest& req, const Dataset& d, const P
   return m;
 }
 
+/// How 3D MEAD's ground-truth parameters become vertices: as pre_process/param_to_vert.py does
+/// (every shape and expression coefficient), or, under --protocol probtalk3d, as ProbTalk3D's
+/// evaluation.py does (lines 174, 192-194: zero shape, the first 50 expression coefficients).
+preprocess::MeadConversion mead_conversion(const EvalRequest& req) {
+  return req.protocol == "probtalk3d" ? preprocess::MeadConversion{0, 50} : preprocess::MeadConversion{};
+}
+
 /// The scoring engine's items of `scored`: ground truth, template and sources per file.
 std::vector<metrics::EvalItem> eval_items(const EvalRequest& req, const Dataset& d, const MatchedPredictions& matched,
                                           const std::vector<io::PredictionFile>& files, bool fdd_needs_template,
@@ -413,7 +420,7 @@ std::vector<metrics::EvalItem> eval_items(const EvalRequest& req, const Dataset&
     item.gt = s.vertices;
     item.gt_source = s.source;
     if (d.layout == "3dmead" && flame != nullptr)  // FLAME parameters: vertices per sequence, on the scoring thread
-      item.load_gt = [flame, file = s.source] { return preprocess::mead_vertices(*flame, file); };
+      item.load_gt = [flame, file = s.source, conv = mead_conversion(req)] { return preprocess::mead_vertices(*flame, file, conv); };
     item.pred_source = f.path;
     auto t = d.templates.find(s.subject);
     const Template* tmpl = t != d.templates.end() ? &t->second : nullptr;
@@ -572,11 +579,19 @@ nlohmann::json eval_context(const EvalRequest& req, const Dataset& d, const Eval
                {"sha256_of", "manifest: file names + sizes + sequence ids + frame counts"}};
   if (!req.split.empty()) prov.data["split"] = req.split;
   if (d.layout == "3dmead") {  // the ground truth is FLAME parameters (io/mead_layout.hpp, preprocess/mead_layout.hpp)
-    prov.data["params"] = {{"layout", "3dmead"},
-                           {"width", io::kMeadWidth},
-                           {"blocks", "shape 0:300, expression 300:400, jaw 400:403; global, neck and eye pose and "
-                                      "translation zero"},
-                           {"source", "ProbTalk3D pre_process/param_to_vert.py @ c7d157a (through FLAME_PyTorch)"}};
+    if (req.protocol == "probtalk3d")
+      prov.data["params"] = {{"layout", "3dmead"},
+                             {"width", io::kMeadWidth},
+                             {"blocks", "shape zero (columns 0:300 not read), expression 300:350 then 50 zeros, jaw "
+                                        "400:403; global, neck and eye pose and translation zero"},
+                             {"source", "ProbTalk3D evaluation.py @ c7d157a lines 174, 192-194 (--protocol probtalk3d; "
+                                        "through FLAME_PyTorch)"}};
+    else
+      prov.data["params"] = {{"layout", "3dmead"},
+                             {"width", io::kMeadWidth},
+                             {"blocks", "shape 0:300, expression 300:400, jaw 400:403; global, neck and eye pose and "
+                                        "translation zero"},
+                             {"source", "ProbTalk3D pre_process/param_to_vert.py @ c7d157a (through FLAME_PyTorch)"}};
     prov.data["flame_model"] = {{"path", req.flame_model}, {"sha256", sha256_file_cached(req.flame_model)}};
   }
   nlohmann::json paths = {{"data", prov.data}, {"pred", pred_context(req, matched, conventions)}};

@@ -203,6 +203,45 @@ TEST_CASE("3D MEAD eval: FLAME-parameter predictions (--pred-params 3dmead) of t
   CHECK(j["breakdown"]["emotion"].size() == 4);
 }
 
+TEST_CASE("3D MEAD eval --protocol probtalk3d converts the ground truth as evaluation.py: zero shape, 50 expressions",
+          "[cli][mead][params][protocol]") {
+  // numpy writes the parameters evaluation.py's conversion keeps (shape columns 0:300 and the
+  // expressions 350:400 zeroed, as its lines 174, 192-194 do): under the preset they are the ground
+  // truth exactly (every metric 0); without it (param_to_vert.py's conversion) they are not.
+  const std::string data = test::synth_dataset("mead-mini");
+  test::ScratchDir dir("mead-probtalk3d-gt");
+  test::run_python_check(dir, R"(
+import os, sys
+import numpy as np
+src, dst = sys.argv[1:3]
+os.makedirs(dst)
+for f in sorted(os.listdir(src)):
+    p = np.load(os.path.join(src, f))
+    p[..., 0:300] = 0
+    p[..., 350:400] = 0
+    np.save(os.path.join(dst, f), p)
+)",
+                         data + "/param " + (dir / "pred"));
+  const std::string common = "eval --data " + data + " --flame-model " + data + "/generic_model.npz --pred " + (dir / "pred") +
+                             " --pred-params 3dmead --split test --quiet --region lips=" + data +
+                             "/regions/lve.txt --region upper_face=" + data + "/regions/fdd.txt --json ";
+  auto r = test::lipbench(common + (dir / "p.json") + " --protocol probtalk3d");
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto j = test::read_json(dir / "p.json");
+  REQUIRE(j["metrics"].size() == 3);
+  for (const auto& [name, m] : j["metrics"].items()) {
+    INFO(name);
+    CHECK(m["value"].get<double>() == 0.0);
+  }
+  CHECK_THAT(j["data"]["params"]["source"].get<std::string>(), Contains("evaluation.py"));
+  auto d = test::lipbench(common + (dir / "d.json") + " --metrics mve_pooled");
+  REQUIRE(d.exit_code == 0);
+  const auto k = test::read_json(dir / "d.json");
+  CHECK(k["metrics"]["mve_pooled"]["value"].get<double>() > 1e-4);
+  CHECK_THAT(k["data"]["params"]["source"].get<std::string>(), Contains("param_to_vert.py"));
+}
+
 TEST_CASE("3D MEAD eval: refusals are one line, exit 2 (no model, bad code, bad width, NaN)", "[cli][mead]") {
   const std::string data = test::synth_dataset("mead-mini");
   test::require_fixture(test::fixture("mead/bad.json"));
