@@ -209,7 +209,14 @@ void add_prediction_options(CLI::App* c, pipeline::EvalRequest& r) {
                 "The predictions are FLAME parameters, turned into vertices with --flame-model: 3dmead ((1, T, 403) .npy: "
                 "shape 300, expression 100, jaw 3), diffposetalk or beat2 (their .npz files), or flame:BLOCKS, the .npy's "
                 "columns in order, e.g. flame:shape300,exp100,jaw3 (blocks shapeN expN jaw3 neck3 global3 eyes6 trans3 "
-                "skipN; docs/FORMATS.md)");
+                "skipN; docs/FORMATS.md), or blendshapes:ORDER, (T, C) weights whose columns ORDER names (emotalk, @FILE or "
+                "NAME,NAME,...) with --basis");
+  c->add_option("--basis", r.pred_basis,
+                "Blendshape basis of --pred-params blendshapes:ORDER, any topology: an .npz of meanshape (V, 3) and "
+                "blendshape (C, V, 3) (UniTalker's), or a folder of neutral.obj and one <channel>.obj per channel");
+  c->add_option("--basis-channels", r.pred_basis_channels,
+                "The channel names of an .npz basis's rows, in order: emotalk (default; UniTalker's and EmoTalk's 52 ARKit "
+                "names), @FILE or NAME,NAME,...");
   c->add_flag("--no-sanity-checks", r.no_sanity_checks,
               "Score predictions whose scale, offset or frame count does not fit the ground truth (docs/CLI.md)");
 }

@@ -13,6 +13,7 @@ add_library(lipbench_io
   npy.cpp
   npz.cpp
   flame_model.cpp
+  blendshape_basis.cpp
   pickle.cpp
   predictions.cpp
   regions.cpp

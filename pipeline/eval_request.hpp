@@ -50,6 +50,9 @@ struct EvalRequest {
   /// --pred-params LAYOUT: the prediction files are FLAME parameters in LAYOUT (3dmead,
   /// diffposetalk, beat2, flame:BLOCKS; pipeline/param_predictions.hpp); "" = vertex files
   std::string pred_params;
+  /// --basis PATH / --basis-channels ORDER: the blendshape basis of a `blendshapes:` layout and the
+  /// channel names of an .npz basis's rows ("" = emotalk; io/blendshape_basis.hpp)
+  std::string pred_basis, pred_basis_channels;
   bool no_sanity_checks = false; ///< skip the scale/offset/frame-rate checks (pipeline/prediction_checks.hpp)
   /// "" or "linear" (--pred-resample): a prediction whose rate and the ground truth's are not in an
   /// integer ratio is interpolated to the ground truth's rate (pipeline/prediction_checks.hpp)

@@ -55,7 +55,7 @@ io::ScanOptions scan_options(const EvalRequest& r);
 /// The prediction options of `r` (pipeline/prediction_checks.hpp).
 inline PredictionFlags prediction_flags(const EvalRequest& r) {
   return {r.pred_units, r.pred_offsets, r.pred_fps, r.pred_fps_given, !r.no_sanity_checks, r.pred_resample,
-          r.pred_params, r.flame_model};
+          r.pred_params, r.flame_model, r.pred_basis, r.pred_basis_channels};
 }
 /// prediction_conventions(prediction_flags(r)). \throw InputError as prediction_conventions
 inline PredictionConventions prediction_conventions(const EvalRequest& r) { return prediction_conventions(prediction_flags(r)); }

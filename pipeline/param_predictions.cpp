@@ -7,6 +7,7 @@
 #include <cmath>
 #include <map>
 #include <mutex>
+#include <set>
 #include <utility>
 
 #include "core/error.hpp"
@@ -263,10 +264,28 @@ std::vector<ParamLayout> param_layout_presets() { return {preset_3dmead(), prese
 
 ParamLayout parse_param_layout(const std::string& spec) {
   if (spec.rfind("flame:", 0) == 0) return parse_flame_spec(spec);
+  if (spec == "blendshapes")
+    throw OptionError("pred_params", "blendshapes needs its channel order: blendshapes:emotalk (UniTalker's and EmoTalk's 52 "
+                                     "ARKit names), blendshapes:@FILE or blendshapes:NAME,NAME,...");
+  if (spec.rfind("blendshapes:", 0) == 0) {
+    ParamLayout l;
+    l.spec = spec;
+    l.name = "blendshapes";
+    l.container = "npy";
+    l.channels = io::blendshape_order(spec.substr(12));
+    l.width = static_cast<int64_t>(l.channels.size());
+    const std::string order = spec.substr(12);
+    l.source = order == "emotalk" || order == "unitalker"
+                   ? "psyai-net/EmoTalk_release @ 5179b27: render.py model_bsList (the 52 ARKit names, alphabetical), the "
+                     "order of UniTalker's 3DETF_blendshape_weight (X-niper/UniTalker @ 2148113 dataset/dataset_config.py)"
+                   : "as spelled out in " + spec;
+    return l;
+  }
   for (const auto& l : param_layout_presets())
     if (l.spec == spec) return l;
   throw OptionError("pred_params", "unknown layout '" + spec +
-                                       "': expected 3dmead, diffposetalk, beat2 or flame:BLOCKS (e.g. flame:shape300,exp100,jaw3)");
+                                       "': expected 3dmead, diffposetalk, beat2, flame:BLOCKS (e.g. flame:shape300,exp100,jaw3) "
+                                       "or blendshapes:ORDER");
 }
 
 preprocess::FlameParams read_param_file(const std::string& file, const ParamLayout& layout, const io::FlameModel& model) {
@@ -295,7 +314,70 @@ std::shared_ptr<const io::FlameModel> shared_flame_model(const std::string& path
 ParamPredictions::ParamPredictions(ParamLayout layout, std::string model_path, std::shared_ptr<const io::FlameModel> model)
     : layout_(std::move(layout)), model_path_(std::move(model_path)), model_(std::move(model)) {}
 
+ParamPredictions::ParamPredictions(ParamLayout layout, std::shared_ptr<const io::BlendshapeBasis> basis)
+    : layout_(std::move(layout)), model_path_(basis->source), basis_(std::move(basis)) {
+  std::map<std::string, int64_t> column;
+  for (size_t c = 0; c < layout_.channels.size(); ++c) column[layout_.channels[c]] = static_cast<int64_t>(c);
+  std::vector<std::string> extra, missing;
+  std::set<std::string> in_basis(basis_->names.begin(), basis_->names.end());
+  for (const auto& n : basis_->names) {
+    const auto it = column.find(n);
+    if (it == column.end()) extra.push_back(n);
+    column_of_row_.push_back(it == column.end() ? -1 : it->second);
+  }
+  for (const auto& n : layout_.channels)
+    if (!in_basis.count(n)) missing.push_back(n);
+  auto list = [](const std::vector<std::string>& v) {
+    std::string s;
+    for (size_t i = 0; i < v.size() && i < 8; ++i) s += (i ? ", " : "") + v[i];
+    if (v.size() > 8) s += ", ... (" + std::to_string(v.size() - 8) + " more)";
+    return s;
+  };
+  if (!missing.empty() || !extra.empty())
+    throw InputError(basis_->source, "its channels are not the predictions' (" + layout_.spec + "): " +
+                                         (missing.empty() ? "" : "missing " + list(missing)) +
+                                         (missing.empty() || extra.empty() ? "" : "; ") +
+                                         (extra.empty() ? "" : "not in the predictions " + list(extra)) +
+                                         " (channel names are matched exactly, case included)");
+}
+
+std::vector<float> ParamPredictions::blend_vertices(const std::string& file, int64_t* frames) const {
+  const io::NdArray a = io::read_npy(file);
+  const int64_t C = layout_.width;
+  const bool two = a.shape.size() == 2, three = a.shape.size() == 3 && a.shape[0] == 1;
+  const int64_t W = two ? a.shape[1] : three ? a.shape[2] : -1;
+  if (W != C)
+    throw InputError(file, (W < 0 ? "has shape " + io::format_shape(a.shape) : "has " + std::to_string(W) + " weights per frame") +
+                               ", but layout " + (layout_.spec.size() > 40 ? layout_.spec.substr(0, 40) + "..." : layout_.spec) +
+                               " has " + std::to_string(C) + " channels: blendshape weights are (T, " + std::to_string(C) +
+                               ") or (1, T, " + std::to_string(C) + ")");
+  const int64_t T = two ? a.shape[0] : a.shape[1];
+  if (T < 1) throw InputError(file, "has no frames");
+  const std::vector<float> w = a.to_float();
+  for (size_t i = 0; i < w.size(); ++i)
+    if (!std::isfinite(w[i]))
+      throw InputError(file, "weight of channel '" + layout_.channels[i % static_cast<size_t>(C)] + "' in frame " +
+                                 std::to_string(static_cast<int64_t>(i) / C) + " is " + (std::isnan(w[i]) ? "NaN" : "infinite"));
+  if (frames) *frames = T;
+  const int64_t N = basis_->vertices * 3;
+  std::vector<float> out(static_cast<size_t>(T * N));
+  // neutral + Σ_r w_r · delta_r over the basis's rows in order, in float32 (a multiply, then an
+  // add), a zero weight skipped (adding 0 · d changes no float).
+  for (int64_t t = 0; t < T; ++t) {
+    float* dst = out.data() + t * N;
+    std::copy(basis_->neutral.begin(), basis_->neutral.end(), dst);
+    for (size_t r = 0; r < column_of_row_.size(); ++r) {
+      const float c = w[static_cast<size_t>(t * C + column_of_row_[r])];
+      if (c == 0.0f) continue;
+      const float* d = basis_->deltas.data() + static_cast<int64_t>(r) * N;
+      for (int64_t x = 0; x < N; ++x) dst[x] += c * d[x];
+    }
+  }
+  return out;
+}
+
 std::vector<float> ParamPredictions::vertices(const std::string& file, int64_t* frames, int threads) const {
+  if (basis_) return blend_vertices(file, frames);
   const preprocess::FlameParams p = read_param_file(file, layout_, *model_);
   if (frames) *frames = p.frames;
   try {
@@ -307,6 +389,19 @@ std::vector<float> ParamPredictions::vertices(const std::string& file, int64_t* 
 
 nlohmann::json ParamPredictions::record() const {
   nlohmann::json r = {{"layout", layout_.spec}, {"container", layout_.container}, {"source", layout_.source}};
+  if (basis_) {
+    std::error_code ec;
+    const std::filesystem::path abs = std::filesystem::absolute(basis_->source, ec);
+    r["channels"] = layout_.channels;
+    r["basis"] = {{"path", basis_->source},
+                  {"abs_path", ec ? basis_->source : abs.lexically_normal().string()},
+                  {"kind", basis_->kind},
+                  {"vertices", basis_->vertices},
+                  {"channels", basis_->names},
+                  {"formula", "neutral + sum over the basis's channels of weight * delta, float32"}};
+    if (basis_->kind == "npz") r["basis"]["sha256"] = sha256_file_cached(basis_->source);
+    return r;
+  }
   if (layout_.container == "npy") {
     nlohmann::json blocks = nlohmann::json::array();
     for (const auto& b : layout_.blocks) blocks.push_back({{"name", b.name}, {"columns", {b.offset, b.offset + b.width}}});
@@ -331,21 +426,47 @@ nlohmann::json ParamPredictions::record() const {
   return r;
 }
 
-void result_params(const nlohmann::json& result, std::string& pred_params, std::string& flame_model) {
+void result_params(const nlohmann::json& result, std::string& pred_params, std::string& flame_model, std::string& basis,
+                   std::string& basis_channels) {
   if (!pred_params.empty() || !result.contains("pred") || !result["pred"].is_object()) return;
   const auto it = result["pred"].find("params");
   if (it == result["pred"].end() || !it->is_object() || !it->contains("layout") || !(*it)["layout"].is_string()) return;
   pred_params = (*it)["layout"].get<std::string>();
-  if (!flame_model.empty() || !it->contains("flame_model") || !(*it)["flame_model"].is_object()) return;
-  const nlohmann::json& m = (*it)["flame_model"];
-  const std::string path = m.value("path", std::string()), abs = m.value("abs_path", std::string());
-  std::error_code ec;
-  flame_model = (path.empty() || (!std::filesystem::exists(path, ec) && !abs.empty())) ? abs : path;
+  auto where = [](const nlohmann::json& m) {
+    const std::string path = m.value("path", std::string()), abs = m.value("abs_path", std::string());
+    std::error_code ec;
+    return (path.empty() || (!std::filesystem::exists(path, ec) && !abs.empty())) ? abs : path;
+  };
+  if (flame_model.empty() && it->contains("flame_model") && (*it)["flame_model"].is_object())
+    flame_model = where((*it)["flame_model"]);
+  if (basis.empty() && it->contains("basis") && (*it)["basis"].is_object()) {
+    const nlohmann::json& b = (*it)["basis"];
+    basis = where(b);
+    if (basis_channels.empty() && b.value("kind", std::string()) == "npz" && b.contains("channels") && b["channels"].is_array()) {
+      for (const auto& n : b["channels"])
+        if (n.is_string()) basis_channels += (basis_channels.empty() ? "" : ",") + n.get<std::string>();
+    }
+  }
 }
 
-std::shared_ptr<const ParamPredictions> param_predictions(const std::string& spec, const std::string& flame_model) {
-  if (spec.empty()) return nullptr;
+std::shared_ptr<const ParamPredictions> param_predictions(const std::string& spec, const std::string& flame_model,
+                                                          const std::string& basis, const std::string& basis_channels) {
+  if (spec.empty()) {
+    if (!basis.empty()) throw OptionError("basis", "is for blendshape predictions: give " + option_ref("pred_params") + " blendshapes:ORDER");
+    return nullptr;
+  }
   ParamLayout layout = parse_param_layout(spec);
+  if (layout.name == "blendshapes") {
+    if (basis.empty())
+      throw OptionError("basis", "is needed with " + option_ref("pred_params") + " " + spec.substr(0, 40) +
+                                     ": the neutral mesh and one delta per channel (an .npz of meanshape and blendshape, or a "
+                                     "folder of neutral.obj and <channel>.obj)");
+    const std::vector<std::string> rows =
+        basis_channels.empty() ? io::emotalk_channels() : io::blendshape_order(basis_channels, "basis_channels");
+    return std::make_shared<const ParamPredictions>(
+        std::move(layout), std::make_shared<const io::BlendshapeBasis>(io::read_blendshape_basis(basis, rows)));
+  }
+  if (!basis.empty()) throw OptionError("basis", "is for blendshape predictions, not " + spec);
   if (flame_model.empty())
     throw OptionError("flame_model", "is needed with " + option_ref("pred_params") + " " + spec +
                                          ": give the FLAME model file the parameters belong to (FLAME 2020 generic_model.pkl)");

@@ -12,13 +12,16 @@
 /// Layouts: `3dmead` (ProbTalk3D's (1, T, 403) = shape 300, expression 100, jaw 3),
 /// `flame:BLOCKS` (a .npy (T, W) or (1, T, W) whose columns are the comma-separated blocks in
 /// order: shapeN, expN, jaw3, neck3, global3, eyes6, trans3, skipN), and the .npz files of
-/// DiffPoseTalk (`diffposetalk`) and BEAT2 (`beat2`).
+/// DiffPoseTalk (`diffposetalk`) and BEAT2 (`beat2`). Blendshape weights: `blendshapes:ORDER`, a
+/// .npy (T, C) or (1, T, C) whose C columns are the channels ORDER names (`emotalk`, `@FILE` or a
+/// comma list), with a user basis (`--basis`, io/blendshape_basis.hpp) instead of FLAME.
 #include <cstdint>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "io/blendshape_basis.hpp"
 #include "io/flame_model.hpp"
 #include "preprocess/flame.hpp"
 
@@ -32,8 +35,9 @@ struct ParamBlock {
 };
 
 struct ParamLayout {
-  std::string spec;        ///< as given: "3dmead", "flame:shape300,exp100,jaw3", "diffposetalk", "beat2"
-  std::string name;        ///< "3dmead", "flame", "diffposetalk" or "beat2"
+  std::string spec;        ///< as given: "3dmead", "flame:shape300,exp100,jaw3", "diffposetalk", "beat2", "blendshapes:emotalk"
+  std::string name;        ///< "3dmead", "flame", "diffposetalk", "beat2" or "blendshapes"
+  std::vector<std::string> channels;  ///< blendshapes: the columns' channel names, in order
   std::string container;   ///< "npy" (columns) or "npz" (named arrays)
   std::vector<ParamBlock> blocks;  ///< npy layouts: the columns, in order
   int64_t width = 0;       ///< npy layouts: the row width the blocks add up to
@@ -62,8 +66,13 @@ std::shared_ptr<const io::FlameModel> shared_flame_model(const std::string& path
 class ParamPredictions {
  public:
   ParamPredictions(ParamLayout layout, std::string model_path, std::shared_ptr<const io::FlameModel> model);
+  /// Blendshape weights through `basis`. \throw InputError(basis.source, ...) when the layout's
+  ///        channels and the basis's differ (naming the missing and the extra ones)
+  ParamPredictions(ParamLayout layout, std::shared_ptr<const io::BlendshapeBasis> basis);
   const ParamLayout& layout() const noexcept { return layout_; }
-  const io::FlameModel& model() const noexcept { return *model_; }
+  /// The vertex count of what the files turn into, and the model or basis that says so (errors).
+  int64_t vertex_count() const noexcept { return basis_ ? basis_->vertices : model_->vertices; }
+  const std::string& model_source() const noexcept { return basis_ ? basis_->source : model_->source; }
   /// ".npy" or ".npz": the files a prediction folder is scanned for.
   std::string extension() const { return layout_.container == "npz" ? ".npz" : ".npy"; }
   /// T × V × 3 vertices (float32, metres) of `file`, computed on `threads` threads.
@@ -77,17 +86,26 @@ class ParamPredictions {
   ParamLayout layout_;
   std::string model_path_;
   std::shared_ptr<const io::FlameModel> model_;
+  std::shared_ptr<const io::BlendshapeBasis> basis_;
+  std::vector<int64_t> column_of_row_;  ///< blendshapes: the weight column of each basis row
+  std::vector<float> blend_vertices(const std::string& file, int64_t* frames) const;
 };
 
 /// When `pred_params` is empty and `result` (an eval result JSON) scored FLAME parameters
 /// (pred.params): its layout, and its model file unless `flame_model` is given (the path as
 /// recorded, else its absolute path when the recorded one is not there from here).
-void result_params(const nlohmann::json& result, std::string& pred_params, std::string& flame_model);
+/// A blendshapes layout's basis (and an .npz basis's channel names) the same way.
+void result_params(const nlohmann::json& result, std::string& pred_params, std::string& flame_model, std::string& basis,
+                   std::string& basis_channels);
 
-/// `--pred-params` and `--flame-model` as given. Both empty: nullptr (vertex predictions).
-/// \throw OptionError("flame_model", ...) when a layout is given without a model;
+/// `--pred-params`, `--flame-model`, `--basis` and `--basis-channels` as given. No layout: nullptr
+/// (vertex predictions). A blendshapes layout reads `basis` (its .npz rows named by
+/// `basis_channels`, default emotalk); the others read `flame_model`.
+/// \throw OptionError("flame_model", ...) when a FLAME layout is given without a model,
+///        OptionError("basis", ...) a blendshapes layout without a basis;
 ///        OptionError("pred_params", ...) as parse_param_layout; errors of the model file as
 ///        io::read_flame_model
-std::shared_ptr<const ParamPredictions> param_predictions(const std::string& spec, const std::string& flame_model);
+std::shared_ptr<const ParamPredictions> param_predictions(const std::string& spec, const std::string& flame_model,
+                                                          const std::string& basis = "", const std::string& basis_channels = "");
 
 }  // namespace lipbench::pipeline

@@ -140,7 +140,7 @@ PredictionConventions prediction_conventions(const PredictionFlags& flags) {
   if (!flags.resample.empty() && flags.resample != "linear")
     throw OptionError("pred_resample", "expected linear, got '" + flags.resample + "'");
   c.resample = flags.resample;
-  c.params = param_predictions(flags.params, flags.flame_model);
+  c.params = param_predictions(flags.params, flags.flame_model, flags.basis, flags.basis_channels);
   if (c.params && (c.to_metres != 1.0 || c.offsets))
     throw OptionError("pred_params", "FLAME parameters give vertices in metres, not offsets: drop " +
                                          option_ref(c.offsets ? "pred_offsets" : "pred_units"));
@@ -204,13 +204,14 @@ CheckedPrediction load_checked_prediction(const io::PredictionSet& ps, const io:
     if (ps.kind == "h5" || f.meshes)
       throw InputError(name, "is not a FLAME parameter file (" + option_ref("pred_params") + " " + c.params->layout().spec +
                                  " reads " + c.params->extension() + " files)");
-    if (vertices > 0 && c.params->model().vertices != vertices)
-      throw InputError(name, "its FLAME model " + c.params->model().source + " gives " +
-                                 std::to_string(c.params->model().vertices) + " vertices, but the ground truth has " +
-                                 std::to_string(vertices) + ": the predictions are not on the data's topology");
+    if (vertices > 0 && c.params->vertex_count() != vertices)
+      throw InputError(name, std::string(c.params->layout().name == "blendshapes" ? "its blendshape basis " : "its FLAME model ") +
+                                 c.params->model_source() + " gives " + std::to_string(c.params->vertex_count()) +
+                                 " vertices, but the ground truth has " + std::to_string(vertices) +
+                                 ": the predictions are not on the data's topology");
     int64_t T = 0;
     std::vector<float> v = c.params->vertices(f.path, &T);
-    out.vertices = VertexArray::from_vector(std::move(v), T, c.params->model().vertices);
+    out.vertices = VertexArray::from_vector(std::move(v), T, c.params->vertex_count());
   } else {
     out.vertices = io::load_prediction(ps, f, vertices, scan_finite, &file_fps, &out.dtype);
   }

@@ -66,7 +66,9 @@ struct PredictionFlags {
   bool sanity_checks = true;     ///< false: score what cannot be what the user meant
   std::string resample;          ///< "" or "linear"
   std::string params;            ///< --pred-params LAYOUT ("" = vertex files)
-  std::string flame_model;       ///< --flame-model PATH (needed with `params`)
+  std::string flame_model;       ///< --flame-model PATH (needed with a FLAME `params` layout)
+  std::string basis;             ///< --basis PATH (needed with a blendshapes layout)
+  std::string basis_channels;    ///< --basis-channels ORDER (the rows of an .npz basis; "" = emotalk)
 };
 
 /// \throw OptionError("pred_units", ...) for anything but m, cm, mm; ("pred_resample", ...) for

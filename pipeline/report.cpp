@@ -192,7 +192,7 @@ ReportFolder write_report_folder(ReportRequest a) {
         inputs[0].result["pred"]["fps"].is_number())
       a.e.pred_fps = inputs[0].result["pred"]["fps"].get<double>();
     // ... and its FLAME parameter layout and model, unless --pred-params says otherwise
-    result_params(inputs[0].result, a.e.pred_params, a.e.flame_model);
+    result_params(inputs[0].result, a.e.pred_params, a.e.flame_model, a.e.pred_basis, a.e.pred_basis_channels);
     // sequences to plot: --sequences, else the first ones every method has predicted and every
     // result has scored (a folder may hold more than its result covers: another split, another subject)
     std::vector<std::string> seqs = split_commas(a.sequences);

@@ -31,6 +31,7 @@ MODULES = [
     "faceformer_pth_fixtures",
     "flame_fixtures",
     "flame_param_fixtures",
+    "blendshape_fixtures",
     "mead_fixtures",
 ]
 

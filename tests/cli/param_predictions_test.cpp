@@ -82,6 +82,29 @@ TEST_CASE("eval --pred-params refuses a FLAME model whose topology is not the da
   CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
 }
 
+TEST_CASE("eval scores blendshape weights through the user's basis against numpy's vertices of them", "[cli][params][blendshapes]") {
+  const std::string B = test::fixture("blendshapes");
+  test::ScratchDir dir("blendshape-eval");
+  const std::string out = dir / "r.json";
+  const std::string common = "eval --data " + B + "/gt --data-fps 30 --pred-fps 30 --subject s01 --regions " + B +
+                             "/lips.txt --lip-pair 0,1 --metrics lip_max,mve --quiet ";
+  auto r = test::lipbench(common + "--pred " + B + "/pred --pred-params blendshapes:emotalk --basis " + B + "/basis.npz --json " + out);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto j = test::read_json(out);
+  CHECK(j["metrics"]["mve"]["value"].get<double>() < 1e-7);  // float32 against numpy's float64
+  CHECK(j["pred"]["params"]["basis"]["sha256"] == test::read_json(B + "/sha256.json")["basis.npz"]);
+  // a basis without one of the predictions' channels: exit 2, one line naming the basis
+  auto bad = test::lipbench(common + "--pred " + B + "/pred --pred-params blendshapes:emotalk --basis " + B + "/bad/missing");
+  CHECK(bad.exit_code == 2);
+  CHECK_THAT(bad.err, Contains(B + "/bad/missing: its channels are not the predictions' (blendshapes:emotalk): missing tongueOut"));
+  CHECK(std::count(bad.err.begin(), bad.err.end(), '\n') == 1);
+  // --basis without a blendshapes layout
+  auto alone = test::lipbench(common + "--pred " + B + "/pred --basis " + B + "/basis.npz");
+  CHECK(alone.exit_code == 2);
+  CHECK_THAT(alone.err, Contains("--basis: is for blendshape predictions"));
+}
+
 TEST_CASE("report draws the lip distance of FLAME-parameter predictions with the result's own layout and model",
           "[cli][params][render]") {
   test::ScratchDir dir("param-pred-report");

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
+#include "io/npy.hpp"
 #include "pipeline/param_predictions.hpp"
 #include "test_files.hpp"
 #include "test_util.hpp"
@@ -126,6 +127,75 @@ TEST_CASE("param_predictions: the model is needed, read once, and recorded with 
   CHECK(r["layout"] == "3dmead");
   CHECK(r["width"] == 403);
   CHECK_THAT(r["source"].get<std::string>(), Contains("ProbTalk3D @ c7d157a"));
+}
+
+namespace {
+std::string bs(const std::string& name) { return test::fixture("blendshapes/" + name); }
+
+double max_abs_diff(const std::vector<float>& a, const io::NdArray& b) {
+  const std::vector<float> e = b.to_float();
+  REQUIRE(a.size() == e.size());
+  double m = 0;
+  for (size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(static_cast<double>(a[i]) - e[i]));
+  return m;
+}
+}  // namespace
+
+TEST_CASE("blendshape weights become neutral + sum of weight * delta, through an .npz or a folder of ARKit-named meshes",
+          "[pipeline][params][blendshapes]") {
+  // numpy's float64 vertices of the same weights (tools/fixtures/blendshape_fixtures.py, UniTalker's formula)
+  const io::NdArray expected = io::read_npy(bs("gt/s01_a.npy"));
+  int64_t frames = 0;
+  const auto npz = pipeline::param_predictions("blendshapes:emotalk", "", bs("basis.npz"));
+  REQUIRE(npz->vertex_count() == 40);
+  const std::vector<float> a = npz->vertices(bs("pred/s01_a.npy"), &frames);
+  CHECK(frames == 6);
+  CHECK(max_abs_diff(a, expected) < 1e-7);
+  // the mesh folder holds neutral + delta written in 9 digits: the same vertices to float32 rounding
+  const auto meshes = pipeline::param_predictions("blendshapes:emotalk", "", bs("basis_meshes"));
+  CHECK(max_abs_diff(meshes->vertices(bs("pred/s01_a.npy"), nullptr), expected) < 1e-6);
+  // the weights' columns in another order, named by a file: the same sum over the basis's rows
+  const auto shuffled = pipeline::param_predictions("blendshapes:@" + bs("channels_shuffled.txt"), "", bs("basis.npz"));
+  CHECK(shuffled->vertices(bs("pred_shuffled/s01_a.npy"), nullptr) == a);
+  // ... and read in the wrong order, they would not be
+  CHECK(npz->vertices(bs("pred_shuffled/s01_a.npy"), nullptr) != a);
+  const nlohmann::json r = npz->record();
+  CHECK(r["basis"]["sha256"] == test::read_json(bs("sha256.json"))["basis.npz"]);
+  CHECK(r["basis"]["kind"] == "npz");
+  CHECK(r["channels"].size() == 52);
+  CHECK(r["channels"][24] == "jawOpen");
+}
+
+TEST_CASE("blendshape bases and weights that do not fit are refused, naming the file", "[pipeline][params][blendshapes]") {
+  for (const auto& c : test::read_json(bs("bad.json"))) {
+    const std::string basis = bs(c["basis"].get<std::string>());
+    INFO(basis);
+    try {
+      (void)pipeline::param_predictions("blendshapes:emotalk", "", basis);
+      FAIL("not refused");
+    } catch (const Error& e) {
+      CHECK_THAT(e.file(), Contains(basis));
+      CHECK_THAT(e.reason(), Contains(c["message"].get<std::string>()));
+    }
+  }
+  const auto pp = pipeline::param_predictions("blendshapes:emotalk", "", bs("basis.npz"));
+  CHECK_THROWS_WITH(pp->vertices(bs("bad/width/s01_a.npy"), nullptr), Contains("has 51 weights per frame"));
+  try {
+    (void)pipeline::param_predictions("blendshapes:emotalk", "", "");
+    FAIL("no error");
+  } catch (const OptionError& e) {
+    CHECK(e.file() == "basis");
+  }
+  CHECK_THAT(option_error("blendshapes"), Contains("needs its channel order"));
+  try {
+    (void)pipeline::parse_param_layout("blendshapes:jawOpen,jawOpen");
+    FAIL("no error");
+  } catch (const OptionError& e) {
+    CHECK_THAT(e.reason(), Contains("channel 'jawOpen' is named twice"));
+  }
+  // an .npz whose rows the order does not count
+  CHECK_THROWS_WITH(pipeline::param_predictions("blendshapes:emotalk", "", bs("basis.npz"), "jawOpen,mouthClose"),
+                    Contains("has 52 blendshapes, but the channel order of its rows names 2"));
 }
 
 }  // namespace LIPBENCH_UNITY_ID
