@@ -52,6 +52,10 @@ constexpr std::array kEval{
     Keyword{"pred-resample", "pred_resample", Kind::kText},
     Keyword{"protocol-force", "protocol_force", Kind::kSwitch, "protocol_force=True"},
     Keyword{"shard", "shard", Kind::kText},
+    Keyword{"pred-params", "pred_params", Kind::kText},
+    Keyword{"flame-model", "flame_model", Kind::kText},
+    Keyword{"basis", "basis", Kind::kText},
+    Keyword{"basis-channels", "basis_channels", Kind::kText},
 };
 
 // lipbench.score / lipbench.Scorer: the ground truth's rate is gt_fps=, the mesh faces= .

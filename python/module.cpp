@@ -151,7 +151,8 @@ py::object eval(py::object data, py::object pred, py::object split, py::object r
                 py::object condition, py::object landmarks, py::object mesh, std::string pred_units,
                 bool pred_offsets, bool sanity_checks, bool require_complete, int threads, py::object subject,
                 py::object protocol, std::optional<int64_t> sample, py::object sample_metrics, std::string sample_naming,
-                py::object pred_resample, bool protocol_force, py::object shard) {
+                py::object pred_resample, bool protocol_force, py::object shard, py::object pred_params,
+                py::object flame_model, py::object basis, py::object basis_channels) {
   pipeline::EvalRequest r;
   r.data = path_text(data);
   r.pred = path_text(pred);
@@ -183,6 +184,10 @@ py::object eval(py::object data, py::object pred, py::object split, py::object r
   r.pred_resample = pred_resample.is_none() ? "" : pred_resample.cast<std::string>();
   r.protocol_force = protocol_force;
   if (!shard.is_none()) r.shard = pipeline::parse_shard(py::str(shard).cast<std::string>(), "shard");
+  r.pred_params = pred_params.is_none() ? "" : pred_params.cast<std::string>();
+  r.flame_model = path_text(flame_model);
+  r.pred_basis = path_text(basis);
+  r.pred_basis_channels = basis_channels.is_none() ? "" : comma_list(basis_channels, "basis_channels");
   r.progress = false;
   r.command_line = "lipbench.eval(data=" + r.data + ", pred=" + r.pred + ")";
   pipeline::EvalRun run = run_released([&] { return pipeline::evaluate_predictions(r); });
@@ -608,7 +613,9 @@ PYBIND11_MODULE(_lipbench, m) {
         py::arg("pred_offsets") = false, py::arg("sanity_checks") = true, py::arg("require_complete") = false,
         py::arg("threads") = 0, py::arg("subject") = py::none(), py::arg("protocol") = py::none(),
         py::arg("sample") = py::none(), py::arg("sample_metrics") = py::none(), py::arg("sample_naming") = "sample",
-        py::arg("pred_resample") = py::none(), py::arg("protocol_force") = false, py::arg("shard") = py::none());
+        py::arg("pred_resample") = py::none(), py::arg("protocol_force") = false, py::arg("shard") = py::none(),
+        py::arg("pred_params") = py::none(), py::arg("flame_model") = py::none(), py::arg("basis") = py::none(),
+        py::arg("basis_channels") = py::none());
   m.def(
       "merge", [](py::list results, py::object json) { return in_call(Call::kEval, [&] { return merge_shards(results, json); }); },
       py::arg("results"), py::kw_only(), py::arg("json") = py::none());

@@ -205,7 +205,7 @@ set_tests_properties(source_rules PROPERTIES LABELS source TIMEOUT ${LIPBENCH_TE
 # run.sh (which selects its labels) leaves them out: an ASan-instrumented extension cannot be
 # loaded into an uninstrumented interpreter.
 if(LIPBENCH_BUILD_PYTHON)
-  foreach(f eval score scorer imitator_read model model_ckpt read_h5 landmarks protocol errors shard threads dask)
+  foreach(f eval score scorer imitator_read model model_ckpt read_h5 landmarks protocol errors shard threads dask params)
     add_test(NAME python_${f}
       COMMAND ${LIPBENCH_PYTHON} -m pytest -q -rs -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${f}.py)
     set_tests_properties(python_${f} PROPERTIES LABELS python TIMEOUT ${LIPBENCH_TEST_TIMEOUT}
