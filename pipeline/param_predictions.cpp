@@ -203,17 +203,33 @@ void same_frames(int64_t T, int64_t other, const std::string& key, const std::st
     throw InputError(file, "'" + key + "' has " + std::to_string(other) + " frames but '" + first + "' has " + std::to_string(T));
 }
 
-preprocess::FlameParams read_diffposetalk(const std::string& file, const io::FlameModel& m) {
-  const auto arrs = io::read_npz_members(file, {"exp", "pose", "shape"});
-  auto [T, exp] = frames_of(arrs, "exp", 0, file, "DiffPoseTalk's expression coefficients, (T, 50)");
+struct NpzKey {
+  const char* key;
+  const char* what;
+};
+
+// An .npz's expression array (T, K) and pose array (T, pose_width) of the same frames: the params
+// with the expression set, and the pose rows.
+std::pair<preprocess::FlameParams, std::vector<float>> expression_and_pose(const std::map<std::string, io::NdArray>& arrs,
+                                                                           NpzKey exp_key, NpzKey pose_key, int64_t pose_width,
+                                                                           const std::string& file, const io::FlameModel& m) {
+  auto [T, exp] = frames_of(arrs, exp_key.key, 0, file, exp_key.what);
   const int64_t K = static_cast<int64_t>(exp.size()) / std::max<int64_t>(T, 1);
-  auto [Tp, pose] = frames_of(arrs, "pose", 6, file, "DiffPoseTalk's pose: global rotation 3 + jaw 3, axis-angle");
-  same_frames(T, Tp, "pose", file, "exp");
+  auto [Tp, pose] = frames_of(arrs, pose_key.key, pose_width, file, pose_key.what);
+  same_frames(T, Tp, pose_key.key, file, exp_key.key);
   if (T < 1) throw InputError(file, "has no frames");
   check_expression(K, m, file);
   preprocess::FlameParams p(T);
   p.expression = std::move(exp);
   p.expression_count = K;
+  return {std::move(p), std::move(pose)};
+}
+
+preprocess::FlameParams read_diffposetalk(const std::string& file, const io::FlameModel& m) {
+  const auto arrs = io::read_npz_members(file, {"exp", "pose", "shape"});
+  auto [p, pose] = expression_and_pose(arrs, {"exp", "DiffPoseTalk's expression coefficients, (T, 50)"},
+                                       {"pose", "DiffPoseTalk's pose: global rotation 3 + jaw 3, axis-angle"}, 6, file, m);
+  const int64_t T = p.frames;
   p.global_pose = columns(pose, T, 6, 0, 3);
   p.jaw_pose = columns(pose, T, 6, 3, 3);
   // shape: demo.py writes the subject's coefficients repeated per frame, (T, 100); one row, (100,)
@@ -239,15 +255,9 @@ preprocess::FlameParams read_diffposetalk(const std::string& file, const io::Fla
 
 preprocess::FlameParams read_beat2(const std::string& file, const io::FlameModel& m) {
   const auto arrs = io::read_npz_members(file, {"expressions", "poses"});
-  auto [T, exp] = frames_of(arrs, "expressions", 0, file, "BEAT2's FLAME expression coefficients, (T, 100)");
-  const int64_t K = static_cast<int64_t>(exp.size()) / std::max<int64_t>(T, 1);
-  auto [Tp, poses] = frames_of(arrs, "poses", 165, file, "BEAT2's SMPL-X poses, 55 joints x 3 axis-angle");
-  same_frames(T, Tp, "poses", file, "expressions");
-  if (T < 1) throw InputError(file, "has no frames");
-  check_expression(K, m, file);
-  preprocess::FlameParams p(T);
-  p.expression = std::move(exp);
-  p.expression_count = K;
+  auto [p, poses] = expression_and_pose(arrs, {"expressions", "BEAT2's FLAME expression coefficients, (T, 100)"},
+                                        {"poses", "BEAT2's SMPL-X poses, 55 joints x 3 axis-angle"}, 165, file, m);
+  const int64_t T = p.frames;
   p.jaw_pose = columns(poses, T, 165, 66, 3);  // SMPL-X joint 22
   p.eye_pose = columns(poses, T, 165, 69, 6);  // joints 23, 24: left eye, right eye
   return p;

@@ -212,12 +212,6 @@ std::string mead_stem(const std::string& subject, int sentence, int emotion, int
   return buf;
 }
 
-std::string join_ids(const std::vector<int32_t>& idx) {
-  std::string s;
-  for (size_t i = 0; i < idx.size(); ++i) s += (i ? ", " : "") + std::to_string(idx[i]);
-  return s;
-}
-
 }  // namespace
 
 SynthSummary generate_synth_mead(const SynthOptions& opt) {
@@ -313,13 +307,7 @@ SynthSummary generate_synth_mead(const SynthOptions& opt) {
   // datasets/regions/ (indices joined by ", ").
   const HeadTopology topo = make_head_topology(model.vertices);
   const auto regions = head_regions(topo);
-  std::vector<int32_t> upper = regions.at("forehead").indices;
-  const auto& eyes = regions.at("eye_region").indices;
-  upper.insert(upper.end(), eyes.begin(), eyes.end());
-  std::sort(upper.begin(), upper.end());
-  upper.erase(std::unique(upper.begin(), upper.end()), upper.end());
-  write_file_atomic((tmp.path / "regions" / "lve.txt").string(), join_ids(regions.at("lips").indices));
-  write_file_atomic((tmp.path / "regions" / "fdd.txt").string(), join_ids(upper));
+  const std::vector<int32_t> upper = write_index_regions(tmp.path / "regions", regions);
   {  // regions.json (read first): the same regions and the synthetic head's lip pair, which is
      // not FLAME's 3533/3509
     io::RegionSet rs;

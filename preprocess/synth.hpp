@@ -18,6 +18,7 @@
 /// \note Units: meters, seconds; vertices at 60 fps; audio int16 at 22050 Hz.
 #include <array>
 #include <cstdint>
+#include <filesystem>
 #include <map>
 #include <string>
 #include <vector>
@@ -179,6 +180,10 @@ std::vector<double> head_template(const HeadTopology& topo, const HeadShape& sha
 /// FLAME_masks-like regions: lips, face, forehead, eye_region, left_eye_region, right_eye_region,
 /// nose, scalp, neck. Indices sorted and unique.
 std::map<std::string, Region> head_regions(const HeadTopology& topo);
+/// Writes `dir`/lve.txt (the lips) and `dir`/fdd.txt (the upper face: forehead ∪ eye region,
+/// sorted, unique), indices joined by ", " as CodeTalker and ProbTalk3D ship their region files;
+/// returns the upper face's indices.
+std::vector<int32_t> write_index_regions(const std::filesystem::path& dir, const std::map<std::string, Region>& regions);
 
 /// A subject's speaking style (drawn from the seed; docs/SYNTH.md lists the ranges).
 struct SpeakingStyle {

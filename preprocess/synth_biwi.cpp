@@ -45,12 +45,6 @@ std::string biwi_sentence_name(int n) {
   return buf;
 }
 
-std::string join_indices(const std::vector<int32_t>& idx) {
-  std::string s;
-  for (size_t i = 0; i < idx.size(); ++i) s += (i ? ", " : "") + std::to_string(idx[i]);
-  return s;
-}
-
 }  // namespace
 
 SynthSummary generate_synth_biwi(const SynthOptions& opt) {
@@ -136,13 +130,7 @@ SynthSummary generate_synth_biwi(const SynthOptions& opt) {
   // regions/lve.txt (the lips) and fdd.txt (the upper face: forehead ∪ eye region), indices
   // joined by ", " as CodeTalker ships them.
   const auto regions = head_regions(topo);
-  std::vector<int32_t> upper = regions.at("forehead").indices;
-  const auto& eyes = regions.at("eye_region").indices;
-  upper.insert(upper.end(), eyes.begin(), eyes.end());
-  std::sort(upper.begin(), upper.end());
-  upper.erase(std::unique(upper.begin(), upper.end()), upper.end());
-  write_file_atomic((tmp.path / "regions" / "lve.txt").string(), join_indices(regions.at("lips").indices));
-  write_file_atomic((tmp.path / "regions" / "fdd.txt").string(), join_indices(upper));
+  write_index_regions(tmp.path / "regions", regions);
   {
     io::Mesh mesh;  // the mean head's faces, as CodeTalker ships BIWI.ply beside the data
     const auto mean = head_template(topo, HeadShape{});

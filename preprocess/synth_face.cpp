@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "preprocess/synth.hpp"
 #include "preprocess/synth_internal.hpp"
@@ -282,6 +283,22 @@ std::map<std::string, Region> head_regions(const HeadTopology& topo) {
   std::map<std::string, Region> out;
   for (auto& [name, ids] : idx) out.emplace(name, Region::from_indices(name, std::move(ids), "lipbench synth"));
   return out;
+}
+
+std::vector<int32_t> write_index_regions(const std::filesystem::path& dir, const std::map<std::string, Region>& regions) {
+  std::vector<int32_t> upper = regions.at("forehead").indices;
+  const auto& eyes = regions.at("eye_region").indices;
+  upper.insert(upper.end(), eyes.begin(), eyes.end());
+  std::sort(upper.begin(), upper.end());
+  upper.erase(std::unique(upper.begin(), upper.end()), upper.end());
+  auto joined = [](const std::vector<int32_t>& idx) {
+    std::string s;
+    for (size_t i = 0; i < idx.size(); ++i) s += (i ? ", " : "") + std::to_string(idx[i]);
+    return s;
+  };
+  write_file_atomic((dir / "lve.txt").string(), joined(regions.at("lips").indices));
+  write_file_atomic((dir / "fdd.txt").string(), joined(upper));
+  return upper;
 }
 
 }  // namespace lipbench::preprocess
