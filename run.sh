@@ -136,8 +136,9 @@ sanitize_tests() {
   re="^($(IFS='|'; echo "${labels[*]}"))\$"
   # -LE sweep: the N-shard oracles (every N of run, leaderboard and merge against the unsharded job,
   # tagged [sweep]) run in the normal pass; the sanitized pass keeps the shard code's refusal and
-  # single-merge tests.
-  (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900 -L "$re" -LE '^sweep$')
+  # single-merge tests. -LE unsanitized: long computations whose readers other sanitized tests cover
+  # (the FLAME layer's sequences and whole-model parities, the BIWI mini set's baselines end to end).
+  (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900 -L "$re" -LE '^(sweep|unsanitized)$')
 }
 
 cmd=${1:-}

@@ -140,10 +140,12 @@ PredictionConventions prediction_conventions(const PredictionFlags& flags) {
   if (!flags.resample.empty() && flags.resample != "linear")
     throw OptionError("pred_resample", "expected linear, got '" + flags.resample + "'");
   c.resample = flags.resample;
-  c.params = param_predictions(flags.params, flags.flame_model, flags.basis, flags.basis_channels);
-  if (c.params && (c.to_metres != 1.0 || c.offsets))
+  // (before the model is read: a wrong flag is said at once). A blendshape basis is in the user's
+  // unit: --pred-units scales its vertices as a vertex file's.
+  if (!flags.params.empty() && flags.params.rfind("blendshapes", 0) != 0 && (c.to_metres != 1.0 || c.offsets))
     throw OptionError("pred_params", "FLAME parameters give vertices in metres, not offsets: drop " +
                                          option_ref(c.offsets ? "pred_offsets" : "pred_units"));
+  c.params = param_predictions(flags.params, flags.flame_model, flags.basis, flags.basis_channels);
   return c;
 }
 

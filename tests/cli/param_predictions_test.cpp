@@ -25,7 +25,7 @@ std::string eval_args(const std::string& pred, const std::string& extra) {
 }
 }  // namespace
 
-TEST_CASE("eval --pred-params scores FLAME parameters against FLAME_PyTorch's vertices of them", "[cli][params]") {
+TEST_CASE("eval --pred-params scores FLAME parameters against FLAME_PyTorch's vertices of them", "[cli][params][unsanitized]") {
   test::ScratchDir dir("param-pred-eval");
   const std::string out = dir / "r.json";
   auto r = test::lipbench(eval_args(kE2E + "/pred", "--pred-params " + kFull + " --flame-model " + kModel + " --json " + out));
@@ -73,7 +73,7 @@ TEST_CASE("eval --pred-params refuses what cannot be meant: exit 2, one line", "
   }
 }
 
-TEST_CASE("eval --pred-params refuses a FLAME model whose topology is not the data's", "[cli][params]") {
+TEST_CASE("eval --pred-params refuses a FLAME model whose topology is not the data's", "[cli][params][unsanitized]") {
   // gt_small: the same sequence on 10 vertices; FLAME has 5023.
   auto r = test::lipbench("eval --data " + kE2E + "/gt_small --data-fps 30 --pred-fps 30 --subject s01 --metrics mve --pred " +
                           kE2E + "/pred --pred-params " + kFull + " --flame-model " + kModel + " --quiet");

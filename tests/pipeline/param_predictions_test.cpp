@@ -70,7 +70,7 @@ TEST_CASE("parse_param_layout refuses what is not a layout, naming --pred-params
   CHECK(pipeline::parse_param_layout("flame:skip1,jaw3,skip2").width == 6);  // skip may repeat
 }
 
-TEST_CASE("each layout's file gives the vertices of its columns spelled out as flame:BLOCKS", "[pipeline][params]") {
+TEST_CASE("each layout's file gives the vertices of its columns spelled out as flame:BLOCKS", "[pipeline][params][unsanitized]") {
   const std::vector<std::array<std::string, 3>> cases = {
       {"3dmead", "3dmead/s01_a.npy", "flame:shape300,exp100,jaw3"},
       {"diffposetalk", "diffposetalk/s01_a.npz", "flame:shape100,exp50,global3,jaw3"},
@@ -109,7 +109,8 @@ TEST_CASE("bad parameter files are refused with one line naming the file", "[pip
   }
 }
 
-TEST_CASE("param_predictions: the model is needed, read once, and recorded with its SHA-256", "[pipeline][params]") {
+TEST_CASE("param_predictions: the model is needed, read once, and recorded with its SHA-256",
+          "[pipeline][params][unsanitized]") {
   CHECK(pipeline::param_predictions("", "") == nullptr);
   try {
     (void)pipeline::param_predictions("3dmead", "");

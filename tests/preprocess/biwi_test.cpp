@@ -153,7 +153,7 @@ TEST_CASE("eval on BIWI: --split test-a, 25 fps both sides, prediction cut to th
 }
 
 TEST_CASE("synth --preset biwi-mini: BIWI's layout, inspect, leaderboard --split test-a with the baselines, plot",
-          "[preprocess][biwi][slow]") {
+          "[preprocess][biwi][slow][unsanitized]") {
   test::ScratchDir dir("biwi-mini");
   const std::string data = dir / "BIWI";
   auto s = test::lipbench("synth --preset biwi-mini --out " + data);

@@ -98,7 +98,7 @@ TEST_CASE("FLAME vertices equal FLAME_PyTorch's and smplx's, run as written", "[
   CHECK(max_abs(f2, tmpl) > 0.05);
 }
 
-TEST_CASE("FLAME vertices do not depend on threads or chunking", "[preprocess][flame]") {
+TEST_CASE("FLAME vertices do not depend on threads or chunking", "[preprocess][flame][unsanitized]") {
   test::require_fixture(fx("generic_model.pkl"));
   const io::FlameModel m = io::read_flame_model(fx("generic_model.pkl"));
   const preprocess::FlameParams p = params_of(io::read_npy(fx("params.npy")));
@@ -108,7 +108,8 @@ TEST_CASE("FLAME vertices do not depend on threads or chunking", "[preprocess][f
   CHECK(preprocess::flame_vertices(m, p, 1, 2) == a);
 }
 
-TEST_CASE("FLAME vertices of a sequence with a constant shape equal each frame computed alone", "[preprocess][flame]") {
+TEST_CASE("FLAME vertices of a sequence with a constant shape equal each frame computed alone",
+          "[preprocess][flame][unsanitized]") {
   // The layer reuses a frame's sum over the shape directions for the next frames with the same
   // shape (pipeline/param_predictions.hpp's sequences): the result must be the frame's own, bit for
   // bit, across blocks (16 frames), chunks and threads. Frames 0-20 share one shape, 21-39 another.
