@@ -136,9 +136,13 @@ sanitize_tests() {
   re="^($(IFS='|'; echo "${labels[*]}"))\$"
   # -LE sweep: the N-shard oracles (every N of run, leaderboard and merge against the unsharded job,
   # tagged [sweep]) run in the normal pass; the sanitized pass keeps the shard code's refusal and
-  # single-merge tests. -LE unsanitized: long computations whose readers other sanitized tests cover
-  # (the FLAME layer's sequences and whole-model parities, the BIWI mini set's baselines end to end).
-  (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900 -L "$re" -LE '^(sweep|unsanitized)$')
+  # single-merge tests. -LE unsanitized: long computations whose code other sanitized tests cover
+  # (the FLAME layer's sequences and whole-model parities, the BIWI mini set's baselines end to end,
+  # CodeTalker's every-fixture parity: its .pth run stays; the 2 GB RSS walk, whose RSS ASan
+  # changes; export_imitator.py's two runs, which are Python and torch).
+  # (The RSS walk is a hidden Catch test, [.slow], whose tags are not labels: excluded by name.)
+  (cd build-asan && ctest --output-on-failure -j"$(nproc)" --timeout 900 -L "$re" -LE '^(sweep|unsanitized)$' \
+    -E '^map_npy walks a 2 GB')
 }
 
 cmd=${1:-}

@@ -59,7 +59,7 @@ struct RunFolder {
 
 }  // namespace
 
-TEST_CASE("export_imitator.py writes first_token style by default, zeros on request, and says which", "[cli][provenance][export]") {
+TEST_CASE("export_imitator.py writes first_token style by default, zeros on request, and says which", "[cli][provenance][export][unsanitized]") {
   const std::string dir = case_dir("ckpt");
   test::ScratchDir tmp("prov-export");
   const std::string base = std::string(LIPBENCH_PYTHON) + " " + LIPBENCH_SOURCE_DIR + "/tools/export_imitator.py --ckpt " +

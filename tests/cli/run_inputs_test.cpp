@@ -158,7 +158,7 @@ TEST_CASE("run --condition follows the model config's train_subjects when it nam
   CHECK_THAT(r.err, Contains("train_subjects: Dora, Cleo, Bert, Abel"));
 }
 
-TEST_CASE("export_imitator.py writes the yaml's train_subjects, and run --condition takes them", "[cli][run][condition][export]") {
+TEST_CASE("export_imitator.py writes the yaml's train_subjects, and run --condition takes them", "[cli][run][condition][export][unsanitized]") {
   const std::string dir = test::fixture("imitator/ckpt");
   test::require_fixture(dir + "/case.json");
   test::ScratchDir tmp("run-export");

@@ -52,7 +52,7 @@ std::unique_ptr<runner::Model> load(const std::string& setup, runner::LoadOption
 
 }  // namespace
 
-TEST_CASE("codetalker: lipbench equals the official predict() on every fixture case", "[codetalker]") {
+TEST_CASE("codetalker: lipbench equals the official predict() on every fixture case", "[codetalker][unsanitized]") {
   const auto meta = test::read_json(dir() + "cases.json");
   std::map<std::string, std::unique_ptr<runner::Model>> models;
   std::printf("codetalker parity (max |lipbench - official|, m):\n");
