@@ -78,37 +78,19 @@ for v in MODEL DATA SUBJECT OUT; do
   [[ -n ${!v:-} ]] || die "$v: not set"
 done
 [[ $SHARDS =~ ^[1-9][0-9]*$ ]] || die "SHARDS: expected a positive number of array tasks, got '$SHARDS'"
-command -v sbatch >/dev/null || die "sbatch: not found (is this a Slurm login node?)"
-command -v "$LIPBENCH" >/dev/null || die "LIPBENCH: '$LIPBENCH' is not an executable"
-LIPBENCH=$(command -v "$LIPBENCH")
-[[ $LIPBENCH == /* ]] || LIPBENCH=$(pwd)/$LIPBENCH
+# shellcheck source=tools/slurm/submit_common.sh
+source "$(dirname "${BASH_SOURCE[0]}")/submit_common.sh"
+resolve_lipbench
 script=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/$(basename "${BASH_SOURCE[0]}")
 # The jobs' own logs go beside the output folder's contents, in a folder ablate does not own.
 logs=$OUT.slurm-logs
 mkdir -p "$logs"
 export LIPBENCH MODEL DATA SUBJECT SEED TABLE OUT SHARDS ABLATE_ARGS
-read -r -a sbatch_args <<<"${SBATCH_ARGS:-}"
 
-submit() {
-  local s=$1 dep=$2
-  shift 2
-  local flags=(--parsable --export=ALL,LIPBENCH_SLURM_STAGE="$s" --job-name="lipbench-$s" "$@" "${sbatch_args[@]}")
-  [[ -n $dep ]] && flags+=(--dependency=afterok:"$dep" --kill-on-invalid-dep=yes)
-  local id
-  id=$(sbatch "${flags[@]}" "$script") || die "sbatch of the $s job failed"
-  echo "${id%%;*}"
-}
-
-array_job=$(submit ablate "" --array=0-$((SHARDS - 1)) --output="$logs/ablate-%A_%a.out")
-merge_job=$(submit ablate-merge "$array_job" --output="$logs/ablate-merge-%j.out")
+array_job=$(submit "$script" ablate "" --array=0-$((SHARDS - 1)) --output="$logs/ablate-%A_%a.out")
+merge_job=$(submit "$script" ablate-merge "$array_job" --output="$logs/ablate-merge-%j.out")
 echo "ablate $TABLE: job $array_job (array 0-$((SHARDS - 1))), ablate-merge: job $merge_job -> $OUT/$table_file"
 echo "jobs: $array_job $merge_job"
 
 [[ ${WAIT:-0} == 1 ]] || exit 0
-start=$SECONDS
-while squeue -h -j "$array_job,$merge_job" -o %i 2>/dev/null | grep -q .; do
-  ((SECONDS - start < ${WAIT_TIMEOUT:-86400})) || die "the jobs are still queued after ${WAIT_TIMEOUT:-86400} s"
-  sleep 2
-done
-[[ -f $OUT/$table_file ]] || die "the jobs ended without writing $OUT/$table_file (the logs: $logs)"
-echo "wrote $OUT/$table_file"
+wait_for_jobs "$array_job,$merge_job" "$OUT/$table_file" "$logs"

@@ -89,10 +89,9 @@ esac
 [[ -n ${DATA:-} ]] || die "DATA: not set (the dataset folder)"
 [[ -n ${OUT:-} ]] || die "OUT: not set (the output folder)"
 [[ $SHARDS =~ ^[1-9][0-9]*$ ]] || die "SHARDS: expected a positive number of array tasks, got '$SHARDS'"
-command -v sbatch >/dev/null || die "sbatch: not found (is this a Slurm login node?)"
-command -v "$LIPBENCH" >/dev/null || die "LIPBENCH: '$LIPBENCH' is not an executable"
-LIPBENCH=$(command -v "$LIPBENCH")
-[[ $LIPBENCH == /* ]] || LIPBENCH=$(pwd)/$LIPBENCH
+# shellcheck source=tools/slurm/submit_common.sh
+source "$(dirname "${BASH_SOURCE[0]}")/submit_common.sh"
+resolve_lipbench
 if [[ -n ${MODEL:-} ]]; then
   PRED=$OUT/pred
 elif [[ -z ${PRED:-} ]]; then
@@ -101,41 +100,22 @@ fi
 script=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/$(basename "${BASH_SOURCE[0]}")
 mkdir -p "$OUT/logs" "$OUT/eval"
 export LIPBENCH DATA SPLIT MODEL PRED OUT RUN_ARGS EVAL_ARGS
-read -r -a sbatch_args <<<"${SBATCH_ARGS:-}"
 last_array=$((SHARDS - 1))
-
-# submit STAGE DEPENDENCY [sbatch flags...]: the job id
-submit() {
-  local s=$1 dep=$2
-  shift 2
-  local flags=(--parsable --export=ALL,LIPBENCH_SLURM_STAGE="$s" --job-name="lipbench-$s" "$@" "${sbatch_args[@]}")
-  [[ -n $dep ]] && flags+=(--dependency=afterok:"$dep" --kill-on-invalid-dep=yes)
-  local id
-  id=$(sbatch "${flags[@]}" "$script") || die "sbatch of the $s job failed"
-  echo "${id%%;*}"  # "id;cluster" on a multi-cluster set-up
-}
 
 jobs=()
 dep=""
 if [[ -n ${MODEL:-} ]]; then
-  run_job=$(submit run "" --array=0-"$last_array" --output="$OUT/logs/run-%A_%a.out")
-  merge_job=$(submit run-merge "$run_job" --output="$OUT/logs/run-merge-%j.out")
+  run_job=$(submit "$script" run "" --array=0-"$last_array" --output="$OUT/logs/run-%A_%a.out")
+  merge_job=$(submit "$script" run-merge "$run_job" --output="$OUT/logs/run-merge-%j.out")
   jobs+=("$run_job" "$merge_job")
   dep=$merge_job
   echo "run: job $run_job (array 0-$last_array), run-merge: job $merge_job"
 fi
-eval_job=$(submit eval "$dep" --array=0-"$last_array" --output="$OUT/logs/eval-%A_%a.out")
-final_job=$(submit eval-merge "$eval_job" --output="$OUT/logs/eval-merge-%j.out")
+eval_job=$(submit "$script" eval "$dep" --array=0-"$last_array" --output="$OUT/logs/eval-%A_%a.out")
+final_job=$(submit "$script" eval-merge "$eval_job" --output="$OUT/logs/eval-merge-%j.out")
 jobs+=("$eval_job" "$final_job")
 echo "eval: job $eval_job (array 0-$last_array), eval-merge: job $final_job -> $OUT/eval.json"
 echo "jobs: ${jobs[*]}"
 
 [[ ${WAIT:-0} == 1 ]] || exit 0
-start=$SECONDS
-ids=$(IFS=,; echo "${jobs[*]}")
-while squeue -h -j "$ids" -o %i 2>/dev/null | grep -q .; do
-  ((SECONDS - start < ${WAIT_TIMEOUT:-86400})) || die "the jobs $ids are still queued after ${WAIT_TIMEOUT:-86400} s"
-  sleep 2
-done
-[[ -f $OUT/eval.json ]] || die "the jobs ended without writing $OUT/eval.json (the logs: $OUT/logs)"
-echo "wrote $OUT/eval.json"
+wait_for_jobs "$(IFS=,; echo "${jobs[*]}")" "$OUT/eval.json" "$OUT/logs"
