@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "core/error.hpp"
+#include "preprocess/flame_kernels.hpp"
 
 namespace lipbench::preprocess {
 namespace {
@@ -14,7 +15,7 @@ namespace {
 using Mat3 = std::array<double, 9>;   // row-major 3 × 3
 using Affine = std::array<double, 12>;  // row-major 3 × 4: [R | t]
 
-constexpr int kJoints = 5;
+using flame_kernels::kJoints;
 
 void check_block(const std::vector<float>& v, int64_t frames, int64_t width, const char* name) {
   if (v.empty()) return;
@@ -61,45 +62,6 @@ Affine compose(const Affine& a, const Affine& b) {
     }
   }
   return out;
-}
-
-/// dst[0, n) += c · src[0, n), element by element in float32: a multiply, then an add (no fused
-/// multiply-add, whose single rounding would give other bits), so every build and every CPU
-/// computes the same values; vectorised with AVX2 where the CPU has it (the lanes are independent).
-__attribute__((target_clones("avx2", "default"))) void blend_axpy(float* __restrict dst, const float* __restrict src,
-                                                                    float c, int64_t n) {
-  for (int64_t x = 0; x < n; ++x) dst[x] += c * src[x];
-}
-
-/// `weights` is joint-major (J × V). Linear blend skinning of V vertices: T_v = Σ_j w_vj A_j (the joints in order, in double), then
-/// v = T_v · [v_shaped + offsets; 1] + translation, rounded to float32. Vertices are taken in tiles
-/// whose 12 transform entries are summed across the tile (vectorised with AVX2 where the CPU has
-/// it, no fused multiply-add): every vertex gets the same operations in the same order as one
-/// vertex at a time.
-__attribute__((target_clones("avx2", "default"))) void skin_vertices(const float* __restrict weights, const double* A,
-                                                                     const float* __restrict shaped,
-                                                                     const float* __restrict offsets, const double* tr,
-                                                                     int64_t V, float* __restrict dst) {
-  constexpr int64_t kTile = 128;
-  double T[12][kTile];
-  for (int64_t v0 = 0; v0 < V; v0 += kTile) {
-    const int64_t n = std::min(kTile, V - v0);
-    for (int e = 0; e < 12; ++e)
-      for (int64_t v = 0; v < n; ++v) T[e][v] = 0.0;
-    for (int j = 0; j < kJoints; ++j)
-      for (int e = 0; e < 12; ++e) {
-        const double a = A[j * 12 + e];
-        const float* wj = weights + j * V + v0;
-        for (int64_t v = 0; v < n; ++v) T[e][v] += static_cast<double>(wj[v]) * a;
-      }
-    for (int64_t v = 0; v < n; ++v) {
-      const int64_t g = v0 + v;
-      const double x = static_cast<double>(shaped[3 * g]) + offsets[3 * g], y = static_cast<double>(shaped[3 * g + 1]) + offsets[3 * g + 1],
-                   z = static_cast<double>(shaped[3 * g + 2]) + offsets[3 * g + 2];
-      for (int r = 0; r < 3; ++r)
-        dst[3 * g + r] = static_cast<float>(T[4 * r][v] * x + T[4 * r + 1][v] * y + T[4 * r + 2][v] * z + T[4 * r + 3][v] + tr[r]);
-    }
-  }
 }
 
 const float* row(const std::vector<float>& v, int64_t t, int64_t width) {
@@ -181,7 +143,7 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
     if (shaped.size() < static_cast<size_t>(n * N)) shaped.resize(static_cast<size_t>(n * N));
     if (offsets.size() < static_cast<size_t>(n * N)) offsets.resize(static_cast<size_t>(n * N));
     auto blend = [&](int64_t begin, int64_t end) {
-      constexpr int64_t kBlock = 16, kTile = 512;
+      constexpr int64_t kBlock = flame_kernels::kMaxBlendFrames, kTile = 512;
       const int64_t S = std::min<int64_t>(kFlameShapeSpace, K);
       std::vector<float> cache(static_cast<size_t>(N));  // the sum after the shape block of `cache_of`
       int64_t cache_of = -1;                              // a frame (of this range) whose shape is cached
@@ -199,42 +161,42 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
           else if (i == 0 && cache_of >= 0 && same_shape(f, cache_of)) leader[0] = -2;
           else leader[static_cast<size_t>(i)] = f, last_leader = f;
         }
+        // The leaders' shape sums first, direction by direction over the whole frame: usually one
+        // frame per sequence, whose pass through the 300 identity directions is a stream through
+        // memory that no other frame shares.
+        for (int64_t i = 0; i < nb; ++i) {
+          const int64_t f = b0 + i;
+          if (leader[static_cast<size_t>(i)] != f) continue;
+          float* sf = shaped.data() + static_cast<size_t>(f * N);
+          std::copy_n(m.v_template.data(), N, sf);
+          for (int64_t k = 0; k < S; ++k) {
+            const float c = coef[static_cast<size_t>(f * K + k)];
+            if (c != 0.0f) flame_kernels::axpy(sf, m.shapedirs.data() + static_cast<size_t>(k * N), c, N);  // 0 · d changes nothing
+          }
+        }
         for (int64_t x0 = 0; x0 < N; x0 += kTile) {
           const int64_t w = std::min<int64_t>(kTile, N - x0);
           auto tile = [&](std::vector<float>& buf, int64_t f) { return buf.data() + static_cast<size_t>(f * N + x0); };
-          for (int64_t i = 0; i < nb; ++i)
-            if (leader[static_cast<size_t>(i)] == b0 + i)
-              std::copy_n(m.v_template.data() + x0, w, tile(shaped, b0 + i));
-          for (int64_t k = 0; k < S; ++k) {
-            const float* dir = m.shapedirs.data() + static_cast<size_t>(k * N + x0);
-            for (int64_t i = 0; i < nb; ++i) {
-              const int64_t f = b0 + i;
-              const float c = coef[static_cast<size_t>(f * K + k)];
-              // adding 0 · d changes no float (d is finite)
-              if (leader[static_cast<size_t>(i)] == f && c != 0.0f) blend_axpy(tile(shaped, f), dir, c, w);
-            }
-          }
+          std::array<float*, kBlock> dst{};
+          std::array<const float*, kBlock> cf{};
           for (int64_t i = 0; i < nb; ++i) {
             const int64_t l = leader[static_cast<size_t>(i)];
             if (l == -2) std::copy_n(cache.data() + x0, w, tile(shaped, b0 + i));
             else if (l != b0 + i) std::copy_n(tile(shaped, l), w, tile(shaped, b0 + i));
           }
           if (last_leader >= 0) std::copy_n(tile(shaped, last_leader), w, cache.data() + x0);
-          for (int64_t k = S; k < K; ++k) {
-            const float* dir = m.shapedirs.data() + static_cast<size_t>(k * N + x0);
-            for (int64_t i = 0; i < nb; ++i) {
-              const float c = coef[static_cast<size_t>((b0 + i) * K + k)];
-              if (c != 0.0f) blend_axpy(tile(shaped, b0 + i), dir, c, w);
-            }
+          for (int64_t i = 0; i < nb; ++i) {  // the expression directions, every frame
+            dst[static_cast<size_t>(i)] = tile(shaped, b0 + i);
+            cf[static_cast<size_t>(i)] = coef.data() + static_cast<size_t>((b0 + i) * K + S);
           }
-          for (int64_t i = 0; i < nb; ++i) std::fill_n(tile(offsets, b0 + i), w, 0.0f);
-          for (int64_t q = 0; q < P; ++q) {
-            const float* dir = m.posedirs.data() + static_cast<size_t>(q * N + x0);
-            for (int64_t i = 0; i < nb; ++i) {
-              const float c = feat[static_cast<size_t>((b0 + i) * P + q)];
-              if (c != 0.0f) blend_axpy(tile(offsets, b0 + i), dir, c, w);
-            }
+          flame_kernels::blend(dst.data(), cf.data(), static_cast<int>(nb), m.shapedirs.data() + static_cast<size_t>(S * N + x0), N,
+                               K - S, w);
+          for (int64_t i = 0; i < nb; ++i) {  // the pose offsets, from zero
+            std::fill_n(tile(offsets, b0 + i), w, 0.0f);
+            dst[static_cast<size_t>(i)] = tile(offsets, b0 + i);
+            cf[static_cast<size_t>(i)] = feat.data() + static_cast<size_t>((b0 + i) * P);
           }
+          flame_kernels::blend(dst.data(), cf.data(), static_cast<int>(nb), m.posedirs.data() + x0, N, P, w);
         }
         if (last_leader >= 0) cache_of = last_leader;
       }
@@ -251,6 +213,16 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
     };
     on_threads(blend);
 
+    // J_regressor's non-zero entries per joint, in vertex order (the sums skip the zeros, as before).
+    std::vector<size_t> regressor_start{0};
+    std::vector<int64_t> regressor_vertex;
+    std::vector<float> regressor_weight;
+    for (int j = 0; j < kJoints; ++j) {
+      const float* w = m.j_regressor.data() + static_cast<size_t>(j) * static_cast<size_t>(V);
+      for (int64_t v = 0; v < V; ++v)
+        if (w[v] != 0.0f) regressor_vertex.push_back(v), regressor_weight.push_back(w[v]);
+      regressor_start.push_back(regressor_vertex.size());
+    }
     std::vector<float> weights_jv(static_cast<size_t>(kJoints * V));  // the skinning weights, joint-major
     for (int64_t v = 0; v < V; ++v)
       for (int j = 0; j < kJoints; ++j)
@@ -262,13 +234,13 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
         // Joints from the shaped mesh.
         std::array<std::array<double, 3>, kJoints> Jt{};
         for (int j = 0; j < kJoints; ++j) {
-          const float* w = m.j_regressor.data() + static_cast<size_t>(j) * static_cast<size_t>(V);
           double a = 0, b = 0, c = 0;
-          for (int64_t v = 0; v < V; ++v) {
-            if (w[v] == 0.0f) continue;
-            a += static_cast<double>(w[v]) * vs[3 * v];
-            b += static_cast<double>(w[v]) * vs[3 * v + 1];
-            c += static_cast<double>(w[v]) * vs[3 * v + 2];
+          for (size_t q = regressor_start[static_cast<size_t>(j)]; q < regressor_start[static_cast<size_t>(j) + 1]; ++q) {
+            const int64_t v = regressor_vertex[q];
+            const double wv = static_cast<double>(regressor_weight[q]);
+            a += wv * vs[3 * v];
+            b += wv * vs[3 * v + 1];
+            c += wv * vs[3 * v + 2];
           }
           Jt[static_cast<size_t>(j)] = {a, b, c};
         }
@@ -299,7 +271,7 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
         for (int j = 0; j < kJoints; ++j)
           for (int e = 0; e < 12; ++e) flat[j * 12 + e] = A[static_cast<size_t>(j)][static_cast<size_t>(e)];
         const double tz[3] = {tr ? tr[0] : 0.0f, tr ? tr[1] : 0.0f, tr ? tr[2] : 0.0f};
-        skin_vertices(weights_jv.data(), flat, vs, po, tz, V, dst);
+        flame_kernels::skin(weights_jv.data(), flat, vs, po, tz, V, dst);
       }
     };
     on_threads(frames_of);

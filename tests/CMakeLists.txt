@@ -116,7 +116,7 @@ lipbench_test(test_metrics LIBS lipbench::metrics lipbench::io nlohmann_json::nl
   metrics/slcc_test.cpp
   metrics/scoring_engine_test.cpp
 )
-lipbench_test(test_preprocess LIBS lipbench::preprocess lipbench::io SOURCES preprocess/synth_test.cpp preprocess/resample_test.cpp preprocess/faceformer_layout_test.cpp preprocess/pack_test.cpp preprocess/references_test.cpp preprocess/biwi_test.cpp preprocess/flame_test.cpp
+lipbench_test(test_preprocess LIBS lipbench::preprocess lipbench::io SOURCES preprocess/synth_test.cpp preprocess/resample_test.cpp preprocess/faceformer_layout_test.cpp preprocess/pack_test.cpp preprocess/references_test.cpp preprocess/biwi_test.cpp preprocess/flame_test.cpp preprocess/flame_kernels_test.cpp
   preprocess/mead_test.cpp)
 lipbench_test(test_io_data LIBS lipbench::io SOURCES io/regions_test.cpp io/dataset_test.cpp io/mesh_predictions_test.cpp io/biwi_dataset_test.cpp io/multiface_dataset_test.cpp
   io/mead_layout_test.cpp)

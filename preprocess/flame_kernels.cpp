@@ -1,0 +1,289 @@
+#include "preprocess/flame_kernels.hpp"
+
+#include <algorithm>
+#include <cstdlib>
+
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(LIPBENCH_NO_CLONES)
+// GCC 12's AVX-512 intrinsics pass _mm512_undefined_pd() as the unused merge source, which
+// -Wmaybe-uninitialized reports at the header's lines once inlined: silenced for the header only.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <immintrin.h>
+#pragma GCC diagnostic pop
+#define LIPBENCH_FLAME_VECTOR 1
+#endif
+
+namespace lipbench::preprocess::flame_kernels {
+namespace {
+
+// ---- the plain loops (level 0; the AVX2 skinning is the same code compiled for AVX2) ----------
+
+/// One frame's blend: direction k by direction k, skipping zero coefficients.
+inline void blend_frame(float* __restrict dst, const float* coef, const float* __restrict dirs, int64_t stride, int64_t K,
+                        int64_t x0, int64_t x1) {
+  for (int64_t k = 0; k < K; ++k) {
+    const float c = coef[k];
+    if (c == 0.0f) continue;
+    const float* d = dirs + k * stride;
+    for (int64_t x = x0; x < x1; ++x) dst[x] = dst[x] + c * d[x];
+  }
+}
+
+void blend_plain(float* const* dst, const float* const* coef, int n, const float* dirs, int64_t stride, int64_t K,
+                 int64_t w) {
+  for (int i = 0; i < n; ++i) blend_frame(dst[i], coef[i], dirs, stride, K, 0, w);
+}
+
+/// Tiles of 128 vertices: the 12 transform entries summed across the tile joint by joint (a joint
+/// whose weights are all zero in the tile skipped), then each vertex transformed.
+__attribute__((always_inline)) inline void skin_tiles(const float* __restrict weights, const double* A,
+                                                      const float* __restrict shaped, const float* __restrict offsets,
+                                                      const double* tr, int64_t v_begin, int64_t V, float* __restrict dst) {
+  constexpr int64_t kTile = 128;
+  double T[12][kTile];
+  for (int64_t v0 = v_begin; v0 < V; v0 += kTile) {
+    const int64_t n = std::min(kTile, V - v0);
+    for (int e = 0; e < 12; ++e)
+      for (int64_t v = 0; v < n; ++v) T[e][v] = 0.0;
+    for (int j = 0; j < kJoints; ++j) {
+      const float* wj = weights + j * V + v0;
+      bool any = false;
+      for (int64_t v = 0; v < n; ++v) any |= wj[v] != 0.0f;
+      if (!any) continue;
+      for (int e = 0; e < 12; ++e) {
+        const double a = A[j * 12 + e];
+        for (int64_t v = 0; v < n; ++v) T[e][v] = T[e][v] + static_cast<double>(wj[v]) * a;
+      }
+    }
+    for (int64_t v = 0; v < n; ++v) {
+      const int64_t g = v0 + v;
+      const double x = static_cast<double>(shaped[3 * g]) + static_cast<double>(offsets[3 * g]);
+      const double y = static_cast<double>(shaped[3 * g + 1]) + static_cast<double>(offsets[3 * g + 1]);
+      const double z = static_cast<double>(shaped[3 * g + 2]) + static_cast<double>(offsets[3 * g + 2]);
+      for (int r = 0; r < 3; ++r)
+        dst[3 * g + r] = static_cast<float>(T[4 * r][v] * x + T[4 * r + 1][v] * y + T[4 * r + 2][v] * z + T[4 * r + 3][v] + tr[r]);
+    }
+  }
+}
+
+void skin_plain(const float* weights, const double* A, const float* shaped, const float* offsets, const double* tr,
+                int64_t V, float* dst) {
+  skin_tiles(weights, A, shaped, offsets, tr, 0, V, dst);
+}
+
+#ifdef LIPBENCH_FLAME_VECTOR
+// ---- AVX2 ------------------------------------------------------------------------------------
+
+/// NF frames × 16 elements in registers over every direction.
+template <int NF>
+__attribute__((target("avx2"), always_inline)) inline void blend_group_avx2(float* const* dst, const float* const* coef,
+                                                                            const float* dirs, int64_t stride, int64_t K,
+                                                                            int64_t x0) {
+  __m256 acc[NF][2];
+#pragma GCC unroll 4
+  for (int f = 0; f < NF; ++f) {
+    acc[f][0] = _mm256_loadu_ps(dst[f] + x0);
+    acc[f][1] = _mm256_loadu_ps(dst[f] + x0 + 8);
+  }
+  for (int64_t k = 0; k < K; ++k) {
+    const float* d = dirs + k * stride + x0;
+    const __m256 d0 = _mm256_loadu_ps(d), d1 = _mm256_loadu_ps(d + 8);
+#pragma GCC unroll 4
+    for (int f = 0; f < NF; ++f) {
+      const float c = coef[f][k];
+      if (c == 0.0f) continue;
+      const __m256 cv = _mm256_set1_ps(c);
+      acc[f][0] = _mm256_add_ps(acc[f][0], _mm256_mul_ps(d0, cv));
+      acc[f][1] = _mm256_add_ps(acc[f][1], _mm256_mul_ps(d1, cv));
+    }
+  }
+#pragma GCC unroll 4
+  for (int f = 0; f < NF; ++f) {
+    _mm256_storeu_ps(dst[f] + x0, acc[f][0]);
+    _mm256_storeu_ps(dst[f] + x0 + 8, acc[f][1]);
+  }
+}
+
+__attribute__((target("avx2"))) void blend_avx2(float* const* dst, const float* const* coef, int n, const float* dirs,
+                                                int64_t stride, int64_t K, int64_t w) {
+  const int64_t body = w - w % 16;
+  for (int64_t x0 = 0; x0 < body; x0 += 16)
+    for (int i0 = 0; i0 < n; i0 += 4) {
+      switch (std::min(4, n - i0)) {
+        case 4: blend_group_avx2<4>(dst + i0, coef + i0, dirs, stride, K, x0); break;
+        case 3: blend_group_avx2<3>(dst + i0, coef + i0, dirs, stride, K, x0); break;
+        case 2: blend_group_avx2<2>(dst + i0, coef + i0, dirs, stride, K, x0); break;
+        default: blend_group_avx2<1>(dst + i0, coef + i0, dirs, stride, K, x0); break;
+      }
+    }
+  for (int i = 0; i < n; ++i) blend_frame(dst[i], coef[i], dirs, stride, K, body, w);  // the same per element
+}
+
+__attribute__((target("avx2"))) void skin_avx2(const float* weights, const double* A, const float* shaped,
+                                               const float* offsets, const double* tr, int64_t V, float* dst) {
+  skin_tiles(weights, A, shaped, offsets, tr, 0, V, dst);
+}
+
+// ---- AVX-512F --------------------------------------------------------------------------------
+
+/// NF frames × 64 elements (masked to `mk`) in registers over every direction.
+template <int NF>
+__attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512(float* const* dst, const float* const* coef,
+                                                                                 const float* dirs, int64_t stride, int64_t K,
+                                                                                 int64_t x0, const __mmask16* mk) {
+  __m512 acc[NF][4];
+#pragma GCC unroll 4
+  for (int f = 0; f < NF; ++f)
+#pragma GCC unroll 4
+    for (int q = 0; q < 4; ++q) acc[f][q] = _mm512_maskz_loadu_ps(mk[q], dst[f] + x0 + 16 * q);
+  for (int64_t k = 0; k < K; ++k) {
+    bool any = false;
+#pragma GCC unroll 4
+    for (int f = 0; f < NF; ++f) any |= coef[f][k] != 0.0f;
+    if (!any) continue;
+    const float* d = dirs + k * stride + x0;
+    if (k + 6 < K) {
+      const char* pf = reinterpret_cast<const char*>(d + 6 * stride);
+      _mm_prefetch(pf, _MM_HINT_T0);
+      _mm_prefetch(pf + 64, _MM_HINT_T0);
+      _mm_prefetch(pf + 128, _MM_HINT_T0);
+      _mm_prefetch(pf + 192, _MM_HINT_T0);
+    }
+    __m512 dv[4];
+#pragma GCC unroll 4
+    for (int q = 0; q < 4; ++q) dv[q] = _mm512_maskz_loadu_ps(mk[q], d + 16 * q);
+#pragma GCC unroll 4
+    for (int f = 0; f < NF; ++f) {
+      const float c = coef[f][k];
+      if (c == 0.0f) continue;
+      const __m512 cv = _mm512_set1_ps(c);
+#pragma GCC unroll 4
+      for (int q = 0; q < 4; ++q) acc[f][q] = _mm512_add_ps(acc[f][q], _mm512_mul_ps(dv[q], cv));
+    }
+  }
+#pragma GCC unroll 4
+  for (int f = 0; f < NF; ++f)
+#pragma GCC unroll 4
+    for (int q = 0; q < 4; ++q) _mm512_mask_storeu_ps(dst[f] + x0 + 16 * q, mk[q], acc[f][q]);
+}
+
+__attribute__((target("avx512f"))) void blend_avx512(float* const* dst, const float* const* coef, int n, const float* dirs,
+                                                     int64_t stride, int64_t K, int64_t w) {
+  for (int64_t x0 = 0; x0 < w; x0 += 64) {
+    const int64_t m = std::min<int64_t>(64, w - x0);
+    __mmask16 mk[4];
+    for (int q = 0; q < 4; ++q) {
+      const int64_t rem = m - 16 * q;
+      mk[q] = rem >= 16 ? static_cast<__mmask16>(0xFFFF) : rem <= 0 ? static_cast<__mmask16>(0)
+                                                                      : static_cast<__mmask16>((1u << rem) - 1u);
+    }
+    for (int i0 = 0; i0 < n; i0 += 4) {
+      switch (std::min(4, n - i0)) {
+        case 4: blend_group_avx512<4>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
+        case 3: blend_group_avx512<3>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
+        case 2: blend_group_avx512<2>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
+        default: blend_group_avx512<1>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
+      }
+    }
+  }
+}
+
+/// One coordinate of eight vertices, shaped + offsets in double, from the interleaved floats.
+__attribute__((target("avx512f"), always_inline)) inline __m512d coord_avx512(__m512 s0, __m512 s1, __m512 o0, __m512 o1,
+                                                                             __m512i idx) {
+  const __m256 sv = _mm512_castps512_ps256(_mm512_permutex2var_ps(s0, idx, s1));
+  const __m256 ov = _mm512_castps512_ps256(_mm512_permutex2var_ps(o0, idx, o1));
+  return _mm512_add_pd(_mm512_cvtps_pd(sv), _mm512_cvtps_pd(ov));
+}
+
+/// Eight vertices a step: the 12 sums in registers (lane l = vertex v0 + l), the coordinates
+/// de-interleaved from x0 y0 z0 x1 … by permutes (values only move), the results interleaved back.
+__attribute__((target("avx512f"))) void skin_avx512(const float* weights, const double* A, const float* shaped,
+                                                    const float* offsets, const double* tr, int64_t V, float* dst) {
+  const __m512i ix = _mm512_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21, 0, 0, 0, 0, 0, 0, 0, 0);
+  const __m512i iy = _mm512_setr_epi32(1, 4, 7, 10, 13, 16, 19, 22, 0, 0, 0, 0, 0, 0, 0, 0);
+  const __m512i iz = _mm512_setr_epi32(2, 5, 8, 11, 14, 17, 20, 23, 0, 0, 0, 0, 0, 0, 0, 0);
+  // out[3l + r]: from a = [x0..x7 | y0..y7] (indices 0-15) and b = [z0..z7 | …] (16-23)
+  const __m512i lo = _mm512_setr_epi32(0, 8, 16, 1, 9, 17, 2, 10, 18, 3, 11, 19, 4, 12, 20, 5);
+  const __m512i hi = _mm512_setr_epi32(13, 21, 6, 14, 22, 7, 15, 23, 0, 0, 0, 0, 0, 0, 0, 0);
+  const int64_t body = V - V % 8;
+  for (int64_t v0 = 0; v0 < body; v0 += 8) {
+    __m512d T[12];
+    for (int e = 0; e < 12; ++e) T[e] = _mm512_setzero_pd();
+    for (int j = 0; j < kJoints; ++j) {
+      const __m256 wf = _mm256_loadu_ps(weights + j * V + v0);
+      if (_mm256_movemask_ps(_mm256_cmp_ps(wf, _mm256_setzero_ps(), _CMP_NEQ_UQ)) == 0) continue;
+      const __m512d wd = _mm512_cvtps_pd(wf);
+#pragma GCC unroll 12
+      for (int e = 0; e < 12; ++e) T[e] = _mm512_add_pd(T[e], _mm512_mul_pd(wd, _mm512_set1_pd(A[j * 12 + e])));
+    }
+    const float* s = shaped + 3 * v0;
+    const float* o = offsets + 3 * v0;
+    const __m512 s0 = _mm512_loadu_ps(s), s1 = _mm512_castps256_ps512(_mm256_loadu_ps(s + 16));
+    const __m512 o0 = _mm512_loadu_ps(o), o1 = _mm512_castps256_ps512(_mm256_loadu_ps(o + 16));
+    const __m512d x = coord_avx512(s0, s1, o0, o1, ix), y = coord_avx512(s0, s1, o0, o1, iy),
+                  z = coord_avx512(s0, s1, o0, o1, iz);
+    __m256 out[3];
+    for (int r = 0; r < 3; ++r) {
+      __m512d acc = _mm512_mul_pd(T[4 * r], x);
+      acc = _mm512_add_pd(acc, _mm512_mul_pd(T[4 * r + 1], y));
+      acc = _mm512_add_pd(acc, _mm512_mul_pd(T[4 * r + 2], z));
+      acc = _mm512_add_pd(acc, T[4 * r + 3]);
+      acc = _mm512_add_pd(acc, _mm512_set1_pd(tr[r]));
+      out[r] = _mm512_cvtpd_ps(acc);
+    }
+    const __m512 a = _mm512_castpd_ps(_mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_castps_pd(out[0])), _mm256_castps_pd(out[1]), 1));
+    const __m512 b = _mm512_castps256_ps512(out[2]);
+    _mm512_storeu_ps(dst + 3 * v0, _mm512_permutex2var_ps(a, lo, b));
+    _mm256_storeu_ps(dst + 3 * v0 + 16, _mm512_castps512_ps256(_mm512_permutex2var_ps(a, hi, b)));
+  }
+  skin_tiles(weights, A, shaped, offsets, tr, body, V, dst);  // the last V % 8 vertices, the same per vertex
+}
+#endif
+
+}  // namespace
+
+#if defined(LIPBENCH_FLAME_VECTOR) && !defined(__clang__)
+__attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
+void axpy(float* __restrict dst, const float* __restrict src, float c, int64_t n) noexcept {
+  for (int64_t x = 0; x < n; ++x) dst[x] = dst[x] + c * src[x];
+}
+
+int level() noexcept {
+#ifdef LIPBENCH_FLAME_VECTOR
+  static const int lvl = [] {
+    __builtin_cpu_init();
+    if (std::getenv("LIPBENCH_NO_AVX512") == nullptr && __builtin_cpu_supports("avx512f")) return 2;
+    if (std::getenv("LIPBENCH_NO_AVX2") == nullptr && __builtin_cpu_supports("avx2")) return 1;
+    return 0;
+  }();
+  return lvl;
+#else
+  return 0;
+#endif
+}
+
+void blend(float* const* dst, const float* const* coef, int n, const float* dirs, int64_t stride, int64_t K, int64_t w,
+           int lvl) noexcept {
+  lvl = std::min(lvl, level());
+#ifdef LIPBENCH_FLAME_VECTOR
+  if (lvl >= 2) return blend_avx512(dst, coef, n, dirs, stride, K, w);
+  if (lvl == 1) return blend_avx2(dst, coef, n, dirs, stride, K, w);
+#endif
+  (void)lvl;
+  blend_plain(dst, coef, n, dirs, stride, K, w);
+}
+
+void skin(const float* weights, const double* A, const float* shaped, const float* offsets, const double* tr, int64_t V,
+          float* dst, int lvl) noexcept {
+  lvl = std::min(lvl, level());
+#ifdef LIPBENCH_FLAME_VECTOR
+  if (lvl >= 2) return skin_avx512(weights, A, shaped, offsets, tr, V, dst);
+  if (lvl == 1) return skin_avx2(weights, A, shaped, offsets, tr, V, dst);
+#endif
+  (void)lvl;
+  skin_plain(weights, A, shaped, offsets, tr, V, dst);
+}
+
+}  // namespace lipbench::preprocess::flame_kernels

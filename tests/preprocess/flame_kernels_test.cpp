@@ -1,0 +1,128 @@
+// The FLAME layer's inner loops (preprocess/flame_kernels.hpp): every vector level computes the
+// bits of the loops as the header writes them, here written out again one element at a time (the
+// blend: a float32 multiply, then an add, coefficient by coefficient; the skinning: every joint
+// summed, zero weights included).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include "preprocess/flame_kernels.hpp"
+namespace LIPBENCH_UNITY_ID {  // this file's names stay its own in a unity build (tests/CMakeLists.txt)
+
+using namespace lipbench::preprocess;
+
+namespace {
+
+std::vector<float> uniform(std::mt19937& g, size_t n, float lo, float hi) {
+  std::uniform_real_distribution<float> u(lo, hi);
+  std::vector<float> v(n);
+  for (auto& x : v) x = u(g);
+  return v;
+}
+
+bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+}  // namespace
+
+TEST_CASE("flame kernels: the blend at every vector level equals the element-by-element loop bit for bit", "[flame][kernels]") {
+  std::mt19937 g(11);
+  const int top = flame_kernels::level();
+  INFO("CPU level " << top << " (2 AVX-512F, 1 AVX2, 0 plain)");
+  for (const int64_t w : {int64_t{1}, int64_t{15}, int64_t{16}, int64_t{17}, int64_t{63}, int64_t{64}, int64_t{65}, int64_t{221}, int64_t{512}}) {
+    for (const int n : {1, 3, 4, 5, 16}) {
+      const int64_t K = 37, stride = w + 29;
+      const auto dirs = uniform(g, static_cast<size_t>(K * stride), -1e-2f, 1e-2f);
+      auto coef = uniform(g, static_cast<size_t>(n * K), -3.0f, 3.0f);
+      // zeros: some per frame, one direction zero for every frame, -0.0 too
+      for (size_t i = 0; i < coef.size(); i += 5) coef[i] = (i % 2) ? 0.0f : -0.0f;
+      for (int i = 0; i < n; ++i) coef[static_cast<size_t>(i * K + 7)] = 0.0f;
+      const auto start = uniform(g, static_cast<size_t>(n * w), -0.2f, 0.2f);
+      std::vector<float> want = start;
+      for (int i = 0; i < n; ++i)
+        for (int64_t x = 0; x < w; ++x) {
+          float acc = want[static_cast<size_t>(i * w + x)];
+          for (int64_t k = 0; k < K; ++k) {
+            const float c = coef[static_cast<size_t>(i * K + k)];
+            if (c == 0.0f) continue;
+            const float prod = c * dirs[static_cast<size_t>(k * stride + x)];
+            acc = acc + prod;
+          }
+          want[static_cast<size_t>(i * w + x)] = acc;
+        }
+      for (int lvl = 0; lvl <= top; ++lvl) {
+        std::vector<float> got = start;
+        std::vector<float*> dst;
+        std::vector<const float*> cf;
+        for (int i = 0; i < n; ++i) {
+          dst.push_back(got.data() + i * w);
+          cf.push_back(coef.data() + i * K);
+        }
+        flame_kernels::blend(dst.data(), cf.data(), n, dirs.data(), stride, K, w, lvl);
+        INFO("level " << lvl << ", w " << w << ", frames " << n);
+        CHECK(same_bits(got, want));
+      }
+      // and axpy, one direction over the whole row
+      std::vector<float> a = start, b = start;
+      flame_kernels::axpy(a.data(), dirs.data(), 0.37f, w);
+      for (int64_t x = 0; x < w; ++x) {
+        const float prod = 0.37f * dirs[static_cast<size_t>(x)];
+        b[static_cast<size_t>(x)] = b[static_cast<size_t>(x)] + prod;
+      }
+      CHECK(same_bits(a, b));
+    }
+  }
+}
+
+TEST_CASE("flame kernels: the skinning at every vector level equals the per-vertex sums over every joint", "[flame][kernels]") {
+  std::mt19937 g(5);
+  const int top = flame_kernels::level();
+  constexpr int J = flame_kernels::kJoints;
+  for (const int64_t V : {int64_t{1}, int64_t{7}, int64_t{8}, int64_t{9}, int64_t{130}, int64_t{1003}}) {
+    auto weights = uniform(g, static_cast<size_t>(J * V), 0.0f, 1.0f);  // joint-major
+    // zero weights: scattered, a whole joint over the first 16 vertices, joint 4 everywhere
+    for (size_t i = 0; i < weights.size(); i += 3) weights[i] = 0.0f;
+    for (int64_t v = 0; v < std::min<int64_t>(16, V); ++v) weights[static_cast<size_t>(1 * V + v)] = 0.0f;
+    for (int64_t v = 0; v < V; ++v) weights[static_cast<size_t>(4 * V + v)] = 0.0f;
+    std::vector<double> A(J * 12);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    for (auto& a : A) a = u(g);
+    const auto shaped = uniform(g, static_cast<size_t>(3 * V), -0.1f, 0.1f);
+    const auto offsets = uniform(g, static_cast<size_t>(3 * V), -1e-3f, 1e-3f);
+    const double tr[3] = {0.01, -0.02, 0.5};
+    std::vector<float> want(static_cast<size_t>(3 * V));
+    for (int64_t v = 0; v < V; ++v) {
+      double T[12] = {};
+      for (int j = 0; j < J; ++j)
+        for (int e = 0; e < 12; ++e) {
+          const double prod = static_cast<double>(weights[static_cast<size_t>(j * V + v)]) * A[static_cast<size_t>(j * 12 + e)];
+          T[e] = T[e] + prod;
+        }
+      double p[3];
+      for (int r = 0; r < 3; ++r)
+        p[r] = static_cast<double>(shaped[static_cast<size_t>(3 * v + r)]) + static_cast<double>(offsets[static_cast<size_t>(3 * v + r)]);
+      for (int r = 0; r < 3; ++r) {
+        double acc = T[4 * r] * p[0];
+        const double py = T[4 * r + 1] * p[1], pz = T[4 * r + 2] * p[2];
+        acc = acc + py;
+        acc = acc + pz;
+        acc = acc + T[4 * r + 3];
+        acc = acc + tr[r];
+        want[static_cast<size_t>(3 * v + r)] = static_cast<float>(acc);
+      }
+    }
+    for (int lvl = 0; lvl <= top; ++lvl) {
+      std::vector<float> got(static_cast<size_t>(3 * V), std::nanf(""));
+      flame_kernels::skin(weights.data(), A.data(), shaped.data(), offsets.data(), tr, V, got.data(), lvl);
+      INFO("level " << lvl << ", V " << V);
+      CHECK(same_bits(got, want));
+    }
+  }
+}
+
+}  // namespace LIPBENCH_UNITY_ID
