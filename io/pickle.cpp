@@ -17,6 +17,16 @@
 #include "core/error.hpp"
 #include "io/mapped_file.hpp"
 
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(LIPBENCH_NO_CLONES)
+// GCC 12's AVX-512 intrinsics pass undefined merge sources that -Wmaybe-uninitialized reports
+// once inlined: silenced for the header only.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <immintrin.h>
+#pragma GCC diagnostic pop
+#define LIPBENCH_LATIN1_AVX512 1
+#endif
+
 namespace lipbench::io {
 
 // ============================================================================================
@@ -166,7 +176,7 @@ bool next_utf8(std::string_view s, size_t& i, uint32_t& cp) {
 /// str is), into one byte per character at `out` (room for s.size() bytes); the number written,
 /// or -1 when `s` holds anything else (another character, or invalid UTF-8: the caller then takes
 /// the general path, which says what is wrong). Branch-free per character: such data is random.
-int64_t latin1_from_utf8(std::string_view s, char* out) {
+int64_t latin1_from_utf8_scalar(std::string_view s, char* out) {
   const auto* p = reinterpret_cast<const uint8_t*>(s.data());
   const size_t n = s.size();
   size_t i = 0, j = 0;
@@ -186,6 +196,61 @@ int64_t latin1_from_utf8(std::string_view s, char* out) {
     ++j;
   }
   return bad ? -1 : static_cast<int64_t>(j);
+}
+
+/// BINUNICODE strings at least this long are decoded to latin1 when read (Obj::latin1).
+constexpr uint64_t kEagerLatin1 = 4096;
+
+#ifdef LIPBENCH_LATIN1_AVX512
+/// latin1_from_utf8 64 bytes a step (AVX-512 BW + VBMI2), the same result: the string is valid
+/// exactly when every byte is ASCII, a lead C2/C3 or a continuation 80-BF, the continuations are
+/// exactly the bytes after a lead, and the last byte is not a lead. A continuation after C3 gains
+/// 0x40 (C3 xx → xx + 0x40, C2 xx → xx); the leads are squeezed out (vpcompressb), order kept.
+__attribute__((target("avx512f,avx512bw,avx512vbmi2"))) int64_t latin1_from_utf8_avx512(std::string_view s, char* out) {
+  const auto* p = reinterpret_cast<const uint8_t*>(s.data());
+  const size_t n = s.size();
+  const __m512i xFE = _mm512_set1_epi8(static_cast<char>(0xFE)), xC0 = _mm512_set1_epi8(static_cast<char>(0xC0));
+  const __m512i xC2 = _mm512_set1_epi8(static_cast<char>(0xC2)), xC3 = _mm512_set1_epi8(static_cast<char>(0xC3));
+  const __m512i x80 = _mm512_set1_epi8(static_cast<char>(0x80)), x40 = _mm512_set1_epi8(0x40);
+  uint64_t bad = 0, lead_in = 0, c3_in = 0;
+  size_t i = 0, j = 0;
+  while (i < n) {
+    const size_t m = std::min<size_t>(64, n - i);
+    const __mmask64 in = m == 64 ? ~__mmask64{0} : ((__mmask64{1} << m) - 1);
+    const __m512i b = _mm512_maskz_loadu_epi8(in, p + i);  // beyond the end: zeros, ASCII
+    const __mmask64 lead = _mm512_cmpeq_epi8_mask(_mm512_and_si512(b, xFE), xC2);
+    const __mmask64 cont = _mm512_cmpeq_epi8_mask(_mm512_and_si512(b, xC0), x80);
+    const __mmask64 ascii = _mm512_cmplt_epu8_mask(b, x80);
+    const __mmask64 c3 = _mm512_cmpeq_epi8_mask(b, xC3);
+    bad |= ~(lead | cont | ascii);
+    bad |= cont ^ ((lead << 1) | lead_in);  // also a lead as the last byte: the zero after it
+    const __mmask64 after_c3 = (c3 << 1) | c3_in;
+    lead_in = lead >> 63;
+    c3_in = c3 >> 63;
+    const __mmask64 keep = ~lead & in;
+    const auto count = static_cast<unsigned>(std::popcount(keep));
+    if (out) {
+      const __m512i v = _mm512_mask_blend_epi8(after_c3, b, _mm512_or_si512(b, x40));
+      const __m512i packed = _mm512_maskz_compress_epi8(keep, v);
+      _mm512_mask_storeu_epi8(out + j, count == 64 ? ~__mmask64{0} : ((__mmask64{1} << count) - 1), packed);
+    }
+    j += count;
+    i += m;
+  }
+  return (bad | lead_in) ? -1 : static_cast<int64_t>(j);
+}
+#endif
+
+int64_t latin1_from_utf8(std::string_view s, char* out) {
+#ifdef LIPBENCH_LATIN1_AVX512
+  static const bool wide = [] {
+    __builtin_cpu_init();
+    return std::getenv("LIPBENCH_NO_AVX512") == nullptr && __builtin_cpu_supports("avx512bw") &&
+           __builtin_cpu_supports("avx512vbmi2");
+  }();
+  if (wide && s.size() >= 64) return latin1_from_utf8_avx512(s, out);
+#endif
+  return latin1_from_utf8_scalar(s, out);
 }
 
 bool valid_utf8(std::string_view s) {
@@ -457,7 +522,13 @@ struct Obj {
   // when `view` is set, else `own`.
   const uint8_t* view = nullptr;
   size_t view_len = 0;
+  std::shared_ptr<const uint8_t> hold;  // keeps `view` alive when it points into a decoded buffer
   std::string own;
+  // Str of at least kEagerLatin1 bytes whose characters all fit latin1: the latin1 bytes, decoded
+  // when the string was read (the check that it is valid UTF-8 and the decoding in one pass; numpy
+  // arrays of Python 3 pickles at protocol 2 carry their data so).
+  std::shared_ptr<const uint8_t> latin1;
+  size_t latin1_len = 0;
   std::vector<Val> items;  // List, Tuple; Dict: k0 v0 k1 v1 ...
   GlobalId global{};
   std::string name;     // Global: "module.name"
@@ -808,9 +879,17 @@ class Parser {
   }
   /// Raw bytes of a data argument: bytes, a Python-2 str (its raw bytes) or a str (encoded as
   /// latin1, as numpy does). `tmp` holds a converted copy when needed.
-  std::string_view data_arg(const Val& v, std::string& tmp, const char* what) {
+  /// `owner`, when given, receives what keeps a decoded buffer alive (then the data need not be copied).
+  std::string_view data_arg(const Val& v, std::string& tmp, const char* what, std::shared_ptr<const void>* owner = nullptr) {
     Obj* o = as_obj(v);
-    if (o && (o->kind == OK::Bytes || o->kind == OK::Py2Str)) return o->text();
+    if (o && (o->kind == OK::Bytes || o->kind == OK::Py2Str)) {
+      if (owner && o->hold) *owner = o->hold;
+      return o->text();
+    }
+    if (o && o->kind == OK::Str && o->latin1) {
+      if (owner) *owner = o->latin1;
+      return std::string_view(reinterpret_cast<const char*>(o->latin1.get()), o->latin1_len);
+    }
     if (o && o->kind == OK::Str) {
       tmp = utf8_to_latin1(o->text(), what);
       return tmp;
@@ -850,13 +929,26 @@ class Parser {
     }
     return shape;
   }
-  std::shared_ptr<NdArray> make_array(const DType& dt, std::vector<int64_t> shape, bool fortran, std::string_view data) {
+  /// With `owner` (a buffer of the parse that `data` lies in) the array shares it instead of copying.
+  std::shared_ptr<NdArray> make_array(const DType& dt, std::vector<int64_t> shape, bool fortran, std::string_view data,
+                                      std::shared_ptr<const void> owner = nullptr) {
     const auto need = shape_nbytes(shape, dt.itemsize);
     if (!need) fail_op("numpy array shape " + format_shape(shape) + " is too large");
     if (*need != data.size())
       fail_op("numpy array of shape " + format_shape(shape) + " " + dt.descr() + " needs " + std::to_string(*need) +
               " bytes of data, the pickle has " + std::to_string(data.size()));
     charge(data.size());
+    if (owner) {
+      auto a = std::make_shared<NdArray>();
+      a->dtype = dt;
+      a->shape = std::move(shape);
+      a->fortran_order = fortran;
+      a->source = file_;
+      a->bytes = reinterpret_cast<const uint8_t*>(data.data());
+      a->nbytes = data.size();
+      a->owner = std::move(owner);
+      return a;
+    }
     return std::make_shared<NdArray>(NdArray::from_bytes(dt, std::move(shape), fortran, data.data(), data.size(), file_));
   }
 
@@ -926,14 +1018,15 @@ class Parser {
       case GlobalId::FromBuffer: {
         want(4);
         std::string tmp;
-        std::string_view data = data_arg(args[0], tmp, "numpy _frombuffer data");
+        std::shared_ptr<const void> owner;
+        std::string_view data = data_arg(args[0], tmp, "numpy _frombuffer data", &owner);
         const DType dt = expect(args[1], OK::DType, "numpy _frombuffer dtype").dtype;
         std::vector<int64_t> shape = shape_arg(args[2]);
         const std::string order = text_arg(args[3], "numpy _frombuffer order");
         if (order != "C" && order != "F") fail_op("numpy _frombuffer order '" + printable(order) + "' (expected 'C' or 'F')");
         Obj* o;
         Val v = new_obj(OK::Array, &o);
-        o->array = make_array(dt, std::move(shape), order == "F", data);
+        o->array = make_array(dt, std::move(shape), order == "F", data, std::move(owner));
         return v;
       }
       case GlobalId::CodecsEncode: {
@@ -944,6 +1037,17 @@ class Parser {
           fail_op("_codecs.encode with encoding '" + printable(enc) + "' is not supported (only latin1)");
         Obj* s = as_obj(args[0]);
         if (!s || (s->kind != OK::Str && s->kind != OK::Py2Str)) fail_op("_codecs.encode of a " + kind_of(args[0]));
+        if (s->kind == OK::Str && s->latin1) {  // decoded when read: shared, not copied
+          const std::shared_ptr<const uint8_t> buf = s->latin1;
+          const size_t len = s->latin1_len;
+          charge(len);
+          Obj* o;
+          Val v = new_obj(OK::Bytes, &o);  // (may move the objects: `s` is not used after this)
+          o->view = buf.get();
+          o->view_len = len;
+          o->hold = buf;
+          return v;
+        }
         std::string out = s->kind == OK::Py2Str ? std::string(s->text()) : utf8_to_latin1(s->text(), "_codecs.encode argument");
         charge(out.size());
         return text_obj(OK::Bytes, std::move(out));
@@ -1112,9 +1216,10 @@ class Parser {
       const DType dt = expect(st[k + 1], OK::DType, "numpy array dtype").dtype;
       const bool fortran = int_arg(st[k + 2], "numpy array is_fortran") != 0;
       std::string tmp;
-      std::string_view data = data_arg(st[k + 3], tmp, "numpy array data");
+      std::shared_ptr<const void> owner;
+      std::string_view data = data_arg(st[k + 3], tmp, "numpy array data", &owner);
       // The stub becomes the array in place: every memo reference to it sees the data.
-      o->array = make_array(dt, std::move(shape), fortran, data);
+      o->array = make_array(dt, std::move(shape), fortran, data, std::move(owner));
       o->kind = OK::Array;
       return;
     }
@@ -1298,9 +1403,21 @@ class Parser {
       case 0x8d: {
         const uint64_t len = le(op_ == 'X' ? 4 : op_ == 0x8c ? 1 : 8);
         const uint8_t* q = take(len);
-        if (!valid_utf8(std::string_view(reinterpret_cast<const char*>(q), static_cast<size_t>(len))))
-          fail_op("string is not valid UTF-8");
-        push(text_obj(OK::Str, q, static_cast<size_t>(len)));
+        const std::string_view sv(reinterpret_cast<const char*>(q), static_cast<size_t>(len));
+        std::shared_ptr<uint8_t> dec;
+        int64_t dec_len = -1;
+        if (len >= kEagerLatin1) {
+          dec = std::shared_ptr<uint8_t>(new uint8_t[len], std::default_delete<uint8_t[]>());  // not zero-filled
+          dec_len = latin1_from_utf8(sv, reinterpret_cast<char*>(dec.get()));  // ≥ 0: valid UTF-8, every character ≤ U+00FF
+        }
+        if (dec_len < 0 && !valid_utf8(sv)) fail_op("string is not valid UTF-8");
+        const Val v = text_obj(OK::Str, q, static_cast<size_t>(len));
+        if (dec_len >= 0) {
+          Obj* o = as_obj(v);
+          o->latin1 = std::move(dec);
+          o->latin1_len = static_cast<size_t>(dec_len);
+        }
+        push(v);
         break;
       }
       case 'B':

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <random>
 #include <sstream>
 
 #include "core/error.hpp"
@@ -383,6 +384,55 @@ TEST_CASE("malformed pickles are FormatErrors with specific messages", "[io][pic
   CHECK(error_of("cnumpy\nndarray\n.").find("holds the bare global 'numpy.ndarray'") != std::string::npos);
   CHECK(error_of("\x80\x02" + dtype_ops("f8", '<') + ".").find("numpy dtype object on its own") != std::string::npos);
   CHECK(error_of(B("\x80\x02]q\x00h\x00" "a.")).find("contains itself") != std::string::npos);
+}
+
+TEST_CASE("long latin1 strings decode as Python's latin1 encoding does, at every block boundary", "[io][pickle]") {
+  // UTF-8 of latin1 text by the textbook formula (one byte below 0x80, else C0|v>>6, 80|v&3F):
+  // the data numpy pickles at protocol 2 as _codecs.encode(str, 'latin1').
+  auto utf8_of = [](const std::string& latin1) {
+    std::string u;
+    for (const char ch : latin1) {
+      const auto v = static_cast<unsigned char>(ch);
+      if (v < 0x80) {
+        u += static_cast<char>(v);
+      } else {
+        u += static_cast<char>(0xC0 | (v >> 6));
+        u += static_cast<char>(0x80 | (v & 0x3F));
+      }
+    }
+    return u;
+  };
+  auto encode_pickle = [](const std::string& utf8) {
+    return "\x80\x02" "c_codecs\nencode\n" + binunicode(utf8) + binunicode("latin1") + "\x86R.";
+  };
+  std::mt19937 g(3);
+  for (const size_t n : {size_t{63}, size_t{64}, size_t{65}, size_t{130}, size_t{4095}, size_t{4096}, size_t{4097}, size_t{4160}, size_t{9001}}) {
+    std::string latin1(n, '\0');
+    for (auto& ch : latin1) ch = static_cast<char>(g() & 0xFF);
+    if (n > 70) latin1[63] = static_cast<char>(0xE9);  // a two-byte character across the first 64-byte block
+    const std::string u = utf8_of(latin1);
+    INFO("characters " << n << ", UTF-8 bytes " << u.size());
+    CHECK(parse(encode_pickle(u)).as_bytes() == latin1);
+    CHECK(parse("\x80\x02" + binunicode(u) + ".").as_str() == u);
+  }
+  // Invalid UTF-8 at and around the block boundaries, in long strings: refused as before.
+  const std::string ascii(4200, 'a');
+  for (const size_t at : {size_t{0}, size_t{62}, size_t{63}, size_t{64}, size_t{127}, size_t{4199}}) {
+    std::string lone_lead = ascii, lone_cont = ascii, lead_lead = ascii;
+    lone_lead[at] = '\xc3';                          // a lead followed by ASCII (or the end)
+    lone_cont[at] = '\x80';                          // a continuation after ASCII
+    lead_lead[at] = '\xc2';
+    if (at + 1 < lead_lead.size()) lead_lead[at + 1] = '\xc3';  // a lead after a lead
+    INFO("at byte " << at);
+    CHECK(error_of("\x80\x02" + binunicode(lone_lead) + ".").find("string is not valid UTF-8") != std::string::npos);
+    CHECK(error_of("\x80\x02" + binunicode(lone_cont) + ".").find("string is not valid UTF-8") != std::string::npos);
+    CHECK(error_of("\x80\x02" + binunicode(lead_lead) + ".").find("string is not valid UTF-8") != std::string::npos);
+  }
+  // Valid UTF-8 beyond latin1 (U+0100 at a block boundary): a string, but not latin1 data.
+  std::string wide = ascii;
+  wide.replace(63, 2, "\xc4\x80");
+  CHECK(parse("\x80\x02" + binunicode(wide) + ".").as_str() == wide);
+  CHECK(error_of(encode_pickle(wide)).find("character U+0100 cannot be encoded as latin1") != std::string::npos);
 }
 
 TEST_CASE("numpy states are validated", "[io][pickle]") {
