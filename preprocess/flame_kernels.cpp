@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <cstring>
 
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(LIPBENCH_NO_CLONES)
 // GCC 12's AVX-512 intrinsics pass _mm512_undefined_pd() as the unused merge source, which
@@ -126,20 +127,32 @@ __attribute__((target("avx2"))) void skin_avx2(const float* weights, const doubl
 
 // ---- AVX-512F --------------------------------------------------------------------------------
 
-/// NF frames × 64 elements (masked to `mk`) in registers over every direction.
-template <int NF>
+/// c ≠ 0 (either zero's sign) from the bits: an integer test, no float compare.
+inline bool nonzero(float c) {
+  uint32_t b;
+  std::memcpy(&b, &c, sizeof b);
+  return (b << 1) != 0;
+}
+
+/// NF frames × 64 elements in registers over every direction; Masked: only the lanes of `mk`.
+template <int NF, bool Masked>
 __attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512(float* const* dst, const float* const* coef,
                                                                                  const float* dirs, int64_t stride, int64_t K,
                                                                                  int64_t x0, const __mmask16* mk) {
   __m512 acc[NF][4];
+  __mmask16 m[4];
+#pragma GCC unroll 4
+  for (int q = 0; q < 4; ++q) m[q] = Masked ? mk[q] : static_cast<__mmask16>(0xFFFF);
 #pragma GCC unroll 4
   for (int f = 0; f < NF; ++f)
 #pragma GCC unroll 4
-    for (int q = 0; q < 4; ++q) acc[f][q] = _mm512_maskz_loadu_ps(mk[q], dst[f] + x0 + 16 * q);
+    for (int q = 0; q < 4; ++q)
+      acc[f][q] = Masked ? _mm512_maskz_loadu_ps(m[q], dst[f] + x0 + 16 * q) : _mm512_loadu_ps(dst[f] + x0 + 16 * q);
   for (int64_t k = 0; k < K; ++k) {
+    bool use[NF];
     bool any = false;
 #pragma GCC unroll 4
-    for (int f = 0; f < NF; ++f) any |= coef[f][k] != 0.0f;
+    for (int f = 0; f < NF; ++f) any |= (use[f] = nonzero(coef[f][k]));
     if (!any) continue;
     const float* d = dirs + k * stride + x0;
     if (k + 6 < K) {
@@ -151,12 +164,11 @@ __attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512
     }
     __m512 dv[4];
 #pragma GCC unroll 4
-    for (int q = 0; q < 4; ++q) dv[q] = _mm512_maskz_loadu_ps(mk[q], d + 16 * q);
+    for (int q = 0; q < 4; ++q) dv[q] = Masked ? _mm512_maskz_loadu_ps(m[q], d + 16 * q) : _mm512_loadu_ps(d + 16 * q);
 #pragma GCC unroll 4
     for (int f = 0; f < NF; ++f) {
-      const float c = coef[f][k];
-      if (c == 0.0f) continue;
-      const __m512 cv = _mm512_set1_ps(c);
+      if (!use[f]) continue;
+      const __m512 cv = _mm512_set1_ps(coef[f][k]);
 #pragma GCC unroll 4
       for (int q = 0; q < 4; ++q) acc[f][q] = _mm512_add_ps(acc[f][q], _mm512_mul_ps(dv[q], cv));
     }
@@ -164,27 +176,39 @@ __attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512
 #pragma GCC unroll 4
   for (int f = 0; f < NF; ++f)
 #pragma GCC unroll 4
-    for (int q = 0; q < 4; ++q) _mm512_mask_storeu_ps(dst[f] + x0 + 16 * q, mk[q], acc[f][q]);
+    for (int q = 0; q < 4; ++q) {
+      if (Masked) _mm512_mask_storeu_ps(dst[f] + x0 + 16 * q, m[q], acc[f][q]);
+      else _mm512_storeu_ps(dst[f] + x0 + 16 * q, acc[f][q]);
+    }
+}
+
+template <bool Masked>
+__attribute__((target("avx512f"), always_inline)) inline void blend_chunk_avx512(float* const* dst, const float* const* coef, int n,
+                                                                                 const float* dirs, int64_t stride, int64_t K,
+                                                                                 int64_t x0, const __mmask16* mk) {
+  for (int i0 = 0; i0 < n; i0 += 4) {
+    switch (std::min(4, n - i0)) {
+      case 4: blend_group_avx512<4, Masked>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
+      case 3: blend_group_avx512<3, Masked>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
+      case 2: blend_group_avx512<2, Masked>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
+      default: blend_group_avx512<1, Masked>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
+    }
+  }
 }
 
 __attribute__((target("avx512f"))) void blend_avx512(float* const* dst, const float* const* coef, int n, const float* dirs,
                                                      int64_t stride, int64_t K, int64_t w) {
-  for (int64_t x0 = 0; x0 < w; x0 += 64) {
-    const int64_t m = std::min<int64_t>(64, w - x0);
+  const int64_t body = w - w % 64;
+  for (int64_t x0 = 0; x0 < body; x0 += 64) blend_chunk_avx512<false>(dst, coef, n, dirs, stride, K, x0, nullptr);
+  if (body < w) {
+    const int64_t m = w - body;
     __mmask16 mk[4];
     for (int q = 0; q < 4; ++q) {
       const int64_t rem = m - 16 * q;
       mk[q] = rem >= 16 ? static_cast<__mmask16>(0xFFFF) : rem <= 0 ? static_cast<__mmask16>(0)
                                                                       : static_cast<__mmask16>((1u << rem) - 1u);
     }
-    for (int i0 = 0; i0 < n; i0 += 4) {
-      switch (std::min(4, n - i0)) {
-        case 4: blend_group_avx512<4>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
-        case 3: blend_group_avx512<3>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
-        case 2: blend_group_avx512<2>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
-        default: blend_group_avx512<1>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
-      }
-    }
+    blend_chunk_avx512<true>(dst, coef, n, dirs, stride, K, body, mk);
   }
 }
 
