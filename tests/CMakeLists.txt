@@ -190,7 +190,8 @@ endif()
 lipbench_test(test_reports LIBS lipbench::reports lipbench::render lipbench::io nlohmann_json::nlohmann_json ZLIB::ZLIB ${LIPBENCH_RENDER_TEST_LIBS} SOURCES reports/reports_test.cpp ${LIPBENCH_RENDER_TESTS} reports/ablation_table_test.cpp reports/published_match_test.cpp reports/report_paths_test.cpp
   reports/viewer_test.cpp)
 lipbench_test(test_runner LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/kernels_test.cpp runner/imitator_test.cpp runner/tiny_model_test.cpp runner/features_test.cpp runner/faceformer_test.cpp
-  runner/families_test.cpp)
+  runner/families_test.cpp
+  runner/tiny_checkpoints_test.cpp)
 lipbench_test(test_codetalker LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/codetalker_test.cpp)
 lipbench_test(test_adapt LIBS lipbench::runner lipbench::io nlohmann_json::nlohmann_json SOURCES runner/adapt_test.cpp)
 lipbench_test(test_reliability LIBS nlohmann_json::nlohmann_json SOURCES reliability/determinism_test.cpp reliability/interrupt_test.cpp reliability/fault_test.cpp)

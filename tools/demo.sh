@@ -21,14 +21,18 @@ say "2/8 FaceFormer layout (lipbench preprocess vocaset) → $out/faceformer"
 "$bin" preprocess vocaset --raw "$out/data" --out "$out/faceformer" --force -q
 say "3/8 HDF5 store (lipbench pack) → $out/data.h5"
 "$bin" pack --data "$out/data" --out "$out/data.h5" --force -q
-say "4/8 baselines fitted on train, predicted and evaluated on test (lipbench leaderboard)"
-"$bin" leaderboard --data "$out/data" --split test --methods static,mean,ridge,retrieval \
-  --out "$out/leaderboard" --quiet
-say "5/8 the in-house Imitator runner with the committed tiny model (lipbench run + eval)"
+say "4/8 the in-house Imitator runner with the committed tiny model (lipbench run)"
 "$bin" run --model "$model" --data "$out/data" --split test --out "$out/imitator_tiny" --force --quiet
-"$bin" eval --data "$out/data" --pred "$out/imitator_tiny" --split test --quiet --json "$out/leaderboard/imitator_tiny.json" >/dev/null
-say "   FaceFormer and CodeTalker: lipbench run reads their released .pth / .pth.tar checkpoints directly (docs/RUNNER.md)," \
-  "but no checkpoint of theirs trained on the synthetic set ships yet, so the demo leaves them out (random weights are never shown as a method)"
+say "5/8 baselines fitted on train; they and the tiny Imitator, FaceFormer and CodeTalker ranked on test (lipbench leaderboard --models)"
+# faceformer_tiny.pth and codetalker_tiny_stage2.pth.tar (its VQ-VAE codetalker_tiny_stage1.pth.tar beside it):
+# the two families (vocaset set-up) trained on the mini train split and saved in their official checkpoint
+# formats (tools/models/README.md); lipbench runs them with their official test rule: the unseen test
+# subject is conditioned on each of the 4 training subjects, each sequence-condition pair one item.
+"$bin" leaderboard --data "$out/data" --split test --methods "static,mean,ridge,retrieval,$out/imitator_tiny" \
+  --models "faceformer=$root/tools/models/faceformer_tiny.pth,codetalker=$root/tools/models/codetalker_tiny_stage2.pth.tar" \
+  --out "$out/leaderboard" --quiet
+cat "$out/leaderboard/leaderboard.md"
+# the report (its plots and viewer read one prediction per sequence) covers the methods with one condition
 results=()
 for m in static mean ridge retrieval imitator_tiny; do results+=("$out/leaderboard/$m.json"); done
 seq=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['id'])" "${results[0]}")
