@@ -4,6 +4,7 @@
 /// EvalRequest, the flags of `lipbench eval` one to one (pipeline/evaluate.hpp runs it).
 #include <cstdint>
 #include <optional>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,9 @@ struct EvalRequest {
   std::string split;       ///< empty = every predicted sequence
   std::string condition;   ///< which _condition_<name> file when a sequence has several; "all" = every one
                            ///< (each (sequence, condition) pair is scored and weighs the same)
+  /// The plots' own condition of a prediction folder (report: a method its result scored with
+  /// condition "all", drawn with one of them), by the folder's path; `condition` for the others.
+  std::map<std::string, std::string> plot_conditions;
   /// Which `_sample_<k>` prediction to score when a sequence has several; -1 = every sample (each
   /// (sequence, condition, sample) is one item of the mean, docs/CLI.md "Samples").
   int64_t sample = -1;

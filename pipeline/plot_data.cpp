@@ -23,6 +23,11 @@
 
 namespace lipbench::pipeline {
 
+const std::string& plot_condition(const EvalRequest& a, const std::string& pred) {
+  auto it = a.plot_conditions.find(pred);
+  return it != a.plot_conditions.end() ? it->second : a.condition;
+}
+
 const Sequence& find_sequence(const Dataset& d, const std::string& id) {
   auto it = d.sequences.find(id);
   if (it != d.sequences.end()) return it->second;
@@ -108,7 +113,7 @@ std::pair<io::PredictionSet, io::PredictionFile> prediction_of(const EvalRequest
                                                                const std::string& id) {
   if (is_prediction_file(pred)) return single_file(pred, id);
   io::PredictionSet ps = io::scan_predictions(pred, scan_options(a));
-  io::PredictionFile f = prediction_for(ps, a.condition, a.sample, id);
+  io::PredictionFile f = prediction_for(ps, plot_condition(a, pred), a.sample, id);
   return {ps, f};
 }
 
@@ -228,7 +233,7 @@ reports::Heatmap error_heatmap(const EvalRequest& a, const Dataset& d, const std
   std::vector<double> sum(static_cast<size_t>(V), 0.0);
   int64_t frames = 0;
   int used = 0;
-  for (const auto& f : io::select_predictions(ps, a.condition, a.sample)) {
+  for (const auto& f : io::select_predictions(ps, plot_condition(a, pred), a.sample)) {
     auto it = d.sequences.find(f.id);
     if (it == d.sequences.end() || it->second.subject != subject) continue;
     if (!sequence.empty() && f.id != sequence) continue;
@@ -310,7 +315,7 @@ reports::SideBySideVideo video_frames(const EvalRequest& a, const Dataset& d, co
   if (!a.mesh.empty()) faces = io::read_mesh(a.mesh).faces;
   if (faces.empty()) throw InputError(d.path, "the video needs mesh faces and the data has none: pass " + option_ref("mesh"));
   io::PredictionSet ps = io::scan_predictions(pred, scan_options(a));
-  io::PredictionFile f = prediction_for(ps, a.condition, a.sample, sequence);
+  io::PredictionFile f = prediction_for(ps, plot_condition(a, pred), a.sample, sequence);
   const CheckedPrediction p = load_checked_prediction(ps, f, s, d.fps, template_of(d, s.subject), prediction_conventions(a), V);
   metrics::AlignedPair al = metrics::align_frames(p.vertices, p.fps, s.vertices, d.fps);
   if (al.gt.frames == 0) throw FormatError(f.path, "no frames to compare after alignment");

@@ -27,6 +27,10 @@ namespace lipbench::pipeline {
 /// 25 fps predictions and upper face), as eval does, so every plot reads its data the same way.
 Dataset load_for_plot(EvalRequest& r, bool audio = false);
 
+/// The condition the plots read from prediction folder `pred`: r.plot_conditions' entry for it,
+/// else r.condition.
+const std::string& plot_condition(const EvalRequest& r, const std::string& pred);
+
 /// Lip distance curves of `sequence` for every prediction in `preds` — a folder, a store, or one
 /// .npy file (is_prediction_file: the prediction of `sequence` itself, e.g. what `lipbench run
 /// --out p.npy` writes) — (aligned with

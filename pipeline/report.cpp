@@ -183,8 +183,19 @@ ReportFolder write_report_folder(ReportRequest a) {
     std::vector<std::string> preds = a.preds;
     if (preds.empty())  // the results' own predictions, wherever the report runs from
       for (const auto& in : inputs)
-        if (auto p = resolve_result_path(in.path, in.result, "pred", "give the predictions with " + option_ref("pred")))
+        if (auto p = resolve_result_path(in.path, in.result, "pred", "give the predictions with " + option_ref("pred"))) {
           preds.push_back(*p);
+          // A method scored over every condition (a FaceFormer / CodeTalker run with the official
+          // test rule) is drawn with its first one, unless --condition names one for all.
+          const nlohmann::json& pr = in.result.contains("pred") ? in.result["pred"] : nlohmann::json();
+          if (a.e.condition.empty() && pr.is_object() && pr.contains("condition") && pr["condition"] == "all" && pr.contains("conditions") &&
+              pr["conditions"].is_array() && !pr["conditions"].empty() && pr["conditions"][0].is_string()) {
+            a.e.plot_conditions[*p] = pr["conditions"][0].get<std::string>();
+            if (a.on_note)
+              a.on_note("note: " + pipeline::prediction_name(*p) + " was scored over " + std::to_string(pr["conditions"].size()) +
+                        " conditions; its plots and viewer show condition " + a.e.plot_conditions[*p]);
+          }
+        }
     if (preds.empty()) throw OptionError("pred", "no prediction folders for the plots (give " + option_ref("pred") + ")");
     Dataset d = load_for_plot(a.e, /*audio=*/a.viewer.on);  // the viewer plays the sentences' audio
     // the results' own prediction rate, unless --pred-fps says otherwise
@@ -201,7 +212,7 @@ ReportFolder write_report_folder(ReportRequest a) {
       std::set<std::string> common;
       for (size_t k = 0; k < preds.size(); ++k) {
         std::set<std::string> ids;
-        for (const auto& f : io::select_predictions(io::scan_predictions(preds[k], scan_options(a.e)), a.e.condition, a.e.sample))
+        for (const auto& f : io::select_predictions(io::scan_predictions(preds[k], scan_options(a.e)), pipeline::plot_condition(a.e, preds[k]), a.e.sample))
           if (d.sequences.count(f.id) && (!scored || scored->count(f.id))) ids.insert(f.id);
         if (k == 0) common = ids;
         else {

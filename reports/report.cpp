@@ -161,7 +161,8 @@ void model_notes(ReportModel& model) {
   std::string line;
   for (const auto& m : model.methods) {
     if (m.first_token.empty()) continue;
-    by_token[m.first_token].push_back(m.name);
+    // "n/a": a FaceFormer or CodeTalker model, which has no first token: not a version mix
+    if (m.first_token != "n/a") by_token[m.first_token].push_back(m.name);
     line += (line.empty() ? "" : "; ") + ("`" + m.name + "` first_token " + m.first_token + ", sha256 " +
                                           m.model_sha256.substr(0, 12));
   }

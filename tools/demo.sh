@@ -32,9 +32,9 @@ say "5/8 baselines fitted on train; they and the tiny Imitator, FaceFormer and C
   --models "faceformer=$root/tools/models/faceformer_tiny.pth,codetalker=$root/tools/models/codetalker_tiny_stage2.pth.tar" \
   --out "$out/leaderboard" --quiet
 cat "$out/leaderboard/leaderboard.md"
-# the report (its plots and viewer read one prediction per sequence) covers the methods with one condition
+# the report: every method; FaceFormer and CodeTalker (scored over the 4 conditions) are drawn with their first
 results=()
-for m in static mean ridge retrieval imitator_tiny; do results+=("$out/leaderboard/$m.json"); done
+for m in static mean ridge retrieval imitator_tiny faceformer codetalker; do results+=("$out/leaderboard/$m.json"); done
 seq=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['id'])" "${results[0]}")
 subject=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['sequences'][0]['subject'])" "${results[0]}")
 say "6/8 style adaptation with the seed's settings and the official protocol (lipbench ablate stages, ablate refs)"
@@ -59,7 +59,7 @@ ridge=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))
 "$bin" plot heatmap --data "$out/data" --pred "$ridge" --subject "$subject" --out "$out/heatmap_ridge.png"
 # the video: ground truth | prediction | error, the lip-distance strip, the sentence's audio (H.264 + AAC)
 "$bin" plot video --data "$out/data" --pred "$ridge" --names ridge --sequence "$seq" --out "$out/video_ridge.mp4"
-"$bin" report --results "${results[@]}" --out "$out" --title "lipbench demo: baselines and the tiny Imitator on the synthetic mini set" --data "$out/data" --plots 0  # --data: the interactive viewer
+"$bin" report --results "${results[@]}" --out "$out" --title "lipbench demo: baselines and the tiny Imitator, FaceFormer and CodeTalker on the synthetic mini set" --data "$out/data" --plots 0  # --data: the interactive viewer
 say "8/8 BIWI's processed layout (synth --preset biwi-mini: V = 23370, 25 fps), baselines on CodeTalker's Test-A"
 "$bin" synth --preset biwi-mini --out "$out/biwi" --force -q
 "$bin" leaderboard --data "$out/biwi" --split test-a --methods static,mean,ridge,retrieval \

@@ -110,6 +110,15 @@ TEST_CASE("the report shows each method's first_token and short SHA-256 and flag
   CHECK_FALSE(test::any_contains(same.warnings, "first_token"));
   CHECK_THAT(slurp(f.dir / "same/report.md"), Contains("first_token zeros") && !Contains("different first_token"));
 
+  // A FaceFormer / CodeTalker model (first_token "n/a") beside an Imitator one: listed, no warning.
+  auto ff = a;
+  ff["prediction_provenance"]["first_token"] = "n/a";
+  ff["prediction_provenance"]["model_sha256"] = std::string(64, 'f');
+  std::ofstream(f.dir / "ff.json") << ff.dump(2);
+  const auto other = report({f.dir / "a.json", f.dir / "ff.json"}, "other", false);
+  CHECK_FALSE(test::any_contains(other.warnings, "first_token"));
+  CHECK_THAT(slurp(f.dir / "other/report.md"), Contains("first_token n/a, sha256 ffffffffffff") && !Contains("different first_token"));
+
   // Results without provenance: the report is what it was before (no model lines at all).
   auto plain = a;
   plain.erase("prediction_provenance");

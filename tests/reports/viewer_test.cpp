@@ -163,6 +163,36 @@ std::string eval_result(const test::ScratchDir& dir) {
 }
 }  // namespace
 
+TEST_CASE("report --data: a method scored over every condition is drawn with its first one beside single-condition ones", "[reports][viewer][cli]") {
+  // As the demo's FaceFormer and CodeTalker rows: eval --condition all over <seq>_condition_<s>.npy
+  // files (the official test rule), reported with methods of one prediction per sequence.
+  test::ScratchDir dir("viewer-conditions");
+  const std::string single = eval_result(dir);
+  const std::string multi = dir / "multi";
+  std::filesystem::create_directories(multi);
+  for (const auto& e : std::filesystem::directory_iterator(test::fixture("eval/pred"))) {
+    if (e.path().extension() != ".npy") continue;
+    for (const char* c : {"SubjectA", "SubjectB"})
+      std::filesystem::copy_file(e.path(), std::filesystem::path(multi) / (e.path().stem().string() + "_condition_" + c + ".npy"));
+  }
+  const std::string mres = dir / "m.json";
+  auto e = test::lipbench("eval --data " + kData + " --pred " + multi + " --condition all --json " + mres + " --quiet");
+  INFO(e.err);
+  REQUIRE(e.exit_code == 0);
+  REQUIRE(test::read_json(mres)["pred"]["condition"] == "all");
+  auto r = test::run("env -u DISPLAY " + kBin + " report --results " + single + " " + mres + " --data " + kData + " --mesh " + kMesh +
+                     " --plots 0 --out " + (dir / "out"));
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);  // was: exit 2, "has predictions for several conditions"
+  CHECK_THAT(r.err, Contains("note: multi was scored over 2 conditions; its plots and viewer show condition SubjectA"));
+  CHECK_THAT(test::slurp(dir / "out/report.html"), Contains("id=\"lbv-meta\""));
+  // --condition names one for every method: no such note (and the single-condition folder has none)
+  r = test::run("env -u DISPLAY " + kBin + " report --results " + mres + " --data " + kData + " --mesh " + kMesh +
+                " --plots 0 --condition SubjectB --out " + (dir / "out_b"));
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.err, !Contains("was scored over"));
+}
+
 TEST_CASE("report --data: the viewer by default, without three.js a note and a page, over the limit a note", "[reports][render][viewer][cli]") {
   test::ScratchDir dir("viewer-report");
   const std::string res = eval_result(dir);
