@@ -54,6 +54,7 @@ import torch.nn.functional as F
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import reference_imitator as ri  # noqa: E402
 import train_tiny_faceformer as tff  # noqa: E402
+import train_common as tc  # noqa: E402
 
 VQ_HEADS = 8        # num_attention_heads of the released stage-1 configs (lipbench assumes it)
 S2_HEADS = 4        # the biased mask's head count
@@ -322,10 +323,10 @@ def cmd_predict(argv):
     m, vq = load_pair(a.model)
     with open(os.path.join(a.data, "templates.pkl"), "rb") as fh:
         templates = pickle.load(fh, encoding="latin1")
-    subjects = list(dict.fromkeys(s for s, _ in tff.split_ids(a.data, "train")))
+    subjects = list(dict.fromkeys(s for s, _ in tc.split_ids(a.data, "train")[1]))
     os.makedirs(a.out, exist_ok=True)
     n = 0
-    for subj, sid in tff.split_ids(a.data, a.split):
+    for subj, sid in tc.split_ids(a.data, a.split)[1]:
         x, sr = ri.read_wav(os.path.join(a.data, "wav", sid + ".wav"))
         if sr != 16000:
             raise SystemExit("%s: %d Hz; predict reads 16 kHz wavs (train_tiny_faceformer.py resample)" % (sid, sr))
@@ -399,7 +400,7 @@ def main():
     lips = np.asarray(regions["regions"]["lips"], np.int64)
     lip_cols = torch.from_numpy(np.stack([lips * 3, lips * 3 + 1, lips * 3 + 2], 1).reshape(-1))
     pair = regions.get("lip_pair")
-    train = tff.split_ids(a.data, "train")
+    train = tc.split_ids(a.data, "train")[1]
     subjects = list(dict.fromkeys(s for s, _ in train))
     V3 = next(iter(templates.values())).size
     speeds = [float(v) for v in a.aug_speed.split(",") if v.strip()]
@@ -407,15 +408,15 @@ def main():
     for subj, sid in train:
         tpl = templates[subj].reshape(1, -1).astype(np.float32)
         gt60 = np.load(os.path.join(a.data, "vertices_npy", sid + ".npy")).astype(np.float32)
-        variants = [(tff.load_audio(a.data, sid), torch.from_numpy((gt60[::2] - tpl) * 1000.0))]
+        variants = [(tc.load_audio(a.data, sid), torch.from_numpy((gt60[::2] - tpl) * 1000.0))]
         for r in speeds:
-            variants.append((tff.load_audio(a.data, sid, r), torch.from_numpy((tff.speed_targets(gt60, r) - tpl) * 1000.0)))
+            variants.append((tc.load_audio(a.data, sid, r), torch.from_numpy((tc.speed_targets(gt60, r) - tpl) * 1000.0)))
         seqs.append((sid, subjects.index(subj), variants))
     vals = []
-    for subj, sid in tff.split_ids(a.data, "val"):
+    for subj, sid in tc.split_ids(a.data, "val")[1]:
         tpl = templates[subj].reshape(1, -1).astype(np.float32)
         gt = np.load(os.path.join(a.data, "vertices_npy", sid + ".npy")).astype(np.float32)[::2]
-        vals.append((sid, tff.load_audio(a.data, sid), torch.from_numpy((gt - tpl) * 1000.0), tpl * 1000.0))
+        vals.append((sid, tc.load_audio(a.data, sid), torch.from_numpy((gt - tpl) * 1000.0), tpl * 1000.0))
     print("train sequences: %d (%s); val sequences: %d" % (len(seqs), ", ".join(subjects), len(vals)))
 
     def sched_for(opt, total):
@@ -439,11 +440,7 @@ def main():
             l_rec = F.l1_loss(rec, off)
             l_lip = F.l1_loss(rec[:, lip_cols], off[:, lip_cols])
             loss = l_rec + qloss + l_lip
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(vq.parameters(), 1.0)
-            opt.step()
-            sched.step()
+            tc.train_step(vq.parameters(), opt, sched, loss)
             acc += [loss.item(), l_rec.item(), qloss.item()]
         acc /= len(seqs)
         if (ep + 1) % a.val_every == 0 or ep + 1 == a.epochs1:
@@ -486,7 +483,7 @@ def main():
                 e = (pred[:n] - off[:n]).view(n, -1, 3)[:, torch.from_numpy(lips)]
                 lm.append(e.norm(dim=2).max(1).values.mean().item())
                 if pair:
-                    ls.append(tff.lip_sync(pair, (off.numpy() + tpl).reshape(off.shape[0], -1, 3),
+                    ls.append(tc.lip_sync(pair, (off.numpy() + tpl).reshape(off.shape[0], -1, 3),
                                            (pred.numpy() + tpl).reshape(pred.shape[0], -1, 3)))
         lm, ls = float(np.mean(lm)), float(np.mean(ls)) if ls else 0.0
         return lm + ls, lm, ls
@@ -515,13 +512,8 @@ def main():
             l_lip = F.mse_loss(pred[:, lip_cols], off[:, lip_cols])
             loss = l_mse + a.w_reg * l_reg + a.w_vel * l_vel + a.w_lip * l_lip
             if a.w_style > 0:
-                W = model.learnable_style_emb.weight
-                loss = loss + a.w_style * ((W - W.mean(0, keepdim=True)) ** 2).sum(1).mean()
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-            opt.step()
-            sched.step()
+                loss = loss + a.w_style * tc.style_spread(model.learnable_style_emb.weight, 0)
+            tc.train_step(model.parameters(), opt, sched, loss)
             acc += [loss.item(), l_mse.item(), l_reg.item(), l_lip.item()]
         acc /= len(seqs)
         el = time.time() - t0

@@ -56,6 +56,7 @@ import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import reference_imitator as ri  # noqa: E402
+import train_common as tc  # noqa: E402
 
 PERIOD = 30          # vocaset set-up
 MAX_SEQ_LEN = 600    # the official buffers' length: PPE.pe has (600 // period + 1)·period rows
@@ -182,49 +183,6 @@ def predict_naive(model, audio, onehot):
         return out[0]
 
 
-def split_ids(data, split):
-    with open(os.path.join(data, "splits.json")) as fh:
-        sp = json.load(fh)[split]
-    lo, hi = sp["sentences"]
-    ids = []
-    for s in sp["subjects"]:
-        for n in range(lo, hi + 1):
-            i = "%s_sentence%02d" % (s, n)
-            if os.path.exists(os.path.join(data, "wav", i + ".wav")):
-                ids.append((s, i))
-    return ids
-
-
-def load_audio(data, seq_id, speed=1.0):
-    """16 kHz audio; speed r ≠ 1 plays the recording r times faster (pitch shifts with it)."""
-    x, sr = ri.read_wav(os.path.join(data, "wav", seq_id + ".wav"))
-    return ri.resample(x, sr * speed, 16000)
-
-
-def speed_targets(gt60, speed):
-    """30 fps targets for audio played `speed` times faster (speed 1 = gt60[::2])."""
-    n = int((gt60.shape[0] - 1) / (2.0 * speed)) + 1
-    t = np.arange(n) * 2.0 * speed
-    i0 = np.minimum(np.floor(t).astype(np.int64), gt60.shape[0] - 1)
-    i1 = np.minimum(i0 + 1, gt60.shape[0] - 1)
-    w = (t - i0)[:, None].astype(np.float32)
-    return gt60[i0] * (1 - w) + gt60[i1] * w
-
-
-def lip_sync(pair, g, p):
-    """lipbench eval's lip_sync (docs/METRICS.md): DTW-L1 of the lip-distance curves / T_G."""
-    dg = np.linalg.norm(g[:, pair["upper"]] - g[:, pair["lower"]], axis=1)
-    dp = np.linalg.norm(p[:, pair["upper"]] - p[:, pair["lower"]], axis=1)
-    D = np.full((len(dg) + 1, len(dp) + 1), np.inf)
-    D[0, 0] = 0.0
-    for i in range(1, len(dg) + 1):
-        c = np.abs(dg[i - 1] - dp)
-        row, prev = D[i], D[i - 1]
-        for j in range(1, len(dp) + 1):
-            row[j] = c[j - 1] + min(prev[j - 1], prev[j], row[j - 1])
-    return D[-1, -1] / len(dg)
-
-
 def official_state_dict(model):
     """The official names and shapes (faceformer.py's modules; PPE.pe is a buffer it saves)."""
     return {k: v.detach().clone().contiguous() for k, v in model.state_dict().items()}
@@ -269,11 +227,11 @@ def cmd_predict(argv):
     m = load_checkpoint(a.model)
     with open(os.path.join(a.data, "templates.pkl"), "rb") as fh:
         templates = pickle.load(fh, encoding="latin1")
-    train = [s for s, _ in split_ids(a.data, "train")]
+    train = [s for s, _ in tc.split_ids(a.data, "train")[1]]
     subjects = list(dict.fromkeys(train))
     os.makedirs(a.out, exist_ok=True)
     n = 0
-    for subj, sid in split_ids(a.data, a.split):
+    for subj, sid in tc.split_ids(a.data, a.split)[1]:
         x, sr = ri.read_wav(os.path.join(a.data, "wav", sid + ".wav"))
         if sr != 16000:
             raise SystemExit("%s: %d Hz; predict reads 16 kHz wavs (use `resample`)" % (sid, sr))
@@ -349,7 +307,7 @@ def main():
         regions = json.load(fh)
     lips = np.asarray(regions["regions"]["lips"], np.int64)
     pair = regions.get("lip_pair")
-    train = split_ids(a.data, "train")
+    train = tc.split_ids(a.data, "train")[1]
     subjects = list(dict.fromkeys(s for s, _ in train))
     V = next(iter(templates.values())).shape[0]
 
@@ -363,16 +321,16 @@ def main():
     for subj, sid in train:
         tpl = templates[subj].reshape(1, -1).astype(np.float32)
         gt60 = np.load(os.path.join(a.data, "vertices_npy", sid + ".npy")).astype(np.float32)
-        variants = [(load_audio(a.data, sid), torch.from_numpy((gt60[::2] - tpl) * 1000.0))]  # mm
+        variants = [(tc.load_audio(a.data, sid), torch.from_numpy((gt60[::2] - tpl) * 1000.0))]  # mm
         for r in speeds:
-            variants.append((load_audio(a.data, sid, r), torch.from_numpy((speed_targets(gt60, r) - tpl) * 1000.0)))
+            variants.append((tc.load_audio(a.data, sid, r), torch.from_numpy((tc.speed_targets(gt60, r) - tpl) * 1000.0)))
         seqs.append((sid, onehot(subjects.index(subj)), variants))
     print("train sequences: %d (%s)" % (len(seqs), ", ".join(subjects)))
     vals = []
-    for subj, sid in split_ids(a.data, "val") if a.val_every > 0 else []:
+    for subj, sid in tc.split_ids(a.data, "val")[1] if a.val_every > 0 else []:
         tpl = templates[subj].reshape(1, -1).astype(np.float32)
         gt = np.load(os.path.join(a.data, "vertices_npy", sid + ".npy")).astype(np.float32)[::2]
-        vals.append((sid, load_audio(a.data, sid), torch.from_numpy((gt - tpl) * 1000.0), tpl * 1000.0))
+        vals.append((sid, tc.load_audio(a.data, sid), torch.from_numpy((gt - tpl) * 1000.0), tpl * 1000.0))
     print("val sequences: %d, each with the %d training conditions (model selection only)" % (len(vals), len(subjects)))
 
     model = TinyFaceFormer(V * 3, len(subjects))
@@ -400,7 +358,7 @@ def main():
                     e = (pred[:n] - off[:n]).view(n, -1, 3)[:, torch.from_numpy(lips)]
                     lm.append(e.norm(dim=2).max(1).values.mean().item())
                     if pair:
-                        ls.append(lip_sync(pair, (off.numpy() + tpl).reshape(off.shape[0], -1, 3),
+                        ls.append(tc.lip_sync(pair, (off.numpy() + tpl).reshape(off.shape[0], -1, 3),
                                            (pred.numpy() + tpl).reshape(pred.shape[0], -1, 3)))
         lm, ls = float(np.mean(lm)), float(np.mean(ls)) if ls else 0.0
         return lm + ls, lm, ls
@@ -422,18 +380,11 @@ def main():
             pred = decode_cached(model, encode(model, audio, a.feat_dropout), oh)
             n = min(pred.shape[0], off.shape[0])
             p, y = pred[:n], off[:n]
-            l_mse = F.mse_loss(p, y)
-            l_vel = F.mse_loss(p[1:] - p[:-1], y[1:] - y[:-1])
-            l_lip = F.mse_loss(p[:, lip_cols], y[:, lip_cols])
+            l_mse, l_vel, l_lip = tc.motion_losses(p, y, lip_cols)
             loss = l_mse + a.w_vel * l_vel + a.w_lip * l_lip
             if a.w_style > 0:
-                W = model.obj_vector.weight
-                loss = loss + a.w_style * ((W - W.mean(1, keepdim=True)) ** 2).sum(0).mean()
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-            opt.step()
-            sched.step()
+                loss = loss + a.w_style * tc.style_spread(model.obj_vector.weight, 1)
+            tc.train_step(model.parameters(), opt, sched, loss)
             acc += [loss.item(), l_mse.item(), l_vel.item(), l_lip.item()]
         acc /= len(seqs)
         hist.append(acc.tolist())

@@ -43,40 +43,11 @@ import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import reference_imitator as ri  # noqa: E402
+import train_common as tc  # noqa: E402
 
 MINI = dict(ri.FULL, conv_dim=[64] * 7, hidden_size=64, num_layers=2, num_heads=4,
             intermediate_size=128, pos_conv_kernel=16, pos_conv_groups=4, feature_dim=64,
             decoder_heads=4, decoder_ffn=128, decoder_layers=1)
-
-
-def split_ids(data, split):
-    with open(os.path.join(data, "splits.json")) as fh:
-        sp = json.load(fh)[split]
-    lo, hi = sp["sentences"]
-    ids = []
-    for s in sp["subjects"]:
-        for n in range(lo, hi + 1):
-            i = "%s_sentence%02d" % (s, n)
-            if os.path.exists(os.path.join(data, "wav", i + ".wav")):
-                ids.append((s, i))
-    return sp["subjects"], ids
-
-
-def load_audio(data, seq_id, speed=1.0):
-    """16 kHz audio; speed r ≠ 1 plays the recording r times faster (pitch shifts with it)."""
-    x, sr = ri.read_wav(os.path.join(data, "wav", seq_id + ".wav"))
-    return ri.resample(x, sr * speed, 16000)
-
-
-def speed_targets(gt60, speed):
-    """Offsets at 30 fps for audio played `speed` times faster: frame k ↔ 60 fps index 2·k·speed,
-    linear interpolation (speed 1 = gt60[::2])."""
-    n = int((gt60.shape[0] - 1) / (2.0 * speed)) + 1
-    t = np.arange(n) * 2.0 * speed
-    i0 = np.minimum(np.floor(t).astype(np.int64), gt60.shape[0] - 1)
-    i1 = np.minimum(i0 + 1, gt60.shape[0] - 1)
-    w = (t - i0)[:, None].astype(np.float32)
-    return gt60[i0] * (1 - w) + gt60[i1] * w
 
 
 def encode(model, audio, feat_dropout=0.0):
@@ -181,7 +152,7 @@ def main():
         templates = pickle.load(fh, encoding="latin1")
     with open(os.path.join(a.data, "regions.json")) as fh:
         lips = np.asarray(json.load(fh)["regions"]["lips"], np.int64)
-    subjects, train = split_ids(a.data, "train")
+    subjects, train = tc.split_ids(a.data, "train")
     V = next(iter(templates.values())).shape[0]
     cfg = ri.check_config(dict(MINI, num_identity_classes=len(subjects), vertice_dim=V * 3))
     print("config:", json.dumps(cfg))
@@ -189,7 +160,7 @@ def main():
     speeds = [float(v) for v in a.aug_speed.split(",") if v.strip()]
     seqs = []
     for subj, sid in train:
-        audio = load_audio(a.data, sid)
+        audio = tc.load_audio(a.data, sid)
         gt = np.load(os.path.join(a.data, "vertices_npy", sid + ".npy")).astype(np.float32)[::2]
         off = (gt - templates[subj].reshape(1, -1).astype(np.float32)) * 1000.0  # mm
         oh = torch.zeros(1, len(subjects))
@@ -197,17 +168,17 @@ def main():
         variants = [(audio, torch.from_numpy(off))]
         gt60 = np.load(os.path.join(a.data, "vertices_npy", sid + ".npy")).astype(np.float32)
         for r in speeds:
-            o = (speed_targets(gt60, r) - templates[subj].reshape(1, -1).astype(np.float32)) * 1000.0
-            variants.append((load_audio(a.data, sid, r), torch.from_numpy(o)))
+            o = (tc.speed_targets(gt60, r) - templates[subj].reshape(1, -1).astype(np.float32)) * 1000.0
+            variants.append((tc.load_audio(a.data, sid, r), torch.from_numpy(o)))
         seqs.append((sid, audio, torch.from_numpy(off), oh, variants))
     print("train sequences: %d (%s)" % (len(seqs), ", ".join(subjects)))
     vals = []
     if a.val_every > 0:
-        _, val_ids = split_ids(a.data, "val")
+        _, val_ids = tc.split_ids(a.data, "val")
         for subj, sid in val_ids:
             gt = np.load(os.path.join(a.data, "vertices_npy", sid + ".npy")).astype(np.float32)[::2]
             off = (gt - templates[subj].reshape(1, -1).astype(np.float32)) * 1000.0
-            vals.append((sid, load_audio(a.data, sid), torch.from_numpy(off)))
+            vals.append((sid, tc.load_audio(a.data, sid), torch.from_numpy(off)))
         val_subj = val_ids[0][0]
         print("val sequences: %d (condition %d, model selection only)" % (len(vals), a.pred_condition))
     val_oh = torch.zeros(1, len(subjects))
@@ -215,19 +186,6 @@ def main():
 
     with open(os.path.join(a.data, "regions.json")) as fh:
         pair = json.load(fh).get("lip_pair")
-
-    def lip_sync(g, p):
-        """lipbench eval's lip_sync (docs/METRICS.md): DTW_L1 of the lip-distance curves / T_G."""
-        dg = np.linalg.norm(g[:, pair["upper"]] - g[:, pair["lower"]], axis=1)
-        dp = np.linalg.norm(p[:, pair["upper"]] - p[:, pair["lower"]], axis=1)
-        D = np.full((len(dg) + 1, len(dp) + 1), np.inf)
-        D[0, 0] = 0.0
-        for i in range(1, len(dg) + 1):
-            c = np.abs(dg[i - 1] - dp)
-            row, prev = D[i], D[i - 1]
-            for j in range(1, len(dp) + 1):
-                row[j] = c[j - 1] + min(prev[j - 1], prev[j], row[j - 1])
-        return D[-1, -1] / len(dg)
 
     def val_score():
         """(lip_max + lip_sync, lip_max, lip_sync) of the val split in mm (templates cancel in the lip
@@ -240,7 +198,7 @@ def main():
                 e = (pred[:n] - off[:n]).view(n, -1, 3)[:, torch.from_numpy(lips)]
                 lm.append(e.norm(dim=2).max(1).values.mean().item())
                 tpl = torch.from_numpy(templates[val_subj].reshape(-1, 3).astype(np.float32) * 1000.0)
-                ls.append(lip_sync((off.view(off.shape[0], -1, 3) + tpl).numpy(),
+                ls.append(tc.lip_sync(pair, (off.view(off.shape[0], -1, 3) + tpl).numpy(),
                                    (pred.view(pred.shape[0], -1, 3) + tpl).numpy()) if pair else 0.0)
         return float(np.mean(lm) + np.mean(ls)), float(np.mean(lm)), float(np.mean(ls))
 
@@ -276,18 +234,11 @@ def main():
             pred = predict_mm(model, encode(model, audio, a.feat_dropout), oh)
             n = min(pred.shape[0], off.shape[0])
             p, y = pred[:n], off[:n]
-            l_mse = F.mse_loss(p, y)
-            l_vel = F.mse_loss(p[1:] - p[:-1], y[1:] - y[:-1])
-            l_lip = F.mse_loss(p[:, lip_cols], y[:, lip_cols])
+            l_mse, l_vel, l_lip = tc.motion_losses(p, y, lip_cols)
             loss = l_mse + a.w_vel * l_vel + a.w_lip * l_lip
             if a.w_style > 0:
-                W = model.obj_vector.weight
-                loss = loss + a.w_style * ((W - W.mean(1, keepdim=True)) ** 2).sum(0).mean()
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-            opt.step()
-            sched.step()
+                loss = loss + a.w_style * tc.style_spread(model.obj_vector.weight, 1)
+            tc.train_step(model.parameters(), opt, sched, loss)
             acc += [loss.item(), l_mse.item(), l_vel.item(), l_lip.item()]
         acc /= len(seqs)
         hist.append(acc.tolist())
@@ -332,10 +283,10 @@ def main():
 
     if a.pred_dir:
         m = ri.load_model(a.out)
-        _, ids = split_ids(a.data, a.pred_split)
+        _, ids = tc.split_ids(a.data, a.pred_split)
         os.makedirs(a.pred_dir, exist_ok=True)
         for subj, sid in ids:
-            res = ri.forward(m, load_audio(a.data, sid), a.pred_condition, templates[subj], trace=False)
+            res = ri.forward(m, tc.load_audio(a.data, sid), a.pred_condition, templates[subj], trace=False)
             np.save(os.path.join(a.pred_dir, sid + ".npy"), res["vertices"].astype(np.float32))
         print("wrote %d predictions of split %s (condition %d) to %s"
               % (len(ids), a.pred_split, a.pred_condition, a.pred_dir))
