@@ -21,6 +21,17 @@ std::vector<std::string> split_commas(const std::string& s) {
   return out;
 }
 
+std::vector<std::string> split_on(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  for (;;) {
+    const size_t u = s.find(sep, start);
+    out.push_back(s.substr(start, u == std::string::npos ? std::string::npos : u - start));
+    if (u == std::string::npos) return out;
+    start = u + 1;
+  }
+}
+
 std::string join_comma(const std::vector<std::string>& items) {
   std::string out;
   for (size_t i = 0; i < items.size(); ++i) out += (i ? ", " : "") + items[i];

@@ -3,6 +3,7 @@
 /// Small string helpers shared by the pipeline and the commands.
 ///
 ///   split_commas("static,,ridge") == {"static", "ridge"}
+///   split_on("M003_001_0_0", '_') == {"M003", "001", "0", "0"}
 #include <string>
 #include <vector>
 
@@ -10,6 +11,10 @@ namespace lipbench {
 
 /// Comma list → items, in order (empty items dropped; no trimming).
 std::vector<std::string> split_commas(const std::string& s);
+
+/// `s` cut at every `sep`, empty items kept: split_on("a__b", '_') == {"a", "", "b"}, and
+/// split_on("", '_') == {""} (file-name fields and spelled-out lists whose count matters).
+std::vector<std::string> split_on(const std::string& s, char sep);
 
 /// Items joined with ", " (messages that list names).
 std::string join_comma(const std::vector<std::string>& items);

@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "core/error.hpp"
+#include "core/strings.hpp"
 #include "core/fs_probe.hpp"
 #include "io/audio.hpp"
 #include "io/dataset_loader.hpp"
@@ -47,14 +48,7 @@ int mead_code(const std::string& field, const std::vector<std::string>& names, c
 }  // namespace
 
 MeadName parse_mead_name(const std::string& stem, const std::string& file) {
-  std::vector<std::string> f;
-  size_t start = 0;
-  for (;;) {
-    const size_t u = stem.find('_', start);
-    f.push_back(stem.substr(start, u == std::string::npos ? std::string::npos : u - start));
-    if (u == std::string::npos) break;
-    start = u + 1;
-  }
+  const std::vector<std::string> f = split_on(stem, '_');
   if (f.size() != 4 || f[0].empty())
     throw FormatError(file, "is not named <subject>_<seq>_<emotion>_<intensity> (ProbTalk3D's 3D MEAD names, e.g. M003_001_0_0)");
   if (!all_digits(f[1])) throw FormatError(file, "sequence '" + f[1] + "' is not a number (names are <subject>_<seq>_<emotion>_<intensity>)");

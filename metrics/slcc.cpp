@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "core/strings.hpp"
 
 namespace lipbench::metrics {
 namespace {
@@ -120,14 +121,7 @@ double slcc_lip_intensity(const VertexArray& v, const std::vector<int32_t>& map)
 }
 
 SlccName parse_slcc_name(const std::string& id, const std::string& subject) {
-  std::vector<std::string> p;
-  size_t start = 0;
-  for (;;) {
-    const size_t u = id.find('_', start);
-    p.push_back(id.substr(start, u == std::string::npos ? std::string::npos : u - start));
-    if (u == std::string::npos) break;
-    start = u + 1;
-  }
+  const std::vector<std::string> p = split_on(id, '_');
   SlccName n;
   if (p.size() >= 5 && p[2] == "level") {  // Perceptual-3D-Talking-Head: M035_angry_level_2_001
     if (p[3] != "1" && p[3] != "2" && p[3] != "3")

@@ -11,6 +11,7 @@
 #include <utility>
 
 #include "core/error.hpp"
+#include "core/strings.hpp"
 #include "core/file_hash.hpp"
 #include "io/ndarray.hpp"
 #include "io/npy.hpp"
@@ -80,11 +81,7 @@ ParamLayout parse_flame_spec(const std::string& spec) {
   if (body.empty())
     throw OptionError("pred_params", "'" + spec + "' names no blocks: spell the columns out, e.g. flame:shape300,exp100,jaw3");
   std::vector<std::pair<std::string, int64_t>> blocks;
-  size_t start = 0;
-  while (start <= body.size()) {
-    const size_t comma = std::min(body.find(',', start), body.size());
-    const std::string tok = body.substr(start, comma - start);
-    start = comma + 1;
+  for (const std::string& tok : split_on(body, ',')) {
     size_t k = 0;
     while (k < tok.size() && tok[k] >= 'a' && tok[k] <= 'z') ++k;
     std::string name = tok.substr(0, k);
@@ -110,7 +107,6 @@ ParamLayout parse_flame_spec(const std::string& spec) {
       for (const auto& b : blocks)
         if (b.first == name) throw OptionError("pred_params", "block '" + name + "' is given twice in '" + spec + "'");
     blocks.emplace_back(name, w);
-    if (comma == body.size()) break;
   }
   return npy_layout(spec, "flame", blocks, "as spelled out in " + spec);
 }

@@ -37,14 +37,10 @@ std::string audio_file(const std::string& data, const std::string& id) {
 bool take_slcc(std::string& metrics) {
   std::vector<std::string> kept;
   bool found = false;
-  size_t start = 0;
-  for (;;) {
-    const size_t comma = metrics.find(',', start);
-    const std::string item = trimmed(metrics.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+  for (const std::string& piece : split_on(metrics, ',')) {
+    const std::string item = trimmed(piece);
     if (item == "slcc") found = true;
     else kept.push_back(item);
-    if (comma == std::string::npos) break;
-    start = comma + 1;
   }
   if (!found) return false;
   std::string out;
