@@ -20,6 +20,7 @@
 #include "io/regions.hpp"
 #include "preprocess/flame.hpp"
 #include "preprocess/output_folder.hpp"
+#include "preprocess/synth_preset.hpp"
 
 namespace lipbench::preprocess {
 namespace fs = std::filesystem;
@@ -318,24 +319,14 @@ SynthSummary generate_synth_mead(const SynthOptions& opt) {
     io::write_regions_json(rs.source, rs);
   }
   {
-    nlohmann::ordered_json j;
-    j["generator"] = "lipbench synth";
-    j["format_version"] = 1;
-    j["preset"] = "mead-mini";
-    j["layout"] = "3dmead";
-    j["seed"] = opt.seed;
-    j["fps"] = fps;
-    j["vertices"] = model.vertices;
+    nlohmann::ordered_json j = synth_json_head("mead-mini", "3dmead", opt, sum);
     j["flame_model"] = "generic_model.npz";
     j["flame_model_note"] = "synthetic, FLAME 2020's array layout (not FLAME: lipbench cannot ship it)";
     j["units"] = "meters";
     j["sequences"] = seq_json;
     write_file_atomic((tmp.path / "synth.json").string(), j.dump(2) + "\n");
   }
-  check_interrupted();
-  sum.bytes = folder_bytes(tmp.path);
-  move_folder_into_place(tmp, opt.out, opt.force);
-  return sum;
+  return finish_synth_preset(tmp, opt, sum);
 }
 
 }  // namespace lipbench::preprocess

@@ -19,6 +19,7 @@
 #include "io/pickle.hpp"
 #include "preprocess/output_folder.hpp"
 #include "preprocess/synth.hpp"
+#include "preprocess/synth_preset.hpp"
 
 namespace lipbench::preprocess {
 namespace fs = std::filesystem;
@@ -140,24 +141,14 @@ SynthSummary generate_synth_biwi(const SynthOptions& opt) {
     io::write_mesh((tmp.path / "BIWI.ply").string(), mesh);
   }
   {
-    ordered_json j;
-    j["generator"] = "lipbench synth";
-    j["format_version"] = 1;
-    j["preset"] = "biwi-mini";
-    j["layout"] = "biwi";
-    j["seed"] = opt.seed;
-    j["fps"] = fps;
-    j["vertices"] = V;
+    ordered_json j = synth_json_head("biwi-mini", "biwi", opt, sum);
     j["units"] = "meters";
     j["lip_pair"] = {{"upper", topo.lip_pair.upper}, {"lower", topo.lip_pair.lower}};
     j["lip_pair_note"] = "the synthetic head's lip pair; real BIWI has none known (eval skips lip_sync)";
     j["sequences"] = seq_json;
     write_file_atomic((tmp.path / "synth.json").string(), j.dump(2) + "\n");
   }
-  check_interrupted();
-  sum.bytes = folder_bytes(tmp.path);
-  move_folder_into_place(tmp, opt.out, opt.force);
-  return sum;
+  return finish_synth_preset(tmp, opt, sum);
 }
 
 }  // namespace lipbench::preprocess
