@@ -1,6 +1,7 @@
 add_library(lipbench_core
   atomic_file.cpp
   fd_io.cpp
+  huge_pages.cpp
   file_hash.cpp
   progress.cpp
   region.cpp

@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "core/error.hpp"
+#include "core/huge_pages.hpp"
 #include "io/ndarray.hpp"
 #include "io/npz.hpp"
 #include "io/pickle.hpp"
@@ -45,6 +46,42 @@ class Reader {
     for (size_t i = 0; i < out.size(); ++i)
       if (!std::isfinite(out[i]))
         throw FormatError(path_, "'" + key + "' holds a non-finite value (NaN or Inf) at element " + std::to_string(i));
+    return out;
+  }
+
+  /// The array `key` of shape (V, 3, K) as float32, direction-major (K × V × 3: each direction's
+  /// offsets contiguous, so that the layer adds a direction in one pass): converted and
+  /// transposed 16 rows at a time straight from the stored bytes, into memory on huge pages.
+  std::vector<float> directions(const std::string& key, int64_t V, int64_t& K) const {
+    const NdArray& a = array(key);
+    if (a.shape.size() != 3 || a.shape[0] != V || a.shape[1] != 3)
+      throw FormatError(path_, "'" + key + "' has shape " + format_shape(a.shape) + ", expected " + want_text({V, 3, -1}));
+    if (a.dtype.kind != 'f' && a.dtype.kind != 'i' && a.dtype.kind != 'u')
+      throw FormatError(path_, "'" + key + "' has dtype " + a.dtype.descr() + ", not a number type");
+    K = a.shape[2];
+    const int64_t rows = V * 3;
+    if (a.fortran_order || static_cast<int64_t>(a.nbytes) != rows * K * a.dtype.itemsize) {  // rare: the general path
+      std::vector<int64_t> s;
+      const std::vector<float> f = floats(key, {V, 3, -1}, s);
+      std::vector<float> out = huge_vector<float>(f.size());
+      for (int64_t r = 0; r < rows; ++r)
+        for (int64_t k = 0; k < K; ++k) out[static_cast<size_t>(k * rows + r)] = f[static_cast<size_t>(r * K + k)];
+      return out;
+    }
+    constexpr int64_t kRows = 16;
+    std::vector<float> out = huge_vector<float>(static_cast<size_t>(rows * K));
+    std::vector<float> block(static_cast<size_t>(kRows * K));
+    for (int64_t r0 = 0; r0 < rows; r0 += kRows) {
+      const int64_t nr = std::min(kRows, rows - r0);
+      convert_elements(a.dtype, a.bytes + static_cast<size_t>(r0 * K * a.dtype.itemsize), static_cast<size_t>(nr * K), block.data());
+      for (int64_t i = 0; i < nr * K; ++i)
+        if (!std::isfinite(block[static_cast<size_t>(i)]))
+          throw FormatError(path_, "'" + key + "' holds a non-finite value (NaN or Inf) at element " + std::to_string(r0 * K + i));
+      for (int64_t k = 0; k < K; ++k) {
+        float* dst = out.data() + static_cast<size_t>(k * rows + r0);
+        for (int64_t r = 0; r < nr; ++r) dst[r] = block[static_cast<size_t>(r * K + k)];
+      }
+    }
     return out;
   }
 
@@ -118,15 +155,6 @@ class Reader {
   const PyValue& root_;
 };
 
-/// (rows × dirs) → (dirs × rows): each direction's V × 3 offsets contiguous, so that the layer
-/// adds them with one pass per coefficient.
-std::vector<float> direction_major(const std::vector<float>& a, int64_t rows, int64_t dirs) {
-  std::vector<float> out(a.size());
-  for (int64_t r = 0; r < rows; ++r)
-    for (int64_t k = 0; k < dirs; ++k) out[static_cast<size_t>(k * rows + r)] = a[static_cast<size_t>(r * dirs + k)];
-  return out;
-}
-
 }  // namespace
 
 bool looks_like_flame_model(const std::vector<std::string>& keys) {
@@ -156,12 +184,8 @@ FlameModel flame_model_from_pickle(const PyValue& root, const std::string& path)
   const int64_t V = s[0];
   if (V < 3) throw FormatError(path, "'v_template' has " + std::to_string(V) + " vertices");
   m.vertices = V;
-  std::vector<float> dirs = r.floats("shapedirs", {V, 3, -1}, s);
-  m.shape_dirs = s[2];
-  m.shapedirs = direction_major(dirs, V * 3, m.shape_dirs);
-  dirs = r.floats("posedirs", {V, 3, -1}, s);
-  m.pose_dirs = s[2];
-  m.posedirs = direction_major(dirs, V * 3, m.pose_dirs);
+  m.shapedirs = r.directions("shapedirs", V, m.shape_dirs);
+  m.posedirs = r.directions("posedirs", V, m.pose_dirs);
   int64_t J = 0;
   m.j_regressor = r.regressor(V, J, m);
   m.joints = J;

@@ -15,6 +15,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/huge_pages.hpp"
 #include "io/mapped_file.hpp"
 
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(LIPBENCH_NO_CLONES)
@@ -559,6 +560,10 @@ class Parser {
     budget_ = 2 * n + (size_t{1} << 20);
   }
 
+  /// Arrays whose bytes lie in the pickle's own data share `owner` (the memory map that data is)
+  /// instead of copying them.
+  void share_data(std::shared_ptr<const void> owner) { data_owner_ = std::move(owner); }
+
   PyValue run() {
     for (;;) {
       if (pos_ >= n_) fail("truncated pickle at byte " + std::to_string(n_) + ": no STOP opcode");
@@ -577,6 +582,7 @@ class Parser {
  private:
   const uint8_t* p_;
   size_t n_;
+  std::shared_ptr<const void> data_owner_;
   size_t pos_ = 0;
   size_t op_pos_ = 0;
   uint8_t op_ = 0;
@@ -938,6 +944,8 @@ class Parser {
       fail_op("numpy array of shape " + format_shape(shape) + " " + dt.descr() + " needs " + std::to_string(*need) +
               " bytes of data, the pickle has " + std::to_string(data.size()));
     charge(data.size());
+    const auto* at = reinterpret_cast<const uint8_t*>(data.data());
+    if (!owner && data_owner_ && at >= p_ && at + data.size() <= p_ + n_) owner = data_owner_;  // a view into the map
     if (owner) {
       auto a = std::make_shared<NdArray>();
       a->dtype = dt;
@@ -1408,6 +1416,7 @@ class Parser {
         int64_t dec_len = -1;
         if (len >= kEagerLatin1) {
           dec = std::shared_ptr<uint8_t>(new uint8_t[len], std::default_delete<uint8_t[]>());  // not zero-filled
+          advise_huge_pages(dec.get(), static_cast<size_t>(len));
           dec_len = latin1_from_utf8(sv, reinterpret_cast<char*>(dec.get()));  // ≥ 0: valid UTF-8, every character ≤ U+00FF
         }
         if (dec_len < 0 && !valid_utf8(sv)) fail_op("string is not valid UTF-8");
@@ -1881,7 +1890,9 @@ PyValue parse_torch_pickle(const uint8_t* p, size_t n, const std::string& file, 
 
 PyValue read_pickle(const std::string& path, const PickleLimits& limits) {
   auto map = MappedFile::open(path);
-  return parse_pickle(map->data(), map->size(), path, limits);
+  Parser parser(map->data(), map->size(), path, limits, /*torch=*/false);
+  parser.share_data(map);
+  return parser.run();
 }
 
 std::string pickle_bytes(const PyValue& v) {

@@ -91,7 +91,13 @@ class CheckedPredictions final : public metrics::PredictionSource {
   CheckedPredictions(const io::PredictionSet& set, const std::vector<io::PredictionFile>& files, const Dataset& data,
                      const PredictionConventions& conventions, int64_t vertices)
       : set_(set), files_(files), data_(data), conventions_(conventions), vertices_(vertices),
-        dtypes_(files.size(), io::DType{'|', 0, 0}) {}
+        dtypes_(files.size(), io::DType{'|', 0, 0}) {
+    if (conventions_.params) {  // the scoring order: parameter files' identities computed a few at a time
+      std::vector<std::string> paths;
+      for (const auto& f : files_) paths.push_back(f.path);
+      conventions_.params->plan(paths);
+    }
+  }
 
   /// Keep each prediction as the engine scored it (the sample metrics read them again).
   void keep_scored() { kept_.resize(files_.size()); }

@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <filesystem>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <unordered_map>
 #include <map>
 #include <mutex>
 #include <set>
@@ -317,8 +320,98 @@ std::shared_ptr<const io::FlameModel> shared_flame_model(const std::string& path
   return c.model;
 }
 
+/// The identities computed ahead: entries keyed by their 300 shape coefficients (compared with
+/// ==, as flame_vertices compares frames), a null identity while a thread computes it, the oldest
+/// finished ones dropped beyond kKeep.
+struct ParamPredictions::IdentityCache {
+  static constexpr size_t kKeep = 64;  // 64 × 60 KB for FLAME
+  struct Entry {
+    std::vector<float> key;
+    std::shared_ptr<const preprocess::FlameIdentity> identity;  // null: being computed
+  };
+  std::mutex mutex;
+  std::condition_variable done;
+  std::vector<std::string> order;
+  std::unordered_map<std::string, size_t> position;
+  std::deque<Entry> entries;
+
+  Entry* find(const std::vector<float>& key) {
+    for (auto& e : entries)
+      if (e.key == key) return &e;
+    return nullptr;
+  }
+};
+
 ParamPredictions::ParamPredictions(ParamLayout layout, std::string model_path, std::shared_ptr<const io::FlameModel> model)
-    : layout_(std::move(layout)), model_path_(std::move(model_path)), model_(std::move(model)) {}
+    : layout_(std::move(layout)), model_path_(std::move(model_path)), model_(std::move(model)),
+      identities_(std::make_shared<IdentityCache>()) {}
+
+void ParamPredictions::plan(const std::vector<std::string>& files) const {
+  if (basis_) return;
+  std::lock_guard<std::mutex> lock(identities_->mutex);
+  identities_->order = files;
+  identities_->position.clear();
+  for (size_t i = 0; i < files.size(); ++i) identities_->position.emplace(files[i], i);
+}
+
+std::shared_ptr<const preprocess::FlameIdentity> ParamPredictions::identity_of(const std::string& file,
+                                                                               const std::vector<float>& key) const {
+  IdentityCache& c = *identities_;
+  std::unique_lock<std::mutex> lock(c.mutex);
+  if (c.order.empty()) return nullptr;  // no plan: flame_vertices sums it
+  for (;;) {
+    IdentityCache::Entry* e = c.find(key);
+    if (!e) break;
+    if (e->identity) return e->identity;
+    c.done.wait(lock);  // another thread is computing it
+  }
+  // Claim this identity and those of the next files of the plan (their shapes read here; a file
+  // that cannot be read is left to its own turn, which reports it).
+  std::vector<std::vector<float>> keys{key};
+  c.entries.push_back({key, nullptr});
+  const auto at = c.position.find(file);
+  const size_t from = at == c.position.end() ? c.order.size() : at->second + 1;
+  const std::vector<std::string> order(c.order.begin() + static_cast<std::ptrdiff_t>(std::min(from, c.order.size())),
+                                       c.order.begin() + static_cast<std::ptrdiff_t>(std::min(from + 2 * kIdentityBatch, c.order.size())));
+  lock.unlock();
+  for (const std::string& next : order) {
+    if (keys.size() >= kIdentityBatch) break;
+    std::vector<float> k;
+    try {
+      const preprocess::FlameParams q = read_param_file(next, layout_, *model_);
+      if (q.shape.empty() || q.frames < 1) continue;
+      k = preprocess::flame_identity_key(q, 0);
+    } catch (const Error&) {
+      continue;
+    }
+    lock.lock();
+    if (!c.find(k)) c.entries.push_back({k, nullptr}), keys.push_back(std::move(k));
+    lock.unlock();
+  }
+  std::vector<preprocess::FlameIdentity> ids;
+  std::exception_ptr failed;
+  try {
+    ids = preprocess::flame_identities(*model_, keys);
+  } catch (...) {
+    failed = std::current_exception();
+  }
+  lock.lock();
+  std::shared_ptr<const preprocess::FlameIdentity> mine;
+  for (size_t i = 0; i < keys.size(); ++i) {
+    auto it = std::find_if(c.entries.begin(), c.entries.end(), [&](const IdentityCache::Entry& e) { return e.key == keys[i] && !e.identity; });
+    if (it == c.entries.end()) continue;
+    if (failed) {
+      c.entries.erase(it);
+      continue;
+    }
+    it->identity = std::make_shared<const preprocess::FlameIdentity>(std::move(ids[i]));
+    if (i == 0) mine = it->identity;
+  }
+  while (c.entries.size() > IdentityCache::kKeep && c.entries.front().identity) c.entries.pop_front();
+  c.done.notify_all();
+  if (failed) std::rethrow_exception(failed);
+  return mine;
+}
 
 ParamPredictions::ParamPredictions(ParamLayout layout, std::shared_ptr<const io::BlendshapeBasis> basis)
     : layout_(std::move(layout)), model_path_(basis->source), basis_(std::move(basis)) {
@@ -387,7 +480,12 @@ std::vector<float> ParamPredictions::vertices(const std::string& file, int64_t* 
   const preprocess::FlameParams p = read_param_file(file, layout_, *model_);
   if (frames) *frames = p.frames;
   try {
-    return preprocess::flame_vertices(*model_, p, threads);
+    // With a plan (eval), the identity of frame 0's shape comes from the cache, computed with
+    // those of the next files' shapes; without one, flame_vertices sums it alone.
+    std::shared_ptr<const preprocess::FlameIdentity> known;
+    if (!p.shape.empty() && p.frames > 0)
+      known = identity_of(file, preprocess::flame_identity_key(p, 0));
+    return preprocess::flame_vertices(*model_, p, threads, 128, known.get());
   } catch (const Error&) {
     rethrow_located(file);
   }

@@ -77,6 +77,13 @@ class ParamPredictions {
   std::string extension() const { return layout_.container == "npz" ? ".npz" : ".npy"; }
   /// T × V × 3 vertices (float32, metres) of `file`, computed on `threads` threads.
   std::vector<float> vertices(const std::string& file, int64_t* frames, int threads = 1) const;
+  /// The order the files will be asked for in (eval's scoring order), so that vertices() can
+  /// compute the identities of the next few files' shapes together with the one it needs: one
+  /// pass through the model's 300 identity directions (18 MB for FLAME) for up to
+  /// kIdentityBatch sequences instead of one each. Only the speed changes, never a value.
+  /// Without a plan, each file's identity is computed alone.
+  void plan(const std::vector<std::string>& files) const;
+  static constexpr size_t kIdentityBatch = 8;
   /// The JSON record: {"layout", "container", "blocks" | "keys", "source", "flame_model":
   /// {"path", "sha256", "vertices", "shape_directions", "j_regressor"}}. Hashes the model file
   /// (core/file_hash.hpp's cache) on the first call.
@@ -88,6 +95,9 @@ class ParamPredictions {
   std::shared_ptr<const io::FlameModel> model_;
   std::shared_ptr<const io::BlendshapeBasis> basis_;
   std::vector<int64_t> column_of_row_;  ///< blendshapes: the weight column of each basis row
+  struct IdentityCache;                  ///< plan() and the identities computed ahead (param_predictions.cpp)
+  std::shared_ptr<IdentityCache> identities_;
+  std::shared_ptr<const preprocess::FlameIdentity> identity_of(const std::string& file, const std::vector<float>& key) const;
   std::vector<float> blend_vertices(const std::string& file, int64_t* frames) const;
 };
 

@@ -64,13 +64,58 @@ Affine compose(const Affine& a, const Affine& b) {
   return out;
 }
 
+/// The width of the column tiles the blend runs through (12 strips of the AVX-512 kernel): a
+/// tile's directions and the block's frames stay in the core's cache.
+constexpr int64_t kTile = 576;
+
+/// dst[i] (holding the template) + Σ_k coef[i][k] · shapedirs_k over the first S directions, n
+/// frames in one pass through the directions, tile by tile.
+void identity_sums(const io::FlameModel& m, float* const* dst, const float* const* coef, int n, int64_t S) {
+  const int64_t N = m.vertices * 3;
+  std::vector<float*> d(static_cast<size_t>(n));
+  for (int64_t x0 = 0; x0 < N; x0 += kTile) {
+    for (int i = 0; i < n; ++i) d[static_cast<size_t>(i)] = dst[i] + x0;
+    flame_kernels::blend(d.data(), coef, n, m.shapedirs.data() + x0, N, S, std::min<int64_t>(kTile, N - x0));
+  }
+}
+
 const float* row(const std::vector<float>& v, int64_t t, int64_t width) {
   return v.empty() ? nullptr : v.data() + t * width;
 }
 
 }  // namespace
 
-std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p, int threads, int64_t chunk) {
+std::vector<float> flame_identity_key(const FlameParams& p, int64_t t) {
+  std::vector<float> key(static_cast<size_t>(kFlameShapeSpace), 0.0f);
+  if (t >= 0 && t < p.frames && !p.shape.empty() && static_cast<int64_t>(p.shape.size()) >= (t + 1) * p.shape_count)
+    std::copy_n(p.shape.data() + t * p.shape_count, std::min(p.shape_count, kFlameShapeSpace), key.data());
+  return key;
+}
+
+std::vector<FlameIdentity> flame_identities(const io::FlameModel& m, const std::vector<std::vector<float>>& shapes) {
+  if (m.shape_dirs < kFlameShapeSpace)
+    throw FormatError(m.source, "has " + std::to_string(m.shape_dirs) + " shape directions, fewer than FLAME's " +
+                                    std::to_string(kFlameShapeSpace) + " identity directions");
+  std::vector<FlameIdentity> out(shapes.size());
+  std::vector<float*> dst;
+  std::vector<const float*> cf;
+  for (size_t i = 0; i < shapes.size(); ++i) {
+    if (static_cast<int64_t>(shapes[i].size()) != kFlameShapeSpace)
+      throw InputError(InputName("FLAME parameters"), "an identity needs " + std::to_string(kFlameShapeSpace) +
+                                                          " shape coefficients, not " + std::to_string(shapes[i].size()));
+    for (const float c : shapes[i])
+      if (!std::isfinite(c)) throw InputError(InputName("FLAME parameters"), "a shape coefficient is not finite (NaN or Inf)");
+    out[i].shape = shapes[i];
+    out[i].mesh = m.v_template;
+    dst.push_back(out[i].mesh.data());
+    cf.push_back(out[i].shape.data());
+  }
+  if (!dst.empty()) identity_sums(m, dst.data(), cf.data(), static_cast<int>(dst.size()), kFlameShapeSpace);
+  return out;
+}
+
+std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p, int threads, int64_t chunk,
+                                  const FlameIdentity* known) {
   if (m.joints != kJoints)
     throw FormatError(m.source, "has " + std::to_string(m.joints) + " joints; the FLAME layer needs FLAME's 5 "
                                 "(global, neck, jaw, left eye, right eye)");
@@ -143,36 +188,38 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
     if (shaped.size() < static_cast<size_t>(n * N)) shaped.resize(static_cast<size_t>(n * N));
     if (offsets.size() < static_cast<size_t>(n * N)) offsets.resize(static_cast<size_t>(n * N));
     auto blend = [&](int64_t begin, int64_t end) {
-      constexpr int64_t kBlock = flame_kernels::kMaxBlendFrames, kTile = 512;
+      constexpr int64_t kBlock = 128;
       const int64_t S = std::min<int64_t>(kFlameShapeSpace, K);
-      std::vector<float> cache(static_cast<size_t>(N));  // the sum after the shape block of `cache_of`
-      int64_t cache_of = -1;                              // a frame (of this range) whose shape is cached
-      auto same_shape = [&](int64_t a, int64_t b) {
-        return std::equal(coef.begin() + a * K, coef.begin() + a * K + S, coef.begin() + b * K);
-      };
+      // The shape sum (after the 300 identity directions) of the last identity this range computed,
+      // or the caller's `known` one.
+      std::vector<float> cache_kept;
+      const float* cache = nullptr;
+      const float* cache_shape = nullptr;  // its S coefficients
+      if (known && static_cast<int64_t>(known->shape.size()) == S && static_cast<int64_t>(known->mesh.size()) == N)
+        cache = known->mesh.data(), cache_shape = known->shape.data();
+      auto same_shape = [&](int64_t a, const float* b) { return std::equal(coef.begin() + a * K, coef.begin() + a * K + S, b); };
       for (int64_t b0 = begin; b0 < end; b0 += kBlock) {
         const int64_t nb = std::min<int64_t>(kBlock, end - b0);
         // leader[i]: the frame whose shape sum frame b0 + i copies (itself: it computes it; -2: the cache)
         std::array<int64_t, kBlock> leader{};
-        int64_t last_leader = -1;
+        std::vector<int64_t> leaders;
         for (int64_t i = 0; i < nb; ++i) {
           const int64_t f = b0 + i;
-          if (i > 0 && same_shape(f, f - 1)) leader[static_cast<size_t>(i)] = leader[static_cast<size_t>(i - 1)];
-          else if (i == 0 && cache_of >= 0 && same_shape(f, cache_of)) leader[0] = -2;
-          else leader[static_cast<size_t>(i)] = f, last_leader = f;
+          if (i > 0 && same_shape(f, coef.data() + (f - 1) * K)) leader[static_cast<size_t>(i)] = leader[static_cast<size_t>(i - 1)];
+          else if (cache && same_shape(f, cache_shape)) leader[static_cast<size_t>(i)] = -2;
+          else leader[static_cast<size_t>(i)] = f, leaders.push_back(f);
         }
-        // The leaders' shape sums first, direction by direction over the whole frame: usually one
-        // frame per sequence, whose pass through the 300 identity directions is a stream through
-        // memory that no other frame shares.
-        for (int64_t i = 0; i < nb; ++i) {
-          const int64_t f = b0 + i;
-          if (leader[static_cast<size_t>(i)] != f) continue;
-          float* sf = shaped.data() + static_cast<size_t>(f * N);
-          std::copy_n(m.v_template.data(), N, sf);
-          for (int64_t k = 0; k < S; ++k) {
-            const float c = coef[static_cast<size_t>(f * K + k)];
-            if (c != 0.0f) flame_kernels::axpy(sf, m.shapedirs.data() + static_cast<size_t>(k * N), c, N);  // 0 · d changes nothing
+        // The leaders' shape sums first, in one pass through the identity directions (usually one
+        // frame per sequence of a new identity).
+        if (!leaders.empty()) {
+          std::vector<float*> dst;
+          std::vector<const float*> cf;
+          for (const int64_t f : leaders) {
+            dst.push_back(shaped.data() + static_cast<size_t>(f * N));
+            cf.push_back(coef.data() + static_cast<size_t>(f * K));
+            std::copy_n(m.v_template.data(), N, dst.back());
           }
+          identity_sums(m, dst.data(), cf.data(), static_cast<int>(leaders.size()), S);
         }
         for (int64_t x0 = 0; x0 < N; x0 += kTile) {
           const int64_t w = std::min<int64_t>(kTile, N - x0);
@@ -181,10 +228,13 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
           std::array<const float*, kBlock> cf{};
           for (int64_t i = 0; i < nb; ++i) {
             const int64_t l = leader[static_cast<size_t>(i)];
-            if (l == -2) std::copy_n(cache.data() + x0, w, tile(shaped, b0 + i));
+            if (l == -2) std::copy_n(cache + x0, w, tile(shaped, b0 + i));
             else if (l != b0 + i) std::copy_n(tile(shaped, l), w, tile(shaped, b0 + i));
           }
-          if (last_leader >= 0) std::copy_n(tile(shaped, last_leader), w, cache.data() + x0);
+          if (!leaders.empty()) {  // the last new identity becomes the cache, before its expression is added
+            if (cache_kept.empty()) cache_kept.resize(static_cast<size_t>(N));
+            std::copy_n(tile(shaped, leaders.back()), w, cache_kept.data() + x0);
+          }
           for (int64_t i = 0; i < nb; ++i) {  // the expression directions, every frame
             dst[static_cast<size_t>(i)] = tile(shaped, b0 + i);
             cf[static_cast<size_t>(i)] = coef.data() + static_cast<size_t>((b0 + i) * K + S);
@@ -198,7 +248,7 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
           }
           flame_kernels::blend(dst.data(), cf.data(), static_cast<int>(nb), m.posedirs.data() + x0, N, P, w);
         }
-        if (last_leader >= 0) cache_of = last_leader;
+        if (!leaders.empty()) cache = cache_kept.data(), cache_shape = coef.data() + static_cast<size_t>(leaders.back() * K);
       }
     };
     const int64_t nt = std::min<int64_t>(n_threads, n);

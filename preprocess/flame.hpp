@@ -46,12 +46,32 @@ struct FlameParams {
   std::vector<float> translation;   ///< T × 3, metres
 };
 
+/// A shaped identity: v_template + Σ_k shape_k · shapedirs_k over the 300 identity directions (in
+/// float32, k in order, a zero coefficient skipped): the start of every frame with that shape.
+struct FlameIdentity {
+  std::vector<float> shape;  ///< the 300 coefficients (a layout's fewer padded with zeros)
+  std::vector<float> mesh;   ///< V × 3
+};
+
+/// The 300 identity coefficients of frame t of `p` as flame_vertices reads them (zero-padded;
+/// all zero without a shape block).
+std::vector<float> flame_identity_key(const FlameParams& p, int64_t t);
+
+/// The identities of `shapes` (each 300 coefficients) in one pass through the model's identity
+/// directions: of n identities, each direction is read from memory once, not n times. The same
+/// bits as flame_vertices' own sums. 	hrow InputError for a shape that is not 300 finite
+///        values; FormatError(m.source, ...) for a model with fewer than 300 shape directions
+std::vector<FlameIdentity> flame_identities(const io::FlameModel& m, const std::vector<std::vector<float>>& shapes);
+
 /// Vertices T × V × 3 (float32) of `p` through model `m`, computed `chunk` frames at a time over
-/// `threads` threads (results do not depend on either).
+/// `threads` threads (results do not depend on either). `known`, when given, is an identity
+/// computed before (flame_identities): the frames whose shape coefficients equal its `shape`
+/// start from its mesh instead of summing the identity directions again (the same bits).
 /// \throw InputError(InputName("FLAME parameters"), ...) when a block's size does not match its
 ///        count and the frame count, a count exceeds the model's directions, or a value is not
 ///        finite (naming the block and the frame); FormatError(m.source, ...) when the model has
 ///        fewer than 300 shape directions or not 5 joints.
-std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p, int threads = 1, int64_t chunk = 64);
+std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p, int threads = 1, int64_t chunk = 128,
+                                  const FlameIdentity* known = nullptr);
 
 }  // namespace lipbench::preprocess

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
+#include <vector>
 
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(LIPBENCH_NO_CLONES)
 // GCC 12's AVX-512 intrinsics pass _mm512_undefined_pd() as the unused merge source, which
@@ -134,82 +135,94 @@ inline bool nonzero(float c) {
   return (b << 1) != 0;
 }
 
-/// NF frames × 64 elements in registers over every direction; Masked: only the lanes of `mk`.
+/// NF frames × 48 elements in registers through the `na` listed directions: `pc` holds their
+/// coefficients direction-major (pc[NF·a + f]), `rows` their first elements. No branch in the
+/// loop: a listed direction is added to every frame of the group, a zero coefficient included
+/// (dst + 0·d is dst for every finite d and dst ≠ −0; see blend_avx512). Masked: only the lanes
+/// of `mk`.
 template <int NF, bool Masked>
-__attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512(float* const* dst, const float* const* coef,
-                                                                                 const float* dirs, int64_t stride, int64_t K,
+__attribute__((target("avx512f"), always_inline)) inline void blend_strip_avx512(float* const* dst, const float* pc,
+                                                                                 const float* const* rows, int64_t na,
                                                                                  int64_t x0, const __mmask16* mk) {
-  __m512 acc[NF][4];
-  __mmask16 m[4];
-#pragma GCC unroll 4
-  for (int q = 0; q < 4; ++q) m[q] = Masked ? mk[q] : static_cast<__mmask16>(0xFFFF);
-#pragma GCC unroll 4
+  __m512 acc[NF][3];
+  __mmask16 m[3];
+#pragma GCC unroll 3
+  for (int q = 0; q < 3; ++q) m[q] = Masked ? mk[q] : static_cast<__mmask16>(0xFFFF);
+#pragma GCC unroll 8
   for (int f = 0; f < NF; ++f)
-#pragma GCC unroll 4
-    for (int q = 0; q < 4; ++q)
+#pragma GCC unroll 3
+    for (int q = 0; q < 3; ++q)
       acc[f][q] = Masked ? _mm512_maskz_loadu_ps(m[q], dst[f] + x0 + 16 * q) : _mm512_loadu_ps(dst[f] + x0 + 16 * q);
-  for (int64_t k = 0; k < K; ++k) {
-    bool use[NF];
-    bool any = false;
-#pragma GCC unroll 4
-    for (int f = 0; f < NF; ++f) any |= (use[f] = nonzero(coef[f][k]));
-    if (!any) continue;
-    const float* d = dirs + k * stride + x0;
-    if (k + 6 < K) {
-      const char* pf = reinterpret_cast<const char*>(d + 6 * stride);
-      _mm_prefetch(pf, _MM_HINT_T0);
-      _mm_prefetch(pf + 64, _MM_HINT_T0);
-      _mm_prefetch(pf + 128, _MM_HINT_T0);
-      _mm_prefetch(pf + 192, _MM_HINT_T0);
-    }
-    __m512 dv[4];
-#pragma GCC unroll 4
-    for (int q = 0; q < 4; ++q) dv[q] = Masked ? _mm512_maskz_loadu_ps(m[q], d + 16 * q) : _mm512_loadu_ps(d + 16 * q);
-#pragma GCC unroll 4
+  for (int64_t a = 0; a < na; ++a) {
+    const float* d = rows[a] + x0;
+    __m512 dv[3];
+#pragma GCC unroll 3
+    for (int q = 0; q < 3; ++q) dv[q] = Masked ? _mm512_maskz_loadu_ps(m[q], d + 16 * q) : _mm512_loadu_ps(d + 16 * q);
+#pragma GCC unroll 8
     for (int f = 0; f < NF; ++f) {
-      if (!use[f]) continue;
-      const __m512 cv = _mm512_set1_ps(coef[f][k]);
-#pragma GCC unroll 4
-      for (int q = 0; q < 4; ++q) acc[f][q] = _mm512_add_ps(acc[f][q], _mm512_mul_ps(dv[q], cv));
+      const __m512 cv = _mm512_set1_ps(pc[a * NF + f]);
+#pragma GCC unroll 3
+      for (int q = 0; q < 3; ++q) acc[f][q] = _mm512_add_ps(acc[f][q], _mm512_mul_ps(dv[q], cv));
     }
   }
-#pragma GCC unroll 4
+#pragma GCC unroll 8
   for (int f = 0; f < NF; ++f)
-#pragma GCC unroll 4
-    for (int q = 0; q < 4; ++q) {
+#pragma GCC unroll 3
+    for (int q = 0; q < 3; ++q) {
       if (Masked) _mm512_mask_storeu_ps(dst[f] + x0 + 16 * q, m[q], acc[f][q]);
       else _mm512_storeu_ps(dst[f] + x0 + 16 * q, acc[f][q]);
     }
 }
 
-template <bool Masked>
-__attribute__((target("avx512f"), always_inline)) inline void blend_chunk_avx512(float* const* dst, const float* const* coef, int n,
+/// A group of NF frames over the whole width: the directions that any of them uses listed once
+/// (a direction whose NF coefficients are all zero skipped, e.g. 27 of the 36 pose directions of
+/// a jaw-only pose), then strip by strip of 48 elements.
+template <int NF>
+__attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512(float* const* dst, const float* const* coef,
                                                                                  const float* dirs, int64_t stride, int64_t K,
-                                                                                 int64_t x0, const __mmask16* mk) {
-  for (int i0 = 0; i0 < n; i0 += 4) {
-    switch (std::min(4, n - i0)) {
-      case 4: blend_group_avx512<4, Masked>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
-      case 3: blend_group_avx512<3, Masked>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
-      case 2: blend_group_avx512<2, Masked>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
-      default: blend_group_avx512<1, Masked>(dst + i0, coef + i0, dirs, stride, K, x0, mk); break;
-    }
+                                                                                 int64_t w, float* pc, const float** rows) {
+  int64_t na = 0;
+  for (int64_t k = 0; k < K; ++k) {
+    bool any = false;
+#pragma GCC unroll 8
+    for (int f = 0; f < NF; ++f) any |= nonzero(coef[f][k]);
+    if (!any) continue;
+#pragma GCC unroll 8
+    for (int f = 0; f < NF; ++f) pc[na * NF + f] = coef[f][k];
+    rows[na++] = dirs + k * stride;
   }
-}
-
-__attribute__((target("avx512f"))) void blend_avx512(float* const* dst, const float* const* coef, int n, const float* dirs,
-                                                     int64_t stride, int64_t K, int64_t w) {
-  const int64_t body = w - w % 64;
-  for (int64_t x0 = 0; x0 < body; x0 += 64) blend_chunk_avx512<false>(dst, coef, n, dirs, stride, K, x0, nullptr);
+  if (na == 0) return;
+  const int64_t body = w - w % 48;
+  for (int64_t x0 = 0; x0 < body; x0 += 48) blend_strip_avx512<NF, false>(dst, pc, rows, na, x0, nullptr);
   if (body < w) {
-    const int64_t m = w - body;
-    __mmask16 mk[4];
-    for (int q = 0; q < 4; ++q) {
-      const int64_t rem = m - 16 * q;
+    __mmask16 mk[3];
+    for (int q = 0; q < 3; ++q) {
+      const int64_t rem = w - body - 16 * q;
       mk[q] = rem >= 16 ? static_cast<__mmask16>(0xFFFF) : rem <= 0 ? static_cast<__mmask16>(0)
                                                                       : static_cast<__mmask16>((1u << rem) - 1u);
     }
-    blend_chunk_avx512<true>(dst, coef, n, dirs, stride, K, body, mk);
+    blend_strip_avx512<NF, true>(dst, pc, rows, na, body, mk);
   }
+}
+
+/// Groups of 8 frames (24 accumulators), the rest in groups of 4, 2 and 1.
+/// A direction listed for a group is added to each of its frames, so a frame whose coefficient
+/// is zero while another's is not gets dst + (±0): the same float as skipping it, except for
+/// dst = −0 with a +0 product (→ +0). No sum the FLAME layer blends into can be −0: `offsets`
+/// start from +0 (a round-to-nearest sum is −0 only when both terms are), and a −0 of `shaped`
+/// (a template coordinate −0 with no identity or expression on it) is read only as
+/// (double) shaped + (double) offsets, or times a regressor weight added to a +0 sum, where ±0
+/// give the same result. Directions must be finite (io::read_flame_model checks).
+__attribute__((target("avx512f"))) void blend_avx512(float* const* dst, const float* const* coef, int n, const float* dirs,
+                                                     int64_t stride, int64_t K, int64_t w) {
+  thread_local std::vector<float> pc;
+  thread_local std::vector<const float*> rows;
+  if (pc.size() < static_cast<size_t>(8 * K)) pc.resize(static_cast<size_t>(8 * K)), rows.resize(static_cast<size_t>(K));
+  int i0 = 0;
+  for (; i0 + 8 <= n; i0 += 8) blend_group_avx512<8>(dst + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data());
+  if (i0 + 4 <= n) blend_group_avx512<4>(dst + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data()), i0 += 4;
+  if (i0 + 2 <= n) blend_group_avx512<2>(dst + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data()), i0 += 2;
+  if (i0 < n) blend_group_avx512<1>(dst + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data());
 }
 
 /// One coordinate of eight vertices, shaped + offsets in double, from the interleaved floats.
@@ -230,6 +243,17 @@ __attribute__((target("avx512f"))) void skin_avx512(const float* weights, const 
   // out[3l + r]: from a = [x0..x7 | y0..y7] (indices 0-15) and b = [z0..z7 | …] (16-23)
   const __m512i lo = _mm512_setr_epi32(0, 8, 16, 1, 9, 17, 2, 10, 18, 3, 11, 19, 4, 12, 20, 5);
   const __m512i hi = _mm512_setr_epi32(13, 21, 6, 14, 22, 7, 15, 23, 0, 0, 0, 0, 0, 0, 0, 0);
+  // Which of a joint's 12 entries can be other than zero: 2 all, 1 the diagonal and the
+  // translation (an unrotated joint: its off-diagonal entries are exactly 0), 0 the diagonal only
+  // (the root of an unposed head: [I | 0]). Adding w · 0 = ±0 to a sum that started at +0
+  // changes no value (the header's rule for zero weights), so the zero entries are skipped.
+  int kind[kJoints];
+  for (int j = 0; j < kJoints; ++j) {
+    const double* a = A + j * 12;
+    const bool off = a[1] != 0.0 || a[2] != 0.0 || a[4] != 0.0 || a[6] != 0.0 || a[8] != 0.0 || a[9] != 0.0;
+    const bool trans = a[3] != 0.0 || a[7] != 0.0 || a[11] != 0.0;
+    kind[j] = off ? 2 : trans ? 1 : 0;
+  }
   const int64_t body = V - V % 8;
   for (int64_t v0 = 0; v0 < body; v0 += 8) {
     __m512d T[12];
@@ -238,8 +262,20 @@ __attribute__((target("avx512f"))) void skin_avx512(const float* weights, const 
       const __m256 wf = _mm256_loadu_ps(weights + j * V + v0);
       if (_mm256_movemask_ps(_mm256_cmp_ps(wf, _mm256_setzero_ps(), _CMP_NEQ_UQ)) == 0) continue;
       const __m512d wd = _mm512_cvtps_pd(wf);
+      const double* a = A + j * 12;
+      if (kind[j] == 2) {
 #pragma GCC unroll 12
-      for (int e = 0; e < 12; ++e) T[e] = _mm512_add_pd(T[e], _mm512_mul_pd(wd, _mm512_set1_pd(A[j * 12 + e])));
+        for (int e = 0; e < 12; ++e) T[e] = _mm512_add_pd(T[e], _mm512_mul_pd(wd, _mm512_set1_pd(a[e])));
+        continue;
+      }
+      T[0] = _mm512_add_pd(T[0], _mm512_mul_pd(wd, _mm512_set1_pd(a[0])));
+      T[5] = _mm512_add_pd(T[5], _mm512_mul_pd(wd, _mm512_set1_pd(a[5])));
+      T[10] = _mm512_add_pd(T[10], _mm512_mul_pd(wd, _mm512_set1_pd(a[10])));
+      if (kind[j] == 1) {
+        T[3] = _mm512_add_pd(T[3], _mm512_mul_pd(wd, _mm512_set1_pd(a[3])));
+        T[7] = _mm512_add_pd(T[7], _mm512_mul_pd(wd, _mm512_set1_pd(a[7])));
+        T[11] = _mm512_add_pd(T[11], _mm512_mul_pd(wd, _mm512_set1_pd(a[11])));
+      }
     }
     const float* s = shaped + 3 * v0;
     const float* o = offsets + 3 * v0;
