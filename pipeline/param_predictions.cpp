@@ -485,7 +485,7 @@ std::vector<float> ParamPredictions::vertices(const std::string& file, int64_t* 
     std::shared_ptr<const preprocess::FlameIdentity> known;
     if (!p.shape.empty() && p.frames > 0)
       known = identity_of(file, preprocess::flame_identity_key(p, 0));
-    return preprocess::flame_vertices(*model_, p, threads, 128, known.get());
+    return preprocess::flame_vertices(*model_, p, threads, 64, known.get());
   } catch (const Error&) {
     rethrow_located(file);
   }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
 #include <cmath>
 #include <string>
 #include <thread>
@@ -180,7 +181,7 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
     // the same bits, done once.
     // Scratch kept between calls (eval converts one sequence after another on each thread): no
     // page faults and no zeroing of fresh memory per sequence. Every element is written before it
-    // is read: `shaped` from the template or a leader, `offsets` zeroed tile by tile below.
+    // is read: `shaped` from its frame's identity, `offsets` from +0, tile by tile below.
     // (References, so that the worker threads below use the calling thread's buffers.)
     thread_local std::vector<float> shaped_kept, offsets_kept;
     std::vector<float>& shaped = shaped_kept;
@@ -190,65 +191,65 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
     auto blend = [&](int64_t begin, int64_t end) {
       constexpr int64_t kBlock = 128;
       const int64_t S = std::min<int64_t>(kFlameShapeSpace, K);
-      // The shape sum (after the 300 identity directions) of the last identity this range computed,
-      // or the caller's `known` one.
-      std::vector<float> cache_kept;
+      // Identities: each distinct shape of a block summed once, into a buffer of its own, in one
+      // pass through the identity directions; the last one is kept for the next block (or the
+      // caller's `known` one is used) when its frames have the same shape.
+      std::vector<std::vector<float>> ids;  // this block's new identities
+      std::vector<float> cache_kept;        // the last block's last one
       const float* cache = nullptr;
-      const float* cache_shape = nullptr;  // its S coefficients
+      const float* cache_shape = nullptr;   // its S coefficients
       if (known && static_cast<int64_t>(known->shape.size()) == S && static_cast<int64_t>(known->mesh.size()) == N)
         cache = known->mesh.data(), cache_shape = known->shape.data();
       auto same_shape = [&](int64_t a, const float* b) { return std::equal(coef.begin() + a * K, coef.begin() + a * K + S, b); };
       for (int64_t b0 = begin; b0 < end; b0 += kBlock) {
         const int64_t nb = std::min<int64_t>(kBlock, end - b0);
-        // leader[i]: the frame whose shape sum frame b0 + i copies (itself: it computes it; -2: the cache)
-        std::array<int64_t, kBlock> leader{};
-        std::vector<int64_t> leaders;
+        // base[i]: the identity frame b0 + i starts from
+        std::array<const float*, kBlock> base{};
+        std::vector<int64_t> leaders;  // the frames of the new identities, in order
+        std::vector<size_t> id_of(static_cast<size_t>(nb));
         for (int64_t i = 0; i < nb; ++i) {
           const int64_t f = b0 + i;
-          if (i > 0 && same_shape(f, coef.data() + (f - 1) * K)) leader[static_cast<size_t>(i)] = leader[static_cast<size_t>(i - 1)];
-          else if (cache && same_shape(f, cache_shape)) leader[static_cast<size_t>(i)] = -2;
-          else leader[static_cast<size_t>(i)] = f, leaders.push_back(f);
+          if (i > 0 && same_shape(f, coef.data() + (f - 1) * K)) id_of[static_cast<size_t>(i)] = id_of[static_cast<size_t>(i - 1)];
+          else if (cache && same_shape(f, cache_shape)) id_of[static_cast<size_t>(i)] = SIZE_MAX;
+          else id_of[static_cast<size_t>(i)] = leaders.size(), leaders.push_back(f);
         }
-        // The leaders' shape sums first, in one pass through the identity directions (usually one
-        // frame per sequence of a new identity).
+        if (ids.size() < leaders.size()) ids.resize(leaders.size());
         if (!leaders.empty()) {
           std::vector<float*> dst;
           std::vector<const float*> cf;
-          for (const int64_t f : leaders) {
-            dst.push_back(shaped.data() + static_cast<size_t>(f * N));
-            cf.push_back(coef.data() + static_cast<size_t>(f * K));
-            std::copy_n(m.v_template.data(), N, dst.back());
+          for (size_t l = 0; l < leaders.size(); ++l) {
+            ids[l] = m.v_template;
+            dst.push_back(ids[l].data());
+            cf.push_back(coef.data() + static_cast<size_t>(leaders[l] * K));
           }
           identity_sums(m, dst.data(), cf.data(), static_cast<int>(leaders.size()), S);
         }
+        for (int64_t i = 0; i < nb; ++i) {
+          const size_t id = id_of[static_cast<size_t>(i)];
+          base[static_cast<size_t>(i)] = id == SIZE_MAX ? cache : ids[id].data();
+        }
         for (int64_t x0 = 0; x0 < N; x0 += kTile) {
           const int64_t w = std::min<int64_t>(kTile, N - x0);
-          auto tile = [&](std::vector<float>& buf, int64_t f) { return buf.data() + static_cast<size_t>(f * N + x0); };
           std::array<float*, kBlock> dst{};
-          std::array<const float*, kBlock> cf{};
-          for (int64_t i = 0; i < nb; ++i) {
-            const int64_t l = leader[static_cast<size_t>(i)];
-            if (l == -2) std::copy_n(cache + x0, w, tile(shaped, b0 + i));
-            else if (l != b0 + i) std::copy_n(tile(shaped, l), w, tile(shaped, b0 + i));
-          }
-          if (!leaders.empty()) {  // the last new identity becomes the cache, before its expression is added
-            if (cache_kept.empty()) cache_kept.resize(static_cast<size_t>(N));
-            std::copy_n(tile(shaped, leaders.back()), w, cache_kept.data() + x0);
-          }
-          for (int64_t i = 0; i < nb; ++i) {  // the expression directions, every frame
-            dst[static_cast<size_t>(i)] = tile(shaped, b0 + i);
+          std::array<const float*, kBlock> from{}, cf{};
+          for (int64_t i = 0; i < nb; ++i) {  // the expression directions, every frame, from its identity
+            dst[static_cast<size_t>(i)] = shaped.data() + static_cast<size_t>((b0 + i) * N + x0);
+            from[static_cast<size_t>(i)] = base[static_cast<size_t>(i)] + x0;
             cf[static_cast<size_t>(i)] = coef.data() + static_cast<size_t>((b0 + i) * K + S);
           }
-          flame_kernels::blend(dst.data(), cf.data(), static_cast<int>(nb), m.shapedirs.data() + static_cast<size_t>(S * N + x0), N,
-                               K - S, w);
-          for (int64_t i = 0; i < nb; ++i) {  // the pose offsets, from zero
-            std::fill_n(tile(offsets, b0 + i), w, 0.0f);
-            dst[static_cast<size_t>(i)] = tile(offsets, b0 + i);
+          flame_kernels::blend(dst.data(), from.data(), cf.data(), static_cast<int>(nb),
+                               m.shapedirs.data() + static_cast<size_t>(S * N + x0), N, K - S, w);
+          for (int64_t i = 0; i < nb; ++i) {  // the pose offsets, from +0
+            dst[static_cast<size_t>(i)] = offsets.data() + static_cast<size_t>((b0 + i) * N + x0);
+            from[static_cast<size_t>(i)] = nullptr;
             cf[static_cast<size_t>(i)] = feat.data() + static_cast<size_t>((b0 + i) * P);
           }
-          flame_kernels::blend(dst.data(), cf.data(), static_cast<int>(nb), m.posedirs.data() + x0, N, P, w);
+          flame_kernels::blend(dst.data(), from.data(), cf.data(), static_cast<int>(nb), m.posedirs.data() + x0, N, P, w);
         }
-        if (!leaders.empty()) cache = cache_kept.data(), cache_shape = coef.data() + static_cast<size_t>(leaders.back() * K);
+        if (!leaders.empty()) {
+          cache_kept.swap(ids[leaders.size() - 1]);
+          cache = cache_kept.data(), cache_shape = coef.data() + static_cast<size_t>(leaders.back() * K);
+        }
       }
     };
     const int64_t nt = std::min<int64_t>(n_threads, n);

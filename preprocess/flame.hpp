@@ -71,7 +71,7 @@ std::vector<FlameIdentity> flame_identities(const io::FlameModel& m, const std::
 ///        count and the frame count, a count exceeds the model's directions, or a value is not
 ///        finite (naming the block and the frame); FormatError(m.source, ...) when the model has
 ///        fewer than 300 shape directions or not 5 joints.
-std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p, int threads = 1, int64_t chunk = 128,
+std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p, int threads = 1, int64_t chunk = 64,
                                   const FlameIdentity* known = nullptr);
 
 }  // namespace lipbench::preprocess

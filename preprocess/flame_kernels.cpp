@@ -20,6 +20,12 @@ namespace {
 
 // ---- the plain loops (level 0; the AVX2 skinning is the same code compiled for AVX2) ----------
 
+/// dst[0, w) = start[0, w), or +0 where start is null; nothing when start is dst.
+inline void start_values(float* dst, const float* start, int64_t w) {
+  if (start == nullptr) std::fill_n(dst, w, 0.0f);
+  else if (start != dst) std::copy_n(start, w, dst);
+}
+
 /// One frame's blend: direction k by direction k, skipping zero coefficients.
 inline void blend_frame(float* __restrict dst, const float* coef, const float* __restrict dirs, int64_t stride, int64_t K,
                         int64_t x0, int64_t x1) {
@@ -140,21 +146,32 @@ inline bool nonzero(float c) {
 /// loop: a listed direction is added to every frame of the group, a zero coefficient included
 /// (dst + 0·d is dst for every finite d and dst ≠ −0; see blend_avx512). Masked: only the lanes
 /// of `mk`.
-template <int NF, bool Masked>
-__attribute__((target("avx512f"), always_inline)) inline void blend_strip_avx512(float* const* dst, const float* pc,
-                                                                                 const float* const* rows, int64_t na,
-                                                                                 int64_t x0, const __mmask16* mk) {
+template <int NF, bool Masked, bool Prefetch = false>
+__attribute__((target("avx512f"), always_inline)) inline void blend_strip_avx512(float* const* dst, const float* const* start,
+                                                                                 const float* pc, const float* const* rows,
+                                                                                 int64_t na, int64_t x0, const __mmask16* mk,
+                                                                                 int64_t ahead = 0) {
   __m512 acc[NF][3];
   __mmask16 m[3];
 #pragma GCC unroll 3
   for (int q = 0; q < 3; ++q) m[q] = Masked ? mk[q] : static_cast<__mmask16>(0xFFFF);
 #pragma GCC unroll 8
-  for (int f = 0; f < NF; ++f)
+  for (int f = 0; f < NF; ++f) {
+    const float* s0 = start[f];
 #pragma GCC unroll 3
     for (int q = 0; q < 3; ++q)
-      acc[f][q] = Masked ? _mm512_maskz_loadu_ps(m[q], dst[f] + x0 + 16 * q) : _mm512_loadu_ps(dst[f] + x0 + 16 * q);
+      acc[f][q] = s0 == nullptr ? _mm512_setzero_ps()
+                  : Masked      ? _mm512_maskz_loadu_ps(m[q], s0 + x0 + 16 * q)
+                                : _mm512_loadu_ps(s0 + x0 + 16 * q);
+  }
   for (int64_t a = 0; a < na; ++a) {
     const float* d = rows[a] + x0;
+    if (Prefetch) {  // the same strip of the next columns (the caller's next tile) into L2
+      const char* pf = reinterpret_cast<const char*>(d + ahead);
+      _mm_prefetch(pf, _MM_HINT_T1);
+      _mm_prefetch(pf + 64, _MM_HINT_T1);
+      _mm_prefetch(pf + 128, _MM_HINT_T1);
+    }
     __m512 dv[3];
 #pragma GCC unroll 3
     for (int q = 0; q < 3; ++q) dv[q] = Masked ? _mm512_maskz_loadu_ps(m[q], d + 16 * q) : _mm512_loadu_ps(d + 16 * q);
@@ -178,9 +195,10 @@ __attribute__((target("avx512f"), always_inline)) inline void blend_strip_avx512
 /// (a direction whose NF coefficients are all zero skipped, e.g. 27 of the 36 pose directions of
 /// a jaw-only pose), then strip by strip of 48 elements.
 template <int NF>
-__attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512(float* const* dst, const float* const* coef,
-                                                                                 const float* dirs, int64_t stride, int64_t K,
-                                                                                 int64_t w, float* pc, const float** rows) {
+__attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512(float* const* dst, const float* const* start,
+                                                                                 const float* const* coef, const float* dirs,
+                                                                                 int64_t stride, int64_t K, int64_t w, float* pc,
+                                                                                 const float** rows, int64_t ahead) {
   int64_t na = 0;
   for (int64_t k = 0; k < K; ++k) {
     bool any = false;
@@ -191,9 +209,15 @@ __attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512
     for (int f = 0; f < NF; ++f) pc[na * NF + f] = coef[f][k];
     rows[na++] = dirs + k * stride;
   }
-  if (na == 0) return;
+  if (na == 0) {  // nothing to add: the start values (or zeros) as they are
+    for (int f = 0; f < NF; ++f) start_values(dst[f], start[f], w);
+    return;
+  }
   const int64_t body = w - w % 48;
-  for (int64_t x0 = 0; x0 < body; x0 += 48) blend_strip_avx512<NF, false>(dst, pc, rows, na, x0, nullptr);
+  if (ahead > 0)
+    for (int64_t x0 = 0; x0 < body; x0 += 48) blend_strip_avx512<NF, false, true>(dst, start, pc, rows, na, x0, nullptr, ahead);
+  else
+    for (int64_t x0 = 0; x0 < body; x0 += 48) blend_strip_avx512<NF, false>(dst, start, pc, rows, na, x0, nullptr);
   if (body < w) {
     __mmask16 mk[3];
     for (int q = 0; q < 3; ++q) {
@@ -201,7 +225,7 @@ __attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512
       mk[q] = rem >= 16 ? static_cast<__mmask16>(0xFFFF) : rem <= 0 ? static_cast<__mmask16>(0)
                                                                       : static_cast<__mmask16>((1u << rem) - 1u);
     }
-    blend_strip_avx512<NF, true>(dst, pc, rows, na, body, mk);
+    blend_strip_avx512<NF, true>(dst, start, pc, rows, na, body, mk);
   }
 }
 
@@ -213,16 +237,20 @@ __attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512
 /// (a template coordinate −0 with no identity or expression on it) is read only as
 /// (double) shaped + (double) offsets, or times a regressor weight added to a +0 sum, where ±0
 /// give the same result. Directions must be finite (io::read_flame_model checks).
-__attribute__((target("avx512f"))) void blend_avx512(float* const* dst, const float* const* coef, int n, const float* dirs,
-                                                     int64_t stride, int64_t K, int64_t w) {
+__attribute__((target("avx512f"))) void blend_avx512(float* const* dst, const float* const* start, const float* const* coef,
+                                                     int n, const float* dirs, int64_t stride, int64_t K, int64_t w) {
   thread_local std::vector<float> pc;
   thread_local std::vector<const float*> rows;
   if (pc.size() < static_cast<size_t>(8 * K)) pc.resize(static_cast<size_t>(8 * K)), rows.resize(static_cast<size_t>(K));
   int i0 = 0;
-  for (; i0 + 8 <= n; i0 += 8) blend_group_avx512<8>(dst + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data());
-  if (i0 + 4 <= n) blend_group_avx512<4>(dst + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data()), i0 += 4;
-  if (i0 + 2 <= n) blend_group_avx512<2>(dst + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data()), i0 += 2;
-  if (i0 < n) blend_group_avx512<1>(dst + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data());
+  // The first group also prefetches the next w columns of the directions (the caller's next
+  // tile, when there is one within the stride) while the others find this tile in L2.
+  const int64_t ahead = w < stride ? w : 0;
+  for (; i0 + 8 <= n; i0 += 8)
+    blend_group_avx512<8>(dst + i0, start + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data(), i0 == 0 ? ahead : 0);
+  if (i0 + 4 <= n) blend_group_avx512<4>(dst + i0, start + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data(), 0), i0 += 4;
+  if (i0 + 2 <= n) blend_group_avx512<2>(dst + i0, start + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data(), 0), i0 += 2;
+  if (i0 < n) blend_group_avx512<1>(dst + i0, start + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data(), i0 == 0 ? ahead : 0);
 }
 
 /// One coordinate of eight vertices, shaped + offsets in double, from the interleaved floats.
@@ -324,15 +352,23 @@ int level() noexcept {
 #endif
 }
 
-void blend(float* const* dst, const float* const* coef, int n, const float* dirs, int64_t stride, int64_t K, int64_t w,
-           int lvl) noexcept {
+void blend(float* const* dst, const float* const* start, const float* const* coef, int n, const float* dirs, int64_t stride,
+           int64_t K, int64_t w, int lvl) noexcept {
   lvl = std::min(lvl, level());
 #ifdef LIPBENCH_FLAME_VECTOR
-  if (lvl >= 2) return blend_avx512(dst, coef, n, dirs, stride, K, w);
+  if (lvl >= 2) return blend_avx512(dst, start, coef, n, dirs, stride, K, w);
+#endif
+  for (int i = 0; i < n; ++i) start_values(dst[i], start[i], w);  // then in place
+#ifdef LIPBENCH_FLAME_VECTOR
   if (lvl == 1) return blend_avx2(dst, coef, n, dirs, stride, K, w);
 #endif
   (void)lvl;
   blend_plain(dst, coef, n, dirs, stride, K, w);
+}
+
+void blend(float* const* dst, const float* const* coef, int n, const float* dirs, int64_t stride, int64_t K, int64_t w,
+           int lvl) noexcept {
+  blend(dst, dst, coef, n, dirs, stride, K, w, lvl);
 }
 
 void skin(const float* weights, const double* A, const float* shaped, const float* offsets, const double* tr, int64_t V,

@@ -6,7 +6,10 @@
 /// - `blend`: the blend shapes. For frames i < n, elements x < w:
 ///       for k = 0 … K−1 in order, where coef[i][k] ≠ 0:  dst[i][x] = dst[i][x] + coef[i][k] · dirs[k·stride + x]
 ///   in float32, a multiply then an add (never a fused multiply-add). A coefficient of exactly
-///   zero is skipped, as the loop it replaces did.
+///   zero is skipped, as the loop it replaces did; the AVX-512 path skips a direction only when
+///   it is zero for all the frames it blends together (8 at a time) and adds 0 · d = ±0 to the
+///   others, which gives the same float unless dst is −0 (then +0). The FLAME layer never blends
+///   into a −0 that matters (preprocess/flame.cpp), and the directions are finite.
 /// - `skin`: linear blend skinning of V vertices in double. Per vertex v:
 ///       T_e = Σ_j w[j][v] · A[j][e] (e < 12, the joints in order j = 0 … 4, starting from +0),
 ///       p = shaped[v] + offsets[v] (float32 values widened, added in double),
@@ -22,15 +25,19 @@
 namespace lipbench::preprocess::flame_kernels {
 
 inline constexpr int kJoints = 5;
-inline constexpr int kMaxBlendFrames = 16;
 
 /// The CPU's level, lowered by the environment variables above (read once).
 int level() noexcept;
 
-/// The blend above for n ≤ kMaxBlendFrames frames: dst[i] and coef[i] point at frame i's first
-/// element and its coefficient of direction 0; dirs at direction 0's first element.
+/// The blend above for n frames, in place: dst[i] and coef[i] point at frame i's first element
+/// and its coefficient of direction 0; dirs at direction 0's first element.
 void blend(float* const* dst, const float* const* coef, int n, const float* dirs, int64_t stride, int64_t K, int64_t w,
            int lvl = level()) noexcept;
+
+/// The same, each frame starting from start[i] (its first w elements; start[i] may be dst[i]) or,
+/// where start[i] is null, from +0: dst[i] = start[i] + Σ_k …, no copy or zero-fill of its own.
+void blend(float* const* dst, const float* const* start, const float* const* coef, int n, const float* dirs, int64_t stride,
+           int64_t K, int64_t w, int lvl = level()) noexcept;
 
 /// dst[x] = dst[x] + c · src[x] for x < n (float32, a multiply then an add): one direction of
 /// the blend over a whole frame, for a frame that no other frame shares the pass with.

@@ -97,7 +97,7 @@ function(lipbench_test name)
     PROPERTIES FIXTURES_REQUIRED fixtures TIMEOUT ${LIPBENCH_TEST_TIMEOUT} SKIP_REGULAR_EXPRESSION LIPBENCH_TEST_SKIPPED)
 endfunction()
 
-lipbench_test(test_core SOURCES core/sha256_test.cpp core/strings_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp core/fd_io_test.cpp core/file_hash_test.cpp
+lipbench_test(test_core SOURCES core/sha256_test.cpp core/strings_test.cpp core/huge_pages_test.cpp core/vertex_array_test.cpp core/atomic_file_test.cpp core/fd_io_test.cpp core/file_hash_test.cpp
   core/option_error_test.cpp)
 lipbench_test(test_io_npy LIBS lipbench::io SOURCES io/npy_test.cpp io/npz_test.cpp)
 lipbench_test(test_io_pickle LIBS lipbench::io nlohmann_json::nlohmann_json SOURCES io/pickle_test.cpp io/torch_checkpoint_test.cpp)

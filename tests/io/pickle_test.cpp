@@ -705,4 +705,20 @@ TEST_CASE("the writer refuses values it cannot write and leaves no file", "[io][
   CHECK_THROWS_AS(write_pickle(dir / "missing/dir/x.pkl", PyValue()), IOError);
 }
 
+TEST_CASE("arrays read from a pickle share its memory map and stay valid after the file is gone", "[io][pickle]") {
+  // read_pickle maps the file and an array whose bytes lie in it (numpy's raw bytes: protocols 3-5,
+  // Python 2 strings) keeps the map instead of a copy; the values must outlive the file's removal
+  // and equal what Python wrote.
+  for (const char* name : {"big_p2", "big_p4", "obj_p4", "obj_p5", "py2_misc_p2", "py2_templates_p2"}) {
+    INFO(name);
+    check_fixture(name);
+    test::ScratchDir dir("pickle-map");
+    const std::string copy = dir / "copy.pkl";
+    std::filesystem::copy_file(pk(std::string(name) + ".pkl"), copy);
+    const PyValue v = read_pickle(copy);
+    std::filesystem::remove(copy);
+    check_value(v, load_json(pk(std::string(name) + ".json")), name);
+  }
+}
+
 }  // namespace LIPBENCH_UNITY_ID

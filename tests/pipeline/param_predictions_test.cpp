@@ -5,6 +5,10 @@
 // and smplx in tests/preprocess/flame_test.cpp; tests/cli/param_predictions_test.cpp scores a whole
 // parameter prediction against FLAME_PyTorch's vertices.
 #include <catch2/catch.hpp>
+
+#include <cstring>
+#include <filesystem>
+#include <thread>
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
@@ -197,6 +201,78 @@ TEST_CASE("blendshape bases and weights that do not fit are refused, naming the 
   // an .npz whose rows the order does not count
   CHECK_THROWS_WITH(pipeline::param_predictions("blendshapes:emotalk", "", bs("basis.npz"), "jawOpen,mouthClose"),
                     Contains("has 52 blendshapes, but the channel order of its rows names 2"));
+}
+
+TEST_CASE("a plan computes the next files' identities together and changes no value, whichever thread asks first",
+          "[pipeline][params][unsanitized]") {
+  // eval's look-ahead (ParamPredictions::plan): 14 files, the identities of up to 8 computed in one
+  // pass by whichever of two threads asks first. Every file must give the bits it gives without a
+  // plan; the two numpy-written bad files in the window (a NaN, a wrong width) must be refused as
+  // they are without one, and must not disturb the files around them.
+  test::ScratchDir dir("plan");
+  const io::NdArray a = io::read_npy(fx("3dmead/s01_a.npy"));
+  REQUIRE(a.shape.size() == 3);
+  const int64_t T = a.shape[1], W = a.shape[2];
+  REQUIRE(W == 403);
+  const std::vector<float> base = a.to_float();
+  std::vector<std::string> files;
+  for (int k = 0; k < 14; ++k) {
+    const std::string f = dir / ("s01_" + std::to_string(100 + k) + ".npy");
+    if (k == 4 || k == 9) {  // numpy's own bad files
+      std::filesystem::copy_file(fx(k == 4 ? "bad/nan/s01_a.npy" : "bad/width/s01_a.npy"), f);
+    } else {
+      std::vector<float> v = base;
+      for (int64_t t = 0; t < T; ++t) {
+        // shapes: k % 5 distinct identities (files 2 and 7 share one; so do 3, 8 and 13), the
+        // expression scaled per file, the jaw shifted
+        for (int64_t c = 0; c < 300; ++c) v[static_cast<size_t>(t * W + c)] = base[static_cast<size_t>(c)] * (1.0f + 0.1f * static_cast<float>(k % 5));
+        for (int64_t c = 300; c < 400; ++c) v[static_cast<size_t>(t * W + c)] *= 0.5f + 0.1f * static_cast<float>(k);
+        v[static_cast<size_t>(t * W + 400)] += 0.01f * static_cast<float>(k);
+      }
+      io::write_npy(f, v.data(), {1, T, W});
+    }
+    files.push_back(f);
+  }
+  struct Outcome {
+    std::vector<float> v;
+    std::string error;
+  };
+  auto convert = [](const pipeline::ParamPredictions& pp, const std::string& f) {
+    Outcome o;
+    try {
+      o.v = pp.vertices(f, nullptr);
+    } catch (const InputError& e) {
+      o.error = e.what();
+    }
+    return o;
+  };
+  const auto plain = pipeline::param_predictions("3dmead", model_file());
+  std::vector<Outcome> want;
+  for (const auto& f : files) want.push_back(convert(*plain, f));
+  CHECK_THAT(want[4].error, Contains("is NaN"));
+  CHECK_THAT(want[9].error, Contains("402 parameters per frame"));
+  for (int round = 0; round < 2; ++round) {
+    const auto planned = pipeline::param_predictions("3dmead", model_file());
+    planned->plan(files);
+    std::vector<Outcome> got(files.size());
+    // round 0: two threads taking files in turn (as eval's engine does); round 1: backwards, so
+    // that every look-ahead window starts at a file another batch may already hold
+    auto worker = [&](size_t first) {
+      for (size_t i = first; i < files.size(); i += 2) {
+        const size_t k = round == 0 ? i : files.size() - 1 - i;
+        got[k] = convert(*planned, files[k]);
+      }
+    };
+    std::thread t1(worker, 0), t2(worker, 1);
+    t1.join();
+    t2.join();
+    for (size_t k = 0; k < files.size(); ++k) {
+      INFO("round " << round << ", file " << k);
+      CHECK(got[k].error == want[k].error);
+      CHECK((got[k].v.size() == want[k].v.size() &&
+             std::memcmp(got[k].v.data(), want[k].v.data(), want[k].v.size() * sizeof(float)) == 0));
+    }
+  }
 }
 
 }  // namespace LIPBENCH_UNITY_ID

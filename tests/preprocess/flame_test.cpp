@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -51,6 +52,11 @@ double max_abs(const std::vector<float>& a, const std::vector<float>& b) {
   double m = 0;
   for (size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(static_cast<double>(a[i]) - b[i]));
   return m;
+}
+
+/// Equal element for element (a bool: a failing CHECK does not print 15 000 floats).
+bool same_floats(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
 }
 
 }  // namespace
@@ -188,6 +194,61 @@ TEST_CASE("FLAME parameters that do not fit are refused, naming the block and th
   const std::vector<float> v = preprocess::flame_vertices(m, z);
   std::vector<float> f1(v.begin() + 5023 * 3, v.end());
   CHECK(max_abs(f1, m.v_template) <= 1e-7);
+}
+
+TEST_CASE("FLAME identities: the template plus the shape directions in order, and a known one changes no bit",
+          "[preprocess][flame][unsanitized]") {
+  // flame_identities sums v_template + Σ_k β_k · shapedirs_k in float32, k in order, a zero β
+  // skipped (flame.hpp): written out here element by element. flame_vertices given such an
+  // identity (eval's look-ahead, pipeline/param_predictions.hpp) must give the bits it gives alone,
+  // whether the identity is that of its frames, of some of them, or of none.
+  test::require_fixture(fx("generic_model.pkl"));
+  const io::FlameModel m = io::read_flame_model(fx("generic_model.pkl"));
+  const preprocess::FlameParams base = params_of(io::read_npy(fx("params.npy")));
+  const int64_t N = m.vertices * 3;
+  std::vector<std::vector<float>> shapes;
+  for (int r = 0; r < 3; ++r) shapes.emplace_back(base.shape.begin() + r * 300, base.shape.begin() + (r + 1) * 300);
+  shapes[2][7] = 0.0f;
+  shapes.push_back(std::vector<float>(300, 0.0f));  // no identity: the template
+  const std::vector<preprocess::FlameIdentity> ids = preprocess::flame_identities(m, shapes);
+  REQUIRE(ids.size() == shapes.size());
+  for (size_t i = 0; i < ids.size(); ++i) {
+    std::vector<float> want = m.v_template;
+    for (int64_t x = 0; x < N; ++x) {
+      float acc = want[static_cast<size_t>(x)];
+      for (int64_t k = 0; k < 300; ++k) {
+        const float c = shapes[i][static_cast<size_t>(k)];
+        if (c == 0.0f) continue;
+        const float prod = c * m.shapedirs[static_cast<size_t>(k * N + x)];
+        acc = acc + prod;
+      }
+      want[static_cast<size_t>(x)] = acc;
+    }
+    INFO("identity " << i);
+    CHECK(ids[i].shape == shapes[i]);
+    CHECK(same_floats(ids[i].mesh, want));
+  }
+  // 30 frames: 0-11 of shape 0, 12-29 of shape 1, each with its own expression and jaw.
+  preprocess::FlameParams p(30);
+  p.shape_count = 300;
+  p.expression_count = 100;
+  for (int64_t t = 0; t < 30; ++t) {
+    const auto& sh = shapes[t < 12 ? 0 : 1];
+    p.shape.insert(p.shape.end(), sh.begin(), sh.end());
+    for (int64_t k = 0; k < 100; ++k) p.expression.push_back(base.expression[static_cast<size_t>((t % 3) * 100 + k)] * (0.5f + 0.05f * static_cast<float>(t)));
+    for (int64_t k = 0; k < 3; ++k) p.jaw_pose.push_back(0.02f * static_cast<float>(t % 5) + 0.001f * static_cast<float>(k));
+  }
+  CHECK(preprocess::flame_identity_key(p, 0) == shapes[0]);
+  CHECK(preprocess::flame_identity_key(p, 29) == shapes[1]);
+  const std::vector<float> alone = preprocess::flame_vertices(m, p);
+  for (size_t i = 0; i < ids.size(); ++i) {
+    INFO("known identity " << i);
+    CHECK(same_floats(preprocess::flame_vertices(m, p, 1, 64, &ids[i]), alone));
+    CHECK(same_floats(preprocess::flame_vertices(m, p, 2, 7, &ids[i]), alone));
+  }
+  // A shape that is not 300 finite values is refused.
+  CHECK_THROWS_AS(preprocess::flame_identities(m, {std::vector<float>(299, 0.0f)}), InputError);
+  CHECK_THROWS_AS(preprocess::flame_identities(m, {std::vector<float>(300, std::nanf(""))}), InputError);
 }
 
 }  // namespace LIPBENCH_UNITY_ID
