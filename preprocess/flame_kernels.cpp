@@ -82,64 +82,157 @@ void skin_plain(const float* weights, const double* A, const float* shaped, cons
 #ifdef LIPBENCH_FLAME_VECTOR
 // ---- AVX2 ------------------------------------------------------------------------------------
 
-/// NF frames × 16 elements in registers over every direction.
-template <int NF>
-__attribute__((target("avx2"), always_inline)) inline void blend_group_avx2(float* const* dst, const float* const* coef,
-                                                                            const float* dirs, int64_t stride, int64_t K,
-                                                                            int64_t x0) {
-  __m256 acc[NF][2];
-#pragma GCC unroll 4
-  for (int f = 0; f < NF; ++f) {
-    acc[f][0] = _mm256_loadu_ps(dst[f] + x0);
-    acc[f][1] = _mm256_loadu_ps(dst[f] + x0 + 8);
-  }
-  for (int64_t k = 0; k < K; ++k) {
-    const float* d = dirs + k * stride + x0;
-    const __m256 d0 = _mm256_loadu_ps(d), d1 = _mm256_loadu_ps(d + 8);
-#pragma GCC unroll 4
-    for (int f = 0; f < NF; ++f) {
-      const float c = coef[f][k];
-      if (c == 0.0f) continue;
-      const __m256 cv = _mm256_set1_ps(c);
-      acc[f][0] = _mm256_add_ps(acc[f][0], _mm256_mul_ps(d0, cv));
-      acc[f][1] = _mm256_add_ps(acc[f][1], _mm256_mul_ps(d1, cv));
-    }
-  }
-#pragma GCC unroll 4
-  for (int f = 0; f < NF; ++f) {
-    _mm256_storeu_ps(dst[f] + x0, acc[f][0]);
-    _mm256_storeu_ps(dst[f] + x0 + 8, acc[f][1]);
-  }
-}
-
-__attribute__((target("avx2"))) void blend_avx2(float* const* dst, const float* const* coef, int n, const float* dirs,
-                                                int64_t stride, int64_t K, int64_t w) {
-  const int64_t body = w - w % 16;
-  for (int64_t x0 = 0; x0 < body; x0 += 16)
-    for (int i0 = 0; i0 < n; i0 += 4) {
-      switch (std::min(4, n - i0)) {
-        case 4: blend_group_avx2<4>(dst + i0, coef + i0, dirs, stride, K, x0); break;
-        case 3: blend_group_avx2<3>(dst + i0, coef + i0, dirs, stride, K, x0); break;
-        case 2: blend_group_avx2<2>(dst + i0, coef + i0, dirs, stride, K, x0); break;
-        default: blend_group_avx2<1>(dst + i0, coef + i0, dirs, stride, K, x0); break;
-      }
-    }
-  for (int i = 0; i < n; ++i) blend_frame(dst[i], coef[i], dirs, stride, K, body, w);  // the same per element
-}
-
-__attribute__((target("avx2"))) void skin_avx2(const float* weights, const double* A, const float* shaped,
-                                               const float* offsets, const double* tr, int64_t V, float* dst) {
-  skin_tiles(weights, A, shaped, offsets, tr, 0, V, dst);
-}
-
-// ---- AVX-512F --------------------------------------------------------------------------------
-
 /// c ≠ 0 (either zero's sign) from the bits: an integer test, no float compare.
 inline bool nonzero(float c) {
   uint32_t b;
   std::memcpy(&b, &c, sizeof b);
   return (b << 1) != 0;
 }
+
+/// The directions any of frames f < nf uses (a coefficient ≠ 0), listed once: rows[a] their first
+/// elements, pc[NF·a + f] their coefficients (0 for f ≥ nf). Returns how many.
+template <int NF>
+inline int64_t list_directions(const float* const* coef, int nf, const float* dirs, int64_t stride, int64_t K, float* pc,
+                               const float** rows) {
+  int64_t na = 0;
+  for (int64_t k = 0; k < K; ++k) {
+    bool any = false;
+    for (int f = 0; f < nf; ++f) any |= nonzero(coef[f][k]);
+    if (!any) continue;
+    for (int f = 0; f < NF; ++f) pc[na * NF + f] = f < nf ? coef[f][k] : 0.0f;
+    rows[na++] = dirs + k * stride;
+  }
+  return na;
+}
+
+/// NF frames × 16 elements in registers through the `na` listed directions, from start[f] (or +0).
+template <int NF>
+__attribute__((target("avx2"), always_inline)) inline void blend_strip_avx2(float* const* dst, const float* const* start,
+                                                                            const float* pc, const float* const* rows,
+                                                                            int64_t na, int64_t x0) {
+  __m256 acc[NF][2];
+#pragma GCC unroll 6
+  for (int f = 0; f < NF; ++f) {
+    const float* s0 = start[f];
+    acc[f][0] = s0 == nullptr ? _mm256_setzero_ps() : _mm256_loadu_ps(s0 + x0);
+    acc[f][1] = s0 == nullptr ? _mm256_setzero_ps() : _mm256_loadu_ps(s0 + x0 + 8);
+  }
+  for (int64_t a = 0; a < na; ++a) {
+    const float* d = rows[a] + x0;
+    const __m256 d0 = _mm256_loadu_ps(d), d1 = _mm256_loadu_ps(d + 8);
+#pragma GCC unroll 6
+    for (int f = 0; f < NF; ++f) {
+      const __m256 cv = _mm256_set1_ps(pc[a * NF + f]);
+      acc[f][0] = _mm256_add_ps(acc[f][0], _mm256_mul_ps(d0, cv));
+      acc[f][1] = _mm256_add_ps(acc[f][1], _mm256_mul_ps(d1, cv));
+    }
+  }
+#pragma GCC unroll 6
+  for (int f = 0; f < NF; ++f) {
+    _mm256_storeu_ps(dst[f] + x0, acc[f][0]);
+    _mm256_storeu_ps(dst[f] + x0 + 8, acc[f][1]);
+  }
+}
+
+/// A group of NF frames over the whole width: the listed directions strip by strip, the last
+/// w % 16 elements element by element (the same operations per element).
+template <int NF>
+__attribute__((target("avx2"))) void blend_group_avx2(float* const* dst, const float* const* start, const float* const* coef,
+                                                      const float* dirs, int64_t stride, int64_t K, int64_t w, float* pc,
+                                                      const float** rows) {
+  const int64_t na = list_directions<NF>(coef, NF, dirs, stride, K, pc, rows);
+  const int64_t body = w - w % 16;
+  if (na > 0)
+    for (int64_t x0 = 0; x0 < body; x0 += 16) blend_strip_avx2<NF>(dst, start, pc, rows, na, x0);
+  for (int f = 0; f < NF; ++f) {
+    if (na == 0) {
+      start_values(dst[f], start[f], w);
+      continue;
+    }
+    float* dd = dst[f];
+    for (int64_t x = body; x < w; ++x) dd[x] = start[f] == nullptr ? 0.0f : start[f][x];
+    blend_frame(dd, coef[f], dirs, stride, K, body, w);
+  }
+}
+
+/// Groups of 6 frames (12 accumulators of the 16 registers), the rest in groups of 4, 2 and 1;
+/// as blend_avx512, a listed direction is added to each frame of its group.
+__attribute__((target("avx2"))) void blend_avx2(float* const* dst, const float* const* start, const float* const* coef, int n,
+                                                const float* dirs, int64_t stride, int64_t K, int64_t w) {
+  thread_local std::vector<float> pc;
+  thread_local std::vector<const float*> rows;
+  if (pc.size() < static_cast<size_t>(8 * K)) pc.resize(static_cast<size_t>(8 * K)), rows.resize(static_cast<size_t>(K));
+  int i0 = 0;
+  for (; i0 + 6 <= n; i0 += 6) blend_group_avx2<6>(dst + i0, start + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data());
+  if (i0 + 4 <= n) blend_group_avx2<4>(dst + i0, start + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data()), i0 += 4;
+  if (i0 + 2 <= n) blend_group_avx2<2>(dst + i0, start + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data()), i0 += 2;
+  if (i0 < n) blend_group_avx2<1>(dst + i0, start + i0, coef + i0, dirs, stride, K, w, pc.data(), rows.data());
+}
+
+/// Which of a joint's 12 transform entries can be other than zero: 2 all, 1 the diagonal and the
+/// translation (an unrotated joint: its off-diagonal entries are exactly 0), 0 the diagonal only
+/// (the root of an unposed head: [I | 0]). Adding w · 0 = ±0 to a sum that started at +0 changes
+/// no value (the header's rule for zero weights), so the vector paths skip the zero entries.
+inline void joint_kinds(const double* A, int* kind) {
+  for (int j = 0; j < kJoints; ++j) {
+    const double* a = A + j * 12;
+    const bool off = a[1] != 0.0 || a[2] != 0.0 || a[4] != 0.0 || a[6] != 0.0 || a[8] != 0.0 || a[9] != 0.0;
+    const bool trans = a[3] != 0.0 || a[7] != 0.0 || a[11] != 0.0;
+    kind[j] = off ? 2 : trans ? 1 : 0;
+  }
+}
+
+/// Four vertices a step in double registers (lane l = vertex v0 + l); the coordinates gathered
+/// and the results scattered element by element (values only move).
+__attribute__((target("avx2"))) void skin_avx2(const float* weights, const double* A, const float* shaped,
+                                               const float* offsets, const double* tr, int64_t V, float* dst) {
+  int kind[kJoints];
+  joint_kinds(A, kind);
+  const int64_t body = V - V % 4;
+  for (int64_t v0 = 0; v0 < body; v0 += 4) {
+    __m256d T[12];
+    for (int e = 0; e < 12; ++e) T[e] = _mm256_setzero_pd();
+    for (int j = 0; j < kJoints; ++j) {
+      const __m128 wf = _mm_loadu_ps(weights + j * V + v0);
+      if (_mm_movemask_ps(_mm_cmpneq_ps(wf, _mm_setzero_ps())) == 0) continue;
+      const __m256d wd = _mm256_cvtps_pd(wf);
+      const double* a = A + j * 12;
+      if (kind[j] == 2) {
+#pragma GCC unroll 12
+        for (int e = 0; e < 12; ++e) T[e] = _mm256_add_pd(T[e], _mm256_mul_pd(wd, _mm256_set1_pd(a[e])));
+        continue;
+      }
+      T[0] = _mm256_add_pd(T[0], _mm256_mul_pd(wd, _mm256_set1_pd(a[0])));
+      T[5] = _mm256_add_pd(T[5], _mm256_mul_pd(wd, _mm256_set1_pd(a[5])));
+      T[10] = _mm256_add_pd(T[10], _mm256_mul_pd(wd, _mm256_set1_pd(a[10])));
+      if (kind[j] == 1) {
+        T[3] = _mm256_add_pd(T[3], _mm256_mul_pd(wd, _mm256_set1_pd(a[3])));
+        T[7] = _mm256_add_pd(T[7], _mm256_mul_pd(wd, _mm256_set1_pd(a[7])));
+        T[11] = _mm256_add_pd(T[11], _mm256_mul_pd(wd, _mm256_set1_pd(a[11])));
+      }
+    }
+    double p[3][4];
+    for (int l = 0; l < 4; ++l)
+      for (int r = 0; r < 3; ++r)
+        p[r][l] = static_cast<double>(shaped[3 * (v0 + l) + r]) + static_cast<double>(offsets[3 * (v0 + l) + r]);
+    const __m256d x = _mm256_loadu_pd(p[0]), y = _mm256_loadu_pd(p[1]), z = _mm256_loadu_pd(p[2]);
+    alignas(16) float out[3][4];
+    for (int r = 0; r < 3; ++r) {
+      __m256d acc = _mm256_mul_pd(T[4 * r], x);
+      acc = _mm256_add_pd(acc, _mm256_mul_pd(T[4 * r + 1], y));
+      acc = _mm256_add_pd(acc, _mm256_mul_pd(T[4 * r + 2], z));
+      acc = _mm256_add_pd(acc, T[4 * r + 3]);
+      acc = _mm256_add_pd(acc, _mm256_set1_pd(tr[r]));
+      _mm_store_ps(out[r], _mm256_cvtpd_ps(acc));
+    }
+    for (int l = 0; l < 4; ++l)
+      for (int r = 0; r < 3; ++r) dst[3 * (v0 + l) + r] = out[r][l];
+  }
+  skin_tiles(weights, A, shaped, offsets, tr, body, V, dst);  // the last V % 4 vertices, the same per vertex
+}
+
+// ---- AVX-512F --------------------------------------------------------------------------------
+
 
 /// NF frames × 48 elements in registers through the `na` listed directions: `pc` holds their
 /// coefficients direction-major (pc[NF·a + f]), `rows` their first elements. No branch in the
@@ -199,16 +292,7 @@ __attribute__((target("avx512f"), always_inline)) inline void blend_group_avx512
                                                                                  const float* const* coef, const float* dirs,
                                                                                  int64_t stride, int64_t K, int64_t w, float* pc,
                                                                                  const float** rows, int64_t ahead) {
-  int64_t na = 0;
-  for (int64_t k = 0; k < K; ++k) {
-    bool any = false;
-#pragma GCC unroll 8
-    for (int f = 0; f < NF; ++f) any |= nonzero(coef[f][k]);
-    if (!any) continue;
-#pragma GCC unroll 8
-    for (int f = 0; f < NF; ++f) pc[na * NF + f] = coef[f][k];
-    rows[na++] = dirs + k * stride;
-  }
+  const int64_t na = list_directions<NF>(coef, NF, dirs, stride, K, pc, rows);
   if (na == 0) {  // nothing to add: the start values (or zeros) as they are
     for (int f = 0; f < NF; ++f) start_values(dst[f], start[f], w);
     return;
@@ -271,17 +355,8 @@ __attribute__((target("avx512f"))) void skin_avx512(const float* weights, const 
   // out[3l + r]: from a = [x0..x7 | y0..y7] (indices 0-15) and b = [z0..z7 | …] (16-23)
   const __m512i lo = _mm512_setr_epi32(0, 8, 16, 1, 9, 17, 2, 10, 18, 3, 11, 19, 4, 12, 20, 5);
   const __m512i hi = _mm512_setr_epi32(13, 21, 6, 14, 22, 7, 15, 23, 0, 0, 0, 0, 0, 0, 0, 0);
-  // Which of a joint's 12 entries can be other than zero: 2 all, 1 the diagonal and the
-  // translation (an unrotated joint: its off-diagonal entries are exactly 0), 0 the diagonal only
-  // (the root of an unposed head: [I | 0]). Adding w · 0 = ±0 to a sum that started at +0
-  // changes no value (the header's rule for zero weights), so the zero entries are skipped.
   int kind[kJoints];
-  for (int j = 0; j < kJoints; ++j) {
-    const double* a = A + j * 12;
-    const bool off = a[1] != 0.0 || a[2] != 0.0 || a[4] != 0.0 || a[6] != 0.0 || a[8] != 0.0 || a[9] != 0.0;
-    const bool trans = a[3] != 0.0 || a[7] != 0.0 || a[11] != 0.0;
-    kind[j] = off ? 2 : trans ? 1 : 0;
-  }
+  joint_kinds(A, kind);
   const int64_t body = V - V % 8;
   for (int64_t v0 = 0; v0 < body; v0 += 8) {
     __m512d T[12];
@@ -357,11 +432,9 @@ void blend(float* const* dst, const float* const* start, const float* const* coe
   lvl = std::min(lvl, level());
 #ifdef LIPBENCH_FLAME_VECTOR
   if (lvl >= 2) return blend_avx512(dst, start, coef, n, dirs, stride, K, w);
+  if (lvl == 1) return blend_avx2(dst, start, coef, n, dirs, stride, K, w);
 #endif
   for (int i = 0; i < n; ++i) start_values(dst[i], start[i], w);  // then in place
-#ifdef LIPBENCH_FLAME_VECTOR
-  if (lvl == 1) return blend_avx2(dst, coef, n, dirs, stride, K, w);
-#endif
   (void)lvl;
   blend_plain(dst, coef, n, dirs, stride, K, w);
 }

@@ -6,16 +6,17 @@
 /// - `blend`: the blend shapes. For frames i < n, elements x < w:
 ///       for k = 0 … K−1 in order, where coef[i][k] ≠ 0:  dst[i][x] = dst[i][x] + coef[i][k] · dirs[k·stride + x]
 ///   in float32, a multiply then an add (never a fused multiply-add). A coefficient of exactly
-///   zero is skipped, as the loop it replaces did; the AVX-512 path skips a direction only when
-///   it is zero for all the frames it blends together (8 at a time) and adds 0 · d = ±0 to the
-///   others, which gives the same float unless dst is −0 (then +0). The FLAME layer never blends
+///   zero is skipped, as the loop it replaces did; the vector paths skip a direction only when
+///   it is zero for all the frames they blend together (8 at a time with AVX-512, 6 with AVX2)
+///   and add 0 · d = ±0 to the others, which gives the same float unless dst is −0 (then +0). The FLAME layer never blends
 ///   into a −0 that matters (preprocess/flame.cpp), and the directions are finite.
 /// - `skin`: linear blend skinning of V vertices in double. Per vertex v:
 ///       T_e = Σ_j w[j][v] · A[j][e] (e < 12, the joints in order j = 0 … 4, starting from +0),
 ///       p = shaped[v] + offsets[v] (float32 values widened, added in double),
 ///       dst[v][r] = float(T_4r·p_x + T_4r+1·p_y + T_4r+2·p_z + T_4r+3 + tr[r]) summed left to right.
 ///   A joint whose weight is zero adds ±0 to a sum that started at +0, which changes no value,
-///   so the vector paths skip a joint for a group of vertices that all have weight zero.
+///   so the vector paths skip a joint for a group of vertices that all have weight zero, and the
+///   entries of a joint's transform that are exactly zero (an unrotated joint's off-diagonal).
 ///
 /// Levels (`level()`): 2 AVX-512F, 1 AVX2, 0 plain C++; `LIPBENCH_NO_AVX512` and
 /// `LIPBENCH_NO_AVX2` in the environment lower it (as for the metrics kernels). The file is
