@@ -28,6 +28,58 @@ bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
 }
 
+/// The blend as the header writes it, element by element: from `start` (n × w), each non-zero
+/// coefficient's product added in order.
+std::vector<float> blend_reference(std::vector<float> start, const std::vector<float>& coef, const std::vector<float>& dirs,
+                                   int n, int64_t K, int64_t stride, int64_t w) {
+  for (int i = 0; i < n; ++i)
+    for (int64_t x = 0; x < w; ++x) {
+      float acc = start[static_cast<size_t>(i * w + x)];
+      for (int64_t k = 0; k < K; ++k) {
+        const float c = coef[static_cast<size_t>(i * K + k)];
+        if (c == 0.0f) continue;
+        const float prod = c * dirs[static_cast<size_t>(k * stride + x)];
+        acc = acc + prod;
+      }
+      start[static_cast<size_t>(i * w + x)] = acc;
+    }
+  return start;
+}
+
+/// The skinning as the header writes it, vertex by vertex: every joint and every entry summed
+/// (zeros included), then the transform left to right; and every level the CPU has against it.
+void check_skin_levels(const std::vector<float>& weights, const std::vector<double>& A, const std::vector<float>& shaped,
+                       const std::vector<float>& offsets, const double* tr, int64_t V) {
+  constexpr int J = flame_kernels::kJoints;
+  std::vector<float> want(static_cast<size_t>(3 * V));
+  for (int64_t v = 0; v < V; ++v) {
+    double T[12] = {};
+    for (int j = 0; j < J; ++j)
+      for (int e = 0; e < 12; ++e) {
+        const double prod = static_cast<double>(weights[static_cast<size_t>(j * V + v)]) * A[static_cast<size_t>(j * 12 + e)];
+        T[e] = T[e] + prod;
+      }
+    double p[3];
+    for (int r = 0; r < 3; ++r)
+      p[r] = static_cast<double>(shaped[static_cast<size_t>(3 * v + r)]) + static_cast<double>(offsets[static_cast<size_t>(3 * v + r)]);
+    for (int r = 0; r < 3; ++r) {
+      double acc = T[4 * r] * p[0];
+      const double py = T[4 * r + 1] * p[1], pz = T[4 * r + 2] * p[2];
+      acc = acc + py;
+      acc = acc + pz;
+      acc = acc + T[4 * r + 3];
+      acc = acc + tr[r];
+      want[static_cast<size_t>(3 * v + r)] = static_cast<float>(acc);
+    }
+  }
+  for (int lvl = 0; lvl <= flame_kernels::level(); ++lvl) {
+    std::vector<float> got(static_cast<size_t>(3 * V), std::nanf(""));
+    flame_kernels::skin(weights.data(), A.data(), shaped.data(), offsets.data(), tr, V, got.data(), lvl);
+    INFO("level " << lvl << ", V " << V);
+    CHECK(same_bits(got, want));
+  }
+}
+
 }  // namespace
 
 TEST_CASE("flame kernels: the blend at every vector level equals the element-by-element loop bit for bit", "[flame][kernels]") {
@@ -43,18 +95,7 @@ TEST_CASE("flame kernels: the blend at every vector level equals the element-by-
       for (size_t i = 0; i < coef.size(); i += 5) coef[i] = (i % 2) ? 0.0f : -0.0f;
       for (int i = 0; i < n; ++i) coef[static_cast<size_t>(i * K + 7)] = 0.0f;
       const auto start = uniform(g, static_cast<size_t>(n * w), -0.2f, 0.2f);
-      std::vector<float> want = start;
-      for (int i = 0; i < n; ++i)
-        for (int64_t x = 0; x < w; ++x) {
-          float acc = want[static_cast<size_t>(i * w + x)];
-          for (int64_t k = 0; k < K; ++k) {
-            const float c = coef[static_cast<size_t>(i * K + k)];
-            if (c == 0.0f) continue;
-            const float prod = c * dirs[static_cast<size_t>(k * stride + x)];
-            acc = acc + prod;
-          }
-          want[static_cast<size_t>(i * w + x)] = acc;
-        }
+      const std::vector<float> want = blend_reference(start, coef, dirs, n, K, stride, w);
       for (int lvl = 0; lvl <= top; ++lvl) {
         std::vector<float> got = start;
         std::vector<float*> dst;
@@ -81,7 +122,6 @@ TEST_CASE("flame kernels: the blend at every vector level equals the element-by-
 
 TEST_CASE("flame kernels: the skinning at every vector level equals the per-vertex sums over every joint", "[flame][kernels]") {
   std::mt19937 g(5);
-  const int top = flame_kernels::level();
   constexpr int J = flame_kernels::kJoints;
   for (const int64_t V : {int64_t{1}, int64_t{7}, int64_t{8}, int64_t{9}, int64_t{130}, int64_t{1003}}) {
     auto weights = uniform(g, static_cast<size_t>(J * V), 0.0f, 1.0f);  // joint-major
@@ -95,33 +135,7 @@ TEST_CASE("flame kernels: the skinning at every vector level equals the per-vert
     const auto shaped = uniform(g, static_cast<size_t>(3 * V), -0.1f, 0.1f);
     const auto offsets = uniform(g, static_cast<size_t>(3 * V), -1e-3f, 1e-3f);
     const double tr[3] = {0.01, -0.02, 0.5};
-    std::vector<float> want(static_cast<size_t>(3 * V));
-    for (int64_t v = 0; v < V; ++v) {
-      double T[12] = {};
-      for (int j = 0; j < J; ++j)
-        for (int e = 0; e < 12; ++e) {
-          const double prod = static_cast<double>(weights[static_cast<size_t>(j * V + v)]) * A[static_cast<size_t>(j * 12 + e)];
-          T[e] = T[e] + prod;
-        }
-      double p[3];
-      for (int r = 0; r < 3; ++r)
-        p[r] = static_cast<double>(shaped[static_cast<size_t>(3 * v + r)]) + static_cast<double>(offsets[static_cast<size_t>(3 * v + r)]);
-      for (int r = 0; r < 3; ++r) {
-        double acc = T[4 * r] * p[0];
-        const double py = T[4 * r + 1] * p[1], pz = T[4 * r + 2] * p[2];
-        acc = acc + py;
-        acc = acc + pz;
-        acc = acc + T[4 * r + 3];
-        acc = acc + tr[r];
-        want[static_cast<size_t>(3 * v + r)] = static_cast<float>(acc);
-      }
-    }
-    for (int lvl = 0; lvl <= top; ++lvl) {
-      std::vector<float> got(static_cast<size_t>(3 * V), std::nanf(""));
-      flame_kernels::skin(weights.data(), A.data(), shaped.data(), offsets.data(), tr, V, got.data(), lvl);
-      INFO("level " << lvl << ", V " << V);
-      CHECK(same_bits(got, want));
-    }
+    check_skin_levels(weights, A, shaped, offsets, tr, V);
   }
 }
 
@@ -141,18 +155,8 @@ TEST_CASE("flame kernels: the blend from a start of its own or from +0, in group
       auto start = uniform(g, static_cast<size_t>(n * w), -0.2f, 0.2f);
       for (size_t i = 0; i < start.size(); i += 7) start[i] = 0.0f;
       for (const int mode : {0, 1, 2}) {  // 0 in place, 1 a start of its own, 2 from +0
-        std::vector<float> want(static_cast<size_t>(n * w));
-        for (int i = 0; i < n; ++i)
-          for (int64_t x = 0; x < w; ++x) {
-            float acc = mode == 2 ? 0.0f : start[static_cast<size_t>(i * w + x)];
-            for (int64_t k = 0; k < K; ++k) {
-              const float c = coef[static_cast<size_t>(i * K + k)];
-              if (c == 0.0f) continue;
-              const float prod = c * dirs[static_cast<size_t>(k * stride + x)];
-              acc = acc + prod;
-            }
-            want[static_cast<size_t>(i * w + x)] = acc;
-          }
+        const std::vector<float> want =
+            blend_reference(mode == 2 ? std::vector<float>(start.size(), 0.0f) : start, coef, dirs, n, K, stride, w);
         for (int lvl = 0; lvl <= top; ++lvl) {
           std::vector<float> got = mode == 0 ? start : std::vector<float>(static_cast<size_t>(n * w), std::nanf(""));
           std::vector<float*> dst;
@@ -198,7 +202,6 @@ TEST_CASE("flame kernels: the skinning of unrotated joints (exact zeros in their
   // leaves a t of rounding size; here a sizeable one, so that a skipped t would show), the jaw rotated. The vector path skips the exact zeros; the reference
   // below adds every w · a, zeros included.
   std::mt19937 g(9);
-  const int top = flame_kernels::level();
   constexpr int J = flame_kernels::kJoints;
   for (const int64_t V : {int64_t{5}, int64_t{8}, int64_t{16}, int64_t{333}, int64_t{5023}}) {
     auto weights = uniform(g, static_cast<size_t>(J * V), 0.0f, 1.0f);
@@ -214,33 +217,7 @@ TEST_CASE("flame kernels: the skinning of unrotated joints (exact zeros in their
     const auto shaped = uniform(g, static_cast<size_t>(3 * V), -0.1f, 0.1f);
     const auto offsets = uniform(g, static_cast<size_t>(3 * V), -1e-3f, 1e-3f);
     const double tr[3] = {0.0, 0.25, -0.01};
-    std::vector<float> want(static_cast<size_t>(3 * V));
-    for (int64_t v = 0; v < V; ++v) {
-      double T[12] = {};
-      for (int j = 0; j < J; ++j)
-        for (int e = 0; e < 12; ++e) {
-          const double prod = static_cast<double>(weights[static_cast<size_t>(j * V + v)]) * A[static_cast<size_t>(j * 12 + e)];
-          T[e] = T[e] + prod;
-        }
-      double p[3];
-      for (int r = 0; r < 3; ++r)
-        p[r] = static_cast<double>(shaped[static_cast<size_t>(3 * v + r)]) + static_cast<double>(offsets[static_cast<size_t>(3 * v + r)]);
-      for (int r = 0; r < 3; ++r) {
-        double acc = T[4 * r] * p[0];
-        const double py = T[4 * r + 1] * p[1], pz = T[4 * r + 2] * p[2];
-        acc = acc + py;
-        acc = acc + pz;
-        acc = acc + T[4 * r + 3];
-        acc = acc + tr[r];
-        want[static_cast<size_t>(3 * v + r)] = static_cast<float>(acc);
-      }
-    }
-    for (int lvl = 0; lvl <= top; ++lvl) {
-      std::vector<float> got(static_cast<size_t>(3 * V), std::nanf(""));
-      flame_kernels::skin(weights.data(), A.data(), shaped.data(), offsets.data(), tr, V, got.data(), lvl);
-      INFO("level " << lvl << ", V " << V);
-      CHECK(same_bits(got, want));
-    }
+    check_skin_levels(weights, A, shaped, offsets, tr, V);
   }
 }
 
