@@ -59,7 +59,8 @@ std::vector<float> flame_identity_key(const FlameParams& p, int64_t t);
 
 /// The identities of `shapes` (each 300 coefficients) in one pass through the model's identity
 /// directions: of n identities, each direction is read from memory once, not n times. The same
-/// bits as flame_vertices' own sums. 	hrow InputError for a shape that is not 300 finite
+/// bits as flame_vertices' own sums (the kernels' one exception, a −0 that stays ±0 through every
+/// product, comes out +0: preprocess/flame_kernels.hpp; no vertex it leads to differs). 	hrow InputError for a shape that is not 300 finite
 ///        values; FormatError(m.source, ...) for a model with fewer than 300 shape directions
 std::vector<FlameIdentity> flame_identities(const io::FlameModel& m, const std::vector<std::vector<float>>& shapes);
 
