@@ -1,17 +1,45 @@
 """What the tiny-model training scripts share (tools/train_tiny_imitator.py, train_tiny_faceformer.py,
-train_tiny_codetalker.py; their models: tools/models/README.md): the split's sequences, the audio
-and its speed perturbation, lipbench's lip_sync for model selection, the motion losses, the style
+train_tiny_codetalker.py; their models: tools/models/README.md): the run's start (header, seeds), the
+data set's templates, lips and split, the audio and its speed perturbation, lipbench's lip_sync for model selection, the motion losses, the style
 spread and one optimiser step. Moving them here changed no operation: the three scripts still
 write their committed checkpoints byte for byte (tools/models/README.md).
 """
 import json
 import os
+import pickle
+import sys
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
 import reference_imitator as ri
+
+
+def start(a, print_seed=True):
+    """The run's header (the command line, the seed) and its seeding: torch's threads and seed, and
+    the numpy generator of the epoch order and the augmentation draws, returned."""
+    print("command:", " ".join([os.path.basename(sys.argv[0])] + sys.argv[1:]))
+    if print_seed:
+        print("seed:", a.seed)
+    torch.set_num_threads(a.threads)
+    torch.manual_seed(a.seed)
+    return np.random.default_rng(a.seed)
+
+
+def read_templates(data):
+    """templates.pkl (a Python 2 pickle): {subject: (V, 3) template}."""
+    with open(os.path.join(data, "templates.pkl"), "rb") as fh:
+        return pickle.load(fh, encoding="latin1")
+
+
+def read_lips(data):
+    """regions.json's lip vertices, their V·3 offset columns, and its lip pair (or None)."""
+    with open(os.path.join(data, "regions.json")) as fh:
+        regions = json.load(fh)
+    lips = np.asarray(regions["regions"]["lips"], np.int64)
+    cols = torch.from_numpy(np.stack([lips * 3, lips * 3 + 1, lips * 3 + 2], 1).reshape(-1))
+    return lips, cols, regions.get("lip_pair")
 
 
 def split_ids(data, split):
@@ -68,6 +96,20 @@ def style_spread(W, dim):
     """Mean over the style vectors of ‖vector − their mean‖²; `dim` is the axis that indexes the
     vectors (1: Imitator's obj_vector weight, one column per subject; 0: one row per subject)."""
     return ((W - W.mean(dim, keepdim=True)) ** 2).sum(1 - dim).mean()
+
+
+def motion_step(pred, off, lip_cols, a, style_W, style_dim, params, opt, sched):
+    """One sequence's step of the offset-regression models (Imitator, FaceFormer): the motion losses
+    on the common frames, weighted by a.w_vel and a.w_lip, plus a.w_style × the style spread of
+    style_W, then train_step. Returns [loss, mse, vel, lip]."""
+    n = min(pred.shape[0], off.shape[0])
+    p, y = pred[:n], off[:n]
+    l_mse, l_vel, l_lip = motion_losses(p, y, lip_cols)
+    loss = l_mse + a.w_vel * l_vel + a.w_lip * l_lip
+    if a.w_style > 0:
+        loss = loss + a.w_style * style_spread(style_W, style_dim)
+    train_step(params, opt, sched, loss)
+    return [loss.item(), l_mse.item(), l_vel.item(), l_lip.item()]
 
 
 def train_step(params, opt, sched, loss):

@@ -42,7 +42,6 @@ import argparse
 import json
 import math
 import os
-import pickle
 import sys
 import time
 
@@ -321,8 +320,7 @@ def cmd_predict(argv):
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
     m, vq = load_pair(a.model)
-    with open(os.path.join(a.data, "templates.pkl"), "rb") as fh:
-        templates = pickle.load(fh, encoding="latin1")
+    templates = tc.read_templates(a.data)
     subjects = list(dict.fromkeys(s for s, _ in tc.split_ids(a.data, "train")[1]))
     os.makedirs(a.out, exist_ok=True)
     n = 0
@@ -388,18 +386,10 @@ def main():
     a = ap.parse_args()
     assert "stage2" in os.path.basename(a.out), "--out must name the stage-2 file (…stage2…)"
     out1 = os.path.join(os.path.dirname(a.out), os.path.basename(a.out).replace("stage2", "stage1"))
-    print("command:", " ".join([os.path.basename(sys.argv[0])] + sys.argv[1:]))
-    torch.set_num_threads(a.threads)
-    torch.manual_seed(a.seed)
-    rng = np.random.default_rng(a.seed)
+    rng = tc.start(a, print_seed=False)
 
-    with open(os.path.join(a.data, "templates.pkl"), "rb") as fh:
-        templates = pickle.load(fh, encoding="latin1")
-    with open(os.path.join(a.data, "regions.json")) as fh:
-        regions = json.load(fh)
-    lips = np.asarray(regions["regions"]["lips"], np.int64)
-    lip_cols = torch.from_numpy(np.stack([lips * 3, lips * 3 + 1, lips * 3 + 2], 1).reshape(-1))
-    pair = regions.get("lip_pair")
+    templates = tc.read_templates(a.data)
+    lips, lip_cols, pair = tc.read_lips(a.data)
     train = tc.split_ids(a.data, "train")[1]
     subjects = list(dict.fromkeys(s for s, _ in train))
     V3 = next(iter(templates.values())).size

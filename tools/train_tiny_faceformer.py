@@ -44,7 +44,6 @@ import argparse
 import json
 import math
 import os
-import pickle
 import shutil
 import sys
 import time
@@ -225,8 +224,7 @@ def cmd_predict(argv):
     a = ap.parse_args(argv)
     torch.set_num_threads(a.threads)
     m = load_checkpoint(a.model)
-    with open(os.path.join(a.data, "templates.pkl"), "rb") as fh:
-        templates = pickle.load(fh, encoding="latin1")
+    templates = tc.read_templates(a.data)
     train = [s for s, _ in tc.split_ids(a.data, "train")[1]]
     subjects = list(dict.fromkeys(train))
     os.makedirs(a.out, exist_ok=True)
@@ -295,18 +293,10 @@ def main():
     ap.add_argument("--aug-prob", type=float, default=0.5)
     ap.add_argument("--feat-dropout", type=float, default=0.1)
     a = ap.parse_args()
-    print("command:", " ".join([os.path.basename(sys.argv[0])] + sys.argv[1:]))
-    print("seed:", a.seed)
-    torch.set_num_threads(a.threads)
-    torch.manual_seed(a.seed)
-    rng = np.random.default_rng(a.seed)
+    rng = tc.start(a)
 
-    with open(os.path.join(a.data, "templates.pkl"), "rb") as fh:
-        templates = pickle.load(fh, encoding="latin1")
-    with open(os.path.join(a.data, "regions.json")) as fh:
-        regions = json.load(fh)
-    lips = np.asarray(regions["regions"]["lips"], np.int64)
-    pair = regions.get("lip_pair")
+    templates = tc.read_templates(a.data)
+    lips, lip_cols, pair = tc.read_lips(a.data)
     train = tc.split_ids(a.data, "train")[1]
     subjects = list(dict.fromkeys(s for s, _ in train))
     V = next(iter(templates.values())).shape[0]
@@ -363,7 +353,6 @@ def main():
         lm, ls = float(np.mean(lm)), float(np.mean(ls)) if ls else 0.0
         return lm + ls, lm, ls
 
-    lip_cols = torch.from_numpy(np.stack([lips * 3, lips * 3 + 1, lips * 3 + 2], 1).reshape(-1))
     opt = torch.optim.Adam(model.parameters(), lr=a.lr)
     total = a.epochs * len(seqs)
     sched = torch.optim.lr_scheduler.LambdaLR(
@@ -378,14 +367,7 @@ def main():
             if speeds and rng.random() < a.aug_prob:
                 audio, off = variants[1 + int(rng.integers(len(speeds)))]
             pred = decode_cached(model, encode(model, audio, a.feat_dropout), oh)
-            n = min(pred.shape[0], off.shape[0])
-            p, y = pred[:n], off[:n]
-            l_mse, l_vel, l_lip = tc.motion_losses(p, y, lip_cols)
-            loss = l_mse + a.w_vel * l_vel + a.w_lip * l_lip
-            if a.w_style > 0:
-                loss = loss + a.w_style * tc.style_spread(model.obj_vector.weight, 1)
-            tc.train_step(model.parameters(), opt, sched, loss)
-            acc += [loss.item(), l_mse.item(), l_vel.item(), l_lip.item()]
+            acc += tc.motion_step(pred, off, lip_cols, a, model.obj_vector.weight, 1, model.parameters(), opt, sched)
         acc /= len(seqs)
         hist.append(acc.tolist())
         el = time.time() - t0

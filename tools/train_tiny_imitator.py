@@ -33,7 +33,6 @@ import argparse
 import json
 import math
 import os
-import pickle
 import sys
 import time
 
@@ -142,16 +141,10 @@ def main():
     ap.add_argument("--pred-split", default="test")
     ap.add_argument("--pred-condition", type=int, default=2)
     a = ap.parse_args()
-    print("command:", " ".join([os.path.basename(sys.argv[0])] + sys.argv[1:]))
-    print("seed:", a.seed)
-    torch.set_num_threads(a.threads)
-    torch.manual_seed(a.seed)
-    rng = np.random.default_rng(a.seed)
+    rng = tc.start(a)
 
-    with open(os.path.join(a.data, "templates.pkl"), "rb") as fh:
-        templates = pickle.load(fh, encoding="latin1")
-    with open(os.path.join(a.data, "regions.json")) as fh:
-        lips = np.asarray(json.load(fh)["regions"]["lips"], np.int64)
+    templates = tc.read_templates(a.data)
+    lips, lip_cols, pair = tc.read_lips(a.data)
     subjects, train = tc.split_ids(a.data, "train")
     V = next(iter(templates.values())).shape[0]
     cfg = ri.check_config(dict(MINI, num_identity_classes=len(subjects), vertice_dim=V * 3))
@@ -184,8 +177,6 @@ def main():
     val_oh = torch.zeros(1, len(subjects))
     val_oh[0, a.pred_condition] = 1.0
 
-    with open(os.path.join(a.data, "regions.json")) as fh:
-        pair = json.load(fh).get("lip_pair")
 
     def val_score():
         """(lip_max + lip_sync, lip_max, lip_sync) of the val split in mm (templates cancel in the lip
@@ -216,7 +207,6 @@ def main():
     print("cached vs naive decoder max|Δ| = %.3g" % d)
     assert d < 1e-4
 
-    lip_cols = torch.from_numpy(np.stack([lips * 3, lips * 3 + 1, lips * 3 + 2], 1).reshape(-1))
     opt = torch.optim.Adam(model.parameters(), lr=a.lr)
     total_steps = a.epochs * len(seqs)
     sched = torch.optim.lr_scheduler.LambdaLR(
@@ -232,14 +222,7 @@ def main():
             if speeds and rng.random() < a.aug_prob:
                 audio, off = variants[1 + int(rng.integers(len(speeds)))]
             pred = predict_mm(model, encode(model, audio, a.feat_dropout), oh)
-            n = min(pred.shape[0], off.shape[0])
-            p, y = pred[:n], off[:n]
-            l_mse, l_vel, l_lip = tc.motion_losses(p, y, lip_cols)
-            loss = l_mse + a.w_vel * l_vel + a.w_lip * l_lip
-            if a.w_style > 0:
-                loss = loss + a.w_style * tc.style_spread(model.obj_vector.weight, 1)
-            tc.train_step(model.parameters(), opt, sched, loss)
-            acc += [loss.item(), l_mse.item(), l_vel.item(), l_lip.item()]
+            acc += tc.motion_step(pred, off, lip_cols, a, model.obj_vector.weight, 1, model.parameters(), opt, sched)
         acc /= len(seqs)
         hist.append(acc.tolist())
         el = time.time() - t0
