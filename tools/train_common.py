@@ -87,6 +87,37 @@ def lip_sync(pair, g, p):
     return D[-1, -1] / len(dg)
 
 
+def encode(model, audio, feat_dropout=0.0):
+    """Imitator's and the tiny FaceFormer's differentiable audio encoder → memory (1, T30, F): CNN,
+    linear interpolation 50 → 30 fps (int(T50/50·30) frames), projection, encoder,
+    audio_feature_map; feat_dropout: training-only dropout on it."""
+    x = torch.from_numpy(ri.normalise_audio(audio)).view(1, 1, -1)
+    ae = model.audio_encoder
+    cnn = ae.feature_extractor(x)
+    t30 = ri.motion_frames(cnn.shape[2], model.cfg)
+    interp = F.interpolate(cnn, size=t30, mode="linear", align_corners=True)
+    enc = ae.encoder(ae.feature_projection(interp.transpose(1, 2)))
+    mem = model.audio_feature_map(enc)
+    return F.dropout(mem, feat_dropout) if feat_dropout > 0 else mem
+
+
+def val_lips(pred, off, tpl, lips, pair, lm, ls):
+    """A validation prediction's lip_max (mm, over the common frames) appended to lm and, with a
+    lip pair, its lip_sync on offsets + template (numpy) to ls."""
+    n = min(pred.shape[0], off.shape[0])
+    e = (pred[:n] - off[:n]).view(n, -1, 3)[:, torch.from_numpy(lips)]
+    lm.append(e.norm(dim=2).max(1).values.mean().item())
+    if pair:
+        ls.append(lip_sync(pair, (off.numpy() + tpl).reshape(off.shape[0], -1, 3),
+                           (pred.numpy() + tpl).reshape(pred.shape[0], -1, 3)))
+
+
+def val_total(lm, ls):
+    """(lip_max + lip_sync, lip_max, lip_sync): the means of val_lips' lists (lip_sync 0 without a pair)."""
+    lm, ls = float(np.mean(lm)), float(np.mean(ls)) if ls else 0.0
+    return lm + ls, lm, ls
+
+
 def motion_losses(p, y, lip_cols):
     """MSE, velocity MSE and lip-vertex MSE of predicted offsets p against targets y (T, V·3)."""
     return (F.mse_loss(p, y), F.mse_loss(p[1:] - p[:-1], y[1:] - y[:-1]), F.mse_loss(p[:, lip_cols], y[:, lip_cols]))

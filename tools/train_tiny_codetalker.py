@@ -468,15 +468,8 @@ def main():
         lm, ls = [], []
         for sid, audio, off, tpl in vals:
             for c in range(len(subjects)):
-                pred = predict_official(model, vq, audio, c)
-                n = min(pred.shape[0], off.shape[0])
-                e = (pred[:n] - off[:n]).view(n, -1, 3)[:, torch.from_numpy(lips)]
-                lm.append(e.norm(dim=2).max(1).values.mean().item())
-                if pair:
-                    ls.append(tc.lip_sync(pair, (off.numpy() + tpl).reshape(off.shape[0], -1, 3),
-                                           (pred.numpy() + tpl).reshape(pred.shape[0], -1, 3)))
-        lm, ls = float(np.mean(lm)), float(np.mean(ls)) if ls else 0.0
-        return lm + ls, lm, ls
+                tc.val_lips(predict_official(model, vq, audio, c), off, tpl, lips, pair, lm, ls)
+        return tc.val_total(lm, ls)
 
     t0 = time.time()
     best2 = None

@@ -110,17 +110,7 @@ class TinyFaceFormer(nn.Module):
         self.obj_vector = nn.Linear(subjects, d, bias=False)
 
 
-def encode(model, audio, feat_dropout=0.0):
-    """Memory (1, T30, D): CNN, linear interpolation 50 → 30 (int(T50/50·30) frames), projection,
-    encoder, audio_feature_map."""
-    x = torch.from_numpy(ri.normalise_audio(audio)).view(1, 1, -1)
-    ae = model.audio_encoder
-    cnn = ae.feature_extractor(x)
-    t30 = ri.motion_frames(cnn.shape[2], model.cfg)
-    interp = F.interpolate(cnn, size=t30, mode="linear", align_corners=True)
-    enc = ae.encoder(ae.feature_projection(interp.transpose(1, 2)))
-    mem = model.audio_feature_map(enc)
-    return F.dropout(mem, feat_dropout) if feat_dropout > 0 else mem
+encode = tc.encode  # Imitator's audio encoder, as the tiny FaceFormer shares it
 
 
 def decode_cached(model, memory, onehot):
@@ -343,15 +333,8 @@ def main():
             for sid, audio, off, tpl in vals:
                 mem = encode(model, audio)
                 for c in range(len(subjects)):
-                    pred = decode_cached(model, mem, onehot(c))
-                    n = min(pred.shape[0], off.shape[0])
-                    e = (pred[:n] - off[:n]).view(n, -1, 3)[:, torch.from_numpy(lips)]
-                    lm.append(e.norm(dim=2).max(1).values.mean().item())
-                    if pair:
-                        ls.append(tc.lip_sync(pair, (off.numpy() + tpl).reshape(off.shape[0], -1, 3),
-                                           (pred.numpy() + tpl).reshape(pred.shape[0], -1, 3)))
-        lm, ls = float(np.mean(lm)), float(np.mean(ls)) if ls else 0.0
-        return lm + ls, lm, ls
+                    tc.val_lips(decode_cached(model, mem, onehot(c)), off, tpl, lips, pair, lm, ls)
+        return tc.val_total(lm, ls)
 
     opt = torch.optim.Adam(model.parameters(), lr=a.lr)
     total = a.epochs * len(seqs)

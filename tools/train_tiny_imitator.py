@@ -49,16 +49,7 @@ MINI = dict(ri.FULL, conv_dim=[64] * 7, hidden_size=64, num_layers=2, num_heads=
             decoder_heads=4, decoder_ffn=128, decoder_layers=1)
 
 
-def encode(model, audio, feat_dropout=0.0):
-    """Differentiable audio encoder → memory (1, T30, F); feat_dropout: training-only dropout on it."""
-    x = torch.from_numpy(ri.normalise_audio(audio)).view(1, 1, -1)
-    ae = model.audio_encoder
-    cnn = ae.feature_extractor(x)
-    t30 = ri.motion_frames(cnn.shape[2], model.cfg)
-    interp = F.interpolate(cnn, size=t30, mode="linear", align_corners=True)
-    enc = ae.encoder(ae.feature_projection(interp.transpose(1, 2)))
-    mem = model.audio_feature_map(enc)
-    return F.dropout(mem, feat_dropout) if feat_dropout > 0 else mem
+encode = tc.encode  # the differentiable audio encoder → memory (1, T30, F)
 
 
 def decode_cached(model, memory):
