@@ -8,6 +8,7 @@
 #include <condition_variable>
 #include <deque>
 #include <unordered_map>
+#include <unordered_set>
 #include <map>
 #include <mutex>
 #include <set>
@@ -334,6 +335,11 @@ struct ParamPredictions::IdentityCache {
   std::vector<std::string> order;
   std::unordered_map<std::string, size_t> position;
   std::deque<Entry> entries;
+  // The files a look-ahead read, kept (at most kAhead) for their own turn so that none is read
+  // twice; and the files whose turn has come, which a look-ahead no longer reads.
+  static constexpr size_t kAhead = 32;
+  std::unordered_map<std::string, preprocess::FlameParams> ahead;
+  std::unordered_set<std::string> taken;
 
   Entry* find(const std::vector<float>& key) {
     for (auto& e : entries)
@@ -352,6 +358,24 @@ void ParamPredictions::plan(const std::vector<std::string>& files) const {
   identities_->order = files;
   identities_->position.clear();
   for (size_t i = 0; i < files.size(); ++i) identities_->position.emplace(files[i], i);
+  identities_->ahead.clear();  // a new eval reads its files anew (they may have changed)
+  identities_->taken.clear();
+}
+
+preprocess::FlameParams ParamPredictions::params_of(const std::string& file) const {
+  {
+    IdentityCache& c = *identities_;
+    std::lock_guard<std::mutex> lock(c.mutex);
+    if (!c.order.empty()) {
+      c.taken.insert(file);
+      if (auto it = c.ahead.find(file); it != c.ahead.end()) {  // read by a look-ahead
+        preprocess::FlameParams p = std::move(it->second);
+        c.ahead.erase(it);
+        return p;
+      }
+    }
+  }
+  return read_param_file(file, layout_, *model_);
 }
 
 std::shared_ptr<const preprocess::FlameIdentity> ParamPredictions::identity_of(const std::string& file,
@@ -377,13 +401,26 @@ std::shared_ptr<const preprocess::FlameIdentity> ParamPredictions::identity_of(c
   for (const std::string& next : order) {
     if (keys.size() >= kIdentityBatch) break;
     std::vector<float> k;
-    try {
-      const preprocess::FlameParams q = read_param_file(next, layout_, *model_);
-      if (q.shape.empty() || q.frames < 1) continue;
-      k = preprocess::flame_identity_key(q, 0);
-    } catch (const Error&) {
-      continue;
+    lock.lock();
+    const bool skip = c.taken.count(next) > 0;
+    const auto kept = c.ahead.find(next);
+    const bool have = !skip && kept != c.ahead.end();
+    if (have && !kept->second.shape.empty() && kept->second.frames > 0) k = preprocess::flame_identity_key(kept->second, 0);
+    lock.unlock();
+    if (skip) continue;
+    if (!have) {
+      preprocess::FlameParams q;
+      try {
+        q = read_param_file(next, layout_, *model_);
+      } catch (const Error&) {
+        continue;
+      }
+      if (!q.shape.empty() && q.frames > 0) k = preprocess::flame_identity_key(q, 0);
+      lock.lock();
+      if (c.ahead.size() < IdentityCache::kAhead && !c.taken.count(next)) c.ahead.emplace(next, std::move(q));
+      lock.unlock();
     }
+    if (k.empty()) continue;  // no shape block: nothing to compute ahead
     lock.lock();
     if (!c.find(k)) c.entries.push_back({k, nullptr}), keys.push_back(std::move(k));
     lock.unlock();
@@ -477,7 +514,7 @@ std::vector<float> ParamPredictions::blend_vertices(const std::string& file, int
 
 std::vector<float> ParamPredictions::vertices(const std::string& file, int64_t* frames, int threads) const {
   if (basis_) return blend_vertices(file, frames);
-  const preprocess::FlameParams p = read_param_file(file, layout_, *model_);
+  const preprocess::FlameParams p = params_of(file);
   if (frames) *frames = p.frames;
   try {
     // With a plan (eval), the identity of frame 0's shape comes from the cache, computed with

@@ -81,7 +81,8 @@ class ParamPredictions {
   /// compute the identities of the next few files' shapes together with the one it needs: one
   /// pass through the model's 300 identity directions (18 MB for FLAME) for up to
   /// kIdentityBatch sequences instead of one each. Only the speed changes, never a value.
-  /// Without a plan, each file's identity is computed alone.
+  /// Without a plan, each file's identity is computed alone. A file the look-ahead reads is kept
+  /// for its own turn (it is read once).
   void plan(const std::vector<std::string>& files) const;
   static constexpr size_t kIdentityBatch = 8;
   /// The JSON record: {"layout", "container", "blocks" | "keys", "source", "flame_model":
@@ -98,6 +99,8 @@ class ParamPredictions {
   struct IdentityCache;                  ///< plan() and the identities computed ahead (param_predictions.cpp)
   std::shared_ptr<IdentityCache> identities_;
   std::shared_ptr<const preprocess::FlameIdentity> identity_of(const std::string& file, const std::vector<float>& key) const;
+  /// `file`'s parameters: those a look-ahead already read, else read now.
+  preprocess::FlameParams params_of(const std::string& file) const;
   std::vector<float> blend_vertices(const std::string& file, int64_t* frames) const;
 };
 

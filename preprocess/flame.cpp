@@ -65,6 +65,13 @@ Affine compose(const Affine& a, const Affine& b) {
   return out;
 }
 
+/// \throw FormatError(m.source, ...) for a model with fewer than FLAME's 300 identity directions
+void require_identity_space(const io::FlameModel& m) {
+  if (m.shape_dirs < kFlameShapeSpace)
+    throw FormatError(m.source, "has " + std::to_string(m.shape_dirs) + " shape directions, fewer than FLAME's " +
+                                    std::to_string(kFlameShapeSpace) + " identity directions");
+}
+
 /// The width of the column tiles the blend runs through (12 strips of the AVX-512 kernel): a
 /// tile's directions and the block's frames stay in the core's cache.
 constexpr int64_t kTile = 576;
@@ -94,9 +101,7 @@ std::vector<float> flame_identity_key(const FlameParams& p, int64_t t) {
 }
 
 std::vector<FlameIdentity> flame_identities(const io::FlameModel& m, const std::vector<std::vector<float>>& shapes) {
-  if (m.shape_dirs < kFlameShapeSpace)
-    throw FormatError(m.source, "has " + std::to_string(m.shape_dirs) + " shape directions, fewer than FLAME's " +
-                                    std::to_string(kFlameShapeSpace) + " identity directions");
+  require_identity_space(m);
   std::vector<FlameIdentity> out(shapes.size());
   std::vector<float*> dst;
   std::vector<const float*> cf;
@@ -120,9 +125,7 @@ std::vector<float> flame_vertices(const io::FlameModel& m, const FlameParams& p,
   if (m.joints != kJoints)
     throw FormatError(m.source, "has " + std::to_string(m.joints) + " joints; the FLAME layer needs FLAME's 5 "
                                 "(global, neck, jaw, left eye, right eye)");
-  if (m.shape_dirs < kFlameShapeSpace)
-    throw FormatError(m.source, "has " + std::to_string(m.shape_dirs) + " shape directions, fewer than FLAME's " +
-                                    std::to_string(kFlameShapeSpace) + " identity directions");
+  require_identity_space(m);
   const int64_t T = p.frames, V = m.vertices, K = m.shape_dirs, P = m.pose_dirs;
   if (T < 0) throw InputError(InputName("FLAME parameters"), "negative frame count");
   if (p.shape_count < 0 || p.shape_count > kFlameShapeSpace)
